@@ -1,0 +1,48 @@
+"""Multi-robot pursuit-evasion among obstacles: a PettingZoo env on pymunk.
+
+>>> import pursuit_env
+>>> env = pursuit_env.parallel_env(scenario="dense", n_pursuers=4)
+>>> obs, infos = env.reset(seed=0)
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from pursuit_env.config import EnvConfig
+from pursuit_env.env import PursuitEvasionEnv
+from pursuit_env.registry import make_registered_policy, policy_names, register_policy
+from pursuit_env.scenarios import Scenario, load_scenario
+from pursuit_env.view import AgentView, encode
+
+__all__ = [
+    "AgentView",
+    "EnvConfig",
+    "PursuitEvasionEnv",
+    "Scenario",
+    "encode",
+    "env",
+    "load_scenario",
+    "make_registered_policy",
+    "parallel_env",
+    "policy_names",
+    "raw_env",
+    "register_policy",
+]
+
+__version__ = "0.1.0"
+
+
+def parallel_env(render_mode: str | None = None, **kwargs: Any) -> PursuitEvasionEnv:
+    """The pursuit-evasion ParallelEnv; keywords are EnvConfig's fields."""
+    return PursuitEvasionEnv(EnvConfig.from_kwargs(render_mode=render_mode, **kwargs))
+
+
+def env(render_mode: str | None = None, **kwargs: Any) -> Any:
+    """The AEC form of ``parallel_env`` (PettingZoo's conversion), same arguments."""
+    return parallel_to_aec(parallel_env(render_mode=render_mode, **kwargs))
+
+
+raw_env = env

@@ -1,0 +1,536 @@
+"""# Multi-robot pursuit-evasion (PettingZoo ParallelEnv on pymunk)
+
+| | |
+|---|---|
+| Agents | ``pursuer_0 ... pursuer_{n-1}``, ``evader_0`` (or pursuers only when
+  ``evader_policy`` is set) |
+| Action shape | ``(2,)``, ``Box(-1, 1, float32)``: command / limit (see dynamics) |
+| Observation shape | ``(6 + 4 n + 3 K,)`` float32, see ``pursuit_env.view`` |
+| World | unbounded plane, convex (and composed non-convex) obstacles, static and
+  moving; pymunk resolves every body |
+
+n pursuers and one evader, circles of radius r_i, r_e, move in the plane among the
+scenario's obstacles. The env steps the replanning period ``dt`` with fixed pymunk
+sub-steps. Each step, every ``infos[agent]`` holds the paper's metrics (see
+``pursuit_env.metrics``) plus ``collisions`` (contacts begun so far by pair kind),
+``time`` [s] and ``outcome``.
+
+## Episode end
+* captured: d_c <= r_c -> every agent terminated, ``outcome="captured"``;
+* the evader's centre leaves the space limit -> terminated, ``outcome="escaped"``;
+* ``max_time`` reached (or ``max_cycles`` steps) -> truncated, ``outcome="timeout"``.
+
+## Rewards (for learning; scripted controllers ignore them)
+Pursuer i at a step: ``reward_progress * (d_c(t-1) - d_c(t))`` (shared)
+``+ reward_capture`` on capture ``- reward_escape`` on escape (shared)
+``- reward_collision * (contacts robot i began this step)``. The evader gets the
+negative of the shared part, minus its own collision penalty.
+
+## Arguments
+See ``pursuit_env.config.EnvConfig``: one documented field per keyword.
+
+### Version History
+* v0: initial release.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+
+from pursuit_env import dynamics as dyn
+from pursuit_env.config import EnvConfig, Params, resolve
+from pursuit_env.geometry import EdgeSet, signed_distance_to_hull
+from pursuit_env.metrics import step_metrics
+from pursuit_env.physics import World
+from pursuit_env.view import AgentView, _ro, encode_rows, obs_size, other_order
+
+FPS = 15
+
+
+class PursuitEvasionEnv(ParallelEnv):
+    """The pursuit-evasion ParallelEnv (see the module docstring)."""
+
+    metadata = {
+        "render_modes": ["human", "rgb_array"],
+        "name": "pursuit_evasion_v0",
+        "is_parallelizable": True,
+        "render_fps": FPS,
+    }
+
+    def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:
+        """Build from an EnvConfig or keyword arguments (not both)."""
+        if config is None:
+            config = EnvConfig.from_kwargs(**kwargs)
+        elif kwargs:
+            raise TypeError("pass either an EnvConfig or keyword arguments, not both")
+        self.config = config
+        self.params: Params = resolve(config)
+        p = self.params
+        self.render_mode = config.render_mode
+        n = p.n_pursuers
+        self.n_pursuers = n
+        self.possible_agents = [f"pursuer_{i}" for i in range(n)] + ["evader_0"]
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._evader_policy = self._make_evader_policy(config)
+        if self._evader_policy is not None:
+            self.possible_agents = self.possible_agents[:n]
+        self.agents: list[str] = []
+        self._order = other_order(n)
+        self._agent_rows = np.array([self._index[a] for a in self.possible_agents])
+        self._obs_dim = obs_size(n, config.n_obstacle_obs)
+        self._obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (self._obs_dim,), np.float32)
+        self._act_space = gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.observation_spaces = {a: self._obs_space for a in self.possible_agents}
+        self.action_spaces = {a: self._act_space for a in self.possible_agents}
+        m = len(p.scenario.moving_obstacles)
+        self.state_space = gymnasium.spaces.Box(
+            -np.inf, np.inf, (6 * (n + 1) + 2 * m + 1,), np.float32
+        )
+        sc = p.scenario
+        self._static_parts = sc.static_parts()
+        self._static_ids = tuple(
+            k for k, o in enumerate(sc.obstacles) for _ in range(len(o.parts))
+        )
+        self._static_edges = EdgeSet(self._static_parts)
+        self._moving_edges = EdgeSet([mo.vertices for mo in sc.moving_obstacles])
+        box = sc.spawn_box
+        self._centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
+        self._orders = np.array([dyn.ORDER[d] for d in p.dynamics])
+        self._all_single = bool((self._orders == 1).all())
+        self._np_random, self._seed_value = seeding.np_random(None)
+        self._world: World | None = None
+        self._renderer: Any = None
+        self._closed = False
+        self._done = True
+
+    # ------------------------------------------------------------------ spaces
+    @functools.cache  # noqa: B019 - the same space object on every call (api test)
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+        """Observation space of ``agent`` (identical for every agent)."""
+        return self._obs_space
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent: str) -> gymnasium.spaces.Box:
+        """Action space of ``agent``: the unit-normalised command (2,)."""
+        return self._act_space
+
+    # ------------------------------------------------------------------ policy
+    @staticmethod
+    def _make_evader_policy(config: EnvConfig) -> Any:
+        pol = config.evader_policy
+        if pol is None:
+            return None
+        if isinstance(pol, str):
+            from pursuit_env.registry import make_registered_policy
+
+            return make_registered_policy(pol, **(config.evader_policy_kwargs or {}))
+        if not (hasattr(pol, "act") and hasattr(pol, "reset")):
+            raise ValueError(
+                f"evader_policy must be None, a registered name or a Policy with "
+                f"reset() and act(view), got {pol!r}"
+            )
+        return pol
+
+    # ------------------------------------------------------------------ reset
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        """Start an episode from a random collision-free configuration.
+
+        ``options`` may hold ``positions`` (an ``(n + 1, 2)`` array [m], evader last)
+        to start from a given configuration instead.
+        """
+        if seed is not None:
+            self._np_random, self._seed_value = seeding.np_random(seed)
+        p = self.params
+        if options and "positions" in options:
+            pos = self._check_positions(options["positions"])
+        else:
+            pos = self._sample_configuration()
+        self._world = World(
+            p.radius, self._static_parts, p.scenario.moving_obstacles, p.config.physics_substeps
+        )
+        self._world.place(pos, 0.0)
+        n_all = p.n_agents
+        self._pos = pos
+        self._vel = np.zeros((n_all, 2))
+        self._acc = np.zeros((n_all, 2))
+        self._time = 0.0
+        self._steps = 0
+        self._outcome = "running"
+        self._done = False
+        self.agents = list(self.possible_agents)
+        self._view_cache: dict[str, AgentView] = {}
+        self._trail: list[np.ndarray] = [pos.copy()] if self.render_mode else []
+        self._update_geometry()
+        self._last_dc = self._metrics["capture_distance"]
+        self._prev_agent_contacts = np.zeros(n_all, dtype=np.int64)
+        self._first_encircled = 0.0 if self._metrics["encircled"] else None
+        if self._evader_policy is not None:
+            self._evader_policy.reset(seed=int(self._np_random.integers(2**31)))
+        obs = self._observations()
+        infos = self._infos()
+        if self.render_mode == "human":
+            self.render()
+        return obs, infos
+
+    def _check_positions(self, positions: Any) -> np.ndarray:
+        p = self.params
+        try:
+            pos = np.array(positions, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"options['positions'] must be numbers, got {positions!r}") from None
+        if pos.shape != (p.n_agents, 2) or not np.all(np.isfinite(pos)):
+            raise ValueError(
+                f"options['positions'] must be a finite ({p.n_agents}, 2) array "
+                f"(pursuers, then the evader) [m], got shape {pos.shape}"
+            )
+        return pos
+
+    def _sample_configuration(self) -> np.ndarray:
+        """Collision-free random positions in the spawn boxes, by rejection [m]."""
+        p = self.params
+        rng = self._np_random
+        n = p.n_pursuers
+        r = p.radius
+        clear = p.config.spawn_clearance
+        movers = EdgeSet(
+            [mo.vertices + np.array(mo.offset(0.0)) for mo in p.scenario.moving_obstacles]
+        )
+        boxes = [p.pursuer_spawn] * n + [p.evader_spawn]
+
+        def free(q: np.ndarray, i: int) -> bool:
+            for es in (self._static_edges, movers):
+                if es.n_polygons and es.distances(q[None])[0].min() < r[i] + clear:
+                    return False
+            return True
+
+        for _ in range(200):
+            pos = np.zeros((n + 1, 2))
+            ok = True
+            for i in [n, *range(n)]:
+                b = boxes[i]
+                for _ in range(200):
+                    q = np.array(
+                        [
+                            rng.uniform(b[0] + r[i], b[2] - r[i]),
+                            rng.uniform(b[1] + r[i], b[3] - r[i]),
+                        ]
+                    )
+                    if not free(q, i):
+                        continue
+                    placed = [n, *range(i)] if i < n else []
+                    if all(
+                        math.dist(q, pos[j])
+                        >= r[i] + r[j] + clear + (p.capture_radius if j == n else 0.0)
+                        for j in placed
+                    ):
+                        pos[i] = q
+                        break
+                else:
+                    ok = False
+                    break
+            if not ok:
+                continue
+            if p.config.init != "any":
+                inside = signed_distance_to_hull(pos[n], pos[:n]) <= 0.0
+                if inside != (p.config.init == "encircled"):
+                    continue
+            return pos
+        raise ValueError(
+            f"spawn box pursuer_spawn={p.pursuer_spawn}, evader_spawn={p.evader_spawn} of "
+            f"scenario {p.scenario.name!r}: found no collision-free configuration of "
+            f"{n} pursuers (r_i={r[:n].max()} m) and an evader (r_e={r[n]} m) with "
+            f"init={p.config.init!r} in 200 attempts; use a larger box or fewer robots"
+        )
+
+    # ------------------------------------------------------------------ step
+    def _gather_actions(self, actions: dict[str, Any]) -> np.ndarray:
+        """Validated ``(N, 2)`` unit-disk commands; raises before touching state."""
+        if self._done:
+            raise RuntimeError(
+                "step() called on a finished episode (outcome "
+                f"{self._outcome!r}); call reset() first"
+            )
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict agent -> action, got {type(actions)}")
+        live = self.agents
+        if len(actions) != len(live) or any(a not in actions for a in live):
+            missing = [a for a in live if a not in actions]
+            extra = [a for a in actions if a not in live]
+            raise ValueError(
+                f"actions must have exactly the live agents {live}; "
+                f"missing {missing}, unknown or extra {extra}"
+            )
+        try:
+            u = np.array([actions[a] for a in live], dtype=np.float64)
+        except (TypeError, ValueError):
+            u = None
+        if u is None or u.shape != (len(live), 2) or not np.isfinite(u).all():
+            for a in live:
+                try:
+                    v = np.asarray(actions[a], dtype=np.float64)
+                except (TypeError, ValueError):
+                    raise ValueError(
+                        f"action of {a} must be 2 numbers, got {actions[a]!r}"
+                    ) from None
+                if v.shape != (2,):
+                    raise ValueError(
+                        f"action of {a} must have shape (2,), got shape {v.shape}: {v!r}"
+                    )
+                if not np.isfinite(v).all():
+                    raise ValueError(f"action of {a} must be finite, got {v.tolist()}")
+        cmd = np.zeros((self.params.n_agents, 2))
+        cmd[self._agent_rows[: len(live)]] = u
+        if self._evader_policy is not None:
+            a = np.asarray(self._evader_policy.act(self.view("evader_0")), dtype=np.float64)
+            if a.shape != (2,) or not np.isfinite(a).all():
+                raise ValueError(
+                    f"evader_policy {self._evader_policy!r} returned {a!r}; "
+                    "expected 2 finite numbers"
+                )
+            cmd[-1] = a
+        return dyn.clip_norm(cmd, np.ones(len(cmd)))
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """Advance one replanning step dt; see the module docstring for the returns."""
+        u = self._gather_actions(actions)
+        p = self.params
+        w = self._world
+        assert w is not None
+        dt = p.dt
+        k = w.substeps
+        h = dt / k
+        old = self._pos
+        if self._all_single:
+            w.set_velocities(u * p.speed[:, None])
+            for _ in range(k):
+                w.substep(h)
+            pos = w.positions()
+            vel = (pos - old) / dt
+            acc = self._acc
+        else:
+            vel, acc = self._vel.copy(), self._acc.copy()
+            o = self._orders
+            single, double, triple = o == 1, o == 2, o == 3
+            for _ in range(k):
+                if triple.any():
+                    acc[triple] += u[triple] * (p.jerk[triple] * h)[:, None]
+                    acc[triple] = dyn.clip_norm(acc[triple], p.accel[triple])
+                if double.any():
+                    acc[double] = u[double] * p.accel[double][:, None]
+                vel[~single] += acc[~single] * h
+                vel[~single] = dyn.clip_norm(vel[~single], p.speed[~single])
+                vel[single] = u[single] * p.speed[single][:, None]
+                w.set_velocities(vel)
+                w.substep(h)
+                vel = w.velocities()
+            pos = w.positions()
+            vel[single] = (pos[single] - old[single]) / dt
+        self._pos, self._vel, self._acc = pos, vel, acc
+        self._steps += 1
+        self._time = self._steps * dt
+        self._view_cache = {}
+        if self._trail is not None and self.render_mode:
+            self._trail.append(pos.copy())
+        self._update_geometry()
+        m = self._metrics
+        if m["encircled"] and self._first_encircled is None:
+            self._first_encircled = self._time
+        outcome = "running"
+        if m["capture_distance"] <= p.capture_radius:
+            outcome = "captured"
+        elif p.space_limit is not None and not _inside(pos[-1], p.space_limit):
+            outcome = "escaped"
+        elif self._time >= p.max_time - 1e-9 or (
+            p.config.max_cycles is not None and self._steps >= p.config.max_cycles
+        ):
+            outcome = "timeout"
+        self._outcome = outcome
+        cfg = p.config
+        shared = cfg.reward_progress * (self._last_dc - m["capture_distance"])
+        if outcome == "captured":
+            shared += cfg.reward_capture
+        elif outcome == "escaped":
+            shared -= cfg.reward_escape
+        self._last_dc = m["capture_distance"]
+        new_contacts = w.agent_contacts - self._prev_agent_contacts
+        self._prev_agent_contacts = w.agent_contacts.copy()
+        live = self.agents
+        rewards = {}
+        for a in live:
+            i = self._index[a]
+            base = -shared if i == p.n_pursuers else shared
+            rewards[a] = float(base - cfg.reward_collision * new_contacts[i])
+        terminated = outcome in ("captured", "escaped")
+        truncated = outcome == "timeout"
+        terms = dict.fromkeys(live, terminated)
+        truncs = dict.fromkeys(live, truncated)
+        obs = self._observations()
+        infos = self._infos()
+        if terminated or truncated:
+            self._done = True
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terms, truncs, infos
+
+    # ------------------------------------------------------------------ derived
+    def _obstacle_distances(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pts = self._pos[rows]
+        d, q = self._static_edges.distances(pts)
+        if self._moving_edges.n_polygons:
+            assert self._world is not None
+            md, mq = self._moving_edges.shifted(self._world.mover_offsets()).distances(pts)
+            d = np.concatenate([d, md], axis=1)
+            q = np.concatenate([q, mq], axis=1)
+        return d, q
+
+    def _update_geometry(self) -> None:
+        self._odist, self._onear = self._obstacle_distances(np.arange(self.params.n_agents))
+        self._metrics = step_metrics(self._pos, self.params.radius, self._odist[:-1])
+
+    def _observations(self) -> dict[str, np.ndarray]:
+        cfg = self.params.config
+        rows = self._agent_rows
+        obs = encode_rows(
+            rows,
+            self._pos,
+            self._vel,
+            self._acc,
+            self._order,
+            self._centre,
+            self._odist[rows],
+            self._onear[rows],
+            cfg.sensing_range,
+            cfg.n_obstacle_obs,
+        )
+        return dict(zip(self.agents, obs, strict=True)) if self.agents else {}
+
+    def _infos(self) -> dict[str, dict]:
+        assert self._world is not None
+        info = dict(self._metrics)
+        info["collisions"] = dict(self._world.contacts)
+        info["time"] = self._time
+        info["outcome"] = self._outcome
+        info["encirclement_time"] = self._first_encircled
+        return {a: dict(info) for a in self.agents}
+
+    # ------------------------------------------------------------------ views
+    def view(self, agent: str) -> AgentView:
+        """The frozen AgentView of ``agent`` at the current step."""
+        if agent not in self._index:
+            raise ValueError(f"unknown agent {agent!r}; agents are {list(self._index)}")
+        if self._world is None:
+            raise RuntimeError("call reset() before view()")
+        cached = self._view_cache.get(agent)
+        if cached is not None:
+            return cached
+        p = self.params
+        i = self._index[agent]
+        offs = self._world.mover_offsets()
+        sc = p.scenario
+        v = AgentView(
+            agent=agent,
+            index=i,
+            role="evader" if i == p.n_pursuers else "pursuer",
+            dynamics=p.dynamics[i],
+            agent_names=tuple(f"pursuer_{j}" for j in range(p.n_pursuers)) + ("evader_0",),
+            positions=_ro(self._pos),
+            velocities=_ro(self._vel),
+            accelerations=_ro(self._acc),
+            radii=_ro(p.radius),
+            speed_limits=_ro(p.speed),
+            accel_limits=_ro(p.accel),
+            jerk_limits=_ro(p.jerk),
+            obstacles=tuple(self._static_parts),
+            obstacle_ids=self._static_ids,
+            moving_obstacles=tuple(
+                _ro(mo.vertices + off)
+                for mo, off in zip(sc.moving_obstacles, offs, strict=True)
+            ),
+            moving_velocities=_ro(
+                np.array([mo.velocity(self._world.time) for mo in sc.moving_obstacles]).reshape(
+                    -1, 2
+                )
+            ),
+            capture_radius=p.capture_radius,
+            time=self._time,
+            dt=p.dt,
+            space_limit=p.space_limit,
+            spawn_box=sc.spawn_box,
+            sensing_range=p.config.sensing_range,
+            n_obstacle_obs=p.config.n_obstacle_obs,
+        )
+        self._view_cache[agent] = v
+        return v
+
+    def state(self) -> np.ndarray:
+        """Global state for centralised critics: every robot's position (relative to the
+        spawn box centre), velocity and acceleration, moving-obstacle offsets, and
+        time / max_time."""
+        if self._world is None:
+            raise RuntimeError("call reset() before state()")
+        parts = [
+            (self._pos - self._centre).ravel(),
+            self._vel.ravel(),
+            self._acc.ravel(),
+            self._world.mover_offsets().ravel(),
+            [self._time / self.params.max_time],
+        ]
+        return np.concatenate(parts).astype(np.float32)
+
+    @property
+    def outcome(self) -> str:
+        """The episode's outcome so far: running, captured, escaped or timeout."""
+        return self._outcome
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        """The env's random generator (seeded by ``reset(seed=...)``)."""
+        return self._np_random
+
+    # ------------------------------------------------------------------ render
+    def render(self) -> np.ndarray | None:
+        """Draw the scene: an HxWx3 uint8 array (rgb_array) or a window (human)."""
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                "You are calling render method without specifying any render mode."
+            )
+            return None
+        if self._world is None:
+            raise RuntimeError("call reset() before render()")
+        if self._renderer is None:
+            from pursuit_env.rendering import Renderer
+
+            self._renderer = Renderer(self.params, self.render_mode)
+        frame = self._renderer.draw(
+            self._pos,
+            np.array(self._trail),
+            [mo.vertices + off for mo, off in zip(
+                self.params.scenario.moving_obstacles, self._world.mover_offsets(), strict=True
+            )],
+            self._time,
+            self._metrics,
+            self._outcome,
+        )
+        return frame if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        """Release the window, if any; safe to call more than once."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self._closed = True
+
+
+def _inside(p: np.ndarray, box: tuple[float, float, float, float]) -> bool:
+    return box[0] <= p[0] <= box[2] and box[1] <= p[1] <= box[3]
+

@@ -1,0 +1,260 @@
+"""Planar geometry shared by the environment (metrics) and the controllers (cells).
+
+Pure functions: arrays or tuples in, arrays or floats out. All lengths are in metres.
+Polygons are ``(k, 2)`` arrays of vertices in counter-clockwise (CCW) order unless a
+function says otherwise. At the sizes this project works with (a handful of points, a
+polygon of ten vertices) per-call overhead dominates, so small routines are plain
+Python over floats and the batched ones (many points against many edges) are numpy.
+
+Two shapely traps, for code that reaches for shapely instead of these functions:
+``shapely.voronoi_polygons`` returns cells in input order only with ``ordered=True``
+(GEOS >= 3.12), and it extends cells to cover the envelope but never clips them to it:
+intersect each cell with the region you care about.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+EPS = 1e-12
+"""Tolerance for orientation tests on coordinates of order 1-100 m."""
+
+Point = tuple[float, float]
+
+
+# --------------------------------------------------------------------------- polygons
+def signed_area(poly: np.ndarray | Sequence[Point]) -> float:
+    """Signed area of a simple polygon [m^2]: positive when the vertices run CCW."""
+    pts = np.asarray(poly, dtype=float)
+    x, y = pts[:, 0], pts[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def polygon_centroid(poly: np.ndarray | Sequence[Point]) -> tuple[float, float, float]:
+    """Area [m^2] and area centroid ``(cx, cy)`` [m] of a simple polygon.
+
+    Returns ``(area, cx, cy)`` with a non-negative area. A degenerate polygon (area
+    below 1e-12 m^2) returns the mean of its vertices as the centroid.
+    """
+    pts = [(float(p[0]), float(p[1])) for p in poly]
+    a2 = cx = cy = 0.0
+    k = len(pts)
+    for i in range(k):
+        x0, y0 = pts[i]
+        x1, y1 = pts[(i + 1) % k]
+        c = x0 * y1 - x1 * y0
+        a2 += c
+        cx += (x0 + x1) * c
+        cy += (y0 + y1) * c
+    if abs(a2) < 2e-12:
+        if k == 0:
+            return 0.0, math.nan, math.nan
+        return 0.0, sum(p[0] for p in pts) / k, sum(p[1] for p in pts) / k
+    return abs(a2) / 2.0, cx / (3.0 * a2), cy / (3.0 * a2)
+
+
+def is_convex(poly: np.ndarray | Sequence[Point], tol: float = 1e-9) -> bool:
+    """Whether a polygon (either orientation) is strictly convex and simple.
+
+    Collinear consecutive vertices are tolerated (cross product within ``tol``);
+    fewer than three vertices, zero area or a self-intersecting star are not convex.
+    """
+    pts = np.asarray(poly, dtype=float)
+    if pts.ndim != 2 or pts.shape[0] < 3 or pts.shape[1] != 2:
+        return False
+    if not np.all(np.isfinite(pts)):
+        return False
+    d = np.roll(pts, -1, axis=0) - pts
+    cross = d[:, 0] * np.roll(d[:, 1], -1) - d[:, 1] * np.roll(d[:, 0], -1)
+    if np.all(cross >= -tol):
+        sign = 1.0
+    elif np.all(cross <= tol):
+        sign = -1.0
+    else:
+        return False
+    if abs(signed_area(pts)) < tol:
+        return False
+    # total turning must be exactly one revolution (rules out stars whose turns agree)
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.diff(np.concatenate([ang, ang[:1]]))
+    turn = (turn + np.pi) % (2 * np.pi) - np.pi
+    return bool(abs(abs(turn.sum()) - 2 * np.pi) < 1e-6) and sign != 0.0
+
+
+def as_ccw(poly: np.ndarray | Sequence[Point]) -> np.ndarray:
+    """Copy of a polygon's vertices as a float ``(k, 2)`` array in CCW order."""
+    pts = np.array(poly, dtype=float)
+    if signed_area(pts) < 0:
+        pts = pts[::-1].copy()
+    return pts
+
+
+def convex_hull(points: np.ndarray | Sequence[Point]) -> np.ndarray:
+    """Convex hull of 2-D points (Andrew's monotone chain), CCW, no repeated vertex.
+
+    Degenerate inputs keep their dimension: one distinct point gives a ``(1, 2)``
+    array, collinear points give the two extreme points ``(2, 2)``.
+    """
+    pts = sorted({(float(p[0]), float(p[1])) for p in points})
+    if len(pts) <= 2:
+        return np.array(pts, dtype=float).reshape(-1, 2)
+
+    def cross(o: Point, a: Point, b: Point) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[Point] = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= EPS:
+            lower.pop()
+        lower.append(p)
+    upper: list[Point] = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= EPS:
+            upper.pop()
+        upper.append(p)
+    hull = lower[:-1] + upper[:-1]
+    if len(hull) < 3:  # all collinear
+        return np.array([pts[0], pts[-1]], dtype=float)
+    return np.array(hull, dtype=float)
+
+
+# --------------------------------------------------------------------------- distances
+def point_segment_distance(
+    px: float, py: float, ax: float, ay: float, bx: float, by: float
+) -> tuple[float, float, float]:
+    """Distance [m] from point p to segment ab and the nearest point ``(qx, qy)``."""
+    dx, dy = bx - ax, by - ay
+    ll = dx * dx + dy * dy
+    t = 0.0 if ll <= 0.0 else ((px - ax) * dx + (py - ay) * dy) / ll
+    t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+    qx, qy = ax + t * dx, ay + t * dy
+    return math.hypot(px - qx, py - qy), qx, qy
+
+
+def point_in_convex(px: float, py: float, poly: np.ndarray, tol: float = 0.0) -> bool:
+    """Whether point p lies in the CCW convex polygon (boundary included, ``tol`` m)."""
+    k = len(poly)
+    for i in range(k):
+        ax, ay = poly[i]
+        bx, by = poly[(i + 1) % k]
+        ex, ey = bx - ax, by - ay
+        le = math.hypot(ex, ey)
+        if le == 0.0:
+            continue
+        if (ex * (py - ay) - ey * (px - ax)) / le < -tol:
+            return False
+    return True
+
+
+def point_polygon_distance(p: Sequence[float], poly: np.ndarray) -> tuple[float, Point]:
+    """Distance [m] from p to a CCW convex polygon (0 inside) and its nearest point."""
+    px, py = float(p[0]), float(p[1])
+    k = len(poly)
+    if k == 1:
+        return math.hypot(px - poly[0][0], py - poly[0][1]), (
+            float(poly[0][0]),
+            float(poly[0][1]),
+        )
+    if k >= 3 and point_in_convex(px, py, poly):
+        return 0.0, (px, py)
+    best, bq = math.inf, (px, py)
+    for i in range(k if k >= 3 else 1):
+        ax, ay = poly[i]
+        bx, by = poly[(i + 1) % k]
+        d, qx, qy = point_segment_distance(px, py, ax, ay, bx, by)
+        if d < best:
+            best, bq = d, (qx, qy)
+    return best, bq
+
+
+def signed_distance_to_hull(p: Sequence[float], points: np.ndarray) -> float:
+    """Signed distance [m] from p to the convex hull of ``points`` (the paper's d_e).
+
+    Negative inside the hull (minus the distance to its boundary), positive outside
+    (the distance to the hull), zero on the boundary. Eq. (2) as printed gives 0 for
+    every point inside (the minimum of ||p - p_e|| over the hull is 0 there); the
+    signed distance keeps its sign convention and also says how deep the evader is.
+    A hull of one point or of collinear points has no interior: the result is the
+    (non-negative) distance to that point or segment.
+    """
+    hull = convex_hull(points)
+    px, py = float(p[0]), float(p[1])
+    k = len(hull)
+    if k == 1:
+        return math.hypot(px - hull[0, 0], py - hull[0, 1])
+    if k == 2:
+        return point_segment_distance(px, py, *hull[0], *hull[1])[0]
+    inside = True
+    best = math.inf
+    for i in range(k):
+        ax, ay = hull[i]
+        bx, by = hull[(i + 1) % k]
+        ex, ey = bx - ax, by - ay
+        if ex * (py - ay) - ey * (px - ax) < 0.0:
+            inside = False
+        d = point_segment_distance(px, py, ax, ay, bx, by)[0]
+        if d < best:
+            best = d
+    return -best if inside else best
+
+
+class EdgeSet:
+    """Edges of many convex polygons packed for batched point-polygon distances.
+
+    ``polygons`` are CCW convex ``(k, 2)`` arrays. ``distances(points)`` returns the
+    ``(A, P)`` array of distances [m] from each of A points to each polygon (0 inside)
+    and the ``(A, P, 2)`` nearest points, in one numpy pass over all edges.
+    """
+
+    def __init__(self, polygons: Sequence[np.ndarray]) -> None:
+        """Pack the edges of ``polygons`` (CCW convex vertex arrays, m)."""
+        self.n_polygons = len(polygons)
+        if self.n_polygons == 0:
+            self.a = np.zeros((0, 2))
+            self.e = np.zeros((0, 2))
+            self.starts = np.zeros(0, dtype=np.intp)
+            return
+        a = np.concatenate([np.asarray(p, float) for p in polygons])
+        b = np.concatenate([np.roll(np.asarray(p, float), -1, axis=0) for p in polygons])
+        sizes = np.array([len(p) for p in polygons])
+        self.a = a
+        self.e = b - a
+        self.ll = np.maximum((self.e**2).sum(axis=1), 1e-300)
+        self.len = np.sqrt(self.ll)
+        self.starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp)
+
+    def shifted(self, offsets: np.ndarray) -> EdgeSet:
+        """The same polygons translated by per-polygon ``offsets`` ``(P, 2)`` [m]."""
+        out = EdgeSet.__new__(EdgeSet)
+        out.n_polygons = self.n_polygons
+        out.e, out.ll, out.len, out.starts = self.e, self.ll, self.len, self.starts
+        sizes = np.diff(np.append(self.starts, len(self.a)))
+        out.a = self.a + np.repeat(offsets, sizes, axis=0)
+        return out
+
+    def distances(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distances ``(A, P)`` [m] and nearest points ``(A, P, 2)`` [m]."""
+        pts = np.asarray(points, float).reshape(-1, 2)
+        if self.n_polygons == 0:
+            return np.zeros((len(pts), 0)), np.zeros((len(pts), 0, 2))
+        rel = pts[:, None, :] - self.a[None, :, :]  # (A, E, 2)
+        t = (rel * self.e).sum(axis=2) / self.ll
+        np.clip(t, 0.0, 1.0, out=t)
+        q = self.a[None] + t[..., None] * self.e[None]
+        dq = pts[:, None, :] - q
+        d = np.sqrt((dq**2).sum(axis=2))  # (A, E)
+        side = self.e[None, :, 0] * rel[..., 1] - self.e[None, :, 1] * rel[..., 0]
+        dmin = np.minimum.reduceat(d, self.starts, axis=1)  # (A, P)
+        inside = np.logical_and.reduceat(side >= 0.0, self.starts, axis=1)
+        # nearest point: the first edge of each polygon that attains its minimum
+        sizes = np.diff(np.append(self.starts, d.shape[1]))
+        hit = d <= np.repeat(dmin, sizes, axis=1)
+        cols = np.where(hit, np.arange(d.shape[1])[None, :], d.shape[1])
+        first = np.minimum.reduceat(cols, self.starts, axis=1)
+        near = np.take_along_axis(q, first[..., None], axis=1)
+        dmin = np.where(inside, 0.0, dmin)
+        near = np.where(inside[..., None], pts[:, None, :], near)
+        return dmin, near

@@ -1,0 +1,64 @@
+"""The paper's metrics at one step, from positions and obstacle distances.
+
+===========================  =========================================================
+info key                     meaning
+===========================  =========================================================
+``capture_distance``         d_c (eq. 3): min over pursuers of the distance between the
+                             bodies, max(0, ||p_i - p_e|| - r_i - r_e) [m]
+``encirclement_distance``    d_e (eq. 2): signed distance [m] from p_e to the convex
+                             hull of the pursuers, negative inside
+``encircled``                Definition 1: d_e <= 0
+``min_obstacle_distance``    D_o: min over pursuers and obstacle parts of the distance
+                             from the centre p_i to the obstacle [m]; safe is >= r_i
+``min_pursuer_distance``     D_p: min over pursuer pairs of ||p_i - p_j|| [m]; safe is
+                             >= r_i + r_j (2 r_i)
+===========================  =========================================================
+
+D_o and D_p are centre distances, as the paper's Fig. 7 and Fig. 8b plot them against
+r_i and 2 r_i; d_c is between bodies, as eq. (3) defines it. Values with nothing to
+measure (no obstacle, one pursuer) are ``inf``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pursuit_env.geometry import signed_distance_to_hull
+
+
+def capture_distance(positions: np.ndarray, radius: np.ndarray) -> float:
+    """d_c [m]: min distance between a pursuer's body and the evader's (last row)."""
+    d = np.sqrt(((positions[:-1] - positions[-1]) ** 2).sum(axis=1))
+    return float(max(0.0, (d - radius[:-1] - radius[-1]).min()))
+
+
+def min_pursuer_distance(pursuers: np.ndarray) -> float:
+    """D_p [m]: the smallest centre distance between two pursuers (inf for one)."""
+    n = len(pursuers)
+    if n < 2:
+        return math.inf
+    diff = pursuers[:, None, :] - pursuers[None, :, :]
+    d2 = (diff**2).sum(axis=2)
+    iu = np.triu_indices(n, 1)
+    return float(math.sqrt(d2[iu].min()))
+
+
+def step_metrics(
+    positions: np.ndarray, radius: np.ndarray, pursuer_obstacle_dist: np.ndarray
+) -> dict[str, float | bool]:
+    """d_c, d_e, encircled, D_o, D_p for ``positions`` (evader last) [m].
+
+    ``pursuer_obstacle_dist`` is the ``(n, P)`` array of centre-to-part distances.
+    """
+    pursuers = positions[:-1]
+    d_e = signed_distance_to_hull(positions[-1], pursuers)
+    d_o = float(pursuer_obstacle_dist.min()) if pursuer_obstacle_dist.size else math.inf
+    return {
+        "capture_distance": capture_distance(positions, radius),
+        "encirclement_distance": d_e,
+        "encircled": bool(d_e <= 0.0),
+        "min_obstacle_distance": d_o,
+        "min_pursuer_distance": min_pursuer_distance(pursuers),
+    }

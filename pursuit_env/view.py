@@ -1,0 +1,217 @@
+"""What one robot knows (AgentView) and its observation vector (encode).
+
+Observation vector of agent i (float32, length ``6 + 4 n + 3 K`` for n pursuers and
+K = ``n_obstacle_obs``; the same length for pursuers and the evader):
+
+=================  =====================================================  ==========
+slice              content                                                unit
+=================  =====================================================  ==========
+``[0:2]``          own velocity v_i                                       m/s
+``[2:4]``          own acceleration a_i (zero for single integrators)     m/s^2
+``[4:6]``          own position relative to the spawn box's centre        m
+``[6:6+4n]``       for each other robot j, in a fixed order (a pursuer:   m, m/s
+                   the evader first, then the other pursuers by index;
+                   the evader: the pursuers by index): p_j - p_i (2),
+                   v_j - v_i (2)
+``[6+4n:]``        the K nearest obstacle parts (static or moving)        m, flag
+                   within ``sensing_range``, nearest first: q - p_i (2)
+                   for the part's point q nearest to p_i, then 1.0;
+                   zeros where fewer than K are in range
+=================  =====================================================  ==========
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pursuit_env.geometry import EdgeSet
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class AgentView:
+    """Everything one robot knows at one step (arrays are read-only; m, m/s, s).
+
+    Index ``evader_index`` (= ``n_pursuers``, the last) of the per-agent arrays is the
+    evader; the others are the pursuers in order.
+    """
+
+    agent: str
+    """This robot's agent name, e.g. ``"pursuer_0"``."""
+    index: int
+    """This robot's index into the per-agent arrays."""
+    role: str
+    """``"pursuer"`` or ``"evader"``."""
+    dynamics: str
+    """This robot's dynamics: ``"single"``, ``"double"`` or ``"triple"``."""
+    agent_names: tuple[str, ...]
+    """Names of every robot, pursuers first, the evader last."""
+    positions: np.ndarray
+    """``(N, 2)`` positions [m]."""
+    velocities: np.ndarray
+    """``(N, 2)`` velocities [m/s]."""
+    accelerations: np.ndarray
+    """``(N, 2)`` accelerations [m/s^2] (zero for single integrators)."""
+    radii: np.ndarray
+    """``(N,)`` body radii [m]."""
+    speed_limits: np.ndarray
+    """``(N,)`` speed limits [m/s]."""
+    accel_limits: np.ndarray
+    """``(N,)`` acceleration limits [m/s^2]."""
+    jerk_limits: np.ndarray
+    """``(N,)`` jerk limits [m/s^3]."""
+    obstacles: tuple[np.ndarray, ...]
+    """Convex parts (CCW ``(k, 2)``, m) of the static obstacles."""
+    obstacle_ids: tuple[int, ...]
+    """For each part in ``obstacles``, the index of the obstacle it belongs to."""
+    moving_obstacles: tuple[np.ndarray, ...]
+    """Current convex polygons of the moving obstacles [m]."""
+    moving_velocities: np.ndarray
+    """``(M, 2)`` current velocities of the moving obstacles [m/s]."""
+    capture_radius: float
+    """r_c [m]: capture when the bodies are within it."""
+    time: float
+    """Episode time [s]."""
+    dt: float
+    """Replanning step [s]."""
+    space_limit: tuple[float, float, float, float] | None
+    """The box the evader escapes by leaving [m], or None."""
+    spawn_box: tuple[float, float, float, float]
+    """The scenario's spawn box [m]."""
+    sensing_range: float
+    """Range [m] of the obstacle entries in the observation vector."""
+    n_obstacle_obs: int
+    """Number K of obstacle entries in the observation vector."""
+
+    @property
+    def n_pursuers(self) -> int:
+        """Number of pursuers n."""
+        return len(self.agent_names) - 1
+
+    @property
+    def evader_index(self) -> int:
+        """Index of the evader in the per-agent arrays."""
+        return len(self.agent_names) - 1
+
+    @property
+    def position(self) -> np.ndarray:
+        """This robot's position [m]."""
+        return self.positions[self.index]
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """This robot's velocity [m/s]."""
+        return self.velocities[self.index]
+
+    @property
+    def acceleration(self) -> np.ndarray:
+        """This robot's acceleration [m/s^2]."""
+        return self.accelerations[self.index]
+
+    @property
+    def radius(self) -> float:
+        """This robot's body radius [m]."""
+        return float(self.radii[self.index])
+
+    @property
+    def speed_limit(self) -> float:
+        """This robot's speed limit [m/s]."""
+        return float(self.speed_limits[self.index])
+
+    @property
+    def evader_position(self) -> np.ndarray:
+        """The evader's position [m]."""
+        return self.positions[self.evader_index]
+
+    @property
+    def pursuer_positions(self) -> np.ndarray:
+        """``(n, 2)`` pursuer positions [m]."""
+        return self.positions[: self.n_pursuers]
+
+    def all_obstacle_parts(self) -> tuple[np.ndarray, ...]:
+        """Static parts followed by the current moving polygons [m]."""
+        return self.obstacles + self.moving_obstacles
+
+
+def obs_size(n_pursuers: int, n_obstacle_obs: int) -> int:
+    """Length of the observation vector for n pursuers and K obstacle entries."""
+    return 6 + 4 * n_pursuers + 3 * n_obstacle_obs
+
+
+def other_order(n_pursuers: int) -> np.ndarray:
+    """``(N, n)`` indices: row i lists the robots agent i observes, in obs order."""
+    n = n_pursuers
+    rows = [[n] + [j for j in range(n) if j != i] for i in range(n)]
+    rows.append(list(range(n)))
+    return np.array(rows, dtype=np.intp).reshape(n + 1, n)
+
+
+def encode_rows(
+    rows: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    accelerations: np.ndarray,
+    order: np.ndarray,
+    centre: np.ndarray,
+    obstacle_dist: np.ndarray,
+    obstacle_near: np.ndarray,
+    sensing_range: float,
+    k: int,
+) -> np.ndarray:
+    """Observation vectors ``(len(rows), obs_size)`` of the agents in ``rows``.
+
+    ``obstacle_dist`` ``(len(rows), P)`` [m] and ``obstacle_near`` ``(len(rows), P, 2)``
+    [m] are the distances to, and nearest points of, every obstacle part for each row.
+    This is the one implementation; ``encode`` and the env both call it.
+    """
+    a = len(rows)
+    n = order.shape[1]
+    p = positions[rows]
+    others = order[rows]
+    rel_p = positions[others] - p[:, None, :]
+    rel_v = velocities[others] - velocities[rows][:, None, :]
+    out = np.zeros((a, 6 + 4 * n + 3 * k))
+    out[:, 0:2] = velocities[rows]
+    out[:, 2:4] = accelerations[rows]
+    out[:, 4:6] = p - centre
+    out[:, 6 : 6 + 4 * n] = np.concatenate([rel_p, rel_v], axis=2).reshape(a, 4 * n)
+    n_parts = obstacle_dist.shape[1]
+    if k > 0 and n_parts > 0:
+        take = min(k, n_parts)
+        idx = np.argsort(obstacle_dist, axis=1, kind="stable")[:, :take]
+        d = np.take_along_axis(obstacle_dist, idx, axis=1)
+        q = np.take_along_axis(obstacle_near, idx[..., None], axis=1) - p[:, None, :]
+        seen = d <= sensing_range
+        block = np.concatenate([q * seen[..., None], seen[..., None].astype(float)], axis=2)
+        out[:, 6 + 4 * n : 6 + 4 * n + 3 * take] = block.reshape(a, 3 * take)
+    return out.astype(np.float32)
+
+
+def encode(view: AgentView) -> np.ndarray:
+    """The observation vector of ``view``'s robot (see the module docstring table)."""
+    parts = view.all_obstacle_parts()
+    dist, near = EdgeSet(parts).distances(view.position[None, :])
+    box = view.spawn_box
+    centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
+    return encode_rows(
+        np.array([view.index]),
+        view.positions,
+        view.velocities,
+        view.accelerations,
+        other_order(view.n_pursuers),
+        centre,
+        dist,
+        near,
+        view.sensing_range,
+        view.n_obstacle_obs,
+    )[0]
+
+
+__all__ = ["AgentView", "_ro", "encode", "encode_rows", "obs_size", "other_order"]
