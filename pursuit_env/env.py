@@ -1,4 +1,4 @@
-"""# Multi-robot pursuit-evasion (PettingZoo ParallelEnv on pymunk)
+"""Multi-robot pursuit-evasion: a PettingZoo ParallelEnv on pymunk.
 
 | | |
 |---|---|
@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
@@ -57,7 +57,7 @@ FPS = 15
 class PursuitEvasionEnv(ParallelEnv):
     """The pursuit-evasion ParallelEnv (see the module docstring)."""
 
-    metadata = {
+    metadata: ClassVar[dict[str, Any]] = {
         "render_modes": ["human", "rgb_array"],
         "name": "pursuit_evasion_v0",
         "is_parallelizable": True,
@@ -87,17 +87,15 @@ class PursuitEvasionEnv(ParallelEnv):
         self._obs_dim = obs_size(n, config.n_obstacle_obs)
         self._obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (self._obs_dim,), np.float32)
         self._act_space = gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.observation_spaces = {a: self._obs_space for a in self.possible_agents}
-        self.action_spaces = {a: self._act_space for a in self.possible_agents}
+        self.observation_spaces = dict.fromkeys(self.possible_agents, self._obs_space)
+        self.action_spaces = dict.fromkeys(self.possible_agents, self._act_space)
         m = len(p.scenario.moving_obstacles)
         self.state_space = gymnasium.spaces.Box(
             -np.inf, np.inf, (6 * (n + 1) + 2 * m + 1,), np.float32
         )
         sc = p.scenario
         self._static_parts = sc.static_parts()
-        self._static_ids = tuple(
-            k for k, o in enumerate(sc.obstacles) for _ in range(len(o.parts))
-        )
+        self._static_ids = tuple(k for k, o in enumerate(sc.obstacles) for _ in range(len(o.parts)))
         self._static_edges = EdgeSet(self._static_parts)
         self._moving_edges = EdgeSet([mo.vertices for mo in sc.moving_obstacles])
         box = sc.spawn_box
@@ -167,11 +165,13 @@ class PursuitEvasionEnv(ParallelEnv):
         self._outcome = "running"
         self._done = False
         self.agents = list(self.possible_agents)
+        self._live_set = set(self.agents)
         self._view_cache: dict[str, AgentView] = {}
         self._trail: list[np.ndarray] = [pos.copy()] if self.render_mode else []
         self._update_geometry()
         self._last_dc = self._metrics["capture_distance"]
         self._prev_agent_contacts = np.zeros(n_all, dtype=np.int64)
+        self._prev_n_contacts = 0
         self._first_encircled = 0.0 if self._metrics["encircled"] else None
         if self._evader_policy is not None:
             self._evader_policy.reset(seed=int(self._np_random.integers(2**31)))
@@ -262,7 +262,7 @@ class PursuitEvasionEnv(ParallelEnv):
         if not isinstance(actions, dict):
             raise ValueError(f"actions must be a dict agent -> action, got {type(actions)}")
         live = self.agents
-        if len(actions) != len(live) or any(a not in actions for a in live):
+        if actions.keys() != self._live_set:
             missing = [a for a in live if a not in actions]
             extra = [a for a in actions if a not in live]
             raise ValueError(
@@ -287,8 +287,11 @@ class PursuitEvasionEnv(ParallelEnv):
                     )
                 if not np.isfinite(v).all():
                     raise ValueError(f"action of {a} must be finite, got {v.tolist()}")
-        cmd = np.zeros((self.params.n_agents, 2))
-        cmd[self._agent_rows[: len(live)]] = u
+        if self._evader_policy is None:
+            cmd = u
+        else:
+            cmd = np.zeros((self.params.n_agents, 2))
+            cmd[: len(live)] = u
         if self._evader_policy is not None:
             a = np.asarray(self._evader_policy.act(self.view("evader_0")), dtype=np.float64)
             if a.shape != (2,) or not np.isfinite(a).all():
@@ -297,7 +300,10 @@ class PursuitEvasionEnv(ParallelEnv):
                     "expected 2 finite numbers"
                 )
             cmd[-1] = a
-        return dyn.clip_norm(cmd, np.ones(len(cmd)))
+        n2 = (cmd * cmd).sum(axis=1)
+        if (n2 > 1.0).any():
+            cmd = cmd / np.maximum(np.sqrt(n2), 1.0)[:, None]
+        return cmd
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         """Advance one replanning step dt; see the module docstring for the returns."""
@@ -361,14 +367,17 @@ class PursuitEvasionEnv(ParallelEnv):
         elif outcome == "escaped":
             shared -= cfg.reward_escape
         self._last_dc = m["capture_distance"]
-        new_contacts = w.agent_contacts - self._prev_agent_contacts
-        self._prev_agent_contacts = w.agent_contacts.copy()
         live = self.agents
-        rewards = {}
-        for a in live:
-            i = self._index[a]
-            base = -shared if i == p.n_pursuers else shared
-            rewards[a] = float(base - cfg.reward_collision * new_contacts[i])
+        shared = float(shared)
+        rewards = dict.fromkeys(live, shared)
+        if self._evader_policy is None:
+            rewards["evader_0"] = -shared
+        if w.n_contacts != self._prev_n_contacts:  # someone touched something
+            self._prev_n_contacts = w.n_contacts
+            new_contacts = w.agent_contacts - self._prev_agent_contacts
+            self._prev_agent_contacts = w.agent_contacts.copy()
+            for a in live:
+                rewards[a] -= cfg.reward_collision * float(new_contacts[self._index[a]])
         terminated = outcome in ("captured", "escaped")
         truncated = outcome == "timeout"
         terms = dict.fromkeys(live, terminated)
@@ -442,7 +451,7 @@ class PursuitEvasionEnv(ParallelEnv):
             index=i,
             role="evader" if i == p.n_pursuers else "pursuer",
             dynamics=p.dynamics[i],
-            agent_names=tuple(f"pursuer_{j}" for j in range(p.n_pursuers)) + ("evader_0",),
+            agent_names=(*(f"pursuer_{j}" for j in range(p.n_pursuers)), "evader_0"),
             positions=_ro(self._pos),
             velocities=_ro(self._vel),
             accelerations=_ro(self._acc),
@@ -453,8 +462,7 @@ class PursuitEvasionEnv(ParallelEnv):
             obstacles=tuple(self._static_parts),
             obstacle_ids=self._static_ids,
             moving_obstacles=tuple(
-                _ro(mo.vertices + off)
-                for mo, off in zip(sc.moving_obstacles, offs, strict=True)
+                _ro(mo.vertices + off) for mo, off in zip(sc.moving_obstacles, offs, strict=True)
             ),
             moving_velocities=_ro(
                 np.array([mo.velocity(self._world.time) for mo in sc.moving_obstacles]).reshape(
@@ -473,9 +481,11 @@ class PursuitEvasionEnv(ParallelEnv):
         return v
 
     def state(self) -> np.ndarray:
-        """Global state for centralised critics: every robot's position (relative to the
-        spawn box centre), velocity and acceleration, moving-obstacle offsets, and
-        time / max_time."""
+        """Global state for centralised critics (float32 vector).
+
+        Every robot's position relative to the spawn box centre [m], velocity [m/s] and
+        acceleration [m/s^2], the moving obstacles' offsets [m] and time / max_time.
+        """
         if self._world is None:
             raise RuntimeError("call reset() before state()")
         parts = [
@@ -514,9 +524,12 @@ class PursuitEvasionEnv(ParallelEnv):
         frame = self._renderer.draw(
             self._pos,
             np.array(self._trail),
-            [mo.vertices + off for mo, off in zip(
-                self.params.scenario.moving_obstacles, self._world.mover_offsets(), strict=True
-            )],
+            [
+                mo.vertices + off
+                for mo, off in zip(
+                    self.params.scenario.moving_obstacles, self._world.mover_offsets(), strict=True
+                )
+            ],
             self._time,
             self._metrics,
             self._outcome,
@@ -533,4 +546,3 @@ class PursuitEvasionEnv(ParallelEnv):
 
 def _inside(p: np.ndarray, box: tuple[float, float, float, float]) -> bool:
     return box[0] <= p[0] <= box[2] and box[1] <= p[1] <= box[3]
-

@@ -98,7 +98,8 @@ def convex_hull(points: np.ndarray | Sequence[Point]) -> np.ndarray:
     Degenerate inputs keep their dimension: one distinct point gives a ``(1, 2)``
     array, collinear points give the two extreme points ``(2, 2)``.
     """
-    pts = sorted({(float(p[0]), float(p[1])) for p in points})
+    raw = points.tolist() if isinstance(points, np.ndarray) else [list(p) for p in points]
+    pts = sorted(set(map(tuple, raw)))
     if len(pts) <= 2:
         return np.array(pts, dtype=float).reshape(-1, 2)
 
@@ -180,24 +181,30 @@ def signed_distance_to_hull(p: Sequence[float], points: np.ndarray) -> float:
     A hull of one point or of collinear points has no interior: the result is the
     (non-negative) distance to that point or segment.
     """
-    hull = convex_hull(points)
+    hull = convex_hull(points).tolist()
     px, py = float(p[0]), float(p[1])
     k = len(hull)
     if k == 1:
-        return math.hypot(px - hull[0, 0], py - hull[0, 1])
+        return math.hypot(px - hull[0][0], py - hull[0][1])
     if k == 2:
         return point_segment_distance(px, py, *hull[0], *hull[1])[0]
     inside = True
-    best = math.inf
-    for i in range(k):
-        ax, ay = hull[i]
-        bx, by = hull[(i + 1) % k]
+    best2 = math.inf
+    ax, ay = hull[-1]
+    for bx, by in hull:
         ex, ey = bx - ax, by - ay
-        if ex * (py - ay) - ey * (px - ax) < 0.0:
+        rx, ry = px - ax, py - ay
+        if ex * ry - ey * rx < 0.0:
             inside = False
-        d = point_segment_distance(px, py, ax, ay, bx, by)[0]
-        if d < best:
-            best = d
+        ll = ex * ex + ey * ey
+        t = (rx * ex + ry * ey) / ll
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        dx, dy = rx - t * ex, ry - t * ey
+        d2 = dx * dx + dy * dy
+        if d2 < best2:
+            best2 = d2
+        ax, ay = bx, by
+    best = math.sqrt(best2)
     return -best if inside else best
 
 
@@ -206,55 +213,59 @@ class EdgeSet:
 
     ``polygons`` are CCW convex ``(k, 2)`` arrays. ``distances(points)`` returns the
     ``(A, P)`` array of distances [m] from each of A points to each polygon (0 inside)
-    and the ``(A, P, 2)`` nearest points, in one numpy pass over all edges.
+    and the ``(A, P, 2)`` nearest points, in one numpy pass over all edges. Polygons
+    are padded to the same edge count by repeating their last edge, which changes
+    neither a minimum nor an inside test.
     """
 
     def __init__(self, polygons: Sequence[np.ndarray]) -> None:
         """Pack the edges of ``polygons`` (CCW convex vertex arrays, m)."""
         self.n_polygons = len(polygons)
-        if self.n_polygons == 0:
-            self.a = np.zeros((0, 2))
-            self.e = np.zeros((0, 2))
-            self.starts = np.zeros(0, dtype=np.intp)
-            return
-        a = np.concatenate([np.asarray(p, float) for p in polygons])
-        b = np.concatenate([np.roll(np.asarray(p, float), -1, axis=0) for p in polygons])
-        sizes = np.array([len(p) for p in polygons])
-        self.a = a
-        self.e = b - a
-        self.ll = np.maximum((self.e**2).sum(axis=1), 1e-300)
-        self.len = np.sqrt(self.ll)
-        self.starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp)
+        kmax = max((len(p) for p in polygons), default=1)
+        self.kmax = kmax
+        a = np.zeros((self.n_polygons, kmax, 2))
+        e = np.zeros((self.n_polygons, kmax, 2))
+        for k, poly in enumerate(polygons):
+            v = np.asarray(poly, float)
+            m = len(v)
+            a[k, :m] = v
+            e[k, :m] = np.roll(v, -1, axis=0) - v
+            a[k, m:] = a[k, m - 1]
+            e[k, m:] = e[k, m - 1]
+        self.ax, self.ay = a[..., 0].ravel(), a[..., 1].ravel()
+        self.ex, self.ey = e[..., 0].ravel(), e[..., 1].ravel()
+        ll = self.ex**2 + self.ey**2
+        self.inv_ll = np.where(ll > 0, 1.0 / np.maximum(ll, 1e-300), 0.0)
 
     def shifted(self, offsets: np.ndarray) -> EdgeSet:
         """The same polygons translated by per-polygon ``offsets`` ``(P, 2)`` [m]."""
         out = EdgeSet.__new__(EdgeSet)
-        out.n_polygons = self.n_polygons
-        out.e, out.ll, out.len, out.starts = self.e, self.ll, self.len, self.starts
-        sizes = np.diff(np.append(self.starts, len(self.a)))
-        out.a = self.a + np.repeat(offsets, sizes, axis=0)
+        out.__dict__.update(self.__dict__)
+        out.ax = self.ax + np.repeat(offsets[:, 0], self.kmax)
+        out.ay = self.ay + np.repeat(offsets[:, 1], self.kmax)
         return out
 
     def distances(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distances ``(A, P)`` [m] and nearest points ``(A, P, 2)`` [m]."""
         pts = np.asarray(points, float).reshape(-1, 2)
-        if self.n_polygons == 0:
-            return np.zeros((len(pts), 0)), np.zeros((len(pts), 0, 2))
-        rel = pts[:, None, :] - self.a[None, :, :]  # (A, E, 2)
-        t = (rel * self.e).sum(axis=2) / self.ll
+        a, p, k = len(pts), self.n_polygons, self.kmax
+        if p == 0:
+            return np.zeros((a, 0)), np.zeros((a, 0, 2))
+        px, py = pts[:, 0:1], pts[:, 1:2]
+        rx = px - self.ax  # (A, E) point relative to each edge start
+        ry = py - self.ay
+        t = (rx * self.ex + ry * self.ey) * self.inv_ll
         np.clip(t, 0.0, 1.0, out=t)
-        q = self.a[None] + t[..., None] * self.e[None]
-        dq = pts[:, None, :] - q
-        d = np.sqrt((dq**2).sum(axis=2))  # (A, E)
-        side = self.e[None, :, 0] * rel[..., 1] - self.e[None, :, 1] * rel[..., 0]
-        dmin = np.minimum.reduceat(d, self.starts, axis=1)  # (A, P)
-        inside = np.logical_and.reduceat(side >= 0.0, self.starts, axis=1)
-        # nearest point: the first edge of each polygon that attains its minimum
-        sizes = np.diff(np.append(self.starts, d.shape[1]))
-        hit = d <= np.repeat(dmin, sizes, axis=1)
-        cols = np.where(hit, np.arange(d.shape[1])[None, :], d.shape[1])
-        first = np.minimum.reduceat(cols, self.starts, axis=1)
-        near = np.take_along_axis(q, first[..., None], axis=1)
-        dmin = np.where(inside, 0.0, dmin)
-        near = np.where(inside[..., None], pts[:, None, :], near)
-        return dmin, near
+        dx = rx - t * self.ex  # point minus its nearest point on the edge
+        dy = ry - t * self.ey
+        d2 = (dx * dx + dy * dy).reshape(a, p, k)
+        inside = (self.ex * ry - self.ey * rx).reshape(a, p, k).min(axis=2) >= 0.0
+        j = d2.argmin(axis=2).ravel() + np.arange(a * p) * k
+        dist = np.sqrt(d2.reshape(-1)[j]).reshape(a, p)
+        near = np.empty((a, p, 2))
+        near[..., 0] = px - dx.reshape(-1)[j].reshape(a, p)
+        near[..., 1] = py - dy.reshape(-1)[j].reshape(a, p)
+        if inside.any():
+            dist[inside] = 0.0
+            near[inside] = np.broadcast_to(pts[:, None, :], (a, p, 2))[inside]
+        return dist, near

@@ -21,15 +21,34 @@ measure (no obstacle, one pursuer) are ``inf``.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
 from pursuit_env.geometry import signed_distance_to_hull
 
+_SMALL = 12
+"""Up to this many pursuers, plain Python beats numpy's per-call overhead."""
+
+
+@functools.cache
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.triu_indices(n, 1)
+
 
 def capture_distance(positions: np.ndarray, radius: np.ndarray) -> float:
     """d_c [m]: min distance between a pursuer's body and the evader's (last row)."""
+    if len(positions) <= _SMALL + 1:
+        pts = positions.tolist()
+        ex, ey = pts[-1]
+        re = float(radius[-1])
+        best = math.inf
+        for (x, y), r in zip(pts[:-1], radius.tolist(), strict=False):
+            d = math.hypot(x - ex, y - ey) - r
+            if d < best:
+                best = d
+        return max(0.0, best - re)
     d = np.sqrt(((positions[:-1] - positions[-1]) ** 2).sum(axis=1))
     return float(max(0.0, (d - radius[:-1] - radius[-1]).min()))
 
@@ -39,10 +58,19 @@ def min_pursuer_distance(pursuers: np.ndarray) -> float:
     n = len(pursuers)
     if n < 2:
         return math.inf
-    diff = pursuers[:, None, :] - pursuers[None, :, :]
-    d2 = (diff**2).sum(axis=2)
-    iu = np.triu_indices(n, 1)
-    return float(math.sqrt(d2[iu].min()))
+    if n <= _SMALL:
+        pts = pursuers.tolist()
+        best = math.inf
+        for i in range(n):
+            xi, yi = pts[i]
+            for j in range(i + 1, n):
+                d2 = (xi - pts[j][0]) ** 2 + (yi - pts[j][1]) ** 2
+                if d2 < best:
+                    best = d2
+        return math.sqrt(best)
+    i, j = _pairs(n)
+    diff = pursuers[i] - pursuers[j]
+    return float(math.sqrt((diff * diff).sum(axis=1).min()))
 
 
 def step_metrics(

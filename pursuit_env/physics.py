@@ -88,12 +88,14 @@ class World:
             self.moving_bodies.append(body)
         self.contacts = dict.fromkeys(CONTACT_KINDS, 0)
         self.agent_contacts = np.zeros(self.n_agents, dtype=np.int64)
+        self.n_contacts = 0
         for (a, b), kind in _PAIRS.items():
             self.space.on_collision(a, b, begin=self._begin, data=kind)
         self.time = 0.0
 
     def _begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, kind: str) -> None:
         self.contacts[kind] += 1
+        self.n_contacts += 1
         for shape in arbiter.shapes:
             i = self._owner.get(shape)
             if i is not None:

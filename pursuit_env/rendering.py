@@ -8,6 +8,7 @@ solid when encircled) and the space limit.
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Sequence
 from typing import Any
@@ -47,7 +48,7 @@ class Renderer:
         try:
             pygame.font.init()
             self.font = pygame.font.Font(None, 20)
-        except Exception:  # pragma: no cover - fonts are optional
+        except (ImportError, RuntimeError, OSError):  # pragma: no cover - fonts optional
             self.font = None
 
     def _frame(self, pos: np.ndarray) -> tuple[float, float, float]:
@@ -105,7 +106,7 @@ class Renderer:
                 pg.draw.lines(s, (0, 0, 0), len(hull) > 2, pts, 2)
             else:
                 closed = [*pts, pts[0]] if len(hull) > 2 else pts
-                for a, b in zip(closed[:-1], closed[1:], strict=True):
+                for a, b in itertools.pairwise(closed):
                     self._dashed(a, b)
         ev = pos[n]
         rc = p.radius[n] + p.capture_radius

@@ -174,24 +174,25 @@ def encode_rows(
     a = len(rows)
     n = order.shape[1]
     p = positions[rows]
-    others = order[rows]
-    rel_p = positions[others] - p[:, None, :]
-    rel_v = velocities[others] - velocities[rows][:, None, :]
-    out = np.zeros((a, 6 + 4 * n + 3 * k))
+    state = np.concatenate([positions, velocities], axis=1)  # (N, 4)
+    rel = state[order[rows]] - state[rows][:, None, :]  # (a, n, 4): dp, dv
+    out = np.zeros((a, 6 + 4 * n + 3 * k), dtype=np.float32)
     out[:, 0:2] = velocities[rows]
     out[:, 2:4] = accelerations[rows]
     out[:, 4:6] = p - centre
-    out[:, 6 : 6 + 4 * n] = np.concatenate([rel_p, rel_v], axis=2).reshape(a, 4 * n)
+    out[:, 6 : 6 + 4 * n] = rel.reshape(a, 4 * n)
     n_parts = obstacle_dist.shape[1]
     if k > 0 and n_parts > 0:
         take = min(k, n_parts)
         idx = np.argsort(obstacle_dist, axis=1, kind="stable")[:, :take]
-        d = np.take_along_axis(obstacle_dist, idx, axis=1)
-        q = np.take_along_axis(obstacle_near, idx[..., None], axis=1) - p[:, None, :]
-        seen = d <= sensing_range
-        block = np.concatenate([q * seen[..., None], seen[..., None].astype(float)], axis=2)
-        out[:, 6 + 4 * n : 6 + 4 * n + 3 * take] = block.reshape(a, 3 * take)
-    return out.astype(np.float32)
+        flat = (idx + (np.arange(a) * n_parts)[:, None]).ravel()
+        seen = (obstacle_dist.reshape(-1)[flat] <= sensing_range).reshape(a, take, 1)
+        ob = np.empty((a, take, 3))
+        ob[:, :, 0:2] = obstacle_near.reshape(-1, 2)[flat].reshape(a, take, 2) - p[:, None, :]
+        ob *= seen
+        ob[:, :, 2:3] = seen
+        out[:, 6 + 4 * n : 6 + 4 * n + 3 * take] = ob.reshape(a, 3 * take)
+    return out
 
 
 def encode(view: AgentView) -> np.ndarray:

@@ -29,8 +29,7 @@ def check_box(value: Any, name: str) -> Box:
         ) from None
     if len(box) != 4 or not all(math.isfinite(v) for v in box):
         raise ValueError(
-            f"{name} must be 4 finite numbers (x_min, y_min, x_max, y_max), "
-            f"got {value!r}"
+            f"{name} must be 4 finite numbers (x_min, y_min, x_max, y_max), got {value!r}"
         )
     if not (box[0] < box[2] and box[1] < box[3]):
         raise ValueError(f"{name} must have x_min < x_max and y_min < y_max, got {box}")
@@ -50,8 +49,7 @@ def _convex_part(vertices: Any, name: str) -> np.ndarray:
         raise ValueError(f"{name}: vertices must be [[x, y], ...] in m, got {vertices!r}") from None
     if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 3:
         raise ValueError(
-            f"{name}: a convex part needs at least 3 vertices [[x, y], ...], "
-            f"got shape {pts.shape}"
+            f"{name}: a convex part needs at least 3 vertices [[x, y], ...], got shape {pts.shape}"
         )
     if not np.all(np.isfinite(pts)):
         raise ValueError(f"{name}: vertices must be finite, got {pts.tolist()}")
@@ -79,9 +77,7 @@ class Obstacle:
         """Validate convex ``parts`` (vertex lists, m) and build the obstacle."""
         if len(parts) == 0:
             raise ValueError(f"{name}: an obstacle needs at least one convex part")
-        return cls(
-            tuple(_convex_part(p, f"{name} part {k}") for k, p in enumerate(parts)), name
-        )
+        return cls(tuple(_convex_part(p, f"{name} part {k}") for k, p in enumerate(parts)), name)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,41 @@
+# `make test` and `make eval` each create .venv and install what they need.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip
+export SDL_VIDEODRIVER ?= dummy
+export SDL_AUDIODRIVER ?= dummy
+export PYGAME_HIDE_SUPPORT_PROMPT := 1
+
+.PHONY: install test test-full eval bench lint format clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+	$(PIP) install -q -e ".[dev]"
+	touch $@
+
+install: $(VENV)/.installed
+
+lint: install
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+test: install lint
+	$(PY) -m pytest -q -m "not full" -p no:cacheprovider
+
+test-full: install
+	$(PY) -m pytest -q -p no:cacheprovider
+
+eval: install
+	$(VENV)/bin/pursuit-demo --scenario dense --method direct --evader random --seed 0 --save results/demo.gif
+
+bench: install
+	$(PY) benchmarks/env_step.py
+
+format: install
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
+
+clean:
+	rm -rf $(VENV) results build *.egg-info

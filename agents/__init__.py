@@ -1,0 +1,29 @@
+"""Controllers that plug into pursuit_env: pursuers, baselines and evaders.
+
+>>> from agents import make_policy
+>>> pol = make_policy("random")
+>>> pol.reset(seed=0)
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from agents.base import Policy, velocity_action
+
+__all__ = ["POLICIES", "Policy", "make_policy", "velocity_action"]
+
+POLICIES: dict[str, str] = {
+    "direct": "agents.direct:DirectPursuer",
+    "random": "agents.evaders:RandomEvader",
+}
+"""Policy names and the class each builds (``module:attr``)."""
+
+
+def make_policy(name: str, **params: Any) -> Policy:
+    """Build the policy registered as ``name`` with its parameters."""
+    if name not in POLICIES:
+        raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}")
+    module, attr = POLICIES[name].split(":")
+    return getattr(importlib.import_module(module), attr)(**params)

@@ -1,0 +1,89 @@
+"""pursuit-demo: watch one episode in a window, or save it as a GIF/MP4.
+
+``pursuit-demo --scenario dense --method direct --evader random --save run.gif``
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+import pursuit_env
+from agents import POLICIES, make_policy
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the demo CLI; returns the process exit code."""
+    ap = argparse.ArgumentParser(prog="pursuit-demo", description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="dense", help="built-in name or a .toml/.json file")
+    ap.add_argument("--method", default="direct", help=f"pursuer policy: {sorted(POLICIES)}")
+    ap.add_argument("--evader", default="random", help=f"evader policy: {sorted(POLICIES)}")
+    ap.add_argument("--pursuers", type=int, default=None, help="number of pursuers")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--max-time", type=float, default=None, help="episode limit [s]")
+    ap.add_argument("--save", default=None, help="write the episode to a .gif (or .mp4)")
+    ap.add_argument("--fps", type=int, default=15)
+    args = ap.parse_args(argv)
+    for role, name in (("method", args.method), ("evader", args.evader)):
+        if name not in POLICIES:
+            ap.error(f"unknown --{role} {name!r}; available: {sorted(POLICIES)}")
+    kwargs = {"scenario": args.scenario}
+    if args.pursuers is not None:
+        kwargs["n_pursuers"] = args.pursuers
+    if args.max_time is not None:
+        kwargs["max_time"] = args.max_time
+    mode = "rgb_array" if args.save else "human"
+    try:
+        env = pursuit_env.parallel_env(render_mode=mode, **kwargs)
+    except (ValueError, TypeError) as exc:
+        ap.error(str(exc))
+    policies = {
+        a: make_policy(args.evader if a.startswith("evader") else args.method)
+        for a in env.possible_agents
+    }
+    _, infos = env.reset(seed=args.seed)
+    for k, a in enumerate(env.possible_agents):
+        policies[a].reset(seed=args.seed * 1009 + k)
+    frames = [env.render()] if args.save else []
+    steps = int(np.ceil(env.params.max_time / env.params.dt))
+    info = next(iter(infos.values()))
+    with tqdm(total=steps, desc="episode", unit="step") as bar:
+        while env.agents:
+            _, _, _, _, infos = env.step({a: policies[a].act(env.view(a)) for a in env.agents})
+            info = next(iter(infos.values()))
+            bar.update(1)
+            if args.save:
+                frames.append(env.render())
+    env.close()
+    print(
+        f"outcome={info['outcome']} time={info['time']:.2f} s "
+        f"d_c={info['capture_distance']:.2f} m collisions={info['collisions']}"
+    )
+    if args.save:
+        out = Path(args.save)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        _write_video(out, frames[:: max(1, len(frames) // 600)], args.fps)
+        print(f"wrote {out} ({len(frames)} frames)")
+    return 0
+
+
+def _write_video(path: Path, frames: list[np.ndarray], fps: int) -> None:
+    from PIL import Image
+
+    if path.suffix.lower() == ".mp4":
+        try:
+            import imageio.v3 as iio
+        except ImportError:
+            sys.exit("--save .mp4 needs imageio[ffmpeg]; use .gif instead")
+        iio.imwrite(path, np.stack(frames), fps=fps)
+        return
+    images = [Image.fromarray(f).quantize(colors=64) for f in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=1000 // fps, loop=0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

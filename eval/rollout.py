@@ -1,0 +1,97 @@
+"""Run one episode with one Policy per agent and record what happened."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass
+class Episode:
+    """One episode's result; field names are ``trials.csv``'s columns.
+
+    ``trajectory`` holds per-step arrays: ``time`` (T+1,) [s], ``positions``
+    (T+1, N, 2) [m], ``velocities`` (T+1, N, 2) [m/s], and one (T+1,) array per metric.
+    """
+
+    outcome: str
+    success: bool
+    capture_time: float
+    """t_c [s]; NaN if not captured."""
+    encirclement_time: float
+    """t_e [s]: first time d_e <= 0; NaN if never."""
+    min_obstacle_distance: float
+    """min over the episode of D_o [m]."""
+    min_pursuer_distance: float
+    """min over the episode of D_p [m]."""
+    collisions: int
+    """Pursuer contacts with obstacles, pursuers or the evader over the episode."""
+    steps: int
+    wall_time: float
+    """Seconds of wall-clock time the episode took."""
+    trajectory: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+
+
+_METRICS = (
+    "capture_distance",
+    "encirclement_distance",
+    "min_obstacle_distance",
+    "min_pursuer_distance",
+)
+
+
+def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Episode:
+    """Run one episode of ``env`` (a pursuit_env ParallelEnv) from ``seed``.
+
+    ``policies`` maps every agent the env exposes to a Policy; each is reset with a
+    seed derived from ``seed`` and acts on its own ``env.view(agent)``. Success means
+    captured, within the space limit and max_time, with no pursuer contact.
+    """
+    missing = sorted(set(env.possible_agents) - set(policies))
+    extra = sorted(set(policies) - set(env.possible_agents))
+    if missing or extra:
+        raise ValueError(
+            f"policies must cover the agents exactly: missing {missing}, extra {extra}"
+        )
+    t0 = time.perf_counter()
+    _, infos = env.reset(seed=seed)
+    for k, a in enumerate(env.possible_agents):
+        policies[a].reset(seed=None if seed is None else seed * 1009 + k)
+    first = env.agents[0]
+    info = infos[first]
+    times, pos, vel = [0.0], [env.view(first).positions.copy()], [env.view(first).velocities.copy()]
+    series = {m: [info[m]] for m in _METRICS}
+    steps = 0
+    while env.agents:
+        actions = {a: policies[a].act(env.view(a)) for a in env.agents}
+        _, _, _, _, infos = env.step(actions)
+        info = infos[first]
+        steps += 1
+        v = env.view(first)
+        times.append(info["time"])
+        pos.append(v.positions.copy())
+        vel.append(v.velocities.copy())
+        for m in _METRICS:
+            series[m].append(info[m])
+    c = info["collisions"]
+    pursuer_contacts = c["pursuer_obstacle"] + c["pursuer_pursuer"] + c["pursuer_evader"]
+    outcome = info["outcome"]
+    t_e = info["encirclement_time"]
+    traj = {"time": np.array(times), "positions": np.array(pos), "velocities": np.array(vel)}
+    traj.update({m: np.array(s) for m, s in series.items()})
+    return Episode(
+        outcome=outcome,
+        success=outcome == "captured" and pursuer_contacts == 0,
+        capture_time=info["time"] if outcome == "captured" else math.nan,
+        encirclement_time=math.nan if t_e is None else float(t_e),
+        min_obstacle_distance=float(np.min(traj["min_obstacle_distance"])),
+        min_pursuer_distance=float(np.min(traj["min_pursuer_distance"])),
+        collisions=int(pursuer_contacts),
+        steps=steps,
+        wall_time=time.perf_counter() - t0,
+        trajectory=traj,
+    )

@@ -1,0 +1,1 @@
+"""Learned baselines (MADDPG, a stable-baselines3 one): not built yet."""
