@@ -1,0 +1,112 @@
+import numpy as np
+import pytest
+
+import pursuit_env
+from agents import make_policy
+from eval import rollout
+
+
+def _policies(env, pursuer="direct", evader="random"):
+    return {
+        a: make_policy(evader if a.startswith("evader") else pursuer) for a in env.possible_agents
+    }
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_direct_pursuit_captures_random_evader_in_open(seed):
+    env = pursuit_env.parallel_env(scenario="open")
+    ep = rollout(env, _policies(env), seed=seed)
+    assert ep.outcome == "captured"
+    assert ep.capture_time == pytest.approx(ep.steps * 0.24)
+    assert ep.trajectory["positions"].shape == (ep.steps + 1, 5, 2)
+    assert ep.trajectory["capture_distance"][-1] <= 1.0 < ep.trajectory["capture_distance"][0]
+
+
+def test_escape_terminates():
+    env = pursuit_env.parallel_env(scenario="open", n_pursuers=1, space_limit=(0, 0, 5, 5))
+    env.reset(seed=0, options={"positions": [[0.5, 0.5], [4.5, 4.5]]})
+    for _ in range(100):
+        if not env.agents:
+            break
+        _, rew, term, trunc, infos = env.step(
+            {"pursuer_0": np.zeros(2), "evader_0": np.array([1.0, 0.0])}
+        )
+    assert env.outcome == "escaped"
+    assert term == {"pursuer_0": True, "evader_0": True}
+    assert trunc == {"pursuer_0": False, "evader_0": False}
+    assert infos["evader_0"]["outcome"] == "escaped"
+    assert rew["pursuer_0"] < -5 and rew["evader_0"] > 5  # escape penalty / bonus
+
+
+def test_timeout_truncates():
+    env = pursuit_env.parallel_env(scenario="open", max_time=2.4)
+    env.reset(seed=1)
+    steps = 0
+    while env.agents:
+        _, _, term, trunc, infos = env.step({a: np.zeros(2) for a in env.agents})
+        steps += 1
+    assert steps == 10
+    assert all(trunc.values()) and not any(term.values())
+    assert infos["pursuer_0"]["outcome"] == "timeout"
+    assert infos["pursuer_0"]["time"] == pytest.approx(2.4)
+
+
+def test_capture_terminates_with_bonus():
+    env = pursuit_env.parallel_env(scenario="open", n_pursuers=1)
+    env.reset(seed=0, options={"positions": [[0.0, 0.0], [1.65, 0.0]]})
+    _, rew, term, _, infos = env.step({"pursuer_0": np.array([1.0, 0]), "evader_0": np.zeros(2)})
+    assert infos["pursuer_0"]["capture_distance"] <= 1.0
+    assert all(term.values()) and env.agents == []
+    assert rew["pursuer_0"] == pytest.approx(10 + 0.072)
+    assert rew["evader_0"] == pytest.approx(-(10 + 0.072))
+
+
+def test_progress_and_collision_rewards():
+    env = pursuit_env.parallel_env(scenario="open", n_pursuers=2, space_limit=None)
+    _, infos = env.reset(seed=0, options={"positions": [[0.0, 0.0], [0.7, 0.0], [10.0, 0.0]]})
+    d0 = infos["pursuer_0"]["capture_distance"]
+    _, rew, _, _, infos = env.step(
+        {"pursuer_0": np.array([1.0, 0]), "pursuer_1": np.array([-1.0, 0]), "evader_0": np.zeros(2)}
+    )
+    # pursuer_1 was pushed away from the evader (d_c grew) and the two collided
+    grown = infos["pursuer_0"]["capture_distance"] - d0
+    assert 0 < grown < 0.072
+    assert infos["pursuer_0"]["collisions"]["pursuer_pursuer"] == 1
+    assert rew["evader_0"] == pytest.approx(grown)
+    assert rew["pursuer_0"] == pytest.approx(-grown - 1.0)
+    assert rew["pursuer_1"] == pytest.approx(-grown - 1.0)
+    d1 = infos["pursuer_0"]["capture_distance"]
+    _, rew, _, _, infos = env.step({a: np.array([0.0, 1.0]) for a in env.agents})
+    progress = d1 - infos["pursuer_0"]["capture_distance"]
+    assert infos["pursuer_0"]["collisions"]["pursuer_pursuer"] == 1  # still the same contact
+    assert rew["pursuer_0"] == pytest.approx(progress, abs=1e-12)  # no new penalty
+
+
+def test_scripted_evader_leaves_only_pursuers():
+    env = pursuit_env.parallel_env(scenario="dense", evader_policy="random")
+    obs, _ = env.reset(seed=0)
+    assert set(obs) == {f"pursuer_{i}" for i in range(4)}
+    first = env.observation_space("pursuer_0")
+    assert all(env.observation_space(a) == first for a in env.possible_agents)
+    p0 = env.view("evader_0").evader_position.copy()
+    env.step({a: np.zeros(2) for a in env.agents})
+    assert not np.array_equal(p0, env.view("evader_0").evader_position)
+
+
+def test_scripted_evader_is_seeded_by_reset():
+    def run():
+        env = pursuit_env.parallel_env(scenario="open", evader_policy="random")
+        env.reset(seed=9)
+        for _ in range(30):
+            env.step({a: np.zeros(2) for a in env.agents})
+        return env.view("evader_0").evader_position.copy()
+
+    assert np.array_equal(run(), run())
+
+
+def test_registry_lists_policies():
+    assert {"random", "direct"} <= set(pursuit_env.policy_names())
+    pursuit_env.register_policy("still", lambda: make_policy("direct"))
+    assert "still" in pursuit_env.policy_names()
+    with pytest.raises(ValueError, match="unknown policy 'nope'; registered policies"):
+        pursuit_env.make_registered_policy("nope")

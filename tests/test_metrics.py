@@ -1,0 +1,117 @@
+import math
+
+import numpy as np
+import pytest
+
+import pursuit_env
+from pursuit_env import geometry
+from pursuit_env.metrics import capture_distance, min_pursuer_distance
+from tests.conftest import box, scene
+
+SQUARE = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0]])
+WIDE = np.array([[0.0, 0.0], [6.0, 0.0], [6.0, 2.0], [0.0, 2.0]])  # non-square: axis bugs
+
+
+@pytest.mark.parametrize(
+    ("pursuers", "evader", "expected"),
+    [
+        (SQUARE, (2, 2), -2.0),
+        (SQUARE, (1, 2), -1.0),
+        (SQUARE, (3.5, 1), -0.5),
+        (SQUARE, (4, 2), 0.0),
+        (SQUARE, (6, 2), 2.0),
+        (SQUARE, (5, 5), math.sqrt(2)),
+        (WIDE, (3, 1), -1.0),
+        (WIDE, (3, 0.5), -0.5),
+        (WIDE, (5.8, 1.0), -0.2),
+        (WIDE, (7, 1), 1.0),
+        (WIDE, (3, -3), 3.0),
+        (np.array([[0.0, 0], [4, 0], [0, 4]]), (1, 1), -1.0),
+        (np.array([[0.0, 0], [2, 0], [4, 0]]), (2, 1), 1.0),  # collinear: no interior
+        (np.array([[0.0, 0], [2, 0], [4, 0]]), (6, 0), 2.0),
+        (np.array([[1.0, 1]]), (4, 5), 5.0),
+    ],
+)
+def test_encirclement_distance_by_hand(pursuers, evader, expected):
+    assert geometry.signed_distance_to_hull(evader, pursuers) == pytest.approx(expected)
+
+
+def test_encirclement_distance_ignores_interior_pursuers():
+    pts = np.vstack([SQUARE, [[2.0, 2.5], [1.0, 1.0]]])
+    assert geometry.signed_distance_to_hull((2, 2), pts) == pytest.approx(-2.0)
+
+
+def test_capture_distance_is_between_bodies():
+    pos = np.array([[3.0, 0.0], [0.0, 5.0], [0.0, 0.0]])
+    assert capture_distance(pos, np.array([0.3, 0.3, 0.3])) == pytest.approx(2.4)
+    assert capture_distance(pos, np.array([0.3, 0.5, 0.2])) == pytest.approx(2.5)
+    touching = np.array([[0.5, 0.0], [0.0, 0.0]])
+    assert capture_distance(touching, np.array([0.3, 0.3])) == 0.0
+
+
+def test_min_pursuer_distance_small_and_large():
+    pts = np.array([[0.0, 0], [3, 4], [10, 0]])
+    assert min_pursuer_distance(pts) == pytest.approx(5.0)
+    assert min_pursuer_distance(pts[:1]) == math.inf
+    rng = np.random.default_rng(0)
+    many = rng.uniform(0, 50, (40, 2))
+    brute = min(math.dist(many[i], many[j]) for i in range(40) for j in range(i + 1, 40))
+    assert min_pursuer_distance(many) == pytest.approx(brute)
+
+
+def test_env_reports_hand_computed_metrics():
+    sc = scene(obstacles=[box(10, -1, 12, 1)])
+    env = pursuit_env.parallel_env(scenario=sc, n_pursuers=4, capture_radius=0.5)
+    pos = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [1.0, 2.0]])
+    _, infos = env.reset(seed=0, options={"positions": pos})
+    info = infos["pursuer_0"]
+    assert info["encirclement_distance"] == pytest.approx(-1.0)
+    assert info["encircled"] is True
+    # nearest pursuer (0,0) or (0,4) at sqrt(5) from the evader, minus r_i + r_e
+    assert info["capture_distance"] == pytest.approx(math.sqrt(5) - 0.6)
+    assert info["min_pursuer_distance"] == pytest.approx(4.0)
+    assert info["min_obstacle_distance"] == pytest.approx(6.0)  # (4,0) to x = 10
+    assert info["outcome"] == "running" and info["time"] == 0.0
+    assert info["encirclement_time"] == 0.0
+
+
+def test_point_polygon_distance_and_edge_set_agree(rng):
+    polys = [geometry.as_ccw(box(0, 0, 2, 1)), geometry.as_ccw([[5, 5], [7, 5], [6, 7]])]
+    assert geometry.point_polygon_distance((3, 0.5), polys[0])[0] == pytest.approx(1.0)
+    assert geometry.point_polygon_distance((1, 0.5), polys[0])[0] == 0.0
+    d, q = geometry.point_polygon_distance((-1, -1), polys[0])
+    assert d == pytest.approx(math.sqrt(2)) and q == pytest.approx((0, 0))
+    es = geometry.EdgeSet(polys)
+    pts = rng.uniform(-2, 9, (300, 2))
+    dist, near = es.distances(pts)
+    for a, p in enumerate(pts):
+        for k, poly in enumerate(polys):
+            dd, qq = geometry.point_polygon_distance(p, poly)
+            assert dist[a, k] == pytest.approx(dd, abs=1e-12)
+            assert near[a, k] == pytest.approx(qq, abs=1e-12)
+
+
+def test_convex_hull_degenerate_inputs():
+    assert geometry.convex_hull([[1, 1], [1, 1]]).shape == (1, 2)
+    assert geometry.convex_hull([[0, 0], [1, 1], [2, 2], [3, 3]]).tolist() == [[0, 0], [3, 3]]
+    hull = geometry.convex_hull(np.vstack([SQUARE, [[2, 2], [2, 0]]]))
+    assert len(hull) == 4 and geometry.signed_area(hull) == pytest.approx(16.0)
+
+
+@pytest.mark.parametrize(
+    ("poly", "convex"),
+    [
+        (box(0, 0, 1, 1), True),
+        ([[0, 0], [1, 0], [0.5, 1]], True),
+        ([[0, 0], [2, 0], [2, 2], [1, 0.5], [0, 2]], False),  # a notch
+        ([[0, 0], [1, 0], [2, 0]], False),  # collinear, no area
+        ([[0, 0], [2, 2], [2, 0], [0, 2]], False),  # bow tie
+    ],
+)
+def test_is_convex(poly, convex):
+    assert geometry.is_convex(poly) is convex
+
+
+def test_polygon_centroid():
+    area, cx, cy = geometry.polygon_centroid(WIDE)
+    assert (area, cx, cy) == pytest.approx((12.0, 3.0, 1.0))
