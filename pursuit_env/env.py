@@ -98,10 +98,13 @@ class PursuitEvasionEnv(ParallelEnv):
         self._static_ids = tuple(k for k, o in enumerate(sc.obstacles) for _ in range(len(o.parts)))
         self._static_edges = EdgeSet(self._static_parts)
         self._moving_edges = EdgeSet([mo.vertices for mo in sc.moving_obstacles])
+        n_parts = self._static_edges.n_polygons + self._moving_edges.n_polygons
+        self._no_parts = (np.zeros((n + 1, 0)), np.zeros((n + 1, 0, 2))) if n_parts == 0 else None
         box = sc.spawn_box
         self._centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
         self._orders = np.array([dyn.ORDER[d] for d in p.dynamics])
         self._all_single = bool((self._orders == 1).all())
+        self._speed_col = p.speed[:, None]
         self._np_random, self._seed_value = seeding.np_random(None)
         self._world: World | None = None
         self._renderer: Any = None
@@ -274,24 +277,7 @@ class PursuitEvasionEnv(ParallelEnv):
         except (TypeError, ValueError):
             u = None
         if u is None or u.shape != (len(live), 2) or not np.isfinite(u).all():
-            for a in live:
-                try:
-                    v = np.asarray(actions[a], dtype=np.float64)
-                except (TypeError, ValueError):
-                    raise ValueError(
-                        f"action of {a} must be 2 numbers, got {actions[a]!r}"
-                    ) from None
-                if v.shape != (2,):
-                    raise ValueError(
-                        f"action of {a} must have shape (2,), got shape {v.shape}: {v!r}"
-                    )
-                if not np.isfinite(v).all():
-                    raise ValueError(f"action of {a} must be finite, got {v.tolist()}")
-        if self._evader_policy is None:
-            cmd = u
-        else:
-            cmd = np.zeros((self.params.n_agents, 2))
-            cmd[: len(live)] = u
+            self._diagnose(actions)
         if self._evader_policy is not None:
             a = np.asarray(self._evader_policy.act(self.view("evader_0")), dtype=np.float64)
             if a.shape != (2,) or not np.isfinite(a).all():
@@ -299,11 +285,24 @@ class PursuitEvasionEnv(ParallelEnv):
                     f"evader_policy {self._evader_policy!r} returned {a!r}; "
                     "expected 2 finite numbers"
                 )
-            cmd[-1] = a
-        n2 = (cmd * cmd).sum(axis=1)
-        if (n2 > 1.0).any():
-            cmd = cmd / np.maximum(np.sqrt(n2), 1.0)[:, None]
-        return cmd
+            u = np.vstack([u, a])
+        n2 = np.einsum("ij,ij->i", u, u)
+        if not (n2 <= 1.0).all():  # commands longer than 1 go onto the unit disk
+            u = u / np.maximum(np.hypot(u[:, 0], u[:, 1]), 1.0)[:, None]
+        return u
+
+    def _diagnose(self, actions: dict[str, Any]) -> None:
+        """Raise a ValueError naming the first agent whose action is malformed."""
+        for a in self.agents:
+            try:
+                v = np.asarray(actions[a], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f"action of {a} must be 2 numbers, got {actions[a]!r}") from None
+            if v.shape != (2,):
+                raise ValueError(f"action of {a} must have shape (2,), got shape {v.shape}: {v!r}")
+            if not np.isfinite(v).all():
+                raise ValueError(f"action of {a} must be finite, got {v.tolist()}")
+        raise ValueError(f"actions could not be read as numbers: {actions!r}")  # pragma: no cover
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         """Advance one replanning step dt; see the module docstring for the returns."""
@@ -316,7 +315,7 @@ class PursuitEvasionEnv(ParallelEnv):
         h = dt / k
         old = self._pos
         if self._all_single:
-            w.set_velocities(u * p.speed[:, None])
+            w.set_velocities(u * self._speed_col)
             for _ in range(k):
                 w.substep(h)
             pos = w.positions()
@@ -392,23 +391,27 @@ class PursuitEvasionEnv(ParallelEnv):
         return obs, rewards, terms, truncs, infos
 
     # ------------------------------------------------------------------ derived
-    def _obstacle_distances(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        pts = self._pos[rows]
-        d, q = self._static_edges.distances(pts)
+    def _obstacle_distances(self) -> tuple[np.ndarray, np.ndarray]:
+        """Distances ``(N, P)`` [m] and nearest points ``(N, P, 2)`` to every part."""
+        if self._no_parts is not None:
+            return self._no_parts
+        d, q = self._static_edges.distances(self._pos)
         if self._moving_edges.n_polygons:
             assert self._world is not None
-            md, mq = self._moving_edges.shifted(self._world.mover_offsets()).distances(pts)
+            offsets = self._world.mover_offsets()
+            md, mq = self._moving_edges.shifted(offsets).distances(self._pos)
             d = np.concatenate([d, md], axis=1)
             q = np.concatenate([q, mq], axis=1)
         return d, q
 
     def _update_geometry(self) -> None:
-        self._odist, self._onear = self._obstacle_distances(np.arange(self.params.n_agents))
+        self._odist, self._onear = self._obstacle_distances()
         self._metrics = step_metrics(self._pos, self.params.radius, self._odist[:-1])
 
     def _observations(self) -> dict[str, np.ndarray]:
         cfg = self.params.config
         rows = self._agent_rows
+        everyone = self._evader_policy is None
         obs = encode_rows(
             rows,
             self._pos,
@@ -416,8 +419,8 @@ class PursuitEvasionEnv(ParallelEnv):
             self._acc,
             self._order,
             self._centre,
-            self._odist[rows],
-            self._onear[rows],
+            self._odist if everyone else self._odist[rows],
+            self._onear if everyone else self._onear[rows],
             cfg.sensing_range,
             cfg.n_obstacle_obs,
         )
@@ -426,7 +429,7 @@ class PursuitEvasionEnv(ParallelEnv):
     def _infos(self) -> dict[str, dict]:
         assert self._world is not None
         info = dict(self._metrics)
-        info["collisions"] = dict(self._world.contacts)
+        info["collisions"] = dict(self._world.contacts)  # one copy, shared this step
         info["time"] = self._time
         info["outcome"] = self._outcome
         info["encirclement_time"] = self._first_encircled

@@ -189,7 +189,7 @@ def encode_rows(
         seen = (obstacle_dist.reshape(-1)[flat] <= sensing_range).reshape(a, take, 1)
         ob = np.empty((a, take, 3))
         ob[:, :, 0:2] = obstacle_near.reshape(-1, 2)[flat].reshape(a, take, 2) - p[:, None, :]
-        ob *= seen
+        ob[:, :, 0:2] *= seen
         ob[:, :, 2:3] = seen
         out[:, 6 + 4 * n : 6 + 4 * n + 3 * take] = ob.reshape(a, 3 * take)
     return out
