@@ -15,6 +15,7 @@ from agents.base import Policy, velocity_action
 __all__ = ["POLICIES", "Policy", "make_policy", "velocity_action"]
 
 POLICIES: dict[str, str] = {
+    "becbvc": "agents.becbvc:BECBVC",
     "direct": "agents.direct:DirectPursuer",
     "random": "agents.evaders:RandomEvader",
 }

@@ -1,0 +1,279 @@
+"""B-ECBVC pursuers: the paper's method (Sections III, IV), one Policy per robot.
+
+Each step, pursuer i, from its own view and memory:
+
+1. E (eqs. 7, 8, 10): the evader-centred box with half-sizes
+   Δx = max_j |x_j − x_e|, Δy = max_j |y_j − y_e|; once the evader is encircled
+   (d_e <= 0, Definition 1) E shrinks (eqs. 14, 15): D = min(D_X, D_Y), the
+   x- (y-) displacement over the last step of the pursuer farthest along x (y),
+   γ = Δx / (Δx + Δy), Δx ← Δx − Dγ, Δy ← Δy − D(1 − γ).
+
+   ``shrink="paper"`` applies the recursion as written. DESIGN.md records why it
+   stalls (D is at most v_p dt |cos| a step, so E ends up larger than the team and
+   pulls it outward; against MCP everyone settles, D → 0, E freezes), so the default
+   ``shrink="min"`` takes Δ ← min(eq. 10, Δ − Dγ): E never lags the team. Both keep
+   Δ >= ``delta_floor`` (default half the capture reach (r_c + r_i + r_e) / 2, below
+   the capture distance: a floor above it stops every capture, none lets the box
+   collapse to a line).
+2. The B-ECBVC (eq. 17): E grown by β_i = r_i, the evader's bisector (unbuffered),
+   every pursuer's bisector moved toward p_i by r_i, and a separating half-plane to
+   every obstacle that can reach the cell (eq. 16 as corrected, closed form; OSQP with
+   ``separator="qp"``), moved onto the obstacle and back by r_i. Moving obstacles are
+   replaced by the region they sweep over the step.
+3. The target: the cell's centroid (eq. 13, uniform density), or its centroid under
+   the navigation density φ = exp(−g/λ) (g: obstacle-aware shortest-path distance to
+   the evader) when the straight line to the evader is blocked (``density="auto"``).
+   An empty cell (E shrunk past the robot, or a separator cut it away): the point of
+   the safety cell (all separators and buffers, no E) nearest the evader.
+4. The step (eq. 13): v_p,max toward the target, shortened to land on it when it is
+   nearer than v_p,max dt (no chattering). Target and robot lie in the convex cell,
+   so the whole step does: this is the collision-free guarantee.
+
+``policy.trace`` keeps, per step, the cell polygon, the target, E's bounds and the
+phase ("encircling" or "capturing") for plotting.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from agents.base import velocity_action
+from agents.cells import clip_planes, clip_robots, inside, obstacle_halfplanes, segment_blocked
+from agents.navigation import geodesic_field, weighted_centroid
+from pursuit_env import AgentView
+from pursuit_env.geometry import (
+    box_polygon,
+    nearest_point_in_convex,
+    polygon_centroid,
+    separating_halfplane_qp,
+    signed_distance_to_hull,
+)
+
+SAFETY_BOX = 1e3
+"""Half-size [m] of the box that stands in for 'unbounded' in the safety cell."""
+
+
+class BECBVC:
+    """One B-ECBVC pursuer (see the module docstring for the law).
+
+    Args:
+        shrink: ``"min"`` (default: Δ ← min(eq. 10, Δ − Dγ)) or ``"paper"`` (eq. 15
+            as printed).
+        delta_floor: smallest half-size of E [m]; default (r_c + r_i + r_e) / 2.
+        density: ``"auto"`` (navigation density when the line to the evader is
+            blocked), ``"always"`` or ``"never"`` (uniform, eq. 11 with φ = C).
+        density_scale: λ [m] in φ = exp(−g / λ); 1 m is the paper's exp(−g).
+        grid: grid spacing of the navigation function [m].
+        separator: ``"closed"`` (exact closed form) or ``"qp"`` (OSQP, eq. 16).
+        margin: extra clearance added to every buffer [m], against round-off.
+        record_trace: keep the per-step trace.
+    """
+
+    def __init__(
+        self,
+        shrink: str = "min",
+        delta_floor: float | None = None,
+        density: str = "auto",
+        density_scale: float = 1.0,
+        grid: float = 0.4,
+        separator: str = "closed",
+        margin: float = 1e-3,
+        record_trace: bool = True,
+    ) -> None:
+        """See the class docstring."""
+        if shrink not in ("min", "paper"):
+            raise ValueError(f"shrink must be 'min' or 'paper', got {shrink!r}")
+        if density not in ("auto", "always", "never"):
+            raise ValueError(f"density must be 'auto', 'always' or 'never', got {density!r}")
+        if separator not in ("closed", "qp"):
+            raise ValueError(f"separator must be 'closed' or 'qp', got {separator!r}")
+        for name, v in (("density_scale", density_scale), ("grid", grid)):
+            if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
+                raise ValueError(f"{name} must be a positive length in m, got {v!r}")
+        if delta_floor is not None and not (delta_floor >= 0 and math.isfinite(delta_floor)):
+            raise ValueError(f"delta_floor must be >= 0 m, got {delta_floor!r}")
+        if not (margin >= 0 and math.isfinite(margin)):
+            raise ValueError(f"margin must be >= 0 m, got {margin!r}")
+        self.shrink = shrink
+        self.delta_floor = delta_floor
+        self.density = density
+        self.density_scale = float(density_scale)
+        self.grid = float(grid)
+        self.separator = separator
+        self.margin = float(margin)
+        self.record_trace = record_trace
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget E's recursion and the trace."""
+        self._delta: tuple[float, float] | None = None
+        self._capturing = False
+        self.trace: list[dict[str, Any]] = []
+
+    # ------------------------------------------------------------------ E
+    def _box(self, view: AgentView, encircled: bool) -> tuple[float, float]:
+        """Half-sizes (Δx, Δy) of E this step [m] (eqs. 10, 14, 15)."""
+        n = view.n_pursuers
+        pp = view.positions[:n]
+        pe = view.evader_position
+        ax = np.abs(pp[:, 0] - pe[0])
+        ay = np.abs(pp[:, 1] - pe[1])
+        dx10, dy10 = float(ax.max()), float(ay.max())
+        floor = self.delta_floor
+        if floor is None:
+            floor = 0.5 * (view.capture_radius + view.radius + float(view.radii[-1]))
+        if not encircled or self._delta is None or not self._capturing:
+            dx, dy = dx10, dy10
+        else:
+            px, py = self._delta
+            vel = view.velocities[:n]
+            d_x = abs(float(vel[int(ax.argmax()), 0])) * view.dt  # D_X: farthest along x
+            d_y = abs(float(vel[int(ay.argmax()), 1])) * view.dt  # D_Y: farthest along y
+            d = min(d_x, d_y)  # eq. (14)
+            gamma = px / (px + py) if px + py > 0 else 0.5
+            dx, dy = px - d * gamma, py - d * (1.0 - gamma)  # eq. (15)
+            if self.shrink == "min":
+                dx, dy = min(dx, dx10), min(dy, dy10)
+        dx, dy = max(dx, floor), max(dy, floor)
+        self._capturing = encircled
+        self._delta = (dx, dy)
+        return dx, dy
+
+    # ------------------------------------------------------------------ cell
+    def _obstacle_planes(self, view: AgentView, reach: float) -> list[tuple[float, float, float]]:
+        p = view.position
+        r = view.radius
+        planes = obstacle_halfplanes(
+            p,
+            r,
+            view.obstacles,
+            reach,
+            view.moving_obstacles,
+            view.moving_velocities,
+            view.dt,
+            self.margin,
+        )
+        if self.separator == "qp":  # same half-planes, solved by OSQP (eq. 16)
+            qp = []
+            for nx, ny, c in planes:
+                part = self._part_for(view, (nx, ny, c), r)
+                if part is None:
+                    qp.append((nx, ny, c))
+                    continue
+                a, b, cc = separating_halfplane_qp(p, part)
+                qp.append((a, b, cc - r - self.margin))
+            planes = qp
+        return planes
+
+    @staticmethod
+    def _part_for(view: AgentView, plane: tuple[float, float, float], r: float) -> Any:
+        nx, ny, c = plane
+        for part in view.obstacles:
+            if abs(min(nx * v[0] + ny * v[1] for v in part) - r - c) < 1e-2:
+                return part
+        return None
+
+    def cell(self, view: AgentView, delta: tuple[float, float]) -> list[tuple[float, float]]:
+        """The B-ECBVC (eq. 17) of this robot for E's half-sizes ``delta`` [m]."""
+        i = view.index
+        n = view.n_pursuers
+        pe = view.evader_position
+        r = view.radius
+        box = box_polygon(
+            pe[0] - delta[0] - r, pe[1] - delta[1] - r, pe[0] + delta[0] + r, pe[1] + delta[1] + r
+        )
+        poly = clip_robots(
+            box,
+            i,
+            view.positions,
+            view.radii,
+            [j for j in range(n + 1) if j != i],
+            margin=self.margin,
+            unbuffered=(n,),
+        )
+        if not poly:
+            return []
+        reach = max(math.hypot(x - view.position[0], y - view.position[1]) for x, y in poly)
+        return clip_planes(poly, self._obstacle_planes(view, reach))
+
+    def safety_cell(self, view: AgentView) -> list[tuple[float, float]]:
+        """Separators and buffers without E (for when the B-ECBVC is empty)."""
+        i = view.index
+        n = view.n_pursuers
+        px, py = view.position
+        big = box_polygon(px - SAFETY_BOX, py - SAFETY_BOX, px + SAFETY_BOX, py + SAFETY_BOX)
+        poly = clip_robots(
+            big,
+            i,
+            view.positions,
+            view.radii,
+            [j for j in range(n + 1) if j != i],
+            margin=self.margin,
+            unbuffered=(n,),
+        )
+        if not poly:
+            return []
+        reach = max(math.hypot(x - px, y - py) for x, y in poly)
+        return clip_planes(poly, self._obstacle_planes(view, reach))
+
+    # ------------------------------------------------------------------ target
+    def _target(self, view: AgentView, poly: list[tuple[float, float]]) -> tuple[float, float]:
+        p = view.position
+        pe = view.evader_position
+        use = self.density == "always" or (
+            self.density == "auto"
+            and view.obstacles
+            and segment_blocked(p, pe, view.obstacles, view.radius)
+        )
+        if use and view.obstacles:
+            arr = np.asarray(poly)
+            lo = np.minimum(arr.min(axis=0), view.positions.min(axis=0)) - 2.0
+            hi = np.maximum(arr.max(axis=0), view.positions.max(axis=0)) + 2.0
+            field = geodesic_field(view.obstacles, view.radius, pe, lo, hi, self.grid)
+            c = weighted_centroid(poly, field, self.density_scale)
+            if c is not None:
+                return c
+        _, cx, cy = polygon_centroid(poly)
+        return cx, cy
+
+    def act(self, view: AgentView) -> np.ndarray:
+        """The pursuer's action this step (see the module docstring)."""
+        n = view.n_pursuers
+        d_e = signed_distance_to_hull(view.evader_position, view.positions[:n])
+        encircled = d_e <= 0.0
+        delta = self._box(view, encircled)
+        poly = self.cell(view, delta)
+        empty = not poly
+        p = view.position
+        if not empty:
+            target = self._target(view, poly)
+        else:
+            safe = self.safety_cell(view)
+            target = nearest_point_in_convex(view.evader_position, safe) if safe else (p[0], p[1])
+        dx, dy = target[0] - p[0], target[1] - p[1]
+        dist = math.hypot(dx, dy)
+        vmax = view.speed_limit
+        step = min(vmax * view.dt, dist)  # eq. (13), landing on the target when near
+        v = np.array([dx, dy]) * (step / (dist * view.dt)) if dist > 1e-12 else np.zeros(2)
+        if self.record_trace:
+            pe = view.evader_position
+            self.trace.append(
+                {
+                    "time": view.time,
+                    "cell": np.asarray(poly, dtype=float).reshape(-1, 2),
+                    "target": (float(target[0]), float(target[1])),
+                    "box": (
+                        float(pe[0] - delta[0]),
+                        float(pe[1] - delta[1]),
+                        float(pe[0] + delta[0]),
+                        float(pe[1] + delta[1]),
+                    ),
+                    "phase": "capturing" if encircled else "encircling",
+                    "empty": empty,
+                    "in_cell": bool(poly) and inside(poly, float(p[0]), float(p[1]), 1e-6),
+                }
+            )
+        return velocity_action(view, v)
