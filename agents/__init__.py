@@ -17,6 +17,9 @@ __all__ = ["POLICIES", "Policy", "make_policy", "velocity_action"]
 POLICIES: dict[str, str] = {
     "becbvc": "agents.becbvc:BECBVC",
     "direct": "agents.direct:DirectPursuer",
+    "gp": "agents.evaders:GreedyEvader",
+    "mcp": "agents.evaders:CentroidEvader",
+    "pfp": "agents.evaders:PotentialFieldEvader",
     "random": "agents.evaders:RandomEvader",
 }
 """Policy names and the class each builds (``module:attr``)."""

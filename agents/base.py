@@ -6,6 +6,7 @@ own AgentView and its own memory only.
 
 from __future__ import annotations
 
+import math
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -32,12 +33,17 @@ def velocity_action(view: AgentView, v_des: np.ndarray, tau: float | None = None
     toward that value in ``tau``. ``tau`` defaults to the step dt [s]. The result is
     scaled onto the unit disk.
     """
-    v_des = np.asarray(v_des, dtype=float)
     i = view.index
-    tau = view.dt if tau is None else tau
     if view.dynamics == "single":
-        u = v_des / view.speed_limits[i]
-    elif view.dynamics == "double":
+        vm = float(view.speed_limits[i])
+        ux, uy = float(v_des[0]) / vm, float(v_des[1]) / vm
+        n = math.hypot(ux, uy)
+        if n > 1.0:
+            ux, uy = ux / n, uy / n
+        return np.array([ux, uy], dtype=np.float32)
+    v_des = np.asarray(v_des, dtype=float)
+    tau = view.dt if tau is None else tau
+    if view.dynamics == "double":
         u = (v_des - view.velocity) / tau / view.accel_limits[i]
     else:
         a_des = (v_des - view.velocity) / tau

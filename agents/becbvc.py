@@ -20,9 +20,11 @@ Each step, pursuer i, from its own view and memory:
    every obstacle that can reach the cell (eq. 16 as corrected, closed form; OSQP with
    ``separator="qp"``), moved onto the obstacle and back by r_i. Moving obstacles are
    replaced by the region they sweep over the step.
-3. The target: the cell's centroid (eq. 13, uniform density), or its centroid under
-   the navigation density φ = exp(−g/λ) (g: obstacle-aware shortest-path distance to
-   the evader) when the straight line to the evader is blocked (``density="auto"``).
+3. The target: the cell's centroid under the navigation density φ = exp(−g/λ),
+   g the obstacle-aware shortest-path distance to the evader (Section IV): the
+   straight-line distance while the robot sees the evader (exact there, and cheap),
+   Dijkstra on a grid once an obstacle blocks the line. ``density="uniform"`` is
+   Section III's φ = C (eq. 11), whose centroid law is eq. (13).
    An empty cell (E shrunk past the robot, or a separator cut it away): the point of
    the safety cell (all separators and buffers, no E) nearest the evader.
 4. The step (eq. 13): v_p,max toward the target, shortened to land on it when it is
@@ -42,7 +44,7 @@ import numpy as np
 
 from agents.base import velocity_action
 from agents.cells import clip_planes, clip_robots, inside, obstacle_halfplanes, segment_blocked
-from agents.navigation import geodesic_field, weighted_centroid
+from agents.navigation import euclidean_centroid, geodesic_field, weighted_centroid
 from pursuit_env import AgentView
 from pursuit_env.geometry import (
     box_polygon,
@@ -52,6 +54,8 @@ from pursuit_env.geometry import (
     signed_distance_to_hull,
 )
 
+DENSITIES = ("navigation", "grid", "uniform")
+"""Densities of the centroid: see ``BECBVC``'s ``density`` argument."""
 SAFETY_BOX = 1e3
 """Half-size [m] of the box that stands in for 'unbounded' in the safety cell."""
 
@@ -63,8 +67,9 @@ class BECBVC:
         shrink: ``"min"`` (default: Δ ← min(eq. 10, Δ − Dγ)) or ``"paper"`` (eq. 15
             as printed).
         delta_floor: smallest half-size of E [m]; default (r_c + r_i + r_e) / 2.
-        density: ``"auto"`` (navigation density when the line to the evader is
-            blocked), ``"always"`` or ``"never"`` (uniform, eq. 11 with φ = C).
+        density: ``"navigation"`` (default: φ = exp(−g/λ), g the straight-line
+            distance to the evader when the robot sees it, else the grid geodesic),
+            ``"grid"`` (always the grid geodesic) or ``"uniform"`` (φ = C, eq. 11).
         density_scale: λ [m] in φ = exp(−g / λ); 1 m is the paper's exp(−g).
         grid: grid spacing of the navigation function [m].
         separator: ``"closed"`` (exact closed form) or ``"qp"`` (OSQP, eq. 16).
@@ -76,7 +81,7 @@ class BECBVC:
         self,
         shrink: str = "min",
         delta_floor: float | None = None,
-        density: str = "auto",
+        density: str = "navigation",
         density_scale: float = 1.0,
         grid: float = 0.4,
         separator: str = "closed",
@@ -86,8 +91,8 @@ class BECBVC:
         """See the class docstring."""
         if shrink not in ("min", "paper"):
             raise ValueError(f"shrink must be 'min' or 'paper', got {shrink!r}")
-        if density not in ("auto", "always", "never"):
-            raise ValueError(f"density must be 'auto', 'always' or 'never', got {density!r}")
+        if density not in DENSITIES:
+            raise ValueError(f"density must be one of {DENSITIES}, got {density!r}")
         if separator not in ("closed", "qp"):
             raise ValueError(f"separator must be 'closed' or 'qp', got {separator!r}")
         for name, v in (("density_scale", density_scale), ("grid", grid)):
@@ -112,16 +117,25 @@ class BECBVC:
         self._delta: tuple[float, float] | None = None
         self._capturing = False
         self.trace: list[dict[str, Any]] = []
+        self._pos_view: AgentView | None = None
+        self._pos: list[list[float]] = []
+
+    def _positions(self, view: AgentView) -> list[list[float]]:
+        """The view's positions as Python floats (numpy scalars are slow in loops)."""
+        if self._pos_view is not view:
+            self._pos = view.positions.tolist()
+            self._pos_view = view
+        return self._pos
 
     # ------------------------------------------------------------------ E
     def _box(self, view: AgentView, encircled: bool) -> tuple[float, float]:
         """Half-sizes (Δx, Δy) of E this step [m] (eqs. 10, 14, 15)."""
         n = view.n_pursuers
-        pp = view.positions[:n]
-        pe = view.evader_position
-        ax = np.abs(pp[:, 0] - pe[0])
-        ay = np.abs(pp[:, 1] - pe[1])
-        dx10, dy10 = float(ax.max()), float(ay.max())
+        pos = self._pos
+        ex, ey = pos[n]
+        ax = [abs(x - ex) for x, _ in pos[:n]]
+        ay = [abs(y - ey) for _, y in pos[:n]]
+        dx10, dy10 = max(ax), max(ay)
         floor = self.delta_floor
         if floor is None:
             floor = 0.5 * (view.capture_radius + view.radius + float(view.radii[-1]))
@@ -129,9 +143,9 @@ class BECBVC:
             dx, dy = dx10, dy10
         else:
             px, py = self._delta
-            vel = view.velocities[:n]
-            d_x = abs(float(vel[int(ax.argmax()), 0])) * view.dt  # D_X: farthest along x
-            d_y = abs(float(vel[int(ay.argmax()), 1])) * view.dt  # D_Y: farthest along y
+            vel = view.velocities
+            d_x = abs(float(vel[ax.index(dx10), 0])) * view.dt  # D_X: farthest along x
+            d_y = abs(float(vel[ay.index(dy10), 1])) * view.dt  # D_Y: farthest along y
             d = min(d_x, d_y)  # eq. (14)
             gamma = px / (px + py) if px + py > 0 else 0.5
             dx, dy = px - d * gamma, py - d * (1.0 - gamma)  # eq. (15)
@@ -180,6 +194,7 @@ class BECBVC:
         """The B-ECBVC (eq. 17) of this robot for E's half-sizes ``delta`` [m]."""
         i = view.index
         n = view.n_pursuers
+        self._positions(view)
         pe = view.evader_position
         r = view.radius
         box = box_polygon(
@@ -188,7 +203,7 @@ class BECBVC:
         poly = clip_robots(
             box,
             i,
-            view.positions,
+            self._pos,
             view.radii,
             [j for j in range(n + 1) if j != i],
             margin=self.margin,
@@ -196,19 +211,21 @@ class BECBVC:
         )
         if not poly:
             return []
-        reach = max(math.hypot(x - view.position[0], y - view.position[1]) for x, y in poly)
+        px, py = self._pos[i]
+        reach = max(math.hypot(x - px, y - py) for x, y in poly)
         return clip_planes(poly, self._obstacle_planes(view, reach))
 
     def safety_cell(self, view: AgentView) -> list[tuple[float, float]]:
         """Separators and buffers without E (for when the B-ECBVC is empty)."""
         i = view.index
         n = view.n_pursuers
+        self._positions(view)
         px, py = view.position
         big = box_polygon(px - SAFETY_BOX, py - SAFETY_BOX, px + SAFETY_BOX, py + SAFETY_BOX)
         poly = clip_robots(
             big,
             i,
-            view.positions,
+            self._pos,
             view.radii,
             [j for j in range(n + 1) if j != i],
             margin=self.margin,
@@ -221,28 +238,32 @@ class BECBVC:
 
     # ------------------------------------------------------------------ target
     def _target(self, view: AgentView, poly: list[tuple[float, float]]) -> tuple[float, float]:
-        p = view.position
-        pe = view.evader_position
-        use = self.density == "always" or (
-            self.density == "auto"
-            and view.obstacles
-            and segment_blocked(p, pe, view.obstacles, view.radius)
-        )
-        if use and view.obstacles:
-            arr = np.asarray(poly)
-            lo = np.minimum(arr.min(axis=0), view.positions.min(axis=0)) - 2.0
-            hi = np.maximum(arr.max(axis=0), view.positions.max(axis=0)) + 2.0
-            field = geodesic_field(view.obstacles, view.radius, pe, lo, hi, self.grid)
-            c = weighted_centroid(poly, field, self.density_scale)
-            if c is not None:
-                return c
-        _, cx, cy = polygon_centroid(poly)
-        return cx, cy
+        """The cell's centroid under the density in force (module docstring, item 3)."""
+        c = None
+        if self.density != "uniform":
+            p = view.position
+            pe = (float(view.evader_position[0]), float(view.evader_position[1]))
+            parts = view.obstacles
+            if self.density == "navigation" and not (
+                parts and segment_blocked(p, pe, parts, view.radius)
+            ):
+                c = euclidean_centroid(poly, pe, self.density_scale)  # the line is free
+            else:
+                arr = np.asarray(poly)
+                lo = np.minimum(arr.min(axis=0), view.positions.min(axis=0)) - 2.0
+                hi = np.maximum(arr.max(axis=0), view.positions.max(axis=0)) + 2.0
+                field = geodesic_field(parts, view.radius, pe, lo, hi, self.grid)
+                c = weighted_centroid(poly, field, self.density_scale)
+        if c is None:
+            _, cx, cy = polygon_centroid(poly)
+            c = (cx, cy)
+        return c
 
     def act(self, view: AgentView) -> np.ndarray:
         """The pursuer's action this step (see the module docstring)."""
         n = view.n_pursuers
-        d_e = signed_distance_to_hull(view.evader_position, view.positions[:n])
+        self._positions(view)
+        d_e = signed_distance_to_hull(self._pos[n], self._pos[:n])
         encircled = d_e <= 0.0
         delta = self._box(view, encircled)
         poly = self.cell(view, delta)

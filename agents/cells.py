@@ -23,24 +23,72 @@ from pursuit_env.geometry import (
     bisector_halfplane,
     clip_polygon,
     point_polygon_distance,
+    point_segment_distance,
     separating_halfplane,
     swept_polygon,
 )
 
-_BOUNDS: dict[int, tuple[np.ndarray, float, float, float]] = {}
+
+class PartIndex:
+    """Bounding circles and vertex lists of a fixed set of convex parts, for culling.
+
+    Built once per obstacle set (``index_for`` caches it on the tuple's identity):
+    ``near(x, y, reach)`` returns the parts whose bounding circle comes within
+    ``reach`` [m] of (x, y) in one numpy pass.
+    """
+
+    def __init__(self, parts: Sequence[np.ndarray]) -> None:
+        """Precompute centres, radii [m] and Python vertex lists of ``parts``."""
+        self.parts = tuple(parts)
+        self.vertices = [np.asarray(p, dtype=float).tolist() for p in self.parts]
+        if self.parts:
+            self.centres = np.array([np.asarray(p, float).mean(axis=0) for p in self.parts])
+            self.radii = np.array(
+                [
+                    float(np.sqrt(((np.asarray(p, float) - c) ** 2).sum(axis=1)).max())
+                    for p, c in zip(self.parts, self.centres, strict=True)
+                ]
+            )
+        else:
+            self.centres = np.zeros((0, 2))
+            self.radii = np.zeros(0)
+        self.circles = [
+            (float(c[0]), float(c[1]), float(r))
+            for c, r in zip(self.centres, self.radii, strict=True)
+        ]
+
+    def near(self, x: float, y: float, reach: float) -> list[int]:
+        """Indices of parts whose bounding circle is within ``reach`` [m] of (x, y)."""
+        if not self.parts:
+            return []
+        d = np.hypot(self.centres[:, 0] - x, self.centres[:, 1] - y) - self.radii
+        return np.flatnonzero(d <= reach).tolist()
+
+
+_INDEX: dict[int, PartIndex] = {}
+
+
+def index_for(parts: Sequence[np.ndarray]) -> PartIndex:
+    """The PartIndex of ``parts``, cached while the same sequence object is passed."""
+    hit = _INDEX.get(id(parts))
+    if (hit is not None and hit.parts is parts) or (
+        hit is not None
+        and len(hit.parts) == len(parts)
+        and all(a is b for a, b in zip(hit.parts, parts, strict=True))
+    ):
+        return hit
+    idx = PartIndex(parts)
+    if len(_INDEX) > 64:
+        _INDEX.clear()
+    _INDEX[id(parts)] = idx
+    return idx
 
 
 def _bounding_circle(part: np.ndarray) -> tuple[float, float, float]:
-    """Centre [m] and radius [m] of a circle holding ``part`` (cached per array)."""
-    hit = _BOUNDS.get(id(part))
-    if hit is not None and hit[0] is part:
-        return hit[1], hit[2], hit[3]
-    cx, cy = (float(v) for v in part.mean(axis=0))
-    r = float(np.sqrt(((part - (cx, cy)) ** 2).sum(axis=1)).max())
-    if len(_BOUNDS) > 4096:
-        _BOUNDS.clear()
-    _BOUNDS[id(part)] = (part, cx, cy, r)
-    return cx, cy, r
+    """Centre [m] and radius [m] of a circle holding ``part``."""
+    c = np.asarray(part, dtype=float).mean(axis=0)
+    r = float(np.sqrt(((np.asarray(part, float) - c) ** 2).sum(axis=1)).max())
+    return float(c[0]), float(c[1]), r
 
 
 def _reach(poly: list[Point], px: float, py: float) -> float:
@@ -50,8 +98,8 @@ def _reach(poly: list[Point], px: float, py: float) -> float:
 def clip_robots(
     poly: list[Point],
     i: int,
-    positions: np.ndarray,
-    radii: np.ndarray,
+    positions: np.ndarray | Sequence[Point],
+    radii: Sequence[float],
     others: Sequence[int],
     buffer: bool = True,
     margin: float = 0.0,
@@ -62,13 +110,14 @@ def clip_robots(
     Buffered (eq. 17: moved toward p_i by r_i, plus ``margin`` [m]) unless ``buffer`` is
     False or the robot is in ``unbuffered`` (the evader's bisector, eq. 17's a_ie row).
     """
-    px, py = float(positions[i, 0]), float(positions[i, 1])
-    order = sorted(others, key=lambda j: (positions[j, 0] - px) ** 2 + (positions[j, 1] - py) ** 2)
+    pos = positions.tolist() if isinstance(positions, np.ndarray) else positions
+    px, py = pos[i]
+    order = sorted(others, key=lambda j: (pos[j][0] - px) ** 2 + (pos[j][1] - py) ** 2)
     ri = float(radii[i])
     reach = _reach(poly, px, py)
     unbuf = set(unbuffered)
     for j in order:
-        qx, qy = float(positions[j, 0]), float(positions[j, 1])
+        qx, qy = pos[j]
         d = math.hypot(qx - px, qy - py)
         b = 0.0 if (not buffer or j in unbuf) else ri + margin
         if d / 2.0 - b > reach:
@@ -99,21 +148,20 @@ def obstacle_halfplanes(
     """
     px, py = float(p[0]), float(p[1])
     out: list[HalfPlane] = []
-    polys = list(parts)
+    buf = radius + margin
+    index = index_for(parts)
+    candidates = [index.vertices[k] for k in index.near(px, py, reach + buf)]
     if len(moving):
         vel = np.zeros((len(moving), 2)) if moving_velocities is None else moving_velocities
-        polys += [
-            swept_polygon(m, float(v[0]) * horizon, float(v[1]) * horizon)
+        candidates += [
+            swept_polygon(m, float(v[0]) * horizon, float(v[1]) * horizon).tolist()
             for m, v in zip(moving, vel, strict=True)
         ]
-    for part in polys:
-        cx, cy, rr = _bounding_circle(part)
-        if math.hypot(cx - px, cy - py) - rr - radius - margin > reach:
+    for pts in candidates:
+        near = point_polygon_distance((px, py), pts)
+        if near[0] - buf > reach:
             continue
-        d, _ = point_polygon_distance((px, py), part)
-        if d - radius - margin > reach:
-            continue
-        out.append(separating_halfplane((px, py), part, radius + margin))
+        out.append(separating_halfplane((px, py), pts, buf, nearest=near))
     return out
 
 
@@ -146,30 +194,28 @@ def segment_blocked(
 ) -> bool:
     """Whether segment a-b passes within ``clearance`` [m] of any convex part."""
     ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
-    for part in parts:
-        lo = part.min(axis=0) - clearance
-        hi = part.max(axis=0) + clearance
-        if max(ax, bx) < lo[0] or min(ax, bx) > hi[0] or max(ay, by) < lo[1] or min(ay, by) > hi[1]:
+    index = index_for(parts)
+    half = 0.5 * math.hypot(bx - ax, by - ay)
+    for k in index.near(0.5 * (ax + bx), 0.5 * (ay + by), half + clearance):
+        cx, cy, rr = index.circles[k]
+        if point_segment_distance(cx, cy, ax, ay, bx, by)[0] > rr + clearance:
             continue
-        if _segment_polygon_distance(ax, ay, bx, by, part) < clearance:
+        if _segment_polygon_distance(ax, ay, bx, by, index.vertices[k]) < clearance:
             return True
     return False
 
 
 def _segment_polygon_distance(
-    ax: float, ay: float, bx: float, by: float, poly: np.ndarray
+    ax: float, ay: float, bx: float, by: float, pts: list[Point]
 ) -> float:
     """Distance [m] between segment a-b and a convex polygon (0 if they meet)."""
-    from pursuit_env.geometry import point_segment_distance
-
-    k = len(poly)
     dx, dy = bx - ax, by - ay
-    best = min(point_polygon_distance((ax, ay), poly)[0], point_polygon_distance((bx, by), poly)[0])
+    best = min(point_polygon_distance((ax, ay), pts)[0], point_polygon_distance((bx, by), pts)[0])
     if best == 0.0:
         return 0.0
-    for i in range(k):
-        cx, cy = poly[i]
-        ex, ey = poly[(i + 1) % k][0] - cx, poly[(i + 1) % k][1] - cy
+    cx, cy = pts[-1]
+    for x, y in pts:
+        ex, ey = x - cx, y - cy
         den = dx * ey - dy * ex
         if den != 0.0:  # proper crossing of the two segments
             t = ((cx - ax) * ey - (cy - ay) * ex) / den
@@ -177,4 +223,5 @@ def _segment_polygon_distance(
             if 0.0 <= t <= 1.0 and 0.0 <= u <= 1.0:
                 return 0.0
         best = min(best, point_segment_distance(cx, cy, ax, ay, bx, by)[0])
+        cx, cy = x, y
     return best

@@ -1,4 +1,11 @@
-"""Evader escape policies."""
+"""Evader escape policies of the paper's Section VI-A: Random, GP, MCP, PFP.
+
+Every evader keeps clear of obstacles with its own separating hyperplanes: its step
+is confined to the convex region the buffered (r_e) separators of nearby obstacles
+leave around it (moving obstacles by the region they sweep over the step), so a
+desired velocity into an obstacle slides along it. The space limit is not an
+obstacle: leaving it is how the evader escapes.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +14,39 @@ import math
 import numpy as np
 
 from agents.base import velocity_action
+from agents.cells import clip_planes, clip_robots, obstacle_halfplanes
 from pursuit_env import AgentView
+from pursuit_env.geometry import box_polygon, nearest_point_in_convex, polygon_centroid
+
+
+def safe_velocity(view: AgentView, v: np.ndarray, margin: float = 1e-3) -> np.ndarray:
+    """``v`` [m/s] shortened so the evader's step stays clear of every obstacle."""
+    px, py = float(view.position[0]), float(view.position[1])
+    step = view.speed_limit * view.dt + 1e-6
+    if not view.obstacles and not view.moving_obstacles:
+        return v
+    box = box_polygon(px - step, py - step, px + step, py + step)
+    planes = obstacle_halfplanes(
+        (px, py),
+        view.radius,
+        view.obstacles,
+        math.sqrt(2) * step,
+        view.moving_obstacles,
+        view.moving_velocities,
+        view.dt,
+        margin,
+    )
+    safe = clip_planes(box, planes)
+    if not safe:
+        return np.zeros(2)
+    tx, ty = px + float(v[0]) * view.dt, py + float(v[1]) * view.dt
+    qx, qy = nearest_point_in_convex((tx, ty), safe)
+    return np.array([(qx - px) / view.dt, (qy - py) / view.dt])
+
+
+def _unit(d: np.ndarray) -> np.ndarray:
+    n = float(np.hypot(d[0], d[1]))
+    return d / n if n > 1e-12 else np.zeros(2)
 
 
 class RandomEvader:
@@ -43,6 +82,117 @@ class RandomEvader:
             self._heading = float(self.rng.uniform(0.0, 2.0 * math.pi))
             self._until = view.time + self.hold - 1e-9
         v = self.speed_fraction * view.speed_limit
-        return velocity_action(
-            view, np.array([v * math.cos(self._heading), v * math.sin(self._heading)])
+        d = np.array([v * math.cos(self._heading), v * math.sin(self._heading)])
+        return velocity_action(view, safe_velocity(view, d))
+
+
+class GreedyEvader:
+    """GP (eq. 21 with the sign of the text): away from the nearest pursuer.
+
+    ``v = v_e,max (p_e - p_g) / ||p_e - p_g||``, p_g the nearest pursuer. Eq. (21) as
+    printed has ``p_g - p_e``, which runs *into* the pursuer; the text says away.
+    """
+
+    def reset(self, seed: int | None = None) -> None:
+        """Nothing to forget."""
+
+    def act(self, view: AgentView) -> np.ndarray:
+        """Full speed away from the nearest pursuer."""
+        pe = view.evader_position
+        pp = view.pursuer_positions
+        g = int(np.argmin(((pp - pe) ** 2).sum(axis=1)))
+        d = _unit(pe - pp[g]) * view.speed_limit
+        return velocity_action(view, safe_velocity(view, d))
+
+
+class CentroidEvader:
+    """MCP (eq. 20): toward the centroid of the evader's own Voronoi cell.
+
+    The cell is among all robots, clipped by the evader's obstacle separators and
+    bounded by the space limit (an un-encircled evader's Voronoi cell is unbounded,
+    DESIGN.md errata); with no space limit, by the spawn box grown by its own size.
+    The evader runs at v_e,max and lands on the centroid when it is nearer than a step.
+    """
+
+    def reset(self, seed: int | None = None) -> None:
+        """Nothing to forget."""
+
+    def act(self, view: AgentView) -> np.ndarray:
+        """Toward the centroid of the bounded Voronoi cell."""
+        lim = view.space_limit
+        if lim is None:
+            b = view.spawn_box
+            w, h = b[2] - b[0], b[3] - b[1]
+            lim = (b[0] - w, b[1] - h, b[2] + w, b[3] + h)
+        pe = view.evader_position
+        box = box_polygon(
+            min(lim[0], pe[0] - 1.0),
+            min(lim[1], pe[1] - 1.0),
+            max(lim[2], pe[0] + 1.0),
+            max(lim[3], pe[1] + 1.0),
         )
+        n = view.n_pursuers
+        cell = clip_robots(box, n, view.positions, view.radii, range(n), buffer=False)
+        if cell:
+            reach = max(math.hypot(x - pe[0], y - pe[1]) for x, y in cell)
+            planes = obstacle_halfplanes(
+                pe, view.radius, view.obstacles, reach, view.moving_obstacles,
+                view.moving_velocities, view.dt, 1e-3,
+            )  # fmt: skip
+            cell = clip_planes(cell, planes) or cell
+        if not cell:
+            return velocity_action(view, np.zeros(2))
+        _, cx, cy = polygon_centroid(cell)
+        d = np.array([cx - pe[0], cy - pe[1]])
+        dist = float(np.hypot(d[0], d[1]))
+        step = min(view.speed_limit * view.dt, dist)
+        v = d * (step / (dist * view.dt)) if dist > 1e-12 else np.zeros(2)
+        return velocity_action(view, safe_velocity(view, v))
+
+
+class PotentialFieldEvader:
+    """PFP (eq. 22): repulsion from every pursuer plus the ``+ p_e`` term.
+
+    ``d = sum_i k_e (p_e - p_i) / ||p_e - p_i||^kappa + c (p_e - origin)``,
+    ``v = v_e,max d / ||d||``. The printed law is kappa = 1 (r_i read as the distance
+    ||p_e - p_i||: the sum is then the gradient of the total distance to the pursuers),
+    c = 1 and the origin of the world frame, so ``+ p_e`` pushes the evader radially
+    away from (0, 0), the corner of the default spawn box [0, 20]^2. After the
+    normalisation a common gain would cancel: k_e only matters against that term.
+
+    Args:
+        k_e: repulsion gain (no value is printed; 1 by default).
+        kappa: distance exponent of the repulsion (1 as printed; 2, 3 classic APF).
+        c: weight of the ``+ p_e`` term (1 as printed; 0 removes it).
+        origin: the frame origin of the ``+ p_e`` term [m]; ``"world"`` is (0, 0),
+            ``"spawn"`` the spawn box's centre.
+    """
+
+    def __init__(
+        self, k_e: float = 1.0, kappa: float = 1.0, c: float = 1.0, origin: str = "world"
+    ) -> None:
+        """See the class docstring."""
+        if origin not in ("world", "spawn"):
+            raise ValueError(f"origin must be 'world' or 'spawn', got {origin!r}")
+        for name, v in (("k_e", k_e), ("kappa", kappa), ("c", c)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise ValueError(f"{name} must be a finite number, got {v!r}")
+        self.k_e, self.kappa, self.c, self.origin = float(k_e), float(kappa), float(c), origin
+
+    def reset(self, seed: int | None = None) -> None:
+        """Nothing to forget."""
+
+    def act(self, view: AgentView) -> np.ndarray:
+        """Full speed along the potential's direction."""
+        pe = view.evader_position
+        rel = pe - view.pursuer_positions
+        dist = np.maximum(np.hypot(rel[:, 0], rel[:, 1]), 1e-9)
+        d = (self.k_e * rel / dist[:, None] ** self.kappa).sum(axis=0)
+        if self.origin == "world":
+            o = np.zeros(2)
+        else:
+            b = view.spawn_box
+            o = np.array([(b[0] + b[2]) / 2, (b[1] + b[3]) / 2])
+        d = d + self.c * (pe - o)
+        v = _unit(d) * view.speed_limit
+        return velocity_action(view, safe_velocity(view, v))

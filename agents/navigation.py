@@ -64,8 +64,19 @@ class Field:
         return out
 
 
+_KEYS: dict[int, tuple[Sequence[np.ndarray], tuple]] = {}
+_GRAPHS: OrderedDict[tuple, tuple[np.ndarray, sp.csr_matrix]] = OrderedDict()
+
+
 def _key(parts: Sequence[np.ndarray], radius: float, h: float) -> tuple:
-    return (tuple(p.tobytes() for p in parts), round(radius, 9), round(h, 9))
+    """A hashable identity of (obstacles, r_i, h), memoised on the parts object."""
+    hit = _KEYS.get(id(parts))
+    if hit is None or hit[0] is not parts:
+        if len(_KEYS) > 64:
+            _KEYS.clear()
+        hit = (parts, tuple(np.asarray(p).tobytes() for p in parts))
+        _KEYS[id(parts)] = hit
+    return (hit[1], round(radius, 9), round(h, 9))
 
 
 def geodesic_field(
@@ -79,7 +90,9 @@ def geodesic_field(
     """The distance field to ``evader`` covering the box ``lo``-``hi`` [m].
 
     Nodes within ``radius`` [m] of a part of ``parts`` (convex CCW polygons) are blocked.
-    Returns a cached field when one for the same evader node covers the box.
+    Returns a cached field when one for the same evader node covers the box; the
+    blocked mask and the grid graph of a window are cached too, so a new evader node
+    costs one Dijkstra.
     """
     base = _key(parts, radius, h)
     ex, ey = round(evader[0] / h), round(evader[1] / h)
@@ -92,6 +105,36 @@ def geodesic_field(
     wy0 = math.floor(min(lo[1], evader[1]) / s) * s
     wx1 = math.ceil(max(hi[0], evader[0]) / s) * s
     wy1 = math.ceil(max(hi[1], evader[1]) / s) * s
+    window = (wx0, wy0, wx1, wy1)
+    gkey = (base, window)
+    graph = _GRAPHS.get(gkey)
+    if graph is None:
+        graph = _grid_graph(parts, radius, h, window)
+        _GRAPHS[gkey] = graph
+        while len(_GRAPHS) > _CACHE_SIZE:
+            _GRAPHS.popitem(last=False)
+    blocked, adjacency = graph
+    ny, nx = blocked.shape
+    sj = int(np.clip(ey - round(wy0 / h), 0, ny - 1))
+    si = int(np.clip(ex - round(wx0 / h), 0, nx - 1))
+    if blocked[sj, si]:  # evader hugging an obstacle: start from the nearest free node
+        fj, fi = np.nonzero(~blocked)
+        if len(fj):
+            k = int(np.argmin((fj - sj) ** 2 + (fi - si) ** 2))
+            sj, si = int(fj[k]), int(fi[k])
+    g = dijkstra(adjacency, directed=False, indices=sj * nx + si).reshape(ny, nx)
+    field = Field(float(wx0), float(wy0), float(h), g)
+    _CACHE[(base, (ex, ey), window)] = field
+    while len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return field
+
+
+def _grid_graph(
+    parts: Sequence[np.ndarray], radius: float, h: float, window: tuple[float, ...]
+) -> tuple[np.ndarray, sp.csr_matrix]:
+    """Blocked mask and 8-connected adjacency (no corner cutting) of a grid window."""
+    wx0, wy0, wx1, wy1 = window
     nx = round((wx1 - wx0) / h) + 1
     ny = round((wy1 - wy0) / h) + 1
     xs = wx0 + h * np.arange(nx)
@@ -107,73 +150,111 @@ def geodesic_field(
         gx, gy = np.meshgrid(xs[i0:i1], ys[j0:j1])
         d, _ = EdgeSet([part]).distances(np.column_stack([gx.ravel(), gy.ravel()]))
         blocked[j0:j1, i0:i1] |= (d[:, 0] < radius).reshape(gy.shape)
-    g = _dijkstra(blocked, h, (ey - round(wy0 / h), ex - round(wx0 / h)))
-    field = Field(float(wx0), float(wy0), float(h), g)
-    _CACHE[(base, (ex, ey), (wx0, wy0, wx1, wy1))] = field
-    while len(_CACHE) > _CACHE_SIZE:
-        _CACHE.popitem(last=False)
-    return field
-
-
-def _dijkstra(blocked: np.ndarray, h: float, source: tuple[int, int]) -> np.ndarray:
-    """Shortest 8-connected path lengths [m] from ``source`` over free nodes."""
-    ny, nx = blocked.shape
     idx = np.arange(nx * ny).reshape(ny, nx)
-    free = ~blocked
-    sj, si = source
-    sj = int(np.clip(sj, 0, ny - 1))
-    si = int(np.clip(si, 0, nx - 1))
-    if blocked[sj, si]:  # evader hugging an obstacle: start from the nearest free node
-        fj, fi = np.nonzero(free)
-        if len(fj) == 0:
-            return np.full((ny, nx), np.inf)
-        k = int(np.argmin((fj - sj) ** 2 + (fi - si) ** 2))
-        sj, si = int(fj[k]), int(fi[k])
+    free = (~blocked).ravel()
     rows, cols, w = [], [], []
-    for dj, di, cost in ((0, 1, h), (1, 0, h), (1, 1, h * math.sqrt(2)), (1, -1, h * math.sqrt(2))):
-        a = idx[0 : ny - dj, max(0, -di) : nx - max(0, di)]
-        b = idx[dj:ny, max(0, di) : nx - max(0, -di)]
-        ok = free.ravel()[a.ravel()] & free.ravel()[b.ravel()]
+    diag = h * math.sqrt(2)
+    for dj, di, cost in ((0, 1, h), (1, 0, h), (1, 1, diag), (1, -1, diag)):
+        a = idx[0 : ny - dj, max(0, -di) : nx - max(0, di)].ravel()
+        b = idx[dj:ny, max(0, di) : nx - max(0, -di)].ravel()
+        ok = free[a] & free[b]
         if dj == 1 and di != 0:  # no corner cutting past a blocked node
-            ok &= free.ravel()[(a + nx).ravel()] & free.ravel()[(a + di).ravel()]
-        rows.append(a.ravel()[ok])
-        cols.append(b.ravel()[ok])
+            ok &= free[a + nx] & free[a + di]
+        rows.append(a[ok])
+        cols.append(b[ok])
         w.append(np.full(int(ok.sum()), cost))
-    r = np.concatenate(rows)
-    c = np.concatenate(cols)
-    graph = sp.csr_matrix((np.concatenate(w), (r, c)), shape=(nx * ny, nx * ny))
-    dist = dijkstra(graph, directed=False, indices=int(idx[sj, si]))
-    return dist.reshape(ny, nx)
+    adjacency = sp.csr_matrix(
+        (np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(nx * ny, nx * ny)
+    )
+    return blocked, adjacency
+
+
+def _sub_triangle_centroids(m: int) -> np.ndarray:
+    """Barycentric coordinates ``(m^2, 3)`` of the centroids of the m^2 sub-triangles of
+    a triangle's uniform subdivision (each carries 1/m^2 of its area).
+    """
+    out = []
+    for i in range(m):
+        for j in range(m - i):
+            out.append(((i + 1 / 3) / m, (j + 1 / 3) / m))  # upright sub-triangle
+            if i + j < m - 1:
+                out.append(((i + 2 / 3) / m, (j + 2 / 3) / m))  # inverted one
+    uv = np.array(out)
+    return np.column_stack([1.0 - uv.sum(axis=1), uv])
+
+
+_BARY = [tuple(b) for b in _sub_triangle_centroids(3).tolist()]
+
+
+def cell_quadrature(
+    cell: list[tuple[float, float]],
+) -> tuple[list[tuple[float, float]], list[float]]:
+    """Quadrature points [m] and weights [m^2] of a convex CCW cell.
+
+    A fan of triangles from the first vertex, each split into 9 equal sub-triangles
+    represented by their centroids: exact for the area and the centroid (linear
+    integrands), a 9-point midpoint rule a triangle for the density. Plain Python:
+    at these sizes it is twice as fast as the numpy version.
+    """
+    x0, y0 = cell[0]
+    pts: list[tuple[float, float]] = []
+    ws: list[float] = []
+    m = len(_BARY)
+    for k in range(1, len(cell) - 1):
+        x1, y1 = cell[k]
+        x2, y2 = cell[k + 1]
+        a = 0.5 * abs((x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)) / m
+        for b0, b1, b2 in _BARY:
+            pts.append((b0 * x0 + b1 * x1 + b2 * x2, b0 * y0 + b1 * y1 + b2 * y2))
+            ws.append(a)
+    return pts, ws
+
+
+def _centroid(
+    pts: list[tuple[float, float]], ws: list[float], g: list[float], scale: float
+) -> tuple[float, float] | None:
+    finite = [v for v in g if v < math.inf]
+    if not finite:
+        return None
+    gm = min(finite)
+    sw = sx = sy = 0.0
+    for (x, y), w, gg in zip(pts, ws, g, strict=True):
+        if gg < math.inf:
+            f = w * math.exp((gm - gg) / scale)
+            sw += f
+            sx += f * x
+            sy += f * y
+    if not sw > 0.0:
+        return None
+    return sx / sw, sy / sw
 
 
 def weighted_centroid(
-    cell: list[tuple[float, float]], field: Field, scale: float, samples: int = 24
+    cell: list[tuple[float, float]], field: Field, scale: float
 ) -> tuple[float, float] | None:
-    """Centroid [m] of a convex cell under phi = exp(-g / scale); None if no weight.
+    """Centroid [m] of a convex cell under phi = exp(-g / scale), g from ``field``.
 
-    The cell (CCW vertex list) is sampled on a ``samples x samples`` lattice over its
-    bounding box; lattice points outside the cell or where g is inf weigh nothing.
+    None when no quadrature point carries weight (the cell lies outside the field or
+    in blocked nodes only).
     """
-    arr = np.asarray(cell, dtype=float)
-    lo, hi = arr.min(axis=0), arr.max(axis=0)
-    u = (np.arange(samples) + 0.5) / samples
-    gx, gy = np.meshgrid(lo[0] + u * (hi[0] - lo[0]), lo[1] + u * (hi[1] - lo[1]))
-    pts = np.column_stack([gx.ravel(), gy.ravel()])
-    e = np.roll(arr, -1, axis=0) - arr
-    rel = pts[:, None, :] - arr[None, :, :]
-    inside = (e[None, :, 0] * rel[..., 1] - e[None, :, 1] * rel[..., 0] >= 0).all(axis=1)
-    pts = pts[inside]
-    if len(pts) == 0:
-        return None
-    g = field.lookup(pts)
-    ok = np.isfinite(g)
-    if not ok.any():
-        return None
-    w = np.exp(-(g[ok] - g[ok].min()) / scale)
-    c = (pts[ok] * w[:, None]).sum(axis=0) / w.sum()
-    return float(c[0]), float(c[1])
+    pts, ws = cell_quadrature(cell)
+    return _centroid(pts, ws, field.lookup(np.asarray(pts)).tolist(), scale)
+
+
+def euclidean_centroid(
+    cell: list[tuple[float, float]], target: tuple[float, float], scale: float
+) -> tuple[float, float] | None:
+    """Centroid [m] of a convex cell under phi = exp(-||p - target|| / scale).
+
+    The navigation density where every point of the cell sees the evader directly:
+    there the shortest collision-free path is the straight line, g is exact.
+    """
+    pts, ws = cell_quadrature(cell)
+    tx, ty = target
+    return _centroid(pts, ws, [math.hypot(x - tx, y - ty) for x, y in pts], scale)
 
 
 def clear_cache() -> None:
-    """Drop every cached field."""
+    """Drop every cached field and grid graph."""
     _CACHE.clear()
+    _GRAPHS.clear()

@@ -34,6 +34,8 @@ class Episode:
     wall_time: float
     """Seconds of wall-clock time the episode took."""
     trajectory: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    traces: dict[str, list[dict[str, Any]]] = field(default_factory=dict, repr=False)
+    """Per-agent controller traces (cells, targets, E, phase) where a policy keeps one."""
 
 
 _METRICS = (
@@ -83,6 +85,7 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
     t_e = info["encirclement_time"]
     traj = {"time": np.array(times), "positions": np.array(pos), "velocities": np.array(vel)}
     traj.update({m: np.array(s) for m, s in series.items()})
+    traces = {a: list(p.trace) for a, p in policies.items() if getattr(p, "trace", None)}
     return Episode(
         outcome=outcome,
         success=outcome == "captured" and pursuer_contacts == 0,
@@ -94,4 +97,5 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
         steps=steps,
         wall_time=time.perf_counter() - t0,
         trajectory=traj,
+        traces=traces,
     )

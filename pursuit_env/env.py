@@ -103,6 +103,21 @@ class PursuitEvasionEnv(ParallelEnv):
         box = sc.spawn_box
         self._centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
         self._orders = np.array([dyn.ORDER[d] for d in p.dynamics])
+        self._view_static = {
+            "agent_names": (*(f"pursuer_{j}" for j in range(n)), "evader_0"),
+            "radii": _ro(p.radius),
+            "speed_limits": _ro(p.speed),
+            "accel_limits": _ro(p.accel),
+            "jerk_limits": _ro(p.jerk),
+            "obstacles": tuple(self._static_parts),
+            "obstacle_ids": self._static_ids,
+            "capture_radius": p.capture_radius,
+            "dt": p.dt,
+            "space_limit": p.space_limit,
+            "spawn_box": sc.spawn_box,
+            "sensing_range": p.config.sensing_range,
+            "n_obstacle_obs": p.config.n_obstacle_obs,
+        }
         self._all_single = bool((self._orders == 1).all())
         self._speed_col = p.speed[:, None]
         self._np_random, self._seed_value = seeding.np_random(None)
@@ -169,7 +184,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self._done = False
         self.agents = list(self.possible_agents)
         self._live_set = set(self.agents)
-        self._view_cache: dict[str, AgentView] = {}
+        self._view_cache: dict[str, Any] = {}
         self._trail: list[np.ndarray] = [pos.copy()] if self.render_mode else []
         self._update_geometry()
         self._last_dc = self._metrics["capture_distance"]
@@ -447,38 +462,33 @@ class PursuitEvasionEnv(ParallelEnv):
             return cached
         p = self.params
         i = self._index[agent]
-        offs = self._world.mover_offsets()
-        sc = p.scenario
+        shared = self._view_cache.get("")
+        if shared is None:  # the step's arrays, built once and shared by every view
+            sc = p.scenario
+            offs = self._world.mover_offsets()
+            shared = {
+                **self._view_static,
+                "positions": _ro(self._pos),
+                "velocities": _ro(self._vel),
+                "accelerations": _ro(self._acc),
+                "moving_obstacles": tuple(
+                    _ro(mo.vertices + off)
+                    for mo, off in zip(sc.moving_obstacles, offs, strict=True)
+                ),
+                "moving_velocities": _ro(
+                    np.array([mo.velocity(self._world.time) for mo in sc.moving_obstacles]).reshape(
+                        -1, 2
+                    )
+                ),
+                "time": self._time,
+            }
+            self._view_cache[""] = shared  # type: ignore[assignment]
         v = AgentView(
             agent=agent,
             index=i,
             role="evader" if i == p.n_pursuers else "pursuer",
             dynamics=p.dynamics[i],
-            agent_names=(*(f"pursuer_{j}" for j in range(p.n_pursuers)), "evader_0"),
-            positions=_ro(self._pos),
-            velocities=_ro(self._vel),
-            accelerations=_ro(self._acc),
-            radii=_ro(p.radius),
-            speed_limits=_ro(p.speed),
-            accel_limits=_ro(p.accel),
-            jerk_limits=_ro(p.jerk),
-            obstacles=tuple(self._static_parts),
-            obstacle_ids=self._static_ids,
-            moving_obstacles=tuple(
-                _ro(mo.vertices + off) for mo, off in zip(sc.moving_obstacles, offs, strict=True)
-            ),
-            moving_velocities=_ro(
-                np.array([mo.velocity(self._world.time) for mo in sc.moving_obstacles]).reshape(
-                    -1, 2
-                )
-            ),
-            capture_radius=p.capture_radius,
-            time=self._time,
-            dt=p.dt,
-            space_limit=p.space_limit,
-            spawn_box=sc.spawn_box,
-            sensing_range=p.config.sensing_range,
-            n_obstacle_obs=p.config.n_obstacle_obs,
+            **shared,
         )
         self._view_cache[agent] = v
         return v

@@ -135,40 +135,54 @@ def point_segment_distance(
     return math.hypot(px - qx, py - qy), qx, qy
 
 
-def point_in_convex(px: float, py: float, poly: np.ndarray, tol: float = 0.0) -> bool:
+def _vertex_list(poly: np.ndarray | Sequence[Point]) -> list[Point]:
+    """Vertices as a list of float pairs: Python arithmetic on numpy scalars is slow."""
+    return poly.tolist() if isinstance(poly, np.ndarray) else list(poly)
+
+
+def point_in_convex(
+    px: float, py: float, poly: np.ndarray | Sequence[Point], tol: float = 0.0
+) -> bool:
     """Whether point p lies in the CCW convex polygon (boundary included, ``tol`` m)."""
-    k = len(poly)
-    for i in range(k):
-        ax, ay = poly[i]
-        bx, by = poly[(i + 1) % k]
+    pts = _vertex_list(poly)
+    ax, ay = pts[-1]
+    for bx, by in pts:
         ex, ey = bx - ax, by - ay
-        le = math.hypot(ex, ey)
-        if le == 0.0:
-            continue
-        if (ex * (py - ay) - ey * (px - ax)) / le < -tol:
+        cross = ex * (py - ay) - ey * (px - ax)
+        if cross < 0.0 and (tol == 0.0 or cross < -tol * math.hypot(ex, ey)):
             return False
+        ax, ay = bx, by
     return True
 
 
-def point_polygon_distance(p: Sequence[float], poly: np.ndarray) -> tuple[float, Point]:
+def point_polygon_distance(
+    p: Sequence[float], poly: np.ndarray | Sequence[Point]
+) -> tuple[float, Point]:
     """Distance [m] from p to a CCW convex polygon (0 inside) and its nearest point."""
     px, py = float(p[0]), float(p[1])
-    k = len(poly)
+    pts = _vertex_list(poly)
+    k = len(pts)
     if k == 1:
-        return math.hypot(px - poly[0][0], py - poly[0][1]), (
-            float(poly[0][0]),
-            float(poly[0][1]),
-        )
-    if k >= 3 and point_in_convex(px, py, poly):
+        return math.hypot(px - pts[0][0], py - pts[0][1]), (pts[0][0], pts[0][1])
+    inside = k >= 3
+    best2, bq = math.inf, (px, py)
+    ax, ay = pts[-1] if k >= 3 else pts[0]
+    for bx, by in pts if k >= 3 else pts[1:]:
+        ex, ey = bx - ax, by - ay
+        rx, ry = px - ax, py - ay
+        if ex * ry - ey * rx < 0.0:
+            inside = False
+        ll = ex * ex + ey * ey
+        t = 0.0 if ll <= 0.0 else (rx * ex + ry * ey) / ll
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        qx, qy = ax + t * ex, ay + t * ey
+        d2 = (px - qx) ** 2 + (py - qy) ** 2
+        if d2 < best2:
+            best2, bq = d2, (qx, qy)
+        ax, ay = bx, by
+    if inside:
         return 0.0, (px, py)
-    best, bq = math.inf, (px, py)
-    for i in range(k if k >= 3 else 1):
-        ax, ay = poly[i]
-        bx, by = poly[(i + 1) % k]
-        d, qx, qy = point_segment_distance(px, py, ax, ay, bx, by)
-        if d < best:
-            best, bq = d, (qx, qy)
-    return best, bq
+    return math.sqrt(best2), bq
 
 
 def signed_distance_to_hull(p: Sequence[float], points: np.ndarray) -> float:
@@ -336,7 +350,12 @@ def bisector_halfplane(
     return nx, ny, c
 
 
-def separating_halfplane(p: Sequence[float], poly: np.ndarray, buffer: float = 0.0) -> HalfPlane:
+def separating_halfplane(
+    p: Sequence[float],
+    poly: np.ndarray | Sequence[Point],
+    buffer: float = 0.0,
+    nearest: tuple[float, Point] | None = None,
+) -> HalfPlane:
     """Max-margin separator of point p from a convex obstacle, pushed onto it (eq. 16).
 
     Closed form of eq. (16) as DESIGN.md corrects it: the normal is the direction from p
@@ -344,27 +363,27 @@ def separating_halfplane(p: Sequence[float], poly: np.ndarray, buffer: float = 0
     obstacle; ``buffer`` [m] then moves it back toward p (eq. 17: beta_io = r_i ||a_io||
     with ||n|| = 1). A point touching or inside the obstacle takes the outward normal of
     the edge it is least deep behind. Returns ``(nx, ny, c)``: keep ``n . x <= c``.
+    ``nearest`` may pass ``point_polygon_distance(p, poly)`` when already known.
     """
     px, py = float(p[0]), float(p[1])
-    d, (qx, qy) = point_polygon_distance((px, py), poly)
+    pts = _vertex_list(poly)
+    d, (qx, qy) = point_polygon_distance((px, py), pts) if nearest is None else nearest
     if d > 1e-9:
         nx, ny = (qx - px) / d, (qy - py) / d
     else:
         best = -math.inf
         nx = ny = 0.0
-        k = len(poly)
-        for i in range(k):
-            ax, ay = poly[i]
-            bx, by = poly[(i + 1) % k]
+        ax, ay = pts[-1]
+        for bx, by in pts:
             ex, ey = bx - ax, by - ay
             le = math.hypot(ex, ey)
-            if le == 0.0:
-                continue
-            ox, oy = ey / le, -ex / le  # outward normal of a CCW edge
-            s = ox * (px - ax) + oy * (py - ay)
-            if s > best:
-                best, nx, ny = s, -ox, -oy
-    c = min(nx * float(v[0]) + ny * float(v[1]) for v in poly)
+            if le > 0.0:
+                ox, oy = ey / le, -ex / le  # outward normal of a CCW edge
+                s = ox * (px - ax) + oy * (py - ay)
+                if s > best:
+                    best, nx, ny = s, -ox, -oy
+            ax, ay = bx, by
+    c = min(nx * x + ny * y for x, y in pts)
     return nx, ny, c - buffer
 
 
@@ -418,8 +437,9 @@ def nearest_point_in_convex(p: Sequence[float], poly: list[Point]) -> Point:
 
 
 def swept_polygon(poly: np.ndarray, dx: float, dy: float) -> np.ndarray:
-    """Convex hull of a convex polygon and its translate by (dx, dy) [m]: the region a
-    moving obstacle sweeps over one step.
+    """The region a moving obstacle sweeps over one step [m].
+
+    The convex hull of a convex polygon and its translate by (dx, dy).
     """
-    pts = np.vstack([poly, np.asarray(poly) + (dx, dy)])
-    return convex_hull(pts)
+    base = np.asarray(poly, dtype=float)
+    return convex_hull(np.vstack([base, base + np.array([dx, dy])]))
