@@ -170,8 +170,9 @@ def _grid_graph(
 
 
 def _sub_triangle_centroids(m: int) -> np.ndarray:
-    """Barycentric coordinates ``(m^2, 3)`` of the centroids of the m^2 sub-triangles of
-    a triangle's uniform subdivision (each carries 1/m^2 of its area).
+    """Barycentric coordinates ``(m^2, 3)`` of a triangle's sub-triangle centroids.
+
+    The m^2 sub-triangles of its uniform subdivision each carry 1/m^2 of its area.
     """
     out = []
     for i in range(m):

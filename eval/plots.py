@@ -25,8 +25,10 @@ def plot_trajectory(
     step: int | None = None,
     title: str = "",
 ) -> Figure:
-    """Paths of every robot, obstacles and, at ``step`` (default the last), each pursuer's
-    cell (blue) from the controllers' traces, E's box (dotted) and the robots' bodies.
+    """Paths of every robot among the obstacles, with cells at one step (Fig. 5 style).
+
+    At ``step`` (default the last) it draws each pursuer's cell (blue) from the
+    controllers' traces, E's box (dotted), the targets and the robots' bodies.
     """
     traj = episode.trajectory
     pos = traj["positions"]
