@@ -70,7 +70,9 @@ class BECBVC:
         density: ``"navigation"`` (default: φ = exp(−g/λ), g the straight-line
             distance to the evader when the robot sees it, else the grid geodesic),
             ``"grid"`` (always the grid geodesic) or ``"uniform"`` (φ = C, eq. 11).
-        density_scale: λ [m] in φ = exp(−g / λ); 1 m is the paper's exp(−g).
+        density_scale: λ [m] in φ = exp(−g / λ). The paper prints exp(−g) without
+            g's unit; 0.5 m (g counted in half-metres) won a sweep over λ in
+            {0.25, 0.5, 1, 2, 4} m on held-out seeds (README, B-ECBVC).
         grid: grid spacing of the navigation function [m].
         separator: ``"closed"`` (exact closed form) or ``"qp"`` (OSQP, eq. 16).
         margin: extra clearance added to every buffer [m], against round-off.
@@ -82,7 +84,7 @@ class BECBVC:
         shrink: str = "min",
         delta_floor: float | None = None,
         density: str = "navigation",
-        density_scale: float = 1.0,
+        density_scale: float = 0.5,
         grid: float = 0.4,
         separator: str = "closed",
         margin: float = 1e-3,
@@ -131,7 +133,7 @@ class BECBVC:
     def _box(self, view: AgentView, encircled: bool) -> tuple[float, float]:
         """Half-sizes (Δx, Δy) of E this step [m] (eqs. 10, 14, 15)."""
         n = view.n_pursuers
-        pos = self._pos
+        pos = self._positions(view)
         ex, ey = pos[n]
         ax = [abs(x - ex) for x, _ in pos[:n]]
         ay = [abs(y - ey) for _, y in pos[:n]]

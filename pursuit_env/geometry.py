@@ -419,7 +419,7 @@ def separating_halfplane_qp(p: Sequence[float], poly: np.ndarray, eps: float = 1
         polishing=True,
         verbose=False,
     )
-    res = solver.solve()
+    res = solver.solve(raise_error=False)
     a = np.asarray(res.x[:2], dtype=float)
     na = float(np.hypot(*a))
     if not np.all(np.isfinite(a)) or na == 0.0:

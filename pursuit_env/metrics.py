@@ -90,3 +90,49 @@ def step_metrics(
         "min_obstacle_distance": d_o,
         "min_pursuer_distance": min_pursuer_distance(pursuers),
     }
+
+
+def straight_escape_exists(
+    positions: np.ndarray,
+    speed: np.ndarray,
+    radius: np.ndarray,
+    capture_radius: float,
+    space_limit: tuple[float, float, float, float] | None,
+    directions: int = 720,
+    samples: int = 400,
+) -> bool:
+    """Whether the evader (last row) can leave the space limit by a straight run.
+
+    It runs at v_e,max along one of ``directions`` headings; pursuer i intercepts if for
+    some t before the exit it can be within capture reach of the evader's position
+    then: ||p_e + v_e t u - p_i|| - (r_i + r_e + r_c) <= v_i t (obstacles ignored). If
+    some heading is intercepted by no pursuer, no pursuit strategy can guarantee a
+    capture within the limit from this configuration. False without a space limit.
+    """
+    if space_limit is None:
+        return False
+    pe = positions[-1]
+    pp = positions[:-1]
+    ve = float(speed[-1])
+    reach = radius[:-1] + radius[-1] + capture_radius
+    x0, y0, x1, y1 = space_limit
+    ang = np.linspace(0.0, 2 * np.pi, directions, endpoint=False)
+    u = np.column_stack([np.cos(ang), np.sin(ang)])  # (D, 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx = np.where(
+            u[:, 0] > 0,
+            (x1 - pe[0]) / u[:, 0],
+            np.where(u[:, 0] < 0, (x0 - pe[0]) / u[:, 0], np.inf),
+        )
+        ty = np.where(
+            u[:, 1] > 0,
+            (y1 - pe[1]) / u[:, 1],
+            np.where(u[:, 1] < 0, (y0 - pe[1]) / u[:, 1], np.inf),
+        )
+    exit_t = np.minimum(tx, ty) / ve  # (D,) seconds to the boundary
+    s = np.linspace(0.0, 1.0, samples)
+    t = exit_t[:, None] * s[None, :]  # (D, S)
+    path = pe[None, None, :] + ve * t[..., None] * u[:, None, :]  # (D, S, 2)
+    d = np.linalg.norm(path[:, :, None, :] - pp[None, None, :, :], axis=3)  # (D, S, n)
+    caught = (d - reach[None, None, :] <= speed[:-1][None, None, :] * t[..., None]).any(axis=(1, 2))
+    return bool((~caught).any())

@@ -1,0 +1,221 @@
+import math
+
+import numpy as np
+import pytest
+import shapely
+
+import pursuit_env
+from agents import make_policy
+from agents.becbvc import BECBVC
+from pursuit_env.geometry import point_polygon_distance
+from pursuit_env.metrics import straight_escape_exists
+from tests.conftest import box, scene
+from tests.trials import run
+
+EVADERS = ["random", "gp", "mcp", "pfp"]
+
+
+def _assert_safe(ep, env):
+    r = env.params.radius[0]
+    assert ep.collisions == 0, ep.collisions
+    assert ep.min_obstacle_distance >= r
+    assert ep.min_pursuer_distance >= 2 * r
+
+
+# --- Fig. 8b: collision-free in dense, n in {4, 6, 8, 10}, every evader ------------------
+@pytest.mark.parametrize("n", [4, 6, 8, 10])
+@pytest.mark.parametrize("evader", EVADERS)
+@pytest.mark.parametrize("seed", range(3))
+def test_collision_free_in_dense_sample(n, evader, seed):
+    ep, env = run("dense", evader, seed=1000 + seed, n_pursuers=n, max_time=60.0)
+    _assert_safe(ep, env)
+
+
+@pytest.mark.full
+@pytest.mark.parametrize("n", [4, 6, 8, 10])
+@pytest.mark.parametrize("evader", EVADERS)
+def test_collision_free_in_dense_full(n, evader):
+    for seed in range(40):
+        ep, env = run("dense", evader, seed=seed, n_pursuers=n)
+        _assert_safe(ep, env)
+
+
+# --- Fig. 8a: capture from 40 configurations (20 encircled) in open and dense ---------------
+@pytest.mark.parametrize("scenario", ["open", "dense"])
+@pytest.mark.parametrize("init", ["encircled", "not_encircled"])
+@pytest.mark.parametrize("evader", EVADERS)
+@pytest.mark.parametrize("seed", range(2))
+def test_capture_sample(scenario, init, evader, seed):
+    ep, env = run(scenario, evader, seed=2000 + seed, init=init)
+    assert ep.outcome == "captured", (ep.outcome, ep.steps)
+    _assert_safe(ep, env)
+    if init == "encircled":
+        assert ep.encirclement_time == 0.0
+
+
+@pytest.mark.full
+@pytest.mark.parametrize("scenario", ["open", "dense"])
+@pytest.mark.parametrize("evader", EVADERS)
+def test_capture_full(scenario, evader):
+    for init in ("encircled", "not_encircled"):
+        for seed in range(20):
+            ep, env = run(scenario, evader, seed=seed, init=init)
+            assert ep.outcome == "captured", (init, seed, ep.outcome)
+            _assert_safe(ep, env)
+
+
+# --- Table I: 3 pursuers, two_obstacles, 20 configurations, default space limit -----------
+PAPER_TABLE1 = {"random": 1.0, "gp": 1.0, "mcp": 1.0, "pfp": 0.9}
+
+
+def _table1(evader, seeds):
+    wins = total = 0
+    for seed in seeds:
+        ep, env = run("two_obstacles", evader, seed=seed)
+        p = env.params
+        start = ep.trajectory["positions"][0]
+        if straight_escape_exists(start, p.speed, p.radius, p.capture_radius, p.space_limit):
+            continue  # no pursuer strategy can hold this one inside the limit
+        total += 1
+        wins += ep.success
+    return wins, total
+
+
+@pytest.mark.parametrize("evader", EVADERS)
+def test_table1_sample(evader):
+    wins, total = _table1(evader, range(8))
+    assert total >= 6 and wins / total >= PAPER_TABLE1[evader]
+
+
+@pytest.mark.full
+@pytest.mark.parametrize("evader", EVADERS)
+def test_table1_full(evader):
+    wins, total = _table1(evader, range(20))
+    assert total >= 18 and wins / total >= PAPER_TABLE1[evader]
+
+
+# --- the law, step by step ------------------------------------------------------------------
+@pytest.mark.parametrize("scenario", ["dense", "two_obstacles", "corridor"])
+def test_every_step_lands_in_the_cell_it_was_planned_in(scenario):
+    ep, env = run(scenario, "gp", seed=7, max_time=80.0)
+    pos = ep.trajectory["positions"]
+    for agent, trace in ep.traces.items():
+        i = int(agent.split("_")[1])
+        for k, rec in enumerate(trace):
+            cell = rec["cell"]
+            nxt = pos[k + 1, i]
+            if rec["empty"]:
+                continue
+            poly = shapely.Polygon(cell)
+            assert poly.buffer(1e-6).contains(shapely.Point(nxt)), (agent, k)
+
+
+def test_no_chattering_near_the_centroid():
+    env = pursuit_env.parallel_env(scenario="open", n_pursuers=4, space_limit=None)
+    pos = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0], [5.0, 5.0]])
+    env.reset(seed=0, options={"positions": pos})
+    pol = BECBVC(density="uniform")
+    target = None
+    v = env.view("pursuer_0")
+    a = pol.act(v)
+    target = pol.trace[-1]["target"]
+    dist = math.dist(target, v.position)
+    speed = np.hypot(*a) * v.speed_limit
+    assert speed == pytest.approx(min(v.speed_limit, dist / v.dt), rel=1e-6)
+
+
+def test_shrink_paper_follows_eq15_and_min_never_exceeds_eq10():
+    env = pursuit_env.parallel_env(scenario="open", n_pursuers=4, space_limit=None)
+    pos = np.array([[0.0, 0.0], [8.0, 1.0], [7.0, 6.0], [1.0, 5.0], [4.0, 3.0]])
+    env.reset(seed=0, options={"positions": pos})
+    paper = BECBVC(shrink="paper", delta_floor=0.0)
+    mini = BECBVC(shrink="min", delta_floor=0.0)
+    v0 = env.view("pursuer_0")
+    assert paper._box(v0, encircled=True) == pytest.approx((4.0, 3.0))  # eq. (10) first
+    mini._box(v0, encircled=True)
+    env.step({a: np.array([0.5, 0.5]) if a != "evader_0" else np.zeros(2) for a in env.agents})
+    v1 = env.view("pursuer_0")
+    # eq. (14): farthest along x is pursuer 0 or 1 (|dx| = 4), along y pursuer 0 (|dy| = 3)
+    dxs = np.abs(v0.positions[:4, 0] - 4.0)
+    dys = np.abs(v0.positions[:4, 1] - 3.0)
+    vx = abs(v1.velocities[int(np.argmax(np.abs(v1.positions[:4, 0] - 4.0))), 0])
+    vy = abs(v1.velocities[int(np.argmax(np.abs(v1.positions[:4, 1] - 3.0))), 1])
+    assert dxs.max() == 4.0 and dys.max() == 3.0
+    d = min(vx, vy) * v1.dt
+    gamma = 4.0 / 7.0
+    assert paper._box(v1, encircled=True) == pytest.approx((4.0 - d * gamma, 3.0 - d * (1 - gamma)))
+    ex = np.abs(v1.positions[:4] - v1.positions[4]).max(axis=0)
+    got = mini._box(v1, encircled=True)
+    assert got[0] <= ex[0] + 1e-12 and got[1] <= ex[1] + 1e-12
+
+
+def test_empty_cell_moves_to_the_safe_point_nearest_the_evader():
+    sc = scene(obstacles=[box(4, -3, 5, 3)])
+    env = pursuit_env.parallel_env(scenario=sc, n_pursuers=3, space_limit=None)
+    pos = np.array([[2.0, 0.0], [8.0, 4.0], [8.0, -4.0], [7.0, 0.0]])
+    env.reset(seed=0, options={"positions": pos})
+    pol = BECBVC(density="uniform", delta_floor=0.0)
+    pol._delta, pol._capturing = (0.4, 0.4), True  # E shrunk to a small box at p_e
+    v = env.view("pursuer_0")
+    a = pol.act(v)
+    rec = pol.trace[-1]
+    assert rec["empty"] is True
+    tx, ty = rec["target"]
+    part = v.obstacles[0]
+    assert point_polygon_distance((tx, ty), part)[0] >= v.radius - 1e-6
+    assert tx <= 4.0 - 0.3 + 1e-6  # stays on its side of the wall, never through it
+    nxt = v.position + a * v.speed_limit * v.dt
+    assert point_polygon_distance(nxt, part)[0] >= v.radius
+
+
+def test_qp_separator_gives_the_same_decisions():
+    env = pursuit_env.parallel_env(scenario="dense")
+    env.reset(seed=3)
+    a = BECBVC(separator="closed")
+    b = BECBVC(separator="qp")
+    for _ in range(5):
+        acts = {}
+        for agent in env.agents[:-1]:
+            v = env.view(agent)
+            ua, ub = a.act(v), b.act(v)
+            a.reset()
+            b.reset()
+            np.testing.assert_allclose(ua, ub, atol=1e-4)
+            acts[agent] = ua
+        acts["evader_0"] = np.zeros(2)
+        env.step(acts)
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"shrink": "fast"}, "shrink"),
+        ({"density": "gauss"}, "density"),
+        ({"separator": "lp"}, "separator"),
+        ({"density_scale": 0}, "density_scale"),
+        ({"grid": -1}, "grid"),
+        ({"delta_floor": -1}, "delta_floor"),
+        ({"margin": math.nan}, "margin"),
+    ],
+)
+def test_bad_parameters(kw, match):
+    with pytest.raises(ValueError, match=match):
+        make_policy("becbvc", **kw)
+
+
+def test_trace_is_plottable(tmp_path):
+    from eval.plots import plot_trajectory
+
+    ep, env = run("dense", "mcp", seed=1, max_time=30.0)
+    rec = ep.traces["pursuer_0"][0]
+    assert {"cell", "target", "box", "phase", "empty"} <= set(rec)
+    assert rec["phase"] in ("encircling", "capturing")
+    fig = plot_trajectory(ep, env.params.scenario)
+    out = tmp_path / "traj.png"
+    fig.savefig(out)
+    assert out.stat().st_size > 5000
+
+
+def test_paper_shrink_is_available_and_safe():
+    ep, env = run("open", "mcp", seed=3, pursuer_kw={"shrink": "paper"}, max_time=120.0)
+    _assert_safe(ep, env)
