@@ -97,7 +97,7 @@ def test_table1_full(evader):
 # --- the law, step by step ------------------------------------------------------------------
 @pytest.mark.parametrize("scenario", ["dense", "two_obstacles", "corridor"])
 def test_every_step_lands_in_the_cell_it_was_planned_in(scenario):
-    ep, env = run(scenario, "gp", seed=7, max_time=80.0)
+    ep, _ = run(scenario, "gp", seed=7, max_time=80.0)
     pos = ep.trajectory["positions"]
     for agent, trace in ep.traces.items():
         i = int(agent.split("_")[1])

@@ -87,12 +87,12 @@ def test_separating_halfplane_separates_and_matches_osqp(seed):
     nx, ny, c = separating_halfplane(p, poly)
     assert nx * p[0] + ny * p[1] < c  # the robot on its side
     assert (poly @ np.array([nx, ny]) >= c - 1e-9).all()  # the obstacle on the other
-    d, q = geometry.point_polygon_distance(p, poly)
+    d, _ = geometry.point_polygon_distance(p, poly)
     assert c - (nx * p[0] + ny * p[1]) == pytest.approx(d)  # pushed onto the obstacle
     qnx, qny, qc = separating_halfplane_qp(p, poly)
     assert (qnx, qny, qc) == pytest.approx((nx, ny, c), abs=1e-6)
     # buffered by r: the half-plane keeps a disk of radius r off the obstacle
-    bx, by, bc = separating_halfplane(p, poly, buffer=0.3)
+    _, _, bc = separating_halfplane(p, poly, buffer=0.3)
     assert bc == pytest.approx(c - 0.3)
 
 

@@ -66,7 +66,7 @@ def test_random_is_piecewise_constant_and_seeded():
     assert all(np.hypot(*h) == pytest.approx(1.0) for h in heads)
     again = make_policy("random", hold=1.2)
     again.reset(seed=4)
-    env2, v2 = _view([[0, 0], [50, 50]], 1)
+    _, v2 = _view([[0, 0], [50, 50]], 1)
     assert np.allclose(again.act(v2), heads[0])
 
 
