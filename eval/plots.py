@@ -17,6 +17,9 @@ from matplotlib.patches import Polygon as MplPolygon
 
 from pursuit_env.scenarios import Scenario
 
+PURSUER_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:cyan")
+"""Pursuer colours (the evader is red)."""
+
 
 def plot_trajectory(
     episode: Any,
@@ -38,7 +41,7 @@ def plot_trajectory(
     for part in scenario.static_parts():
         ax.add_patch(MplPolygon(part, closed=True, color="0.55"))
     for i in range(n + 1):
-        color = "tab:red" if i == n else f"C{i % 10}" if i < 3 else "tab:blue"
+        color = "tab:red" if i == n else PURSUER_COLORS[i % len(PURSUER_COLORS)]
         ax.plot(pos[: k + 1, i, 0], pos[: k + 1, i, 1], "-", lw=1.0, color=color, alpha=0.8)
         ax.plot(*pos[0, i], "o", ms=4, mfc="none", color=color)
         ax.add_patch(plt.Circle(pos[k, i], radius, color=color, alpha=0.9))
