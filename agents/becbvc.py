@@ -38,6 +38,7 @@ phase ("encircling" or "capturing") for plotting.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -58,6 +59,44 @@ DENSITIES = ("navigation", "grid", "uniform")
 """Densities of the centroid: see ``BECBVC``'s ``density`` argument."""
 SAFETY_BOX = 1e3
 """Half-size [m] of the box that stands in for 'unbounded' in the safety cell."""
+
+
+@dataclass(frozen=True)
+class TeamGeometry:
+    """What every pursuer derives identically from the positions of one step."""
+
+    positions: list[list[float]]
+    """Positions as Python floats [m], the evader last."""
+    d_e: float
+    """Encirclement distance (eq. 2, signed) [m]."""
+    extent: tuple[float, float]
+    """eq. (10): max_j |x_j - x_e|, max_j |y_j - y_e| [m]."""
+    farthest: tuple[int, int]
+    """The pursuers attaining those maxima (i* and j* of eq. 14)."""
+
+
+_TEAM: list[tuple[np.ndarray, TeamGeometry]] = []
+
+
+def team_geometry(positions: np.ndarray, n: int) -> TeamGeometry:
+    """d_e and E's extents for one step's positions ``(n + 1, 2)`` [m].
+
+    A pure function of the positions: the views of one step share their positions
+    array, so the result is memoised on it and pursuers after the first reuse it (a
+    computational shortcut; each would compute the same numbers).
+    """
+    if _TEAM and _TEAM[0][0] is positions:
+        return _TEAM[0][1]
+    rel = np.abs(positions[:n] - positions[n])
+    far = (int(rel[:, 0].argmax()), int(rel[:, 1].argmax()))
+    team = TeamGeometry(
+        positions=positions.tolist(),
+        d_e=signed_distance_to_hull(positions[n], positions[:n]),
+        extent=(float(rel[far[0], 0]), float(rel[far[1], 1])),
+        farthest=far,
+    )
+    _TEAM[:] = [(positions, team)]
+    return team
 
 
 class BECBVC:
@@ -125,19 +164,17 @@ class BECBVC:
     def _positions(self, view: AgentView) -> list[list[float]]:
         """The view's positions as Python floats (numpy scalars are slow in loops)."""
         if self._pos_view is not view:
-            self._pos = view.positions.tolist()
+            self._team = team_geometry(view.positions, view.n_pursuers)
+            self._pos = self._team.positions
             self._pos_view = view
         return self._pos
 
     # ------------------------------------------------------------------ E
     def _box(self, view: AgentView, encircled: bool) -> tuple[float, float]:
         """Half-sizes (Δx, Δy) of E this step [m] (eqs. 10, 14, 15)."""
-        n = view.n_pursuers
-        pos = self._positions(view)
-        ex, ey = pos[n]
-        ax = [abs(x - ex) for x, _ in pos[:n]]
-        ay = [abs(y - ey) for _, y in pos[:n]]
-        dx10, dy10 = max(ax), max(ay)
+        self._positions(view)
+        team = self._team
+        dx10, dy10 = team.extent
         floor = self.delta_floor
         if floor is None:
             floor = 0.5 * (view.capture_radius + view.radius + float(view.radii[-1]))
@@ -146,8 +183,8 @@ class BECBVC:
         else:
             px, py = self._delta
             vel = view.velocities
-            d_x = abs(float(vel[ax.index(dx10), 0])) * view.dt  # D_X: farthest along x
-            d_y = abs(float(vel[ay.index(dy10), 1])) * view.dt  # D_Y: farthest along y
+            d_x = abs(float(vel[team.farthest[0], 0])) * view.dt  # D_X: farthest along x
+            d_y = abs(float(vel[team.farthest[1], 1])) * view.dt  # D_Y: farthest along y
             d = min(d_x, d_y)  # eq. (14)
             gamma = px / (px + py) if px + py > 0 else 0.5
             dx, dy = px - d * gamma, py - d * (1.0 - gamma)  # eq. (15)
@@ -263,10 +300,8 @@ class BECBVC:
 
     def act(self, view: AgentView) -> np.ndarray:
         """The pursuer's action this step (see the module docstring)."""
-        n = view.n_pursuers
         self._positions(view)
-        d_e = signed_distance_to_hull(self._pos[n], self._pos[:n])
-        encircled = d_e <= 0.0
+        encircled = self._team.d_e <= 0.0
         delta = self._box(view, encircled)
         poly = self.cell(view, delta)
         empty = not poly

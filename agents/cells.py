@@ -112,7 +112,13 @@ def clip_robots(
     """
     pos = positions.tolist() if isinstance(positions, np.ndarray) else positions
     px, py = pos[i]
-    order = sorted(others, key=lambda j: (pos[j][0] - px) ** 2 + (pos[j][1] - py) ** 2)
+    if len(others) > 16:  # numpy pays off once there are many robots
+        arr = np.asarray(pos)
+        idx = np.asarray(others, dtype=np.intp)
+        d2 = ((arr[idx] - (px, py)) ** 2).sum(axis=1)
+        order = idx[np.argsort(d2, kind="stable")].tolist()
+    else:
+        order = sorted(others, key=lambda j: (pos[j][0] - px) ** 2 + (pos[j][1] - py) ** 2)
     ri = float(radii[i])
     reach = _reach(poly, px, py)
     unbuf = set(unbuffered)
