@@ -7,7 +7,7 @@ export SDL_VIDEODRIVER ?= dummy
 export SDL_AUDIODRIVER ?= dummy
 export PYGAME_HIDE_SUPPORT_PROMPT := 1
 
-.PHONY: install test test-full eval bench lint format clean
+.PHONY: install test test-full eval paper-report bench lint format clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,14 +24,19 @@ lint: install
 test: install lint
 	$(PY) -m pytest -q -m "not full" -p no:cacheprovider
 
-test-full: install
-	$(PY) -m pytest -q -p no:cacheprovider
+test-full: install lint
+	PURSUIT_FULL=1 $(PY) -m pytest -q -p no:cacheprovider
 
 eval: install
-	$(VENV)/bin/pursuit-demo --scenario dense --method direct --evader random --seed 0 --save results/demo.gif
+	$(VENV)/bin/pursuit-eval --paper --overwrite --out results/paper
+	$(VENV)/bin/pursuit-demo --scenario dense --method becbvc --evader mcp --seed 8 --save results/demo.gif
+
+paper-report: eval
+	$(PY) -c "from pathlib import Path; from eval.paper import publish; print(publish(Path('results/paper'), Path('docs')))"
 
 bench: install
 	$(PY) benchmarks/env_step.py
+	$(PY) benchmarks/controller_step.py
 
 format: install
 	$(VENV)/bin/ruff format .

@@ -18,6 +18,7 @@ POLICIES: dict[str, str] = {
     "becbvc": "agents.becbvc:BECBVC",
     "direct": "agents.direct:DirectPursuer",
     "gp": "agents.evaders:GreedyEvader",
+    "human": "agents.human:HumanEvader",
     "mcp": "agents.evaders:CentroidEvader",
     "pfp": "agents.evaders:PotentialFieldEvader",
     "random": "agents.evaders:RandomEvader",

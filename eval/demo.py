@@ -1,6 +1,7 @@
 """pursuit-demo: watch one episode in a window, or save it as a GIF/MP4.
 
-``pursuit-demo --scenario dense --method direct --evader random --save run.gif``
+``pursuit-demo --scenario dense --method becbvc --evader mcp --save run.gif``;
+``--evader human`` lets a person steer the evader with the arrow keys or WASD.
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the demo CLI; returns the process exit code."""
     ap = argparse.ArgumentParser(prog="pursuit-demo", description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="dense", help="built-in name or a .toml/.json file")
-    ap.add_argument("--method", default="direct", help=f"pursuer policy: {sorted(POLICIES)}")
-    ap.add_argument("--evader", default="random", help=f"evader policy: {sorted(POLICIES)}")
+    ap.add_argument("--method", default="becbvc", help=f"pursuer policy: {sorted(POLICIES)}")
+    ap.add_argument("--evader", default="mcp", help=f"evader policy: {sorted(POLICIES)}")
     ap.add_argument("--pursuers", type=int, default=None, help="number of pursuers")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--max-time", type=float, default=None, help="episode limit [s]")
@@ -36,6 +37,8 @@ def main(argv: list[str] | None = None) -> int:
         kwargs["n_pursuers"] = args.pursuers
     if args.max_time is not None:
         kwargs["max_time"] = args.max_time
+    if args.evader == "human" and args.save:
+        ap.error("--evader human needs the window: drop --save")
     mode = "rgb_array" if args.save else "human"
     try:
         env = pursuit_env.parallel_env(render_mode=mode, **kwargs)

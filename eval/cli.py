@@ -1,0 +1,109 @@
+"""pursuit-eval: run a trial grid (or the paper's experiments) and report it.
+
+``pursuit-eval --scenario dense --pursuers 4 --methods becbvc --evaders random,gp,mcp,pfp
+--trials 20 --out results/dense`` writes ``trials.csv``, ``summary.csv``, ``report.md`` and
+PNG figures into the folder and prints the success-rate table. ``--paper`` runs every
+experiment of the paper's Section VI instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from eval.grid import EVADERS, INITS, METHODS, Grid, GridMismatchError, run_grid
+from eval.report import make_figures, write_report
+from eval.summary import success_table, summarise, write_summary
+
+
+def _csv(text: str) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (also documents the CLI)."""
+    ap = argparse.ArgumentParser(prog="pursuit-eval", description=__doc__.splitlines()[0])
+    ap.add_argument(
+        "--scenario", default="open", help="scenario name(s) or file(s), comma-separated"
+    )
+    ap.add_argument(
+        "--pursuers", default=None, help="team size(s), comma-separated (default: the scenario's)"
+    )
+    ap.add_argument("--methods", default="becbvc", help=f"comma-separated, of {sorted(METHODS)}")
+    ap.add_argument(
+        "--evaders", default=",".join(EVADERS), help=f"comma-separated, of {list(EVADERS)}"
+    )
+    ap.add_argument("--trials", type=int, default=10, help="seeds per cell")
+    ap.add_argument("--seed", type=int, default=0, help="first seed")
+    ap.add_argument("--init", default="any", choices=INITS, help="initial configurations")
+    ap.add_argument("--max-time", type=float, default=None, help="episode limit [s]")
+    ap.add_argument("--no-space-limit", action="store_true", help="the evader cannot escape")
+    ap.add_argument(
+        "--workers", type=int, default=None, help="worker processes (default: all cores)"
+    )
+    ap.add_argument("--out", default="results/eval", help="output folder")
+    ap.add_argument("--resume", action="store_true", help="skip trials already in DIR/trials.csv")
+    ap.add_argument("--overwrite", action="store_true", help="replace results in DIR")
+    ap.add_argument("--no-figures", action="store_true", help="tables only")
+    ap.add_argument("--paper", action="store_true", help="run every experiment of the paper")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``pursuit-eval``; returns the exit code."""
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    if args.paper:
+        from eval.paper import run_paper
+
+        try:
+            run_paper(out, workers=args.workers, resume=args.resume, overwrite=args.overwrite,
+                      progress=not args.quiet)  # fmt: skip
+        except GridMismatchError as exc:
+            ap.error(str(exc))
+        return 0
+    env: dict = {}
+    if args.max_time is not None:
+        env["max_time"] = args.max_time
+    if args.no_space_limit:
+        env["space_limit"] = None
+    try:
+        pursuers = [int(p) for p in _csv(args.pursuers)] if args.pursuers else [None]
+    except ValueError:
+        ap.error(f"--pursuers must be integers, got {args.pursuers!r}")
+    grid = Grid(
+        methods=_csv(args.methods),
+        evaders=_csv(args.evaders),
+        scenarios=_csv(args.scenario),
+        pursuers=pursuers,
+        trials=args.trials,
+        seed=args.seed,
+        init=args.init,
+        env=env,
+    )
+    try:
+        grid.validate()
+    except ValueError as exc:
+        ap.error(str(exc))
+    try:
+        rows = run_grid(grid, out, args.workers, args.resume, args.overwrite, not args.quiet)
+    except GridMismatchError as exc:
+        ap.error(str(exc))
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: finished trials are in {out / 'trials.csv'}; --resume continues",
+              file=sys.stderr)  # fmt: skip
+        return 130
+    summary = summarise(rows)
+    write_summary(summary, out / "summary.csv")
+    figures = [] if args.no_figures else make_figures(grid, rows, out)
+    report = write_report(out, grid, summary, figures)
+    print(success_table(summary))
+    print(f"wrote {out / 'trials.csv'}, {out / 'summary.csv'}, {report} and {len(figures)} figures")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
