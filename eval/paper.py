@@ -265,10 +265,13 @@ def publish(out: Path, docs: Path) -> Path:
         shutil.rmtree(img)
     img.mkdir(parents=True)
     text = (out / "report.md").read_text()
-    for png in out.glob("*/*.png"):
+    for png in sorted(out.glob("*/*.png")):
+        ref = f"({png.parent.name}/{png.name})"
+        if ref not in text:
+            continue
         dest = img / f"{png.parent.name}_{png.name}"
         shutil.copy(png, dest)
-        text = text.replace(f"({png.parent.name}/{png.name})", f"(paper/{dest.name})")
+        text = text.replace(ref, f"(paper/{dest.name})")
     path = docs / "paper_report.md"
     path.write_text(text)
     return path
