@@ -27,6 +27,11 @@ Each step, pursuer i, from its own view and memory:
    Section III's φ = C (eq. 11), whose centroid law is eq. (13).
    An empty cell (E shrunk past the robot, or a separator cut it away): the point of
    the safety cell (all separators and buffers, no E) nearest the evader.
+   A pursuer whose straight line to the evader is blocked by an obstacle centres its
+   E-sized window on itself instead (``blocked="navigate"``): E around the evader would
+   cut off the way round (in the ``corridor``, pursuers mirrored the evader along the
+   walls until timeout in 6 of 20 runs; with the window on the robot, 20 of 20 captures).
+   ``blocked="paper"`` keeps E on the evader.
 4. The step (eq. 13): v_p,max toward the target, shortened to land on it when it is
    nearer than v_p,max dt (no chattering). Target and robot lie in the convex cell,
    so the whole step does: this is the collision-free guarantee.
@@ -116,6 +121,8 @@ class BECBVC:
         separator: ``"closed"`` (exact closed form) or ``"qp"`` (OSQP, eq. 16).
         margin: extra clearance added to every buffer [m], against round-off.
         record_trace: keep the per-step trace.
+        blocked: ``"navigate"`` (default: a robot that cannot see the evader centres its
+            window on itself) or ``"paper"`` (E always on the evader).
     """
 
     def __init__(
@@ -128,6 +135,7 @@ class BECBVC:
         separator: str = "closed",
         margin: float = 1e-3,
         record_trace: bool = True,
+        blocked: str = "navigate",
     ) -> None:
         """See the class docstring."""
         if shrink not in ("min", "paper"):
@@ -151,6 +159,9 @@ class BECBVC:
         self.separator = separator
         self.margin = float(margin)
         self.record_trace = record_trace
+        if blocked not in ("navigate", "paper"):
+            raise ValueError(f"blocked must be 'navigate' or 'paper', got {blocked!r}")
+        self.blocked = blocked
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -229,15 +240,23 @@ class BECBVC:
                 return part
         return None
 
-    def cell(self, view: AgentView, delta: tuple[float, float]) -> list[tuple[float, float]]:
-        """The B-ECBVC (eq. 17) of this robot for E's half-sizes ``delta`` [m]."""
+    def cell(
+        self,
+        view: AgentView,
+        delta: tuple[float, float],
+        centre: tuple[float, float] | None = None,
+    ) -> list[tuple[float, float]]:
+        """The B-ECBVC (eq. 17) of this robot for E's half-sizes ``delta`` [m].
+
+        E is centred on the evader; ``centre`` moves it (a blocked robot's window).
+        """
         i = view.index
         n = view.n_pursuers
         self._positions(view)
-        pe = view.evader_position
+        cx, cy = view.evader_position if centre is None else centre
         r = view.radius
         box = box_polygon(
-            pe[0] - delta[0] - r, pe[1] - delta[1] - r, pe[0] + delta[0] + r, pe[1] + delta[1] + r
+            cx - delta[0] - r, cy - delta[1] - r, cx + delta[0] + r, cy + delta[1] + r
         )
         poly = clip_robots(
             box,
@@ -276,16 +295,15 @@ class BECBVC:
         return clip_planes(poly, self._obstacle_planes(view, reach))
 
     # ------------------------------------------------------------------ target
-    def _target(self, view: AgentView, poly: list[tuple[float, float]]) -> tuple[float, float]:
+    def _target(
+        self, view: AgentView, poly: list[tuple[float, float]], blocked: bool
+    ) -> tuple[float, float]:
         """The cell's centroid under the density in force (module docstring, item 3)."""
         c = None
         if self.density != "uniform":
-            p = view.position
             pe = (float(view.evader_position[0]), float(view.evader_position[1]))
             parts = view.obstacles
-            if self.density == "navigation" and not (
-                parts and segment_blocked(p, pe, parts, view.radius)
-            ):
+            if self.density == "navigation" and not blocked:
                 c = euclidean_centroid(poly, pe, self.density_scale)  # the line is free
             else:
                 arr = np.asarray(poly)
@@ -303,11 +321,17 @@ class BECBVC:
         self._positions(view)
         encircled = self._team.d_e <= 0.0
         delta = self._box(view, encircled)
-        poly = self.cell(view, delta)
-        empty = not poly
         p = view.position
+        pe = view.evader_position
+        blocked = bool(view.obstacles) and segment_blocked(p, pe, view.obstacles, view.radius)
+        if blocked and self.blocked == "navigate":
+            half = max(delta)  # E's size, around the robot: the way round is not cut off
+            poly = self.cell(view, (half, half), centre=(float(p[0]), float(p[1])))
+        else:
+            poly = self.cell(view, delta)
+        empty = not poly
         if not empty:
-            target = self._target(view, poly)
+            target = self._target(view, poly, blocked)
         else:
             safe = self.safety_cell(view)
             target = nearest_point_in_convex(view.evader_position, safe) if safe else (p[0], p[1])

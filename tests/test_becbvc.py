@@ -94,6 +94,22 @@ def test_table1_full(evader):
     assert total >= 18 and wins / total >= PAPER_TABLE1[evader]
 
 
+# --- Fig. 12: the non-convex corridor against MCP ------------------------------------------
+@pytest.mark.parametrize("seed", [0, 11])
+def test_corridor_capture_sample(seed):
+    ep, env = run("corridor", "mcp", seed=seed)
+    assert ep.outcome == "captured", ep.outcome
+    _assert_safe(ep, env)
+
+
+@pytest.mark.full
+def test_corridor_capture_full():
+    for seed in range(20):
+        ep, env = run("corridor", "mcp", seed=seed)
+        assert ep.outcome == "captured", (seed, ep.outcome)
+        _assert_safe(ep, env)
+
+
 # --- the law, step by step ------------------------------------------------------------------
 @pytest.mark.parametrize("scenario", ["dense", "two_obstacles", "corridor"])
 def test_every_step_lands_in_the_cell_it_was_planned_in(scenario):
@@ -196,6 +212,7 @@ def test_qp_separator_gives_the_same_decisions():
         ({"grid": -1}, "grid"),
         ({"delta_floor": -1}, "delta_floor"),
         ({"margin": math.nan}, "margin"),
+        ({"blocked": "wait"}, "blocked"),
     ],
 )
 def test_bad_parameters(kw, match):
