@@ -170,7 +170,7 @@ def test_empty_cell_moves_to_the_safe_point_nearest_the_evader():
     env = pursuit_env.parallel_env(scenario=sc, n_pursuers=3, space_limit=None)
     pos = np.array([[2.0, 0.0], [8.0, 4.0], [8.0, -4.0], [7.0, 0.0]])
     env.reset(seed=0, options={"positions": pos})
-    pol = BECBVC(density="uniform", delta_floor=0.0)
+    pol = BECBVC(density="uniform", delta_floor=0.0, blocked="paper")
     pol._delta, pol._capturing = (0.4, 0.4), True  # E shrunk to a small box at p_e
     v = env.view("pursuer_0")
     a = pol.act(v)
@@ -182,6 +182,18 @@ def test_empty_cell_moves_to_the_safe_point_nearest_the_evader():
     assert tx <= 4.0 - 0.3 + 1e-6  # stays on its side of the wall, never through it
     nxt = v.position + a * v.speed_limit * v.dt
     assert point_polygon_distance(nxt, part)[0] >= v.radius
+
+
+def test_blocked_pursuer_heads_round_the_wall():
+    # a wall between pursuer_0 and the evader, open at its north end (y = 3)
+    sc = scene(obstacles=[box(4, -8, 5, 3)])
+    env = pursuit_env.parallel_env(scenario=sc, n_pursuers=3, space_limit=None)
+    pos = np.array([[2.0, -2.0], [8.0, 6.0], [8.0, -6.0], [7.0, -2.0]])
+    env.reset(seed=0, options={"positions": pos})
+    pol = BECBVC()
+    a = pol.act(env.view("pursuer_0"))
+    assert a[1] > 0.5  # north, toward the way round (the geodesic), not at the wall
+    assert pol.trace[-1]["empty"] is False
 
 
 def test_qp_separator_gives_the_same_decisions():
