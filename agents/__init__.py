@@ -15,13 +15,16 @@ from agents.base import Policy, velocity_action
 __all__ = ["POLICIES", "Policy", "make_policy", "velocity_action"]
 
 POLICIES: dict[str, str] = {
+    "am": "agents.baselines:AreaMinimisation",
     "becbvc": "agents.becbvc:BECBVC",
     "direct": "agents.direct:DirectPursuer",
     "gp": "agents.evaders:GreedyEvader",
     "human": "agents.human:HumanEvader",
     "mcp": "agents.evaders:CentroidEvader",
+    "oavc": "agents.baselines:ObstacleAwareVoronoi",
     "pfp": "agents.evaders:PotentialFieldEvader",
     "random": "agents.evaders:RandomEvader",
+    "sh": "agents.baselines:SurroundHunt",
 }
 """Policy names and the class each builds (``module:attr``)."""
 

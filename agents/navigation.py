@@ -255,6 +255,16 @@ def euclidean_centroid(
     return _centroid(pts, ws, [math.hypot(x - tx, y - ty) for x, y in pts], scale)
 
 
+def gaussian_centroid(
+    cell: list[tuple[float, float]], target: tuple[float, float], sigma: float
+) -> tuple[float, float] | None:
+    """Centroid [m] of a convex cell under the Gaussian exp(-||p - target||^2 / 2 sigma^2)."""
+    pts, ws = cell_quadrature(cell)
+    tx, ty = target
+    g = [(x - tx) ** 2 + (y - ty) ** 2 for x, y in pts]
+    return _centroid(pts, ws, g, 2.0 * sigma * sigma)
+
+
 def clear_cache() -> None:
     """Drop every cached field and grid graph."""
     _CACHE.clear()
