@@ -188,11 +188,26 @@ DISCUSSION = """## Where our numbers differ from the paper's, and why
   match or exceed the paper's 100 / 100 / 100 / 90 %. The paper never defines its space
   limit; without one every configuration is captured. At the paper's comparison ratio
   v_e/v_p = 0.9, 12 of these 20 configurations would be escapable, so Table I cannot
-  have used 0.9 with a limit like ours; we run it at the default speeds.
-* **Figs. 9, 10** compare single hand-picked runs; we report rates over 20 seeded
-  configurations at the paper's settings (v_e/v_p = 0.9, r_c = 0.5 m, r_i = 0) and a
-  representative run. SH, AM, OAVC and MADDPG are baselines of later issues and are
-  reported as unavailable here, not approximated.
+  have used 0.9 with a limit like ours; we run it at the default speeds. Without a
+  space limit one GP run (seed 12) times out: a tail chase from 14 m behind closes at
+  0.1 m/s at best.
+* **Figs. 9, 10 disagree with the paper.** The paper compares single hand-picked runs
+  (t_c = 8.5 s against SH's 9.26 s, so its evader started close and encircled); over 20
+  random configurations at its settings (v_e/v_p = 0.9, r_c = 0.5 m, r_i = 0) B-ECBVC
+  captures the PFP evader in 2/20 against SH's 14/20, and the MCP evader in 5/20
+  against AM's 6/20 (half the configurations are escapable by a straight run either
+  way). The reason is the move-to-centroid law itself: a pursuer settles at its cell's
+  centroid, a finite distance behind the Voronoi bisector it shares with the evader, so
+  it follows a fleeing evader rather than closing in; it comes within r_c = 0.5 m only
+  once the evader is encircled and E shrinks, which a 0.9-speed evader running from
+  random starts rarely allows. SH and AM head for the evader (or its cell's edge)
+  directly. Neither a steeper density (λ = 0.1 or 0.25 m: 5/20 and 4/20 against PFP)
+  nor eq. (13) taken literally (full speed, stopped only at the cell's edge: 2/20)
+  changes this. Against a 2/3-speed evader with r_c = 1 m (Table I, Fig. 8) the same
+  law captures everything capturable.
+* **Fig. 12** agrees: OAVC (our reconstruction) stalls against the corridor's walls in
+  7 of 20 runs, B-ECBVC captures all 20 (its blocked pursuers navigate by the geodesic
+  density round the walls).
 * **Fig. 8b**: the margins shrink with n as in the paper, and stay above r_i and 2 r_i in
   every trial; our minimum D_p is set by the initial configurations (bodies start at
   least 2 r_i + 0.2 m apart) rather than by the motion.
@@ -236,6 +251,18 @@ def run_paper(
             f"*Ours* (B-ECBVC): {_ours(exp, summary, rows)}",
             "",
         ]
+        others = [r for r in summary if r["method"] != "becbvc"]
+        if others:
+            text += [
+                "*Baselines*: "
+                + "; ".join(
+                    f"{r['method'].upper()} vs {r['evader'].upper()}: {_fmt_rate(r)}, "
+                    f"t_c {_t(r['capture_time_mean'])} s"
+                    for r in others
+                )
+                + ".",
+                "",
+            ]
         if unavailable:
             text += [f"Unavailable in this checkout: {', '.join(unavailable)}.", ""]
         text += [summary_markdown(summary), ""]

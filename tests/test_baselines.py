@@ -130,7 +130,7 @@ def test_baseline_parameters_are_checked():
 
 def test_baselines_run_in_the_env():
     for name in ("am", "sh", "oavc"):
-        ep, env = run("open", "gp", seed=0, pursuer=name, max_time=30.0)
+        ep, _ = run("open", "gp", seed=0, pursuer=name, max_time=30.0)
         assert ep.steps > 0 and ep.outcome in ("captured", "escaped", "timeout")
 
 
