@@ -11,10 +11,12 @@ import numpy as np
 import pytest
 
 from eval.cli import main
-from eval.grid import COLUMNS, Grid, GridMismatchError, run_grid
+from eval.grid import COLUMNS, METHODS, Grid, GridMismatchError, available, run_grid
 from eval.summary import SUMMARY_COLUMNS, summarise, wilson_interval
 
-TINY = ["--scenario", "open", "--methods", "becbvc,direct,maddpg", "--evaders", "gp,random",
+UNAVAILABLE = [m for m in METHODS if not available(m)][:1]  # a method not built yet, if any
+TINY = ["--scenario", "open", "--methods", ",".join(["becbvc", "direct", *UNAVAILABLE]),
+        "--evaders", "gp,random",
         "--trials", "3", "--max-time", "40", "--workers", "2", "--quiet"]  # fmt: skip
 
 
@@ -49,7 +51,7 @@ def test_tiny_grid_through_the_cli(tmp_path, capsys):
     assert "success rate" in printed and "becbvc" in printed
     rows = _read(out / "trials.csv")
     assert list(rows[0]) == COLUMNS
-    assert len(rows) == 2 * 2 * 3  # maddpg is unavailable: reported, not run
+    assert len(rows) == 2 * 2 * 3  # an unavailable method is reported, not run
     assert {r["method"] for r in rows} == {"becbvc", "direct"}
     # the same seeds for every method
     seeds = {
@@ -60,7 +62,8 @@ def test_tiny_grid_through_the_cli(tmp_path, capsys):
     summary = _read(out / "summary.csv")
     assert list(summary[0]) == SUMMARY_COLUMNS and len(summary) == 4
     report = (out / "report.md").read_text()
-    assert "Unavailable" in report and "maddpg" in report
+    if UNAVAILABLE:
+        assert "Unavailable" in report and UNAVAILABLE[0] in report
     pngs = sorted(out.glob("*.png"))
     assert len(pngs) >= 5
     assert all(p.stat().st_size > 5000 for p in pngs)
