@@ -17,6 +17,7 @@ __all__ = ["POLICIES", "Policy", "make_policy", "velocity_action"]
 POLICIES: dict[str, str] = {
     "am": "agents.baselines:AreaMinimisation",
     "becbvc": "agents.becbvc:BECBVC",
+    "becbvc-mpc": "agents.mpc:BECBVCMPC",
     "direct": "agents.direct:DirectPursuer",
     "gp": "agents.evaders:GreedyEvader",
     "human": "agents.human:HumanEvader",
@@ -30,8 +31,16 @@ POLICIES: dict[str, str] = {
 
 
 def make_policy(name: str, **params: Any) -> Policy:
-    """Build the policy registered as ``name`` with its parameters."""
+    """Build the policy registered as ``name`` with its parameters.
+
+    ``make_policy("becbvc", dynamics="triple")`` (or ``"double"``) gives the B-ECBVC
+    with the B-spline MPC (``"becbvc-mpc"``).
+    """
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}")
+    if name == "becbvc" and params.get("dynamics", "single") in ("double", "triple"):
+        name = "becbvc-mpc"  # higher-order dynamics: the B-spline MPC (Section V)
+    elif name == "becbvc":
+        params.pop("dynamics", None)
     module, attr = POLICIES[name].split(":")
     return getattr(importlib.import_module(module), attr)(**params)

@@ -164,6 +164,9 @@ class BECBVC:
         self.blocked = blocked
         self.reset()
 
+    sweep_horizon: float | None = None
+    """How far ahead [s] moving obstacles' swept regions reach (None: one step dt)."""
+
     def reset(self, seed: int | None = None) -> None:
         """Forget E's recursion and the trace."""
         self._delta: tuple[float, float] | None = None
@@ -217,7 +220,7 @@ class BECBVC:
             reach,
             view.moving_obstacles,
             view.moving_velocities,
-            view.dt,
+            view.dt if self.sweep_horizon is None else self.sweep_horizon,
             self.margin,
         )
         if self.separator == "qp":  # same half-planes, solved by OSQP (eq. 16)
@@ -316,8 +319,12 @@ class BECBVC:
             c = (cx, cy)
         return c
 
-    def act(self, view: AgentView) -> np.ndarray:
-        """The pursuer's action this step (see the module docstring)."""
+    def decide(self, view: AgentView) -> dict[str, Any]:
+        """Items 1-3 of the module docstring: E, the cell and the target this step.
+
+        Returns ``cell`` (CCW vertex list, [] if empty), ``target`` (m), ``delta`` (E's
+        half-sizes, m), ``encircled`` and ``empty``.
+        """
         self._positions(view)
         encircled = self._team.d_e <= 0.0
         delta = self._box(view, encircled)
@@ -335,27 +342,42 @@ class BECBVC:
         else:
             safe = self.safety_cell(view)
             target = nearest_point_in_convex(view.evader_position, safe) if safe else (p[0], p[1])
+        return {
+            "cell": poly,
+            "target": target,
+            "delta": delta,
+            "encircled": encircled,
+            "empty": empty,
+        }
+
+    def _record(self, view: AgentView, d: dict[str, Any], **extra: Any) -> None:
+        if not self.record_trace:
+            return
+        pe = view.evader_position
+        p = view.position
+        dx, dy = d["delta"]
+        poly = d["cell"]
+        self.trace.append(
+            {
+                "time": view.time,
+                "cell": np.asarray(poly, dtype=float).reshape(-1, 2),
+                "target": (float(d["target"][0]), float(d["target"][1])),
+                "box": (float(pe[0] - dx), float(pe[1] - dy), float(pe[0] + dx), float(pe[1] + dy)),
+                "phase": "capturing" if d["encircled"] else "encircling",
+                "empty": d["empty"],
+                "in_cell": bool(poly) and inside(poly, float(p[0]), float(p[1]), 1e-6),
+                **extra,
+            }
+        )
+
+    def act(self, view: AgentView) -> np.ndarray:
+        """The pursuer's action this step (see the module docstring)."""
+        d = self.decide(view)
+        p = view.position
+        target = d["target"]
         dx, dy = target[0] - p[0], target[1] - p[1]
         dist = math.hypot(dx, dy)
-        vmax = view.speed_limit
-        step = min(vmax * view.dt, dist)  # eq. (13), landing on the target when near
+        step = min(view.speed_limit * view.dt, dist)  # eq. (13), landing on the target when near
         v = np.array([dx, dy]) * (step / (dist * view.dt)) if dist > 1e-12 else np.zeros(2)
-        if self.record_trace:
-            pe = view.evader_position
-            self.trace.append(
-                {
-                    "time": view.time,
-                    "cell": np.asarray(poly, dtype=float).reshape(-1, 2),
-                    "target": (float(target[0]), float(target[1])),
-                    "box": (
-                        float(pe[0] - delta[0]),
-                        float(pe[1] - delta[1]),
-                        float(pe[0] + delta[0]),
-                        float(pe[1] + delta[1]),
-                    ),
-                    "phase": "capturing" if encircled else "encircling",
-                    "empty": empty,
-                    "in_cell": bool(poly) and inside(poly, float(p[0]), float(p[1]), 1e-6),
-                }
-            )
+        self._record(view, d)
         return velocity_action(view, v)
