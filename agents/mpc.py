@@ -70,6 +70,7 @@ class BSplinePlanner:
         ang = 2 * np.pi * np.arange(self.sides) / self.sides
         self.normals = np.column_stack([np.cos(ang), np.sin(ang)])
         self._maps: dict[float, list[np.ndarray]] = {}
+        self._structures: dict[tuple[float, ...], dict[str, Any]] = {}
         self._prev: np.ndarray | None = None
         self.status = "none"
 
@@ -88,6 +89,48 @@ class BSplinePlanner:
             self._maps[key] = derivative_maps(self.n_ctrl, self.degree, h, 3)
         return self._maps[key]
 
+    def _structure(self, h: float, limits: tuple[float, float, float]) -> dict[str, Any]:
+        """What does not change between plans with the same span and limits (cached)."""
+        key = (round(h, 12), *limits)
+        hit = self._structures.get(key)
+        if hit is not None:
+            return hit
+        m = self.n_ctrl
+        nz = m - 5
+        _, d1, d2, d3 = self.maps(h)
+        t_mat = np.zeros((m, nz))
+        for i in range(3, m - 2):
+            t_mat[i, i - 3] = 1.0
+        t_mat[m - 2, nz - 1] = t_mat[m - 1, nz - 1] = 1.0
+        shrink = math.cos(math.pi / self.sides)
+        deriv, rows = [], []
+        for mat, limit, sc, skip in (
+            (d1, limits[0], h, 1),
+            (d2, limits[1], h * h, 1),
+            (d3, limits[2], h**3, 0),
+        ):
+            sub = mat[skip:] * sc
+            rows.append(np.kron(sub @ t_mat, self.normals))
+            deriv.append((sub, limit * sc * shrink))
+        j_full = d3 * h**3
+        j_lin = j_full @ t_mat
+        w_all = 1e-2 * self.w_goal
+        goal_weight = np.full(nz, self.w_goal + w_all)
+        goal_weight[nz - 1] += 2 * self.w_goal  # Q_{N-2} = Q_{N-1} = Q_N: three times
+        hess = self.w_jerk * j_lin.T @ j_lin + np.diag(goal_weight)
+        p_mat = sp.triu(sp.csc_matrix(np.kron(2 * hess, np.eye(2))), format="csc")
+        out = {
+            "deriv": deriv,
+            "deriv_rows": np.vstack(rows),
+            "j_lin": j_lin,
+            "j_lin_fixed": j_full,
+            "goal_weight": goal_weight,
+            "p_mat": p_mat,
+            "t_mat": t_mat,
+        }
+        self._structures[key] = out
+        return out
+
     def plan(
         self,
         state: tuple[np.ndarray, np.ndarray, np.ndarray],
@@ -105,7 +148,7 @@ class BSplinePlanner:
         derivative rows scaled by h^k (well conditioned for OSQP).
         """
         m = self.n_ctrl
-        _, d1, d2, d3 = self.maps(h)
+        _, d1, d2, _ = self.maps(h)
         p, v0, a0 = (np.asarray(x, dtype=float) for x in state)
         tgt = np.asarray(target, float) - p
         planes = [(nx, ny, c - nx * p[0] - ny * p[1] - self.margin) for nx, ny, c in planes]
@@ -119,53 +162,32 @@ class BSplinePlanner:
                 self._prev = None
                 return None
         nz = m - 5  # free points Q_3 .. Q_{m-3}
-        t_mat = np.zeros((m, nz))
-        for i in range(3, m - 2):
-            t_mat[i, i - 3] = 1.0
-        t_mat[m - 2, nz - 1] = t_mat[m - 1, nz - 1] = 1.0
+        st = self._structure(h, limits)
         fixed = np.zeros((m, 2))
         fixed[1], fixed[2] = q1, q2
-        eye2 = sp.identity(2, format="csr")
-        rows, hi = [], []
+        # derivative rows: fixed blocks on z, bounds shifted by the fixed points' share
+        upper_d = np.concatenate(
+            [bound - (sub @ fixed @ self.normals.T).ravel() for sub, bound in st["deriv"]]
+        )
         if planes:
-            hmat = sp.csr_matrix(np.array([[nx, ny] for nx, ny, _ in planes]))
+            hmat = np.array([[nx, ny] for nx, ny, _ in planes])
             cvec = np.array([c for _, _, c in planes])
-            sel = sp.csr_matrix(np.eye(nz))
-            rows.append(sp.kron(sel, hmat, format="csr"))
-            hi.append(np.tile(cvec, nz))
-        scale = (h, h * h, h**3)
-        for mat, limit, sc, skip in (
-            (d1, limits[0], scale[0], 1),
-            (d2, limits[1], scale[1], 1),
-            (d3, limits[2], scale[2], 0),
-        ):
-            sub = mat[skip:] * sc
-            lin = sub @ t_mat  # rows on z
-            const = sub @ fixed  # (r, 2)
-            rows.append(sp.kron(sp.csr_matrix(lin), sp.csr_matrix(self.normals), format="csr"))
-            hi.append(
-                (limit * sc * math.cos(math.pi / self.sides) - const @ self.normals.T).ravel()
-            )
-        a_mat = sp.vstack(rows, format="csc")
-        upper = np.concatenate(hi)
+            cell_rows = np.kron(np.eye(nz), hmat)
+            a_dense = np.vstack([cell_rows, st["deriv_rows"]])
+            upper = np.concatenate([np.tile(cvec, nz), upper_d])
+        else:
+            a_dense, upper = st["deriv_rows"], upper_d
+        a_mat = sp.csc_matrix(a_dense)
         lower = np.full(len(upper), -np.inf)
         tol = 1e-3  # solve with bounds tightened by tol, accept within the true bounds
         # cost: jerk smoothness + pull of the last points (and, weakly, all) to the target
-        j_lin = d3 * h**3 @ t_mat
-        j_const = d3 * h**3 @ fixed
-        w_all = 1e-2 * self.w_goal
-        hess = self.w_jerk * j_lin.T @ j_lin + (self.w_goal + w_all) * np.eye(nz)
-        hess[nz - 1, nz - 1] += 2 * self.w_goal  # Q_{N-2} = Q_{N-1} = Q_N: three times
-        lin = self.w_jerk * j_lin.T @ j_const
-        grad = np.zeros((nz, 2))
-        grad += lin
-        grad -= (self.w_goal + w_all) * tgt
-        grad[nz - 1] -= 2 * self.w_goal * tgt
-        p_mat = sp.kron(sp.csr_matrix(2 * hess), eye2, format="csc")
+        grad = st["j_lin"].T @ (st["j_lin_fixed"] @ fixed) * self.w_jerk
+        grad -= st["goal_weight"][:, None] * tgt
+        p_mat = st["p_mat"]
         q_vec = 2 * grad.ravel()
         solver = osqp.OSQP()
         solver.setup(
-            sp.triu(p_mat, format="csc"),
+            p_mat,
             q_vec,
             a_mat,
             lower,
@@ -189,7 +211,7 @@ class BSplinePlanner:
             self._prev = None
             return None
         self._prev = x
-        ctrl = t_mat @ x.reshape(nz, 2) + fixed
+        ctrl = st["t_mat"] @ x.reshape(nz, 2) + fixed
         return ctrl + p
 
 
