@@ -46,6 +46,7 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     "becbvc": ("becbvc", {}),
     "becbvc-paper": ("becbvc", {"shrink": "paper"}),
     "becbvc-uniform": ("becbvc", {"density": "uniform"}),
+    "becbvc-mpc": ("becbvc-mpc", {}),
     "direct": ("direct", {}),
     "am": ("am", {}),
     "sh": ("sh", {}),
@@ -54,7 +55,8 @@ METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     "sb3": ("sb3", {}),
 }
 """Pursuit methods by name: (agents policy, its parameters). Variants of B-ECBVC:
-``-paper`` uses eq. (15) as printed, ``-uniform`` Section III's uniform density."""
+``-paper`` uses eq. (15) as printed, ``-uniform`` Section III's uniform density,
+``-mpc`` the B-spline MPC for double/triple integrators (Section V)."""
 
 EVADERS = ("random", "gp", "mcp", "pfp")
 """Evader policies of the paper."""

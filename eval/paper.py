@@ -1,7 +1,7 @@
 """pursuit-eval --paper: every experiment of the paper's Section VI, in its settings.
 
 Each experiment is a trial grid in its own sub-folder (``fig5_7``, ``fig8a``, ``fig8b``,
-``fig9``, ``fig10``, ``table1``, ``table1_nolimit``, ``fig12``); ``report.md`` sets our
+``fig9``, ``fig10``, ``table1``, ``table1_nolimit``, ``fig13``, ``fig12``); ``report.md`` sets our
 numbers beside the paper's (DESIGN.md lists them) with every figure. Methods that are
 not in this checkout yet (SH, AM, OAVC, MADDPG) are listed as unavailable.
 """
@@ -120,6 +120,14 @@ def experiments() -> list[Experiment]:
             figures=False,
         ),
         Experiment(
+            "fig13",
+            "Fig. 13: four triple-integrator pursuers (B-spline MPC) among 32 static and 2 "
+            "moving obstacles",
+            Grid(["becbvc-mpc"], ["random", "gp", "mcp", "pfp"], ["dynamic"], [4], trials=5),
+            "smooth, dynamically feasible trajectories (v 1.0, a 2.0, j 5.0, dt 0.1 s) that "
+            "avoid the moving obstacles; capture (no numbers given)",
+        ),
+        Experiment(
             "fig12",
             "Fig. 12: ours vs OAVC against MCP in the non-convex corridor, 3 pursuers",
             Grid(["becbvc", "oavc"], ["mcp"], ["corridor"], [3], trials=20),
@@ -141,7 +149,7 @@ def _t(v: float) -> str:
 
 def _ours(exp: Experiment, summary: list[dict[str, Any]], rows: list[dict[str, str]]) -> str:
     """A one-paragraph account of our numbers for an experiment."""
-    s = [r for r in summary if r["method"] == "becbvc"]
+    s = [r for r in summary if r["method"] in ("becbvc", "becbvc-mpc")]
     if exp.key == "fig5_7":
         parts = [f"{r['evader'].upper()} t_c = {_t(r['capture_time_mean'])} s" for r in s]
         do = min(r["min_obstacle_distance"] for r in s)
@@ -251,7 +259,7 @@ def run_paper(
             f"*Ours* (B-ECBVC): {_ours(exp, summary, rows)}",
             "",
         ]
-        others = [r for r in summary if r["method"] != "becbvc"]
+        others = [r for r in summary if r["method"] not in ("becbvc", "becbvc-mpc")]
         if others:
             text += [
                 "*Baselines*: "

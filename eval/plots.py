@@ -44,6 +44,13 @@ def plot_trajectory(
         fig = ax.figure
     for part in scenario.static_parts():
         ax.add_patch(MplPolygon(part, closed=True, color="0.55"))
+    times = traj["time"][: k + 1]
+    for mo in scenario.moving_obstacles:  # path of its centre (green) and where it is now
+        c = mo.vertices.mean(axis=0)
+        path = np.array([np.add(c, mo.offset(t)) for t in times])
+        ax.plot(path[:, 0], path[:, 1], "-", color="tab:green", lw=0.8, alpha=0.7)
+        now = mo.vertices + np.array(mo.offset(float(times[-1])))
+        ax.add_patch(MplPolygon(now, closed=True, color="tab:green", alpha=0.8))
     for i in range(n + 1):
         color = "tab:red" if i == n else PURSUER_COLORS[i % len(PURSUER_COLORS)]
         ax.plot(pos[: k + 1, i, 0], pos[: k + 1, i, 1], "-", lw=1.0, color=color, alpha=0.8)
