@@ -15,7 +15,8 @@ class Episode:
     """One episode's result; field names are ``trials.csv``'s columns.
 
     ``trajectory`` holds per-step arrays: ``time`` (T+1,) [s], ``positions``
-    (T+1, N, 2) [m], ``velocities`` (T+1, N, 2) [m/s], and one (T+1,) array per metric.
+    (T+1, N, 2) [m], ``velocities`` (T+1, N, 2) [m/s], ``accelerations`` (T+1, N, 2)
+    [m/s^2], and one (T+1,) array per metric.
     """
 
     outcome: str
@@ -65,7 +66,13 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
         policies[a].reset(seed=None if seed is None else seed * 1009 + k)
     first = env.agents[0]
     info = infos[first]
-    times, pos, vel = [0.0], [env.view(first).positions.copy()], [env.view(first).velocities.copy()]
+    v0 = env.view(first)
+    times, pos, vel, acc = (
+        [0.0],
+        [v0.positions.copy()],
+        [v0.velocities.copy()],
+        [v0.accelerations.copy()],
+    )
     series = {m: [info[m]] for m in _METRICS}
     steps = 0
     while env.agents:
@@ -77,13 +84,19 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
         times.append(info["time"])
         pos.append(v.positions.copy())
         vel.append(v.velocities.copy())
+        acc.append(v.accelerations.copy())
         for m in _METRICS:
             series[m].append(info[m])
     c = info["collisions"]
     pursuer_contacts = c["pursuer_obstacle"] + c["pursuer_pursuer"] + c["pursuer_evader"]
     outcome = info["outcome"]
     t_e = info["encirclement_time"]
-    traj = {"time": np.array(times), "positions": np.array(pos), "velocities": np.array(vel)}
+    traj = {
+        "time": np.array(times),
+        "positions": np.array(pos),
+        "velocities": np.array(vel),
+        "accelerations": np.array(acc),
+    }
     traj.update({m: np.array(s) for m, s in series.items()})
     traces = {a: list(p.trace) for a, p in policies.items() if getattr(p, "trace", None)}
     return Episode(

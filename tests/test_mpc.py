@@ -118,8 +118,12 @@ def test_dynamic_scene_safe_capture_within_limits(evader, seed):
     assert ep.min_obstacle_distance >= env.params.radius[0]
     assert ep.min_pursuer_distance >= 2 * env.params.radius[0]
     _check_limits(ep, env)
-    acc = np.diff(ep.trajectory["velocities"][:, :4], axis=0) / env.params.dt
-    assert (np.hypot(acc[..., 0], acc[..., 1]) <= 2.0 + 1e-6).all()
+    p = env.params
+    acc = ep.trajectory["accelerations"][:, :4]
+    assert (np.hypot(acc[..., 0], acc[..., 1]) <= p.accel[:4] + 1e-9).all()
+    jerk = np.diff(acc, axis=0) / p.dt  # executed jerk, step by step
+    assert (np.hypot(jerk[..., 0], jerk[..., 1]) <= p.jerk[:4] + 1e-6).all()
+    assert np.hypot(acc[..., 0], acc[..., 1]).max() > 0.5  # the robots really accelerate
     # a smooth plan, not braking all the time
     fallbacks = sum(1 for t in ep.traces["pursuer_0"] if t["fallback"])
     assert fallbacks < 0.5 * len(ep.traces["pursuer_0"])
