@@ -16,10 +16,15 @@ import math
 import numpy as np
 
 from agents.base import velocity_action
-from agents.cells import clip_planes, clip_robots, obstacle_halfplanes
+from agents.cells import clip_robots, obstacle_halfplanes
 from agents.navigation import gaussian_centroid
 from pursuit_env import AgentView
-from pursuit_env.geometry import bisector_halfplane, box_polygon, polygon_centroid
+from pursuit_env.geometry import (
+    bisector_halfplane,
+    box_polygon,
+    clip_halfplanes,
+    polygon_centroid,
+)
 
 
 def _bounding_box(view: AgentView) -> tuple[float, float, float, float]:
@@ -207,7 +212,7 @@ class ObstacleAwareVoronoi:
             (px, py), view.radius, view.obstacles, reach, view.moving_obstacles,
             view.moving_velocities, view.dt, self.margin,
         )  # fmt: skip
-        return clip_planes(poly, planes)
+        return clip_halfplanes(poly, planes)
 
     def act(self, view: AgentView) -> np.ndarray:
         """``sat(k (C - p))`` toward the Gaussian-weighted centroid of the cell."""

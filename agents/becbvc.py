@@ -27,8 +27,9 @@ Each step, pursuer i, from its own view and memory:
    Section III's φ = C (eq. 11), whose centroid law is eq. (13).
    An empty cell (E shrunk past the robot, or a separator cut it away): the point of
    the safety cell (all separators and buffers, no E) nearest the evader.
-   A pursuer whose straight line to the evader is blocked by an obstacle centres its
-   E-sized window on itself instead (``blocked="navigate"``): E around the evader would
+   A pursuer whose straight line to the evader is blocked by an obstacle centres a
+   window of E's size (at most ``blocked_window``) on itself instead
+   (``blocked="navigate"``): E around the evader would
    cut off the way round (in the ``corridor``, pursuers mirrored the evader along the
    walls until timeout in 6 of 20 runs; with the window on the robot, 20 of 20 captures).
    ``blocked="paper"`` keeps E on the evader.
@@ -49,12 +50,14 @@ from typing import Any
 import numpy as np
 
 from agents.base import velocity_action
-from agents.cells import clip_planes, clip_robots, inside, obstacle_halfplanes, segment_blocked
+from agents.cells import clip_robots, obstacle_halfplanes, segment_blocked
 from agents.navigation import euclidean_centroid, geodesic_field, weighted_centroid
 from pursuit_env import AgentView
 from pursuit_env.geometry import (
     box_polygon,
+    clip_halfplanes,
     nearest_point_in_convex,
+    point_in_convex,
     polygon_centroid,
     separating_halfplane_qp,
     signed_distance_to_hull,
@@ -123,6 +126,9 @@ class BECBVC:
         record_trace: keep the per-step trace.
         blocked: ``"navigate"`` (default: a robot that cannot see the evader centres its
             window on itself) or ``"paper"`` (E always on the evader).
+        blocked_window: half-size of that window [m], at most E's (default: E's). 4 m
+            cuts the decision cost at n = 4 in ``dense`` by ~40 % (fewer obstacles
+            to separate) but lost 1 of 38 GP and 1 of 19 PFP Table I runs.
     """
 
     def __init__(
@@ -136,6 +142,7 @@ class BECBVC:
         margin: float = 1e-3,
         record_trace: bool = True,
         blocked: str = "navigate",
+        blocked_window: float = math.inf,
     ) -> None:
         """See the class docstring."""
         if shrink not in ("min", "paper"):
@@ -162,6 +169,11 @@ class BECBVC:
         if blocked not in ("navigate", "paper"):
             raise ValueError(f"blocked must be 'navigate' or 'paper', got {blocked!r}")
         self.blocked = blocked
+        if not blocked_window > 0:
+            raise ValueError(
+                f"blocked_window must be a positive length in m, got {blocked_window!r}"
+            )
+        self.blocked_window = float(blocked_window)
         self.reset()
 
     sweep_horizon: float | None = None
@@ -253,40 +265,26 @@ class BECBVC:
 
         E is centred on the evader; ``centre`` moves it (a blocked robot's window).
         """
-        i = view.index
-        n = view.n_pursuers
-        self._positions(view)
         cx, cy = view.evader_position if centre is None else centre
         r = view.radius
-        box = box_polygon(
-            cx - delta[0] - r, cy - delta[1] - r, cx + delta[0] + r, cy + delta[1] + r
-        )
-        poly = clip_robots(
-            box,
-            i,
-            self._pos,
-            view.radii,
-            [j for j in range(n + 1) if j != i],
-            margin=self.margin,
-            unbuffered=(n,),
-        )
-        if not poly:
-            return []
-        px, py = self._pos[i]
-        reach = max(math.hypot(x - px, y - py) for x, y in poly)
-        return clip_planes(poly, self._obstacle_planes(view, reach))
+        dx, dy = delta
+        return self._clip(view, box_polygon(cx - dx - r, cy - dy - r, cx + dx + r, cy + dy + r))
 
     def safety_cell(self, view: AgentView) -> list[tuple[float, float]]:
         """Separators and buffers without E (for when the B-ECBVC is empty)."""
+        px, py = view.position
+        b = SAFETY_BOX
+        return self._clip(view, box_polygon(px - b, py - b, px + b, py + b))
+
+    def _clip(self, view: AgentView, box: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        """``box`` cut by every bisector (buffered but the evader's) and separator."""
         i = view.index
         n = view.n_pursuers
-        self._positions(view)
-        px, py = view.position
-        big = box_polygon(px - SAFETY_BOX, py - SAFETY_BOX, px + SAFETY_BOX, py + SAFETY_BOX)
+        pos = self._positions(view)
         poly = clip_robots(
-            big,
+            box,
             i,
-            self._pos,
+            pos,
             view.radii,
             [j for j in range(n + 1) if j != i],
             margin=self.margin,
@@ -294,8 +292,9 @@ class BECBVC:
         )
         if not poly:
             return []
+        px, py = pos[i]
         reach = max(math.hypot(x - px, y - py) for x, y in poly)
-        return clip_planes(poly, self._obstacle_planes(view, reach))
+        return clip_halfplanes(poly, self._obstacle_planes(view, reach))
 
     # ------------------------------------------------------------------ target
     def _target(
@@ -332,7 +331,8 @@ class BECBVC:
         pe = view.evader_position
         blocked = bool(view.obstacles) and segment_blocked(p, pe, view.obstacles, view.radius)
         if blocked and self.blocked == "navigate":
-            half = max(delta)  # E's size, around the robot: the way round is not cut off
+            half = min(max(delta), self.blocked_window)  # around the robot: the way round
+            # is not cut off, and a local window keeps the obstacles to separate few
             poly = self.cell(view, (half, half), centre=(float(p[0]), float(p[1])))
         else:
             poly = self.cell(view, delta)
@@ -365,7 +365,7 @@ class BECBVC:
                 "box": (float(pe[0] - dx), float(pe[1] - dy), float(pe[0] + dx), float(pe[1] + dy)),
                 "phase": "capturing" if d["encircled"] else "encircling",
                 "empty": d["empty"],
-                "in_cell": bool(poly) and inside(poly, float(p[0]), float(p[1]), 1e-6),
+                "in_cell": bool(poly) and point_in_convex(float(p[0]), float(p[1]), poly, 1e-6),
                 **extra,
             }
         )

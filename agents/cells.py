@@ -171,30 +171,6 @@ def obstacle_halfplanes(
     return out
 
 
-def clip_planes(poly: list[Point], planes: Sequence[HalfPlane]) -> list[Point]:
-    """``poly`` intersected with each half-plane in turn ([] when empty)."""
-    for nx, ny, c in planes:
-        poly = clip_polygon(poly, nx, ny, c)
-        if len(poly) < 3:
-            return []
-    return poly
-
-
-def inside(poly: list[Point], x: float, y: float, tol: float = 1e-9) -> bool:
-    """Whether (x, y) lies in the convex CCW polygon ``poly`` (within ``tol`` m)."""
-    k = len(poly)
-    if k < 3:
-        return False
-    ax, ay = poly[-1]
-    for bx, by in poly:
-        ex, ey = bx - ax, by - ay
-        le = math.hypot(ex, ey)
-        if le > 0 and (ex * (y - ay) - ey * (x - ax)) / le < -tol:
-            return False
-        ax, ay = bx, by
-    return True
-
-
 def segment_blocked(
     a: Sequence[float], b: Sequence[float], parts: Sequence[np.ndarray], clearance: float
 ) -> bool:

@@ -14,9 +14,14 @@ import math
 import numpy as np
 
 from agents.base import velocity_action
-from agents.cells import clip_planes, clip_robots, obstacle_halfplanes
+from agents.cells import clip_robots, obstacle_halfplanes
 from pursuit_env import AgentView
-from pursuit_env.geometry import box_polygon, nearest_point_in_convex, polygon_centroid
+from pursuit_env.geometry import (
+    box_polygon,
+    clip_halfplanes,
+    nearest_point_in_convex,
+    polygon_centroid,
+)
 
 
 def safe_velocity(view: AgentView, v: np.ndarray, margin: float = 1e-3) -> np.ndarray:
@@ -36,7 +41,7 @@ def safe_velocity(view: AgentView, v: np.ndarray, margin: float = 1e-3) -> np.nd
         view.dt,
         margin,
     )
-    safe = clip_planes(box, planes)
+    safe = clip_halfplanes(box, planes)
     if not safe:
         return np.zeros(2)
     tx, ty = px + float(v[0]) * view.dt, py + float(v[1]) * view.dt
@@ -139,7 +144,7 @@ class CentroidEvader:
                 pe, view.radius, view.obstacles, reach, view.moving_obstacles,
                 view.moving_velocities, view.dt, 1e-3,
             )  # fmt: skip
-            cell = clip_planes(cell, planes) or cell
+            cell = clip_halfplanes(cell, planes) or cell
         if not cell:
             return velocity_action(view, np.zeros(2))
         _, cx, cy = polygon_centroid(cell)

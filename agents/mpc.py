@@ -215,35 +215,31 @@ class BSplinePlanner:
         return ctrl + p
 
 
+_PLANNER_KEYS = {"n_ctrl", "degree", "sides", "w_jerk", "w_goal", "plan_margin"}
+
+
 class BECBVCMPC(BECBVC):
     """B-ECBVC with the B-spline MPC for ``double``/``triple`` dynamics (Section V).
 
     Takes BECBVC's parameters plus the planner's (``n_ctrl``, ``degree``, ``sides``,
     ``w_jerk``, ``w_goal``, ``plan_margin``) and ``span_steps``: knot spans of that many
     replanning steps (3: spans of 0.3 s and a 2.1 s horizon at dt = 0.1 s, long enough
-    for a jerk-limited robot to get anywhere and stop; the first 0.1 s is executed). ``trace`` records ``plan`` (the control
-    points) and ``fallback`` (None, or why the robot braked).
+    for a jerk-limited robot to get anywhere and stop; the first 0.1 s is executed).
+    ``trace`` records ``plan`` (the control points) and ``fallback`` (None, or why the
+    robot braked).
     """
 
-    def __init__(
-        self,
-        n_ctrl: int = 10,
-        degree: int = 3,
-        sides: int = 12,
-        w_jerk: float = 1e-3,
-        w_goal: float = 1.0,
-        plan_margin: float = 0.02,
-        span_steps: int = 3,
-        **becbvc: Any,
-    ) -> None:
+    def __init__(self, span_steps: int = 3, **params: Any) -> None:
         """See the class docstring."""
-        becbvc.pop("dynamics", None)
+        params.pop("dynamics", None)
         if span_steps < 1:
             raise ValueError(f"span_steps must be >= 1, got {span_steps}")
         self.span_steps = int(span_steps)
-        super().__init__(**becbvc)
-        self.planner = BSplinePlanner(n_ctrl, degree, sides, w_jerk, w_goal, plan_margin)
-        self.fallbacks = 0
+        planner = {k: params.pop(k) for k in list(params) if k in _PLANNER_KEYS}
+        if "plan_margin" in planner:
+            planner["margin"] = planner.pop("plan_margin")
+        super().__init__(**params)
+        self.planner = BSplinePlanner(**planner)
 
     def reset(self, seed: int | None = None) -> None:
         """Forget the recursion, the trace and the warm start."""

@@ -45,6 +45,18 @@ class Experiment:
     notes: list[str] = field(default_factory=list)
 
 
+def _table1(env: dict[str, Any]) -> Grid:
+    """Table I's grid: 3 pursuers, two obstacles, 20 configurations, every evader."""
+    return Grid(
+        ["becbvc", "maddpg"],
+        ["random", "gp", "mcp", "pfp"],
+        ["two_obstacles"],
+        [3],
+        trials=20,
+        env=env,
+    )
+
+
 def experiments() -> list[Experiment]:
     """The paper's experiments in its settings (Section VI)."""
     return [
@@ -95,27 +107,14 @@ def experiments() -> list[Experiment]:
         Experiment(
             "table1",
             "Table I: 3 pursuers, two obstacles, 20 configurations, default space limit",
-            Grid(
-                ["becbvc", "maddpg"],
-                ["random", "gp", "mcp", "pfp"],
-                ["two_obstacles"],
-                [3],
-                trials=20,
-            ),
+            _table1({}),
             "success Random / GP / MCP / PFP: ours 100 / 100 / 100 / 90 %, MADDPG 100 / 80 / "
             "35 / 25 %",
         ),
         Experiment(
             "table1_nolimit",
             "Table I without a space limit (DESIGN.md: report both)",
-            Grid(
-                ["becbvc", "maddpg"],
-                ["random", "gp", "mcp", "pfp"],
-                ["two_obstacles"],
-                [3],
-                trials=20,
-                env={"space_limit": None},
-            ),
+            _table1({"space_limit": None}),
             "(the paper defines no space limit)",
             figures=False,
         ),

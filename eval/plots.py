@@ -118,12 +118,7 @@ def plot_distances(episodes: dict[str, Any]) -> Figure:
     axes[0].set_ylabel("capture distance d_c [m]")
     axes[1].set_ylabel("encirclement distance d_e [m]")
     axes[1].axhline(0.0, color="0.5", lw=0.8)
-    for ax in axes:
-        ax.set_xlabel("t [s]")
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, axes, "t [s]")
 
 
 def plot_safety_over_time(episodes: dict[str, Any], radius: float) -> Figure:
@@ -137,8 +132,12 @@ def plot_safety_over_time(episodes: dict[str, Any], radius: float) -> Figure:
     axes[1].axhline(2 * radius, color="r", ls="--", lw=1, label="2 r_i")
     axes[0].set_ylabel("D_o [m]")
     axes[1].set_ylabel("D_p [m]")
+    return _finish(fig, axes, "t [s]")
+
+
+def _finish(fig: Figure, axes: Any, xlabel: str) -> Figure:
     for ax in axes:
-        ax.set_xlabel("t [s]")
+        ax.set_xlabel(xlabel)
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
     fig.tight_layout()

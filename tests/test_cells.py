@@ -5,11 +5,12 @@ import numpy as np
 import pytest
 import shapely
 
-from agents.cells import clip_planes, clip_robots, obstacle_halfplanes
+from agents.cells import clip_robots, obstacle_halfplanes
 from pursuit_env import geometry
 from pursuit_env.geometry import (
     as_ccw,
     box_polygon,
+    clip_halfplanes,
     separating_halfplane,
     separating_halfplane_qp,
 )
@@ -103,7 +104,7 @@ def test_separator_for_a_robot_touching_or_inside_an_obstacle():
     nx, ny, c = separating_halfplane((1.9, 1.0), sq)  # just inside: nearest face
     assert (nx, ny) == pytest.approx((-1.0, 0.0)) and c == pytest.approx(-2.0)
     # the half-plane is still a valid (non-empty) constraint for a cell
-    cell = clip_planes(box_polygon(-5, -5, 8, 8), [(nx, ny, c)])
+    cell = clip_halfplanes(box_polygon(-5, -5, 8, 8), [(nx, ny, c)])
     assert len(cell) >= 3 and max(x for x, _ in cell) == pytest.approx(8.0)
 
 
@@ -130,6 +131,6 @@ def test_obstacle_culling_keeps_the_cell_exact(rng):
             continue
         box = box_polygon(p[0] - 6, p[1] - 6, p[0] + 6, p[1] + 6)
         reach = max(math.hypot(x - p[0], y - p[1]) for x, y in box)
-        culled = clip_planes(box, obstacle_halfplanes(p, 0.3, parts, reach))
-        every = clip_planes(box, [separating_halfplane(p, q, 0.3) for q in parts])
+        culled = clip_halfplanes(box, obstacle_halfplanes(p, 0.3, parts, reach))
+        every = clip_halfplanes(box, [separating_halfplane(p, q, 0.3) for q in parts])
         assert shapely.Polygon(culled).symmetric_difference(shapely.Polygon(every)).area < 1e-9
