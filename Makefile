@@ -12,7 +12,8 @@ export PYGAME_HIDE_SUPPORT_PROMPT := 1
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
-	$(PIP) install -q -e ".[dev]"
+	$(PIP) install -q torch==2.13.0  # the local CPU wheel, before anything that needs torch
+	$(PIP) install -q -e ".[dev,train]"
 	touch $@
 
 install: $(VENV)/.installed

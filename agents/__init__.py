@@ -21,6 +21,7 @@ POLICIES: dict[str, str] = {
     "direct": "agents.direct:DirectPursuer",
     "gp": "agents.evaders:GreedyEvader",
     "human": "agents.human:HumanEvader",
+    "maddpg": "agents.learned:LearnedPursuer",
     "mcp": "agents.evaders:CentroidEvader",
     "oavc": "agents.baselines:ObstacleAwareVoronoi",
     "pfp": "agents.evaders:PotentialFieldEvader",

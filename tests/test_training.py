@@ -1,0 +1,118 @@
+import subprocess
+import sys
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+import pursuit_env
+from agents import make_policy
+from eval import rollout
+from training import maddpg
+
+
+def _args(tmp_path, **kw):
+    base = {
+        "steps": 300,
+        "learning_starts": 100,
+        "batch": 32,
+        "train_every": 1,
+        "eval_every": 0,
+        "max_time": 12.0,
+        "out": str(tmp_path / "run"),
+        "seed": 3,
+    }
+    base.update(kw)
+    return maddpg.Args(**base)
+
+
+def test_critic_target_masks_termination_only():
+    r = torch.tensor([1.0, 2.0, -1.0])
+    term = torch.tensor([1.0, 0.0, 0.0])  # the third transition was truncated: bootstrap
+    q = torch.tensor([10.0, 10.0, 5.0])
+    y = maddpg.critic_targets(r, term, q, 0.9)
+    assert torch.allclose(y, torch.tensor([1.0, 11.0, 3.5]))
+
+
+def test_update_uses_the_batch_termination_flag(monkeypatch):
+    seen = []
+    real = maddpg.critic_targets
+
+    def spy(reward, terminated, next_q, gamma):
+        seen.append(terminated.clone())
+        return real(reward, terminated, next_q, gamma)
+
+    monkeypatch.setattr(maddpg, "critic_targets", spy)
+    torch.manual_seed(0)
+    model = maddpg.MADDPG(2, 5, maddpg.Args(pursuers=2))
+    batch = {
+        "obs": torch.zeros(4, 2, 5),
+        "act": torch.zeros(4, 2, 2),
+        "rew": torch.ones(4, 2),
+        "next_obs": torch.zeros(4, 2, 5),
+        "term": torch.tensor([1.0, 0.0, 1.0, 0.0]),
+    }
+    model.update(batch)
+    assert len(seen) == 2 and all(torch.equal(s, batch["term"]) for s in seen)
+
+
+def test_same_seed_same_first_updates(tmp_path):
+    a = maddpg.train(_args(tmp_path / "a"), progress=False)
+    b = maddpg.train(_args(tmp_path / "b"), progress=False)
+    ca = torch.load(a / "maddpg.pt", weights_only=False)
+    cb = torch.load(b / "maddpg.pt", weights_only=False)
+    assert ca["updates"] >= 100
+    for sa, sb in zip(ca["actors"] + ca["critics"], cb["actors"] + cb["critics"], strict=True):
+        for k in sa:
+            assert torch.equal(sa[k], sb[k]), k
+    c = maddpg.train(_args(tmp_path / "c", seed=4), progress=False)
+    cc = torch.load(c / "maddpg.pt", weights_only=False)
+    assert not torch.equal(ca["actors"][0]["0.weight"], cc["actors"][0]["0.weight"])
+
+
+def test_smoke_training_gives_a_loadable_policy(tmp_path):
+    out = maddpg.train(_args(tmp_path, eval_every=150, eval_episodes=1), progress=False)
+    assert (out / "curve.csv").read_text().count("\n") == 3  # header + 2 evaluations
+    assert (out / "curve.png").stat().st_size > 1000
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, max_time=10.0)
+    pols = {
+        a: make_policy("random") if a == "evader_0" else make_policy("maddpg", checkpoint=out)
+        for a in env.possible_agents
+    }
+    ep = rollout(env, pols, seed=0)
+    assert ep.steps > 0
+
+
+def test_bad_checkpoints_name_the_file(tmp_path):
+    with pytest.raises(ValueError, match=r"checkpoint .*nothing\.pt does not exist"):
+        make_policy("maddpg", checkpoint=tmp_path / "nothing.pt")
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(ValueError, match=r"junk\.pt is not a readable torch file"):
+        make_policy("maddpg", checkpoint=junk)
+    other = tmp_path / "other.pt"
+    torch.save({"hello": 1}, other)
+    with pytest.raises(ValueError, match=r"other\.pt is not a pursuit-maddpg-1 checkpoint"):
+        make_policy("maddpg", checkpoint=other)
+    with pytest.raises(ValueError, match="checkpoint=PATH"):
+        make_policy("maddpg")
+    out = maddpg.train(_args(tmp_path, steps=50, learning_starts=50), progress=False)
+    pol = make_policy("maddpg", checkpoint=out)
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=4)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"trained with n_pursuers=3, the env has 4"):
+        pol.act(env.view("pursuer_0"))
+    env5 = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, n_obstacle_obs=6)
+    env5.reset(seed=0)
+    with pytest.raises(ValueError, match=r"expects observations of size 30, the env gives 36"):
+        pol.act(env5.view("pursuer_0"))
+
+
+def test_cli_rejects_the_unbuilt_sb3_baseline():
+    r = subprocess.run(
+        [sys.executable, "-m", "training.maddpg", "--algo", "sb3"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert r.returncode != 0 and "not built yet" in r.stderr
