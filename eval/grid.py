@@ -64,14 +64,38 @@ INITS = ("any", "encircled", "not_encircled", "mixed")
 """``mixed``: the first half of the seeds encircled, the rest not (Fig. 8a)."""
 
 
-def available(method: str) -> bool:
-    """Whether ``method``'s policy exists in this checkout.
+CHECKPOINTS = Path("checkpoints")
+"""Where learned methods find their shipped checkpoints (``maddpg/table1-<evader>``)."""
+
+
+def checkpoint_for(method: str, evader: str) -> Path | None:
+    """The shipped checkpoint of a learned method against ``evader``, if any."""
+    if method != "maddpg":
+        return None
+    path = CHECKPOINTS / "maddpg" / f"table1-{evader}" / "maddpg.pt"
+    return path if path.exists() else None
+
+
+def available(method: str, evader: str | None = None) -> bool:
+    """Whether ``method`` can run here.
+
+    Its policy must exist in this checkout and, for a learned method, a trained
+    checkpoint against ``evader`` (with no evader: against any).
 
     A method that does not is reported as unavailable, never faked.
     """
     from agents import POLICIES
 
-    return METHODS[method][0] in POLICIES
+    if METHODS[method][0] not in POLICIES:
+        return False
+    if method == "maddpg":
+        try:
+            import torch  # noqa: F401
+        except ImportError:
+            return False
+        evaders = [evader] if evader else list(EVADERS)
+        return any(checkpoint_for(method, e) is not None for e in evaders)
+    return method != "sb3"
 
 
 @dataclass
@@ -156,6 +180,9 @@ def make_policies(spec: dict[str, Any], env: Any) -> dict[str, Any]:
 
     name, params = METHODS[spec["method"]]
     params = {**params, **spec["method_kwargs"]}
+    ckpt = checkpoint_for(spec["method"], spec["evader"])
+    if ckpt is not None and "checkpoint" not in params:
+        params["checkpoint"] = str(ckpt)
     return {
         a: make_policy(spec["evader"], **spec["evader_kwargs"])
         if a == "evader_0"
