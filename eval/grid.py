@@ -298,7 +298,9 @@ def run_grid(
 
     grid.validate()
     done = prepare_out(out, grid, resume, overwrite)
-    specs = [s for s in grid.specs() if available(s["method"]) and _spec_key(s) not in done]
+    specs = [
+        s for s in grid.specs() if available(s["method"], s["evader"]) and _spec_key(s) not in done
+    ]
     path = out / "trials.csv"
     new_file = not path.exists() or path.stat().st_size == 0
     workers = workers or os.cpu_count() or 1

@@ -249,7 +249,13 @@ def run_paper(
             figs = [sub / "safety_by_team.png"]
         if exp.key in ("fig9", "fig10"):
             figs = [f for f in figs if f.stem.startswith(("trajectories", "distances"))]
-        unavailable = [m for m in exp.grid.methods if not available(m)]
+        unavailable = [m for m in exp.grid.methods if not available(m)] + [
+            f"{m} against {e.upper()} (no checkpoint)"
+            for m in exp.grid.methods
+            if available(m)
+            for e in exp.grid.evaders
+            if not available(m, e)
+        ]
         text = [
             f"## {exp.title}",
             "",

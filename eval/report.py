@@ -112,6 +112,13 @@ def write_report(
 ) -> Path:
     """Write ``out/report.md``: the grid, the results table, the figures."""
     unavailable = [m for m in grid.methods if not available(m)]
+    partial = [
+        f"{m} (no {e} checkpoint)"
+        for m in grid.methods
+        if available(m)
+        for e in grid.evaders
+        if not available(m, e)
+    ]
     lines = [
         f"# {title}",
         "",
@@ -124,9 +131,9 @@ def write_report(
         "straight run that no pursuer can intercept (no strategy wins those).",
         "",
     ]
-    if unavailable:
+    if unavailable or partial:
         lines += [
-            f"**Unavailable** (not implemented in this checkout): {', '.join(unavailable)}.",
+            f"**Unavailable** in this checkout: {', '.join(unavailable + partial)}.",
             "",
         ]
     lines += ["```", success_table(summary), "```", "", summary_markdown(summary), ""]
