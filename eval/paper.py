@@ -1,9 +1,9 @@
 """pursuit-eval --paper: every experiment of the paper's Section VI, in its settings.
 
 Each experiment is a trial grid in its own sub-folder (``fig5_7``, ``fig8a``, ``fig8b``,
-``fig9``, ``fig10``, ``table1``, ``table1_nolimit``, ``fig13``, ``fig12``); ``report.md`` sets our
-numbers beside the paper's (DESIGN.md lists them) with every figure. Methods that are
-not in this checkout yet (SH, AM, OAVC, MADDPG) are listed as unavailable.
+``fig9``, ``fig10``, ``table1``, ``table1_nolimit``, ``fig13``, ``fig12``); ``report.md``
+sets our numbers beside the paper's (DESIGN.md lists them) with every figure. Methods
+(or learned checkpoints) not in this checkout are listed as unavailable.
 """
 
 from __future__ import annotations
@@ -212,6 +212,11 @@ DISCUSSION = """## Where our numbers differ from the paper's, and why
   nor eq. (13) taken literally (full speed, stopped only at the cell's edge: 2/20)
   changes this. Against a 2/3-speed evader with r_c = 1 m (Table I, Fig. 8) the same
   law captures everything capturable.
+* **MADDPG** (Table I): our first checkpoints (300k steps, 17.5 min each on one core,
+  the paper's code's hyperparameters) capture the Random evader in 35 % and GP in 5 % of
+  these 20 configurations (38 % and 8 % over 100 seeds) against the paper's 100 % and
+  80 %; MCP and PFP checkpoints are not trained yet. Their training curves were still
+  rising for Random; they are an honest first baseline, not a tuned one.
 * **Fig. 12** agrees: OAVC (our reconstruction) stalls against the corridor's walls in
   7 of 20 runs, B-ECBVC captures all 20 (its blocked pursuers navigate by the geodesic
   density round the walls).
