@@ -358,23 +358,27 @@ def _plot_curve(csv_path: Path, png: Path) -> None:
     plt.close(fig)
 
 
+CLI_FIELDS = (
+    "scenario",
+    "pursuers",
+    "evader",
+    "steps",
+    "seed",
+    "out",
+    "max_time",
+    "eval_every",
+    "eval_episodes",
+    "learning_starts",
+    "batch",
+)
+"""Args fields exposed as ``pursuit-train`` flags."""
+
+
 def main(argv: list[str] | None = None) -> int:
     """``pursuit-train --algo maddpg ...``."""
     ap = argparse.ArgumentParser(prog="pursuit-train", description=__doc__.splitlines()[0])
     ap.add_argument("--algo", default="maddpg", choices=["maddpg", "sb3"])
-    for f in (
-        "scenario",
-        "pursuers",
-        "evader",
-        "steps",
-        "seed",
-        "out",
-        "max_time",
-        "eval_every",
-        "eval_episodes",
-        "learning_starts",
-        "batch",
-    ):
+    for f in CLI_FIELDS:
         default = getattr(Args, f)
         ap.add_argument(f"--{f.replace('_', '-')}", type=type(default), default=default)
     ap.add_argument("--resume", action="store_true")
@@ -382,22 +386,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if a.algo == "sb3":
         ap.error("--algo sb3: the stable-baselines3 baseline is not built yet (issue 6)")
-    kw = {
-        f: getattr(a, f)
-        for f in (
-            "scenario",
-            "pursuers",
-            "evader",
-            "steps",
-            "seed",
-            "out",
-            "max_time",
-            "eval_every",
-            "eval_episodes",
-            "learning_starts",
-            "batch",
-        )
-    }
+    kw = {f: getattr(a, f) for f in CLI_FIELDS}
     out = train(Args(**kw), resume=a.resume, progress=not a.quiet)
     print(f"wrote {out / 'maddpg.pt'}")
     return 0
