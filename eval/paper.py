@@ -213,10 +213,10 @@ DISCUSSION = """## Where our numbers differ from the paper's, and why
   changes this. Against a 2/3-speed evader with r_c = 1 m (Table I, Fig. 8) the same
   law captures everything capturable.
 * **MADDPG** (Table I): our first checkpoints (300k steps, 17.5 min each on one core,
-  the paper's code's hyperparameters) capture the Random evader in 35 % and GP in 5 % of
-  these 20 configurations (38 % and 8 % over 100 seeds) against the paper's 100 % and
-  80 %; MCP and PFP checkpoints are not trained yet. Their training curves were still
-  rising for Random; they are an honest first baseline, not a tuned one.
+  the paper's code's hyperparameters) succeed over 100 seeds against Random / GP / MCP /
+  PFP in 38 / 8 / 9 / 12 % against the paper's 100 / 80 / 35 / 25 %: the same ordering,
+  far lower rates. The Random curve was still rising; they are an honest first
+  baseline, not a tuned one.
 * **Fig. 12** agrees: OAVC (our reconstruction) stalls against the corridor's walls in
   7 of 20 runs, B-ECBVC captures all 20 (its blocked pursuers navigate by the geodesic
   density round the walls).
