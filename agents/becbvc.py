@@ -59,7 +59,6 @@ from pursuit_env.geometry import (
     nearest_point_in_convex,
     point_in_convex,
     polygon_centroid,
-    separating_halfplane_qp,
     signed_distance_to_hull,
 )
 
@@ -225,7 +224,7 @@ class BECBVC:
     def _obstacle_planes(self, view: AgentView, reach: float) -> list[tuple[float, float, float]]:
         p = view.position
         r = view.radius
-        planes = obstacle_halfplanes(
+        return obstacle_halfplanes(
             p,
             r,
             view.obstacles,
@@ -234,26 +233,8 @@ class BECBVC:
             view.moving_velocities,
             view.dt if self.sweep_horizon is None else self.sweep_horizon,
             self.margin,
+            self.separator,
         )
-        if self.separator == "qp":  # same half-planes, solved by OSQP (eq. 16)
-            qp = []
-            for nx, ny, c in planes:
-                part = self._part_for(view, (nx, ny, c), r)
-                if part is None:
-                    qp.append((nx, ny, c))
-                    continue
-                a, b, cc = separating_halfplane_qp(p, part)
-                qp.append((a, b, cc - r - self.margin))
-            planes = qp
-        return planes
-
-    @staticmethod
-    def _part_for(view: AgentView, plane: tuple[float, float, float], r: float) -> Any:
-        nx, ny, c = plane
-        for part in view.obstacles:
-            if abs(min(nx * v[0] + ny * v[1] for v in part) - r - c) < 1e-2:
-                return part
-        return None
 
     def cell(
         self,

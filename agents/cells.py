@@ -25,6 +25,7 @@ from pursuit_env.geometry import (
     point_polygon_distance,
     point_segment_distance,
     separating_halfplane,
+    separating_halfplane_qp,
     swept_polygon,
 )
 
@@ -84,13 +85,6 @@ def index_for(parts: Sequence[np.ndarray]) -> PartIndex:
     return idx
 
 
-def _bounding_circle(part: np.ndarray) -> tuple[float, float, float]:
-    """Centre [m] and radius [m] of a circle holding ``part``."""
-    c = np.asarray(part, dtype=float).mean(axis=0)
-    r = float(np.sqrt(((np.asarray(part, float) - c) ** 2).sum(axis=1)).max())
-    return float(c[0]), float(c[1]), r
-
-
 def _reach(poly: list[Point], px: float, py: float) -> float:
     return max(math.hypot(x - px, y - py) for x, y in poly) if poly else 0.0
 
@@ -145,6 +139,7 @@ def obstacle_halfplanes(
     moving_velocities: np.ndarray | None = None,
     horizon: float = 0.0,
     margin: float = 0.0,
+    solver: str = "closed",
 ) -> list[HalfPlane]:
     """Buffered separating half-planes (eq. 16, 17) to every obstacle that can matter.
 
@@ -167,7 +162,11 @@ def obstacle_halfplanes(
         near = point_polygon_distance((px, py), pts)
         if near[0] - buf > reach:
             continue
-        out.append(separating_halfplane((px, py), pts, buf, nearest=near))
+        if solver == "qp":  # eq. (16) solved by OSQP: the general path, same answer
+            nx, ny, c = separating_halfplane_qp((px, py), np.asarray(pts))
+            out.append((nx, ny, c - buf))
+        else:
+            out.append(separating_halfplane((px, py), pts, buf, nearest=near))
     return out
 
 

@@ -32,8 +32,3 @@ def clip_norm(x: np.ndarray, limit: np.ndarray) -> np.ndarray:
     scale = np.where(n > limit, limit / np.maximum(n, 1e-300), 1.0)
     x *= scale[:, None]
     return x
-
-
-def to_unit_disk(u: np.ndarray) -> np.ndarray:
-    """Commands longer than 1 scaled onto the unit disk (copy)."""
-    return clip_norm(np.array(u, dtype=float), np.ones(len(u)))

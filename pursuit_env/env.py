@@ -123,7 +123,6 @@ class PursuitEvasionEnv(ParallelEnv):
         self._np_random, self._seed_value = seeding.np_random(None)
         self._world: World | None = None
         self._renderer: Any = None
-        self._closed = False
         self._done = True
 
     # ------------------------------------------------------------------ spaces
@@ -358,7 +357,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self._steps += 1
         self._time = self._steps * dt
         self._view_cache = {}
-        if self._trail is not None and self.render_mode:
+        if self.render_mode:
             self._trail.append(pos.copy())
         self._update_geometry()
         m = self._metrics
@@ -554,7 +553,6 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-        self._closed = True
 
 
 def _inside(p: np.ndarray, box: tuple[float, float, float, float]) -> bool:
