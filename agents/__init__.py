@@ -26,6 +26,7 @@ POLICIES: dict[str, str] = {
     "oavc": "agents.baselines:ObstacleAwareVoronoi",
     "pfp": "agents.evaders:PotentialFieldEvader",
     "random": "agents.evaders:RandomEvader",
+    "sb3": "agents.learned:SB3Pursuer",
     "sh": "agents.baselines:SurroundHunt",
 }
 """Policy names and the class each builds (``module:attr``)."""

@@ -9,6 +9,7 @@ n_pursuers, hidden, scenario, evader, ...) and ``actors`` (one state dict per pu
 from __future__ import annotations
 
 import pickle
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -19,11 +20,40 @@ from pursuit_env import AgentView, encode
 FORMAT = "pursuit-maddpg-1"
 
 
-def make_actor(obs_dim: int, hidden: int = 64) -> Any:
-    """The actor: obs -> hidden -> hidden -> 2, tanh-bounded (torch.nn.Module)."""
+def observation_scale(
+    n_pursuers: int, n_obstacle_obs: int, speed: float, accel: float, length: float
+) -> np.ndarray:
+    """Per-entry factors that bring ``encode`` vectors to order one (see ``pursuit_env.view``).
+
+    Velocities are divided by ``speed`` [m/s], accelerations by ``accel`` [m/s^2],
+    positions and offsets by ``length`` [m]; obstacle flags stay 1.
+    """
+    n, k = n_pursuers, n_obstacle_obs
+    s = np.empty(6 + 4 * n + 3 * k, np.float32)
+    s[0:2], s[2:4], s[4:6] = 1 / speed, 1 / accel, 1 / length
+    for j in range(n):
+        s[6 + 4 * j : 8 + 4 * j] = 1 / length
+        s[8 + 4 * j : 10 + 4 * j] = 1 / speed
+    for j in range(k):
+        s[6 + 4 * n + 3 * j : 8 + 4 * n + 3 * j] = 1 / length
+        s[8 + 4 * n + 3 * j] = 1.0
+    return s
+
+
+def make_actor(obs_dim: int, hidden: int = 64, scale: Any = None) -> Any:
+    """The actor: obs -> hidden -> hidden -> 2, tanh-bounded (torch.nn.Module).
+
+    With ``scale`` (a length-``obs_dim`` vector, see ``observation_scale``) the input
+    is first multiplied by it (a fixed buffer, saved in the state dict).
+    """
+    import torch
     from torch import nn
 
+    layers: list[Any] = []
+    if scale is not None:
+        layers.append(_scale_module(torch.as_tensor(np.asarray(scale, np.float32))))
     return nn.Sequential(
+        *layers,
         nn.Linear(obs_dim, hidden),
         nn.ReLU(),
         nn.Linear(hidden, hidden),
@@ -31,6 +61,21 @@ def make_actor(obs_dim: int, hidden: int = 64) -> Any:
         nn.Linear(hidden, 2),
         nn.Tanh(),
     )
+
+
+def _scale_module(scale: Any) -> Any:
+    """A fixed elementwise input scaling as a torch module (torch imported lazily)."""
+    from torch import nn
+
+    class Scale(nn.Module):
+        def __init__(self, s: Any) -> None:
+            super().__init__()
+            self.register_buffer("scale", s)
+
+        def forward(self, x: Any) -> Any:
+            return x * self.scale
+
+    return Scale(scale)
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
@@ -80,7 +125,7 @@ class LearnedPursuer:
         obs_dim, hidden = int(self.config["obs_dim"]), int(self.config["hidden"])
         self.actors = []
         for k, state in enumerate(ck["actors"]):
-            net = make_actor(obs_dim, hidden)
+            net = make_actor(obs_dim, hidden, self.config.get("obs_scale"))
             try:
                 net.load_state_dict(state)
             except RuntimeError as exc:
@@ -108,3 +153,78 @@ class LearnedPursuer:
         with self._torch.no_grad():
             a = self.actors[view.index](self._torch.as_tensor(obs[None, :]))[0].numpy()
         return a.astype(np.float32)
+
+
+SB3_FORMAT = "pursuit-sb3-1"
+
+
+class SB3Pursuer:
+    """A trained PS-PPO policy (stable-baselines3) as a per-robot Policy.
+
+    ``make_policy("sb3", checkpoint=DIR)``: ``DIR`` holds ``sb3.zip`` and
+    ``config.json`` (written by ``pursuit-train --algo sb3``). Every pursuer runs the
+    one shared network on its own scaled ``encode(view)``, deterministically. A missing,
+    corrupt or mismatched checkpoint raises ValueError naming the file and the mismatch.
+    """
+
+    def __init__(self, checkpoint: str | Path | None = None) -> None:
+        """Load ``checkpoint`` (a folder, or its ``sb3.zip``)."""
+        if checkpoint is None:
+            raise ValueError("sb3 needs checkpoint=PATH (e.g. checkpoints/sb3/table1-gp)")
+        p = Path(checkpoint)
+        folder = p if p.is_dir() else p.parent
+        zip_path, cfg_path = folder / "sb3.zip", folder / "config.json"
+        for f in (zip_path, cfg_path):
+            if not f.exists():
+                raise ValueError(f"checkpoint {f} does not exist")
+        import json
+
+        try:
+            self.config = json.loads(cfg_path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"checkpoint {cfg_path} is not readable JSON: {exc}") from None
+        if not isinstance(self.config, dict) or self.config.get("format") != SB3_FORMAT:
+            raise ValueError(f"checkpoint {cfg_path} is not a {SB3_FORMAT} config")
+        from stable_baselines3 import PPO
+
+        try:
+            self.model = PPO.load(zip_path, device="cpu")
+        except (
+            zipfile.BadZipFile,
+            KeyError,
+            ValueError,
+            RuntimeError,
+            OSError,
+            EOFError,
+            AttributeError,
+            pickle.UnpicklingError,
+        ) as exc:
+            raise ValueError(f"checkpoint {zip_path} is not a readable SB3 model: {exc}") from None
+        shape = self.model.observation_space.shape
+        if shape != (int(self.config["obs_dim"]),):
+            raise ValueError(
+                f"checkpoint {zip_path}: the model's observation shape {shape} does not match "
+                f"config.json obs_dim={self.config['obs_dim']}"
+            )
+        self.path = str(zip_path)
+        self.scale = np.asarray(self.config["obs_scale"], np.float32)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Nothing to forget (the policy is deterministic)."""
+
+    def act(self, view: AgentView) -> np.ndarray:
+        """The shared policy's mean action for this robot's observation."""
+        n = int(self.config["n_pursuers"])
+        if view.n_pursuers != n:
+            raise ValueError(
+                f"checkpoint {self.path} was trained with n_pursuers={n}, the env has "
+                f"{view.n_pursuers}"
+            )
+        obs = encode(view)
+        if obs.shape[0] != self.scale.shape[0]:
+            raise ValueError(
+                f"checkpoint {self.path} expects observations of size "
+                f"{self.scale.shape[0]}, the env gives {obs.shape[0]}"
+            )
+        a, _ = self.model.predict(obs * self.scale, deterministic=True)
+        return np.clip(np.asarray(a, np.float32), -1.0, 1.0)

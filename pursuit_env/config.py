@@ -105,6 +105,9 @@ class EnvConfig:
     """Extra clearance [m] between bodies and obstacles in initial configurations."""
     reward_progress: float = 1.0
     """Pursuers' reward per metre that d_c decreases in a step (evader: negative)."""
+    reward_own_progress: float = 0.0
+    """Each pursuer's own reward per metre that ITS distance to the evader decreases in a
+    step (individual shaping for learning; 0 keeps the team reward purely shared)."""
     reward_capture: float = 10.0
     """Pursuers' bonus on capture (evader: the negative)."""
     reward_escape: float = 10.0
@@ -250,7 +253,13 @@ def resolve(config: EnvConfig) -> Params:
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
         raise ValueError(f"n_obstacle_obs must be an integer >= 0, got {k!r}")
     _positive("spawn_clearance", config.spawn_clearance, allow_zero=True)
-    for key in ("reward_progress", "reward_capture", "reward_escape", "reward_collision"):
+    for key in (
+        "reward_progress",
+        "reward_own_progress",
+        "reward_capture",
+        "reward_escape",
+        "reward_collision",
+    ):
         v = getattr(config, key)
         if not (isinstance(v, (int, float)) and math.isfinite(v)):
             raise ValueError(f"{key} must be a finite number, got {v!r}")

@@ -22,7 +22,8 @@ sub-steps. Each step, every ``infos[agent]`` holds the paper's metrics (see
 
 ## Rewards (for learning; scripted controllers ignore them)
 Pursuer i at a step: ``reward_progress * (d_c(t-1) - d_c(t))`` (shared)
-``+ reward_capture`` on capture ``- reward_escape`` on escape (shared)
+``+ reward_own_progress * (d_i(t-1) - d_i(t))`` (its own distance to the evader; 0 by
+default) ``+ reward_capture`` on capture ``- reward_escape`` on escape (shared)
 ``- reward_collision * (contacts robot i began this step)``. The evader gets the
 negative of the shared part, minus its own collision penalty.
 
@@ -187,6 +188,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self._trail: list[np.ndarray] = [pos.copy()] if self.render_mode else []
         self._update_geometry()
         self._last_dc = self._metrics["capture_distance"]
+        self._last_own = self._own_distances()
         self._prev_agent_contacts = np.zeros(n_all, dtype=np.int64)
         self._prev_n_contacts = 0
         self._first_encircled = 0.0 if self._metrics["encircled"] else None
@@ -383,6 +385,14 @@ class PursuitEvasionEnv(ParallelEnv):
         live = self.agents
         shared = float(shared)
         rewards = dict.fromkeys(live, shared)
+        if cfg.reward_own_progress:
+            own = self._own_distances()
+            gain = cfg.reward_own_progress * (self._last_own - own)
+            self._last_own = own
+            for i in range(self.n_pursuers):
+                name = self.possible_agents[i]
+                if name in rewards:
+                    rewards[name] += float(gain[i])
         if self._evader_policy is None:
             rewards["evader_0"] = -shared
         if w.n_contacts != self._prev_n_contacts:  # someone touched something
@@ -405,6 +415,11 @@ class PursuitEvasionEnv(ParallelEnv):
         return obs, rewards, terms, truncs, infos
 
     # ------------------------------------------------------------------ derived
+    def _own_distances(self) -> np.ndarray:
+        """``(n,)`` distance [m] of each pursuer's centre to the evader's."""
+        d = self._pos[:-1] - self._pos[-1]
+        return np.hypot(d[:, 0], d[:, 1])
+
     def _obstacle_distances(self) -> tuple[np.ndarray, np.ndarray]:
         """Distances ``(N, P)`` [m] and nearest points ``(N, P, 2)`` to every part."""
         if self._no_parts is not None:

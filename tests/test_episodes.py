@@ -82,6 +82,21 @@ def test_progress_and_collision_rewards():
     assert rew["pursuer_0"] == pytest.approx(progress, abs=1e-12)  # no new penalty
 
 
+def test_own_progress_reward_is_per_pursuer():
+    kw = {"scenario": "open", "n_pursuers": 2, "space_limit": None, "reward_own_progress": 2.0}
+    env = pursuit_env.parallel_env(**kw)
+    env.reset(seed=0, options={"positions": [[0.0, 0.0], [0.0, 5.0], [10.0, 0.0]]})
+    _, rew, _, _, _ = env.step(
+        {"pursuer_0": np.array([1.0, 0]), "pursuer_1": np.zeros(2), "evader_0": np.zeros(2)}
+    )
+    # pursuer_0 moved 0.072 m straight at the evader and is the nearest: shared + own
+    assert rew["pursuer_0"] == pytest.approx(0.072 + 2 * 0.072)
+    assert rew["pursuer_1"] == pytest.approx(0.072)  # shared only: it did not move
+    assert rew["evader_0"] == pytest.approx(-0.072)  # the evader's reward is unchanged
+    with pytest.raises(ValueError, match="reward_own_progress"):
+        pursuit_env.parallel_env(scenario="open", reward_own_progress=float("nan"))
+
+
 def test_scripted_evader_leaves_only_pursuers():
     env = pursuit_env.parallel_env(scenario="dense", evader_policy="random")
     obs, _ = env.reset(seed=0)

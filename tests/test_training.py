@@ -1,6 +1,8 @@
+import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
@@ -8,7 +10,8 @@ torch = pytest.importorskip("torch")
 import pursuit_env
 from agents import make_policy
 from eval import rollout
-from training import maddpg
+from pursuit_env import encode
+from training import maddpg, sb3
 
 
 def _args(tmp_path, **kw):
@@ -67,7 +70,7 @@ def test_same_seed_same_first_updates(tmp_path):
             assert torch.equal(sa[k], sb[k]), k
     c = maddpg.train(_args(tmp_path / "c", seed=4), progress=False)
     cc = torch.load(c / "maddpg.pt", weights_only=False)
-    assert not torch.equal(ca["actors"][0]["0.weight"], cc["actors"][0]["0.weight"])
+    assert not torch.equal(ca["actors"][0]["1.weight"], cc["actors"][0]["1.weight"])
 
 
 def test_smoke_training_gives_a_loadable_policy(tmp_path):
@@ -108,11 +111,88 @@ def test_bad_checkpoints_name_the_file(tmp_path):
         pol.act(env5.view("pursuer_0"))
 
 
-def test_cli_rejects_the_unbuilt_sb3_baseline():
+def _sb3_args(tmp_path, **kw):
+    base = {
+        "steps": 600,
+        "n_envs": 1,
+        "n_steps": 64,
+        "batch": 64,
+        "epochs": 2,
+        "eval_every": 300,
+        "eval_episodes": 1,
+        "max_time": 12.0,
+        "out": str(tmp_path / "sb3"),
+        "seed": 3,
+    }
+    base.update(kw)
+    return sb3.SB3Args(**base)
+
+
+def test_sb3_smoke_training_gives_a_loadable_shared_policy(tmp_path):
+    out = sb3.train(_sb3_args(tmp_path), progress=False)
+    rows = (out / "curve.csv").read_text().strip().splitlines()
+    assert rows[0].startswith("step,success_rate") and len(rows) == 3  # 2 evaluations
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["format"] == "pursuit-sb3-1" and cfg["obs_dim"] == 30 and cfg["step"] >= 600
+    assert (out / "curve.png").stat().st_size > 1000
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, max_time=10.0)
+    pols = {
+        a: make_policy("random") if a == "evader_0" else make_policy("sb3", checkpoint=out)
+        for a in env.possible_agents
+    }
+    ep = rollout(env, pols, seed=0)
+    assert ep.steps > 0
+    # the shared network: two pursuers with the same observation act alike, and the
+    # action is the model's own deterministic prediction on the scaled observation
+    pol = pols["pursuer_0"]
+    env.reset(seed=1)
+    view = env.view("pursuer_1")
+    a = pol.act(view)
+    expect, _ = pol.model.predict(encode(view) * pol.scale, deterministic=True)
+    assert np.allclose(a, np.clip(expect, -1, 1))
+    # resume continues from the saved step count to the new budget
+    out2 = sb3.train(_sb3_args(tmp_path, steps=900), resume=True, progress=False)
+    assert json.loads((out2 / "config.json").read_text())["step"] >= 900
+
+
+def test_sb3_bad_checkpoints_name_the_file(tmp_path):
+    with pytest.raises(ValueError, match=r"checkpoint .*sb3\.zip does not exist"):
+        make_policy("sb3", checkpoint=tmp_path)
+    with pytest.raises(ValueError, match="checkpoint=PATH"):
+        make_policy("sb3")
+    out = sb3.train(_sb3_args(tmp_path, steps=200, eval_every=0), progress=False)
+    pol = make_policy("sb3", checkpoint=out / "sb3.zip")
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=4)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"trained with n_pursuers=3, the env has 4"):
+        pol.act(env.view("pursuer_0"))
+    env6 = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, n_obstacle_obs=6)
+    env6.reset(seed=0)
+    with pytest.raises(ValueError, match=r"expects observations of size 30, the env gives 36"):
+        pol.act(env6.view("pursuer_0"))
+    (out / "sb3.zip").write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(ValueError, match=r"sb3\.zip is not a readable SB3 model"):
+        make_policy("sb3", checkpoint=out)
+    (out / "config.json").write_text("{not json")
+    with pytest.raises(ValueError, match=r"config\.json is not readable JSON"):
+        make_policy("sb3", checkpoint=out)
+    (out / "config.json").write_text('{"format": "other"}')
+    with pytest.raises(ValueError, match=r"config\.json is not a pursuit-sb3-1 config"):
+        make_policy("sb3", checkpoint=out)
+
+
+def test_cli_dispatches_on_algo(tmp_path):
     r = subprocess.run(
-        [sys.executable, "-m", "training.maddpg", "--algo", "sb3"],
+        [sys.executable, "-m", "training.cli", "--algo", "ppo"],
         capture_output=True,
         text=True,
         check=False,
     )
-    assert r.returncode != 0 and "not built yet" in r.stderr
+    assert r.returncode == 2 and "--algo must be maddpg or sb3, got 'ppo'" in r.stderr
+    r = subprocess.run(
+        [sys.executable, "-m", "training.cli", "--algo", "sb3", "--help"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert r.returncode == 0 and "--n-envs" in r.stdout and "parameter-sharing" in r.stdout

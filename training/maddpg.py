@@ -31,7 +31,7 @@ from stable_baselines3.common.utils import polyak_update
 from torch import nn
 
 import pursuit_env
-from agents.learned import FORMAT, LearnedPursuer, load_checkpoint, make_actor
+from agents.learned import FORMAT, LearnedPursuer, load_checkpoint, make_actor, observation_scale
 
 
 @dataclass
@@ -52,6 +52,13 @@ class Args:
     """Output folder (checkpoint, config, curve)."""
     max_time: float = 120.0
     """Episode limit [s] during training."""
+    reward_own_progress: float = 1.0
+    """The env's individual shaping: reward per metre a pursuer closes on the evader."""
+    reward_collision: float = 1.0
+    """The env's penalty per contact a pursuer begins."""
+    obs_scale: bool = True
+    """Scale observations to order one inside the actor and critic
+    (``agents.learned.observation_scale``; 10 m, v_max, a_max)."""
     lr_actor: float = 1e-4
     lr_critic: float = 1e-3
     gamma: float = 0.95
@@ -76,9 +83,14 @@ class Args:
 class Critic(nn.Module):
     """Q_i(x, a_1..a_n): all observations and all actions -> one value."""
 
-    def __init__(self, n: int, obs_dim: int, hidden: int) -> None:
-        """Two hidden ReLU layers over the joint observation-action vector."""
+    def __init__(self, n: int, obs_dim: int, hidden: int, scale: Any = None) -> None:
+        """Two hidden ReLU layers over the joint observation-action vector.
+
+        ``scale`` (length ``obs_dim``) multiplies every pursuer's observation first.
+        """
         super().__init__()
+        s = torch.ones(obs_dim) if scale is None else torch.as_tensor(np.asarray(scale))
+        self.register_buffer("scale", s.float())
         self.net = nn.Sequential(
             nn.Linear(n * (obs_dim + 2), hidden),
             nn.ReLU(),
@@ -90,7 +102,8 @@ class Critic(nn.Module):
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
         """``obs`` (B, n, D), ``act`` (B, n, 2) -> (B,)."""
         b = obs.shape[0]
-        return self.net(torch.cat([obs.reshape(b, -1), act.reshape(b, -1)], dim=1))[:, 0]
+        x = (obs * self.scale).reshape(b, -1)
+        return self.net(torch.cat([x, act.reshape(b, -1)], dim=1))[:, 0]
 
 
 def critic_targets(
@@ -138,13 +151,14 @@ class Buffer:
 class MADDPG:
     """Actors, critics, their targets and optimisers for n pursuers."""
 
-    def __init__(self, n: int, obs_dim: int, args: Args) -> None:
-        """Build the networks (call after seeding torch)."""
+    def __init__(self, n: int, obs_dim: int, args: Args, scale: Any = None) -> None:
+        """Build the networks (call after seeding torch); ``scale`` scales observations."""
         self.n, self.obs_dim, self.args = n, obs_dim, args
-        self.actors = [make_actor(obs_dim, args.hidden) for _ in range(n)]
-        self.critics = [Critic(n, obs_dim, args.critic_hidden) for _ in range(n)]
-        self.actors_t = [make_actor(obs_dim, args.hidden) for _ in range(n)]
-        self.critics_t = [Critic(n, obs_dim, args.critic_hidden) for _ in range(n)]
+        h, hc = args.hidden, args.critic_hidden
+        self.actors = [make_actor(obs_dim, h, scale) for _ in range(n)]
+        self.critics = [Critic(n, obs_dim, hc, scale) for _ in range(n)]
+        self.actors_t = [make_actor(obs_dim, h, scale) for _ in range(n)]
+        self.critics_t = [Critic(n, obs_dim, hc, scale) for _ in range(n)]
         for a, at in zip(self.actors, self.actors_t, strict=True):
             at.load_state_dict(a.state_dict())
         for c, ct in zip(self.critics, self.critics_t, strict=True):
@@ -226,7 +240,23 @@ def make_env(args: Args) -> Any:
         n_pursuers=args.pursuers,
         evader_policy=args.evader,
         max_time=args.max_time,
+        reward_own_progress=args.reward_own_progress,
+        reward_collision=args.reward_collision,
         **args.extra,
+    )
+
+
+def scale_for(env: Any, args: Args) -> np.ndarray | None:
+    """The observation scale of this env (None unless ``args.obs_scale``)."""
+    if not args.obs_scale:
+        return None
+    p = env.unwrapped.params
+    return observation_scale(
+        p.n_pursuers,
+        env.unwrapped.config.n_obstacle_obs,
+        float(p.speed[0]),
+        float(p.accel[0]),
+        10.0,
     )
 
 
@@ -252,9 +282,10 @@ def evaluate(model: MADDPG, args: Args, episodes: int, seed: int) -> dict[str, f
     }
 
 
-def save(path: Path, model: MADDPG, args: Args, obs_dim: int, step: int) -> None:
+def save(path: Path, model: MADDPG, args: Args, obs_dim: int, step: int, scale: Any = None) -> None:
     """Write ``maddpg.pt`` (format, config, actors and the resume state)."""
     config = {**asdict(args), "obs_dim": obs_dim, "n_pursuers": args.pursuers, "step": step}
+    config["obs_scale"] = None if scale is None else [float(x) for x in scale]
     torch.save(
         {"format": FORMAT, "config": config, **model.state(), "step": step}, path / "maddpg.pt"
     )
@@ -279,7 +310,8 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
     names = list(env.possible_agents)
     n = len(names)
     obs_dim = env.observation_space(names[0]).shape[0]
-    model = MADDPG(n, obs_dim, args)
+    scale = scale_for(env, args)
+    model = MADDPG(n, obs_dim, args, scale)
     start = 0
     if resume and (out / "maddpg.pt").exists():
         ck = load_checkpoint(out)
@@ -331,8 +363,8 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
             logger.record("eval/capture_time", ev["capture_time"])
             logger.dump(step + 1)
             bar.set_postfix(success=ev["success_rate"])
-            save(out, model, args, obs_dim, step + 1)
-    save(out, model, args, obs_dim, args.steps)
+            save(out, model, args, obs_dim, step + 1, scale)
+    save(out, model, args, obs_dim, args.steps, scale)
     _plot_curve(curve_path, out / "curve.png")
     return out
 
@@ -370,22 +402,25 @@ CLI_FIELDS = (
     "eval_episodes",
     "learning_starts",
     "batch",
+    "train_every",
+    "reward_own_progress",
+    "reward_collision",
 )
 """Args fields exposed as ``pursuit-train`` flags."""
 
 
 def main(argv: list[str] | None = None) -> int:
     """``pursuit-train --algo maddpg ...``."""
-    ap = argparse.ArgumentParser(prog="pursuit-train", description=__doc__.splitlines()[0])
-    ap.add_argument("--algo", default="maddpg", choices=["maddpg", "sb3"])
+    ap = argparse.ArgumentParser(
+        prog="pursuit-train --algo maddpg", description=__doc__.splitlines()[0]
+    )
+    ap.add_argument("--algo", default="maddpg", choices=["maddpg"])
     for f in CLI_FIELDS:
         default = getattr(Args, f)
         ap.add_argument(f"--{f.replace('_', '-')}", type=type(default), default=default)
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
-    if a.algo == "sb3":
-        ap.error("--algo sb3: the stable-baselines3 baseline is not built yet (issue 6)")
     kw = {f: getattr(a, f) for f in CLI_FIELDS}
     out = train(Args(**kw), resume=a.resume, progress=not a.quiet)
     print(f"wrote {out / 'maddpg.pt'}")

@@ -1,0 +1,318 @@
+"""PS-PPO: parameter-sharing PPO (stable-baselines3) for the pursuers, against a scripted evader.
+
+Not MADDPG: one policy network and one value network shared by every pursuer, each
+pursuer's transitions being separate samples of the same single-agent problem
+(independent learning with shared parameters, Gupta et al. 2017; Terry et al. 2020).
+SuperSuit's ``pettingzoo_env_to_vec_env_v1`` turns the ParallelEnv (with
+``evader_policy=`` set, so every agent has the same spaces) into a vector env with one
+slot per pursuer, and ``concat_vec_envs_v1`` stacks ``n_envs`` copies of it. Observations
+are scaled to order one by the fixed ``agents.learned.observation_scale`` (stored in the
+checkpoint, so execution applies the same factors), not by running statistics.
+
+``steps`` counts joint env steps, as for MADDPG: SB3 sees ``steps * n_pursuers``
+agent transitions. Checkpoint folder: ``sb3.zip`` (``PPO.save``), ``config.json``
+(format ``pursuit-sb3-1``, obs_dim, n_pursuers, obs_scale, the settings), ``curve.csv``
+/ ``curve.png`` (periodic evaluation: success rate, mean capture time) and ``logs/``
+(CSV and TensorBoard).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+import pursuit_env
+from agents.learned import SB3_FORMAT, SB3Pursuer, observation_scale
+
+
+@dataclass
+class SB3Args:
+    """PS-PPO settings (each is a ``pursuit-train --algo sb3`` flag)."""
+
+    scenario: str = "two_obstacles"
+    """Scenario name or file."""
+    pursuers: int = 3
+    """Number of pursuers n."""
+    evader: str = "random"
+    """Scripted evader policy."""
+    steps: int = 300_000
+    """Joint environment steps to train for."""
+    seed: int = 0
+    """Seed of everything."""
+    out: str = "runs/sb3"
+    """Output folder (checkpoint, config, curve)."""
+    max_time: float = 120.0
+    """Episode limit [s] during training."""
+    reward_own_progress: float = 1.0
+    """The env's individual shaping: reward per metre a pursuer closes on the evader."""
+    reward_collision: float = 1.0
+    """The env's penalty per contact a pursuer begins."""
+    n_envs: int = 4
+    """Env copies stacked (each gives n_pursuers slots)."""
+    n_steps: int = 256
+    """PPO rollout length per slot."""
+    batch: int = 512
+    """PPO minibatch size."""
+    epochs: int = 10
+    """PPO epochs per rollout."""
+    lr: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    hidden: int = 64
+    eval_every: int = 25_000
+    """Joint env steps between evaluations (0: none)."""
+    eval_episodes: int = 10
+
+
+def make_env(args: SB3Args) -> Any:
+    """The training ParallelEnv: pursuers are agents, the evader is scripted."""
+    return pursuit_env.parallel_env(
+        scenario=args.scenario,
+        n_pursuers=args.pursuers,
+        evader_policy=args.evader,
+        max_time=args.max_time,
+        reward_own_progress=args.reward_own_progress,
+        reward_collision=args.reward_collision,
+    )
+
+
+def _scale(env: Any) -> np.ndarray:
+    p = env.unwrapped.params
+    return observation_scale(
+        p.n_pursuers,
+        env.unwrapped.config.n_obstacle_obs,
+        float(p.speed[0]),
+        float(p.accel[0]),
+        10.0,
+    )
+
+
+def make_vec_env(args: SB3Args) -> tuple[Any, np.ndarray, int]:
+    """SuperSuit vector env of scaled observations; returns (venv, scale, obs_dim)."""
+    import gymnasium
+    import supersuit as ss
+
+    env = make_env(args)
+    scale = _scale(env)
+    box = env.observation_space(env.possible_agents[0])
+    space = gymnasium.spaces.Box(-np.inf, np.inf, box.shape, np.float32)
+    env = ss.observation_lambda_v0(
+        env, lambda obs, _space: (obs * scale).astype(np.float32), lambda _s: space
+    )
+    venv = ss.pettingzoo_env_to_vec_env_v1(env)
+    venv = ss.concat_vec_envs_v1(venv, args.n_envs, num_cpus=0, base_class="gymnasium")
+    return _seeded_sb3_vec_env(venv), scale, int(box.shape[0])
+
+
+def _seeded_sb3_vec_env(venv: Any) -> Any:
+    """SuperSuit's SB3 wrapper, with the ``seed`` SB3 2.x calls (SuperSuit 3.11 lacks it).
+
+    SB3 seeds a VecEnv by ``seed(s)`` then ``reset()``; the seed is kept and passed to
+    the first reset (env copy i gets ``s + i``); later episodes continue each copy's RNG.
+    """
+    from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
+
+    class Seeded(SB3VecEnvWrapper):
+        _pending: int | None = None
+
+        def seed(self, seed: int | None = None) -> list[None]:
+            self._pending = seed
+            return [None] * self.num_envs
+
+        def reset(self, seed: int | None = None, options: Any = None) -> np.ndarray:
+            s = self._pending if seed is None else seed
+            self._pending = None
+            obs, self.reset_infos = self.venv.reset(seed=s, options=options)
+            return obs
+
+    return Seeded(venv)
+
+
+def evaluate(policy: Any, args: SB3Args, episodes: int, seed: int) -> dict[str, float]:
+    """Success rate and mean capture time [s] of the deterministic shared policy.
+
+    ``policy(obs (n, D) scaled) -> actions (n, 2)``. Success: captured with no pursuer
+    contact (as Table I counts it).
+    """
+    env = make_env(args)
+    scale = _scale(env)
+    wins, times = 0, []
+    for k in range(episodes):
+        obs, _ = env.reset(seed=seed + k)
+        info: dict[str, Any] = {}
+        while env.agents:
+            names = list(env.agents)
+            a = policy(np.stack([obs[x] for x in names]) * scale)
+            obs, _, _, _, infos = env.step({x: a[i] for i, x in enumerate(names)})
+            info = next(iter(infos.values()), info)
+        c = info["collisions"]
+        ok = info["outcome"] == "captured" and c["pursuer_obstacle"] + c["pursuer_pursuer"] == 0
+        wins += ok
+        if info["outcome"] == "captured":
+            times.append(info["time"])
+    return {
+        "success_rate": wins / episodes,
+        "capture_time": float(np.mean(times)) if times else float("nan"),
+    }
+
+
+def _write_config(out: Path, args: SB3Args, obs_dim: int, scale: np.ndarray, step: int) -> None:
+    config = {
+        "format": SB3_FORMAT,
+        "algo": "ppo",
+        **asdict(args),
+        "obs_dim": obs_dim,
+        "n_pursuers": args.pursuers,
+        "obs_scale": [float(x) for x in scale],
+        "step": step,
+    }
+    (out / "config.json").write_text(json.dumps(config, indent=2))
+
+
+def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
+    """Train PS-PPO; returns the output folder (``sb3.zip``, ``config.json``, ``curve.csv``)."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import configure
+    from tqdm import tqdm
+
+    from training.maddpg import _plot_curve
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    torch.set_num_threads(1)
+    venv, scale, obs_dim = make_vec_env(args)
+    n = args.pursuers
+    total = args.steps * n  # SB3 counts agent transitions
+    zip_path = out / "sb3.zip"
+    curve_path = out / "curve.csv"
+    if resume and zip_path.exists():
+        cfg = json.loads((out / "config.json").read_text())
+        if cfg["obs_dim"] != obs_dim or cfg["n_pursuers"] != n:
+            raise ValueError(f"checkpoint {zip_path} does not match this env (obs/agents)")
+        model = PPO.load(zip_path, env=venv, device="cpu")
+    else:
+        resume = False
+        model = PPO(
+            "MlpPolicy",
+            venv,
+            learning_rate=args.lr,
+            n_steps=args.n_steps,
+            batch_size=args.batch,
+            n_epochs=args.epochs,
+            gamma=args.gamma,
+            gae_lambda=args.gae_lambda,
+            clip_range=args.clip_range,
+            ent_coef=args.ent_coef,
+            policy_kwargs={"net_arch": [args.hidden, args.hidden]},
+            seed=args.seed,
+            device="cpu",
+            verbose=0,
+        )
+        curve_path.write_text("step,success_rate,capture_time,wall_time\n")
+    model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"]))
+    t0 = time.perf_counter()
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        a, _ = model.predict(obs.astype(np.float32), deterministic=True)
+        return np.clip(a, -1.0, 1.0)
+
+    class Progress(BaseCallback):
+        """tqdm bar over joint steps; periodic evaluation and checkpoint."""
+
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(
+                total=args.steps,
+                initial=self.num_timesteps // n,
+                desc="ps-ppo",
+                unit="step",
+                disable=not progress,
+            )
+            self.next_eval = (self.num_timesteps // n // max(args.eval_every, 1) + 1) * max(
+                args.eval_every, 1
+            )
+
+        def _on_step(self) -> bool:
+            joint = self.num_timesteps // n
+            self.bar.update(min(joint, args.steps) - self.bar.n)
+            if args.eval_every and joint >= self.next_eval:
+                self.next_eval += args.eval_every
+                ev = evaluate(act, args, args.eval_episodes, seed=10_000)
+                with curve_path.open("a") as f:
+                    f.write(
+                        f"{joint},{ev['success_rate']},{ev['capture_time']},"
+                        f"{time.perf_counter() - t0:.1f}\n"
+                    )
+                self.logger.record("eval/success_rate", ev["success_rate"])
+                self.logger.record("eval/capture_time", ev["capture_time"])
+                self.bar.set_postfix(success=ev["success_rate"])
+                model.save(zip_path)
+                _write_config(out, args, obs_dim, scale, joint)
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    remaining = max(0, total - model.num_timesteps)
+    model.learn(remaining, callback=Progress(), reset_num_timesteps=not resume)
+    model.save(zip_path)
+    _write_config(out, args, obs_dim, scale, model.num_timesteps // n)
+    venv.close()
+    _plot_curve(curve_path, out / "curve.png")
+    return out
+
+
+CLI_FIELDS = (
+    "scenario",
+    "pursuers",
+    "evader",
+    "steps",
+    "seed",
+    "out",
+    "max_time",
+    "eval_every",
+    "eval_episodes",
+    "reward_own_progress",
+    "reward_collision",
+    "n_envs",
+    "n_steps",
+    "batch",
+    "epochs",
+    "lr",
+    "ent_coef",
+)
+"""SB3Args fields exposed as ``pursuit-train --algo sb3`` flags."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``pursuit-train --algo sb3 ...``."""
+    ap = argparse.ArgumentParser(
+        prog="pursuit-train --algo sb3", description=__doc__.splitlines()[0]
+    )
+    ap.add_argument("--algo", default="sb3", choices=["sb3"])
+    for f in CLI_FIELDS:
+        default = getattr(SB3Args, f)
+        ap.add_argument(f"--{f.replace('_', '-')}", type=type(default), default=default)
+    ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    kw = {f: getattr(a, f) for f in CLI_FIELDS}
+    out = train(SB3Args(**kw), resume=a.resume, progress=not a.quiet)
+    print(f"wrote {out / 'sb3.zip'}")
+    return 0
+
+
+__all__ = ["SB3Args", "SB3Pursuer", "evaluate", "main", "make_vec_env", "train"]
