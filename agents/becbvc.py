@@ -117,8 +117,12 @@ class BECBVC:
             distance to the evader when the robot sees it, else the grid geodesic),
             ``"grid"`` (always the grid geodesic) or ``"uniform"`` (φ = C, eq. 11).
         density_scale: λ [m] in φ = exp(−g / λ). The paper prints exp(−g) without
-            g's unit; 0.5 m (g counted in half-metres) won a sweep over λ in
-            {0.25, 0.5, 1, 2, 4} m on held-out seeds (README, B-ECBVC).
+            g's unit. Default (None): λ = (r_c + r_i + r_e) / 3, a third of the
+            capture reach (0.53 m at the paper's radii). Why it scales with the reach:
+            a pursuer beside the evader moves to a centroid about d/2 + 1.2 λ away
+            from it, so it settles at d ≈ 2.4 λ; that must lie inside the reach or a
+            lone chaser hovers just outside capture (Fig. 9's r_c = 0.5 m, r_i = 0:
+            λ = 0.5 m left 2 of 20 captures, λ = reach / 3 twelve).
         grid: grid spacing of the navigation function [m].
         separator: ``"closed"`` (exact closed form) or ``"qp"`` (OSQP, eq. 16).
         margin: extra clearance added to every buffer [m], against round-off.
@@ -135,7 +139,7 @@ class BECBVC:
         shrink: str = "min",
         delta_floor: float | None = None,
         density: str = "navigation",
-        density_scale: float = 0.5,
+        density_scale: float | None = None,
         grid: float = 0.4,
         separator: str = "closed",
         margin: float = 1e-3,
@@ -150,7 +154,10 @@ class BECBVC:
             raise ValueError(f"density must be one of {DENSITIES}, got {density!r}")
         if separator not in ("closed", "qp"):
             raise ValueError(f"separator must be 'closed' or 'qp', got {separator!r}")
-        for name, v in (("density_scale", density_scale), ("grid", grid)):
+        for name, v in (
+            ("density_scale", 1.0 if density_scale is None else density_scale),
+            ("grid", grid),
+        ):
             if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
                 raise ValueError(f"{name} must be a positive length in m, got {v!r}")
         if delta_floor is not None and not (delta_floor >= 0 and math.isfinite(delta_floor)):
@@ -160,7 +167,7 @@ class BECBVC:
         self.shrink = shrink
         self.delta_floor = delta_floor
         self.density = density
-        self.density_scale = float(density_scale)
+        self.density_scale = None if density_scale is None else float(density_scale)
         self.grid = float(grid)
         self.separator = separator
         self.margin = float(margin)
@@ -278,6 +285,13 @@ class BECBVC:
         return clip_halfplanes(poly, self._obstacle_planes(view, reach))
 
     # ------------------------------------------------------------------ target
+    def _lambda(self, view: AgentView) -> float:
+        """λ [m] of the navigation density (``density_scale``, default reach / 3)."""
+        if self.density_scale is not None:
+            return self.density_scale
+        reach = view.capture_radius + view.radius + float(view.radii[view.evader_index])
+        return max(reach, 1e-3) / 3.0
+
     def _target(
         self, view: AgentView, poly: list[tuple[float, float]], blocked: bool
     ) -> tuple[float, float]:
@@ -287,13 +301,13 @@ class BECBVC:
             pe = (float(view.evader_position[0]), float(view.evader_position[1]))
             parts = view.obstacles
             if self.density == "navigation" and not blocked:
-                c = euclidean_centroid(poly, pe, self.density_scale)  # the line is free
+                c = euclidean_centroid(poly, pe, self._lambda(view))  # the line is free
             else:
                 arr = np.asarray(poly)
                 lo = np.minimum(arr.min(axis=0), view.positions.min(axis=0)) - 2.0
                 hi = np.maximum(arr.max(axis=0), view.positions.max(axis=0)) + 2.0
                 field = geodesic_field(parts, view.radius, pe, lo, hi, self.grid)
-                c = weighted_centroid(poly, field, self.density_scale)
+                c = weighted_centroid(poly, field, self._lambda(view))
         if c is None:
             _, cx, cy = polygon_centroid(poly)
             c = (cx, cy)

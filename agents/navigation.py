@@ -242,17 +242,80 @@ def weighted_centroid(
     return _centroid(pts, ws, field.lookup(np.asarray(pts)).tolist(), scale)
 
 
+_GL = [(0.5 * (1.0 + x), 0.5 * w) for x, w in zip(*np.polynomial.legendre.leggauss(5), strict=True)]
+"""5-point Gauss-Legendre nodes and weights on [0, 1]."""
+
+
 def euclidean_centroid(
     cell: list[tuple[float, float]], target: tuple[float, float], scale: float
 ) -> tuple[float, float] | None:
-    """Centroid [m] of a convex cell under phi = exp(-||p - target|| / scale).
+    """Centroid [m] of a convex CCW cell under phi = exp(-||p - target|| / scale).
 
     The navigation density where every point of the cell sees the evader directly:
     there the shortest collision-free path is the straight line, g is exact.
+
+    Integrated in polar coordinates about ``target`` over the signed triangles
+    (target, v_k, v_k+1): the radial integrals are closed-form, e.g.
+    int_0^R e^(-r/l) r dr = l^2 (1 - e^(-u) (1 + u)) with u = R / l, and only the
+    angle is sampled (composite 5-point Gauss-Legendre, finer where the edge is far
+    relative to l). The constant terms sum to 2 pi l^2 (target inside) or 0 over the
+    closed polygon and are taken exactly, and everything is scaled by e^(u_min), so a
+    cell tens of metres long or far from the evader keeps full precision: a fixed
+    point rule misplaced the centroid by metres once the cell outgrew l.
     """
-    pts, ws = cell_quadrature(cell)
     tx, ty = target
-    return _centroid(pts, ws, [math.hypot(x - tx, y - ty) for x, y in pts], scale)
+    k = len(cell)
+    if k < 3:
+        return None
+    lam = float(scale)
+    edges = []
+    total = 0.0
+    hmin = math.inf
+    for i in range(k):
+        ax, ay = cell[i][0] - tx, cell[i][1] - ty
+        bx, by = cell[(i + 1) % k][0] - tx, cell[(i + 1) % k][1] - ty
+        cross = ax * by - ay * bx
+        sweep = math.atan2(cross, ax * bx + ay * by)
+        ex, ey = bx - ax, by - ay
+        ll = ex * ex + ey * ey
+        if ll <= 0.0 or sweep == 0.0:
+            continue
+        h = abs(cross) / math.sqrt(ll)  # distance from the target to the edge's line
+        t = -(ax * ex + ay * ey) / ll  # foot of the perpendicular, as a + t (b - a)
+        fx, fy = ax + t * ex, ay + t * ey
+        tc = min(1.0, max(0.0, t))
+        dseg = math.hypot(ax + tc * ex, ay + tc * ey)  # the target to the segment
+        hmin = min(hmin, dseg)
+        edges.append((math.atan2(ay, ax), sweep, h, math.atan2(fy, fx), dseg))
+        total += sweep
+    winding = 2.0 * math.pi * round(total / (2.0 * math.pi))
+    if not edges:
+        return None
+    u_min = 0.0 if winding else hmin / lam
+    m = mx = my = 0.0
+    for th0, sweep, h, thn, dseg in edges:
+        if dseg / lam - u_min > 25.0:  # below e^-25 of the largest term: nothing to add
+            continue
+        uh = h / lam
+        pieces = max(1, math.ceil(abs(sweep) * math.sqrt(1.0 + uh) / 1.6))
+        dth = sweep / pieces
+        for q in range(pieces):
+            base = th0 + q * dth
+            for x, w in _GL:
+                th = base + x * dth
+                c = math.cos(th - thn)
+                if c <= 1e-12:
+                    continue
+                u = uh / c
+                e = math.exp(u_min - u) * w * dth
+                m += e * (1.0 + u)
+                r2 = e * (u * u + 2.0 * u + 2.0)
+                mx += r2 * math.cos(th)
+                my += r2 * math.sin(th)
+    mass = winding * math.exp(u_min) - m if winding else -m
+    if not mass > 0.0:
+        return None
+    return tx - lam * mx / mass, ty - lam * my / mass
 
 
 def gaussian_centroid(

@@ -103,11 +103,19 @@ class EnvConfig:
     """Nearest obstacle parts in the observation vector (zero-padded)."""
     spawn_clearance: float = 0.2
     """Extra clearance [m] between bodies and obstacles in initial configurations."""
+    end_on_contact: bool = False
+    """Terminate the episode (outcome ``"collided"``) as soon as a pursuer's body begins
+    a contact: for learning collision-free pursuit (a success needs zero contacts)."""
     reward_progress: float = 1.0
     """Pursuers' reward per metre that d_c decreases in a step (evader: negative)."""
     reward_own_progress: float = 0.0
     """Each pursuer's own reward per metre that ITS distance to the evader decreases in a
     step (individual shaping for learning; 0 keeps the team reward purely shared)."""
+    reward_clearance: float = 0.0
+    """Each pursuer's penalty per step, scaled from 0 (its body ``clearance_margin`` or
+    more from every obstacle) to 1 (touching): warns before a contact (learning)."""
+    clearance_margin: float = 0.5
+    """The distance [m] below which ``reward_clearance`` starts to apply."""
     reward_capture: float = 10.0
     """Pursuers' bonus on capture (evader: the negative)."""
     reward_escape: float = 10.0
@@ -253,9 +261,13 @@ def resolve(config: EnvConfig) -> Params:
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
         raise ValueError(f"n_obstacle_obs must be an integer >= 0, got {k!r}")
     _positive("spawn_clearance", config.spawn_clearance, allow_zero=True)
+    _positive("clearance_margin", config.clearance_margin)
+    if not isinstance(config.end_on_contact, (bool, np.bool_)):
+        raise ValueError(f"end_on_contact must be True or False, got {config.end_on_contact!r}")
     for key in (
         "reward_progress",
         "reward_own_progress",
+        "reward_clearance",
         "reward_capture",
         "reward_escape",
         "reward_collision",

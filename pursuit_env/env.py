@@ -18,12 +18,16 @@ sub-steps. Each step, every ``infos[agent]`` holds the paper's metrics (see
 ## Episode end
 * captured: d_c <= r_c -> every agent terminated, ``outcome="captured"``;
 * the evader's centre leaves the space limit -> terminated, ``outcome="escaped"``;
-* ``max_time`` reached (or ``max_cycles`` steps) -> truncated, ``outcome="timeout"``.
+* ``max_time`` reached (or ``max_cycles`` steps) -> truncated, ``outcome="timeout"``;
+* only with ``end_on_contact=True`` (a training option): a pursuer's body began a
+  contact (obstacle, pursuer or evader) -> terminated, ``outcome="collided"`` (it takes
+  precedence over a capture in the same step: a success needs no contact at all).
 
 ## Rewards (for learning; scripted controllers ignore them)
 Pursuer i at a step: ``reward_progress * (d_c(t-1) - d_c(t))`` (shared)
 ``+ reward_own_progress * (d_i(t-1) - d_i(t))`` (its own distance to the evader; 0 by
-default) ``+ reward_capture`` on capture ``- reward_escape`` on escape (shared)
+default) ``- reward_clearance * max(0, 1 - gap_i / clearance_margin)`` (gap_i: its
+body's distance to the nearest obstacle; 0 by default) ``+ reward_capture`` on capture ``- reward_escape`` on escape (shared)
 ``- reward_collision * (contacts robot i began this step)``. The evader gets the
 negative of the shared part, minus its own collision penalty.
 
@@ -374,6 +378,13 @@ class PursuitEvasionEnv(ParallelEnv):
             p.config.max_cycles is not None and self._steps >= p.config.max_cycles
         ):
             outcome = "timeout"
+        new_contacts = None
+        if w.n_contacts != self._prev_n_contacts:  # someone touched something
+            self._prev_n_contacts = w.n_contacts
+            new_contacts = w.agent_contacts - self._prev_agent_contacts
+            self._prev_agent_contacts = w.agent_contacts.copy()
+            if p.config.end_on_contact and new_contacts[:-1].any():
+                outcome = "collided"
         self._outcome = outcome
         cfg = p.config
         shared = cfg.reward_progress * (self._last_dc - m["capture_distance"])
@@ -393,15 +404,19 @@ class PursuitEvasionEnv(ParallelEnv):
                 name = self.possible_agents[i]
                 if name in rewards:
                     rewards[name] += float(gain[i])
+        if cfg.reward_clearance and self._odist.shape[1]:
+            gap = self._odist[:-1].min(axis=1) - p.radius[:-1]  # body to nearest obstacle
+            near = np.clip(1.0 - gap / cfg.clearance_margin, 0.0, 1.0)
+            for i in range(self.n_pursuers):
+                name = self.possible_agents[i]
+                if name in rewards and near[i] > 0.0:
+                    rewards[name] -= cfg.reward_clearance * float(near[i])
         if self._evader_policy is None:
             rewards["evader_0"] = -shared
-        if w.n_contacts != self._prev_n_contacts:  # someone touched something
-            self._prev_n_contacts = w.n_contacts
-            new_contacts = w.agent_contacts - self._prev_agent_contacts
-            self._prev_agent_contacts = w.agent_contacts.copy()
+        if new_contacts is not None:
             for a in live:
                 rewards[a] -= cfg.reward_collision * float(new_contacts[self._index[a]])
-        terminated = outcome in ("captured", "escaped")
+        terminated = outcome in ("captured", "escaped", "collided")
         truncated = outcome == "timeout"
         terms = dict.fromkeys(live, terminated)
         truncs = dict.fromkeys(live, truncated)
@@ -526,7 +541,7 @@ class PursuitEvasionEnv(ParallelEnv):
 
     @property
     def outcome(self) -> str:
-        """The episode's outcome so far: running, captured, escaped or timeout."""
+        """The episode's outcome so far: running, captured, escaped, timeout (or collided)."""
         return self._outcome
 
     @property

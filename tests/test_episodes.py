@@ -97,6 +97,41 @@ def test_own_progress_reward_is_per_pursuer():
         pursuit_env.parallel_env(scenario="open", reward_own_progress=float("nan"))
 
 
+def test_clearance_reward_warns_before_contact():
+    from conftest import box, scene
+
+    wall = scene([box(1.0, -5.0, 2.0, 5.0)])
+    kw = {"n_pursuers": 2, "space_limit": None, "reward_clearance": 2.0}
+    env = pursuit_env.parallel_env(scenario=wall, **kw, clearance_margin=0.5)
+    # pursuer_0's body ends 0.2 m from the wall, pursuer_1's far from it
+    env.reset(seed=0, options={"positions": [[0.5, 0.0], [-6.0, 0.0], [-3.0, 0.0]]})
+    _, rew, _, _, _ = env.step({a: np.zeros(2) for a in env.agents})
+    assert rew["pursuer_1"] == pytest.approx(0.0, abs=1e-12)
+    assert rew["pursuer_0"] == pytest.approx(-2.0 * (1 - 0.2 / 0.5))
+    assert rew["evader_0"] == pytest.approx(0.0, abs=1e-12)  # the evader's is not touched
+    with pytest.raises(ValueError, match="clearance_margin must be finite and > 0"):
+        pursuit_env.parallel_env(scenario="open", clearance_margin=0.0)
+
+
+def test_end_on_contact_terminates_with_collided():
+    start = {"positions": [[0.0, 0.0], [0.7, 0.0], [10.0, 0.0]]}
+    drive = {"pursuer_0": np.array([1.0, 0]), "pursuer_1": np.array([-1.0, 0])}
+    drive["evader_0"] = np.zeros(2)
+    kw = {"scenario": "open", "n_pursuers": 2, "space_limit": None}
+    env = pursuit_env.parallel_env(**kw, end_on_contact=True)
+    env.reset(seed=0, options=start)
+    _, rew, term, trunc, infos = env.step(drive)
+    assert infos["pursuer_0"]["outcome"] == "collided" and env.agents == []
+    assert all(term.values()) and not any(trunc.values())
+    assert rew["pursuer_0"] < -0.9  # the collision penalty still applies
+    plain = pursuit_env.parallel_env(**kw)  # default: the contact is counted, play goes on
+    plain.reset(seed=0, options=start)
+    _, _, term, _, infos = plain.step(drive)
+    assert infos["pursuer_0"]["outcome"] == "running" and not any(term.values())
+    with pytest.raises(ValueError, match="end_on_contact must be True or False, got 'yes'"):
+        pursuit_env.parallel_env(scenario="open", end_on_contact="yes")
+
+
 def test_scripted_evader_leaves_only_pursuers():
     env = pursuit_env.parallel_env(scenario="dense", evader_policy="random")
     obs, _ = env.reset(seed=0)

@@ -2,7 +2,20 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
+from typing import Any
+
+
+def add_fields(ap: argparse.ArgumentParser, cls: Any, fields: tuple[str, ...]) -> None:
+    """One ``--flag`` per dataclass field, typed by its default (bools as --x/--no-x)."""
+    for f in fields:
+        default = getattr(cls, f)
+        flag = f"--{f.replace('_', '-')}"
+        if isinstance(default, bool):
+            ap.add_argument(flag, action=argparse.BooleanOptionalAction, default=default)
+        else:
+            ap.add_argument(flag, type=type(default), default=default)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -54,8 +54,13 @@ class Args:
     """Episode limit [s] during training."""
     reward_own_progress: float = 1.0
     """The env's individual shaping: reward per metre a pursuer closes on the evader."""
-    reward_collision: float = 1.0
+    reward_collision: float = 5.0
     """The env's penalty per contact a pursuer begins."""
+    reward_clearance: float = 0.0
+    """The env's per-step penalty for closing within ``clearance_margin`` of an obstacle."""
+    end_on_contact: bool = True
+    """End a training episode at a pursuer's first contact (env ``end_on_contact``): a
+    success needs zero contacts, and sliding along a wall is otherwise cheap."""
     obs_scale: bool = True
     """Scale observations to order one inside the actor and critic
     (``agents.learned.observation_scale``; 10 m, v_max, a_max)."""
@@ -242,6 +247,8 @@ def make_env(args: Args) -> Any:
         max_time=args.max_time,
         reward_own_progress=args.reward_own_progress,
         reward_collision=args.reward_collision,
+        reward_clearance=args.reward_clearance,
+        end_on_contact=args.end_on_contact,
         **args.extra,
     )
 
@@ -405,19 +412,21 @@ CLI_FIELDS = (
     "train_every",
     "reward_own_progress",
     "reward_collision",
+    "reward_clearance",
+    "end_on_contact",
 )
 """Args fields exposed as ``pursuit-train`` flags."""
 
 
 def main(argv: list[str] | None = None) -> int:
     """``pursuit-train --algo maddpg ...``."""
+    from training.cli import add_fields
+
     ap = argparse.ArgumentParser(
         prog="pursuit-train --algo maddpg", description=__doc__.splitlines()[0]
     )
     ap.add_argument("--algo", default="maddpg", choices=["maddpg"])
-    for f in CLI_FIELDS:
-        default = getattr(Args, f)
-        ap.add_argument(f"--{f.replace('_', '-')}", type=type(default), default=default)
+    add_fields(ap, Args, CLI_FIELDS)
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)

@@ -53,8 +53,13 @@ class SB3Args:
     """Episode limit [s] during training."""
     reward_own_progress: float = 1.0
     """The env's individual shaping: reward per metre a pursuer closes on the evader."""
-    reward_collision: float = 1.0
+    reward_collision: float = 5.0
     """The env's penalty per contact a pursuer begins."""
+    reward_clearance: float = 0.0
+    """The env's per-step penalty for closing within ``clearance_margin`` of an obstacle."""
+    end_on_contact: bool = True
+    """End a training episode at a pursuer's first contact (env ``end_on_contact``): a
+    success needs zero contacts, and sliding along a wall is otherwise cheap."""
     n_envs: int = 4
     """Env copies stacked (each gives n_pursuers slots)."""
     n_steps: int = 256
@@ -83,6 +88,8 @@ def make_env(args: SB3Args) -> Any:
         max_time=args.max_time,
         reward_own_progress=args.reward_own_progress,
         reward_collision=args.reward_collision,
+        reward_clearance=args.reward_clearance,
+        end_on_contact=args.end_on_contact,
     )
 
 
@@ -299,13 +306,13 @@ CLI_FIELDS = (
 
 def main(argv: list[str] | None = None) -> int:
     """``pursuit-train --algo sb3 ...``."""
+    from training.cli import add_fields
+
     ap = argparse.ArgumentParser(
         prog="pursuit-train --algo sb3", description=__doc__.splitlines()[0]
     )
     ap.add_argument("--algo", default="sb3", choices=["sb3"])
-    for f in CLI_FIELDS:
-        default = getattr(SB3Args, f)
-        ap.add_argument(f"--{f.replace('_', '-')}", type=type(default), default=default)
+    add_fields(ap, SB3Args, CLI_FIELDS)
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)
