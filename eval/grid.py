@@ -64,15 +64,20 @@ INITS = ("any", "encircled", "not_encircled", "mixed")
 """``mixed``: the first half of the seeds encircled, the rest not (Fig. 8a)."""
 
 
-CHECKPOINTS = Path("checkpoints")
-"""Where learned methods find their shipped checkpoints (``maddpg/table1-<evader>``)."""
+CHECKPOINTS = Path(__file__).resolve().parents[1] / "checkpoints"
+"""Where learned methods find their shipped checkpoints (``<method>/table1-<evader>``);
+the environment variable ``PURSUIT_CHECKPOINTS`` points elsewhere."""
+
+CHECKPOINT_FILES = {"maddpg": "maddpg.pt", "sb3": "sb3.zip"}
+"""The file a learned method's checkpoint folder must hold."""
 
 
 def checkpoint_for(method: str, evader: str) -> Path | None:
     """The shipped checkpoint of a learned method against ``evader``, if any."""
-    if method != "maddpg":
+    if method not in CHECKPOINT_FILES:
         return None
-    path = CHECKPOINTS / "maddpg" / f"table1-{evader}" / "maddpg.pt"
+    root = Path(os.environ.get("PURSUIT_CHECKPOINTS", CHECKPOINTS))
+    path = root / method / f"table1-{evader}" / CHECKPOINT_FILES[method]
     return path if path.exists() else None
 
 
@@ -88,14 +93,17 @@ def available(method: str, evader: str | None = None) -> bool:
 
     if METHODS[method][0] not in POLICIES:
         return False
-    if method == "maddpg":
+    if method in CHECKPOINT_FILES:
         try:
             import torch  # noqa: F401
+
+            if method == "sb3":
+                import stable_baselines3  # noqa: F401
         except ImportError:
             return False
         evaders = [evader] if evader else list(EVADERS)
         return any(checkpoint_for(method, e) is not None for e in evaders)
-    return method != "sb3"
+    return True
 
 
 @dataclass

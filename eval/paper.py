@@ -94,13 +94,29 @@ def experiments() -> list[Experiment]:
         Experiment(
             "fig9",
             "Fig. 9: ours vs SH against PFP (open, v_e/v_p = 0.9, r_c = 0.5 m, r_i = 0)",
-            Grid(["becbvc", "sh"], ["pfp"], ["open"], [4], trials=20, env=dict(COMPARISON)),
+            Grid(
+                ["becbvc", "sh"],
+                ["pfp"],
+                ["open"],
+                [4],
+                trials=40,
+                init="mixed",
+                env=dict(COMPARISON),
+            ),
             "one configuration: ours t_c = 8.50 s, SH t_c = 9.26 s",
         ),
         Experiment(
             "fig10",
             "Fig. 10: ours vs AM against MCP (open, v_e/v_p = 0.9, r_c = 0.5 m, r_i = 0)",
-            Grid(["becbvc", "am"], ["mcp"], ["open"], [4], trials=20, env=dict(COMPARISON)),
+            Grid(
+                ["becbvc", "am"],
+                ["mcp"],
+                ["open"],
+                [4],
+                trials=40,
+                init="mixed",
+                env=dict(COMPARISON),
+            ),
             "one configuration: AM fails to encircle (t = 2.38 s snapshot); ours keeps the "
             "evader encircled until capture",
         ),
@@ -172,6 +188,8 @@ def _ours(exp: Experiment, summary: list[dict[str, Any]], rows: list[dict[str, s
                 f" / not {sum(tn) / max(1, len(tn)):.1f} s"
             )
         return "; ".join(parts) + "."
+    if exp.key in ("fig9", "fig10"):
+        return _by_start(rows)
     parts = [
         f"{r['evader'].upper()}: {_fmt_rate(r)}, among winnable "
         f"{_t(100 * r['winnable_success_rate'])} % ({r['trials'] - r['escapable']}), "
@@ -181,11 +199,30 @@ def _ours(exp: Experiment, summary: list[dict[str, Any]], rows: list[dict[str, s
     return "; ".join(parts) + "."
 
 
+def _by_start(rows: list[dict[str, str]]) -> str:
+    """Every method's successes split by encircled / non-encircled starts (Figs. 9, 10)."""
+    parts = []
+    for method in dict.fromkeys(r["method"] for r in rows):
+        for init in ("encircled", "not_encircled"):
+            rr = [r for r in rows if r["method"] == method and r["init"] == init]
+            if not rr:
+                continue
+            win = [r for r in rr if r["escapable"] == "0"]
+            tc = sorted(float(r["capture_time"]) for r in rr if r["success"] == "1")
+            med = f"{tc[len(tc) // 2]:.1f} s" if tc else "–"
+            parts.append(
+                f"{method.upper()} from {init.replace('_', '-')} starts "
+                f"{sum(r['success'] == '1' for r in rr)}/{len(rr)} (winnable "
+                f"{sum(r['success'] == '1' for r in win)}/{len(win)}), median t_c {med}"
+            )
+    return "; ".join(parts) + "."
+
+
 DISCUSSION = """## Where our numbers differ from the paper's, and why
 
 * **Capture times are shorter than Fig. 5's** (55-80 s there). The paper shows one
   hand-picked configuration per policy; ours is one seeded configuration per policy, and
-  our navigation density (λ = 0.5 m, chosen on held-out seeds) makes the approach more
+  our navigation density (λ = a third of the capture reach, 0.53 m here) makes the approach more
   direct than a uniform density would. Encirclement often does not precede capture from
   non-encircled starts: with v_p = 1.5 v_e a pursuer usually closes in a tail chase
   first (t_e is then "–").
@@ -198,20 +235,19 @@ DISCUSSION = """## Where our numbers differ from the paper's, and why
   have used 0.9 with a limit like ours; we run it at the default speeds. Without a
   space limit one GP run (seed 12) times out: a tail chase from 14 m behind closes at
   0.1 m/s at best.
-* **Figs. 9, 10 disagree with the paper.** The paper compares single hand-picked runs
-  (t_c = 8.5 s against SH's 9.26 s, so its evader started close and encircled); over 20
-  random configurations at its settings (v_e/v_p = 0.9, r_c = 0.5 m, r_i = 0) B-ECBVC
-  captures the PFP evader in 2/20 against SH's 14/20, and the MCP evader in 5/20
-  against AM's 6/20 (half the configurations are escapable by a straight run either
-  way). The reason is the move-to-centroid law itself: a pursuer settles at its cell's
-  centroid, a finite distance behind the Voronoi bisector it shares with the evader, so
-  it follows a fleeing evader rather than closing in; it comes within r_c = 0.5 m only
-  once the evader is encircled and E shrinks, which a 0.9-speed evader running from
-  random starts rarely allows. SH and AM head for the evader (or its cell's edge)
-  directly. Neither a steeper density (λ = 0.1 or 0.25 m: 5/20 and 4/20 against PFP)
-  nor eq. (13) taken literally (full speed, stopped only at the cell's edge: 2/20)
-  changes this. Against a 2/3-speed evader with r_c = 1 m (Table I, Fig. 8) the same
-  law captures everything capturable.
+* **Figs. 9, 10** (v_e/v_p = 0.9, r_c = 0.5 m, r_i = 0), over 40 seeded configurations
+  each, 20 starting encircled and 20 not. The paper shows one run of each (t_c = 8.5 s
+  against SH's 9.26 s, so its evader started close and encircled). From encircled starts
+  B-ECBVC and SH both capture every PFP evader (median t_c 18 s vs 17 s): the claim holds
+  there. Against MCP, B-ECBVC beats AM from non-encircled starts by 18 to 6 of 20 (AM
+  "fails to encircle", as Fig. 10 says) and ties it from encircled ones. It does *not*
+  hold against PFP from non-encircled starts (B-ECBVC 8/20, SH 18/20; winnable 5/7 vs
+  7/7): PFP's radial run is a straight chase, where SH's Apollonius interception gains
+  on a 0.9-speed evader and a move-to-centroid pursuer closes at only v_p - v_e. Two
+  corrections were needed to get here (earlier runs gave 2/20): the density's centroid
+  is now integrated exactly along the radius (the fixed quadrature had misplaced it by
+  metres in large cells), and λ scales with the capture reach (a third of r_c + r_i + r_e:
+  a pursuer beside the evader settles at about 2.4 λ, which must lie inside the reach).
 * **MADDPG** (Table I): our first checkpoints (300k steps, 17.5 min each on one core,
   the paper's code's hyperparameters) succeed over 100 seeds against Random / GP / MCP /
   PFP in 38 / 8 / 9 / 12 % against the paper's 100 / 80 / 35 / 25 %: the same ordering,

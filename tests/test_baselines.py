@@ -150,3 +150,45 @@ def test_corridor_becbvc_captures_where_oavc_gets_stuck(seeds):
             rescued += ours.outcome == "captured"
     assert stuck >= 1
     assert rescued > stuck / 2
+
+
+COMPARISON = {
+    "n_pursuers": 4,
+    "pursuer_speed": 0.3,
+    "evader_speed": 0.27,
+    "capture_radius": 0.5,
+    "pursuer_radius": 0.0,
+    "evader_radius": 0.0,
+}
+"""The paper's Section VI-C.1 settings (v_e/v_p = 0.9, r_c = 0.5 m, r_i = 0)."""
+
+
+def _wins(pursuer, evader, seeds, init):
+    out = []
+    for seed in seeds:
+        ep, _ = run("open", evader, seed=seed, pursuer=pursuer, init=init, **COMPARISON)
+        out.append(ep.success)
+    return out
+
+
+@pytest.mark.parametrize("seeds", [range(20) if FULL else range(5)])
+def test_fig9_becbvc_at_least_sh_against_pfp_from_encircled_starts(seeds):
+    # the paper's Fig. 9 starts encircled (t_c 8.5 s); from such starts on the same
+    # seeds B-ECBVC captures at least as often as SH
+    ours = _wins("becbvc", "pfp", seeds, "encircled")
+    sh = _wins("sh", "pfp", seeds, "encircled")
+    assert sum(ours) >= sum(sh)
+    assert sum(ours) >= 0.9 * len(ours)
+
+
+@pytest.mark.parametrize(
+    "seeds", [list(range(20)) + list(range(20, 40)) if FULL else [0, 1, 2, 20, 21, 22]]
+)
+def test_fig10_becbvc_beats_am_against_mcp(seeds):
+    # encircled (first 20) and non-encircled (next 20) starts, as in Fig. 8a's grid
+    inits = ["encircled" if s < 20 else "not_encircled" for s in seeds]
+    ours = [_wins("becbvc", "mcp", [s], i)[0] for s, i in zip(seeds, inits, strict=True)]
+    am = [_wins("am", "mcp", [s], i)[0] for s, i in zip(seeds, inits, strict=True)]
+    assert sum(ours) >= sum(am)
+    not_enc = [k for k, i in enumerate(inits) if i == "not_encircled"]
+    assert sum(ours[k] for k in not_enc) > sum(am[k] for k in not_enc)  # AM fails to encircle

@@ -248,3 +248,49 @@ def test_trace_is_plottable(tmp_path):
 def test_paper_shrink_is_available_and_safe():
     ep, env = run("open", "mcp", seed=3, pursuer_kw={"shrink": "paper"}, max_time=120.0)
     _assert_safe(ep, env)
+
+
+def _brute_centroid(cell, target, lam, n=2500):
+    c = np.asarray(cell, float)
+    xs = np.linspace(c[:, 0].min(), c[:, 0].max(), n)
+    ys = np.linspace(c[:, 1].min(), c[:, 1].max(), n)
+    x, y = np.meshgrid(xs, ys)
+    inside = np.ones_like(x, bool)
+    for i in range(len(c)):
+        a, b = c[i], c[(i + 1) % len(c)]
+        inside &= (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]) >= 0
+    g = np.hypot(x - target[0], y - target[1])
+    w = np.exp(-(g - g[inside].min()) / lam) * inside
+    return np.array([(w * x).sum() / w.sum(), (w * y).sum() / w.sum()])
+
+
+@pytest.mark.parametrize(
+    ("cell", "target", "lam"),
+    [
+        ([(0, 0), (2, 0), (2, 2), (0, 2)], (1.0, 1.0), 1.0),  # target inside
+        ([(0, 0), (2, 0), (2, 2), (0, 2)], (3.0, 1.0), 0.5),
+        ([(1.4, -10), (20, -10), (20, 20), (1.4, 20)], (0.0, 3.0), 0.5),  # 30 m cell
+        ([(10, 10), (12, 10), (11, 13)], (0.0, 0.0), 0.5),
+        ([(40, 0), (41, 0), (41, 1)], (0.0, 0.0), 0.3),  # e^-133: no underflow
+    ],
+)
+def test_navigation_centroid_matches_brute_force(cell, target, lam):
+    from agents.navigation import euclidean_centroid
+
+    c = np.array(euclidean_centroid(cell, target, lam))
+    # the brute-force grid's own error is ~ its spacing / 4 (30 m / 2500 / 4 = 3 mm)
+    spacing = max(np.ptp(np.asarray(cell, float), axis=0)) / 2500
+    assert np.allclose(c, _brute_centroid(cell, target, lam), atol=max(1e-3, spacing))
+
+
+def test_default_density_scale_is_a_third_of_the_capture_reach():
+    env = pursuit_env.parallel_env(
+        scenario="open", capture_radius=0.5, pursuer_radius=0.0, evader_radius=0.0
+    )
+    env.reset(seed=0)
+    pol = make_policy("becbvc")
+    assert pol._lambda(env.view("pursuer_0")) == pytest.approx(0.5 / 3)
+    env = pursuit_env.parallel_env(scenario="open")
+    env.reset(seed=0)
+    assert pol._lambda(env.view("pursuer_0")) == pytest.approx((1.0 + 0.3 + 0.3) / 3)
+    assert make_policy("becbvc", density_scale=0.5)._lambda(env.view("pursuer_0")) == 0.5

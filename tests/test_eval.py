@@ -11,11 +11,10 @@ import numpy as np
 import pytest
 
 from eval.cli import main
-from eval.grid import COLUMNS, METHODS, Grid, GridMismatchError, available, run_grid
+from eval.grid import COLUMNS, Grid, GridMismatchError, available, run_grid
 from eval.summary import SUMMARY_COLUMNS, summarise, wilson_interval
 
-UNAVAILABLE = [m for m in METHODS if not available(m)][:1]  # a method not built yet, if any
-TINY = ["--scenario", "open", "--methods", ",".join(["becbvc", "direct", *UNAVAILABLE]),
+TINY = ["--scenario", "open", "--methods", "becbvc,direct,maddpg",
         "--evaders", "gp,random",
         "--trials", "3", "--max-time", "40", "--workers", "2", "--quiet"]  # fmt: skip
 
@@ -44,7 +43,9 @@ def test_wilson_interval_empty():
     assert all(math.isnan(v) for v in wilson_interval(0, 0))
 
 
-def test_tiny_grid_through_the_cli(tmp_path, capsys):
+def test_tiny_grid_through_the_cli(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("PURSUIT_CHECKPOINTS", str(tmp_path / "none"))  # maddpg: unavailable
+    assert not available("maddpg")
     out = tmp_path / "run"
     assert main([*TINY, "--out", str(out)]) == 0
     printed = capsys.readouterr().out
@@ -62,8 +63,7 @@ def test_tiny_grid_through_the_cli(tmp_path, capsys):
     summary = _read(out / "summary.csv")
     assert list(summary[0]) == SUMMARY_COLUMNS and len(summary) == 4
     report = (out / "report.md").read_text()
-    if UNAVAILABLE:
-        assert "Unavailable" in report and UNAVAILABLE[0] in report
+    assert "Unavailable" in report and "maddpg" in report
     pngs = sorted(out.glob("*.png"))
     assert len(pngs) >= 5
     assert all(p.stat().st_size > 5000 for p in pngs)

@@ -294,6 +294,8 @@ CLI_FIELDS = (
     "eval_episodes",
     "reward_own_progress",
     "reward_collision",
+    "reward_clearance",
+    "end_on_contact",
     "n_envs",
     "n_steps",
     "batch",
