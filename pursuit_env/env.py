@@ -336,8 +336,7 @@ class PursuitEvasionEnv(ParallelEnv):
         old = self._pos
         if self._all_single:
             w.set_velocities(u * self._speed_col)
-            for _ in range(k):
-                w.substep(h)
+            w.substeps_of(k, h)
             pos = w.positions()
             vel = (pos - old) / dt
             acc = self._acc

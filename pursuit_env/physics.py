@@ -14,6 +14,11 @@ from collections.abc import Sequence
 import numpy as np
 import pymunk
 
+try:  # pymunk's own cffi binding: the same C calls its properties make, minus the wrapper
+    from pymunk._chipmunk import lib as _cp
+except ImportError:  # pragma: no cover - another pymunk build
+    _cp = None
+
 from pursuit_env.scenarios import MovingObstacle
 
 PURSUER, EVADER, STATIC, MOVING = 1, 2, 3, 4
@@ -92,6 +97,7 @@ class World:
         for (a, b), kind in _PAIRS.items():
             self.space.on_collision(a, b, begin=self._begin, data=kind)
         self.time = 0.0
+        self._cbodies = [b._body for b in self.bodies] if _cp is not None else None
 
     def _begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, kind: str) -> None:
         self.contacts[kind] += 1
@@ -119,14 +125,25 @@ class World:
 
     def positions(self) -> np.ndarray:
         """Robot positions ``(N, 2)`` [m]."""
+        if self._cbodies is not None:
+            get = _cp.cpBodyGetPosition
+            return np.array([(q.x, q.y) for q in map(get, self._cbodies)])
         return np.array([tuple(b.position) for b in self.bodies])
 
     def velocities(self) -> np.ndarray:
         """Robot body velocities ``(N, 2)`` [m/s] (after contacts)."""
+        if self._cbodies is not None:
+            get = _cp.cpBodyGetVelocity
+            return np.array([(q.x, q.y) for q in map(get, self._cbodies)])
         return np.array([tuple(b.velocity) for b in self.bodies])
 
     def set_velocities(self, v: np.ndarray) -> None:
         """Set every robot's body velocity [m/s] for the next sub-steps."""
+        if self._cbodies is not None:
+            put = _cp.cpBodySetVelocity
+            for body, vxy in zip(self._cbodies, v.tolist(), strict=True):
+                put(body, vxy)
+            return
         for body, (vx, vy) in zip(self.bodies, v.tolist(), strict=True):
             body.velocity = (vx, vy)
 
@@ -136,6 +153,29 @@ class World:
             self._place_movers(self.time)
         self.space.step(h)
         self.time += h
+
+    def substeps_of(self, k: int, h: float) -> None:
+        """``k`` sub-steps of ``h`` seconds (same result as ``substep`` k times).
+
+        Without moving obstacles, once pymunk has checked the bodies (its first step),
+        the loop calls chipmunk's ``cpSpaceStep`` directly with the space locked as
+        ``Space.step`` does; nothing is added or removed during a step, so pymunk's
+        deferred add/remove and post-step queues, the only other work of
+        ``Space.step``, stay empty.
+        """
+        sp = self.space
+        if self.moving_bodies or _cp is None or sp._bodies_to_check or sp._post_step_callbacks:
+            for _ in range(k):
+                self.substep(h)
+            return
+        step, ptr = _cp.cpSpaceStep, sp._space
+        sp._locked = True
+        try:
+            for _ in range(k):
+                step(ptr, h)
+        finally:
+            sp._locked = False
+        self.time += k * h
 
     def mover_offsets(self, t: float | None = None) -> np.ndarray:
         """Translation of each moving obstacle at time ``t`` (default now) ``(M, 2)`` [m]."""
