@@ -22,6 +22,7 @@ slice              content                                                unit
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -153,6 +154,38 @@ def other_order(n_pursuers: int) -> np.ndarray:
     return np.array(rows, dtype=np.intp).reshape(n + 1, n)
 
 
+_ZERO = np.zeros(1)
+
+
+@functools.lru_cache(maxsize=64)
+def _gather_index(
+    rows_b: bytes, order_b: bytes, big_n: int, n: int, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (g, h) with obs = flat[g] - flat[h] for everything but obstacles.
+
+    ``flat`` is [positions, velocities, accelerations (each N x 2, row-major), centre
+    (2), 0]: one gather and one subtraction build every row's vector.
+    """
+    pos, vel, acc = 0, 2 * big_n, 4 * big_n
+    centre, zero = 6 * big_n, 6 * big_n + 2
+    width = 6 + 4 * n + 3 * k
+    rows = np.frombuffer(rows_b, dtype=np.intp).tolist()
+    order_rows = np.frombuffer(order_b, dtype=np.intp).reshape(big_n, n)
+    g = np.full((len(rows), width), zero, dtype=np.intp)
+    h = np.full((len(rows), width), zero, dtype=np.intp)
+    for a, r in enumerate(rows):
+        for c in range(2):
+            g[a, 0 + c] = vel + 2 * r + c
+            g[a, 2 + c] = acc + 2 * r + c
+            g[a, 4 + c], h[a, 4 + c] = pos + 2 * r + c, centre + c
+            for j, o in enumerate(order_rows[r].tolist()):
+                g[a, 6 + 4 * j + c], h[a, 6 + 4 * j + c] = pos + 2 * o + c, pos + 2 * r + c
+                g[a, 8 + 4 * j + c], h[a, 8 + 4 * j + c] = vel + 2 * o + c, vel + 2 * r + c
+    g.setflags(write=False)
+    h.setflags(write=False)
+    return g, h
+
+
 def encode_rows(
     rows: np.ndarray,
     positions: np.ndarray,
@@ -173,14 +206,15 @@ def encode_rows(
     """
     a = len(rows)
     n = order.shape[1]
+    big_n = len(positions)
+    rows_i = np.ascontiguousarray(rows, dtype=np.intp)
+    order_i = np.ascontiguousarray(order, dtype=np.intp)
+    g, h = _gather_index(rows_i.tobytes(), order_i.tobytes(), big_n, n, k)
+    flat = np.concatenate(
+        [positions.ravel(), velocities.ravel(), accelerations.ravel(), centre, _ZERO]
+    )
+    out = (flat[g] - flat[h]).astype(np.float32)
     p = positions[rows]
-    state = np.concatenate([positions, velocities], axis=1)  # (N, 4)
-    rel = state[order[rows]] - state[rows][:, None, :]  # (a, n, 4): dp, dv
-    out = np.zeros((a, 6 + 4 * n + 3 * k), dtype=np.float32)
-    out[:, 0:2] = velocities[rows]
-    out[:, 2:4] = accelerations[rows]
-    out[:, 4:6] = p - centre
-    out[:, 6 : 6 + 4 * n] = rel.reshape(a, 4 * n)
     n_parts = obstacle_dist.shape[1]
     if k > 0 and n_parts > 0:
         take = min(k, n_parts)

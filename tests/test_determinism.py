@@ -71,6 +71,21 @@ def test_observation_layout_by_hand():
     e = obs["evader_0"]
     np.testing.assert_allclose(e[6:8], pos[0] - pos[2])
     np.testing.assert_allclose(e[10:12], pos[1] - pos[2])
+    # velocities and accelerations: own in [0:4], the others' relative after [6:]
+    env = pursuit_env.parallel_env(
+        scenario="open", n_pursuers=2, n_obstacle_obs=1, dynamics="double"
+    )
+    env.reset(seed=0, options={"positions": pos})
+    u = {"pursuer_0": [1.0, 0.0], "pursuer_1": [0.0, -0.5], "evader_0": [0.0, 1.0]}
+    obs, *_ = env.step({a: np.array(v, np.float32) for a, v in u.items()})
+    v = env.view("pursuer_0")
+    o = obs["pursuer_0"]
+    np.testing.assert_allclose(o[0:2], v.velocities[0], atol=1e-6)
+    np.testing.assert_allclose(o[2:4], v.accelerations[0], atol=1e-6)
+    assert np.linalg.norm(o[2:4]) > 0
+    np.testing.assert_allclose(o[8:10], v.velocities[2] - v.velocities[0], atol=1e-6)
+    np.testing.assert_allclose(o[12:14], v.velocities[1] - v.velocities[0], atol=1e-6)
+    np.testing.assert_allclose(o[4:6], v.positions[0] - [10, 10], atol=1e-5)
 
 
 def test_state_matches_space():
