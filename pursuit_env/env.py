@@ -296,7 +296,14 @@ class PursuitEvasionEnv(ParallelEnv):
             u = np.array([actions[a] for a in live], dtype=np.float64)
         except (TypeError, ValueError):
             u = None
-        if u is None or u.shape != (len(live), 2) or not np.isfinite(u).all():
+        if u is None or u.shape != (len(live), 2):
+            self._diagnose(actions)
+        long = False  # one plain-Python pass: finite, and inside the unit disk?
+        for x, y in u.tolist():
+            if not x * x + y * y <= 1.0:  # also true for NaN and inf
+                long = True
+                break
+        if long and not np.isfinite(u).all():
             self._diagnose(actions)
         if self._evader_policy is not None:
             a = np.asarray(self._evader_policy.act(self.view("evader_0")), dtype=np.float64)
@@ -306,8 +313,8 @@ class PursuitEvasionEnv(ParallelEnv):
                     "expected 2 finite numbers"
                 )
             u = np.vstack([u, a])
-        n2 = np.einsum("ij,ij->i", u, u)
-        if not (n2 <= 1.0).all():  # commands longer than 1 go onto the unit disk
+            long = long or not float(a[0]) ** 2 + float(a[1]) ** 2 <= 1.0
+        if long:  # commands longer than 1 go onto the unit disk
             u = u / np.maximum(np.hypot(u[:, 0], u[:, 1]), 1.0)[:, None]
         return u
 

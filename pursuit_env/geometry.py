@@ -99,27 +99,34 @@ def convex_hull(points: np.ndarray | Sequence[Point]) -> np.ndarray:
     array, collinear points give the two extreme points ``(2, 2)``.
     """
     raw = points.tolist() if isinstance(points, np.ndarray) else [list(p) for p in points]
+    return np.array(hull_list(raw), dtype=float).reshape(-1, 2)
+
+
+def hull_list(raw: list[list[float]]) -> list[tuple[float, float]]:
+    """``convex_hull`` on a list of [x, y] [m], returning a list of (x, y) (hot path)."""
     pts = sorted(set(map(tuple, raw)))
     if len(pts) <= 2:
-        return np.array(pts, dtype=float).reshape(-1, 2)
-
-    def cross(o: Point, a: Point, b: Point) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
+        return pts
     lower: list[Point] = []
     for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= EPS:
+        while len(lower) >= 2:
+            (ox, oy), (ax, ay) = lower[-2], lower[-1]
+            if (ax - ox) * (p[1] - oy) - (ay - oy) * (p[0] - ox) > EPS:
+                break
             lower.pop()
         lower.append(p)
     upper: list[Point] = []
     for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= EPS:
+        while len(upper) >= 2:
+            (ox, oy), (ax, ay) = upper[-2], upper[-1]
+            if (ax - ox) * (p[1] - oy) - (ay - oy) * (p[0] - ox) > EPS:
+                break
             upper.pop()
         upper.append(p)
     hull = lower[:-1] + upper[:-1]
     if len(hull) < 3:  # all collinear
-        return np.array([pts[0], pts[-1]], dtype=float)
-    return np.array(hull, dtype=float)
+        return [pts[0], pts[-1]]
+    return hull
 
 
 # --------------------------------------------------------------------------- distances
@@ -195,7 +202,8 @@ def signed_distance_to_hull(p: Sequence[float], points: np.ndarray) -> float:
     A hull of one point or of collinear points has no interior: the result is the
     (non-negative) distance to that point or segment.
     """
-    hull = convex_hull(points).tolist()
+    raw = points.tolist() if isinstance(points, np.ndarray) else [list(q) for q in points]
+    hull = hull_list(raw)
     px, py = float(p[0]), float(p[1])
     k = len(hull)
     if k == 1:
