@@ -1,4 +1,5 @@
 import json
+import math
 import subprocess
 import sys
 
@@ -42,7 +43,7 @@ def test_update_uses_the_batch_termination_flag(monkeypatch):
     real = maddpg.critic_targets
 
     def spy(reward, terminated, next_q, gamma):
-        seen.append(terminated.clone())
+        seen.append((reward.clone(), terminated.clone()))
         return real(reward, terminated, next_q, gamma)
 
     monkeypatch.setattr(maddpg, "critic_targets", spy)
@@ -51,12 +52,48 @@ def test_update_uses_the_batch_termination_flag(monkeypatch):
     batch = {
         "obs": torch.zeros(4, 2, 5),
         "act": torch.zeros(4, 2, 2),
-        "rew": torch.ones(4, 2),
+        "rew": torch.tensor([[1.0, 2.0]] * 4),
         "next_obs": torch.zeros(4, 2, 5),
         "term": torch.tensor([1.0, 0.0, 1.0, 0.0]),
     }
     model.update(batch)
-    assert len(seen) == 2 and all(torch.equal(s, batch["term"]) for s in seen)
+    ((rew, term),) = seen  # one call for both critics: rows are pursuers
+    assert torch.equal(rew, batch["rew"].t())
+    assert torch.equal(term.expand(2, 4), batch["term"].expand(2, 4))
+
+
+def test_stacked_networks_are_separate_per_pursuer():
+    torch.manual_seed(0)
+    model = maddpg.MADDPG(3, 7, maddpg.Args(pursuers=3), scale=np.full(7, 0.5, np.float32))
+    obs = torch.randn(5, 3, 7)
+    out = model.actors(obs)
+    # the exported actor i (what execution loads) is member i of the stacked actors
+    from agents.learned import make_actor
+
+    for i in range(3):
+        net = make_actor(7, 64, np.full(7, 0.5, np.float32))
+        net.load_state_dict(model.actors.export(i))
+        assert torch.allclose(net(obs[:, i]), out[:, i], atol=1e-6)
+    # member i's output does not depend on member j's weights
+    with torch.no_grad():
+        model.actors.net.weights[0][1].add_(1.0)
+    out2 = model.actors(obs)
+    assert torch.equal(out2[:, 0], out[:, 0]) and torch.equal(out2[:, 2], out[:, 2])
+    assert not torch.equal(out2[:, 1], out[:, 1])
+    # gradient clipping is per member: a huge gradient on one leaves the others alone
+    net = maddpg.StackedMLP(2, [3, 1])  # linear: the gradient of w is the input
+    x = torch.ones(2, 1, 3)
+    x[1] *= 1e4
+    net(x).sum().backward()
+
+    def norm(i):
+        return math.sqrt(sum(float(p.grad[i].pow(2).sum()) for p in net.parameters()))
+
+    n0, n1 = norm(0), norm(1)
+    assert n1 > 100 * n0  # the huge input gives member 1 the huge gradient
+    net.clip_member_grads(10 * n0)
+    assert norm(0) == pytest.approx(n0, rel=1e-6)  # untouched
+    assert norm(1) == pytest.approx(10 * n0, rel=1e-3)  # clipped to the bound
 
 
 def test_same_seed_same_first_updates(tmp_path):
@@ -65,7 +102,8 @@ def test_same_seed_same_first_updates(tmp_path):
     ca = torch.load(a / "maddpg.pt", weights_only=False)
     cb = torch.load(b / "maddpg.pt", weights_only=False)
     assert ca["updates"] >= 100
-    for sa, sb in zip(ca["actors"] + ca["critics"], cb["actors"] + cb["critics"], strict=True):
+    na, nb = ca["networks"], cb["networks"]
+    for sa, sb in zip(ca["actors"] + [na["critics"]], cb["actors"] + [nb["critics"]], strict=True):
         for k in sa:
             assert torch.equal(sa[k], sb[k]), k
     c = maddpg.train(_args(tmp_path / "c", seed=4), progress=False)

@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import json
+import math
 import random
 import time
 from dataclasses import asdict, dataclass, field
@@ -31,7 +33,7 @@ from stable_baselines3.common.utils import polyak_update
 from torch import nn
 
 import pursuit_env
-from agents.learned import FORMAT, LearnedPursuer, load_checkpoint, make_actor, observation_scale
+from agents.learned import FORMAT, LearnedPursuer, load_checkpoint, observation_scale
 
 
 @dataclass
@@ -85,8 +87,65 @@ class Args:
     """Extra env keyword arguments."""
 
 
+class StackedMLP(nn.Module):
+    """n independent ReLU MLPs evaluated together: ``(n, B, in) -> (n, B, out)``.
+
+    Member i has its own weights (one slice of each stacked parameter), so this is n
+    separate networks; batching them into ``baddbmm`` calls removes the per-network
+    kernel overhead that dominated updates at these sizes. Initialised like
+    ``nn.Linear`` (uniform +- 1/sqrt(fan_in)). ``tanh`` bounds the output.
+    """
+
+    def __init__(self, n: int, sizes: list[int], tanh: bool = False) -> None:
+        """``sizes`` = [in, hidden..., out]."""
+        super().__init__()
+        self.n, self.sizes, self.tanh = n, list(sizes), tanh
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for fan_in, fan_out in itertools.pairwise(sizes):
+            bound = 1.0 / math.sqrt(fan_in)
+            self.weights.append(
+                nn.Parameter(torch.empty(n, fan_in, fan_out).uniform_(-bound, bound))
+            )
+            self.biases.append(nn.Parameter(torch.empty(n, 1, fan_out).uniform_(-bound, bound)))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``x`` (n, B, in) -> (n, B, out)."""
+        last = len(self.weights) - 1
+        for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = torch.baddbmm(b, x, w)
+            if k < last:
+                x = torch.relu(x)
+        return torch.tanh(x) if self.tanh else x
+
+    def member_state_dict(self, i: int, prefix_offset: int = 0) -> dict[str, torch.Tensor]:
+        """Member i as an ``nn.Sequential`` of Linear/ReLU state dict (keys "0.weight", ...).
+
+        ``prefix_offset`` shifts the layer indices (an input module in front).
+        """
+        out = {}
+        for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            out[f"{prefix_offset + 2 * k}.weight"] = w[i].detach().t().contiguous().clone()
+            out[f"{prefix_offset + 2 * k}.bias"] = b[i, 0].detach().clone()
+        return out
+
+    def clip_member_grads(self, max_norm: float) -> None:
+        """Clip each member's gradient norm to ``max_norm`` separately."""
+        grads = [p.grad for p in self.parameters() if p.grad is not None]
+        if not grads:
+            return
+        sq = sum(g.reshape(self.n, -1).pow(2).sum(dim=1) for g in grads)
+        scale = (max_norm / (sq.sqrt() + 1e-6)).clamp(max=1.0)
+        for g in grads:
+            g.mul_(scale.view(-1, *([1] * (g.dim() - 1))))
+
+
 class Critic(nn.Module):
-    """Q_i(x, a_1..a_n): all observations and all actions -> one value."""
+    """Q_i(x, a_1..a_n) for every pursuer i: all observations and actions -> n values.
+
+    One centralised critic per pursuer (stacked, see ``StackedMLP``): each sees the
+    joint (scaled) observation and the joint action.
+    """
 
     def __init__(self, n: int, obs_dim: int, hidden: int, scale: Any = None) -> None:
         """Two hidden ReLU layers over the joint observation-action vector.
@@ -94,21 +153,43 @@ class Critic(nn.Module):
         ``scale`` (length ``obs_dim``) multiplies every pursuer's observation first.
         """
         super().__init__()
+        self.n = n
         s = torch.ones(obs_dim) if scale is None else torch.as_tensor(np.asarray(scale))
         self.register_buffer("scale", s.float())
-        self.net = nn.Sequential(
-            nn.Linear(n * (obs_dim + 2), hidden),
-            nn.ReLU(),
-            nn.Linear(hidden, hidden),
-            nn.ReLU(),
-            nn.Linear(hidden, 1),
-        )
+        self.net = StackedMLP(n, [n * (obs_dim + 2), hidden, hidden, 1])
 
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
-        """``obs`` (B, n, D), ``act`` (B, n, 2) -> (B,)."""
+        """``obs`` (B, n, D), ``act`` (B, n, 2) or per critic (n, B, n, 2) -> (n, B)."""
         b = obs.shape[0]
         x = (obs * self.scale).reshape(b, -1)
-        return self.net(torch.cat([x, act.reshape(b, -1)], dim=1))[:, 0]
+        if act.dim() == 3:
+            joint = torch.cat([x, act.reshape(b, -1)], dim=1).expand(self.n, b, -1)
+        else:  # each critic its own joint action
+            joint = torch.cat([x.expand(self.n, b, -1), act.reshape(self.n, b, -1)], dim=2)
+        return self.net(joint)[..., 0]
+
+
+class Actors(nn.Module):
+    """The n decentralised actors (stacked): pursuer i's observation -> its action."""
+
+    def __init__(self, n: int, obs_dim: int, hidden: int, scale: Any = None) -> None:
+        """Observation -> hidden -> hidden -> 2, tanh-bounded, one network per pursuer."""
+        super().__init__()
+        s = torch.ones(obs_dim) if scale is None else torch.as_tensor(np.asarray(scale))
+        self.register_buffer("scale", s.float())
+        self.has_scale = scale is not None
+        self.net = StackedMLP(n, [obs_dim, hidden, hidden, 2], tanh=True)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """``obs`` (B, n, D) -> actions (B, n, 2)."""
+        return self.net((obs * self.scale).transpose(0, 1)).transpose(0, 1)
+
+    def export(self, i: int) -> dict[str, torch.Tensor]:
+        """Actor i as the state dict of ``agents.learned.make_actor`` (for execution)."""
+        sd = self.net.member_state_dict(i, prefix_offset=1 if self.has_scale else 0)
+        if self.has_scale:
+            sd["0.scale"] = self.scale.clone()
+        return sd
 
 
 def critic_targets(
@@ -154,87 +235,96 @@ class Buffer:
 
 
 class MADDPG:
-    """Actors, critics, their targets and optimisers for n pursuers."""
+    """Actors, critics, their targets and optimisers for n pursuers.
+
+    Networks are separate per pursuer (``Actors``, ``Critic``: stacked members), so
+    Adam and the per-network gradient clipping act on each exactly as on n separate
+    networks; one batched update serves all n.
+    """
 
     def __init__(self, n: int, obs_dim: int, args: Args, scale: Any = None) -> None:
         """Build the networks (call after seeding torch); ``scale`` scales observations."""
         self.n, self.obs_dim, self.args = n, obs_dim, args
         h, hc = args.hidden, args.critic_hidden
-        self.actors = [make_actor(obs_dim, h, scale) for _ in range(n)]
-        self.critics = [Critic(n, obs_dim, hc, scale) for _ in range(n)]
-        self.actors_t = [make_actor(obs_dim, h, scale) for _ in range(n)]
-        self.critics_t = [Critic(n, obs_dim, hc, scale) for _ in range(n)]
-        for a, at in zip(self.actors, self.actors_t, strict=True):
-            at.load_state_dict(a.state_dict())
-        for c, ct in zip(self.critics, self.critics_t, strict=True):
-            ct.load_state_dict(c.state_dict())
-        self.opt_a = [torch.optim.Adam(a.parameters(), lr=args.lr_actor) for a in self.actors]
-        self.opt_c = [torch.optim.Adam(c.parameters(), lr=args.lr_critic) for c in self.critics]
+        self.actors = Actors(n, obs_dim, h, scale)
+        self.critics = Critic(n, obs_dim, hc, scale)
+        self.actors_t = Actors(n, obs_dim, h, scale)
+        self.critics_t = Critic(n, obs_dim, hc, scale)
+        self.actors_t.load_state_dict(self.actors.state_dict())
+        self.critics_t.load_state_dict(self.critics.state_dict())
+        self.opt_a = torch.optim.Adam(self.actors.parameters(), lr=args.lr_actor)
+        self.opt_c = torch.optim.Adam(self.critics.parameters(), lr=args.lr_critic)
         self.updates = 0
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Deterministic joint action ``(n, 2)`` for observations ``(n, D)``."""
         with torch.no_grad():
-            o = torch.as_tensor(obs, dtype=torch.float32)
-            return np.stack([self.actors[i](o[i : i + 1])[0].numpy() for i in range(self.n)])
+            o = torch.as_tensor(obs, dtype=torch.float32)[None]
+            return self.actors(o)[0].numpy()
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         """One critic and one actor step for every pursuer; then the targets."""
         obs, act, rew = batch["obs"], batch["act"], batch["rew"]
         nxt, term = batch["next_obs"], batch["term"]
+        n = self.n
         with torch.no_grad():
-            next_act = torch.stack([self.actors_t[j](nxt[:, j]) for j in range(self.n)], dim=1)
-        stats = {}
-        for i in range(self.n):
-            with torch.no_grad():
-                y = critic_targets(
-                    rew[:, i], term, self.critics_t[i](nxt, next_act), self.args.gamma
-                )
-            q = self.critics[i](obs, act)
-            loss_c = ((q - y) ** 2).mean()
-            self.opt_c[i].zero_grad()
-            loss_c.backward()
-            nn.utils.clip_grad_norm_(self.critics[i].parameters(), self.args.grad_clip)
-            self.opt_c[i].step()
-            mine = act.clone()
-            mine[:, i] = self.actors[i](obs[:, i])
-            loss_a = -self.critics[i](obs, mine).mean()
-            self.opt_a[i].zero_grad()
-            loss_a.backward()
-            nn.utils.clip_grad_norm_(self.actors[i].parameters(), self.args.grad_clip)
-            self.opt_a[i].step()
-            stats[f"critic_loss_{i}"] = loss_c.item()
-            stats[f"actor_loss_{i}"] = loss_a.item()
-        for nets, targets in ((self.actors, self.actors_t), (self.critics, self.critics_t)):
-            for net, tgt in zip(nets, targets, strict=True):
-                polyak_update(net.parameters(), tgt.parameters(), self.args.tau)
+            next_q = self.critics_t(nxt, self.actors_t(nxt))  # (n, B)
+            y = critic_targets(rew.t(), term[None, :], next_q, self.args.gamma)
+        q = self.critics(obs, act)
+        loss_c = ((q - y) ** 2).mean(dim=1)  # each critic's own loss
+        self.opt_c.zero_grad()
+        loss_c.sum().backward()
+        self.critics.net.clip_member_grads(self.args.grad_clip)
+        self.opt_c.step()
+        mine = self.actors(obs)  # (B, n, 2)
+        eye = torch.eye(n, dtype=torch.bool)[:, None, :, None]  # critic i swaps in actor i
+        joint = torch.where(eye, mine[None], act[None])  # (n, B, n, 2)
+        loss_a = -self.critics(obs, joint).mean(dim=1)
+        self.opt_a.zero_grad()
+        loss_a.sum().backward()
+        self.actors.net.clip_member_grads(self.args.grad_clip)
+        self.opt_a.step()
+        polyak_update(self.actors.parameters(), self.actors_t.parameters(), self.args.tau)
+        polyak_update(self.critics.parameters(), self.critics_t.parameters(), self.args.tau)
         self.updates += 1
+        stats = {}
+        for i in range(n):
+            stats[f"critic_loss_{i}"] = float(loss_c[i])
+            stats[f"actor_loss_{i}"] = float(loss_a[i])
         return stats
 
     def state(self) -> dict[str, Any]:
-        """Everything ``--resume`` needs (the replay buffer is not saved)."""
+        """Everything ``--resume`` needs (the replay buffer is not saved).
+
+        ``actors`` holds one ``make_actor`` state dict per pursuer (what execution loads).
+        """
         return {
-            "actors": [a.state_dict() for a in self.actors],
-            "critics": [c.state_dict() for c in self.critics],
-            "actors_t": [a.state_dict() for a in self.actors_t],
-            "critics_t": [c.state_dict() for c in self.critics_t],
-            "opt_a": [o.state_dict() for o in self.opt_a],
-            "opt_c": [o.state_dict() for o in self.opt_c],
+            "actors": [self.actors.export(i) for i in range(self.n)],
+            "networks": {
+                "actors": self.actors.state_dict(),
+                "critics": self.critics.state_dict(),
+                "actors_t": self.actors_t.state_dict(),
+                "critics_t": self.critics_t.state_dict(),
+                "opt_a": self.opt_a.state_dict(),
+                "opt_c": self.opt_c.state_dict(),
+            },
             "updates": self.updates,
         }
 
     def load(self, ck: dict[str, Any]) -> None:
         """Restore from ``state()``."""
-        for key, nets in (
-            ("actors", self.actors),
-            ("critics", self.critics),
-            ("actors_t", self.actors_t),
-            ("critics_t", self.critics_t),
-            ("opt_a", self.opt_a),
-            ("opt_c", self.opt_c),
-        ):
-            for net, sd in zip(nets, ck[key], strict=True):
-                net.load_state_dict(sd)
+        nets = ck.get("networks")
+        if nets is None:
+            raise ValueError(
+                f"checkpoint {ck.get('path', '?')} has no training state to resume "
+                "(made by an older pursuit-train); train afresh"
+            )
+        self.actors.load_state_dict(nets["actors"])
+        self.critics.load_state_dict(nets["critics"])
+        self.actors_t.load_state_dict(nets["actors_t"])
+        self.critics_t.load_state_dict(nets["critics_t"])
+        self.opt_a.load_state_dict(nets["opt_a"])
+        self.opt_c.load_state_dict(nets["opt_c"])
         self.updates = int(ck["updates"])
 
 
@@ -444,4 +534,14 @@ def main(argv: list[str] | None = None) -> int:
 if __name__ == "__main__":
     raise SystemExit(main())
 
-__all__ = ["MADDPG", "Args", "Critic", "LearnedPursuer", "critic_targets", "main", "train"]
+__all__ = [
+    "MADDPG",
+    "Actors",
+    "Args",
+    "Critic",
+    "LearnedPursuer",
+    "StackedMLP",
+    "critic_targets",
+    "main",
+    "train",
+]
