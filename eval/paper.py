@@ -48,7 +48,7 @@ class Experiment:
 def _table1(env: dict[str, Any]) -> Grid:
     """Table I's grid: 3 pursuers, two obstacles, 20 configurations, every evader."""
     return Grid(
-        ["becbvc", "maddpg"],
+        ["becbvc", "maddpg", "sb3"],
         ["random", "gp", "mcp", "pfp"],
         ["two_obstacles"],
         [3],
