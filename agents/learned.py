@@ -21,13 +21,21 @@ FORMAT = "pursuit-maddpg-1"
 
 
 def observation_scale(
-    n_pursuers: int, n_obstacle_obs: int, speed: float, accel: float, length: float
+    n_pursuers: int,
+    n_obstacle_obs: int,
+    speed: float,
+    accel: float,
+    length: float,
+    obstacle_length: float | None = None,
 ) -> np.ndarray:
     """Per-entry factors that bring ``encode`` vectors to order one (see ``pursuit_env.view``).
 
     Velocities are divided by ``speed`` [m/s], accelerations by ``accel`` [m/s^2],
-    positions and offsets by ``length`` [m]; obstacle flags stay 1.
+    positions and offsets by ``length`` [m], the offsets to the nearest obstacle points
+    by ``obstacle_length`` [m] (default ``length``; a short one makes a near wall stand
+    out); obstacle flags stay 1.
     """
+    ol = length if obstacle_length is None else obstacle_length
     n, k = n_pursuers, n_obstacle_obs
     s = np.empty(6 + 4 * n + 3 * k, np.float32)
     s[0:2], s[2:4], s[4:6] = 1 / speed, 1 / accel, 1 / length
@@ -35,7 +43,7 @@ def observation_scale(
         s[6 + 4 * j : 8 + 4 * j] = 1 / length
         s[8 + 4 * j : 10 + 4 * j] = 1 / speed
     for j in range(k):
-        s[6 + 4 * n + 3 * j : 8 + 4 * n + 3 * j] = 1 / length
+        s[6 + 4 * n + 3 * j : 8 + 4 * n + 3 * j] = 1 / ol
         s[8 + 4 * n + 3 * j] = 1.0
     return s
 

@@ -66,6 +66,8 @@ class Args:
     obs_scale: bool = True
     """Scale observations to order one inside the actor and critic
     (``agents.learned.observation_scale``; 10 m, v_max, a_max)."""
+    obstacle_length: float = 1.0
+    """Length [m] the offsets to the nearest obstacle points are divided by."""
     lr_actor: float = 1e-4
     lr_critic: float = 1e-3
     gamma: float = 0.95
@@ -354,6 +356,7 @@ def scale_for(env: Any, args: Args) -> np.ndarray | None:
         float(p.speed[0]),
         float(p.accel[0]),
         10.0,
+        args.obstacle_length,
     )
 
 
@@ -509,6 +512,7 @@ CLI_FIELDS = (
     "reward_collision",
     "reward_clearance",
     "end_on_contact",
+    "obstacle_length",
 )
 """Args fields exposed as ``pursuit-train`` flags."""
 

@@ -73,6 +73,8 @@ class SB3Args:
     gae_lambda: float = 0.95
     clip_range: float = 0.2
     ent_coef: float = 0.0
+    obstacle_length: float = 1.0
+    """Length [m] the offsets to the nearest obstacle points are divided by."""
     hidden: int = 64
     eval_every: int = 25_000
     """Joint env steps between evaluations (0: none)."""
@@ -93,7 +95,7 @@ def make_env(args: SB3Args) -> Any:
     )
 
 
-def _scale(env: Any) -> np.ndarray:
+def _scale(env: Any, args: SB3Args) -> np.ndarray:
     p = env.unwrapped.params
     return observation_scale(
         p.n_pursuers,
@@ -101,6 +103,7 @@ def _scale(env: Any) -> np.ndarray:
         float(p.speed[0]),
         float(p.accel[0]),
         10.0,
+        args.obstacle_length,
     )
 
 
@@ -110,7 +113,7 @@ def make_vec_env(args: SB3Args) -> tuple[Any, np.ndarray, int]:
     import supersuit as ss
 
     env = make_env(args)
-    scale = _scale(env)
+    scale = _scale(env, args)
     box = env.observation_space(env.possible_agents[0])
     space = gymnasium.spaces.Box(-np.inf, np.inf, box.shape, np.float32)
     env = ss.observation_lambda_v0(
@@ -152,7 +155,7 @@ def evaluate(policy: Any, args: SB3Args, episodes: int, seed: int) -> dict[str, 
     contact (as Table I counts it).
     """
     env = make_env(args)
-    scale = _scale(env)
+    scale = _scale(env, args)
     wins, times = 0, []
     for k in range(episodes):
         obs, _ = env.reset(seed=seed + k)
@@ -296,6 +299,7 @@ CLI_FIELDS = (
     "reward_collision",
     "reward_clearance",
     "end_on_contact",
+    "obstacle_length",
     "n_envs",
     "n_steps",
     "batch",
