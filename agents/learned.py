@@ -193,8 +193,10 @@ class SB3Pursuer:
             raise ValueError(f"checkpoint {cfg_path} is not readable JSON: {exc}") from None
         if not isinstance(self.config, dict) or self.config.get("format") != SB3_FORMAT:
             raise ValueError(f"checkpoint {cfg_path} is not a {SB3_FORMAT} config")
+        import torch
         from stable_baselines3 import PPO
 
+        self._torch = torch
         try:
             self.model = PPO.load(zip_path, device="cpu")
         except (
@@ -234,5 +236,7 @@ class SB3Pursuer:
                 f"checkpoint {self.path} expects observations of size "
                 f"{self.scale.shape[0]}, the env gives {obs.shape[0]}"
             )
-        a, _ = self.model.predict(obs * self.scale, deterministic=True)
+        with self._torch.no_grad():  # the policy's mean action, as predict() gives it
+            x = self._torch.as_tensor((obs * self.scale)[None], dtype=self._torch.float32)
+            a = self.model.policy._predict(x, deterministic=True)[0].numpy()
         return np.clip(np.asarray(a, np.float32), -1.0, 1.0)

@@ -229,10 +229,32 @@ def encode_rows(
     return out
 
 
+_EDGES: dict[int, tuple[tuple[np.ndarray, ...], EdgeSet]] = {}
+
+
+def _static_edges(parts: tuple[np.ndarray, ...]) -> EdgeSet:
+    """The packed edges of a view's static parts, kept per parts tuple.
+
+    Every view of one env shares one ``obstacles`` tuple; the entry holds that tuple,
+    so its id cannot be reused while cached.
+    """
+    hit = _EDGES.get(id(parts))
+    if hit is not None and hit[0] is parts:
+        return hit[1]
+    if len(_EDGES) >= 32:
+        _EDGES.clear()
+    es = EdgeSet(parts)
+    _EDGES[id(parts)] = (parts, es)
+    return es
+
+
 def encode(view: AgentView) -> np.ndarray:
     """The observation vector of ``view``'s robot (see the module docstring table)."""
-    parts = view.all_obstacle_parts()
-    dist, near = EdgeSet(parts).distances(view.position[None, :])
+    point = view.position[None, :]
+    dist, near = _static_edges(view.obstacles).distances(point)
+    if view.moving_obstacles:  # they move: packed afresh, after the static parts
+        d2, q2 = EdgeSet(view.moving_obstacles).distances(point)
+        dist, near = np.concatenate([dist, d2], axis=1), np.concatenate([near, q2], axis=1)
     box = view.spawn_box
     centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
     return encode_rows(
