@@ -248,11 +248,14 @@ DISCUSSION = """## Where our numbers differ from the paper's, and why
   is now integrated exactly along the radius (the fixed quadrature had misplaced it by
   metres in large cells), and λ scales with the capture reach (a third of r_c + r_i + r_e:
   a pursuer beside the evader settles at about 2.4 λ, which must lie inside the reach).
-* **MADDPG** (Table I): our first checkpoints (300k steps, 17.5 min each on one core,
-  the paper's code's hyperparameters) succeed over 100 seeds against Random / GP / MCP /
-  PFP in 38 / 8 / 9 / 12 % against the paper's 100 / 80 / 35 / 25 %: the same ordering,
-  far lower rates. The Random curve was still rising; they are an honest first
-  baseline, not a tuned one.
+* **Learned baselines** (Table I): over 100 seeds our MADDPG checkpoints (600k steps, 26 min
+  each) succeed against Random / GP / MCP / PFP in 77 / 41 / 57 / 54 % against the paper's
+  MADDPG's 100 / 80 / 35 / 25 %; our parameter-sharing PPO (SB3) in 46 / 25 / 32 / 36 %.
+  Success here means a capture with no pursuer contact: against Random every MADDPG episode
+  ends in a capture, 23 of them after a contact with an obstacle or a teammate; the paper
+  does not say whether its rate counts contacts. The 20-seed rows above are the first 20 of
+  those 100 seeds. B-ECBVC's guarantee (every step inside the buffered cell) is what the
+  learned pursuers lack.
 * **Fig. 12** agrees: OAVC (our reconstruction) stalls against the corridor's walls in
   7 of 20 runs, B-ECBVC captures all 20 (its blocked pursuers navigate by the geodesic
   density round the walls).

@@ -22,7 +22,7 @@ import json
 import math
 import random
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,42 +32,21 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.utils import polyak_update
 from torch import nn
 
-import pursuit_env
-from agents.learned import FORMAT, LearnedPursuer, load_checkpoint, observation_scale
+from agents.learned import FORMAT, LearnedPursuer, load_checkpoint
+from training.common import ENV_FIELDS, EnvArgs, make_env, scale_of
+from training.common import evaluate as evaluate_policy
 
 
 @dataclass
-class Args:
-    """Training settings (each is a ``pursuit-train`` flag)."""
+class Args(EnvArgs):
+    """MADDPG settings (each is a ``pursuit-train --algo maddpg`` flag)."""
 
-    scenario: str = "two_obstacles"
-    """Scenario name or file."""
-    pursuers: int = 3
-    """Number of pursuers n."""
-    evader: str = "random"
-    """Scripted evader policy."""
     steps: int = 200_000
-    """Environment steps to train for."""
-    seed: int = 0
-    """Seed of everything."""
     out: str = "runs/maddpg"
-    """Output folder (checkpoint, config, curve)."""
-    max_time: float = 120.0
-    """Episode limit [s] during training."""
-    reward_own_progress: float = 1.0
-    """The env's individual shaping: reward per metre a pursuer closes on the evader."""
-    reward_collision: float = 5.0
-    """The env's penalty per contact a pursuer begins."""
-    reward_clearance: float = 0.0
-    """The env's per-step penalty for closing within ``clearance_margin`` of an obstacle."""
-    end_on_contact: bool = True
-    """End a training episode at a pursuer's first contact (env ``end_on_contact``): a
-    success needs zero contacts, and sliding along a wall is otherwise cheap."""
+    eval_every: int = 10_000
     obs_scale: bool = True
     """Scale observations to order one inside the actor and critic
     (``agents.learned.observation_scale``; 10 m, v_max, a_max)."""
-    obstacle_length: float = 1.0
-    """Length [m] the offsets to the nearest obstacle points are divided by."""
     lr_actor: float = 1e-4
     lr_critic: float = 1e-3
     gamma: float = 0.95
@@ -83,10 +62,6 @@ class Args:
     noise_start: float = 0.3
     noise_end: float = 0.05
     grad_clip: float = 0.5
-    eval_every: int = 10_000
-    eval_episodes: int = 10
-    extra: dict[str, Any] = field(default_factory=dict)
-    """Extra env keyword arguments."""
 
 
 class StackedMLP(nn.Module):
@@ -330,56 +305,14 @@ class MADDPG:
         self.updates = int(ck["updates"])
 
 
-def make_env(args: Args) -> Any:
-    """The training env: pursuers are agents, the evader is scripted."""
-    return pursuit_env.parallel_env(
-        scenario=args.scenario,
-        n_pursuers=args.pursuers,
-        evader_policy=args.evader,
-        max_time=args.max_time,
-        reward_own_progress=args.reward_own_progress,
-        reward_collision=args.reward_collision,
-        reward_clearance=args.reward_clearance,
-        end_on_contact=args.end_on_contact,
-        **args.extra,
-    )
-
-
 def scale_for(env: Any, args: Args) -> np.ndarray | None:
     """The observation scale of this env (None unless ``args.obs_scale``)."""
-    if not args.obs_scale:
-        return None
-    p = env.unwrapped.params
-    return observation_scale(
-        p.n_pursuers,
-        env.unwrapped.config.n_obstacle_obs,
-        float(p.speed[0]),
-        float(p.accel[0]),
-        10.0,
-        args.obstacle_length,
-    )
+    return scale_of(env, args) if args.obs_scale else None
 
 
 def evaluate(model: MADDPG, args: Args, episodes: int, seed: int) -> dict[str, float]:
-    """Success rate and mean capture time of the deterministic actors [s]."""
-    env = make_env(args)
-    wins, times = 0, []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        info: dict[str, Any] = {}
-        while env.agents:
-            a = model.act(np.stack([obs[x] for x in env.agents]))
-            obs, _, _, _, infos = env.step({x: a[i] for i, x in enumerate(env.agents)})
-            info = next(iter(infos.values()), info)
-        c = info["collisions"]
-        ok = info["outcome"] == "captured" and c["pursuer_obstacle"] + c["pursuer_pursuer"] == 0
-        wins += ok
-        if info["outcome"] == "captured":
-            times.append(info["time"])
-    return {
-        "success_rate": wins / episodes,
-        "capture_time": float(np.mean(times)) if times else float("nan"),
-    }
+    """Success rate and mean capture time [s] of the deterministic actors."""
+    return evaluate_policy(model.act, args, episodes, seed)
 
 
 def save(path: Path, model: MADDPG, args: Args, obs_dim: int, step: int, scale: Any = None) -> None:
@@ -491,15 +424,7 @@ def _plot_curve(csv_path: Path, png: Path) -> None:
 
 
 CLI_FIELDS = (
-    "scenario",
-    "pursuers",
-    "evader",
-    "steps",
-    "seed",
-    "out",
-    "max_time",
-    "eval_every",
-    "eval_episodes",
+    *ENV_FIELDS,
     "learning_starts",
     "batch",
     "train_every",
@@ -508,11 +433,6 @@ CLI_FIELDS = (
     "gamma",
     "noise_start",
     "noise_end",
-    "reward_own_progress",
-    "reward_collision",
-    "reward_clearance",
-    "end_on_contact",
-    "obstacle_length",
 )
 """Args fields exposed as ``pursuit-train`` flags."""
 

@@ -29,37 +29,15 @@ from typing import Any
 import numpy as np
 import torch
 
-import pursuit_env
-from agents.learned import SB3_FORMAT, SB3Pursuer, observation_scale
+from agents.learned import SB3_FORMAT, SB3Pursuer
+from training.common import ENV_FIELDS, EnvArgs, evaluate, make_env, scale_of
 
 
 @dataclass
-class SB3Args:
+class SB3Args(EnvArgs):
     """PS-PPO settings (each is a ``pursuit-train --algo sb3`` flag)."""
 
-    scenario: str = "two_obstacles"
-    """Scenario name or file."""
-    pursuers: int = 3
-    """Number of pursuers n."""
-    evader: str = "random"
-    """Scripted evader policy."""
-    steps: int = 300_000
-    """Joint environment steps to train for."""
-    seed: int = 0
-    """Seed of everything."""
     out: str = "runs/sb3"
-    """Output folder (checkpoint, config, curve)."""
-    max_time: float = 120.0
-    """Episode limit [s] during training."""
-    reward_own_progress: float = 1.0
-    """The env's individual shaping: reward per metre a pursuer closes on the evader."""
-    reward_collision: float = 5.0
-    """The env's penalty per contact a pursuer begins."""
-    reward_clearance: float = 0.0
-    """The env's per-step penalty for closing within ``clearance_margin`` of an obstacle."""
-    end_on_contact: bool = True
-    """End a training episode at a pursuer's first contact (env ``end_on_contact``): a
-    success needs zero contacts, and sliding along a wall is otherwise cheap."""
     n_envs: int = 4
     """Env copies stacked (each gives n_pursuers slots)."""
     n_steps: int = 256
@@ -73,38 +51,7 @@ class SB3Args:
     gae_lambda: float = 0.95
     clip_range: float = 0.2
     ent_coef: float = 0.0
-    obstacle_length: float = 1.0
-    """Length [m] the offsets to the nearest obstacle points are divided by."""
     hidden: int = 64
-    eval_every: int = 25_000
-    """Joint env steps between evaluations (0: none)."""
-    eval_episodes: int = 10
-
-
-def make_env(args: SB3Args) -> Any:
-    """The training ParallelEnv: pursuers are agents, the evader is scripted."""
-    return pursuit_env.parallel_env(
-        scenario=args.scenario,
-        n_pursuers=args.pursuers,
-        evader_policy=args.evader,
-        max_time=args.max_time,
-        reward_own_progress=args.reward_own_progress,
-        reward_collision=args.reward_collision,
-        reward_clearance=args.reward_clearance,
-        end_on_contact=args.end_on_contact,
-    )
-
-
-def _scale(env: Any, args: SB3Args) -> np.ndarray:
-    p = env.unwrapped.params
-    return observation_scale(
-        p.n_pursuers,
-        env.unwrapped.config.n_obstacle_obs,
-        float(p.speed[0]),
-        float(p.accel[0]),
-        10.0,
-        args.obstacle_length,
-    )
 
 
 def make_vec_env(args: SB3Args) -> tuple[Any, np.ndarray, int]:
@@ -113,7 +60,7 @@ def make_vec_env(args: SB3Args) -> tuple[Any, np.ndarray, int]:
     import supersuit as ss
 
     env = make_env(args)
-    scale = _scale(env, args)
+    scale = scale_of(env, args)
     box = env.observation_space(env.possible_agents[0])
     space = gymnasium.spaces.Box(-np.inf, np.inf, box.shape, np.float32)
     env = ss.observation_lambda_v0(
@@ -146,34 +93,6 @@ def _seeded_sb3_vec_env(venv: Any) -> Any:
             return obs
 
     return Seeded(venv)
-
-
-def evaluate(policy: Any, args: SB3Args, episodes: int, seed: int) -> dict[str, float]:
-    """Success rate and mean capture time [s] of the deterministic shared policy.
-
-    ``policy(obs (n, D) scaled) -> actions (n, 2)``. Success: captured with no pursuer
-    contact (as Table I counts it).
-    """
-    env = make_env(args)
-    scale = _scale(env, args)
-    wins, times = 0, []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        info: dict[str, Any] = {}
-        while env.agents:
-            names = list(env.agents)
-            a = policy(np.stack([obs[x] for x in names]) * scale)
-            obs, _, _, _, infos = env.step({x: a[i] for i, x in enumerate(names)})
-            info = next(iter(infos.values()), info)
-        c = info["collisions"]
-        ok = info["outcome"] == "captured" and c["pursuer_obstacle"] + c["pursuer_pursuer"] == 0
-        wins += ok
-        if info["outcome"] == "captured":
-            times.append(info["time"])
-    return {
-        "success_rate": wins / episodes,
-        "capture_time": float(np.mean(times)) if times else float("nan"),
-    }
 
 
 def _write_config(out: Path, args: SB3Args, obs_dim: int, scale: np.ndarray, step: int) -> None:
@@ -260,7 +179,7 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
             self.bar.update(min(joint, args.steps) - self.bar.n)
             if args.eval_every and joint >= self.next_eval:
                 self.next_eval += args.eval_every
-                ev = evaluate(act, args, args.eval_episodes, seed=10_000)
+                ev = evaluate(lambda o: act(o * scale), args, args.eval_episodes, seed=10_000)
                 with curve_path.open("a") as f:
                     f.write(
                         f"{joint},{ev['success_rate']},{ev['capture_time']},"
@@ -286,20 +205,7 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
 
 
 CLI_FIELDS = (
-    "scenario",
-    "pursuers",
-    "evader",
-    "steps",
-    "seed",
-    "out",
-    "max_time",
-    "eval_every",
-    "eval_episodes",
-    "reward_own_progress",
-    "reward_collision",
-    "reward_clearance",
-    "end_on_contact",
-    "obstacle_length",
+    *ENV_FIELDS,
     "n_envs",
     "n_steps",
     "batch",
