@@ -233,8 +233,8 @@ DISCUSSION = """## Where our numbers differ from the paper's, and why
   limit; without one every configuration is captured. At the paper's comparison ratio
   v_e/v_p = 0.9, 12 of these 20 configurations would be escapable, so Table I cannot
   have used 0.9 with a limit like ours; we run it at the default speeds. Without a
-  space limit one GP run (seed 12) times out: a tail chase from 14 m behind closes at
-  0.1 m/s at best.
+  space limit all 20 are captured for every evader (seed 12 against GP by a long tail
+  chase).
 * **Figs. 9, 10** (v_e/v_p = 0.9, r_c = 0.5 m, r_i = 0), over 40 seeded configurations
   each, 20 starting encircled and 20 not. The paper shows one run of each (t_c = 8.5 s
   against SH's 9.26 s, so its evader started close and encircled). From encircled starts
