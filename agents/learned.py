@@ -86,6 +86,25 @@ def _scale_module(scale: Any) -> Any:
     return Scale(scale)
 
 
+def checked_observation(view: AgentView, path: str, config: dict[str, Any]) -> np.ndarray:
+    """``encode(view)``, after checking the view against a checkpoint's config.
+
+    Raises ValueError naming ``path`` when the team size or observation size differs.
+    """
+    n = int(config["n_pursuers"])
+    if view.n_pursuers != n:
+        raise ValueError(
+            f"checkpoint {path} was trained with n_pursuers={n}, the env has {view.n_pursuers}"
+        )
+    obs = encode(view)
+    if obs.shape[0] != int(config["obs_dim"]):
+        raise ValueError(
+            f"checkpoint {path} expects observations of size {config['obs_dim']}, "
+            f"the env gives {obs.shape[0]}"
+        )
+    return obs
+
+
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
     """Read a checkpoint; a missing or corrupt file raises ValueError naming it."""
     import torch
@@ -146,18 +165,7 @@ class LearnedPursuer:
 
     def act(self, view: AgentView) -> np.ndarray:
         """The actor's action for this robot's observation."""
-        n = int(self.config["n_pursuers"])
-        if view.n_pursuers != n:
-            raise ValueError(
-                f"checkpoint {self.path} was trained with n_pursuers={n}, the env has "
-                f"{view.n_pursuers}"
-            )
-        obs = encode(view)
-        if obs.shape[0] != int(self.config["obs_dim"]):
-            raise ValueError(
-                f"checkpoint {self.path} expects observations of size "
-                f"{self.config['obs_dim']}, the env gives {obs.shape[0]}"
-            )
+        obs = checked_observation(view, self.path, self.config)
         with self._torch.no_grad():
             a = self.actors[view.index](self._torch.as_tensor(obs[None, :]))[0].numpy()
         return a.astype(np.float32)
@@ -224,18 +232,7 @@ class SB3Pursuer:
 
     def act(self, view: AgentView) -> np.ndarray:
         """The shared policy's mean action for this robot's observation."""
-        n = int(self.config["n_pursuers"])
-        if view.n_pursuers != n:
-            raise ValueError(
-                f"checkpoint {self.path} was trained with n_pursuers={n}, the env has "
-                f"{view.n_pursuers}"
-            )
-        obs = encode(view)
-        if obs.shape[0] != self.scale.shape[0]:
-            raise ValueError(
-                f"checkpoint {self.path} expects observations of size "
-                f"{self.scale.shape[0]}, the env gives {obs.shape[0]}"
-            )
+        obs = checked_observation(view, self.path, self.config)
         with self._torch.no_grad():  # the policy's mean action, as predict() gives it
             x = self._torch.as_tensor((obs * self.scale)[None], dtype=self._torch.float32)
             a = self.model.policy._predict(x, deterministic=True)[0].numpy()
