@@ -265,9 +265,10 @@ class MADDPG:
         polyak_update(self.critics.parameters(), self.critics_t.parameters(), self.args.tau)
         self.updates += 1
         stats = {}
+        lc, la = loss_c.detach().tolist(), loss_a.detach().tolist()
         for i in range(n):
-            stats[f"critic_loss_{i}"] = float(loss_c[i])
-            stats[f"actor_loss_{i}"] = float(loss_a[i])
+            stats[f"critic_loss_{i}"] = lc[i]
+            stats[f"actor_loss_{i}"] = la[i]
         return stats
 
     def state(self) -> dict[str, Any]:
