@@ -18,6 +18,27 @@ def add_fields(ap: argparse.ArgumentParser, cls: Any, fields: tuple[str, ...]) -
             ap.add_argument(flag, type=type(default), default=default)
 
 
+def run_trainer(
+    algo: str,
+    doc: str,
+    cls: Any,
+    fields: tuple[str, ...],
+    train: Any,
+    filename: str,
+    argv: list[str] | None,
+) -> int:
+    """Parse ``pursuit-train --algo ALGO`` flags into ``cls``, train, name the checkpoint."""
+    ap = argparse.ArgumentParser(prog=f"pursuit-train --algo {algo}", description=doc)
+    ap.add_argument("--algo", default=algo, choices=[algo])
+    add_fields(ap, cls, fields)
+    ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    out = train(cls(**{f: getattr(a, f) for f in fields}), resume=a.resume, progress=not a.quiet)
+    print(f"wrote {out / filename}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Dispatch on ``--algo`` (default maddpg) to ``training.maddpg`` or ``training.sb3``."""
     args = list(sys.argv[1:] if argv is None else argv)

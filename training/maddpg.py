@@ -15,7 +15,6 @@ lr 1e-4 / 1e-3, gamma 0.95, tau 0.01, batch 256, buffer 5e5; hidden 64.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import itertools
 import json
@@ -440,20 +439,10 @@ CLI_FIELDS = (
 
 def main(argv: list[str] | None = None) -> int:
     """``pursuit-train --algo maddpg ...``."""
-    from training.cli import add_fields
+    from training.cli import run_trainer
 
-    ap = argparse.ArgumentParser(
-        prog="pursuit-train --algo maddpg", description=__doc__.splitlines()[0]
-    )
-    ap.add_argument("--algo", default="maddpg", choices=["maddpg"])
-    add_fields(ap, Args, CLI_FIELDS)
-    ap.add_argument("--resume", action="store_true")
-    ap.add_argument("--quiet", action="store_true")
-    a = ap.parse_args(argv)
-    kw = {f: getattr(a, f) for f in CLI_FIELDS}
-    out = train(Args(**kw), resume=a.resume, progress=not a.quiet)
-    print(f"wrote {out / 'maddpg.pt'}")
-    return 0
+    doc = __doc__.splitlines()[0]
+    return run_trainer("maddpg", doc, Args, CLI_FIELDS, train, "maddpg.pt", argv)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,6 @@ agent transitions. Checkpoint folder: ``sb3.zip`` (``PPO.save``), ``config.json`
 
 from __future__ import annotations
 
-import argparse
 import json
 import random
 import time
@@ -218,20 +217,10 @@ CLI_FIELDS = (
 
 def main(argv: list[str] | None = None) -> int:
     """``pursuit-train --algo sb3 ...``."""
-    from training.cli import add_fields
+    from training.cli import run_trainer
 
-    ap = argparse.ArgumentParser(
-        prog="pursuit-train --algo sb3", description=__doc__.splitlines()[0]
-    )
-    ap.add_argument("--algo", default="sb3", choices=["sb3"])
-    add_fields(ap, SB3Args, CLI_FIELDS)
-    ap.add_argument("--resume", action="store_true")
-    ap.add_argument("--quiet", action="store_true")
-    a = ap.parse_args(argv)
-    kw = {f: getattr(a, f) for f in CLI_FIELDS}
-    out = train(SB3Args(**kw), resume=a.resume, progress=not a.quiet)
-    print(f"wrote {out / 'sb3.zip'}")
-    return 0
+    doc = __doc__.splitlines()[0]
+    return run_trainer("sb3", doc, SB3Args, CLI_FIELDS, train, "sb3.zip", argv)
 
 
 __all__ = ["SB3Args", "SB3Pursuer", "evaluate", "main", "make_vec_env", "train"]
