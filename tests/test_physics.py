@@ -85,3 +85,28 @@ def test_moving_obstacle_follows_its_shuttle():
     ts = [0.5 * k % 8 for k in range(1, 17)]
     expected = [t if t <= 4 else 8 - t for t in ts]
     np.testing.assert_allclose(xs, expected, atol=1e-9)
+
+
+def test_direct_substeps_match_pymunk_steps():
+    from pursuit_env.physics import World
+
+    wall = [np.array([[1.0, -2.0], [2.0, -2.0], [2.0, 2.0], [1.0, 2.0]])]
+    radius = np.array([0.3, 0.3, 0.3])
+    start = np.array([[0.0, 0.0], [0.0, 0.7], [-3.0, 0.0]])
+    worlds = [World(radius, wall, (), 4) for _ in range(2)]
+    for w in worlds:
+        w.place(start)
+    v = np.array([[1.0, 0.0], [1.0, -0.5], [0.0, 0.3]])
+    for _ in range(30):  # drive into the wall and into each other
+        for k, w in enumerate(worlds):
+            w.set_velocities(v)
+            if k == 0:
+                w.substeps_of(4, 0.06)
+            else:
+                for _ in range(4):
+                    w.substep(0.06)
+    a, b = worlds
+    assert np.array_equal(a.positions(), b.positions())
+    assert np.array_equal(a.velocities(), b.velocities())
+    assert a.contacts == b.contacts and a.contacts["pursuer_obstacle"] >= 1
+    assert a.time == pytest.approx(b.time)
