@@ -220,12 +220,13 @@ def _by_start(rows: list[dict[str, str]]) -> str:
 
 DISCUSSION = """## Where our numbers differ from the paper's, and why
 
-* **Capture times are shorter than Fig. 5's** (55-80 s there). The paper shows one
-  hand-picked configuration per policy; ours is one seeded configuration per policy, and
-  our navigation density (λ = a third of the capture reach, 0.53 m here) makes the approach more
-  direct than a uniform density would. Encirclement often does not precede capture from
-  non-encircled starts: with v_p = 1.5 v_e a pursuer usually closes in a tail chase
-  first (t_e is then "–").
+* **Fig. 5's capture times** (MCP 80.16 s, GP 55.20 s, PFP 78.00 s there) come from one
+  hand-picked configuration per policy; ours from one seeded configuration (seed 8, not
+  encircled at the start): MCP 72.0 s, GP 102.0 s, PFP 98.4 s, so the same order of
+  magnitude, not the same runs. Over 40 configurations (Fig. 8a) mean t_c is 11–17 s from
+  encircled and 14–34 s from non-encircled starts. Encirclement often does not precede
+  capture from non-encircled starts: with v_p = 1.5 v_e a pursuer usually closes in a tail
+  chase first (t_e is then "–").
 * **Table I**: one of the 20 configurations (seed 12) is *escapable* — all pursuers start
   14 m behind the evader, which is 21 m from the space limit; a straight run cannot be
   intercepted, so no pursuit strategy wins it (GP and PFP take it). Among the other 19 we
