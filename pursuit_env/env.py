@@ -24,11 +24,12 @@ sub-steps. Each step, every ``infos[agent]`` holds the paper's metrics (see
   precedence over a capture in the same step: a success needs no contact at all).
 
 ## Rewards (for learning; scripted controllers ignore them)
-Pursuer i at a step: ``reward_progress * (d_c(t-1) - d_c(t))`` (shared)
-``+ reward_own_progress * (d_i(t-1) - d_i(t))`` (its own distance to the evader; 0 by
-default) ``- reward_clearance * max(0, 1 - gap_i / clearance_margin)`` (gap_i: its
-body's distance to the nearest obstacle; 0 by default) ``+ reward_capture`` on capture ``- reward_escape`` on escape (shared)
-``- reward_collision * (contacts robot i began this step)``. The evader gets the
+Pursuer i at a step: ``reward_progress * (d_c(t-1) - d_c(t))``
+``+ reward_capture`` on capture ``- reward_escape`` on escape (these three shared)
+``- reward_collision * (contacts robot i began this step)``, and two per-pursuer terms
+for learning, 0 by default: ``+ reward_own_progress * (d_i(t-1) - d_i(t))`` (its own
+distance to the evader) ``- reward_clearance * max(0, 1 - gap_i / clearance_margin)``
+(gap_i: its body's distance to the nearest obstacle). The evader gets the
 negative of the shared part, minus its own collision penalty.
 
 ## Arguments
@@ -402,21 +403,16 @@ class PursuitEvasionEnv(ParallelEnv):
         live = self.agents
         shared = float(shared)
         rewards = dict.fromkeys(live, shared)
-        if cfg.reward_own_progress:
+        if cfg.reward_own_progress or cfg.reward_clearance:  # per-pursuer shaping terms
             own = self._own_distances()
-            gain = cfg.reward_own_progress * (self._last_own - own)
+            per = cfg.reward_own_progress * (self._last_own - own)
             self._last_own = own
-            for i in range(self.n_pursuers):
-                name = self.possible_agents[i]
+            if cfg.reward_clearance and self._odist.shape[1]:
+                gap = self._odist[:-1].min(axis=1) - p.radius[:-1]  # body to nearest obstacle
+                per -= cfg.reward_clearance * np.clip(1.0 - gap / cfg.clearance_margin, 0, 1)
+            for name, extra in zip(self.possible_agents, per.tolist(), strict=False):
                 if name in rewards:
-                    rewards[name] += float(gain[i])
-        if cfg.reward_clearance and self._odist.shape[1]:
-            gap = self._odist[:-1].min(axis=1) - p.radius[:-1]  # body to nearest obstacle
-            near = np.clip(1.0 - gap / cfg.clearance_margin, 0.0, 1.0)
-            for i in range(self.n_pursuers):
-                name = self.possible_agents[i]
-                if name in rewards and near[i] > 0.0:
-                    rewards[name] -= cfg.reward_clearance * float(near[i])
+                    rewards[name] += extra
         if self._evader_policy is None:
             rewards["evader_0"] = -shared
         if new_contacts is not None:

@@ -390,7 +390,8 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
             ev = evaluate(model, args, args.eval_episodes, seed=10_000)
             with curve_path.open("a") as f:
                 f.write(
-                    f"{step + 1},{ev['success_rate']},{ev['capture_time']},{time.perf_counter() - t0:.1f}\n"
+                    f"{step + 1},{ev['success_rate']},{ev['capture_time']},"
+                    f"{time.perf_counter() - t0:.1f}\n"
                 )
             logger.record("eval/success_rate", ev["success_rate"])
             logger.record("eval/capture_time", ev["capture_time"])
