@@ -113,9 +113,14 @@ class EnvConfig:
     step (individual shaping for learning; 0 keeps the team reward purely shared)."""
     reward_clearance: float = 0.0
     """Each pursuer's penalty per step, scaled from 0 (its body ``clearance_margin`` or
-    more from every obstacle) to 1 (touching): warns before a contact (learning)."""
+    more from every obstacle and every other pursuer's body) to 1 (touching): warns
+    before a contact (learning)."""
     clearance_margin: float = 0.5
     """The distance [m] below which ``reward_clearance`` starts to apply."""
+    reward_encirclement: float = 0.0
+    """Pursuers' shared reward per metre that max(d_e, 0) decreases in a step: pays for
+    closing the hull round the evader, nothing once it is encircled (learning; a
+    potential-based term, so it leaves the optimal policy alone for gamma -> 1)."""
     reward_capture: float = 10.0
     """Pursuers' bonus on capture (evader: the negative)."""
     reward_escape: float = 10.0
@@ -268,6 +273,7 @@ def resolve(config: EnvConfig) -> Params:
         "reward_progress",
         "reward_own_progress",
         "reward_clearance",
+        "reward_encirclement",
         "reward_capture",
         "reward_escape",
         "reward_collision",

@@ -29,8 +29,10 @@ Pursuer i at a step: ``reward_progress * (d_c(t-1) - d_c(t))``
 ``- reward_collision * (contacts robot i began this step)``, and two per-pursuer terms
 for learning, 0 by default: ``+ reward_own_progress * (d_i(t-1) - d_i(t))`` (its own
 distance to the evader) ``- reward_clearance * max(0, 1 - gap_i / clearance_margin)``
-(gap_i: its body's distance to the nearest obstacle). The evader gets the
-negative of the shared part, minus its own collision penalty.
+(gap_i: its body's distance to the nearest obstacle or other pursuer's body), and a
+shared one, 0 by default: ``+ reward_encirclement * (max(d_e(t-1), 0) - max(d_e(t), 0))``
+(closing the hull round the evader). The evader gets the negative of the shared part,
+minus its own collision penalty.
 
 ## Arguments
 See ``pursuit_env.config.EnvConfig``: one documented field per keyword.
@@ -193,6 +195,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self._trail: list[np.ndarray] = [pos.copy()] if self.render_mode else []
         self._update_geometry()
         self._last_dc = self._metrics["capture_distance"]
+        self._last_de = max(self._metrics["encirclement_distance"], 0.0)
         self._last_own = self._own_distances()
         self._prev_agent_contacts = np.zeros(n_all, dtype=np.int64)
         self._prev_n_contacts = 0
@@ -395,6 +398,10 @@ class PursuitEvasionEnv(ParallelEnv):
         self._outcome = outcome
         cfg = p.config
         shared = cfg.reward_progress * (self._last_dc - m["capture_distance"])
+        if cfg.reward_encirclement:
+            out = max(m["encirclement_distance"], 0.0)
+            shared += cfg.reward_encirclement * (self._last_de - out)
+            self._last_de = out
         if outcome == "captured":
             shared += cfg.reward_capture
         elif outcome == "escaped":
@@ -407,9 +414,10 @@ class PursuitEvasionEnv(ParallelEnv):
             own = self._own_distances()
             per = cfg.reward_own_progress * (self._last_own - own)
             self._last_own = own
-            if cfg.reward_clearance and self._odist.shape[1]:
-                gap = self._odist[:-1].min(axis=1) - p.radius[:-1]  # body to nearest obstacle
-                per -= cfg.reward_clearance * np.clip(1.0 - gap / cfg.clearance_margin, 0, 1)
+            if cfg.reward_clearance:
+                per -= cfg.reward_clearance * np.clip(
+                    1.0 - self._gaps() / cfg.clearance_margin, 0, 1
+                )
             for name, extra in zip(self.possible_agents, per.tolist(), strict=False):
                 if name in rewards:
                     rewards[name] += extra
@@ -432,6 +440,22 @@ class PursuitEvasionEnv(ParallelEnv):
         return obs, rewards, terms, truncs, infos
 
     # ------------------------------------------------------------------ derived
+    def _gaps(self) -> np.ndarray:
+        """``(n,)`` gap [m] from each pursuer's body to the nearest other body.
+
+        Obstacles and the other pursuers count; ``inf`` when there is neither.
+        """
+        q, r = self._pos[:-1], self.params.radius[:-1]
+        gap = np.full(len(q), np.inf)
+        if self._odist.shape[1]:
+            gap = self._odist[:-1].min(axis=1) - r
+        if len(q) > 1:
+            d = q[:, None] - q[None]
+            pair = np.hypot(d[..., 0], d[..., 1]) - r - r[:, None]
+            np.fill_diagonal(pair, np.inf)
+            gap = np.minimum(gap, pair.min(axis=1))
+        return gap
+
     def _own_distances(self) -> np.ndarray:
         """``(n,)`` distance [m] of each pursuer's centre to the evader's."""
         d = self._pos[:-1] - self._pos[-1]

@@ -113,6 +113,49 @@ def test_clearance_reward_warns_before_contact():
         pursuit_env.parallel_env(scenario="open", clearance_margin=0.0)
 
 
+def test_clearance_reward_counts_teammates():
+    kw = {"scenario": "open", "n_pursuers": 3, "space_limit": None, "reward_clearance": 2.0}
+    env = pursuit_env.parallel_env(**kw, clearance_margin=0.5)
+    r = float(env.unwrapped.params.radius[0])
+    # pursuers 0 and 1 are 0.1 m apart body to body, pursuer 2 is alone
+    start = [[0.0, 0.0], [2 * r + 0.1, 0.0], [0.0, 8.0], [20.0, 0.0]]
+    env.reset(seed=0, options={"positions": start})
+    _, rew, _, _, _ = env.step({a: np.zeros(2) for a in env.agents})
+    assert rew["pursuer_0"] == pytest.approx(-2.0 * (1 - 0.1 / 0.5))
+    assert rew["pursuer_1"] == pytest.approx(-2.0 * (1 - 0.1 / 0.5))
+    assert rew["pursuer_2"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_encirclement_reward_pays_for_closing_the_hull_only():
+    kw = {"scenario": "open", "n_pursuers": 3, "space_limit": None}
+    # the evader sits 2 m outside the hull's near edge (x = 0); pursuer_0 and 1 move right
+    start = {"positions": [[0.0, -3.0], [0.0, 3.0], [-4.0, 0.0], [2.0, 0.0]]}
+    push = {"pursuer_0": np.array([1.0, 0]), "pursuer_1": np.array([1.0, 0])}
+    push |= {"pursuer_2": np.zeros(2), "evader_0": np.zeros(2)}
+    plain = pursuit_env.parallel_env(**kw)
+    shaped = pursuit_env.parallel_env(**kw, reward_encirclement=3.0)
+    for e in (plain, shaped):
+        _, infos = e.reset(seed=0, options=start)
+    de0 = infos["pursuer_0"]["encirclement_distance"]
+    assert de0 == pytest.approx(2.0)
+    _, r0, _, _, _ = plain.step(push)
+    _, r1, _, _, infos = shaped.step(push)
+    de1 = infos["pursuer_0"]["encirclement_distance"]
+    assert 0 < de1 < de0
+    for a in ("pursuer_0", "pursuer_1", "pursuer_2"):
+        assert r1[a] - r0[a] == pytest.approx(3.0 * (de0 - de1))
+    assert r1["evader_0"] - r0["evader_0"] == pytest.approx(-3.0 * (de0 - de1))
+    for _ in range(40):  # once encircled the term pays nothing more
+        _, r0, _, _, i0 = plain.step(push)
+        _, r1, _, _, i1 = shaped.step(push)
+        if i0["pursuer_0"]["encirclement_distance"] < -0.5:
+            break
+    assert i1["pursuer_0"]["encirclement_distance"] < -0.5
+    _, r0, _, _, _ = plain.step(push)
+    _, r1, _, _, _ = shaped.step(push)
+    assert r1["pursuer_0"] == pytest.approx(r0["pursuer_0"], abs=1e-12)
+
+
 def test_end_on_contact_terminates_with_collided():
     start = {"positions": [[0.0, 0.0], [0.7, 0.0], [10.0, 0.0]]}
     drive = {"pursuer_0": np.array([1.0, 0]), "pursuer_1": np.array([-1.0, 0])}

@@ -39,7 +39,12 @@ class EnvArgs:
     reward_collision: float = 5.0
     """The env's penalty per contact a pursuer begins."""
     reward_clearance: float = 0.0
-    """The env's per-step penalty for closing within ``clearance_margin`` of an obstacle."""
+    """The env's per-step penalty for closing within ``clearance_margin`` of an obstacle
+    or a teammate."""
+    clearance_margin: float = 0.5
+    """The gap [m] below which ``reward_clearance`` starts to apply."""
+    reward_encirclement: float = 0.0
+    """The env's shared reward per metre that max(d_e, 0) decreases (closing the hull)."""
     end_on_contact: bool = True
     """End a training episode at a pursuer's first contact (env ``end_on_contact``): a
     success needs zero contacts, and sliding along a wall is otherwise cheap."""
@@ -66,6 +71,8 @@ ENV_FIELDS = (
     "reward_own_progress",
     "reward_collision",
     "reward_clearance",
+    "clearance_margin",
+    "reward_encirclement",
     "end_on_contact",
     "obstacle_length",
 )
@@ -82,6 +89,8 @@ def make_env(args: EnvArgs) -> Any:
         reward_own_progress=args.reward_own_progress,
         reward_collision=args.reward_collision,
         reward_clearance=args.reward_clearance,
+        clearance_margin=args.clearance_margin,
+        reward_encirclement=args.reward_encirclement,
         end_on_contact=args.end_on_contact,
         **args.extra,
     )
