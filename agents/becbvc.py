@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from agents import kernel
 from agents.base import velocity_action
 from agents.cells import clip_robots, obstacle_halfplanes, segment_blocked
 from agents.navigation import euclidean_centroid, geodesic_field, weighted_centroid
@@ -60,6 +61,7 @@ from pursuit_env.geometry import (
     point_in_convex,
     polygon_centroid,
     signed_distance_to_hull,
+    swept_polygon,
 )
 
 DENSITIES = ("navigation", "grid", "uniform")
@@ -192,6 +194,8 @@ class BECBVC:
         self.trace: list[dict[str, Any]] = []
         self._pos_view: AgentView | None = None
         self._pos: list[list[float]] = []
+        self._ws = kernel.Workspace() if kernel.AVAILABLE else None
+        self._ws_cell: list[tuple[float, float]] | None = None  # the cell held in _ws
 
     def _positions(self, view: AgentView) -> list[list[float]]:
         """The view's positions as Python floats (numpy scalars are slow in loops)."""
@@ -268,6 +272,18 @@ class BECBVC:
         """``box`` cut by every bisector (buffered but the evader's) and separator."""
         i = view.index
         n = view.n_pursuers
+        if self._ws is not None and self.separator == "closed":  # the compiled path
+            h = view.dt if self.sweep_horizon is None else self.sweep_horizon
+            swept = [
+                swept_polygon(m, float(v[0]) * h, float(v[1]) * h)
+                for m, v in zip(view.moving_obstacles, view.moving_velocities, strict=True)
+            ]
+            poly = kernel.robot_cell(
+                self._ws, box, i, view.positions, view.radii, n + 1, True, n, self.margin,
+                view.obstacles, view.radius + self.margin, swept,
+            )  # fmt: skip
+            self._ws_cell = poly
+            return poly
         pos = self._positions(view)
         poly = clip_robots(
             box,
@@ -300,14 +316,20 @@ class BECBVC:
         if self.density != "uniform":
             pe = (float(view.evader_position[0]), float(view.evader_position[1]))
             parts = view.obstacles
-            if self.density == "navigation" and not blocked:
-                c = euclidean_centroid(poly, pe, self._lambda(view))  # the line is free
+            if self.density == "navigation" and not blocked:  # the line is free
+                if self._ws is not None and poly is self._ws_cell:
+                    c = kernel.centroid(self._ws, pe, self._lambda(view))
+                else:
+                    c = euclidean_centroid(poly, pe, self._lambda(view))
             else:
                 arr = np.asarray(poly)
                 lo = np.minimum(arr.min(axis=0), view.positions.min(axis=0)) - 2.0
                 hi = np.maximum(arr.max(axis=0), view.positions.max(axis=0)) + 2.0
                 field = geodesic_field(parts, view.radius, pe, lo, hi, self.grid)
-                c = weighted_centroid(poly, field, self._lambda(view))
+                if self._ws is not None and poly is self._ws_cell:
+                    c = kernel.grid_centroid(self._ws, field, self._lambda(view))
+                else:
+                    c = weighted_centroid(poly, field, self._lambda(view))
         if c is None:
             _, cx, cy = polygon_centroid(poly)
             c = (cx, cy)

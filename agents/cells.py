@@ -17,6 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from agents import kernel
 from pursuit_env.geometry import (
     HalfPlane,
     Point,
@@ -173,7 +174,20 @@ def obstacle_halfplanes(
 def segment_blocked(
     a: Sequence[float], b: Sequence[float], parts: Sequence[np.ndarray], clearance: float
 ) -> bool:
-    """Whether segment a-b passes within ``clearance`` [m] of any convex part."""
+    """Whether segment a-b passes within ``clearance`` [m] of any convex part.
+
+    Through the compiled kernel when it is built (``agents.kernel``), else
+    ``segment_blocked_py``.
+    """
+    if kernel.AVAILABLE:
+        return kernel.segment_blocked(a, b, parts, clearance)
+    return segment_blocked_py(a, b, parts, clearance)
+
+
+def segment_blocked_py(
+    a: Sequence[float], b: Sequence[float], parts: Sequence[np.ndarray], clearance: float
+) -> bool:
+    """``segment_blocked`` in plain Python (the reference of the compiled kernel)."""
     ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
     index = index_for(parts)
     half = 0.5 * math.hypot(bx - ax, by - ay)

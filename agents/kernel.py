@@ -1,0 +1,221 @@
+"""The compiled cell geometry (``_kernel.c`` through cffi) behind a small Python API.
+
+A robot's safe convex cell (its box cut by buffered Voronoi half-planes and obstacle
+separators), the blocked-line test and the navigation-density centroid are the inner
+loop of every B-ECBVC decision. In plain Python they cost ~150 us a pursuer in
+``dense``; the C port of the same reference code (``agents/cells.py``,
+``pursuit_env/geometry.py``, ``agents/navigation.py``) takes a few. Results agree
+with the Python reference to round-off; ``tests/test_kernel.py`` checks that on
+random scenes.
+
+``AVAILABLE`` is False when the extension was not built (``pip install`` builds it
+with the package; ``python agents/_kernel_build.py`` rebuilds it in place) or when the
+environment variable ``PURSUIT_PURE_PYTHON=1`` asks for the reference code; callers
+then take the Python path. Units: metres.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+try:  # the compiled extension, built by setup.py's cffi_modules
+    from agents._ckernel import ffi, lib
+except ImportError:  # pragma: no cover - exercised only without a compiler
+    ffi = lib = None
+
+AVAILABLE = lib is not None and os.environ.get("PURSUIT_PURE_PYTHON", "") != "1"
+"""Whether callers use the compiled path."""
+
+Point = tuple[float, float]
+_CAP = 512
+"""Most vertices a cell may have (a box of 4 gains at most one a half-plane)."""
+
+
+class PackedParts:
+    """Convex parts packed for the kernel: one vertex array, offsets, bounding circles.
+
+    Built once per obstacle set (``packed`` caches it on the tuple's identity, as
+    ``cells.index_for`` does).
+    """
+
+    def __init__(self, parts: Sequence[np.ndarray], circles: bool = True) -> None:
+        """Pack ``parts`` (CCW convex ``(k, 2)`` arrays, m)."""
+        self.parts = tuple(parts)
+        self.n = len(self.parts)
+        arrs = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in self.parts]
+        self.verts = np.ascontiguousarray(np.vstack(arrs) if arrs else np.zeros((1, 2)))
+        counts = [len(a) for a in arrs]
+        self.offs = np.zeros(self.n + 1, dtype=np.intc)
+        self.offs[1:] = np.cumsum(counts, dtype=np.intc) if counts else []
+        circ = np.zeros((max(self.n, 1), 3))
+        for k, a in enumerate(arrs):
+            c = a.mean(axis=0)
+            circ[k] = (c[0], c[1], float(np.sqrt(((a - c) ** 2).sum(axis=1)).max()))
+        self.circ = np.ascontiguousarray(circ)
+        self.c_verts = ffi.from_buffer("double[]", self.verts)
+        self.c_offs = ffi.from_buffer("int[]", self.offs)
+        self.c_circ = ffi.from_buffer("double[]", self.circ) if circles else ffi.NULL
+
+
+_PACKED: dict[int, PackedParts] = {}
+
+
+def packed(parts: Sequence[np.ndarray]) -> PackedParts:
+    """The PackedParts of ``parts``, cached while the same sequence object is passed."""
+    hit = _PACKED.get(id(parts))
+    if hit is not None and (
+        hit.parts is parts
+        or (
+            len(hit.parts) == len(parts)
+            and all(a is b for a, b in zip(hit.parts, parts, strict=True))
+        )
+    ):
+        return hit
+    pk = PackedParts(parts)
+    if len(_PACKED) > 64:
+        _PACKED.clear()
+    _PACKED[id(parts)] = pk
+    return pk
+
+
+_EMPTY: PackedParts | None = None
+
+
+class Workspace:
+    """Scratch buffers of one caller (a policy): cells, planes and the robot order."""
+
+    def __init__(self) -> None:
+        """Allocate for up to ``_CAP`` vertices and planes."""
+        self.out = ffi.new("double[]", 2 * _CAP)
+        self.work = ffi.new("double[]", 2 * _CAP)
+        self.planes = ffi.new("double[]", 3 * _CAP)
+        self.edges = ffi.new("double[]", 5 * _CAP)
+        self.box = ffi.new("double[]", 2 * _CAP)
+        self.centroid = ffi.new("double[2]")
+        self.n_sep = ffi.new("int *")
+        self.order = ffi.new("char[]", 16 * 8)
+        self.order_cap = 8
+        self.k = 0
+        """Vertex count of the last cell in ``out``."""
+
+    def order_for(self, m: int) -> Any:
+        """Scratch for ``m`` robots' sort order."""
+        if m > self.order_cap:
+            self.order_cap = 2 * m
+            self.order = ffi.new("char[]", 16 * self.order_cap)
+        return self.order
+
+
+def robot_cell(
+    ws: Workspace,
+    box: Sequence[Point],
+    i: int,
+    positions: np.ndarray,
+    radii: np.ndarray,
+    m: int,
+    buffered: bool,
+    unbuffered: int,
+    margin: float,
+    parts: Sequence[np.ndarray],
+    buf: float,
+    extra: Sequence[np.ndarray] = (),
+) -> list[Point]:
+    """Robot i's safe convex cell [m] (``[]`` when empty).
+
+    ``box`` (CCW) cut by its Voronoi half-planes against robots ``0..m-1`` (but i) and
+    by the separators to ``parts`` and ``extra``, as ``cells.clip_robots`` followed by ``cells.obstacle_halfplanes`` (reach: the
+    robot-cut cell's farthest vertex) and ``clip_halfplanes``. Voronoi half-planes are
+    moved toward p_i by ``radii[i] + margin`` when ``buffered`` (not robot
+    ``unbuffered``, -1: none); separators by ``buf``. ``extra`` (moving obstacles'
+    swept regions) is not culled by bounding circle. ``[]`` when empty. The cell also
+    stays in ``ws.out`` (``ws.k`` vertices) for ``centroid``.
+    """
+    pos = positions if positions.flags.c_contiguous else np.ascontiguousarray(positions)
+    rad = radii if radii.flags.c_contiguous else np.ascontiguousarray(radii)
+    k_box = len(box)
+    cb = ws.box
+    for q, (x, y) in enumerate(box):
+        cb[2 * q] = x
+        cb[2 * q + 1] = y
+    pk = packed(parts)
+    if extra:
+        xp = PackedParts(extra, circles=False)
+    else:
+        global _EMPTY
+        if _EMPTY is None:
+            _EMPTY = PackedParts((), circles=False)
+        xp = _EMPTY
+    k = lib.pe_cell(
+        cb, k_box,
+        ffi.from_buffer("double[]", pos), ffi.from_buffer("double[]", rad), m, i,
+        int(buffered), unbuffered, margin,
+        pk.c_verts, pk.c_offs, pk.c_circ, pk.n,
+        xp.c_verts, xp.c_offs, xp.n,
+        buf, ws.order_for(m), ws.work, ws.planes, _CAP, ws.out, _CAP, ws.n_sep,
+    )  # fmt: skip
+    if k < 0:
+        raise RuntimeError(f"cell of robot {i} outgrew {_CAP} vertices")
+    ws.k = k
+    if k == 0:
+        return []
+    flat = ffi.unpack(ws.out, 2 * k)
+    return list(zip(flat[0::2], flat[1::2], strict=True))
+
+
+def segment_blocked(
+    a: Sequence[float], b: Sequence[float], parts: Sequence[np.ndarray], clearance: float
+) -> bool:
+    """Whether segment a-b passes within ``clearance`` [m] of any part.
+
+    As ``cells.segment_blocked_py``.
+    """
+    pk = packed(parts)
+    ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
+    hit = lib.pe_segment_blocked(ax, ay, bx, by, pk.c_verts, pk.c_offs, pk.c_circ, pk.n, clearance)
+    return bool(hit)
+
+
+def centroid(ws: Workspace, target: Sequence[float], scale: float) -> Point | None:
+    """``navigation.euclidean_centroid`` of the last cell in ``ws`` [m] (None: no mass)."""
+    if not lib.pe_euclidean_centroid(
+        ws.out, ws.k, float(target[0]), float(target[1]), scale, ws.edges, ws.centroid
+    ):
+        return None
+    return ws.centroid[0], ws.centroid[1]
+
+
+def euclidean_centroid(
+    ws: Workspace, cell: Sequence[Point], target: Sequence[float], scale: float
+) -> Point | None:
+    """``navigation.euclidean_centroid`` of ``cell`` (CCW, m) through the kernel."""
+    k = len(cell)
+    if k > _CAP:
+        raise ValueError(f"cell has {k} vertices, the kernel takes at most {_CAP}")
+    for q, (x, y) in enumerate(cell):
+        ws.out[2 * q] = x
+        ws.out[2 * q + 1] = y
+    ws.k = k
+    return centroid(ws, target, scale)
+
+
+_BARY_C: Any = None
+
+
+def grid_centroid(ws: Workspace, field: Any, scale: float) -> Point | None:
+    """``navigation.weighted_centroid`` of the last cell in ``ws`` under ``field`` [m]."""
+    global _BARY_C
+    if _BARY_C is None:
+        from agents.navigation import _BARY
+
+        _BARY_C = ffi.new("double[]", [w for b in _BARY for w in b])
+    g = field.g if field.g.flags.c_contiguous else np.ascontiguousarray(field.g)
+    ny, nx = g.shape
+    ok = lib.pe_grid_centroid(
+        ws.out, ws.k, ffi.from_buffer("double[]", g), nx, ny,
+        field.x0, field.y0, field.h, scale, _BARY_C, ws.centroid,
+    )  # fmt: skip
+    return (ws.centroid[0], ws.centroid[1]) if ok else None

@@ -1,0 +1,140 @@
+"""The compiled cell geometry (agents/_kernel.c) against its plain-Python reference."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+import pursuit_env
+from agents import kernel, make_policy
+from agents.cells import clip_robots, obstacle_halfplanes, segment_blocked_py
+from agents.navigation import euclidean_centroid
+from pursuit_env.geometry import (
+    box_polygon,
+    clip_halfplanes,
+    convex_hull,
+    point_polygon_distance,
+    swept_polygon,
+)
+
+pytestmark = pytest.mark.skipif(kernel.lib is None, reason="extension not built")
+
+
+def test_the_extension_is_built_and_used():
+    # pip install builds it (setup.py cffi_modules): a missing build must fail CI
+    assert kernel.lib is not None
+    if os.environ.get("PURSUIT_PURE_PYTHON", "") != "1":
+        assert kernel.AVAILABLE
+
+
+def _parts(rng, k):
+    out = []
+    for _ in range(k):
+        c = rng.uniform(-8, 8, 2)
+        pts = c + rng.normal(0, rng.uniform(0.2, 1.5), (rng.integers(3, 9), 2))
+        out.append(convex_hull(pts))
+    return tuple(out)
+
+
+def _same_poly(a, b, tol=1e-9):
+    assert len(a) == len(b)
+    for (x0, y0), (x1, y1) in zip(a, b, strict=True):
+        assert abs(x0 - x1) <= tol and abs(y0 - y1) <= tol
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_cell_matches_the_python_reference(seed):
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(2, 14))
+    pos = rng.uniform(-6, 6, (m, 2))
+    if seed % 5 == 0:
+        pos[1] = pos[0]  # coincident robots take the tie-break normal
+    radii = np.full(m, rng.uniform(0.0, 0.4))
+    parts = _parts(rng, int(rng.integers(0, 12)))
+    moving = [swept_polygon(p, *rng.uniform(-1, 1, 2)) for p in _parts(rng, seed % 3)]
+    ws = kernel.Workspace()
+    for i in range(m):
+        buffered = bool(seed % 2)
+        unbuf = m - 1 if seed % 4 < 2 else -1
+        margin, buf = 1e-3, float(radii[i]) + 1e-3
+        x, y = pos[i]
+        box = box_polygon(x - 7, y - 5, x + 6, y + 8)
+        got = kernel.robot_cell(
+            ws, box, i, pos, radii, m, buffered, unbuf, margin, parts, buf, moving
+        )
+        ref = clip_robots(
+            box, i, pos, radii, [j for j in range(m) if j != i], buffer=buffered,
+            margin=margin, unbuffered=(unbuf,) if unbuf >= 0 else (),
+        )  # fmt: skip
+        if ref:
+            reach = max(math.hypot(vx - x, vy - y) for vx, vy in ref)
+            planes = obstacle_halfplanes((x, y), float(radii[i]), parts, reach, margin=margin)
+            planes += obstacle_halfplanes((x, y), float(radii[i]), (), reach, moving, margin=margin)
+            ref = clip_halfplanes(ref, planes)
+        _same_poly(got, ref)
+        assert ws.k == len(ref)
+
+
+def test_cell_keeps_a_robot_clear_of_a_part_it_touches():
+    part = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
+    pos = np.array([[-0.3, 1.0], [-3.0, 1.0]])  # robot 0's body (r 0.3) touches the square
+    ws = kernel.Workspace()
+    cell = kernel.robot_cell(
+        ws, box_polygon(-5, -4, 4, 6), 0, pos, np.full(2, 0.3), 2, True, -1, 0.0, (part,), 0.3
+    )
+    assert cell and max(x for x, _ in cell) <= -0.3 + 1e-12
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_segment_blocked_matches(seed):
+    rng = np.random.default_rng(100 + seed)
+    parts = _parts(rng, 10)
+    for _ in range(30):
+        a, b = rng.uniform(-9, 9, 2), rng.uniform(-9, 9, 2)
+        clear = float(rng.uniform(0, 0.6))
+        assert kernel.segment_blocked(a, b, parts, clear) == segment_blocked_py(a, b, parts, clear)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_centroid_and_distance_match(seed):
+    rng = np.random.default_rng(200 + seed)
+    ws = kernel.Workspace()
+    cell = [tuple(v) for v in convex_hull(rng.uniform(-10, 10, (9, 2))).tolist()]
+    for _ in range(5):
+        t = tuple(rng.uniform(-15, 15, 2))
+        lam = float(rng.uniform(0.2, 3.0))
+        got = kernel.euclidean_centroid(ws, cell, t, lam)
+        ref = euclidean_centroid(cell, t, lam)
+        assert got is not None and ref is not None
+        assert got == pytest.approx(ref, rel=1e-12, abs=1e-12)
+        for k in (1, 2, len(cell)):
+            pts = np.asarray(cell[:k], float)
+            qx, qy = kernel.ffi.new("double *"), kernel.ffi.new("double *")
+            flat = kernel.ffi.from_buffer("double[]", np.ascontiguousarray(pts))
+            d = kernel.lib.pe_point_polygon(t[0], t[1], flat, k, qx, qy)
+            dr, (rx, ry) = point_polygon_distance(t, pts)
+            assert d == pytest.approx(dr, abs=1e-12)
+            assert (qx[0], qy[0]) == pytest.approx((rx, ry), abs=1e-12)
+    assert kernel.euclidean_centroid(ws, cell[:2], (0.0, 0.0), 1.0) is None
+
+
+@pytest.mark.parametrize("scenario", ["dense", "dynamic"])
+def test_becbvc_decisions_match_the_python_path(scenario, monkeypatch):
+    def run(fast):
+        monkeypatch.setattr(kernel, "AVAILABLE", fast)
+        env = pursuit_env.parallel_env(scenario=scenario, n_pursuers=4, evader_policy="mcp")
+        pols = {a: make_policy("becbvc", record_trace=False) for a in env.possible_agents}
+        env.reset(seed=3)
+        out = []
+        for _ in range(60):
+            if not env.agents:
+                break
+            acts = {a: pols[a].act(env.view(a)) for a in env.agents}
+            out.append(np.stack(list(acts.values())))
+            env.step(acts)
+        return np.array(out)
+
+    fast, slow = run(True), run(False)
+    assert fast.shape == slow.shape and len(fast) > 20
+    np.testing.assert_allclose(fast, slow, atol=1e-7)
