@@ -25,7 +25,9 @@ class Policy(Protocol):
         """An action in the robot's action space: Box(-1, 1, (2,))."""
 
 
-def velocity_action(view: AgentView, v_des: np.ndarray, tau: float | None = None) -> np.ndarray:
+def velocity_action(
+    view: AgentView, v_des: np.ndarray | tuple[float, float], tau: float | None = None
+) -> np.ndarray:
     """The action that tracks a desired velocity ``v_des`` [m/s] under any dynamics.
 
     ``single``: the velocity itself, normalised by the speed limit. ``double``: the

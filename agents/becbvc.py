@@ -322,9 +322,10 @@ class BECBVC:
                 else:
                     c = euclidean_centroid(poly, pe, self._lambda(view))
             else:
-                arr = np.asarray(poly)
-                lo = np.minimum(arr.min(axis=0), view.positions.min(axis=0)) - 2.0
-                hi = np.maximum(arr.max(axis=0), view.positions.max(axis=0)) + 2.0
+                xs = [x for x, _ in poly] + [q[0] for q in self._positions(view)]
+                ys = [y for _, y in poly] + [q[1] for q in self._positions(view)]
+                lo = (min(xs) - 2.0, min(ys) - 2.0)  # the window: cell and robots, +2 m
+                hi = (max(xs) + 2.0, max(ys) + 2.0)
                 field = geodesic_field(parts, view.radius, pe, lo, hi, self.grid)
                 if self._ws is not None and poly is self._ws_cell:
                     c = kernel.grid_centroid(self._ws, field, self._lambda(view))
@@ -395,6 +396,6 @@ class BECBVC:
         dx, dy = target[0] - p[0], target[1] - p[1]
         dist = math.hypot(dx, dy)
         step = min(view.speed_limit * view.dt, dist)  # eq. (13), landing on the target when near
-        v = np.array([dx, dy]) * (step / (dist * view.dt)) if dist > 1e-12 else np.zeros(2)
+        k = step / (dist * view.dt) if dist > 1e-12 else 0.0
         self._record(view, d)
-        return velocity_action(view, v)
+        return velocity_action(view, (dx * k, dy * k))

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from agents import kernel
 from agents.base import velocity_action
 from agents.cells import clip_robots, obstacle_halfplanes
 from pursuit_env import AgentView
@@ -21,7 +22,17 @@ from pursuit_env.geometry import (
     clip_halfplanes,
     nearest_point_in_convex,
     polygon_centroid,
+    swept_polygon,
 )
+
+_WS: list[kernel.Workspace] = []
+
+
+def _workspace() -> kernel.Workspace:
+    """The evaders' shared kernel scratch (single-threaded, nothing kept between calls)."""
+    if not _WS:
+        _WS.append(kernel.Workspace())
+    return _WS[0]
 
 
 def safe_velocity(view: AgentView, v: np.ndarray, margin: float = 1e-3) -> np.ndarray:
@@ -31,6 +42,23 @@ def safe_velocity(view: AgentView, v: np.ndarray, margin: float = 1e-3) -> np.nd
     if not view.obstacles and not view.moving_obstacles:
         return v
     box = box_polygon(px - step, py - step, px + step, py + step)
+    tx, ty = px + float(v[0]) * view.dt, py + float(v[1]) * view.dt
+    if kernel.AVAILABLE:  # the compiled path: the same region (reach: the box's corner)
+        ws = _workspace()
+        h = view.dt
+        swept = [
+            swept_polygon(m, float(w[0]) * h, float(w[1]) * h)
+            for m, w in zip(view.moving_obstacles, view.moving_velocities, strict=True)
+        ]
+        pos = view.positions[view.index : view.index + 1]
+        rad = view.radii[view.index : view.index + 1]
+        safe = kernel.robot_cell(
+            ws, box, 0, pos, rad, 1, False, -1, 0.0, view.obstacles, view.radius + margin, swept
+        )
+        if not safe:
+            return np.zeros(2)
+        qx, qy = kernel.nearest_in_cell(ws, tx, ty)
+        return np.array([(qx - px) / view.dt, (qy - py) / view.dt])
     planes = obstacle_halfplanes(
         (px, py),
         view.radius,
@@ -44,7 +72,6 @@ def safe_velocity(view: AgentView, v: np.ndarray, margin: float = 1e-3) -> np.nd
     safe = clip_halfplanes(box, planes)
     if not safe:
         return np.zeros(2)
-    tx, ty = px + float(v[0]) * view.dt, py + float(v[1]) * view.dt
     qx, qy = nearest_point_in_convex((tx, ty), safe)
     return np.array([(qx - px) / view.dt, (qy - py) / view.dt])
 

@@ -219,3 +219,9 @@ def grid_centroid(ws: Workspace, field: Any, scale: float) -> Point | None:
         field.x0, field.y0, field.h, scale, _BARY_C, ws.centroid,
     )  # fmt: skip
     return (ws.centroid[0], ws.centroid[1]) if ok else None
+
+
+def nearest_in_cell(ws: Workspace, x: float, y: float) -> Point:
+    """The point of the last cell in ``ws`` nearest to (x, y) [m] (itself if inside)."""
+    lib.pe_point_polygon(x, y, ws.out, ws.k, ws.centroid, ws.centroid + 1)
+    return ws.centroid[0], ws.centroid[1]

@@ -119,11 +119,14 @@ def test_centroid_and_distance_match(seed):
     assert kernel.euclidean_centroid(ws, cell[:2], (0.0, 0.0), 1.0) is None
 
 
-@pytest.mark.parametrize("scenario", ["dense", "dynamic"])
-def test_becbvc_decisions_match_the_python_path(scenario, monkeypatch):
+@pytest.mark.parametrize(
+    ("scenario", "evader"),
+    [("dense", "mcp"), ("dynamic", "mcp"), ("dense", "gp"), ("dynamic", "pfp")],
+)
+def test_becbvc_decisions_match_the_python_path(scenario, evader, monkeypatch):
     def run(fast):
         monkeypatch.setattr(kernel, "AVAILABLE", fast)
-        env = pursuit_env.parallel_env(scenario=scenario, n_pursuers=4, evader_policy="mcp")
+        env = pursuit_env.parallel_env(scenario=scenario, n_pursuers=4, evader_policy=evader)
         pols = {a: make_policy("becbvc", record_trace=False) for a in env.possible_agents}
         env.reset(seed=3)
         out = []
@@ -137,4 +140,24 @@ def test_becbvc_decisions_match_the_python_path(scenario, monkeypatch):
 
     fast, slow = run(True), run(False)
     assert fast.shape == slow.shape and len(fast) > 20
-    np.testing.assert_allclose(fast, slow, atol=1e-7)
+    np.testing.assert_allclose(fast, slow, atol=1e-7)  # the evader's path too: same trajectory
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_evader_safe_step_matches_the_python_path(seed, monkeypatch):
+    from agents.evaders import safe_velocity
+
+    env = pursuit_env.parallel_env(scenario="dense" if seed % 2 else "dynamic", n_pursuers=3)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        v = env.view("evader_0")
+        want = rng.normal(0, 1.5, 2)
+        monkeypatch.setattr(kernel, "AVAILABLE", True)
+        fast = safe_velocity(v, want)
+        monkeypatch.setattr(kernel, "AVAILABLE", False)
+        slow = safe_velocity(v, want)
+        np.testing.assert_allclose(fast, slow, atol=1e-9)
+        env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+        if not env.agents:
+            break
