@@ -11,7 +11,6 @@
  * bounding circle (cx, cy, r) at circ[3k .. 3k+2].
  */
 #include <math.h>
-#include <stdlib.h>
 
 #define PE_EMPTY 0
 #define PE_OVERFLOW (-1)
@@ -163,14 +162,27 @@ typedef struct {
     int j;
 } order_t;
 
-static int by_distance(const void *a, const void *b)
+/* (d2, j) lexicographic: ties in index order, as Python's stable sort by distance */
+static int before(const order_t *x, const order_t *y)
 {
-    const order_t *x = a, *y = b;
-    if (x->d2 < y->d2)
-        return -1;
-    if (x->d2 > y->d2)
-        return 1;
-    return x->j - y->j; /* ties: index order, as Python's stable sort */
+    return x->d2 < y->d2 || (x->d2 == y->d2 && x->j < y->j);
+}
+
+static void sift_down(order_t *h, int size, int pos)
+{
+    order_t item = h[pos];
+    for (;;) {
+        int c = 2 * pos + 1;
+        if (c >= size)
+            break;
+        if (c + 1 < size && before(&h[c + 1], &h[c]))
+            c++;
+        if (!before(&h[c], &item))
+            break;
+        h[pos] = h[c];
+        pos = c;
+    }
+    h[pos] = item;
 }
 
 /* Separating half-planes (eq. 16, 17) of p to the parts that can reach a cell of
@@ -229,7 +241,11 @@ int pe_cell(const double *box, int k_box, const double *pos, const double *radii
         order[n_other].j = j;
         n_other++;
     }
-    qsort(order, n_other, sizeof(order_t), by_distance);
+    /* nearest first through a binary heap: the scan stops after a few robots, so a
+     * full sort of all m would be wasted at large m */
+    for (int o = n_other / 2 - 1; o >= 0; o--)
+        sift_down(order, n_other, o);
+    int heap = n_other;
     if (k_box > cap)
         return PE_OVERFLOW;
     double *cur = out, *nxt = work;
@@ -237,8 +253,10 @@ int pe_cell(const double *box, int k_box, const double *pos, const double *radii
         cur[q] = box[q];
     int k = k_box;
     double reach = reach_of(cur, k, px, py);
-    for (int o = 0; o < n_other; o++) {
-        int j = order[o].j;
+    while (heap > 0) {
+        int j = order[0].j;
+        order[0] = order[--heap];
+        sift_down(order, heap, 0);
         double qx = pos[2 * j], qy = pos[2 * j + 1];
         double d = hypot(qx - px, qy - py);
         double b = (!buffered || j == unbuffered) ? 0.0 : ri + margin;
@@ -475,4 +493,154 @@ int pe_grid_centroid(const double *cell, int k, const double *g, int nx, int ny,
         }
     }
     return 1;
+}
+
+/* navigation._grid_graph's blocked mask: node (j, i) at (x0 + h i, y0 + h j) is
+ * blocked (1) when it lies within `radius` of a part (distance < radius, 0 inside,
+ * boundary inside), tested only inside each part's bounding box grown by radius, with
+ * EdgeSet.distances' formulas. blocked: ny x nx bytes, zeroed by the caller. */
+void pe_grid_mask(const double *verts, const int *offs, int n_parts, double radius, double x0,
+                  double y0, double h, int nx, int ny, unsigned char *blocked)
+{
+    for (int k = 0; k < n_parts; k++) {
+        const double *p = verts + 2 * offs[k];
+        int nv = offs[k + 1] - offs[k];
+        double bx0 = INFINITY, by0 = INFINITY, bx1 = -INFINITY, by1 = -INFINITY;
+        for (int q = 0; q < nv; q++) {
+            if (p[2 * q] < bx0)
+                bx0 = p[2 * q];
+            if (p[2 * q] > bx1)
+                bx1 = p[2 * q];
+            if (p[2 * q + 1] < by0)
+                by0 = p[2 * q + 1];
+            if (p[2 * q + 1] > by1)
+                by1 = p[2 * q + 1];
+        }
+        bx0 -= radius;
+        by0 -= radius;
+        bx1 += radius;
+        by1 += radius;
+        /* searchsorted(left): the first node coordinate >= the bound */
+        int i0 = 0, i1 = 0, j0 = 0, j1 = 0;
+        while (i0 < nx && x0 + h * i0 < bx0)
+            i0++;
+        i1 = i0;
+        while (i1 < nx && x0 + h * i1 < bx1)
+            i1++;
+        while (j0 < ny && y0 + h * j0 < by0)
+            j0++;
+        j1 = j0;
+        while (j1 < ny && y0 + h * j1 < by1)
+            j1++;
+        for (int j = j0; j < j1; j++) {
+            double py = y0 + h * j;
+            for (int i = i0; i < i1; i++) {
+                double px = x0 + h * i;
+                double best2 = INFINITY, mincross = INFINITY;
+                for (int q = 0; q < nv; q++) {
+                    int q1 = (q + 1) % nv;
+                    double ax = p[2 * q], ay = p[2 * q + 1];
+                    double ex = p[2 * q1] - ax, ey = p[2 * q1 + 1] - ay;
+                    double ll = ex * ex + ey * ey;
+                    double inv = ll > 0.0 ? 1.0 / ll : 0.0;
+                    double rx = px - ax, ry = py - ay;
+                    double t = (rx * ex + ry * ey) * inv;
+                    t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+                    double dx = rx - t * ex, dy = ry - t * ey;
+                    double d2 = dx * dx + dy * dy;
+                    if (d2 < best2)
+                        best2 = d2;
+                    double cr = ex * ry - ey * rx;
+                    if (cr < mincross)
+                        mincross = cr;
+                }
+                double d = mincross >= 0.0 ? 0.0 : sqrt(best2);
+                if (d < radius)
+                    blocked[(long)j * nx + i] = 1;
+            }
+        }
+    }
+}
+
+/* Dijkstra from node `source` over the 8-connected grid of free nodes (edges h and
+ * h sqrt 2; a diagonal only where both orthogonal neighbours are free: no corner
+ * cutting), as navigation._grid_graph + scipy's dijkstra. g: ny x nx distances [m]
+ * (inf unreachable or blocked). heap: scratch of 2 * 8 * nx * ny + 8 entries
+ * (doubles for keys, ints for nodes). Returns 0, or -1 when the heap overflows. */
+int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int source,
+                     double *g, double *hkey, int *hnode, long cap)
+{
+    long n = (long)nx * ny;
+    for (long q = 0; q < n; q++)
+        g[q] = INFINITY;
+    if (source < 0 || source >= n || blocked[source])
+        return 0;
+    double diag = h * sqrt(2.0);
+    long size = 0;
+    g[source] = 0.0;
+    hkey[0] = 0.0;
+    hnode[0] = source;
+    size = 1;
+    static const int DI[8] = {1, -1, 0, 0, 1, -1, 1, -1};
+    static const int DJ[8] = {0, 0, 1, -1, 1, 1, -1, -1};
+    while (size > 0) {
+        double d = hkey[0];
+        int u = hnode[0];
+        /* pop */
+        size--;
+        if (size > 0) {
+            double kd = hkey[size];
+            int kn = hnode[size];
+            long pos = 0;
+            for (;;) {
+                long c = 2 * pos + 1;
+                if (c >= size)
+                    break;
+                if (c + 1 < size && hkey[c + 1] < hkey[c])
+                    c++;
+                if (!(hkey[c] < kd))
+                    break;
+                hkey[pos] = hkey[c];
+                hnode[pos] = hnode[c];
+                pos = c;
+            }
+            hkey[pos] = kd;
+            hnode[pos] = kn;
+        }
+        if (d > g[u])
+            continue; /* stale entry */
+        int ui = u % nx, uj = u / nx;
+        for (int e = 0; e < 8; e++) {
+            int vi = ui + DI[e], vj = uj + DJ[e];
+            if (vi < 0 || vi >= nx || vj < 0 || vj >= ny)
+                continue;
+            int v = vj * nx + vi;
+            if (blocked[v])
+                continue;
+            double w = h;
+            if (e >= 4) {
+                if (blocked[uj * nx + vi] || blocked[vj * nx + ui])
+                    continue;
+                w = diag;
+            }
+            double nd = d + w;
+            if (nd < g[v]) {
+                g[v] = nd;
+                if (size >= cap)
+                    return -1;
+                long pos = size++;
+                while (pos > 0) {
+                    long par = (pos - 1) / 2;
+                    if (!(nd < hkey[par]))
+                        break;
+                    hkey[pos] = hkey[par];
+                    hnode[pos] = hnode[par];
+                    pos = par;
+                }
+                hkey[pos] = nd;
+                hnode[pos] = v;
+            }
+        }
+    }
+    return 0;
 }

@@ -25,6 +25,10 @@ int pe_euclidean_centroid(const double *cell, int k, double tx, double ty, doubl
                           double *edges, double *c);
 int pe_grid_centroid(const double *cell, int k, const double *g, int nx, int ny, double x0,
                      double y0, double h, double scale, const double *bary, double *c);
+void pe_grid_mask(const double *verts, const int *offs, int n_parts, double radius, double x0,
+                  double y0, double h, int nx, int ny, unsigned char *blocked);
+int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int source,
+                     double *g, double *hkey, int *hnode, long cap);
 """
 
 ffi = FFI()

@@ -82,6 +82,8 @@ class TeamGeometry:
     """eq. (10): max_j |x_j - x_e|, max_j |y_j - y_e| [m]."""
     farthest: tuple[int, int]
     """The pursuers attaining those maxima (i* and j* of eq. 14)."""
+    bounds: tuple[float, float, float, float]
+    """Bounding box of all positions (x0, y0, x1, y1) [m]."""
 
 
 _TEAM: list[tuple[np.ndarray, TeamGeometry]] = []
@@ -103,6 +105,7 @@ def team_geometry(positions: np.ndarray, n: int) -> TeamGeometry:
         d_e=signed_distance_to_hull(positions[n], positions[:n]),
         extent=(float(rel[far[0], 0]), float(rel[far[1], 1])),
         farthest=far,
+        bounds=(*positions.min(axis=0).tolist(), *positions.max(axis=0).tolist()),
     )
     _TEAM[:] = [(positions, team)]
     return team
@@ -322,10 +325,11 @@ class BECBVC:
                 else:
                     c = euclidean_centroid(poly, pe, self._lambda(view))
             else:
-                xs = [x for x, _ in poly] + [q[0] for q in self._positions(view)]
-                ys = [y for _, y in poly] + [q[1] for q in self._positions(view)]
-                lo = (min(xs) - 2.0, min(ys) - 2.0)  # the window: cell and robots, +2 m
-                hi = (max(xs) + 2.0, max(ys) + 2.0)
+                self._positions(view)
+                bx0, by0, bx1, by1 = self._team.bounds  # the window: cell and robots, +2 m
+                xs, ys = [x for x, _ in poly], [y for _, y in poly]
+                lo = (min(min(xs), bx0) - 2.0, min(min(ys), by0) - 2.0)
+                hi = (max(max(xs), bx1) + 2.0, max(max(ys), by1) + 2.0)
                 field = geodesic_field(parts, view.radius, pe, lo, hi, self.grid)
                 if self._ws is not None and poly is self._ws_cell:
                     c = kernel.grid_centroid(self._ws, field, self._lambda(view))

@@ -225,3 +225,41 @@ def nearest_in_cell(ws: Workspace, x: float, y: float) -> Point:
     """The point of the last cell in ``ws`` nearest to (x, y) [m] (itself if inside)."""
     lib.pe_point_polygon(x, y, ws.out, ws.k, ws.centroid, ws.centroid + 1)
     return ws.centroid[0], ws.centroid[1]
+
+
+def grid_mask(parts: Sequence[np.ndarray], radius: float, window: Sequence[float], h: float) -> Any:
+    """``navigation._grid_graph``'s blocked mask ``(ny, nx)`` (bool) of a grid window.
+
+    Nodes at ``(x0 + h i, y0 + h j)`` [m] within ``radius`` [m] of a part are blocked.
+    """
+    x0, y0, x1, y1 = window
+    nx = round((x1 - x0) / h) + 1
+    ny = round((y1 - y0) / h) + 1
+    pk = packed(parts)
+    out = np.zeros((ny, nx), dtype=np.uint8)
+    lib.pe_grid_mask(
+        pk.c_verts, pk.c_offs, pk.n, radius, x0, y0, h, nx, ny, ffi.from_buffer("unsigned char[]", out)
+    )  # fmt: skip
+    return out.view(bool)
+
+
+def grid_dijkstra(blocked: np.ndarray, h: float, source: int) -> np.ndarray:
+    """Shortest 8-connected path lengths [m] from node ``source`` (row-major index).
+
+    Over the free nodes of ``blocked`` (no corner cutting; inf where unreachable), as
+    ``scipy.sparse.csgraph.dijkstra`` on ``navigation._grid_graph``'s adjacency.
+    """
+    ny, nx = blocked.shape
+    mask = np.ascontiguousarray(blocked, dtype=np.uint8)
+    g = np.empty((ny, nx))
+    cap = 8 * nx * ny + 8
+    keys = np.empty(cap)
+    nodes = np.empty(cap, dtype=np.intc)
+    rc = lib.pe_grid_dijkstra(
+        ffi.from_buffer("unsigned char[]", mask), nx, ny, h, source,
+        ffi.from_buffer("double[]", g), ffi.from_buffer("double[]", keys),
+        ffi.from_buffer("int[]", nodes), cap,
+    )  # fmt: skip
+    if rc != 0:
+        raise RuntimeError("grid Dijkstra: heap overflow")
+    return g

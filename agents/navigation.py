@@ -22,6 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
+from agents import kernel
 from pursuit_env.geometry import EdgeSet
 
 _CACHE: OrderedDict[tuple, Field] = OrderedDict()
@@ -96,8 +97,9 @@ def geodesic_field(
     """
     base = _key(parts, radius, h)
     ex, ey = round(evader[0] / h), round(evader[1] / h)
+    fast = kernel.AVAILABLE  # the compiled mask and Dijkstra (same field to round-off)
     for key, field in reversed(_CACHE.items()):
-        if key[0] == base and key[1] == (ex, ey) and field.covers(lo, hi):
+        if key[0] == base and key[1] == (ex, ey) and key[3] == fast and field.covers(lo, hi):
             _CACHE.move_to_end(key)
             return field
     s = WINDOW_STEP
@@ -106,10 +108,13 @@ def geodesic_field(
     wx1 = math.ceil(max(hi[0], evader[0]) / s) * s
     wy1 = math.ceil(max(hi[1], evader[1]) / s) * s
     window = (wx0, wy0, wx1, wy1)
-    gkey = (base, window)
+    gkey = (base, window, fast)
     graph = _GRAPHS.get(gkey)
     if graph is None:
-        graph = _grid_graph(parts, radius, h, window)
+        if fast:
+            graph = (kernel.grid_mask(parts, radius, window, h), None)
+        else:
+            graph = _grid_graph(parts, radius, h, window)
         _GRAPHS[gkey] = graph
         while len(_GRAPHS) > _CACHE_SIZE:
             _GRAPHS.popitem(last=False)
@@ -122,9 +127,12 @@ def geodesic_field(
         if len(fj):
             k = int(np.argmin((fj - sj) ** 2 + (fi - si) ** 2))
             sj, si = int(fj[k]), int(fi[k])
-    g = dijkstra(adjacency, directed=False, indices=sj * nx + si).reshape(ny, nx)
+    if adjacency is None:
+        g = kernel.grid_dijkstra(blocked, h, sj * nx + si)
+    else:
+        g = dijkstra(adjacency, directed=False, indices=sj * nx + si).reshape(ny, nx)
     field = Field(float(wx0), float(wy0), float(h), g)
-    _CACHE[(base, (ex, ey), window)] = field
+    _CACHE[(base, (ex, ey), window, fast)] = field
     while len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)
     return field

@@ -3,7 +3,7 @@
 Usage: ``python benchmarks/controller_step.py [--steps 150] [--sizes 4,10,50,100]``
 
 For each team size n it runs closed-loop episodes in ``dense`` (n pursuers against a
-random evader) and times, per step: every pursuer's ``act`` (with the navigation
+random evader; seeds 0, 1, ... until 3 x ``--steps`` steps are timed) and times, per step: every pursuer's ``act`` (with the navigation
 density, ``density="navigation"``, and without, ``"never"``), the evader's ``act`` and
 ``env.step``. It prints medians over steps [us], the closed loop's steps/s and its
 speed-up over real time (dt = 0.24 s), MPE simple_tag's random-action steps/s at the
@@ -36,8 +36,12 @@ def _simple_tag(n: int, steps: int) -> float:
 
 
 def _closed_loop(n: int, density: str, steps: int, seeds: int = 3) -> dict[str, float]:
+    """Medians over ``steps`` closed-loop steps per seed (new seeds while episodes end early:
+    at n = 100 an episode is over in ~10 steps, and a few noisy samples are no median)."""
     pursue, evade, env_t, loop = [], [], [], []
-    for seed in range(seeds):
+    seed = -1
+    while seed < 10 * seeds and (seed < seeds - 1 or len(loop) < steps * seeds):
+        seed += 1
         env = pursuit_env.parallel_env(scenario="dense", n_pursuers=n, max_time=1e9)
         pol = {
             a: make_policy("becbvc", density=density, record_trace=False)

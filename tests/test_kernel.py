@@ -161,3 +161,26 @@ def test_evader_safe_step_matches_the_python_path(seed, monkeypatch):
         env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
         if not env.agents:
             break
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_grid_mask_and_dijkstra_match_scipy(seed):
+    from scipy.sparse.csgraph import dijkstra
+
+    from agents.navigation import _grid_graph
+
+    rng = np.random.default_rng(300 + seed)
+    parts = _parts(rng, int(rng.integers(1, 14)))
+    radius, h = float(rng.uniform(0.0, 0.5)), float(rng.choice([0.25, 0.4, 0.5]))
+    window = (-12.0, -8.0, 12.0, 16.0)
+    blocked, adjacency = _grid_graph(parts, radius, h, window)
+    fast = kernel.grid_mask(parts, radius, window, h)
+    assert fast.shape == blocked.shape
+    assert (fast == blocked).all()
+    free = np.flatnonzero(~blocked.ravel())
+    for src in rng.choice(free, 3):
+        ref = dijkstra(adjacency, directed=False, indices=int(src)).reshape(blocked.shape)
+        got = kernel.grid_dijkstra(blocked, h, int(src))
+        assert (np.isinf(got) == np.isinf(ref)).all()
+        ok = np.isfinite(ref)
+        np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-12, atol=1e-12)
