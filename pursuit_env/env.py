@@ -57,7 +57,7 @@ from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.geometry import EdgeSet, signed_distance_to_hull
 from pursuit_env.metrics import step_metrics
 from pursuit_env.physics import World
-from pursuit_env.view import AgentView, _ro, encode_rows, obs_size, other_order
+from pursuit_env.view import AgentView, _ro, assemble_view, encode_rows, obs_size, other_order
 
 FPS = 15
 
@@ -111,15 +111,32 @@ class PursuitEvasionEnv(ParallelEnv):
         box = sc.spawn_box
         self._centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
         self._orders = np.array([dyn.ORDER[d] for d in p.dynamics])
-        self._view_static = {
+        # a view's fields: per agent (the first four) and per step (the rest), in the
+        # AgentView field order (see view.assemble_view); None marks the per-step ones
+        self._view_own = {
+            a: {
+                "agent": a,
+                "index": i,
+                "role": "evader" if i == n else "pursuer",
+                "dynamics": p.dynamics[i],
+            }
+            for a, i in self._index.items()
+        }
+        self._view_template: dict[str, Any] = {
             "agent_names": (*(f"pursuer_{j}" for j in range(n)), "evader_0"),
+            "positions": None,
+            "velocities": None,
+            "accelerations": None,
             "radii": _ro(p.radius),
             "speed_limits": _ro(p.speed),
             "accel_limits": _ro(p.accel),
             "jerk_limits": _ro(p.jerk),
             "obstacles": tuple(self._static_parts),
             "obstacle_ids": self._static_ids,
+            "moving_obstacles": (),
+            "moving_velocities": _ro(np.zeros((0, 2))),
             "capture_radius": p.capture_radius,
+            "time": None,
             "dt": p.dt,
             "space_limit": p.space_limit,
             "spawn_box": sc.spawn_box,
@@ -182,9 +199,9 @@ class PursuitEvasionEnv(ParallelEnv):
         )
         self._world.place(pos, 0.0)
         n_all = p.n_agents
-        self._pos = pos
-        self._vel = np.zeros((n_all, 2))
-        self._acc = np.zeros((n_all, 2))
+        self._pos = _frozen(pos)
+        self._vel = _frozen(np.zeros((n_all, 2)))
+        self._acc = _frozen(np.zeros((n_all, 2)))
         self._time = 0.0
         self._steps = 0
         self._outcome = "running"
@@ -369,7 +386,7 @@ class PursuitEvasionEnv(ParallelEnv):
                 vel = w.velocities()
             pos = w.positions()
             vel[single] = (pos[single] - old[single]) / dt
-        self._pos, self._vel, self._acc = pos, vel, acc
+        self._pos, self._vel, self._acc = _frozen(pos), _frozen(vel), _frozen(acc)
         self._steps += 1
         self._time = self._steps * dt
         self._view_cache = {}
@@ -515,36 +532,25 @@ class PursuitEvasionEnv(ParallelEnv):
         cached = self._view_cache.get(agent)
         if cached is not None:
             return cached
-        p = self.params
-        i = self._index[agent]
         shared = self._view_cache.get("")
         if shared is None:  # the step's arrays, built once and shared by every view
-            sc = p.scenario
-            offs = self._world.mover_offsets()
-            shared = {
-                **self._view_static,
-                "positions": _ro(self._pos),
-                "velocities": _ro(self._vel),
-                "accelerations": _ro(self._acc),
-                "moving_obstacles": tuple(
-                    _ro(mo.vertices + off)
-                    for mo, off in zip(sc.moving_obstacles, offs, strict=True)
-                ),
-                "moving_velocities": _ro(
-                    np.array([mo.velocity(self._world.time) for mo in sc.moving_obstacles]).reshape(
-                        -1, 2
-                    )
-                ),
-                "time": self._time,
-            }
+            shared = self._view_template.copy()
+            # the env's own state arrays: read-only, and replaced (never written) by step()
+            shared["positions"] = _shareable(self._pos)
+            shared["velocities"] = _shareable(self._vel)
+            shared["accelerations"] = _shareable(self._acc)
+            movers = self.params.scenario.moving_obstacles
+            if movers:
+                offs = self._world.mover_offsets()
+                shared["moving_obstacles"] = tuple(
+                    _ro(mo.vertices + off) for mo, off in zip(movers, offs, strict=True)
+                )
+                shared["moving_velocities"] = _ro(
+                    np.array([mo.velocity(self._world.time) for mo in movers]).reshape(-1, 2)
+                )
+            shared["time"] = self._time
             self._view_cache[""] = shared  # type: ignore[assignment]
-        v = AgentView(
-            agent=agent,
-            index=i,
-            role="evader" if i == p.n_pursuers else "pursuer",
-            dynamics=p.dynamics[i],
-            **shared,
-        )
+        v = assemble_view(self._view_own[agent], shared)
         self._view_cache[agent] = v
         return v
 
@@ -611,5 +617,25 @@ class PursuitEvasionEnv(ParallelEnv):
             self._renderer = None
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """``a`` itself, made read-only: views share the env's state arrays without copies.
+
+    The env replaces ``_pos``, ``_vel`` and ``_acc`` every step and never writes into
+    them, so a view keeps the values of its step.
+    """
+    a.setflags(write=False)
+    return a
+
+
+def _shareable(a: np.ndarray) -> np.ndarray:
+    """``a`` when it is read-only (the env's state), else a read-only copy.
+
+    A copied or unpickled env holds writable copies of its state arrays; those are not
+    handed out.
+    """
+    return _ro(a) if a.flags.writeable else a
+
+
 def _inside(p: np.ndarray, box: tuple[float, float, float, float]) -> bool:
-    return box[0] <= p[0] <= box[2] and box[1] <= p[1] <= box[3]
+    x, y = p.tolist()  # Python floats: the same comparisons, without numpy scalars
+    return box[0] <= x <= box[2] and box[1] <= y <= box[3]

@@ -14,6 +14,7 @@ intersect each cell with the region you care about.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -203,8 +204,15 @@ def signed_distance_to_hull(p: Sequence[float], points: np.ndarray) -> float:
     (non-negative) distance to that point or segment.
     """
     raw = points.tolist() if isinstance(points, np.ndarray) else [list(q) for q in points]
+    return signed_distance_to_hull_list(float(p[0]), float(p[1]), raw)
+
+
+def signed_distance_to_hull_list(px: float, py: float, raw: list[list[float]]) -> float:
+    """``signed_distance_to_hull((px, py), points)`` [m] with the points as a list of [x, y].
+
+    The same computation, for callers that already hold the points as Python floats.
+    """
     hull = hull_list(raw)
-    px, py = float(p[0]), float(p[1])
     k = len(hull)
     if k == 1:
         return math.hypot(px - hull[0][0], py - hull[0][1])
@@ -273,24 +281,76 @@ class EdgeSet:
         a, p, k = len(pts), self.n_polygons, self.kmax
         if p == 0:
             return np.zeros((a, 0)), np.zeros((a, 0, 2))
+        ex, ey = self.ex, self.ey
         px, py = pts[:, 0:1], pts[:, 1:2]
         rx = px - self.ax  # (A, E) point relative to each edge start
         ry = py - self.ay
-        t = (rx * self.ex + ry * self.ey) * self.inv_ll
-        np.clip(t, 0.0, 1.0, out=t)
-        dx = rx - t * self.ex  # point minus its nearest point on the edge
-        dy = ry - t * self.ey
-        d2 = (dx * dx + dy * dy).reshape(a, p, k)
-        inside = (self.ex * ry - self.ey * rx).reshape(a, p, k).min(axis=2) >= 0.0
-        j = d2.argmin(axis=2).ravel() + np.arange(a * p) * k
-        dist = np.sqrt(d2.reshape(-1)[j]).reshape(a, p)
+        # the same float operations as the textbook formulas, in place (fewer temporaries)
+        t = rx * ex  # t = (rx ex + ry ey) / |e|^2, clipped to the edge
+        tmp = ry * ey
+        t += tmp
+        t *= self.inv_ll
+        _clip(t, 0.0, 1.0, out=t)
+        dx = np.multiply(t, ex, out=tmp)  # point minus its nearest point on the edge
+        np.subtract(rx, dx, out=dx)
+        dy = np.multiply(t, ey, out=t)
+        np.subtract(ry, dy, out=dy)
+        cross = ex * ry  # >= 0 on the inner side of every edge: inside
+        np.multiply(ey, rx, out=rx)
+        cross -= rx
+        d2 = np.multiply(dx, dx, out=ry)
+        np.multiply(dy, dy, out=rx)
+        d2 += rx
+        inside = _all_rows(cross >= 0.0, a * p, k).reshape(a, p)
+        j = d2.reshape(a * p, k).argmin(axis=1)
+        j += _row_starts(a * p, k)
+        dist = np.sqrt(d2.reshape(-1).take(j)).reshape(a, p)
         near = np.empty((a, p, 2))
-        near[..., 0] = px - dx.reshape(-1)[j].reshape(a, p)
-        near[..., 1] = py - dy.reshape(-1)[j].reshape(a, p)
+        near[..., 0] = px - dx.reshape(-1).take(j).reshape(a, p)
+        near[..., 1] = py - dy.reshape(-1).take(j).reshape(a, p)
         if inside.any():
             dist[inside] = 0.0
             near[inside] = np.broadcast_to(pts[:, None, :], (a, p, 2))[inside]
         return dist, near
+
+
+try:  # the ufunc np.clip dispatches to, called without np.clip's Python wrapper
+    from numpy._core.umath import clip as _clip
+except ImportError:  # pragma: no cover - another numpy layout
+    _clip = np.clip
+
+_PACKED = {1: np.uint8, 2: np.uint16, 4: np.uint32, 8: np.uint64}
+
+
+def _all_rows(flags: np.ndarray, rows: int, k: int) -> np.ndarray:
+    """``flags.reshape(rows, k).all(axis=1)`` for a C-contiguous bool array.
+
+    numpy reduces a short last axis slowly; when k is 1, 2, 4 or a multiple of 8 each
+    row's bytes (0 or 1) are read as unsigned integers instead: all true exactly when
+    every word equals the word of ones.
+    """
+    if k in _PACKED or k % 8 == 0:
+        word = _PACKED.get(k, np.uint64)
+        size = np.dtype(word).itemsize
+        ones = int.from_bytes(b"\x01" * size, "little")
+        packed = flags.reshape(rows, k).view(word) == ones
+        return packed[:, 0] if packed.shape[1] == 1 else packed.all(axis=1)
+    return flags.reshape(rows, k).all(axis=1)
+
+
+def _row_starts(rows: int, k: int) -> np.ndarray:
+    """``arange(rows) * k``: the flat index of each row's first element (read-only).
+
+    Kept for the small sizes of the env's step; large batches (grids) get a fresh one.
+    """
+    return _small_row_starts(rows, k) if rows <= 4096 else np.arange(rows) * k
+
+
+@functools.lru_cache(maxsize=64)
+def _small_row_starts(rows: int, k: int) -> np.ndarray:
+    out = np.arange(rows) * k
+    out.setflags(write=False)
+    return out
 
 
 # --------------------------------------------------------------------------- half-planes

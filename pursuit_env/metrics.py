@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from pursuit_env.geometry import signed_distance_to_hull
+from pursuit_env.geometry import signed_distance_to_hull, signed_distance_to_hull_list
 
 _SMALL = 12
 """Up to this many pursuers, plain Python beats numpy's per-call overhead."""
@@ -80,15 +80,42 @@ def step_metrics(
 
     ``pursuer_obstacle_dist`` is the ``(n, P)`` array of centre-to-part distances.
     """
-    pursuers = positions[:-1]
-    d_e = signed_distance_to_hull(positions[-1], pursuers)
     d_o = float(pursuer_obstacle_dist.min()) if pursuer_obstacle_dist.size else math.inf
+    if len(positions) > _SMALL + 1:
+        pursuers = positions[:-1]
+        d_e = signed_distance_to_hull(positions[-1], pursuers)
+        return {
+            "capture_distance": capture_distance(positions, radius),
+            "encirclement_distance": d_e,
+            "encircled": bool(d_e <= 0.0),
+            "min_obstacle_distance": d_o,
+            "min_pursuer_distance": min_pursuer_distance(pursuers),
+        }
+    # few robots: the plain-Python paths of the three functions above, on one list
+    pts = positions.tolist()
+    ex, ey = pts[-1]
+    others = pts[:-1]
+    d_e = signed_distance_to_hull_list(ex, ey, others)
+    re = float(radius[-1])
+    best = math.inf
+    for (x, y), r in zip(others, radius.tolist(), strict=False):
+        d = math.hypot(x - ex, y - ey) - r
+        if d < best:
+            best = d
+    d_p2 = math.inf
+    n = len(others)
+    for i in range(n):
+        xi, yi = others[i]
+        for j in range(i + 1, n):
+            d2 = (xi - others[j][0]) ** 2 + (yi - others[j][1]) ** 2
+            if d2 < d_p2:
+                d_p2 = d2
     return {
-        "capture_distance": capture_distance(positions, radius),
+        "capture_distance": max(0.0, best - re),
         "encirclement_distance": d_e,
-        "encircled": bool(d_e <= 0.0),
+        "encircled": d_e <= 0.0,
         "min_obstacle_distance": d_o,
-        "min_pursuer_distance": min_pursuer_distance(pursuers),
+        "min_pursuer_distance": math.sqrt(d_p2) if n >= 2 else math.inf,
     }
 
 

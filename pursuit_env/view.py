@@ -23,7 +23,8 @@ slice              content                                                unit
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
@@ -141,6 +142,26 @@ class AgentView:
         return self.obstacles + self.moving_obstacles
 
 
+_FIELDS = tuple(f.name for f in fields(AgentView))
+_PLAIN = not hasattr(AgentView, "__post_init__") and "__slots__" not in AgentView.__dict__
+
+
+def assemble_view(own: dict[str, Any], shared: dict[str, Any]) -> AgentView:
+    """``AgentView(**own, **shared)``, built without the frozen dataclass ``__init__``.
+
+    ``own`` and ``shared`` together must hold every field exactly once, in the field
+    order (``own`` first): the instance dict is then the one ``__init__`` would write,
+    for a fraction of its cost (it sets 23 attributes through ``object.__setattr__``).
+    """
+    if not _PLAIN:  # pragma: no cover - a future AgentView with checks or slots
+        return AgentView(**own, **shared)
+    v = object.__new__(AgentView)
+    d = v.__dict__
+    d.update(own)
+    d.update(shared)
+    return v
+
+
 def obs_size(n_pursuers: int, n_obstacle_obs: int) -> int:
     """Length of the observation vector for n pursuers and K obstacle entries."""
     return 6 + 4 * n_pursuers + 3 * n_obstacle_obs
@@ -186,6 +207,15 @@ def _gather_index(
     return g, h
 
 
+@functools.lru_cache(maxsize=64)
+def _gather_stacked(rows_b: bytes, order_b: bytes, big_n: int, n: int, k: int) -> np.ndarray:
+    """``_gather_index``'s g above h, ``(2 len(rows), width)``: one gather for both."""
+    g, h = _gather_index(rows_b, order_b, big_n, n, k)
+    gh = np.concatenate([g, h])
+    gh.setflags(write=False)
+    return gh
+
+
 def encode_rows(
     rows: np.ndarray,
     positions: np.ndarray,
@@ -209,24 +239,40 @@ def encode_rows(
     big_n = len(positions)
     rows_i = np.ascontiguousarray(rows, dtype=np.intp)
     order_i = np.ascontiguousarray(order, dtype=np.intp)
-    g, h = _gather_index(rows_i.tobytes(), order_i.tobytes(), big_n, n, k)
-    flat = np.concatenate(
-        [positions.ravel(), velocities.ravel(), accelerations.ravel(), centre, _ZERO]
-    )
-    out = (flat[g] - flat[h]).astype(np.float32)
-    p = positions[rows]
+    rows_b = rows_i.tobytes()
+    gh = _gather_stacked(rows_b, order_i.tobytes(), big_n, n, k)
+    flat = np.concatenate((positions, velocities, accelerations, centre, _ZERO), axis=None)
+    both = flat.take(gh)  # one gather: the rows of flat[g], then those of flat[h]
+    out = (both[:a] - both[a:]).astype(np.float32)
     n_parts = obstacle_dist.shape[1]
     if k > 0 and n_parts > 0:
         take = min(k, n_parts)
+        starts, own = _obstacle_index(rows_b, take, n_parts)
         idx = np.argsort(obstacle_dist, axis=1, kind="stable")[:, :take]
-        flat = (idx + (np.arange(a) * n_parts)[:, None]).ravel()
-        seen = (obstacle_dist.reshape(-1)[flat] <= sensing_range).reshape(a, take, 1)
-        ob = np.empty((a, take, 3))
-        ob[:, :, 0:2] = obstacle_near.reshape(-1, 2)[flat].reshape(a, take, 2) - p[:, None, :]
-        ob[:, :, 0:2] *= seen
-        ob[:, :, 2:3] = seen
+        idx += starts  # flat index of each row's nearest parts
+        flat_i = idx.reshape(-1)
+        seen = obstacle_dist.reshape(-1).take(flat_i) <= sensing_range
+        ob = np.empty((a * take, 3))
+        xy = ob[:, 0:2]
+        np.subtract(obstacle_near.reshape(-1, 2).take(flat_i, axis=0), positions.take(own), out=xy)
+        xy *= seen[:, None]
+        ob[:, 2] = seen
         out[:, 6 + 4 * n : 6 + 4 * n + 3 * take] = ob.reshape(a, 3 * take)
     return out
+
+
+@functools.lru_cache(maxsize=64)
+def _obstacle_index(rows_b: bytes, take: int, n_parts: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(a, 1)`` flat offsets of each row's parts and ``(a * take, 2)`` own-position cells.
+
+    The second indexes ``positions`` (N x 2) at each obstacle entry's own robot row.
+    """
+    rows = np.frombuffer(rows_b, dtype=np.intp)
+    starts = (np.arange(len(rows)) * n_parts)[:, None]
+    own = np.repeat(2 * rows, take)[:, None] + np.arange(2)
+    starts.setflags(write=False)
+    own.setflags(write=False)
+    return starts, own
 
 
 _EDGES: dict[int, tuple[tuple[np.ndarray, ...], EdgeSet]] = {}
@@ -271,4 +317,12 @@ def encode(view: AgentView) -> np.ndarray:
     )[0]
 
 
-__all__ = ["AgentView", "_ro", "encode", "encode_rows", "obs_size", "other_order"]
+__all__ = [
+    "AgentView",
+    "_ro",
+    "assemble_view",
+    "encode",
+    "encode_rows",
+    "obs_size",
+    "other_order",
+]
