@@ -420,19 +420,21 @@ int pe_euclidean_centroid(const double *cell, int k, double tx, double ty, doubl
         double pieces_f = ceil(fabs(sweep) * sqrt(1.0 + uh) / 1.6);
         int pieces = pieces_f < 1.0 ? 1 : (int)pieces_f;
         double dth = sweep / pieces;
+        double cn = cos(thn), sn = sin(thn);
         for (int q = 0; q < pieces; q++) {
             double base = th0 + q * dth;
             for (int g = 0; g < 5; g++) {
                 double th = base + GL_X[g] * dth;
-                double cc = cos(th - thn);
+                double ct = cos(th), st = sin(th); /* one sincos */
+                double cc = ct * cn + st * sn;     /* cos(th - thn) */
                 if (cc <= 1e-12)
                     continue;
                 double u = uh / cc;
                 double w = exp(u_min - u) * GL_W[g] * dth;
                 mm += w * (1.0 + u);
                 double r2 = w * (u * u + 2.0 * u + 2.0);
-                mx += r2 * cos(th);
-                my += r2 * sin(th);
+                mx += r2 * ct;
+                my += r2 * st;
             }
         }
     }

@@ -260,7 +260,7 @@ class BECBVC:
 
         E is centred on the evader; ``centre`` moves it (a blocked robot's window).
         """
-        cx, cy = view.evader_position if centre is None else centre
+        cx, cy = self._positions(view)[view.n_pursuers] if centre is None else centre
         r = view.radius
         dx, dy = delta
         return self._clip(view, box_polygon(cx - dx - r, cy - dy - r, cx + dx + r, cy + dy + r))
@@ -317,7 +317,8 @@ class BECBVC:
         """The cell's centroid under the density in force (module docstring, item 3)."""
         c = None
         if self.density != "uniform":
-            pe = (float(view.evader_position[0]), float(view.evader_position[1]))
+            ex, ey = self._positions(view)[view.n_pursuers]
+            pe = (ex, ey)
             parts = view.obstacles
             if self.density == "navigation" and not blocked:  # the line is free
                 if self._ws is not None and poly is self._ws_cell:
@@ -349,8 +350,9 @@ class BECBVC:
         self._positions(view)
         encircled = self._team.d_e <= 0.0
         delta = self._box(view, encircled)
-        p = view.position
-        pe = view.evader_position
+        pos = self._positions(view)  # Python floats: numpy scalars are slow in arithmetic
+        p = pos[view.index]
+        pe = pos[view.n_pursuers]
         blocked = bool(view.obstacles) and segment_blocked(p, pe, view.obstacles, view.radius)
         if blocked and self.blocked == "navigate":
             half = min(max(delta), self.blocked_window)  # around the robot: the way round
@@ -395,7 +397,7 @@ class BECBVC:
     def act(self, view: AgentView) -> np.ndarray:
         """The pursuer's action this step (see the module docstring)."""
         d = self.decide(view)
-        p = view.position
+        p = self._positions(view)[view.index]
         target = d["target"]
         dx, dy = target[0] - p[0], target[1] - p[1]
         dist = math.hypot(dx, dy)
