@@ -18,14 +18,16 @@ from pursuit_env.geometry import (
     swept_polygon,
 )
 
-pytestmark = pytest.mark.skipif(kernel.lib is None, reason="extension not built")
-
 
 def test_the_extension_is_built_and_used():
-    # pip install builds it (setup.py cffi_modules): a missing build must fail CI
-    assert kernel.lib is not None
+    # pip install builds it (setup.py cffi_modules; a failed build only warns there, so
+    # that a machine without a compiler still installs): a missing build must fail here
+    assert kernel.lib is not None, "agents._ckernel was not built: python agents/_kernel_build.py"
     if os.environ.get("PURSUIT_PURE_PYTHON", "") != "1":
         assert kernel.AVAILABLE
+
+
+built = pytest.mark.skipif(kernel.lib is None, reason="extension not built")
 
 
 def _parts(rng, k):
@@ -43,6 +45,7 @@ def _same_poly(a, b, tol=1e-9):
         assert abs(x0 - x1) <= tol and abs(y0 - y1) <= tol
 
 
+@built
 @pytest.mark.parametrize("seed", range(40))
 def test_cell_matches_the_python_reference(seed):
     rng = np.random.default_rng(seed)
@@ -76,6 +79,7 @@ def test_cell_matches_the_python_reference(seed):
         assert ws.k == len(ref)
 
 
+@built
 def test_cell_keeps_a_robot_clear_of_a_part_it_touches():
     part = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
     pos = np.array([[-0.3, 1.0], [-3.0, 1.0]])  # robot 0's body (r 0.3) touches the square
@@ -86,6 +90,7 @@ def test_cell_keeps_a_robot_clear_of_a_part_it_touches():
     assert cell and max(x for x, _ in cell) <= -0.3 + 1e-12
 
 
+@built
 @pytest.mark.parametrize("seed", range(20))
 def test_segment_blocked_matches(seed):
     rng = np.random.default_rng(100 + seed)
@@ -96,6 +101,7 @@ def test_segment_blocked_matches(seed):
         assert kernel.segment_blocked(a, b, parts, clear) == segment_blocked_py(a, b, parts, clear)
 
 
+@built
 @pytest.mark.parametrize("seed", range(20))
 def test_centroid_and_distance_match(seed):
     rng = np.random.default_rng(200 + seed)
@@ -123,6 +129,7 @@ def test_centroid_and_distance_match(seed):
     ("scenario", "evader"),
     [("dense", "mcp"), ("dynamic", "mcp"), ("dense", "gp"), ("dynamic", "pfp")],
 )
+@built
 def test_becbvc_decisions_match_the_python_path(scenario, evader, monkeypatch):
     def run(fast):
         monkeypatch.setattr(kernel, "AVAILABLE", fast)
@@ -143,6 +150,7 @@ def test_becbvc_decisions_match_the_python_path(scenario, evader, monkeypatch):
     np.testing.assert_allclose(fast, slow, atol=1e-7)  # the evader's path too: same trajectory
 
 
+@built
 @pytest.mark.parametrize("seed", range(10))
 def test_evader_safe_step_matches_the_python_path(seed, monkeypatch):
     from agents.evaders import safe_velocity
@@ -163,6 +171,7 @@ def test_evader_safe_step_matches_the_python_path(seed, monkeypatch):
             break
 
 
+@built
 @pytest.mark.parametrize("seed", range(12))
 def test_grid_mask_and_dijkstra_match_scipy(seed):
     from scipy.sparse.csgraph import dijkstra
