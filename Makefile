@@ -9,7 +9,7 @@ export PYGAME_HIDE_SUPPORT_PROMPT := 1
 
 .PHONY: install test test-full eval paper-report bench lint format clean
 
-$(VENV)/.installed: pyproject.toml setup.py agents/_kernel.c agents/_kernel_build.py
+$(VENV)/.installed: pyproject.toml setup.py pursuit_env/_kernel.c pursuit_env/_kernel_build.py
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q torch==2.13.0  # the local CPU wheel, before anything that needs torch

@@ -1,4 +1,4 @@
-"""Builds the compiled cell geometry (agents/_kernel.c) through cffi.
+"""Builds the compiled cell geometry (pursuit_env/_kernel.c) through cffi.
 
 The rest of the package metadata lives in pyproject.toml. Without a working C compiler
 the install still succeeds (with a warning) and the controllers run the plain-Python
@@ -28,4 +28,4 @@ class OptionalBuildExt(build_ext):
                 raise
 
 
-setup(cffi_modules=["agents/_kernel_build.py:ffi"], cmdclass={"build_ext": OptionalBuildExt})
+setup(cffi_modules=["pursuit_env/_kernel_build.py:ffi"], cmdclass={"build_ext": OptionalBuildExt})

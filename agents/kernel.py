@@ -9,7 +9,7 @@ with the Python reference to round-off; ``tests/test_kernel.py`` checks that on
 random scenes.
 
 ``AVAILABLE`` is False when the extension was not built (``pip install`` builds it
-with the package; ``python agents/_kernel_build.py`` rebuilds it in place) or when the
+with the package; ``python pursuit_env/_kernel_build.py`` rebuilds it in place) or when the
 environment variable ``PURSUIT_PURE_PYTHON=1`` asks for the reference code; callers
 then take the Python path. Units: metres.
 """
@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 try:  # the compiled extension, built by setup.py's cffi_modules
-    from agents._ckernel import ffi, lib
+    from pursuit_env._ckernel import ffi, lib
 except ImportError:  # pragma: no cover - exercised only without a compiler
     ffi = lib = None
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 from collections.abc import Sequence
 
 import numpy as np
@@ -273,10 +274,40 @@ class EdgeSet:
         out.__dict__.update(self.__dict__)
         out.ax = self.ax + np.repeat(offsets[:, 0], self.kmax)
         out.ay = self.ay + np.repeat(offsets[:, 1], self.kmax)
+        out._c = None
         return out
 
+    _c: tuple | None = None
+    """The edge arrays as cffi pointers (built on first use by the compiled path)."""
+
     def distances(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Distances ``(A, P)`` [m] and nearest points ``(A, P, 2)`` [m]."""
+        """Distances ``(A, P)`` [m] and nearest points ``(A, P, 2)`` [m].
+
+        Through the compiled kernel when it is built (the same operations in the same
+        order: the same bits, tested), else ``distances_numpy``.
+        """
+        if _KERNEL is None:
+            return self.distances_numpy(points)
+        pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+        a, p = len(pts), self.n_polygons
+        if p == 0:
+            return np.zeros((a, 0)), np.zeros((a, 0, 2))
+        ffi, lib = _KERNEL
+        if self._c is None:
+            self._c = tuple(
+                ffi.from_buffer("double[]", np.ascontiguousarray(v))
+                for v in (self.ax, self.ay, self.ex, self.ey, self.inv_ll)
+            )
+        dist = np.empty((a, p))
+        near = np.empty((a, p, 2))
+        lib.pe_edge_distances(
+            ffi.from_buffer("double[]", pts), a, p, self.kmax, *self._c,
+            ffi.from_buffer("double[]", dist), ffi.from_buffer("double[]", near),
+        )  # fmt: skip
+        return dist, near
+
+    def distances_numpy(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``distances`` in numpy (the reference of the compiled kernel)."""
         pts = np.asarray(points, float).reshape(-1, 2)
         a, p, k = len(pts), self.n_polygons, self.kmax
         if p == 0:
@@ -312,6 +343,23 @@ class EdgeSet:
             dist[inside] = 0.0
             near[inside] = np.broadcast_to(pts[:, None, :], (a, p, 2))[inside]
         return dist, near
+
+
+def _load_kernel() -> tuple | None:
+    """``(ffi, lib)`` of the compiled geometry (``_kernel.c``), or None.
+
+    None when it was not built or ``PURSUIT_PURE_PYTHON=1`` asks for the reference code.
+    """
+    if os.environ.get("PURSUIT_PURE_PYTHON", "") == "1":
+        return None
+    try:
+        from pursuit_env._ckernel import ffi, lib
+    except ImportError:  # pragma: no cover - built by pip install (setup.py)
+        return None
+    return ffi, lib
+
+
+_KERNEL = _load_kernel()
 
 
 try:  # the ufunc np.clip dispatches to, called without np.clip's Python wrapper

@@ -1,4 +1,4 @@
-"""The compiled cell geometry (agents/_kernel.c) against its plain-Python reference."""
+"""The compiled cell geometry (pursuit_env/_kernel.c) against its plain-Python reference."""
 
 import math
 import os
@@ -22,7 +22,9 @@ from pursuit_env.geometry import (
 def test_the_extension_is_built_and_used():
     # pip install builds it (setup.py cffi_modules; a failed build only warns there, so
     # that a machine without a compiler still installs): a missing build must fail here
-    assert kernel.lib is not None, "agents._ckernel was not built: python agents/_kernel_build.py"
+    assert kernel.lib is not None, (
+        "pursuit_env._ckernel was not built: python pursuit_env/_kernel_build.py"
+    )
     if os.environ.get("PURSUIT_PURE_PYTHON", "") != "1":
         assert kernel.AVAILABLE
 
@@ -193,3 +195,19 @@ def test_grid_mask_and_dijkstra_match_scipy(seed):
         assert (np.isinf(got) == np.isinf(ref)).all()
         ok = np.isfinite(ref)
         np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-12, atol=1e-12)
+
+
+@built
+@pytest.mark.parametrize("seed", range(10))
+def test_edge_distances_are_the_numpy_bits(seed):
+    from pursuit_env.geometry import EdgeSet
+
+    rng = np.random.default_rng(400 + seed)
+    polys = list(_parts(rng, int(rng.integers(1, 30))))
+    polys.append(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]))  # vertices and edges hit
+    es = EdgeSet(polys)
+    pts = np.vstack([rng.uniform(-10, 10, (7, 2)), [[0.0, 0.0], [0.5, 0.0], [0.5, 0.25]]])
+    for s in (es, es.shifted(rng.normal(0, 1, (len(polys), 2)))):
+        d, q = s.distances(pts)
+        d0, q0 = s.distances_numpy(pts)
+        assert d.tobytes() == d0.tobytes() and q.tobytes() == q0.tobytes()

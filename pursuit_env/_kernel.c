@@ -646,3 +646,50 @@ int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int
     }
     return 0;
 }
+
+/* geometry.EdgeSet.distances: for each of a points and each of p polygons (k padded
+ * edges each: starts ax, ay, vectors ex, ey, inv_ll = 1 / |e|^2 or 0), the distance
+ * (0 inside) and the nearest point, with the numpy version's operations in its order
+ * (so the results are the same bits). pts: 2a; dist: a p; near: 2 a p. */
+void pe_edge_distances(const double *pts, int a, int p, int k, const double *ax,
+                       const double *ay, const double *ex, const double *ey,
+                       const double *inv_ll, double *dist, double *near)
+{
+    for (int s = 0; s < a; s++) {
+        double px = pts[2 * s], py = pts[2 * s + 1];
+        for (int q = 0; q < p; q++) {
+            int base = q * k;
+            double best = 0.0, bdx = 0.0, bdy = 0.0;
+            int inside = 1, first = 1;
+            for (int e = 0; e < k; e++) {
+                int c = base + e;
+                double rx = px - ax[c], ry = py - ay[c];
+                double t = rx * ex[c];
+                t += ry * ey[c];
+                t *= inv_ll[c];
+                t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+                double dx = rx - t * ex[c], dy = ry - t * ey[c];
+                double cross = ex[c] * ry - ey[c] * rx;
+                if (!(cross >= 0.0))
+                    inside = 0;
+                double d2 = dx * dx + dy * dy;
+                if (first || d2 < best) { /* argmin: the first smallest */
+                    best = d2;
+                    bdx = dx;
+                    bdy = dy;
+                    first = 0;
+                }
+            }
+            long o = (long)s * p + q;
+            if (inside) {
+                dist[o] = 0.0;
+                near[2 * o] = px;
+                near[2 * o + 1] = py;
+            } else {
+                dist[o] = sqrt(best);
+                near[2 * o] = px - bdx;
+                near[2 * o + 1] = py - bdy;
+            }
+        }
+    }
+}

@@ -1,7 +1,7 @@
-"""cffi build script of ``agents._ckernel`` (the compiled cell geometry, ``_kernel.c``).
+"""cffi build script of ``pursuit_env._ckernel`` (the compiled cell geometry, ``_kernel.c``).
 
 ``setup.py`` names it in ``cffi_modules``, so ``pip install`` compiles it; run it
-directly (``python agents/_kernel_build.py``) to rebuild in place after editing the C.
+directly (``python pursuit_env/_kernel_build.py``) to rebuild in place after editing the C.
 """
 
 from __future__ import annotations
@@ -27,6 +27,9 @@ int pe_grid_centroid(const double *cell, int k, const double *g, int nx, int ny,
                      double y0, double h, double scale, const double *bary, double *c);
 void pe_grid_mask(const double *verts, const int *offs, int n_parts, double radius, double x0,
                   double y0, double h, int nx, int ny, unsigned char *blocked);
+void pe_edge_distances(const double *pts, int a, int p, int k, const double *ax,
+                       const double *ay, const double *ex, const double *ey,
+                       const double *inv_ll, double *dist, double *near);
 int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int source,
                      double *g, double *hkey, int *hnode, long cap);
 """
@@ -34,7 +37,7 @@ int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int
 ffi = FFI()
 ffi.cdef(CDEF)
 ffi.set_source(
-    "agents._ckernel",
+    "pursuit_env._ckernel",
     (HERE / "_kernel.c").read_text(),
     # no fused multiply-add: the C must round exactly as the Python reference does
     extra_compile_args=["-O2", "-ffp-contract=off", "-std=c99", "-D_DEFAULT_SOURCE"],
@@ -44,5 +47,5 @@ ffi.set_source(
 if __name__ == "__main__":
     import os
 
-    os.chdir(HERE.parent)
+    os.chdir(HERE.parent)  # the repository root: the module lands in pursuit_env/
     ffi.compile(verbose=False)
