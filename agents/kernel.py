@@ -85,6 +85,17 @@ def packed(parts: Sequence[np.ndarray]) -> PackedParts:
 _EMPTY: PackedParts | None = None
 
 
+def _buffer(arr: np.ndarray) -> tuple[Any, Any]:
+    """A C ``double[]`` over ``arr`` and the array it may be reused for.
+
+    Over ``arr`` itself when it is C-contiguous float64 (then later calls with the same
+    array reuse it: it sees the same memory); else over a copy, reused for nothing.
+    """
+    if arr.flags.c_contiguous and arr.dtype == np.float64:
+        return ffi.from_buffer("double[]", arr), arr
+    return ffi.from_buffer("double[]", np.ascontiguousarray(arr, dtype=np.float64)), None
+
+
 class Workspace:
     """Scratch buffers of one caller (a policy): cells, planes and the robot order."""
 
@@ -101,6 +112,10 @@ class Workspace:
         self.order_cap = 8
         self.k = 0
         """Vertex count of the last cell in ``out``."""
+        self.pos_src: Any = None  # the arrays last passed, and their C views
+        self.rad_src: Any = None
+        self.parts_src: Any = None
+        self.c_pos = self.c_rad = self.pk = None
 
     def order_for(self, m: int) -> Any:
         """Scratch for ``m`` robots' sort order."""
@@ -134,14 +149,19 @@ def robot_cell(
     swept regions) is not culled by bounding circle. ``[]`` when empty. The cell also
     stays in ``ws.out`` (``ws.k`` vertices) for ``centroid``.
     """
-    pos = positions if positions.flags.c_contiguous else np.ascontiguousarray(positions)
-    rad = radii if radii.flags.c_contiguous else np.ascontiguousarray(radii)
+    if positions is not ws.pos_src:  # one step's arrays serve all its decisions
+        ws.c_pos, ws.pos_src = _buffer(positions)
+    if radii is not ws.rad_src:
+        ws.c_rad, ws.rad_src = _buffer(radii)
+    if parts is not ws.parts_src:
+        ws.pk = packed(parts)
+        ws.parts_src = parts
+    pk = ws.pk
     k_box = len(box)
     cb = ws.box
     for q, (x, y) in enumerate(box):
         cb[2 * q] = x
         cb[2 * q + 1] = y
-    pk = packed(parts)
     if extra:
         xp = PackedParts(extra, circles=False)
     else:
@@ -150,12 +170,11 @@ def robot_cell(
             _EMPTY = PackedParts((), circles=False)
         xp = _EMPTY
     k = lib.pe_cell(
-        cb, k_box,
-        ffi.from_buffer("double[]", pos), ffi.from_buffer("double[]", rad), m, i,
-        int(buffered), unbuffered, margin,
+        cb, k_box, ws.c_pos, ws.c_rad, m, i, int(buffered), unbuffered, margin,
         pk.c_verts, pk.c_offs, pk.c_circ, pk.n,
         xp.c_verts, xp.c_offs, xp.n,
-        buf, ws.order_for(m), ws.work, ws.planes, _CAP, ws.out, _CAP, ws.n_sep,
+        buf, ws.order if m <= ws.order_cap else ws.order_for(m),
+        ws.work, ws.planes, _CAP, ws.out, _CAP, ws.n_sep,
     )  # fmt: skip
     if k < 0:
         raise RuntimeError(f"cell of robot {i} outgrew {_CAP} vertices")

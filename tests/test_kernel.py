@@ -211,3 +211,23 @@ def test_edge_distances_are_the_numpy_bits(seed):
         d, q = s.distances(pts)
         d0, q0 = s.distances_numpy(pts)
         assert d.tobytes() == d0.tobytes() and q.tobytes() == q0.tobytes()
+
+
+@built
+def test_cell_sees_arrays_changed_in_place_and_copies_are_not_reused():
+    ws = kernel.Workspace()
+    box = box_polygon(-5, -5, 5, 5)
+    pos = np.array([[0.0, 0.0], [2.0, 0.0]])
+    radii = np.zeros(2)
+    a = kernel.robot_cell(ws, box, 0, pos, radii, 2, False, -1, 0.0, (), 0.0)
+    assert max(x for x, _ in a) == pytest.approx(1.0)
+    pos[1, 0] = 4.0  # the same array, moved robot: the cell must follow
+    b = kernel.robot_cell(ws, box, 0, pos, radii, 2, False, -1, 0.0, (), 0.0)
+    assert max(x for x, _ in b) == pytest.approx(2.0)
+    wide = np.zeros((2, 4))
+    view = wide[:, ::2]  # not contiguous: converted, never cached
+    view[1, 0] = 2.0
+    kernel.robot_cell(ws, box, 0, view, radii, 2, False, -1, 0.0, (), 0.0)
+    view[1, 0] = 4.0
+    c = kernel.robot_cell(ws, box, 0, view, radii, 2, False, -1, 0.0, (), 0.0)
+    assert max(x for x, _ in c) == pytest.approx(2.0)
