@@ -60,7 +60,7 @@ from pursuit_env.geometry import (
     nearest_point_in_convex,
     point_in_convex,
     polygon_centroid,
-    signed_distance_to_hull,
+    signed_distance_to_hull_list,
     swept_polygon,
 )
 
@@ -98,14 +98,18 @@ def team_geometry(positions: np.ndarray, n: int) -> TeamGeometry:
     """
     if _TEAM and _TEAM[0][0] is positions:
         return _TEAM[0][1]
-    rel = np.abs(positions[:n] - positions[n])
-    far = (int(rel[:, 0].argmax()), int(rel[:, 1].argmax()))
+    pos = positions.tolist()  # Python floats: a handful of numpy calls on 5 rows cost more
+    xe, ye = pos[n]
+    rx = [abs(q[0] - xe) for q in pos[:n]]
+    ry = [abs(q[1] - ye) for q in pos[:n]]
+    far = (rx.index(max(rx)), ry.index(max(ry)))  # the first maximum, as argmax
+    xs, ys = [q[0] for q in pos], [q[1] for q in pos]
     team = TeamGeometry(
-        positions=positions.tolist(),
-        d_e=signed_distance_to_hull(positions[n], positions[:n]),
-        extent=(float(rel[far[0], 0]), float(rel[far[1], 1])),
+        positions=pos,
+        d_e=signed_distance_to_hull_list(xe, ye, pos[:n]),
+        extent=(rx[far[0]], ry[far[1]]),
         farthest=far,
-        bounds=(*positions.min(axis=0).tolist(), *positions.max(axis=0).tolist()),
+        bounds=(min(xs), min(ys), max(xs), max(ys)),
     )
     _TEAM[:] = [(positions, team)]
     return team
@@ -277,10 +281,14 @@ class BECBVC:
         n = view.n_pursuers
         if self._ws is not None and self.separator == "closed":  # the compiled path
             h = view.dt if self.sweep_horizon is None else self.sweep_horizon
-            swept = [
-                swept_polygon(m, float(v[0]) * h, float(v[1]) * h)
-                for m, v in zip(view.moving_obstacles, view.moving_velocities, strict=True)
-            ]
+            swept = (
+                [
+                    swept_polygon(m, float(v[0]) * h, float(v[1]) * h)
+                    for m, v in zip(view.moving_obstacles, view.moving_velocities, strict=True)
+                ]
+                if view.moving_obstacles
+                else ()
+            )
             poly = kernel.robot_cell(
                 self._ws, box, i, view.positions, view.radii, n + 1, True, n, self.margin,
                 view.obstacles, view.radius + self.margin, swept,

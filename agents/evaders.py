@@ -46,10 +46,14 @@ def safe_velocity(view: AgentView, v: np.ndarray, margin: float = 1e-3) -> np.nd
     if kernel.AVAILABLE:  # the compiled path: the same region (reach: the box's corner)
         ws = _workspace()
         h = view.dt
-        swept = [
-            swept_polygon(m, float(w[0]) * h, float(w[1]) * h)
-            for m, w in zip(view.moving_obstacles, view.moving_velocities, strict=True)
-        ]
+        swept = (
+            [
+                swept_polygon(m, float(w[0]) * h, float(w[1]) * h)
+                for m, w in zip(view.moving_obstacles, view.moving_velocities, strict=True)
+            ]
+            if view.moving_obstacles
+            else ()
+        )
         pos = view.positions[view.index : view.index + 1]
         rad = view.radii[view.index : view.index + 1]
         safe = kernel.robot_cell(
