@@ -11,6 +11,7 @@
  * bounding circle (cx, cy, r) at circ[3k .. 3k+2].
  */
 #include <math.h>
+#include <stdint.h>
 
 #define PE_EMPTY 0
 #define PE_OVERFLOW (-1)
@@ -690,6 +691,43 @@ void pe_edge_distances(const double *pts, int a, int p, int k, const double *ax,
                 near[2 * o] = px - bdx;
                 near[2 * o + 1] = py - bdy;
             }
+        }
+    }
+}
+
+/* view.encode_rows: the observation rows (float32, a x width). The first part is
+ * flat[g] - flat[h] over the index rows gh (g's a rows, then h's); then, for each row,
+ * the `take` nearest parts (stable: ties by index) each as (near - own position) * seen
+ * and seen, seen = distance <= sensing, at column `col`. The same double operations as
+ * the numpy version, then one rounding to float32. */
+void pe_encode(const double *flat, const intptr_t *gh, int a, int width, const intptr_t *rows,
+               const double *pos, const double *odist, const double *onear, int n_parts,
+               int take, double sensing, int col, float *out)
+{
+    for (int r = 0; r < a; r++) {
+        const intptr_t *g = gh + (long)r * width, *h = gh + (long)(a + r) * width;
+        float *o = out + (long)r * width;
+        for (int c = 0; c < width; c++)
+            o[c] = (float)(flat[g[c]] - flat[h[c]]);
+        if (take <= 0)
+            continue;
+        const double *d = odist + (long)r * n_parts;
+        const double *q = onear + 2L * r * n_parts;
+        double ox = pos[2 * rows[r]], oy = pos[2 * rows[r] + 1];
+        unsigned long long used[8] = {0}; /* chosen parts (n_parts <= 512) */
+        for (int s = 0; s < take; s++) {
+            int best = -1;
+            for (int m = 0; m < n_parts; m++) {
+                if (used[m >> 6] >> (m & 63) & 1ULL)
+                    continue;
+                if (best < 0 || d[m] < d[best])
+                    best = m;
+            }
+            used[best >> 6] |= 1ULL << (best & 63);
+            double seen = d[best] <= sensing ? 1.0 : 0.0;
+            o[col + 3 * s] = (float)((q[2 * best] - ox) * seen);
+            o[col + 3 * s + 1] = (float)((q[2 * best + 1] - oy) * seen);
+            o[col + 3 * s + 2] = (float)seen;
         }
     }
 }

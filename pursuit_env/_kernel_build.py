@@ -30,6 +30,9 @@ void pe_grid_mask(const double *verts, const int *offs, int n_parts, double radi
 void pe_edge_distances(const double *pts, int a, int p, int k, const double *ax,
                        const double *ay, const double *ex, const double *ey,
                        const double *inv_ll, double *dist, double *near);
+void pe_encode(const double *flat, const intptr_t *gh, int a, int width, const intptr_t *rows,
+               const double *pos, const double *odist, const double *onear, int n_parts,
+               int take, double sensing, int col, float *out);
 int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int source,
                      double *g, double *hkey, int *hnode, long cap);
 """

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from pursuit_env.geometry import EdgeSet
+from pursuit_env.geometry import _KERNEL, EdgeSet
 
 
 def _ro(a: np.ndarray) -> np.ndarray:
@@ -242,9 +242,43 @@ def encode_rows(
     rows_b = rows_i.tobytes()
     gh = _gather_stacked(rows_b, order_i.tobytes(), big_n, n, k)
     flat = np.concatenate((positions, velocities, accelerations, centre, _ZERO), axis=None)
+    n_parts = obstacle_dist.shape[1]
+    if _KERNEL is not None and n_parts <= 512:  # compiled: the same operations and bits
+        ffi, lib = _KERNEL
+        width = gh.shape[1]
+        out = np.empty((a, width), dtype=np.float32)
+        pos = np.ascontiguousarray(positions, dtype=np.float64)
+        dist = np.ascontiguousarray(obstacle_dist, dtype=np.float64)
+        near = np.ascontiguousarray(obstacle_near, dtype=np.float64)
+        take = min(k, n_parts) if k > 0 else 0
+        lib.pe_encode(
+            ffi.from_buffer("double[]", flat), ffi.from_buffer("intptr_t[]", gh), a, width,
+            ffi.from_buffer("intptr_t[]", rows_i), ffi.from_buffer("double[]", pos),
+            ffi.from_buffer("double[]", dist), ffi.from_buffer("double[]", near), n_parts,
+            take, float(sensing_range), 6 + 4 * n, ffi.from_buffer("float[]", out),
+        )  # fmt: skip
+        return out
+    return _encode_numpy(rows_i, rows_b, positions, flat, gh, n, obstacle_dist, obstacle_near,
+                         sensing_range, k)  # fmt: skip
+
+
+def _encode_numpy(
+    rows_i: np.ndarray,
+    rows_b: bytes,
+    positions: np.ndarray,
+    flat: np.ndarray,
+    gh: np.ndarray,
+    n: int,
+    obstacle_dist: np.ndarray,
+    obstacle_near: np.ndarray,
+    sensing_range: float,
+    k: int,
+) -> np.ndarray:
+    """``encode_rows`` in numpy (the reference of the compiled kernel)."""
+    a = len(rows_i)
+    n_parts = obstacle_dist.shape[1]
     both = flat.take(gh)  # one gather: the rows of flat[g], then those of flat[h]
     out = (both[:a] - both[a:]).astype(np.float32)
-    n_parts = obstacle_dist.shape[1]
     if k > 0 and n_parts > 0:
         take = min(k, n_parts)
         starts, own = _obstacle_index(rows_b, take, n_parts)

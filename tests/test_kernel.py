@@ -231,3 +231,25 @@ def test_cell_sees_arrays_changed_in_place_and_copies_are_not_reused():
     view[1, 0] = 4.0
     c = kernel.robot_cell(ws, box, 0, view, radii, 2, False, -1, 0.0, (), 0.0)
     assert max(x for x, _ in c) == pytest.approx(2.0)
+
+
+@built
+@pytest.mark.parametrize("seed", range(10))
+def test_encoded_observations_are_the_numpy_bits(seed):
+    from pursuit_env import view as pv
+
+    rng = np.random.default_rng(500 + seed)
+    n = int(rng.integers(1, 7))
+    big_n = n + 1
+    n_parts, k = int(rng.integers(0, 9)), int(rng.integers(0, 6))
+    rows = np.sort(rng.choice(big_n, int(rng.integers(1, big_n + 1)), replace=False))
+    pos, vel, acc = (rng.normal(0, 5, (big_n, 2)) for _ in range(3))
+    dist = np.round(rng.uniform(0, 8, (len(rows), n_parts)), 1)  # ties on purpose
+    near = rng.normal(0, 5, (len(rows), n_parts, 2))
+    args = (rows, pos, vel, acc, pv.other_order(n), np.array([0.5, -1.0]), dist, near, 5.0, k)
+    got = pv.encode_rows(*args)
+    rows_i = rows.astype(np.intp)
+    gh = pv._gather_stacked(rows_i.tobytes(), pv.other_order(n).tobytes(), big_n, n, k)
+    flat = np.concatenate((pos, vel, acc, np.array([0.5, -1.0]), pv._ZERO), axis=None)
+    ref = pv._encode_numpy(rows_i, rows_i.tobytes(), pos, flat, gh, n, dist, near, 5.0, k)
+    assert got.dtype == ref.dtype and got.tobytes() == ref.tobytes()
