@@ -57,6 +57,16 @@ static int clip_one(const double *in, int k, double nx, double ny, double c, dou
     return m;
 }
 
+/* clip_one from *cur into *nxt, then swap the two buffers: the cut polygon is *cur. */
+static int cut(double **cur, double **nxt, int k, double nx, double ny, double c, int cap)
+{
+    k = clip_one(*cur, k, nx, ny, c, *nxt, cap);
+    double *t = *cur;
+    *cur = *nxt;
+    *nxt = t;
+    return k;
+}
+
 static double reach_of(const double *poly, int k, double px, double py)
 {
     double r = 0.0;
@@ -272,14 +282,9 @@ int pe_cell(const double *box, int k_box, const double *pos, const double *radii
             ny = (qy - py) / d;
         }
         double c = nx * (px + qx) / 2.0 + ny * (py + qy) / 2.0 - b;
-        k = clip_one(cur, k, nx, ny, c, nxt, cap);
-        if (k < 0)
-            return PE_OVERFLOW;
+        k = cut(&cur, &nxt, k, nx, ny, c, cap);
         if (k < 3)
-            return PE_EMPTY;
-        double *t = cur;
-        cur = nxt;
-        nxt = t;
+            return k < 0 ? PE_OVERFLOW : PE_EMPTY;
         reach = reach_of(cur, k, px, py);
     }
     int n_planes = 0;
@@ -294,14 +299,9 @@ int pe_cell(const double *box, int k_box, const double *pos, const double *radii
     }
     *n_sep = n_planes;
     for (int s = 0; s < n_planes; s++) {
-        k = clip_one(cur, k, planes[3 * s], planes[3 * s + 1], planes[3 * s + 2], nxt, cap);
-        if (k < 0)
-            return PE_OVERFLOW;
+        k = cut(&cur, &nxt, k, planes[3 * s], planes[3 * s + 1], planes[3 * s + 2], cap);
         if (k < 3)
-            return PE_EMPTY;
-        double *t = cur;
-        cur = nxt;
-        nxt = t;
+            return k < 0 ? PE_OVERFLOW : PE_EMPTY;
     }
     if (cur != out)
         for (int q = 0; q < 2 * k; q++)

@@ -53,21 +53,26 @@ def capture_distance(positions: np.ndarray, radius: np.ndarray) -> float:
     return float(max(0.0, (d - radius[:-1] - radius[-1]).min()))
 
 
+def _min_pair_d2(pts: list[list[float]]) -> float:
+    """Smallest squared distance [m^2] between two of ``pts`` (inf for fewer than 2)."""
+    best = math.inf
+    n = len(pts)
+    for i in range(n):
+        xi, yi = pts[i]
+        for j in range(i + 1, n):
+            d2 = (xi - pts[j][0]) ** 2 + (yi - pts[j][1]) ** 2
+            if d2 < best:
+                best = d2
+    return best
+
+
 def min_pursuer_distance(pursuers: np.ndarray) -> float:
     """D_p [m]: the smallest centre distance between two pursuers (inf for one)."""
     n = len(pursuers)
     if n < 2:
         return math.inf
     if n <= _SMALL:
-        pts = pursuers.tolist()
-        best = math.inf
-        for i in range(n):
-            xi, yi = pts[i]
-            for j in range(i + 1, n):
-                d2 = (xi - pts[j][0]) ** 2 + (yi - pts[j][1]) ** 2
-                if d2 < best:
-                    best = d2
-        return math.sqrt(best)
+        return math.sqrt(_min_pair_d2(pursuers.tolist()))
     i, j = _pairs(n)
     diff = pursuers[i] - pursuers[j]
     return float(math.sqrt((diff * diff).sum(axis=1).min()))
@@ -102,20 +107,13 @@ def step_metrics(
         d = math.hypot(x - ex, y - ey) - r
         if d < best:
             best = d
-    d_p2 = math.inf
-    n = len(others)
-    for i in range(n):
-        xi, yi = others[i]
-        for j in range(i + 1, n):
-            d2 = (xi - others[j][0]) ** 2 + (yi - others[j][1]) ** 2
-            if d2 < d_p2:
-                d_p2 = d2
+    d_p2 = _min_pair_d2(others)
     return {
         "capture_distance": max(0.0, best - re),
         "encirclement_distance": d_e,
         "encircled": d_e <= 0.0,
         "min_obstacle_distance": d_o,
-        "min_pursuer_distance": math.sqrt(d_p2) if n >= 2 else math.inf,
+        "min_pursuer_distance": math.sqrt(d_p2),
     }
 
 
