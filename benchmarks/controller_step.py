@@ -8,7 +8,8 @@ density, ``density="navigation"``, and without, ``"never"``), the evader's ``act
 ``env.step``. It prints medians over steps [us], the closed loop's steps/s and its
 speed-up over real time (dt = 0.24 s), MPE simple_tag's random-action steps/s at the
 same n (package mpe2) and the ratios the issue asks for: closed loop / simple_tag at
-n = 4, and cost(n) / cost(4).
+n = 4, and cost(n) / cost(4). At n = 4 it also runs the loop on the plain-Python
+reference of the compiled geometry (``agents/kernel.py``) and prints the speed-up.
 """
 
 from __future__ import annotations
@@ -74,11 +75,23 @@ def _closed_loop(n: int, density: str, steps: int, seeds: int = 3) -> dict[str, 
     }
 
 
+def _kernel(on: bool) -> None:
+    """Switch the compiled geometry on or off (off: the plain-Python reference)."""
+    import agents.kernel as ak
+    import pursuit_env.geometry as pg
+    import pursuit_env.view as pv
+
+    loaded = pg._load_kernel() if on else None
+    ak.AVAILABLE = on and ak.lib is not None
+    pg._KERNEL = pv._KERNEL = loaded
+
+
 def main() -> None:
     """Print the table."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--steps", type=int, default=150)
     ap.add_argument("--sizes", default="4,10,50,100")
+    ap.add_argument("--no-reference", action="store_true", help="skip the plain-Python run at n=4")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     dt = 0.24
@@ -106,6 +119,16 @@ def main() -> None:
             f"{1e6 / w4['loop_us'] / tag4:.2f}x (goal >= 2)"
         )
         print(f"closed loop at n=4 runs {1e6 / w4['loop_us'] * dt:.0f}x real time (goal >= 1000)")
+        if not args.no_reference:  # the same loop on the plain-Python path, in this run
+            _kernel(False)
+            ref = _closed_loop(4, "navigation", args.steps)
+            _kernel(True)
+            again = _closed_loop(4, "navigation", args.steps)
+            print(
+                f"plain-Python reference at n=4: loop {ref['loop_us']:.0f}us (pursuers "
+                f"{ref['pursuers_us']:.0f}us, env {ref['env_us']:.0f}us); compiled, measured "
+                f"again after it: {again['loop_us']:.0f}us -> {ref['loop_us'] / again['loop_us']:.2f}x"
+            )
         for n in sizes:
             if n != 4:
                 w, u, _ = rows[n]
