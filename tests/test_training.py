@@ -234,3 +234,39 @@ def test_cli_dispatches_on_algo(tmp_path):
         check=False,
     )
     assert r.returncode == 0 and "--n-envs" in r.stdout and "parameter-sharing" in r.stdout
+
+
+def test_shared_actor_exports_exact_per_pursuer_actors():
+    from agents.learned import make_actor
+
+    torch.manual_seed(0)
+    n, d = 3, 30
+    scale = np.linspace(0.1, 2.0, d)
+    shared = maddpg.SharedActors(n, d, 16, scale)
+    obs = torch.randn(5, n, d)
+    joint = shared(obs)  # (5, n, 2)
+    for i in range(n):
+        net = make_actor(d, 16, scale)
+        net.load_state_dict(shared.export(i))
+        torch.testing.assert_close(net(obs[:, i]), joint[:, i], rtol=1e-6, atol=1e-6)
+    assert not torch.allclose(joint[:, 0], joint[:, 1])  # the index does change the action
+    critic = maddpg.SharedCritic(n, d, 16, scale)
+    act = torch.rand(5, n, 2)
+    q = critic(obs, act)
+    per = critic(obs, act[None].expand(n, -1, -1, -1))
+    assert q.shape == (n, 5)
+    torch.testing.assert_close(q, per)
+
+
+def test_shared_training_smoke_and_resume_guard(tmp_path):
+    out = maddpg.train(_args(tmp_path, share=True), progress=False)
+    ck = torch.load(out / "maddpg.pt", weights_only=False)
+    assert ck["config"]["share"] is True and len(ck["actors"]) == 3
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, max_time=10.0)
+    pols = {
+        a: make_policy("random") if a == "evader_0" else make_policy("maddpg", checkpoint=out)
+        for a in env.possible_agents
+    }
+    assert rollout(env, pols, seed=0).steps > 0
+    with pytest.raises(ValueError, match="share"):
+        maddpg.train(_args(tmp_path, share=False, steps=400), resume=True, progress=False)

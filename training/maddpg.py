@@ -61,6 +61,10 @@ class Args(EnvArgs):
     noise_start: float = 0.3
     noise_end: float = 0.05
     grad_clip: float = 0.5
+    share: bool = False
+    """Parameter sharing: one actor and one centralised critic for all pursuers, each
+    fed the pursuer's one-hot index (BenchMARL's default for homogeneous agents); the
+    exported actors are per pursuer as without sharing (the index folded into the bias)."""
 
 
 class StackedMLP(nn.Module):
@@ -168,6 +172,66 @@ class Actors(nn.Module):
         return sd
 
 
+class SharedCritic(nn.Module):
+    """Q(x, a_1..a_n, i): one centralised critic for every pursuer, told which by a one-hot.
+
+    The same interface as ``Critic``: ``forward`` returns the n pursuers' values.
+    """
+
+    def __init__(self, n: int, obs_dim: int, hidden: int, scale: Any = None) -> None:
+        """Two hidden ReLU layers over the joint observation-action vector and the index."""
+        super().__init__()
+        self.n = n
+        s = torch.ones(obs_dim) if scale is None else torch.as_tensor(np.asarray(scale))
+        self.register_buffer("scale", s.float())
+        self.register_buffer("ids", torch.eye(n))
+        self.net = StackedMLP(1, [n * (obs_dim + 2) + n, hidden, hidden, 1])
+
+    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        """``obs`` (B, n, D), ``act`` (B, n, 2) or per pursuer (n, B, n, 2) -> (n, B)."""
+        b, n = obs.shape[0], self.n
+        x = (obs * self.scale).reshape(b, -1).expand(n, b, -1)
+        a = act.reshape(b, -1).expand(n, b, -1) if act.dim() == 3 else act.reshape(n, b, -1)
+        ids = self.ids[:, None, :].expand(n, b, n)
+        joint = torch.cat([x, a, ids], dim=2).reshape(1, n * b, -1)
+        return self.net(joint).reshape(n, b)
+
+
+class SharedActors(nn.Module):
+    """One actor for every pursuer: (observation, one-hot index) -> action.
+
+    The same interface as ``Actors``; ``export(i)`` folds index i into the first layer's
+    bias, so execution loads a plain per-pursuer actor (``agents.learned.make_actor``).
+    """
+
+    def __init__(self, n: int, obs_dim: int, hidden: int, scale: Any = None) -> None:
+        """(Observation, index) -> hidden -> hidden -> 2, tanh-bounded."""
+        super().__init__()
+        self.n, self.obs_dim = n, obs_dim
+        s = torch.ones(obs_dim) if scale is None else torch.as_tensor(np.asarray(scale))
+        self.register_buffer("scale", s.float())
+        self.register_buffer("ids", torch.eye(n))
+        self.has_scale = scale is not None
+        self.net = StackedMLP(1, [obs_dim + n, hidden, hidden, 2], tanh=True)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """``obs`` (B, n, D) -> actions (B, n, 2)."""
+        b, n = obs.shape[0], self.n
+        x = torch.cat([obs * self.scale, self.ids.expand(b, n, n)], dim=2)
+        return self.net(x.reshape(1, b * n, -1)).reshape(b, n, 2)
+
+    def export(self, i: int) -> dict[str, torch.Tensor]:
+        """Pursuer i's actor as the state dict of ``agents.learned.make_actor``."""
+        off = 1 if self.has_scale else 0
+        sd = self.net.member_state_dict(0, prefix_offset=off)
+        w = sd[f"{off}.weight"]  # (hidden, obs_dim + n): the index columns fold into b
+        sd[f"{off}.bias"] = sd[f"{off}.bias"] + w[:, self.obs_dim + i]
+        sd[f"{off}.weight"] = w[:, : self.obs_dim].contiguous()
+        if self.has_scale:
+            sd["0.scale"] = self.scale.clone()
+        return sd
+
+
 def critic_targets(
     reward: torch.Tensor, terminated: torch.Tensor, next_q: torch.Tensor, gamma: float
 ) -> torch.Tensor:
@@ -222,10 +286,11 @@ class MADDPG:
         """Build the networks (call after seeding torch); ``scale`` scales observations."""
         self.n, self.obs_dim, self.args = n, obs_dim, args
         h, hc = args.hidden, args.critic_hidden
-        self.actors = Actors(n, obs_dim, h, scale)
-        self.critics = Critic(n, obs_dim, hc, scale)
-        self.actors_t = Actors(n, obs_dim, h, scale)
-        self.critics_t = Critic(n, obs_dim, hc, scale)
+        actors, critic = (SharedActors, SharedCritic) if args.share else (Actors, Critic)
+        self.actors = actors(n, obs_dim, h, scale)
+        self.critics = critic(n, obs_dim, hc, scale)
+        self.actors_t = actors(n, obs_dim, h, scale)
+        self.critics_t = critic(n, obs_dim, hc, scale)
         self.actors_t.load_state_dict(self.actors.state_dict())
         self.critics_t.load_state_dict(self.critics.state_dict())
         self.opt_a = torch.optim.Adam(self.actors.parameters(), lr=args.lr_actor)
@@ -350,6 +415,11 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
         ck = load_checkpoint(out)
         if ck["config"]["obs_dim"] != obs_dim or ck["config"]["n_pursuers"] != n:
             raise ValueError(f"checkpoint {ck['path']} does not match this env (obs/agents)")
+        if bool(ck["config"].get("share", False)) != args.share:
+            raise ValueError(
+                f"checkpoint {ck['path']} was trained with share={not args.share}; "
+                f"resume it with the same --share setting"
+            )
         model.load(ck)
         start = int(ck["step"])
     logger = configure(str(out / "logs"), ["csv", "tensorboard"])
@@ -434,6 +504,7 @@ CLI_FIELDS = (
     "gamma",
     "noise_start",
     "noise_end",
+    "share",
 )
 """Args fields exposed as ``pursuit-train`` flags."""
 
@@ -455,6 +526,8 @@ __all__ = [
     "Args",
     "Critic",
     "LearnedPursuer",
+    "SharedActors",
+    "SharedCritic",
     "StackedMLP",
     "critic_targets",
     "main",
