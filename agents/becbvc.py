@@ -51,7 +51,7 @@ import numpy as np
 
 from agents import kernel
 from agents.base import velocity_action
-from agents.cells import clip_robots, obstacle_halfplanes, segment_blocked
+from agents.cells import clip_robots, obstacle_halfplanes, segment_blocked, swept_regions
 from agents.navigation import euclidean_centroid, geodesic_field, weighted_centroid
 from pursuit_env import AgentView
 from pursuit_env.geometry import (
@@ -61,7 +61,6 @@ from pursuit_env.geometry import (
     point_in_convex,
     polygon_centroid,
     signed_distance_to_hull_list,
-    swept_polygon,
 )
 
 DENSITIES = ("navigation", "grid", "uniform")
@@ -281,14 +280,7 @@ class BECBVC:
         n = view.n_pursuers
         if self._ws is not None and self.separator == "closed":  # the compiled path
             h = view.dt if self.sweep_horizon is None else self.sweep_horizon
-            swept = (
-                [
-                    swept_polygon(m, float(v[0]) * h, float(v[1]) * h)
-                    for m, v in zip(view.moving_obstacles, view.moving_velocities, strict=True)
-                ]
-                if view.moving_obstacles
-                else ()
-            )
+            swept = swept_regions(view.moving_obstacles, view.moving_velocities, h)
             poly = kernel.robot_cell(
                 self._ws, box, i, view.positions, view.radii, n + 1, True, n, self.margin,
                 view.obstacles, view.radius + self.margin, swept,

@@ -131,6 +131,19 @@ def clip_robots(
     return poly
 
 
+def swept_regions(
+    moving: Sequence[np.ndarray], velocities: np.ndarray | None, horizon: float
+) -> list[np.ndarray]:
+    """The regions moving obstacles sweep over ``horizon`` [s] at their velocities [m/s]."""
+    if not len(moving):
+        return []
+    vel = np.zeros((len(moving), 2)) if velocities is None else velocities
+    return [
+        swept_polygon(m, float(v[0]) * horizon, float(v[1]) * horizon)
+        for m, v in zip(moving, vel, strict=True)
+    ]
+
+
 def obstacle_halfplanes(
     p: Sequence[float],
     radius: float,
@@ -153,12 +166,7 @@ def obstacle_halfplanes(
     buf = radius + margin
     index = index_for(parts)
     candidates = [index.vertices[k] for k in index.near(px, py, reach + buf)]
-    if len(moving):
-        vel = np.zeros((len(moving), 2)) if moving_velocities is None else moving_velocities
-        candidates += [
-            swept_polygon(m, float(v[0]) * horizon, float(v[1]) * horizon).tolist()
-            for m, v in zip(moving, vel, strict=True)
-        ]
+    candidates += [r.tolist() for r in swept_regions(moving, moving_velocities, horizon)]
     for pts in candidates:
         near = point_polygon_distance((px, py), pts)
         if near[0] - buf > reach:

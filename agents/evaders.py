@@ -15,14 +15,13 @@ import numpy as np
 
 from agents import kernel
 from agents.base import velocity_action
-from agents.cells import clip_robots, obstacle_halfplanes
+from agents.cells import clip_robots, obstacle_halfplanes, swept_regions
 from pursuit_env import AgentView
 from pursuit_env.geometry import (
     box_polygon,
     clip_halfplanes,
     nearest_point_in_convex,
     polygon_centroid,
-    swept_polygon,
 )
 
 _WS: list[kernel.Workspace] = []
@@ -45,15 +44,7 @@ def safe_velocity(view: AgentView, v: np.ndarray, margin: float = 1e-3) -> np.nd
     tx, ty = px + float(v[0]) * view.dt, py + float(v[1]) * view.dt
     if kernel.AVAILABLE:  # the compiled path: the same region (reach: the box's corner)
         ws = _workspace()
-        h = view.dt
-        swept = (
-            [
-                swept_polygon(m, float(w[0]) * h, float(w[1]) * h)
-                for m, w in zip(view.moving_obstacles, view.moving_velocities, strict=True)
-            ]
-            if view.moving_obstacles
-            else ()
-        )
+        swept = swept_regions(view.moving_obstacles, view.moving_velocities, view.dt)
         pos = view.positions[view.index : view.index + 1]
         rad = view.radii[view.index : view.index + 1]
         safe = kernel.robot_cell(
@@ -168,8 +159,16 @@ class CentroidEvader:
             max(lim[3], pe[1] + 1.0),
         )
         n = view.n_pursuers
-        cell = clip_robots(box, n, view.positions, view.radii, range(n), buffer=False)
-        if cell:
+        if kernel.AVAILABLE:  # the compiled path: the same cell
+            ws = _workspace()
+            swept = swept_regions(view.moving_obstacles, view.moving_velocities, view.dt)
+            args = (ws, box, n, view.positions, view.radii, n + 1, False, -1, 0.0)
+            cell = kernel.robot_cell(*args, view.obstacles, view.radius + 1e-3, swept)
+            if not cell:  # obstacles may have cut it away: then the robots' cell alone
+                cell = kernel.robot_cell(*args, (), 0.0)
+        else:
+            cell = clip_robots(box, n, view.positions, view.radii, range(n), buffer=False)
+        if cell and not kernel.AVAILABLE:
             reach = max(math.hypot(x - pe[0], y - pe[1]) for x, y in cell)
             planes = obstacle_halfplanes(
                 pe, view.radius, view.obstacles, reach, view.moving_obstacles,
