@@ -15,8 +15,9 @@ import math
 
 import numpy as np
 
+from agents import kernel
 from agents.base import velocity_action
-from agents.cells import clip_robots, obstacle_halfplanes
+from agents.cells import clip_robots, obstacle_halfplanes, swept_regions
 from agents.navigation import gaussian_centroid
 from pursuit_env import AgentView
 from pursuit_env.geometry import (
@@ -191,6 +192,7 @@ class ObstacleAwareVoronoi:
             if not (isinstance(val, (int, float)) and val > 0 and math.isfinite(val)):
                 raise ValueError(f"{name} must be positive and finite, got {val!r}")
         self.sigma, self.gain, self.margin = float(sigma), float(gain), float(margin)
+        self._ws: kernel.Workspace | None = None
 
     def reset(self, seed: int | None = None) -> None:
         """Nothing to forget."""
@@ -199,6 +201,15 @@ class ObstacleAwareVoronoi:
         """The obstacle-aware buffered Voronoi cell [m]."""
         n = view.n_pursuers
         i = view.index
+        if kernel.AVAILABLE:  # the compiled path: the same cell (robots: the pursuers)
+            if self._ws is None:
+                self._ws = kernel.Workspace()
+            swept = swept_regions(view.moving_obstacles, view.moving_velocities, view.dt)
+            x0, y0, x1, y1 = _bounding_box(view)
+            return kernel.robot_cell(
+                self._ws, box_polygon(x0, y0, x1, y1), i, view.positions, view.radii, n, True,
+                -1, self.margin, view.obstacles, view.radius + self.margin, swept,
+            )  # fmt: skip
         pos = view.positions.tolist()
         poly = clip_robots(
             box_polygon(*_bounding_box(view)), i, pos, view.radii, [j for j in range(n) if j != i],

@@ -253,3 +253,23 @@ def test_encoded_observations_are_the_numpy_bits(seed):
     flat = np.concatenate((pos, vel, acc, np.array([0.5, -1.0]), pv._ZERO), axis=None)
     ref = pv._encode_numpy(rows_i, rows_i.tobytes(), pos, flat, gh, n, dist, near, 5.0, k)
     assert got.dtype == ref.dtype and got.tobytes() == ref.tobytes()
+
+
+@built
+@pytest.mark.parametrize("scenario", ["dense", "dynamic"])
+def test_oavc_cells_match_the_python_path(scenario, monkeypatch):
+    env = pursuit_env.parallel_env(scenario=scenario, n_pursuers=4, evader_policy="mcp")
+    pol = make_policy("oavc")
+    env.reset(seed=5)
+    rng = np.random.default_rng(5)
+    for _ in range(25):
+        for a in env.agents:
+            v = env.view(a)
+            monkeypatch.setattr(kernel, "AVAILABLE", True)
+            fast = pol.cell(v)
+            monkeypatch.setattr(kernel, "AVAILABLE", False)
+            slow = pol.cell(v)
+            _same_poly(fast, slow)
+        env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+        if not env.agents:
+            break
