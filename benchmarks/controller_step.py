@@ -10,6 +10,7 @@ speed-up over real time (dt = 0.24 s), MPE simple_tag's random-action steps/s at
 same n (package mpe2) and the ratios the issue asks for: closed loop / simple_tag at
 n = 4, and cost(n) / cost(4). At n = 4 it also runs the loop on the plain-Python
 reference of the compiled geometry (``agents/kernel.py``) and prints the speed-up.
+A warm-up loop runs first (the first episodes of a process build caches).
 """
 
 from __future__ import annotations
@@ -100,6 +101,8 @@ def main() -> None:
         f"{'n':>4} {'pursuers(density)':>18} {'pursuers(uniform)':>18} {'evader':>7} "
         f"{'env':>7} {'loop':>8} {'loop/s':>8} {'x real':>7} {'simple_tag/s':>12}"
     )
+    _closed_loop(4, "navigation", 100, seeds=2)  # warm-up: caches, allocator, CPU clock
+    _simple_tag(4, 500)
     for n in sizes:
         with_d = _closed_loop(n, "navigation", args.steps)
         without = _closed_loop(n, "uniform", args.steps)
