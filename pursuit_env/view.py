@@ -92,12 +92,12 @@ class AgentView:
     n_obstacle_obs: int
     """Number K of obstacle entries in the observation vector."""
 
-    @property
+    @functools.cached_property  # a view is frozen: computed once
     def n_pursuers(self) -> int:
         """Number of pursuers n."""
         return len(self.agent_names) - 1
 
-    @property
+    @functools.cached_property  # a view is frozen: computed once
     def evader_index(self) -> int:
         """Index of the evader in the per-agent arrays."""
         return len(self.agent_names) - 1
@@ -117,12 +117,12 @@ class AgentView:
         """This robot's acceleration [m/s^2]."""
         return self.accelerations[self.index]
 
-    @property
+    @functools.cached_property  # a view is frozen: computed once
     def radius(self) -> float:
         """This robot's body radius [m]."""
         return float(self.radii[self.index])
 
-    @property
+    @functools.cached_property  # a view is frozen: computed once
     def speed_limit(self) -> float:
         """This robot's speed limit [m/s]."""
         return float(self.speed_limits[self.index])
