@@ -6,7 +6,9 @@ For n in {4, 10, 50} pursuers (+ 1 evader) it times ``env.step`` with uniformly 
 actions in our ``open``, ``two_obstacles`` and ``dense`` scenarios and in PettingZoo's
 MPE ``simple_tag`` (package ``mpe2``: n adversaries, 1 good agent, 2 landmarks,
 continuous actions), episodes restarted when they end (reset time excluded). Each
-figure is the median over ``--repeats`` timed blocks; ratios are ours / simple_tag.
+figure is the median over ``--repeats`` timed blocks, the envs of one n taking turns block by
+block (a slow spell of the machine hits all alike); ratios are the median over blocks of
+ours / simple_tag in the same round.
 """
 
 from __future__ import annotations
@@ -22,34 +24,39 @@ import numpy as np
 import pursuit_env
 
 
-def _rate(make: Callable[[], Any], seconds: float, repeats: int) -> float:
-    """Median steps/s of ``make()``'s env over ``repeats`` blocks of ~``seconds``."""
-    env = make()
-    env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    agents = list(env.possible_agents)
-    pool = [{a: rng.uniform(-1, 1, 2).astype(np.float32) for a in agents} for _ in range(64)]
-    if hasattr(env, "action_space") and env.action_space(agents[0]).shape != (2,):
-        shape = env.action_space(agents[0]).shape
-        pool = [{a: rng.uniform(0, 1, shape).astype(np.float32) for a in agents} for _ in range(64)]
-    rates = []
-    k = 0
-    for _ in range(repeats + 1):  # the first block warms up
-        steps, busy = 0, 0.0
+class _Runner:
+    """One env stepped with random actions, timed in blocks (episodes restarted)."""
+
+    def __init__(self, make: Callable[[], Any]) -> None:
+        self.env = make()
+        self.env.reset(seed=0)
+        rng = np.random.default_rng(0)
+        agents = list(self.env.possible_agents)
+        shape = (2,)
+        if hasattr(self.env, "action_space"):
+            shape = self.env.action_space(agents[0]).shape
+        lo = -1 if shape == (2,) else 0
+        self.pool = [
+            {a: rng.uniform(lo, 1, shape).astype(np.float32) for a in agents} for _ in range(64)
+        ]
+        self.k = 0
+
+    def block(self, seconds: float) -> float:
+        """Steps/s over one block of ~``seconds`` of stepping (reset time excluded)."""
+        env, steps, busy = self.env, 0, 0.0
         while busy < seconds:
             t0 = time.perf_counter()
             for _ in range(50):
                 if not env.agents:
                     busy += time.perf_counter() - t0
-                    env.reset(seed=k)
+                    env.reset(seed=self.k)
                     t0 = time.perf_counter()
-                acts = pool[k % 64]
+                acts = self.pool[self.k % 64]
                 env.step({a: acts[a] for a in env.agents})
-                k += 1
+                self.k += 1
                 steps += 1
             busy += time.perf_counter() - t0
-        rates.append(steps / busy)
-    return statistics.median(rates[1:])
+        return steps / busy
 
 
 def main() -> None:
@@ -66,31 +73,38 @@ def main() -> None:
         f"{'n':>4} {'simple_tag':>11} "
         + " ".join(f"{s:>15}" for s in ("open", "two_obstacles", "dense"))
     )
+    scenarios = ("open", "two_obstacles", "dense")
     for n in sizes:
-        tag = _rate(
-            lambda n=n: simple_tag_v3.parallel_env(
-                num_good=1,
-                num_adversaries=n,
-                num_obstacles=2,
-                max_cycles=10**9,
-                continuous_actions=True,
-            ),
-            args.seconds,
-            args.repeats,
-        )
-        ours = {
-            sc: _rate(
-                lambda sc=sc, n=n: pursuit_env.parallel_env(
-                    scenario=sc, n_pursuers=n, max_time=1e9
-                ),
-                args.seconds,
-                args.repeats,
+        runners = [
+            _Runner(
+                lambda n=n: simple_tag_v3.parallel_env(
+                    num_good=1,
+                    num_adversaries=n,
+                    num_obstacles=2,
+                    max_cycles=10**9,
+                    continuous_actions=True,
+                )
             )
-            for sc in ("open", "two_obstacles", "dense")
-        }
-        cells = " ".join(f"{v:8.0f} ({v / tag:4.1f}x)" for v in ours.values())
-        print(f"{n:>4} {tag:11.0f} {cells}", flush=True)
-    print("steps/s, median of blocks; (ratio to simple_tag at the same n)")
+        ] + [
+            _Runner(
+                lambda sc=sc, n=n: pursuit_env.parallel_env(scenario=sc, n_pursuers=n, max_time=1e9)
+            )
+            for sc in scenarios
+        ]
+        for r in runners:  # warm-up
+            r.block(args.seconds / 2)
+        rates: list[list[float]] = [[] for _ in runners]
+        for _ in range(args.repeats):  # round robin: a slow spell hits every env alike
+            for i, r in enumerate(runners):
+                rates[i].append(r.block(args.seconds))
+        med = [statistics.median(x) for x in rates]
+        ratios = [
+            statistics.median(a / t for a, t in zip(rates[i], rates[0], strict=True))
+            for i in range(1, len(runners))
+        ]
+        cells = " ".join(f"{v:8.0f} ({q:4.1f}x)" for v, q in zip(med[1:], ratios, strict=True))
+        print(f"{n:>4} {med[0]:11.0f} {cells}", flush=True)
+    print("steps/s, median of blocks; (median ratio to simple_tag in the same round)")
 
 
 if __name__ == "__main__":
