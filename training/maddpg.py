@@ -505,6 +505,8 @@ CLI_FIELDS = (
     "noise_start",
     "noise_end",
     "share",
+    "hidden",
+    "critic_hidden",
 )
 """Args fields exposed as ``pursuit-train`` flags."""
 
