@@ -565,6 +565,47 @@ void pe_grid_mask(const double *verts, const int *offs, int n_parts, double radi
     }
 }
 
+/* A binary min-heap of (key, node) pairs in two arrays of `*size` entries. */
+static void heap_push(double *key, int *node, long *size, double k, int v)
+{
+    long pos = (*size)++;
+    while (pos > 0) {
+        long par = (pos - 1) / 2;
+        if (!(k < key[par]))
+            break;
+        key[pos] = key[par];
+        node[pos] = node[par];
+        pos = par;
+    }
+    key[pos] = k;
+    node[pos] = v;
+}
+
+/* Drop the minimum (read key[0], node[0] first). */
+static void heap_pop(double *key, int *node, long *size)
+{
+    long n = --(*size);
+    if (n <= 0)
+        return;
+    double kd = key[n];
+    int kn = node[n];
+    long pos = 0;
+    for (;;) {
+        long c = 2 * pos + 1;
+        if (c >= n)
+            break;
+        if (c + 1 < n && key[c + 1] < key[c])
+            c++;
+        if (!(key[c] < kd))
+            break;
+        key[pos] = key[c];
+        node[pos] = node[c];
+        pos = c;
+    }
+    key[pos] = kd;
+    node[pos] = kn;
+}
+
 /* Dijkstra from node `source` over the 8-connected grid of free nodes (edges h and
  * h sqrt 2; a diagonal only where both orthogonal neighbours are free: no corner
  * cutting), as navigation._grid_graph + scipy's dijkstra. g: ny x nx distances [m]
@@ -589,27 +630,7 @@ int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int
     while (size > 0) {
         double d = hkey[0];
         int u = hnode[0];
-        /* pop */
-        size--;
-        if (size > 0) {
-            double kd = hkey[size];
-            int kn = hnode[size];
-            long pos = 0;
-            for (;;) {
-                long c = 2 * pos + 1;
-                if (c >= size)
-                    break;
-                if (c + 1 < size && hkey[c + 1] < hkey[c])
-                    c++;
-                if (!(hkey[c] < kd))
-                    break;
-                hkey[pos] = hkey[c];
-                hnode[pos] = hnode[c];
-                pos = c;
-            }
-            hkey[pos] = kd;
-            hnode[pos] = kn;
-        }
+        heap_pop(hkey, hnode, &size);
         if (d > g[u])
             continue; /* stale entry */
         int ui = u % nx, uj = u / nx;
@@ -631,17 +652,7 @@ int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int
                 g[v] = nd;
                 if (size >= cap)
                     return -1;
-                long pos = size++;
-                while (pos > 0) {
-                    long par = (pos - 1) / 2;
-                    if (!(nd < hkey[par]))
-                        break;
-                    hkey[pos] = hkey[par];
-                    hnode[pos] = hnode[par];
-                    pos = par;
-                }
-                hkey[pos] = nd;
-                hnode[pos] = v;
+                heap_push(hkey, hnode, &size, nd, v);
             }
         }
     }
