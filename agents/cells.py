@@ -58,6 +58,8 @@ class PartIndex:
             (float(c[0]), float(c[1]), float(r))
             for c, r in zip(self.centres, self.radii, strict=True)
         ]
+        self.packed: object | None = None
+        """The same parts packed for the compiled kernel (``agents.kernel.packed``)."""
 
     def near(self, x: float, y: float, reach: float) -> list[int]:
         """Indices of parts whose bounding circle is within ``reach`` [m] of (x, y)."""

@@ -38,11 +38,11 @@ _CAP = 512
 class PackedParts:
     """Convex parts packed for the kernel: one vertex array, offsets, bounding circles.
 
-    Built once per obstacle set (``packed`` caches it on the tuple's identity, as
-    ``cells.index_for`` does).
+    ``circles`` ``(P, 3)`` (centre x, y, radius [m]) culls parts; None: no culling
+    (moving obstacles' swept regions). Built once per obstacle set: see ``packed``.
     """
 
-    def __init__(self, parts: Sequence[np.ndarray], circles: bool = True) -> None:
+    def __init__(self, parts: Sequence[np.ndarray], circles: np.ndarray | None = None) -> None:
         """Pack ``parts`` (CCW convex ``(k, 2)`` arrays, m)."""
         self.parts = tuple(parts)
         self.n = len(self.parts)
@@ -51,34 +51,26 @@ class PackedParts:
         counts = [len(a) for a in arrs]
         self.offs = np.zeros(self.n + 1, dtype=np.intc)
         self.offs[1:] = np.cumsum(counts, dtype=np.intc) if counts else []
-        circ = np.zeros((max(self.n, 1), 3))
-        for k, a in enumerate(arrs):
-            c = a.mean(axis=0)
-            circ[k] = (c[0], c[1], float(np.sqrt(((a - c) ** 2).sum(axis=1)).max()))
-        self.circ = np.ascontiguousarray(circ)
         self.c_verts = ffi.from_buffer("double[]", self.verts)
         self.c_offs = ffi.from_buffer("int[]", self.offs)
-        self.c_circ = ffi.from_buffer("double[]", self.circ) if circles else ffi.NULL
-
-
-_PACKED: dict[int, PackedParts] = {}
+        self.c_circ = ffi.NULL
+        if circles is not None:
+            self.circ = np.ascontiguousarray(circles, dtype=np.float64).reshape(-1, 3)
+            self.c_circ = ffi.from_buffer("double[]", self.circ if self.n else np.zeros(3))
 
 
 def packed(parts: Sequence[np.ndarray]) -> PackedParts:
-    """The PackedParts of ``parts``, cached while the same sequence object is passed."""
-    hit = _PACKED.get(id(parts))
-    if hit is not None and (
-        hit.parts is parts
-        or (
-            len(hit.parts) == len(parts)
-            and all(a is b for a, b in zip(hit.parts, parts, strict=True))
-        )
-    ):
-        return hit
-    pk = PackedParts(parts)
-    if len(_PACKED) > 64:
-        _PACKED.clear()
-    _PACKED[id(parts)] = pk
+    """The PackedParts of a static obstacle set, kept on its ``cells.PartIndex``.
+
+    One cache per obstacle set (the PartIndex's, keyed on the sequence's identity) and
+    the same bounding circles as the Python path's culling.
+    """
+    from agents.cells import index_for  # cells imports this module
+
+    idx = index_for(parts)
+    pk = idx.packed
+    if pk is None:
+        pk = idx.packed = PackedParts(idx.parts, np.column_stack([idx.centres, idx.radii]))
     return pk
 
 
@@ -163,11 +155,11 @@ def robot_cell(
         cb[2 * q] = x
         cb[2 * q + 1] = y
     if extra:
-        xp = PackedParts(extra, circles=False)
+        xp = PackedParts(extra)
     else:
         global _EMPTY
         if _EMPTY is None:
-            _EMPTY = PackedParts((), circles=False)
+            _EMPTY = PackedParts(())
         xp = _EMPTY
     k = lib.pe_cell(
         cb, k_box, ws.c_pos, ws.c_rad, m, i, int(buffered), unbuffered, margin,
