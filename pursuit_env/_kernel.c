@@ -1,10 +1,14 @@
-/* Compiled geometry of one robot's safe convex cell (agents/kernel.py wraps it).
+/* Compiled geometry of the env and the controllers (pursuit_env/geometry.py, pursuit_env/view.py
+ * and agents/kernel.py call it through cffi; pursuit_env/_kernel_build.py builds it).
  *
- * A line-for-line port of the plain-Python reference in agents/cells.py,
- * pursuit_env/geometry.py and agents/navigation.py (clip_robots, obstacle_halfplanes,
- * separating_halfplane, point_polygon_distance, segment_blocked, euclidean_centroid):
- * same formulas, same order of operations, so the two agree to round-off (tests
- * compare them on random inputs). Units: metres throughout.
+ * A line-for-line port of the plain-Python / numpy reference: a robot's safe convex cell
+ * (agents/cells.py clip_robots, obstacle_halfplanes; pursuit_env/geometry.py
+ * separating_halfplane, point_polygon_distance), the blocked-line test, both centroids
+ * and the grid's blocked mask and Dijkstra (agents/navigation.py), and the env's batched
+ * point-polygon distances (EdgeSet.distances) and observation rows (view.encode_rows).
+ * Same formulas, same order of operations, no fused multiply-add: the cell geometry agrees
+ * with the reference to round-off, the env functions to the bit (tests/test_kernel.py).
+ * Units: metres throughout.
  *
  * Polygons are CCW vertex arrays (x0, y0, x1, y1, ...). Convex parts are packed as
  * one vertex array `verts`, with part k's vertices at offs[k] .. offs[k+1]-1 and its
