@@ -626,9 +626,7 @@ int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int
     double diag = h * sqrt(2.0);
     long size = 0;
     g[source] = 0.0;
-    hkey[0] = 0.0;
-    hnode[0] = source;
-    size = 1;
+    heap_push(hkey, hnode, &size, 0.0, source);
     static const int DI[8] = {1, -1, 0, 0, 1, -1, 1, -1};
     static const int DJ[8] = {0, 0, 1, -1, 1, 1, -1, -1};
     while (size > 0) {
