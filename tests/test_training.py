@@ -270,3 +270,64 @@ def test_shared_training_smoke_and_resume_guard(tmp_path):
     assert rollout(env, pols, seed=0).steps > 0
     with pytest.raises(ValueError, match="share"):
         maddpg.train(_args(tmp_path, share=False, steps=400), resume=True, progress=False)
+
+
+def _gaps(env, pos):
+    """Body gaps [m] of every pursuer to the obstacles and to every other body."""
+    from pursuit_env.geometry import EdgeSet
+
+    p = env.unwrapped.params
+    parts = [np.asarray(q) for o in p.scenario.obstacles for q in o.parts]
+    parts += [m.vertices + np.array(m.offset(0.0)) for m in p.scenario.moving_obstacles]
+    d_obs = EdgeSet(parts).distances(pos)[0].min(axis=1) - p.radius
+    d_pair = np.hypot(*(pos[:, None] - pos[None]).transpose(2, 0, 1))
+    d_pair -= p.radius[:, None] + p.radius[None]
+    np.fill_diagonal(d_pair, np.inf)
+    return d_obs, d_pair
+
+
+@pytest.mark.parametrize("scenario", ["two_obstacles", "dense", "corridor", "dynamic"])
+def test_hard_starts_are_valid_and_hard(scenario):
+    from training.common import EnvArgs, hard_start, make_env
+
+    env = make_env(EnvArgs(scenario=scenario))
+    p = env.unwrapped.params
+    clear, n = p.config.spawn_clearance, p.n_pursuers
+    rng = np.random.default_rng(5)
+    kinds = {"obstacle": 0, "teammate": 0}
+    for seed in range(60):
+        env.reset(seed=seed)
+        before = np.array(env.unwrapped.view("pursuer_0").positions)
+        pos = hard_start(env, rng, gap=0.8)
+        assert pos is not None
+        moved = np.flatnonzero(np.any(pos != before, axis=1))
+        assert len(moved) == 1 and moved[0] < n  # one pursuer, never the evader
+        i = int(moved[0])
+        d_obs, d_pair = _gaps(env, pos)
+        assert d_obs.min() >= clear - 1e-9  # the spawn rules still hold
+        assert d_pair.min() >= clear - 1e-9
+        assert np.hypot(*(pos[i] - pos[n])) >= p.radius[i] + p.radius[n] + clear + 1.0 - 1e-9
+        near_obs = d_obs[i] <= 0.8 + 1e-9
+        near_mate = d_pair[i, :n].min() <= 0.8 + 1e-9
+        assert near_obs or near_mate  # it is hard: a wall or a teammate within the gap
+        kinds["obstacle" if near_obs else "teammate"] += 1
+        obs, _ = env.reset(options={"positions": pos})  # and the env starts from it
+        assert np.array_equal(env.unwrapped.view("pursuer_0").positions, pos)
+    assert min(kinds.values()) >= 10  # both kinds occur
+
+
+def test_hard_starts_validate_the_gap_and_leave_plain_runs_alone(tmp_path):
+    from training.common import EnvArgs, hard_start, make_env, training_reset
+
+    env = make_env(EnvArgs())
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="hard_gap"):
+        hard_start(env, np.random.default_rng(0), gap=0.1)
+    a, _ = training_reset(env, 4, EnvArgs(), np.random.default_rng(0))
+    b, _ = env.reset(seed=4)
+    assert all(np.array_equal(a[k], b[k]) for k in a)  # hard_starts = 0: a plain reset
+    hard = EnvArgs(hard_starts=1.0)
+    c, _ = training_reset(env, 4, hard, np.random.default_rng(0))
+    assert any(not np.array_equal(c[k], b[k]) for k in c)
+    run = maddpg.train(_args(tmp_path, hard_starts=0.5, max_time=3.0), progress=False)
+    assert json.loads((run / "config.json").read_text())["hard_starts"] == 0.5

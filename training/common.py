@@ -14,6 +14,7 @@ import numpy as np
 
 import pursuit_env
 from agents.learned import observation_scale
+from pursuit_env.geometry import EdgeSet
 
 
 @dataclass
@@ -50,6 +51,11 @@ class EnvArgs:
     success needs zero contacts, and sliding along a wall is otherwise cheap."""
     obstacle_length: float = 1.0
     """Length [m] the offsets to the nearest obstacle points are divided by."""
+    hard_starts: float = 0.0
+    """Share of training episodes that start hard (``hard_start``): one pursuer placed
+    just clear of an obstacle or of a teammate. Evaluation starts are never changed."""
+    hard_gap: float = 1.0
+    """Largest gap [m] between bodies in a hard start."""
     eval_every: int = 25_000
     """Joint env steps between evaluations (0: none)."""
     eval_episodes: int = 10
@@ -78,6 +84,9 @@ ENV_FIELDS = (
 )
 """EnvArgs fields exposed as flags by both trainers."""
 
+MADDPG_ENV_FIELDS = ("hard_starts", "hard_gap")
+"""EnvArgs fields only the MADDPG trainer uses (its own reset loop)."""
+
 
 def make_env(args: EnvArgs) -> Any:
     """The training ParallelEnv: pursuers are agents, the evader is scripted."""
@@ -94,6 +103,76 @@ def make_env(args: EnvArgs) -> Any:
         end_on_contact=args.end_on_contact,
         **args.extra,
     )
+
+
+def hard_start(
+    env: Any, rng: np.random.Generator, gap: float = 1.0, tries: int = 100
+) -> np.ndarray | None:
+    """A hard starting configuration ``(n + 1, 2)`` [m] for ``env.reset(options=...)``.
+
+    From the env's current (freshly reset) positions, one random pursuer is moved so
+    that its body is a gap of U(spawn_clearance, ``gap``) m from a random obstacle part
+    (half the time) or from a random teammate. These are the starts a learned pursuer
+    fails most often from, and rare in uniform spawns: it has to leave a wall or a
+    teammate before it chases. Every other body keeps its place; the result obeys the
+    env's spawn rules (clearances, the capture radius round the evader). None if no
+    such place was found in ``tries`` draws.
+    """
+    u = env.unwrapped
+    p = u.params
+    n = p.n_pursuers
+    r, clear = p.radius, p.config.spawn_clearance
+    if gap < clear:
+        raise ValueError(f"hard_gap must be >= spawn_clearance ({clear} m), got {gap!r} m")
+    pos = np.array(u.view(u.possible_agents[0]).positions, float)  # pursuers, evader last
+    parts = [np.asarray(q) for o in p.scenario.obstacles for q in o.parts]
+    parts += [mo.vertices + np.array(mo.offset(0.0)) for mo in p.scenario.moving_obstacles]
+    edges = EdgeSet(parts) if parts else None
+    box = p.pursuer_spawn
+    for _ in range(tries):
+        i = int(rng.integers(n))
+        g = rng.uniform(clear, gap)
+        if edges is not None and rng.random() < 0.5:  # beside an obstacle part
+            verts = parts[int(rng.integers(len(parts)))]
+            k = int(rng.integers(len(verts)))
+            a, b = verts[k], verts[(k + 1) % len(verts)]
+            t = rng.random()
+            edge = b - a
+            normal = np.array([edge[1], -edge[0]]) / np.hypot(*edge)  # outward (CCW)
+            q = a + t * edge + normal * (r[i] + g)
+        else:  # beside a teammate
+            j = int(rng.choice([m for m in range(n) if m != i])) if n > 1 else i
+            if j == i:
+                return None
+            ang = rng.uniform(0.0, 2.0 * np.pi)
+            q = pos[j] + (r[i] + r[j] + g) * np.array([np.cos(ang), np.sin(ang)])
+        if not (box[0] + r[i] <= q[0] <= box[2] - r[i] and box[1] + r[i] <= q[1] <= box[3] - r[i]):
+            continue
+        if edges is not None and edges.distances(q[None])[0].min() < r[i] + clear - 1e-9:
+            continue
+        others = [m for m in range(n + 1) if m != i]
+        need = [r[i] + r[m] + clear + (p.capture_radius if m == n else 0.0) for m in others]
+        if all(np.hypot(*(q - pos[m])) >= need_m for m, need_m in zip(others, need, strict=True)):
+            out = pos.copy()
+            out[i] = q
+            return out
+    return None
+
+
+def training_reset(
+    env: Any, seed: int, args: EnvArgs, rng: np.random.Generator
+) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+    """``env.reset(seed=seed)``, replaced by a ``hard_start`` in ``args.hard_starts`` of calls.
+
+    ``rng`` draws the choice and the hard start (the env's own stream is untouched by
+    the draw, so a run with ``hard_starts=0`` is the run without this option).
+    """
+    out = env.reset(seed=seed)
+    if args.hard_starts > 0 and rng.random() < args.hard_starts:
+        pos = hard_start(env, rng, args.hard_gap)
+        if pos is not None:
+            out = env.reset(options={"positions": pos})
+    return out
 
 
 def scale_of(env: Any, args: EnvArgs) -> np.ndarray:

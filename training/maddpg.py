@@ -32,7 +32,14 @@ from stable_baselines3.common.utils import polyak_update
 from torch import nn
 
 from agents.learned import FORMAT, LearnedPursuer, load_checkpoint
-from training.common import ENV_FIELDS, EnvArgs, make_env, scale_of
+from training.common import (
+    ENV_FIELDS,
+    MADDPG_ENV_FIELDS,
+    EnvArgs,
+    make_env,
+    scale_of,
+    training_reset,
+)
 from training.common import evaluate as evaluate_policy
 
 
@@ -404,7 +411,8 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
     torch.set_num_threads(1)
     rng = np.random.default_rng(args.seed)
     env = make_env(args)
-    obs, _ = env.reset(seed=args.seed)
+    start_rng = np.random.default_rng([args.seed, 1])  # hard starts (training only)
+    obs, _ = training_reset(env, args.seed, args, start_rng)
     names = list(env.possible_agents)
     n = len(names)
     obs_dim = env.observation_space(names[0]).shape[0]
@@ -449,7 +457,7 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
         obs = obs2
         if done:
             episode += 1
-            obs, _ = env.reset(seed=args.seed + 1000 + episode)
+            obs, _ = training_reset(env, args.seed + 1000 + episode, args, start_rng)
         if len(buf) >= max(args.batch, args.learning_starts) and step % args.train_every == 0:
             stats = model.update(buf.sample(rng, args.batch))
             if model.updates % 200 == 0:
@@ -496,6 +504,7 @@ def _plot_curve(csv_path: Path, png: Path) -> None:
 
 CLI_FIELDS = (
     *ENV_FIELDS,
+    *MADDPG_ENV_FIELDS,
     "learning_starts",
     "batch",
     "train_every",
