@@ -48,27 +48,92 @@ def observation_scale(
     return s
 
 
-def make_actor(obs_dim: int, hidden: int = 64, scale: Any = None) -> Any:
+def make_actor(
+    obs_dim: int,
+    hidden: int = 64,
+    scale: Any = None,
+    features: tuple[int, int] | None = None,
+) -> Any:
     """The actor: obs -> hidden -> hidden -> 2, tanh-bounded (torch.nn.Module).
 
     With ``scale`` (a length-``obs_dim`` vector, see ``observation_scale``) the input
-    is first multiplied by it (a fixed buffer, saved in the state dict).
+    is first multiplied by it (a fixed buffer, saved in the state dict). With
+    ``features = (n_pursuers, n_obstacle_obs)`` the (scaled) input is then extended by
+    ``range_features`` (no parameters).
     """
-    import torch
     from torch import nn
 
     layers: list[Any] = []
     if scale is not None:
-        layers.append(_scale_module(torch.as_tensor(np.asarray(scale, np.float32))))
+        layers.append(_scale_module(_tensor(scale)))
+    width = obs_dim
+    if features is not None:
+        layers.append(range_features(*features))
+        width += n_range_features(*features)
     return nn.Sequential(
         *layers,
-        nn.Linear(obs_dim, hidden),
+        nn.Linear(width, hidden),
         nn.ReLU(),
         nn.Linear(hidden, hidden),
         nn.ReLU(),
         nn.Linear(hidden, 2),
         nn.Tanh(),
     )
+
+
+def _tensor(x: Any) -> Any:
+    import torch
+
+    return torch.as_tensor(np.asarray(x, np.float32))
+
+
+def n_range_features(n_pursuers: int, n_obstacle_obs: int) -> int:
+    """How many entries ``range_features`` appends: two per other robot and per obstacle slot."""
+    return 2 * (n_pursuers + n_obstacle_obs)
+
+
+def range_features(n_pursuers: int, n_obstacle_obs: int) -> Any:
+    """A module appending each offset's length and approach speed to an observation.
+
+    For every other robot (in the observation's order) and every obstacle slot of the
+    ``pursuit_env.view`` layout, the length of the offset (the range, in the units the
+    input is scaled to: m / length) and the speed at which that range is closing
+    (positive when approaching; the own velocity for obstacles, the relative velocity
+    for robots; in the velocity's units). An empty obstacle slot gives 0 and 0. A
+    range is a norm, which a small ReLU network can only approximate piecewise; near
+    a wall or a teammate the piecewise approximation is where contacts come from, so
+    the ranges are handed to it. Fixed arithmetic, no parameters, nothing in the
+    state dict.
+    """
+    import torch
+    from torch import nn
+
+    n, k = n_pursuers, n_obstacle_obs
+    off, vel, sign = [], [], []
+    for j in range(n):  # other robots: offset at 6 + 4j, relative velocity at 8 + 4j
+        off.append([6 + 4 * j, 7 + 4 * j])
+        vel.append([8 + 4 * j, 9 + 4 * j])
+        sign.append(-1.0)  # o' = v_rel: the range closes at -o . v_rel / |o|
+    for j in range(k):  # obstacle slots: offset at 6 + 4n + 3j; the own velocity at 0
+        off.append([6 + 4 * n + 3 * j, 7 + 4 * n + 3 * j])
+        vel.append([0, 1])
+        sign.append(1.0)  # a static point: o' = -v, the range closes at o . v / |o|
+
+    class RangeFeatures(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.register_buffer("off", torch.tensor(off), persistent=False)
+            self.register_buffer("vel", torch.tensor(vel), persistent=False)
+            self.register_buffer("sign", torch.tensor(sign), persistent=False)
+
+        def forward(self, x: Any) -> Any:
+            o = x[..., self.off]  # (..., F, 2)
+            w = x[..., self.vel] * self.sign[:, None]
+            r = torch.sqrt((o * o).sum(-1) + 1e-12)
+            closing = (o * w).sum(-1) / (r + 1e-6)
+            return torch.cat([x, r, closing], dim=-1)
+
+    return RangeFeatures()
 
 
 def _scale_module(scale: Any) -> Any:
@@ -150,9 +215,11 @@ class LearnedPursuer:
         self.path = ck["path"]
         self.config = ck["config"]
         obs_dim, hidden = int(self.config["obs_dim"]), int(self.config["hidden"])
+        features = self.config.get("features")
+        feats = tuple(int(x) for x in features) if features else None
         self.actors = []
         for k, state in enumerate(ck["actors"]):
-            net = make_actor(obs_dim, hidden, self.config.get("obs_scale"))
+            net = make_actor(obs_dim, hidden, self.config.get("obs_scale"), feats)
             try:
                 net.load_state_dict(state)
             except RuntimeError as exc:

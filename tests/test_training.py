@@ -311,7 +311,7 @@ def test_hard_starts_are_valid_and_hard(scenario):
         near_mate = d_pair[i, :n].min() <= 0.8 + 1e-9
         assert near_obs or near_mate  # it is hard: a wall or a teammate within the gap
         kinds["obstacle" if near_obs else "teammate"] += 1
-        obs, _ = env.reset(options={"positions": pos})  # and the env starts from it
+        env.reset(options={"positions": pos})  # and the env starts from it
         assert np.array_equal(env.unwrapped.view("pursuer_0").positions, pos)
     assert min(kinds.values()) >= 10  # both kinds occur
 
@@ -331,3 +331,73 @@ def test_hard_starts_validate_the_gap_and_leave_plain_runs_alone(tmp_path):
     assert any(not np.array_equal(c[k], b[k]) for k in c)
     run = maddpg.train(_args(tmp_path, hard_starts=0.5, max_time=3.0), progress=False)
     assert json.loads((run / "config.json").read_text())["hard_starts"] == 0.5
+
+
+def test_range_features_are_the_ranges_and_closing_speeds():
+    """On real observations: the features equal ranges and approach speeds from the state."""
+    from agents.learned import n_range_features, range_features
+
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, evader_policy="random")
+    obs, _ = env.reset(seed=2)
+    rng = np.random.default_rng(0)
+    for _ in range(30):  # moving robots: non-zero velocities
+        obs, *_ = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+    u = env.unwrapped
+    n, k = 3, u.config.n_obstacle_obs
+    f = range_features(n, k)
+    assert n_range_features(n, k) == 2 * (n + k)
+    seen = 0
+    for i, name in enumerate(env.agents):
+        v = u.view(name)
+        x = torch.as_tensor(obs[name])
+        out = f(x)[len(x) :].numpy()
+        r, closing = out[: n + k], out[n + k :]
+        me, vel = v.positions[i], v.velocities[i]
+        others = [n] + [j for j in range(n) if j != i]  # the evader, then teammates
+        for s, j in enumerate(others):
+            off = v.positions[j] - me
+            assert r[s] == pytest.approx(np.hypot(*off), rel=1e-5)
+            # approaching when the gap shrinks: -(d/dt)|p_j - p_i|
+            rate = -np.dot(off, v.velocities[j] - vel) / np.hypot(*off)
+            assert closing[s] == pytest.approx(rate, abs=1e-5)
+        flags = obs[name][6 + 4 * n + 2 :: 3]
+        seen += int(flags.sum())
+        for s in range(k):
+            off = obs[name][6 + 4 * n + 3 * s : 8 + 4 * n + 3 * s]
+            assert r[n + s] == pytest.approx(np.hypot(*off), abs=1e-5)
+            want = np.dot(off, vel) / np.hypot(*off) if flags[s] else 0.0
+            assert closing[n + s] == pytest.approx(want, abs=1e-4)
+    assert seen >= 1  # some pursuer has the block or the hexagon within sensing range
+
+
+@pytest.mark.parametrize("share", [False, True])
+def test_range_feature_actors_export_exactly_and_train(tmp_path, share):
+    from agents.learned import make_actor
+
+    torch.manual_seed(0)
+    n, k = 3, 4
+    d = 6 + 4 * n + 3 * k
+    scale = np.linspace(0.1, 2.0, d)
+    cls = maddpg.SharedActors if share else maddpg.Actors
+    actors = cls(n, d, 16, scale, (n, k))
+    obs = torch.randn(5, n, d)
+    joint = actors(obs)
+    for i in range(n):
+        net = make_actor(d, 16, scale, (n, k))
+        net.load_state_dict(actors.export(i))
+        torch.testing.assert_close(net(obs[:, i]), joint[:, i], rtol=1e-6, atol=1e-6)
+    out = maddpg.train(_args(tmp_path, range_features=True, share=share), progress=False)
+    ck = torch.load(out / "maddpg.pt", weights_only=False)
+    assert ck["config"]["features"] == [n, k]
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, max_time=10.0)
+    pol = make_policy("maddpg", checkpoint=out)
+    model = maddpg.MADDPG(n, d, maddpg.Args(share=share), np.asarray(ck["config"]["obs_scale"]))
+    obs_env, _ = env.reset(seed=1)
+    view = env.unwrapped.view("pursuer_1")
+    net = make_actor(d, 64, ck["config"]["obs_scale"], (n, k))
+    net.load_state_dict(ck["actors"][1])
+    want = net(torch.as_tensor(obs_env["pursuer_1"])[None])[0].detach().numpy()
+    np.testing.assert_allclose(pol.act(view), want, rtol=1e-6)
+    assert model.features is None
+    with pytest.raises(ValueError, match="range_features"):
+        maddpg.train(_args(tmp_path, range_features=False, share=share, steps=400), resume=True)

@@ -31,7 +31,13 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.utils import polyak_update
 from torch import nn
 
-from agents.learned import FORMAT, LearnedPursuer, load_checkpoint
+from agents.learned import (
+    FORMAT,
+    LearnedPursuer,
+    load_checkpoint,
+    n_range_features,
+    range_features,
+)
 from training.common import (
     ENV_FIELDS,
     MADDPG_ENV_FIELDS,
@@ -68,6 +74,9 @@ class Args(EnvArgs):
     noise_start: float = 0.3
     noise_end: float = 0.05
     grad_clip: float = 0.5
+    range_features: bool = False
+    """Hand the actors and critics each offset's range and closing speed
+    (``agents.learned.range_features``) beside the observation."""
     share: bool = False
     """Parameter sharing: one actor and one centralised critic for all pursuers, each
     fed the pursuer's one-hot index (BenchMARL's default for homogeneous agents); the
@@ -127,6 +136,30 @@ class StackedMLP(nn.Module):
             g.mul_(scale.view(-1, *([1] * (g.dim() - 1))))
 
 
+class _Pre(nn.Module):
+    """The fixed input stage: the observation scale, then (optionally) range features.
+
+    Mirrors the modules ``agents.learned.make_actor`` puts in front of its first Linear.
+    """
+
+    def __init__(self, obs_dim: int, scale: Any = None, features: Any = None) -> None:
+        super().__init__()
+        s = torch.ones(obs_dim) if scale is None else torch.as_tensor(np.asarray(scale))
+        self.register_buffer("scale", s.float())
+        self.has_scale = scale is not None
+        self.feats = None if features is None else range_features(*features)
+        self.width = obs_dim + (0 if features is None else n_range_features(*features))
+        self.n_modules = int(self.has_scale) + int(features is not None)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        x = obs * self.scale
+        return x if self.feats is None else self.feats(x)
+
+    def export(self) -> dict[str, torch.Tensor]:
+        """The state-dict entries of make_actor's input modules (the scale buffer)."""
+        return {"0.scale": self.scale.clone()} if self.has_scale else {}
+
+
 class Critic(nn.Module):
     """Q_i(x, a_1..a_n) for every pursuer i: all observations and actions -> n values.
 
@@ -134,21 +167,23 @@ class Critic(nn.Module):
     joint (scaled) observation and the joint action.
     """
 
-    def __init__(self, n: int, obs_dim: int, hidden: int, scale: Any = None) -> None:
+    def __init__(
+        self, n: int, obs_dim: int, hidden: int, scale: Any = None, features: Any = None
+    ) -> None:
         """Two hidden ReLU layers over the joint observation-action vector.
 
-        ``scale`` (length ``obs_dim``) multiplies every pursuer's observation first.
+        ``scale`` (length ``obs_dim``) multiplies every pursuer's observation first;
+        ``features`` (n_pursuers, n_obstacle_obs) then appends its range features.
         """
         super().__init__()
         self.n = n
-        s = torch.ones(obs_dim) if scale is None else torch.as_tensor(np.asarray(scale))
-        self.register_buffer("scale", s.float())
-        self.net = StackedMLP(n, [n * (obs_dim + 2), hidden, hidden, 1])
+        self.pre = _Pre(obs_dim, scale, features)
+        self.net = StackedMLP(n, [n * (self.pre.width + 2), hidden, hidden, 1])
 
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
         """``obs`` (B, n, D), ``act`` (B, n, 2) or per critic (n, B, n, 2) -> (n, B)."""
         b = obs.shape[0]
-        x = (obs * self.scale).reshape(b, -1)
+        x = self.pre(obs).reshape(b, -1)
         if act.dim() == 3:
             joint = torch.cat([x, act.reshape(b, -1)], dim=1).expand(self.n, b, -1)
         else:  # each critic its own joint action
@@ -159,24 +194,21 @@ class Critic(nn.Module):
 class Actors(nn.Module):
     """The n decentralised actors (stacked): pursuer i's observation -> its action."""
 
-    def __init__(self, n: int, obs_dim: int, hidden: int, scale: Any = None) -> None:
+    def __init__(
+        self, n: int, obs_dim: int, hidden: int, scale: Any = None, features: Any = None
+    ) -> None:
         """Observation -> hidden -> hidden -> 2, tanh-bounded, one network per pursuer."""
         super().__init__()
-        s = torch.ones(obs_dim) if scale is None else torch.as_tensor(np.asarray(scale))
-        self.register_buffer("scale", s.float())
-        self.has_scale = scale is not None
-        self.net = StackedMLP(n, [obs_dim, hidden, hidden, 2], tanh=True)
+        self.pre = _Pre(obs_dim, scale, features)
+        self.net = StackedMLP(n, [self.pre.width, hidden, hidden, 2], tanh=True)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """``obs`` (B, n, D) -> actions (B, n, 2)."""
-        return self.net((obs * self.scale).transpose(0, 1)).transpose(0, 1)
+        return self.net(self.pre(obs).transpose(0, 1)).transpose(0, 1)
 
     def export(self, i: int) -> dict[str, torch.Tensor]:
         """Actor i as the state dict of ``agents.learned.make_actor`` (for execution)."""
-        sd = self.net.member_state_dict(i, prefix_offset=1 if self.has_scale else 0)
-        if self.has_scale:
-            sd["0.scale"] = self.scale.clone()
-        return sd
+        return {**self.pre.export(), **self.net.member_state_dict(i, self.pre.n_modules)}
 
 
 class SharedCritic(nn.Module):
@@ -185,19 +217,20 @@ class SharedCritic(nn.Module):
     The same interface as ``Critic``: ``forward`` returns the n pursuers' values.
     """
 
-    def __init__(self, n: int, obs_dim: int, hidden: int, scale: Any = None) -> None:
+    def __init__(
+        self, n: int, obs_dim: int, hidden: int, scale: Any = None, features: Any = None
+    ) -> None:
         """Two hidden ReLU layers over the joint observation-action vector and the index."""
         super().__init__()
         self.n = n
-        s = torch.ones(obs_dim) if scale is None else torch.as_tensor(np.asarray(scale))
-        self.register_buffer("scale", s.float())
+        self.pre = _Pre(obs_dim, scale, features)
         self.register_buffer("ids", torch.eye(n))
-        self.net = StackedMLP(1, [n * (obs_dim + 2) + n, hidden, hidden, 1])
+        self.net = StackedMLP(1, [n * (self.pre.width + 2) + n, hidden, hidden, 1])
 
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
         """``obs`` (B, n, D), ``act`` (B, n, 2) or per pursuer (n, B, n, 2) -> (n, B)."""
         b, n = obs.shape[0], self.n
-        x = (obs * self.scale).reshape(b, -1).expand(n, b, -1)
+        x = self.pre(obs).reshape(b, -1).expand(n, b, -1)
         a = act.reshape(b, -1).expand(n, b, -1) if act.dim() == 3 else act.reshape(n, b, -1)
         ids = self.ids[:, None, :].expand(n, b, n)
         joint = torch.cat([x, a, ids], dim=2).reshape(1, n * b, -1)
@@ -211,32 +244,30 @@ class SharedActors(nn.Module):
     bias, so execution loads a plain per-pursuer actor (``agents.learned.make_actor``).
     """
 
-    def __init__(self, n: int, obs_dim: int, hidden: int, scale: Any = None) -> None:
+    def __init__(
+        self, n: int, obs_dim: int, hidden: int, scale: Any = None, features: Any = None
+    ) -> None:
         """(Observation, index) -> hidden -> hidden -> 2, tanh-bounded."""
         super().__init__()
-        self.n, self.obs_dim = n, obs_dim
-        s = torch.ones(obs_dim) if scale is None else torch.as_tensor(np.asarray(scale))
-        self.register_buffer("scale", s.float())
+        self.n = n
+        self.pre = _Pre(obs_dim, scale, features)
         self.register_buffer("ids", torch.eye(n))
-        self.has_scale = scale is not None
-        self.net = StackedMLP(1, [obs_dim + n, hidden, hidden, 2], tanh=True)
+        self.net = StackedMLP(1, [self.pre.width + n, hidden, hidden, 2], tanh=True)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """``obs`` (B, n, D) -> actions (B, n, 2)."""
         b, n = obs.shape[0], self.n
-        x = torch.cat([obs * self.scale, self.ids.expand(b, n, n)], dim=2)
+        x = torch.cat([self.pre(obs), self.ids.expand(b, n, n)], dim=2)
         return self.net(x.reshape(1, b * n, -1)).reshape(b, n, 2)
 
     def export(self, i: int) -> dict[str, torch.Tensor]:
         """Pursuer i's actor as the state dict of ``agents.learned.make_actor``."""
-        off = 1 if self.has_scale else 0
+        off, width = self.pre.n_modules, self.pre.width
         sd = self.net.member_state_dict(0, prefix_offset=off)
-        w = sd[f"{off}.weight"]  # (hidden, obs_dim + n): the index columns fold into b
-        sd[f"{off}.bias"] = sd[f"{off}.bias"] + w[:, self.obs_dim + i]
-        sd[f"{off}.weight"] = w[:, : self.obs_dim].contiguous()
-        if self.has_scale:
-            sd["0.scale"] = self.scale.clone()
-        return sd
+        w = sd[f"{off}.weight"]  # (hidden, width + n): the index columns fold into b
+        sd[f"{off}.bias"] = sd[f"{off}.bias"] + w[:, width + i]
+        sd[f"{off}.weight"] = w[:, :width].contiguous()
+        return {**self.pre.export(), **sd}
 
 
 def critic_targets(
@@ -289,15 +320,22 @@ class MADDPG:
     networks; one batched update serves all n.
     """
 
-    def __init__(self, n: int, obs_dim: int, args: Args, scale: Any = None) -> None:
-        """Build the networks (call after seeding torch); ``scale`` scales observations."""
+    def __init__(
+        self, n: int, obs_dim: int, args: Args, scale: Any = None, features: Any = None
+    ) -> None:
+        """Build the networks (call after seeding torch).
+
+        ``scale`` scales observations; ``features`` (n_pursuers, n_obstacle_obs) adds
+        range features to them.
+        """
         self.n, self.obs_dim, self.args = n, obs_dim, args
+        self.features = None if features is None else tuple(int(x) for x in features)
         h, hc = args.hidden, args.critic_hidden
         actors, critic = (SharedActors, SharedCritic) if args.share else (Actors, Critic)
-        self.actors = actors(n, obs_dim, h, scale)
-        self.critics = critic(n, obs_dim, hc, scale)
-        self.actors_t = actors(n, obs_dim, h, scale)
-        self.critics_t = critic(n, obs_dim, hc, scale)
+        self.actors = actors(n, obs_dim, h, scale, features)
+        self.critics = critic(n, obs_dim, hc, scale, features)
+        self.actors_t = actors(n, obs_dim, h, scale, features)
+        self.critics_t = critic(n, obs_dim, hc, scale, features)
         self.actors_t.load_state_dict(self.actors.state_dict())
         self.critics_t.load_state_dict(self.critics.state_dict())
         self.opt_a = torch.optim.Adam(self.actors.parameters(), lr=args.lr_actor)
@@ -382,6 +420,14 @@ def scale_for(env: Any, args: Args) -> np.ndarray | None:
     return scale_of(env, args) if args.obs_scale else None
 
 
+def features_for(env: Any, args: Args) -> tuple[int, int] | None:
+    """``(n_pursuers, n_obstacle_obs)`` of this env if ``args.range_features``, else None."""
+    if not args.range_features:
+        return None
+    u = env.unwrapped
+    return (u.params.n_pursuers, u.config.n_obstacle_obs)
+
+
 def evaluate(model: MADDPG, args: Args, episodes: int, seed: int) -> dict[str, float]:
     """Success rate and mean capture time [s] of the deterministic actors."""
     return evaluate_policy(model.act, args, episodes, seed)
@@ -391,6 +437,7 @@ def save(path: Path, model: MADDPG, args: Args, obs_dim: int, step: int, scale: 
     """Write ``maddpg.pt`` (format, config, actors and the resume state)."""
     config = {**asdict(args), "obs_dim": obs_dim, "n_pursuers": args.pursuers, "step": step}
     config["obs_scale"] = None if scale is None else [float(x) for x in scale]
+    config["features"] = None if model.features is None else list(model.features)
     torch.save(
         {"format": FORMAT, "config": config, **model.state(), "step": step}, path / "maddpg.pt"
     )
@@ -417,12 +464,18 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
     n = len(names)
     obs_dim = env.observation_space(names[0]).shape[0]
     scale = scale_for(env, args)
-    model = MADDPG(n, obs_dim, args, scale)
+    features = features_for(env, args)
+    model = MADDPG(n, obs_dim, args, scale, features)
     start = 0
     if resume and (out / "maddpg.pt").exists():
         ck = load_checkpoint(out)
         if ck["config"]["obs_dim"] != obs_dim or ck["config"]["n_pursuers"] != n:
             raise ValueError(f"checkpoint {ck['path']} does not match this env (obs/agents)")
+        if bool(ck["config"].get("range_features", False)) != args.range_features:
+            raise ValueError(
+                f"checkpoint {ck['path']} was trained with "
+                f"range_features={not args.range_features}; resume it with the same setting"
+            )
         if bool(ck["config"].get("share", False)) != args.share:
             raise ValueError(
                 f"checkpoint {ck['path']} was trained with share={not args.share}; "
@@ -514,6 +567,7 @@ CLI_FIELDS = (
     "noise_start",
     "noise_end",
     "share",
+    "range_features",
     "hidden",
     "critic_hidden",
 )
