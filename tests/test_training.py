@@ -401,3 +401,87 @@ def test_range_feature_actors_export_exactly_and_train(tmp_path, share):
     assert model.features is None
     with pytest.raises(ValueError, match="range_features"):
         maddpg.train(_args(tmp_path, range_features=False, share=share, steps=400), resume=True)
+
+
+def _batch(n=3, d=30, b=16, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return {
+        "obs": torch.randn(b, n, d, generator=g),
+        "act": torch.rand(b, n, 2, generator=g) * 2 - 1,
+        "rew": torch.randn(b, n, generator=g),
+        "next_obs": torch.randn(b, n, d, generator=g),
+        "term": (torch.rand(b, generator=g) < 0.3).float(),
+    }
+
+
+def test_twin_critics_bootstrap_from_the_smaller_target(monkeypatch):
+    seen = []
+    real = maddpg.critic_targets
+
+    def spy(reward, terminated, next_q, gamma):
+        seen.append(next_q.clone())
+        return real(reward, terminated, next_q, gamma)
+
+    monkeypatch.setattr(maddpg, "critic_targets", spy)
+    torch.manual_seed(0)
+    model = maddpg.MADDPG(3, 30, maddpg.Args(pursuers=3, twin_critics=True))
+    batch = _batch()
+    with torch.no_grad():
+        both = model.critics_t.both(batch["next_obs"], model.actors_t(batch["next_obs"]))
+    assert both.shape == (2, 3, 16)
+    assert not torch.allclose(both[0], both[1])  # two independently initialised critics
+    model.update(batch)
+    (next_q,) = seen
+    torch.testing.assert_close(next_q, torch.minimum(both[0], both[1]))
+    assert (next_q < both[0]).any() and (next_q < both[1]).any()  # each is the min somewhere
+    # both critics learn: each moves towards the same target
+    before = [p.clone() for p in model.critics.net2.parameters()]
+    model.update(batch)
+    assert any(
+        not torch.equal(a, b) for a, b in zip(before, model.critics.net2.parameters(), strict=True)
+    )
+
+
+def test_policy_delay_and_target_noise():
+    torch.manual_seed(0)
+    model = maddpg.MADDPG(3, 30, maddpg.Args(pursuers=3, policy_delay=2))
+    batch = _batch()
+    a0 = [p.clone() for p in model.actors.parameters()]
+    t0 = [p.clone() for p in model.critics_t.parameters()]
+    stats = model.update(batch)  # first call: critics only
+    assert "actor_loss_0" not in stats
+    assert all(torch.equal(a, b) for a, b in zip(a0, model.actors.parameters(), strict=True))
+    assert all(torch.equal(a, b) for a, b in zip(t0, model.critics_t.parameters(), strict=True))
+    stats = model.update(batch)  # second: actors and targets too
+    assert "actor_loss_0" in stats
+    assert any(not torch.equal(a, b) for a, b in zip(a0, model.actors.parameters(), strict=True))
+    assert any(not torch.equal(a, b) for a, b in zip(t0, model.critics_t.parameters(), strict=True))
+    with pytest.raises(ValueError, match="policy_delay"):
+        maddpg.MADDPG(3, 30, maddpg.Args(pursuers=3, policy_delay=0))
+    with pytest.raises(ValueError, match="twin_critics"):
+        maddpg.MADDPG(3, 30, maddpg.Args(pursuers=3, twin_critics=True, share=True))
+
+    def first_loss(noise, seed):
+        torch.manual_seed(0)
+        m = maddpg.MADDPG(3, 30, maddpg.Args(pursuers=3, target_noise=noise))
+        torch.manual_seed(seed)
+        return m.update(batch)["critic_loss_0"]
+
+    assert first_loss(0.2, 1) == first_loss(0.2, 1)  # seeded: reproducible
+    assert first_loss(0.2, 1) != first_loss(0.0, 1)  # the noise reaches the target
+    assert first_loss(0.0, 1) == first_loss(0.0, 2)  # and nothing else draws
+
+
+def test_twin_training_smoke_and_resume_guard(tmp_path):
+    args = _args(tmp_path, twin_critics=True, target_noise=0.2, policy_delay=2)
+    out = maddpg.train(args, progress=False)
+    ck = torch.load(out / "maddpg.pt", weights_only=False)
+    assert ck["config"]["twin_critics"] is True
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, max_time=10.0)
+    pols = {
+        a: make_policy("random") if a == "evader_0" else make_policy("maddpg", checkpoint=out)
+        for a in env.possible_agents
+    }
+    assert rollout(env, pols, seed=0).steps > 0
+    with pytest.raises(ValueError, match="twin_critics"):
+        maddpg.train(_args(tmp_path, steps=400), resume=True, progress=False)

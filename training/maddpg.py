@@ -16,6 +16,7 @@ lr 1e-4 / 1e-3, gamma 0.95, tau 0.01, batch 256, buffer 5e5; hidden 64.
 from __future__ import annotations
 
 import csv
+import functools
 import itertools
 import json
 import math
@@ -77,6 +78,15 @@ class Args(EnvArgs):
     range_features: bool = False
     """Hand the actors and critics each offset's range and closing speed
     (``agents.learned.range_features``) beside the observation."""
+    twin_critics: bool = False
+    """TD3's clipped double-Q (Fujimoto et al. 2018; MATD3, Ackermann et al. 2019): two
+    critics per pursuer, the target takes their minimum. Pessimism at the edge of a
+    contact, where one smooth critic over-estimates."""
+    target_noise: float = 0.0
+    """TD3's target policy smoothing: clipped Gaussian noise (std, in action units; clip
+    2.5 std) on the target actions."""
+    policy_delay: int = 1
+    """Critic updates per actor (and target) update (TD3: 2)."""
     share: bool = False
     """Parameter sharing: one actor and one centralised critic for all pursuers, each
     fed the pursuer's one-hot index (BenchMARL's default for homogeneous agents); the
@@ -168,27 +178,51 @@ class Critic(nn.Module):
     """
 
     def __init__(
-        self, n: int, obs_dim: int, hidden: int, scale: Any = None, features: Any = None
+        self,
+        n: int,
+        obs_dim: int,
+        hidden: int,
+        scale: Any = None,
+        features: Any = None,
+        twin: bool = False,
     ) -> None:
         """Two hidden ReLU layers over the joint observation-action vector.
 
         ``scale`` (length ``obs_dim``) multiplies every pursuer's observation first;
         ``features`` (n_pursuers, n_obstacle_obs) then appends its range features.
+        ``twin`` adds a second, independently initialised critic per pursuer
+        (``net2``; TD3's clipped double-Q, see ``both``).
         """
         super().__init__()
         self.n = n
         self.pre = _Pre(obs_dim, scale, features)
-        self.net = StackedMLP(n, [n * (self.pre.width + 2), hidden, hidden, 1])
+        sizes = [n * (self.pre.width + 2), hidden, hidden, 1]
+        self.net = StackedMLP(n, sizes)
+        self.net2 = StackedMLP(n, sizes) if twin else None
 
-    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
-        """``obs`` (B, n, D), ``act`` (B, n, 2) or per critic (n, B, n, 2) -> (n, B)."""
+    def _joint(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
         b = obs.shape[0]
         x = self.pre(obs).reshape(b, -1)
         if act.dim() == 3:
-            joint = torch.cat([x, act.reshape(b, -1)], dim=1).expand(self.n, b, -1)
-        else:  # each critic its own joint action
-            joint = torch.cat([x.expand(self.n, b, -1), act.reshape(self.n, b, -1)], dim=2)
-        return self.net(joint)[..., 0]
+            return torch.cat([x, act.reshape(b, -1)], dim=1).expand(self.n, b, -1)
+        # each critic its own joint action
+        return torch.cat([x.expand(self.n, b, -1), act.reshape(self.n, b, -1)], dim=2)
+
+    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        """``obs`` (B, n, D), ``act`` (B, n, 2) or per critic (n, B, n, 2) -> (n, B)."""
+        return self.net(self._joint(obs, act))[..., 0]
+
+    def both(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        """Every critic's value ``(k, n, B)``: k = 2 with ``twin``, else 1."""
+        joint = self._joint(obs, act)
+        nets = [self.net] if self.net2 is None else [self.net, self.net2]
+        return torch.stack([net(joint)[..., 0] for net in nets])
+
+    def clip_member_grads(self, max_norm: float) -> None:
+        """Clip each critic's gradient norm separately (twins too)."""
+        self.net.clip_member_grads(max_norm)
+        if self.net2 is not None:
+            self.net2.clip_member_grads(max_norm)
 
 
 class Actors(nn.Module):
@@ -235,6 +269,10 @@ class SharedCritic(nn.Module):
         ids = self.ids[:, None, :].expand(n, b, n)
         joint = torch.cat([x, a, ids], dim=2).reshape(1, n * b, -1)
         return self.net(joint).reshape(n, b)
+
+    def clip_member_grads(self, max_norm: float) -> None:
+        """Clip the shared critic's gradient norm."""
+        self.net.clip_member_grads(max_norm)
 
 
 class SharedActors(nn.Module):
@@ -331,11 +369,22 @@ class MADDPG:
         self.n, self.obs_dim, self.args = n, obs_dim, args
         self.features = None if features is None else tuple(int(x) for x in features)
         h, hc = args.hidden, args.critic_hidden
-        actors, critic = (SharedActors, SharedCritic) if args.share else (Actors, Critic)
+        if args.share and args.twin_critics:
+            raise ValueError("twin_critics is not available with share=True")
+        if args.policy_delay < 1 or args.target_noise < 0:
+            raise ValueError(
+                f"policy_delay must be >= 1 and target_noise >= 0, got "
+                f"{args.policy_delay!r} and {args.target_noise!r}"
+            )
+        actors = SharedActors if args.share else Actors
+        if args.share:
+            critic: Any = functools.partial(SharedCritic, n, obs_dim, hc, scale, features)
+        else:
+            critic = functools.partial(Critic, n, obs_dim, hc, scale, features, args.twin_critics)
         self.actors = actors(n, obs_dim, h, scale, features)
-        self.critics = critic(n, obs_dim, hc, scale, features)
+        self.critics = critic()
         self.actors_t = actors(n, obs_dim, h, scale, features)
-        self.critics_t = critic(n, obs_dim, hc, scale, features)
+        self.critics_t = critic()
         self.actors_t.load_state_dict(self.actors.state_dict())
         self.critics_t.load_state_dict(self.critics.state_dict())
         self.opt_a = torch.optim.Adam(self.actors.parameters(), lr=args.lr_actor)
@@ -349,35 +398,47 @@ class MADDPG:
             return self.actors(o)[0].numpy()
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-        """One critic and one actor step for every pursuer; then the targets."""
+        """One critic step per pursuer; every ``policy_delay``-th call, actors and targets.
+
+        The actor step and the polyak updates of the targets follow the critic step.
+        """
+        args = self.args
         obs, act, rew = batch["obs"], batch["act"], batch["rew"]
         nxt, term = batch["next_obs"], batch["term"]
         n = self.n
         with torch.no_grad():
-            next_q = self.critics_t(nxt, self.actors_t(nxt))  # (n, B)
-            y = critic_targets(rew.t(), term[None, :], next_q, self.args.gamma)
-        q = self.critics(obs, act)
-        loss_c = ((q - y) ** 2).mean(dim=1)  # each critic's own loss
+            a2 = self.actors_t(nxt)
+            if args.target_noise > 0:  # TD3's target policy smoothing
+                sd = args.target_noise
+                a2 = (a2 + (torch.randn_like(a2) * sd).clamp(-2.5 * sd, 2.5 * sd)).clamp(-1, 1)
+            if args.twin_critics:  # clipped double-Q: the smaller of the two targets
+                next_q = self.critics_t.both(nxt, a2).min(dim=0).values  # (n, B)
+            else:
+                next_q = self.critics_t(nxt, a2)  # (n, B)
+            y = critic_targets(rew.t(), term[None, :], next_q, args.gamma)
+        if args.twin_critics:
+            loss_c = ((self.critics.both(obs, act) - y) ** 2).mean(dim=2).sum(dim=0)
+        else:
+            loss_c = ((self.critics(obs, act) - y) ** 2).mean(dim=1)  # each critic's own
         self.opt_c.zero_grad()
         loss_c.sum().backward()
-        self.critics.net.clip_member_grads(self.args.grad_clip)
+        self.critics.clip_member_grads(args.grad_clip)
         self.opt_c.step()
+        self.updates += 1
+        stats = {f"critic_loss_{i}": v for i, v in enumerate(loss_c.detach().tolist())}
+        if self.updates % args.policy_delay:
+            return stats
         mine = self.actors(obs)  # (B, n, 2)
         eye = torch.eye(n, dtype=torch.bool)[:, None, :, None]  # critic i swaps in actor i
         joint = torch.where(eye, mine[None], act[None])  # (n, B, n, 2)
         loss_a = -self.critics(obs, joint).mean(dim=1)
         self.opt_a.zero_grad()
         loss_a.sum().backward()
-        self.actors.net.clip_member_grads(self.args.grad_clip)
+        self.actors.net.clip_member_grads(args.grad_clip)
         self.opt_a.step()
-        polyak_update(self.actors.parameters(), self.actors_t.parameters(), self.args.tau)
-        polyak_update(self.critics.parameters(), self.critics_t.parameters(), self.args.tau)
-        self.updates += 1
-        stats = {}
-        lc, la = loss_c.detach().tolist(), loss_a.detach().tolist()
-        for i in range(n):
-            stats[f"critic_loss_{i}"] = lc[i]
-            stats[f"actor_loss_{i}"] = la[i]
+        polyak_update(self.actors.parameters(), self.actors_t.parameters(), args.tau)
+        polyak_update(self.critics.parameters(), self.critics_t.parameters(), args.tau)
+        stats.update({f"actor_loss_{i}": v for i, v in enumerate(loss_a.detach().tolist())})
         return stats
 
     def state(self) -> dict[str, Any]:
@@ -476,6 +537,11 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
                 f"checkpoint {ck['path']} was trained with "
                 f"range_features={not args.range_features}; resume it with the same setting"
             )
+        if bool(ck["config"].get("twin_critics", False)) != args.twin_critics:
+            raise ValueError(
+                f"checkpoint {ck['path']} was trained with twin_critics="
+                f"{not args.twin_critics}; resume it with the same setting"
+            )
         if bool(ck["config"].get("share", False)) != args.share:
             raise ValueError(
                 f"checkpoint {ck['path']} was trained with share={not args.share}; "
@@ -568,6 +634,9 @@ CLI_FIELDS = (
     "noise_end",
     "share",
     "range_features",
+    "twin_critics",
+    "target_noise",
+    "policy_delay",
     "hidden",
     "critic_hidden",
 )
