@@ -485,3 +485,33 @@ def test_twin_training_smoke_and_resume_guard(tmp_path):
     assert rollout(env, pols, seed=0).steps > 0
     with pytest.raises(ValueError, match="twin_critics"):
         maddpg.train(_args(tmp_path, steps=400), resume=True, progress=False)
+
+
+def test_body_margin_inflates_training_bodies_only(monkeypatch):
+    from training import common
+
+    args = common.EnvArgs(body_margin=0.05)
+    train_env = common.make_env(args)
+    true_env = common.make_env(args, training=False)
+    np.testing.assert_allclose(train_env.unwrapped.params.radius, [0.35, 0.35, 0.35, 0.3])
+    np.testing.assert_allclose(true_env.unwrapped.params.radius, [0.3, 0.3, 0.3, 0.3])
+    with pytest.raises(ValueError, match="body_margin"):
+        common.make_env(common.EnvArgs(body_margin=-0.1))
+    made = []
+    real = common.make_env
+
+    def spy(a, training=True):
+        made.append(training)
+        return real(a, training)
+
+    monkeypatch.setattr(common, "make_env", spy)
+    common.evaluate(lambda o: np.zeros((len(o), 2), np.float32), common.EnvArgs(max_time=1.0), 1, 0)
+    assert made == [False]  # periodic evaluations judge the true bodies
+    # a contact of the inflated body ends a training episode 5 cm before the true one
+    start = np.array([[2.0, 2.0], [2.0 + 0.66, 2.0], [10.0, 18.0], [15.0, 3.0]])  # gap 6 cm
+    for margin, touched in ((0.05, True), (0.0, False)):
+        env = common.make_env(common.EnvArgs(body_margin=margin, evader="random"))
+        env.reset(seed=0, options={"positions": start})
+        _, _, term, _, infos = env.step({a: np.zeros(2) for a in env.agents})
+        c = infos["pursuer_0"]["collisions"]["pursuer_pursuer"] if infos else 1
+        assert (c >= 1) == touched and any(term.values()) == touched

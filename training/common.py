@@ -51,6 +51,10 @@ class EnvArgs:
     success needs zero contacts, and sliding along a wall is otherwise cheap."""
     obstacle_length: float = 1.0
     """Length [m] the offsets to the nearest obstacle points are divided by."""
+    body_margin: float = 0.0
+    """Extra radius [m] the pursuers' bodies have in the training env (not in
+    evaluation): contacts end training episodes that far out, so the learned pursuers
+    keep that much more clearance from walls and teammates than they need."""
     hard_starts: float = 0.0
     """Share of training episodes that start hard (``hard_start``): one pursuer placed
     just clear of an obstacle or of a teammate. Evaluation starts are never changed."""
@@ -81,6 +85,7 @@ ENV_FIELDS = (
     "reward_encirclement",
     "end_on_contact",
     "obstacle_length",
+    "body_margin",
 )
 """EnvArgs fields exposed as flags by both trainers."""
 
@@ -88,8 +93,21 @@ MADDPG_ENV_FIELDS = ("hard_starts", "hard_gap")
 """EnvArgs fields only the MADDPG trainer uses (its own reset loop)."""
 
 
-def make_env(args: EnvArgs) -> Any:
-    """The training ParallelEnv: pursuers are agents, the evader is scripted."""
+def make_env(args: EnvArgs, training: bool = True) -> Any:
+    """The training ParallelEnv: pursuers are agents, the evader is scripted.
+
+    ``training=False`` gives the evaluation env: the pursuers' true bodies
+    (``body_margin`` only applies in training).
+    """
+    extra = dict(args.extra)
+    if training and args.body_margin:
+        if args.body_margin < 0 or not np.isfinite(args.body_margin):
+            raise ValueError(
+                f"body_margin must be a finite length >= 0 m, got {args.body_margin!r}"
+            )
+        true = pursuit_env.parallel_env(scenario=args.scenario, n_pursuers=args.pursuers, **extra)
+        radius = true.unwrapped.params.radius[: args.pursuers]
+        extra["pursuer_radius"] = [float(r) + args.body_margin for r in radius]
     return pursuit_env.parallel_env(
         scenario=args.scenario,
         n_pursuers=args.pursuers,
@@ -101,7 +119,7 @@ def make_env(args: EnvArgs) -> Any:
         clearance_margin=args.clearance_margin,
         reward_encirclement=args.reward_encirclement,
         end_on_contact=args.end_on_contact,
-        **args.extra,
+        **extra,
     )
 
 
@@ -196,7 +214,7 @@ def evaluate(
     ``policy(obs (n, D)) -> actions (n, 2)`` on raw observations. Success: captured with
     no pursuer contact (as Table I counts it; with ``end_on_contact`` a contact ends it).
     """
-    env = make_env(args)
+    env = make_env(args, training=False)
     wins, times = 0, []
     for k in range(episodes):
         obs, _ = env.reset(seed=seed + k)
