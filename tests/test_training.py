@@ -30,6 +30,18 @@ def _args(tmp_path, **kw):
     return maddpg.Args(**base)
 
 
+def _rollout_steps(checkpoint):
+    """Steps of a short Table I episode with ``checkpoint``'s pursuers (a random evader)."""
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, max_time=10.0)
+    pols = {
+        a: make_policy("random")
+        if a == "evader_0"
+        else make_policy("maddpg", checkpoint=checkpoint)
+        for a in env.possible_agents
+    }
+    return rollout(env, pols, seed=0).steps
+
+
 def test_critic_target_masks_termination_only():
     r = torch.tensor([1.0, 2.0, -1.0])
     term = torch.tensor([1.0, 0.0, 0.0])  # the third transition was truncated: bootstrap
@@ -262,12 +274,7 @@ def test_shared_training_smoke_and_resume_guard(tmp_path):
     out = maddpg.train(_args(tmp_path, share=True), progress=False)
     ck = torch.load(out / "maddpg.pt", weights_only=False)
     assert ck["config"]["share"] is True and len(ck["actors"]) == 3
-    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, max_time=10.0)
-    pols = {
-        a: make_policy("random") if a == "evader_0" else make_policy("maddpg", checkpoint=out)
-        for a in env.possible_agents
-    }
-    assert rollout(env, pols, seed=0).steps > 0
+    assert _rollout_steps(out) > 0
     with pytest.raises(ValueError, match="share"):
         maddpg.train(_args(tmp_path, share=False, steps=400), resume=True, progress=False)
 
@@ -477,12 +484,7 @@ def test_twin_training_smoke_and_resume_guard(tmp_path):
     out = maddpg.train(args, progress=False)
     ck = torch.load(out / "maddpg.pt", weights_only=False)
     assert ck["config"]["twin_critics"] is True
-    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, max_time=10.0)
-    pols = {
-        a: make_policy("random") if a == "evader_0" else make_policy("maddpg", checkpoint=out)
-        for a in env.possible_agents
-    }
-    assert rollout(env, pols, seed=0).steps > 0
+    assert _rollout_steps(out) > 0
     with pytest.raises(ValueError, match="twin_critics"):
         maddpg.train(_args(tmp_path, steps=400), resume=True, progress=False)
 
