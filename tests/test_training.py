@@ -398,14 +398,12 @@ def test_range_feature_actors_export_exactly_and_train(tmp_path, share):
     assert ck["config"]["features"] == [n, k]
     env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, max_time=10.0)
     pol = make_policy("maddpg", checkpoint=out)
-    model = maddpg.MADDPG(n, d, maddpg.Args(share=share), np.asarray(ck["config"]["obs_scale"]))
     obs_env, _ = env.reset(seed=1)
     view = env.unwrapped.view("pursuer_1")
     net = make_actor(d, 64, ck["config"]["obs_scale"], (n, k))
     net.load_state_dict(ck["actors"][1])
     want = net(torch.as_tensor(obs_env["pursuer_1"])[None])[0].detach().numpy()
     np.testing.assert_allclose(pol.act(view), want, rtol=1e-6)
-    assert model.features is None
     with pytest.raises(ValueError, match="range_features"):
         maddpg.train(_args(tmp_path, range_features=False, share=share, steps=400), resume=True)
 

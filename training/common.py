@@ -150,7 +150,7 @@ def hard_start(
     for _ in range(tries):
         i = int(rng.integers(n))
         g = rng.uniform(clear, gap)
-        if edges is not None and rng.random() < 0.5:  # beside an obstacle part
+        if edges is not None and (rng.random() < 0.5 or n == 1):  # beside an obstacle part
             verts = parts[int(rng.integers(len(parts)))]
             k = int(rng.integers(len(verts)))
             a, b = verts[k], verts[(k + 1) % len(verts)]
@@ -159,9 +159,9 @@ def hard_start(
             normal = np.array([edge[1], -edge[0]]) / np.hypot(*edge)  # outward (CCW)
             q = a + t * edge + normal * (r[i] + g)
         else:  # beside a teammate
-            j = int(rng.choice([m for m in range(n) if m != i])) if n > 1 else i
-            if j == i:
+            if n == 1:  # no teammate and no obstacle: nothing is near
                 return None
+            j = int(rng.choice([m for m in range(n) if m != i]))
             ang = rng.uniform(0.0, 2.0 * np.pi)
             q = pos[j] + (r[i] + r[j] + g) * np.array([np.cos(ang), np.sin(ang)])
         if not (box[0] + r[i] <= q[0] <= box[2] - r[i] and box[1] + r[i] <= q[1] <= box[3] - r[i]):
