@@ -15,6 +15,7 @@ from tqdm import tqdm
 
 import pursuit_env
 from agents import POLICIES, make_policy
+from pursuit_env.outcome import Outcome
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -63,8 +64,8 @@ def main(argv: list[str] | None = None) -> int:
                 frames.append(env.render())
     env.close()
     print(
-        f"outcome={info['outcome']} time={info['time']:.2f} s "
-        f"d_c={info['capture_distance']:.2f} m collisions={info['collisions']}"
+        f"outcome={Outcome(info['outcome']).label} time={info['time']:.2f} s "
+        f"d_c={info['capture_distance']:.2f} m contacts={info['contacts']}"
     )
     if args.save:
         out = Path(args.save)

@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from pursuit_env.outcome import Outcome, is_success, pursuer_contacts
+
 
 @dataclass
 class Episode:
@@ -87,9 +89,8 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
         acc.append(v.accelerations.copy())
         for m in _METRICS:
             series[m].append(info[m])
-    c = info["collisions"]
-    pursuer_contacts = c["pursuer_obstacle"] + c["pursuer_pursuer"] + c["pursuer_evader"]
-    outcome = info["outcome"]
+    n_touch = pursuer_contacts(info)
+    outcome = Outcome(info["outcome"]).label
     t_e = info["encirclement_time"]
     traj = {
         "time": np.array(times),
@@ -101,12 +102,12 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
     traces = {a: list(p.trace) for a, p in policies.items() if getattr(p, "trace", None)}
     return Episode(
         outcome=outcome,
-        success=outcome == "captured" and pursuer_contacts == 0,
+        success=is_success(info),
         capture_time=info["time"] if outcome == "captured" else math.nan,
-        encirclement_time=math.nan if t_e is None else float(t_e),
+        encirclement_time=float(t_e) if math.isfinite(t_e) else math.nan,
         min_obstacle_distance=float(np.min(traj["min_obstacle_distance"])),
         min_pursuer_distance=float(np.min(traj["min_pursuer_distance"])),
-        collisions=int(pursuer_contacts),
+        collisions=n_touch,
         steps=steps,
         wall_time=time.perf_counter() - t0,
         trajectory=traj,

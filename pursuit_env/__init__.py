@@ -12,22 +12,27 @@ from typing import Any
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from pursuit_env.config import EnvConfig
-from pursuit_env.env import PursuitEvasionEnv
+from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
+from pursuit_env.outcome import Outcome, is_success, pursuer_contacts
 from pursuit_env.registry import make_registered_policy, policy_names, register_policy
 from pursuit_env.scenarios import Scenario, load_scenario
 from pursuit_env.view import AgentView, encode
 
 __all__ = [
+    "INFO_KEYS",
     "AgentView",
     "EnvConfig",
+    "Outcome",
     "PursuitEvasionEnv",
     "Scenario",
     "encode",
     "env",
+    "is_success",
     "load_scenario",
     "make_registered_policy",
     "parallel_env",
     "policy_names",
+    "pursuer_contacts",
     "raw_env",
     "register_policy",
 ]

@@ -11,16 +11,26 @@
 
 n pursuers and one evader, circles of radius r_i, r_e, move in the plane among the
 scenario's obstacles. The env steps the replanning period ``dt`` with fixed pymunk
-sub-steps. Each step, every ``infos[agent]`` holds the paper's metrics (see
-``pursuit_env.metrics``) plus ``collisions`` (contacts begun so far by pair kind),
-``time`` [s] and ``outcome``.
+sub-steps.
+
+## Infos
+At reset and at every step, every ``infos[agent]`` holds the same numeric keys
+(``INFO_KEYS``), so that array-based clients can build a fixed spec from them:
+``capture_distance`` d_c, ``encirclement_distance`` d_e, ``min_obstacle_distance`` D_o,
+``min_pursuer_distance`` D_p [m] (see ``pursuit_env.metrics``), ``encircled`` (0 / 1),
+the contacts begun so far by pair kind, ``contacts_pursuer_obstacle``,
+``contacts_pursuer_pursuer``, ``contacts_evader_obstacle``, ``contacts_pursuer_evader``,
+and their total ``contacts`` (ints), ``time`` [s], ``outcome`` (an int, see
+``pursuit_env.Outcome``) and ``encirclement_time`` t_e [s] (``inf`` until the evader is
+first encircled: not NaN, which compares unequal to itself and so fails PettingZoo's
+seed test and any replay check).
 
 ## Episode end
-* captured: d_c <= r_c -> every agent terminated, ``outcome="captured"``;
-* the evader's centre leaves the space limit -> terminated, ``outcome="escaped"``;
-* ``max_time`` reached (or ``max_cycles`` steps) -> truncated, ``outcome="timeout"``;
+* captured: d_c <= r_c -> every agent terminated, ``outcome=Outcome.CAPTURED``;
+* the evader's centre leaves the space limit -> terminated, ``Outcome.ESCAPED``;
+* ``max_time`` reached (or ``max_cycles`` steps) -> truncated, ``Outcome.TIMEOUT``;
 * only with ``end_on_contact=True`` (a training option): a pursuer's body began a
-  contact (obstacle, pursuer or evader) -> terminated, ``outcome="collided"`` (it takes
+  contact (obstacle, pursuer or evader) -> terminated, ``Outcome.COLLIDED`` (it takes
   precedence over a capture in the same step: a success needs no contact at all).
 
 ## Rewards (for learning; scripted controllers ignore them)
@@ -56,10 +66,33 @@ from pursuit_env import dynamics as dyn
 from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.geometry import EdgeSet, signed_distance_to_hull
 from pursuit_env.metrics import step_metrics
-from pursuit_env.physics import World
+from pursuit_env.outcome import Outcome
+from pursuit_env.physics import CONTACT_KINDS, World
 from pursuit_env.view import AgentView, _ro, assemble_view, encode_rows, obs_size, other_order
 
 FPS = 15
+
+INFO_KEYS: tuple[str, ...] = (
+    "capture_distance",
+    "encirclement_distance",
+    "encircled",
+    "min_obstacle_distance",
+    "min_pursuer_distance",
+    *(f"contacts_{kind}" for kind in CONTACT_KINDS),
+    "contacts",
+    "time",
+    "outcome",
+    "encirclement_time",
+)
+"""The keys of every ``infos[agent]``, at reset and at every step (all numeric)."""
+
+_FLOAT_METRICS = (
+    "capture_distance",
+    "encirclement_distance",
+    "min_obstacle_distance",
+    "min_pursuer_distance",
+)
+_OUTCOME_CODE = {o.label: int(o) for o in Outcome}
 
 
 class PursuitEvasionEnv(ParallelEnv):
@@ -515,11 +548,17 @@ class PursuitEvasionEnv(ParallelEnv):
 
     def _infos(self) -> dict[str, dict]:
         assert self._world is not None
-        info = dict(self._metrics)
-        info["collisions"] = dict(self._world.contacts)  # one copy, shared this step
+        m = self._metrics
+        contacts = self._world.contacts
+        info: dict[str, float | int] = {key: m[key] for key in _FLOAT_METRICS}
+        info["encircled"] = int(m["encircled"])
+        for kind in CONTACT_KINDS:
+            info[f"contacts_{kind}"] = contacts[kind]
+        info["contacts"] = self._world.n_contacts
         info["time"] = self._time
-        info["outcome"] = self._outcome
-        info["encirclement_time"] = self._first_encircled
+        info["outcome"] = _OUTCOME_CODE[self._outcome]
+        t_e = self._first_encircled
+        info["encirclement_time"] = math.inf if t_e is None else t_e
         return {a: dict(info) for a in self.agents}
 
     # ------------------------------------------------------------------ views

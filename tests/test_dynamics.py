@@ -17,7 +17,7 @@ def _random_run(dynamics, steps=300, seed=0):
         vs.append(v.velocities.copy())
         accs.append(v.accelerations.copy())
     info = env._infos()["pursuer_0"]
-    assert sum(info["collisions"].values()) == 0  # free motion
+    assert info["contacts"] == 0  # free motion
     return env, np.array(vs), np.array(accs)
 
 

@@ -4,6 +4,7 @@ import pytest
 import pursuit_env
 from agents import make_policy
 from eval import rollout
+from pursuit_env import Outcome
 
 
 def _policies(env, pursuer="direct", evader="random"):
@@ -34,7 +35,7 @@ def test_escape_terminates():
     assert env.outcome == "escaped"
     assert term == {"pursuer_0": True, "evader_0": True}
     assert trunc == {"pursuer_0": False, "evader_0": False}
-    assert infos["evader_0"]["outcome"] == "escaped"
+    assert infos["evader_0"]["outcome"] == Outcome.ESCAPED
     assert rew["pursuer_0"] < -5 and rew["evader_0"] > 5  # escape penalty / bonus
 
 
@@ -47,7 +48,7 @@ def test_timeout_truncates():
         steps += 1
     assert steps == 10
     assert all(trunc.values()) and not any(term.values())
-    assert infos["pursuer_0"]["outcome"] == "timeout"
+    assert infos["pursuer_0"]["outcome"] == Outcome.TIMEOUT
     assert infos["pursuer_0"]["time"] == pytest.approx(2.4)
 
 
@@ -71,14 +72,14 @@ def test_progress_and_collision_rewards():
     # pursuer_1 was pushed away from the evader (d_c grew) and the two collided
     grown = infos["pursuer_0"]["capture_distance"] - d0
     assert 0 < grown < 0.072
-    assert infos["pursuer_0"]["collisions"]["pursuer_pursuer"] == 1
+    assert infos["pursuer_0"]["contacts_pursuer_pursuer"] == 1
     assert rew["evader_0"] == pytest.approx(grown)
     assert rew["pursuer_0"] == pytest.approx(-grown - 1.0)
     assert rew["pursuer_1"] == pytest.approx(-grown - 1.0)
     d1 = infos["pursuer_0"]["capture_distance"]
     _, rew, _, _, infos = env.step({a: np.array([0.0, 1.0]) for a in env.agents})
     progress = d1 - infos["pursuer_0"]["capture_distance"]
-    assert infos["pursuer_0"]["collisions"]["pursuer_pursuer"] == 1  # still the same contact
+    assert infos["pursuer_0"]["contacts_pursuer_pursuer"] == 1  # still the same contact
     assert rew["pursuer_0"] == pytest.approx(progress, abs=1e-12)  # no new penalty
 
 
@@ -164,13 +165,13 @@ def test_end_on_contact_terminates_with_collided():
     env = pursuit_env.parallel_env(**kw, end_on_contact=True)
     env.reset(seed=0, options=start)
     _, rew, term, trunc, infos = env.step(drive)
-    assert infos["pursuer_0"]["outcome"] == "collided" and env.agents == []
+    assert infos["pursuer_0"]["outcome"] == Outcome.COLLIDED and env.agents == []
     assert all(term.values()) and not any(trunc.values())
     assert rew["pursuer_0"] < -0.9  # the collision penalty still applies
     plain = pursuit_env.parallel_env(**kw)  # default: the contact is counted, play goes on
     plain.reset(seed=0, options=start)
     _, _, term, _, infos = plain.step(drive)
-    assert infos["pursuer_0"]["outcome"] == "running" and not any(term.values())
+    assert infos["pursuer_0"]["outcome"] == Outcome.RUNNING and not any(term.values())
     with pytest.raises(ValueError, match="end_on_contact must be True or False, got 'yes'"):
         pursuit_env.parallel_env(scenario="open", end_on_contact="yes")
 

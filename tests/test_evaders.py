@@ -84,7 +84,7 @@ def test_evaders_respect_obstacles(evader):
         acts = {a: np.array([0.2, 0.0]) for a in env.agents if a != "evader_0"}
         acts["evader_0"] = pol.act(env.view("evader_0"))
         _, _, _, _, infos = env.step(acts)
-        assert infos["pursuer_0"]["collisions"]["evader_obstacle"] == 0
+        assert infos["pursuer_0"]["contacts_evader_obstacle"] == 0
         ev = env.view("pursuer_0").positions[-1]
         assert ev[0] <= 9.0 - 0.3 + 1e-6
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import pursuit_env
-from pursuit_env import geometry
+from pursuit_env import Outcome, geometry
 from pursuit_env.metrics import capture_distance, min_pursuer_distance
 from tests.conftest import box, scene
 
@@ -66,12 +66,12 @@ def test_env_reports_hand_computed_metrics():
     _, infos = env.reset(seed=0, options={"positions": pos})
     info = infos["pursuer_0"]
     assert info["encirclement_distance"] == pytest.approx(-1.0)
-    assert info["encircled"] is True
+    assert info["encircled"] == 1
     # nearest pursuer (0,0) or (0,4) at sqrt(5) from the evader, minus r_i + r_e
     assert info["capture_distance"] == pytest.approx(math.sqrt(5) - 0.6)
     assert info["min_pursuer_distance"] == pytest.approx(4.0)
     assert info["min_obstacle_distance"] == pytest.approx(6.0)  # (4,0) to x = 10
-    assert info["outcome"] == "running" and info["time"] == 0.0
+    assert info["outcome"] == Outcome.RUNNING and info["time"] == 0.0
     assert info["encirclement_time"] == 0.0
 
 

@@ -19,8 +19,8 @@ def test_pursuers_driven_into_each_other_touch_and_do_not_pass():
     gap = traj[:, 1, 0] - traj[:, 0, 0]
     assert env.view("pursuer_0").time > 0
     info = env._infos()["pursuer_0"]
-    assert info["collisions"]["pursuer_pursuer"] >= 1
-    assert info["collisions"]["pursuer_obstacle"] == 0
+    assert info["contacts_pursuer_pursuer"] >= 1
+    assert info["contacts_pursuer_obstacle"] == 0
     assert gap.min() > 0.6 - 0.05  # they stop at 2 r, never through each other
     assert (traj[:, 0, 0] < traj[:, 1, 0]).all()
 
@@ -32,7 +32,7 @@ def test_pursuer_driven_into_wall_is_stopped_and_counted():
     traj = drive(env, {"pursuer_0": [1, 0], "evader_0": [0, 0]}, 120)
     assert traj[:, 0, 0].max() < 5.0 - 0.3 + 0.03
     _, _, _, _, infos = env.step({"pursuer_0": np.array([1, 0]), "evader_0": np.zeros(2)})
-    assert infos["pursuer_0"]["collisions"]["pursuer_obstacle"] >= 1
+    assert infos["pursuer_0"]["contacts_pursuer_obstacle"] >= 1
     assert infos["pursuer_0"]["min_obstacle_distance"] == pytest.approx(0.3, abs=0.03)
 
 
@@ -41,15 +41,15 @@ def test_evader_into_obstacle_and_pursuer_into_evader():
     env = _env(sc, n_pursuers=1, capture_radius=0.0)
     env.reset(seed=0, options={"positions": [[0.0, 0.0], [3.0, 15.0]]})
     drive(env, {"pursuer_0": [0, 0], "evader_0": [1, 0]}, 80)
-    c = env._infos()["pursuer_0"]["collisions"]
-    assert c["evader_obstacle"] >= 1 and c["pursuer_evader"] == 0
+    c = env._infos()["pursuer_0"]
+    assert c["contacts_evader_obstacle"] >= 1 and c["contacts_pursuer_evader"] == 0
     env.reset(seed=0, options={"positions": [[0.0, 0.0], [2.0, 0.0]]})
     drive(env, {"pursuer_0": [1, 0], "evader_0": [0, 0]}, 80)
     assert env.outcome == "captured"  # r_c = 0: capture at touching
     env2 = _env(n_pursuers=1, capture_radius=0.0)
     env2.reset(seed=0, options={"positions": [[0.0, 0.0], [0.65, 0.0]]})
     _, _, _, _, infos = env2.step({"pursuer_0": np.array([1.0, 0]), "evader_0": np.zeros(2)})
-    assert infos["pursuer_0"]["collisions"]["pursuer_evader"] == 1
+    assert infos["pursuer_0"]["contacts_pursuer_evader"] == 1
 
 
 def test_no_contact_when_apart():
@@ -57,8 +57,7 @@ def test_no_contact_when_apart():
     env = _env(sc, n_pursuers=3)
     env.reset(seed=0, options={"positions": [[0, 0], [0, 2], [0, 4], [20, 20]]})
     drive(env, {a: [0, 1] for a in env.possible_agents}, 200)
-    c = env._infos()["pursuer_0"]["collisions"]
-    assert sum(c.values()) == 0
+    assert env._infos()["pursuer_0"]["contacts"] == 0
 
 
 def test_moving_obstacle_pushes_and_counts():
@@ -68,7 +67,7 @@ def test_moving_obstacle_pushes_and_counts():
     env.reset(seed=0, options={"positions": [[4.0, 0.0], [0.0, 20.0]]})
     drive(env, {"pursuer_0": [0, 0], "evader_0": [0, 0]}, 40)
     info = env._infos()["pursuer_0"]
-    assert info["collisions"]["pursuer_obstacle"] >= 1
+    assert info["contacts_pursuer_obstacle"] >= 1
     # the mover's nearest face is at x = 1 + 0.5 t; the body is pushed ahead of it
     assert env.view("pursuer_0").position[0] > 4.0
 

@@ -81,7 +81,7 @@ def test_init_modes(scenario, init):
     env = pursuit_env.parallel_env(scenario=scenario, init=init)
     for seed in range(20):
         _, infos = env.reset(seed=seed)
-        assert infos["pursuer_0"]["encircled"] is (init == "encircled")
+        assert infos["pursuer_0"]["encircled"] == int(init == "encircled")
 
 
 def test_example_scenario_file_runs():

@@ -513,5 +513,5 @@ def test_body_margin_inflates_training_bodies_only(monkeypatch):
         env = common.make_env(common.EnvArgs(body_margin=margin, evader="random"))
         env.reset(seed=0, options={"positions": start})
         _, _, term, _, infos = env.step({a: np.zeros(2) for a in env.agents})
-        c = infos["pursuer_0"]["collisions"]["pursuer_pursuer"] if infos else 1
+        c = infos["pursuer_0"]["contacts_pursuer_pursuer"] if infos else 1
         assert (c >= 1) == touched and any(term.values()) == touched

@@ -15,6 +15,7 @@ import numpy as np
 import pursuit_env
 from agents.learned import observation_scale
 from pursuit_env.geometry import EdgeSet
+from pursuit_env.outcome import Outcome, is_success
 
 
 @dataclass
@@ -224,10 +225,8 @@ def evaluate(
             a = policy(np.stack([obs[x] for x in names]))
             obs, _, _, _, infos = env.step({x: a[i] for i, x in enumerate(names)})
             info = next(iter(infos.values()), info)
-        c = info["collisions"]
-        touched = c["pursuer_obstacle"] + c["pursuer_pursuer"] + c["pursuer_evader"]
-        wins += info["outcome"] == "captured" and touched == 0
-        if info["outcome"] == "captured":
+        wins += is_success(info)
+        if info["outcome"] == Outcome.CAPTURED:
             times.append(info["time"])
     return {
         "success_rate": wins / episodes,
