@@ -13,6 +13,7 @@ from pettingzoo.utils.conversions import parallel_to_aec
 
 from pursuit_env.config import EnvConfig
 from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
+from pursuit_env.env_ids import env_ids, register_env_ids
 from pursuit_env.outcome import Outcome, is_success, pursuer_contacts
 from pursuit_env.registry import make_registered_policy, policy_names, register_policy
 from pursuit_env.scenarios import Scenario, load_scenario
@@ -27,6 +28,7 @@ __all__ = [
     "Scenario",
     "encode",
     "env",
+    "env_ids",
     "is_success",
     "load_scenario",
     "make_registered_policy",
@@ -51,3 +53,5 @@ def env(render_mode: str | None = None, **kwargs: Any) -> Any:
 
 
 raw_env = env
+
+register_env_ids()

@@ -75,9 +75,9 @@ FPS = 15
 INFO_KEYS: tuple[str, ...] = (
     "capture_distance",
     "encirclement_distance",
-    "encircled",
     "min_obstacle_distance",
     "min_pursuer_distance",
+    "encircled",
     *(f"contacts_{kind}" for kind in CONTACT_KINDS),
     "contacts",
     "time",
@@ -621,8 +621,13 @@ class PursuitEvasionEnv(ParallelEnv):
         return self._np_random
 
     # ------------------------------------------------------------------ render
-    def render(self) -> np.ndarray | None:
-        """Draw the scene: an HxWx3 uint8 array (rgb_array) or a window (human)."""
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        """Draw the scene: an HxWx3 uint8 array (rgb_array) or a window (human).
+
+        The mode is the env's ``render_mode``; a ``mode`` argument (as RLlib passes)
+        is accepted and ignored.
+        """
+        del mode
         if self.render_mode is None:
             gymnasium.logger.warn(
                 "You are calling render method without specifying any render mode."
