@@ -7,13 +7,22 @@ export SDL_VIDEODRIVER ?= dummy
 export SDL_AUDIODRIVER ?= dummy
 export PYGAME_HIDE_SUPPORT_PROMPT := 1
 
-.PHONY: install test test-full eval paper-report bench lint format clean
+.PHONY: install test test-full eval paper-report bench bench-quick lint format clean
 
-$(VENV)/.installed: pyproject.toml setup.py pursuit_env/_kernel.c pursuit_env/_kernel_build.py
+LOCK := requirements-lock.txt
+# every install goes through the lock file (pip constraints): the versions CI tested
+PIPC := $(PIP) install -q -c $(LOCK)
+
+$(VENV)/.installed: pyproject.toml setup.py pursuit_env/_kernel.c pursuit_env/_kernel_build.py $(LOCK)
 	$(PYTHON) -m venv $(VENV)
-	$(PIP) install -q --upgrade pip
-	$(PIP) install -q torch==2.13.0  # the local CPU wheel, before anything that needs torch
-	$(PIP) install -q -e ".[dev,train]"
+	$(PIP) install -q --upgrade "pip>=24,<27"
+	$(PIPC) torch==2.13.0  # the local CPU wheel, before anything that needs torch
+	$(PIPC) -e ".[dev,train,torchrl]"
+	touch $@
+
+# the statistical suites also run the BenchMARL, RLlib and Ray tests
+$(VENV)/.installed-full: $(VENV)/.installed
+	$(PIPC) -e ".[dev,train,torchrl,benchmarl,rllib,ray]"
 	touch $@
 
 install: $(VENV)/.installed
@@ -23,10 +32,10 @@ lint: install
 	$(VENV)/bin/ruff format --check .
 
 test: install lint
-	$(PY) -m pytest -q -m "not full" -p no:cacheprovider
+	PURSUIT_LOCKED=1 $(PY) -m pytest -q -m "not full" -p no:cacheprovider
 
-test-full: install lint
-	PURSUIT_FULL=1 $(PY) -m pytest -q -p no:cacheprovider
+test-full: $(VENV)/.installed-full lint
+	PURSUIT_LOCKED=1 PURSUIT_FULL=1 $(PY) -m pytest -q -p no:cacheprovider
 
 eval: install
 	$(VENV)/bin/pursuit-eval --paper --overwrite --out results/paper
@@ -38,6 +47,9 @@ paper-report: eval
 bench: install
 	$(PY) benchmarks/env_step.py
 	$(PY) benchmarks/controller_step.py
+
+bench-quick: install  # every benchmark for a few steps (also run by make test)
+	for f in benchmarks/*.py; do $(PY) $$f --quick || exit 1; done
 
 format: install
 	$(VENV)/bin/ruff format .

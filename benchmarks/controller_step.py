@@ -93,7 +93,10 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=150)
     ap.add_argument("--sizes", default="4,10,50,100")
     ap.add_argument("--no-reference", action="store_true", help="skip the plain-Python run at n=4")
+    ap.add_argument("--quick", action="store_true", help="a few steps at n=4 (CI smoke run)")
     args = ap.parse_args()
+    if args.quick:
+        args.steps, args.sizes = 5, "4"
     sizes = [int(s) for s in args.sizes.split(",")]
     dt = 0.24
     rows = {}

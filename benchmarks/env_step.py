@@ -65,7 +65,10 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=1.0)
     ap.add_argument("--sizes", default="4,10,50")
+    ap.add_argument("--quick", action="store_true", help="one short round at n=4 (CI smoke run)")
     args = ap.parse_args()
+    if args.quick:
+        args.repeats, args.seconds, args.sizes = 1, 0.05, "4"
     from mpe2 import simple_tag_v3
 
     sizes = [int(s) for s in args.sizes.split(",")]

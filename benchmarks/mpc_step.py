@@ -24,7 +24,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--quick", action="store_true", help="one seed, a few steps (CI smoke run)")
     args = ap.parse_args()
+    if args.quick:
+        args.seeds, args.steps = 1, 5
     qp, decide, env_t, loop = [], [], [], []
     fallbacks = decisions = 0
     for seed in range(args.seeds):

@@ -22,7 +22,10 @@ def main() -> None:
     """Print the figures."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--steps", type=int, default=6000)
+    ap.add_argument("--quick", action="store_true", help="a few hundred steps (CI smoke run)")
     args = ap.parse_args()
+    if args.quick:
+        args.steps = 300
     spent = {"env": 0.0, "update": 0.0, "act": 0.0}
     real_update = maddpg.MADDPG.update
     real_act = maddpg.MADDPG.act

@@ -29,6 +29,7 @@ import numpy as np
 import torch
 
 from agents.learned import SB3_FORMAT, SB3Pursuer
+from pursuit_env.wrappers.supersuit import pettingzoo_env_to_vec_env
 from training.common import ENV_FIELDS, EnvArgs, evaluate, make_env, scale_of
 
 
@@ -65,7 +66,7 @@ def make_vec_env(args: SB3Args) -> tuple[Any, np.ndarray, int]:
     env = ss.observation_lambda_v0(
         env, lambda obs, _space: (obs * scale).astype(np.float32), lambda _s: space
     )
-    venv = ss.pettingzoo_env_to_vec_env_v1(env)
+    venv = pettingzoo_env_to_vec_env(env)  # final infos kept, timeouts bootstrapped
     venv = ss.concat_vec_envs_v1(venv, args.n_envs, num_cpus=0, base_class="gymnasium")
     return _seeded_sb3_vec_env(venv), scale, int(box.shape[0])
 

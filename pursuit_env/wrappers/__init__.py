@@ -1,0 +1,5 @@
+"""Adapters for client libraries; each module imports its library only when imported.
+
+* ``pursuit_env.wrappers.supersuit``: SuperSuit's one-slot-per-agent vector env, keeping
+  the final step's infos and telling stable-baselines3 about time-limit truncations.
+"""
