@@ -17,6 +17,7 @@ from pursuit_env.env_ids import env_ids, register_env_ids
 from pursuit_env.outcome import Outcome, is_success, pursuer_contacts
 from pursuit_env.registry import make_registered_policy, policy_names, register_policy
 from pursuit_env.scenarios import Scenario, load_scenario
+from pursuit_env.vector import PursuitVectorEnv, vector_env
 from pursuit_env.view import AgentView, encode
 
 __all__ = [
@@ -25,6 +26,7 @@ __all__ = [
     "EnvConfig",
     "Outcome",
     "PursuitEvasionEnv",
+    "PursuitVectorEnv",
     "Scenario",
     "encode",
     "env",
@@ -37,6 +39,7 @@ __all__ = [
     "pursuer_contacts",
     "raw_env",
     "register_policy",
+    "vector_env",
 ]
 
 __version__ = "0.1.0"

@@ -1,0 +1,219 @@
+"""N worlds of the ParallelEnv behind one batched ``step`` call, with autoreset.
+
+>>> import numpy as np, pursuit_env
+>>> venv = pursuit_env.vector_env(num_envs=8, scenario="two_obstacles", evader_policy="gp")
+>>> obs, infos = venv.reset(seed=0)            # world k is seeded 0 + k
+>>> obs["pursuer_0"].shape                     # (num_envs, obs_dim) float32
+(8, 30)
+>>> acts = {a: np.zeros((8, 2), np.float32) for a in venv.possible_agents}
+>>> obs, rewards, terms, truncs, infos = venv.step(acts)
+
+Every keyword of ``pursuit_env.parallel_env`` is accepted. World k's first episode is
+exactly ``parallel_env(**kwargs)`` reset with seed S + k and fed the same actions: the
+same observations, rewards, flags and infos, bit for bit (each world *is* such an env).
+
+## Returns
+* ``obs``: agent -> ``(N, obs_dim)`` float32; ``state()``: ``(N, state_dim)`` float32;
+* ``rewards``: agent -> ``(N,)`` float32; ``terminations`` / ``truncations``: agent ->
+  ``(N,)`` bool;
+* ``infos``: info key (``pursuit_env.INFO_KEYS``) -> ``(N,)`` array (float64 or int64),
+  plus ``"final_observation"`` (below).
+
+## Autoreset (stable-baselines3's same-step convention)
+A world whose episode ends in a ``step`` is reset inside that same call. Its row of
+``obs`` is then the new episode's first observation; its rows of rewards, flags and infos
+are the final step's (so ``infos["outcome"][k]`` says how the episode ended), and the
+final observation is ``infos["final_observation"][agent][k]`` (rows of worlds that did
+not end are zeros; ``terminations | truncations`` says which rows are meaningful). The
+new episode's reset infos are ``venv.reset_infos``. The new episode's seed comes from the
+world's own random stream, so a run is reproducible from the seed given to ``reset``.
+
+Agents never die mid-episode (an episode ends for every agent at once), so every
+agent's arrays have all N rows at every step.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from pursuit_env.config import EnvConfig
+from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
+
+
+class PursuitVectorEnv:
+    """``num_envs`` worlds of ``PursuitEvasionEnv(**kwargs)`` (see the module docstring)."""
+
+    def __init__(self, num_envs: int, **kwargs: Any) -> None:
+        """Build ``num_envs`` worlds; keywords are ``parallel_env``'s (EnvConfig fields)."""
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise TypeError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if kwargs.get("render_mode") == "human":
+            raise ValueError("render_mode='human' opens a window per world; use 'rgb_array'")
+        config = EnvConfig.from_kwargs(**kwargs)
+        self.num_envs = int(num_envs)
+        self.envs = [PursuitEvasionEnv(config) for _ in range(self.num_envs)]
+        first = self.envs[0]
+        self.config = config
+        self.params = first.params
+        self.possible_agents: list[str] = list(first.possible_agents)
+        self.agents: list[str] = list(self.possible_agents)
+        self.n_pursuers = first.n_pursuers
+        self.state_space = first.state_space
+        self.render_mode = config.render_mode
+        self._obs_dim = int(first.observation_space(self.possible_agents[0]).shape[0])
+        self._reset_done = False
+        self.reset_infos: dict[str, np.ndarray] = {}
+        """The reset infos of each world's current episode (key -> (N,) array)."""
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+        """The single-world observation space of ``agent``."""
+        return self.envs[0].observation_space(self._known(agent))
+
+    def action_space(self, agent: str) -> gymnasium.spaces.Box:
+        """The single-world action space of ``agent``: Box(-1, 1, (2,))."""
+        return self.envs[0].action_space(self._known(agent))
+
+    def _known(self, agent: str) -> str:
+        if agent not in self.possible_agents:
+            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return agent
+
+    # ------------------------------------------------------------------ episodes
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Reset every world; world k gets seed ``seed + k`` (None: continue its stream).
+
+        ``options`` is passed to every world's reset (e.g. ``{"positions": ...}``).
+        """
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
+        ):
+            raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+        results = [
+            env.reset(seed=None if seed is None else int(seed) + k, options=options)
+            for k, env in enumerate(self.envs)
+        ]
+        self._reset_done = True
+        obs = self._stack_obs([r[0] for r in results])
+        infos = self._stack_infos([r[1] for r in results])
+        self.reset_infos = infos
+        return obs, dict(infos)
+
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[
+        dict[str, np.ndarray],
+        dict[str, np.ndarray],
+        dict[str, np.ndarray],
+        dict[str, np.ndarray],
+        dict[str, Any],
+    ]:
+        """Step every world with ``actions`` (agent -> ``(N, 2)``); see the module docstring.
+
+        Bad input (a missing or unknown agent, a wrong shape, a non-finite value) raises
+        a ValueError naming the agent and the world, before any world moves.
+        """
+        if not self._reset_done:
+            raise RuntimeError("call reset() before step()")
+        u = self._check_actions(actions)
+        n, agents = self.num_envs, self.possible_agents
+        rewards = {a: np.zeros(n, np.float32) for a in agents}
+        terms = {a: np.zeros(n, bool) for a in agents}
+        truncs = {a: np.zeros(n, bool) for a in agents}
+        obs_rows: list[dict[str, np.ndarray]] = []
+        info_rows: list[dict[str, dict]] = []
+        final_obs = {a: np.zeros((n, self._obs_dim), np.float32) for a in agents}
+        reset_rows: list[dict[str, dict] | None] = [None] * n
+        for k, env in enumerate(self.envs):
+            o, r, te, tr, inf = env.step({a: u[a][k] for a in agents})
+            for a in agents:
+                rewards[a][k] = r[a]
+                terms[a][k] = te[a]
+                truncs[a][k] = tr[a]
+            if not env.agents:  # the episode ended: keep its last obs, start the next
+                for a in agents:
+                    final_obs[a][k] = o[a]
+                o, reset_rows[k] = env.reset()
+            obs_rows.append(o)
+            info_rows.append(inf)
+        infos: dict[str, Any] = self._stack_infos(info_rows)
+        if any(r is not None for r in reset_rows):
+            fresh = self._stack_infos(
+                [r if r is not None else i for r, i in zip(reset_rows, info_rows, strict=True)]
+            )
+            ended = np.array([r is not None for r in reset_rows])
+            for key, col in fresh.items():
+                self.reset_infos[key] = np.where(ended, col, self.reset_infos[key])
+        infos["final_observation"] = final_obs
+        return self._stack_obs(obs_rows), rewards, terms, truncs, infos
+
+    def _check_actions(self, actions: dict[str, Any]) -> dict[str, np.ndarray]:
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict agent -> (N, 2) array, got {type(actions)}")
+        missing = [a for a in self.possible_agents if a not in actions]
+        extra = [a for a in actions if a not in self.possible_agents]
+        if missing or extra:
+            raise ValueError(
+                f"actions must have exactly the agents {self.possible_agents}; "
+                f"missing {missing}, unknown or extra {extra}"
+            )
+        out = {}
+        for a in self.possible_agents:
+            try:
+                arr = np.asarray(actions[a], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"actions[{a!r}] must be a numeric ({self.num_envs}, 2) array, "
+                    f"got {type(actions[a]).__name__}"
+                ) from None
+            if arr.shape != (self.num_envs, 2):
+                raise ValueError(
+                    f"actions[{a!r}] must have shape ({self.num_envs}, 2) "
+                    f"(num_envs, 2), got {arr.shape}"
+                )
+            bad = ~np.isfinite(arr).all(axis=1)
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                raise ValueError(f"actions[{a!r}][{k}] (world {k}) is not finite: {arr[k]}")
+            out[a] = arr
+        return out
+
+    def _stack_obs(self, rows: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+        return {a: np.stack([r[a] for r in rows]) for a in self.possible_agents}
+
+    def _stack_infos(self, rows: list[dict[str, dict]]) -> dict[str, np.ndarray]:
+        first = self.possible_agents[0]
+        per = [r[first] for r in rows]
+        return {key: np.array([p[key] for p in per]) for key in INFO_KEYS}
+
+    # ------------------------------------------------------------------ extras
+    def state(self) -> np.ndarray:
+        """``(N, state_dim)`` float32: every world's ``state()``."""
+        if not self._reset_done:
+            raise RuntimeError("call reset() before state()")
+        return np.stack([env.state() for env in self.envs])
+
+    def render(self, index: int = 0) -> np.ndarray | None:
+        """Draw world ``index`` (an HxWx3 uint8 array with ``render_mode='rgb_array'``)."""
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+            raise ValueError(f"index must be an integer in [0, {self.num_envs}), got {index!r}")
+        if not 0 <= index < self.num_envs:
+            raise ValueError(f"index must be in [0, {self.num_envs}), got {index}")
+        return self.envs[int(index)].render()
+
+    def close(self) -> None:
+        """Close every world; safe to call more than once."""
+        for env in self.envs:
+            env.close()
+
+
+def vector_env(num_envs: int, **kwargs: Any) -> PursuitVectorEnv:
+    """``num_envs`` worlds of ``parallel_env(**kwargs)`` stepped as one (see the module)."""
+    return PursuitVectorEnv(num_envs, **kwargs)
