@@ -34,10 +34,15 @@ from torch import nn
 
 from agents.learned import (
     FORMAT,
+    CheckpointError,
     LearnedPursuer,
+    check_finite,
+    check_state_dict,
     load_checkpoint,
     n_range_features,
     range_features,
+    torch_bytes,
+    write_atomic,
 )
 from training.common import (
     ENV_FIELDS,
@@ -460,20 +465,52 @@ class MADDPG:
         }
 
     def load(self, ck: dict[str, Any]) -> None:
-        """Restore from ``state()``."""
+        """Restore from ``state()`` (a checkpoint read by ``agents.learned.read_maddpg``).
+
+        Every network's state dict is checked against this model's (keys, shapes, dtype,
+        finite values) first; a mismatch raises CheckpointError naming the file. The
+        input-scale buffer saved as ``scale`` by older versions (now ``pre.scale``) is
+        renamed on the way in.
+        """
+        path = ck.get("path", "?")
         nets = ck.get("networks")
         if nets is None:
-            raise ValueError(
-                f"checkpoint {ck.get('path', '?')} has no training state to resume "
+            raise CheckpointError(
+                f"checkpoint {path} has no training state to resume "
                 "(made by an older pursuit-train); train afresh"
             )
-        self.actors.load_state_dict(nets["actors"])
-        self.critics.load_state_dict(nets["critics"])
-        self.actors_t.load_state_dict(nets["actors_t"])
-        self.critics_t.load_state_dict(nets["critics_t"])
-        self.opt_a.load_state_dict(nets["opt_a"])
-        self.opt_c.load_state_dict(nets["opt_c"])
-        self.updates = int(ck["updates"])
+        if not isinstance(nets, dict):
+            raise CheckpointError(f"checkpoint {path}: networks is not a dict")
+        modules = {
+            "actors": self.actors,
+            "critics": self.critics,
+            "actors_t": self.actors_t,
+            "critics_t": self.critics_t,
+        }
+        states = {}
+        for name, module in modules.items():
+            sd = nets.get(name)
+            if isinstance(sd, dict) and "scale" in sd and "pre.scale" not in sd:
+                sd = {("pre.scale" if k == "scale" else k): v for k, v in sd.items()}
+            check_state_dict(sd, module.state_dict(), path, f"networks.{name}")
+            states[name] = sd
+        for name in ("opt_a", "opt_c"):
+            if not isinstance(nets.get(name), dict):
+                raise CheckpointError(f"checkpoint {path}: networks.{name} is missing")
+            check_finite(nets[name], path, f"networks.{name}")
+        updates = ck.get("updates")
+        if isinstance(updates, bool) or not isinstance(updates, int) or updates < 0:
+            raise CheckpointError(f"checkpoint {path}: updates={updates!r} is not a count")
+        for name, module in modules.items():
+            module.load_state_dict(states[name])
+        try:
+            self.opt_a.load_state_dict(nets["opt_a"])
+            self.opt_c.load_state_dict(nets["opt_c"])
+        except (ValueError, KeyError, TypeError, RuntimeError) as exc:
+            raise CheckpointError(
+                f"checkpoint {path}: the optimiser state does not fit: {exc}"
+            ) from None
+        self.updates = updates
 
 
 def scale_for(env: Any, args: Args) -> np.ndarray | None:
@@ -495,14 +532,17 @@ def evaluate(model: MADDPG, args: Args, episodes: int, seed: int) -> dict[str, f
 
 
 def save(path: Path, model: MADDPG, args: Args, obs_dim: int, step: int, scale: Any = None) -> None:
-    """Write ``maddpg.pt`` (format, config, actors and the resume state)."""
+    """Write ``maddpg.pt`` (format, config, actors and the resume state) and ``config.json``.
+
+    Only tensors and plain containers (``agents.learned.read_maddpg`` loads them with
+    ``weights_only=True``); each file is written atomically (``write_atomic``).
+    """
     config = {**asdict(args), "obs_dim": obs_dim, "n_pursuers": args.pursuers, "step": step}
     config["obs_scale"] = None if scale is None else [float(x) for x in scale]
     config["features"] = None if model.features is None else list(model.features)
-    torch.save(
-        {"format": FORMAT, "config": config, **model.state(), "step": step}, path / "maddpg.pt"
-    )
-    (path / "config.json").write_text(json.dumps(config, indent=2))
+    ck = {"format": FORMAT, "config": config, **model.state(), "step": step}
+    write_atomic(path / "maddpg.pt", torch_bytes(ck))
+    write_atomic(path / "config.json", json.dumps(config, indent=2).encode())
 
 
 def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
@@ -548,7 +588,9 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
                 f"resume it with the same --share setting"
             )
         model.load(ck)
-        start = int(ck["step"])
+        start = ck.get("step")
+        if isinstance(start, bool) or not isinstance(start, int) or start < 0:
+            raise CheckpointError(f"checkpoint {ck['path']}: step={start!r} is not a count")
     logger = configure(str(out / "logs"), ["csv", "tensorboard"])
     noise = NormalActionNoise(np.zeros(2), np.full(2, args.noise_start))
     buf = Buffer(min(args.buffer, max(args.steps, 1)), n, obs_dim)

@@ -10,7 +10,8 @@ are scaled to order one by the fixed ``agents.learned.observation_scale`` (store
 checkpoint, so execution applies the same factors), not by running statistics.
 
 ``steps`` counts joint env steps, as for MADDPG: SB3 sees ``steps * n_pursuers``
-agent transitions. Checkpoint folder: ``sb3.zip`` (``PPO.save``), ``config.json``
+agent transitions. Checkpoint folder: ``sb3.zip`` (``PPO.save``; read back as data only, see
+``load_weights``), ``config.json``
 (format ``pursuit-sb3-1``, obs_dim, n_pursuers, obs_scale, the settings), ``curve.csv``
 / ``curve.png`` (periodic evaluation: success rate, mean capture time) and ``logs/``
 (CSV and TensorBoard).
@@ -28,7 +29,17 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.learned import SB3_FORMAT, SB3Pursuer
+from agents.learned import (
+    SB3_FORMAT,
+    SB3_WEIGHTS,
+    CheckpointError,
+    SB3Pursuer,
+    check_finite,
+    check_state_dict,
+    read_sb3_config,
+    read_sb3_weights,
+    write_atomic,
+)
 from training.common import ENV_FIELDS, EnvArgs, evaluate, make_env, scale_of
 
 
@@ -94,7 +105,9 @@ def _seeded_sb3_vec_env(venv: Any) -> Any:
     return Seeded(venv)
 
 
-def _write_config(out: Path, args: SB3Args, obs_dim: int, scale: np.ndarray, step: int) -> None:
+def _write_config(
+    out: Path, args: SB3Args, obs_dim: int, scale: np.ndarray, step: int, n_timesteps: int
+) -> None:
     config = {
         "format": SB3_FORMAT,
         "algo": "ppo",
@@ -103,8 +116,44 @@ def _write_config(out: Path, args: SB3Args, obs_dim: int, scale: np.ndarray, ste
         "n_pursuers": args.pursuers,
         "obs_scale": [float(x) for x in scale],
         "step": step,
+        "num_timesteps": n_timesteps,
     }
-    (out / "config.json").write_text(json.dumps(config, indent=2))
+    write_atomic(out / "config.json", json.dumps(config, indent=2).encode())
+
+
+def save_model(model: Any, zip_path: Path) -> None:
+    """``model.save`` (SB3's zip) into memory, then ``write_atomic`` to ``zip_path``."""
+    import io
+
+    buf = io.BytesIO()
+    model.save(buf)
+    write_atomic(zip_path, buf.getvalue())
+
+
+def load_weights(model: Any, zip_path: Path, cfg_path: Path, obs_dim: int, n: int) -> None:
+    """Resume ``model`` (a PPO built from the same settings) from a checkpoint, as data only.
+
+    Reads ``config.json`` and the zip's ``policy.pth`` and ``policy.optimizer.pth``
+    (``agents.learned.read_sb3_weights``), checks them against ``model``, loads them with
+    SB3's ``set_parameters`` and restores the step count. SB3's ``PPO.load`` is not used:
+    it unpickles the zip's ``data`` entry. Raises CheckpointError naming the file.
+    """
+    cfg = read_sb3_config(cfg_path)
+    if cfg["obs_dim"] != obs_dim or cfg["n_pursuers"] != n:
+        raise CheckpointError(f"checkpoint {zip_path} does not match this env (obs/agents)")
+    params = read_sb3_weights(zip_path, SB3_WEIGHTS)
+    check_state_dict(params["policy"], model.policy.state_dict(), zip_path, "policy.pth")
+    check_finite(params["policy.optimizer"], zip_path, "policy.optimizer.pth")
+    steps = cfg.get("num_timesteps")
+    if steps is None and isinstance(cfg.get("step"), int):  # written before num_timesteps
+        steps = cfg["step"] * n  # SB3 counts n agent transitions per joint step
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+        raise CheckpointError(f"checkpoint {cfg_path}: num_timesteps={steps!r} is not a count")
+    try:
+        model.set_parameters(params, exact_match=True, device="cpu")
+    except (ValueError, KeyError, TypeError, RuntimeError) as exc:
+        raise CheckpointError(f"checkpoint {zip_path}: the weights do not fit: {exc}") from None
+    model.num_timesteps = steps
 
 
 def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
@@ -127,29 +176,26 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
     total = args.steps * n  # SB3 counts agent transitions
     zip_path = out / "sb3.zip"
     curve_path = out / "curve.csv"
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        learning_rate=args.lr,
+        n_steps=args.n_steps,
+        batch_size=args.batch,
+        n_epochs=args.epochs,
+        gamma=args.gamma,
+        gae_lambda=args.gae_lambda,
+        clip_range=args.clip_range,
+        ent_coef=args.ent_coef,
+        policy_kwargs={"net_arch": [args.hidden, args.hidden]},
+        seed=args.seed,
+        device="cpu",
+        verbose=0,
+    )
     if resume and zip_path.exists():
-        cfg = json.loads((out / "config.json").read_text())
-        if cfg["obs_dim"] != obs_dim or cfg["n_pursuers"] != n:
-            raise ValueError(f"checkpoint {zip_path} does not match this env (obs/agents)")
-        model = PPO.load(zip_path, env=venv, device="cpu")
+        load_weights(model, zip_path, out / "config.json", obs_dim, n)
     else:
         resume = False
-        model = PPO(
-            "MlpPolicy",
-            venv,
-            learning_rate=args.lr,
-            n_steps=args.n_steps,
-            batch_size=args.batch,
-            n_epochs=args.epochs,
-            gamma=args.gamma,
-            gae_lambda=args.gae_lambda,
-            clip_range=args.clip_range,
-            ent_coef=args.ent_coef,
-            policy_kwargs={"net_arch": [args.hidden, args.hidden]},
-            seed=args.seed,
-            device="cpu",
-            verbose=0,
-        )
         curve_path.write_text("step,success_rate,capture_time,wall_time\n")
     model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"]))
     t0 = time.perf_counter()
@@ -187,8 +233,8 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
                 self.logger.record("eval/success_rate", ev["success_rate"])
                 self.logger.record("eval/capture_time", ev["capture_time"])
                 self.bar.set_postfix(success=ev["success_rate"])
-                model.save(zip_path)
-                _write_config(out, args, obs_dim, scale, joint)
+                save_model(model, zip_path)
+                _write_config(out, args, obs_dim, scale, joint, self.num_timesteps)
             return True
 
         def _on_training_end(self) -> None:
@@ -196,8 +242,8 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
 
     remaining = max(0, total - model.num_timesteps)
     model.learn(remaining, callback=Progress(), reset_num_timesteps=not resume)
-    model.save(zip_path)
-    _write_config(out, args, obs_dim, scale, model.num_timesteps // n)
+    save_model(model, zip_path)
+    _write_config(out, args, obs_dim, scale, model.num_timesteps // n, model.num_timesteps)
     venv.close()
     _plot_curve(curve_path, out / "curve.png")
     return out
