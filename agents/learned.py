@@ -291,7 +291,12 @@ def read_tensor_data(data: bytes, path: str | Path) -> Any:
         raise CheckpointError(
             f"checkpoint {path} is not a readable torch file: {type(exc).__name__}: {exc}"
         ) from exc
-    check_plain(obj, path)
+    try:
+        check_plain(obj, path)
+    except RecursionError:
+        raise CheckpointError(
+            f"checkpoint {path} is nested too deeply to be a checkpoint"
+        ) from None
     return obj
 
 
@@ -386,9 +391,9 @@ def read_maddpg(path: str | Path) -> dict[str, Any]:
 
     ``path`` is the file or a folder holding ``maddpg.pt``. Checks the format tag, the
     config's sizes, that there is one actor per pursuer, and each actor's keys, shapes,
-    dtype and finiteness. Returns the dict with ``path`` added and the actors' config
-    entries normalised (``obs_scale``, ``features``). Raises CheckpointError naming the
-    file and what is wrong.
+    dtype and finiteness. Returns the dict with ``path`` (the file read) and
+    ``actor_args`` (``make_actor``'s arguments: obs_dim, hidden, obs_scale, features)
+    added. Raises CheckpointError naming the file and what is wrong.
     """
     p = Path(path)
     if p.is_dir():
@@ -527,7 +532,9 @@ def read_sb3_config(cfg_path: str | Path) -> dict[str, Any]:
     return config
 
 
-def read_sb3_weights(zip_path: str | Path, members: tuple[str, ...] = SB3_WEIGHTS[:1]) -> dict:
+def read_sb3_weights(
+    zip_path: str | Path, members: tuple[str, ...] = SB3_WEIGHTS[:1]
+) -> dict[str, Any]:
     """SB3 zip members as data only: ``{"policy": state dict, ...}`` (names without ``.pth``).
 
     Each member is read through ``zipfile`` (which checks its CRC-32) and decoded with

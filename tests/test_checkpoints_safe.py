@@ -486,3 +486,14 @@ def _acts(pol):
 @pytest.mark.parametrize("name", ["table1-gp", "table1-mcp", "table1-pfp"])
 def test_shipped_maddpg_checkpoints_repeat_their_curves(name):
     _curve_check(name)
+
+
+def test_deeply_nested_data_is_a_clear_error(tmp_path):
+    buf = io.BytesIO()
+    torch.save([], buf)
+    deep = tmp_path / "deep.pt"
+    with zipfile.ZipFile(io.BytesIO(buf.getvalue())) as z, zipfile.ZipFile(deep, "w") as w:
+        for name in z.namelist():  # data.pkl: 100000 lists, each appended to the one before
+            nested = b"\x80\x02" + b"]" * 100_000 + b"a" * 99_999 + b"."
+            w.writestr(name, nested if name.endswith("data.pkl") else z.read(name))
+    assert "nested too deeply" in _refused(deep, lambda: LearnedPursuer(deep))
