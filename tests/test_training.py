@@ -10,6 +10,7 @@ torch = pytest.importorskip("torch")
 
 import pursuit_env
 from agents import make_policy
+from agents.learned import load_checkpoint
 from eval import rollout
 from pursuit_env import encode
 from training import maddpg, sb3
@@ -111,15 +112,15 @@ def test_stacked_networks_are_separate_per_pursuer():
 def test_same_seed_same_first_updates(tmp_path):
     a = maddpg.train(_args(tmp_path / "a"), progress=False)
     b = maddpg.train(_args(tmp_path / "b"), progress=False)
-    ca = torch.load(a / "maddpg.pt", weights_only=False)
-    cb = torch.load(b / "maddpg.pt", weights_only=False)
+    ca = load_checkpoint(a / "maddpg.pt")
+    cb = load_checkpoint(b / "maddpg.pt")
     assert ca["updates"] >= 100
     na, nb = ca["networks"], cb["networks"]
     for sa, sb in zip(ca["actors"] + [na["critics"]], cb["actors"] + [nb["critics"]], strict=True):
         for k in sa:
             assert torch.equal(sa[k], sb[k]), k
     c = maddpg.train(_args(tmp_path / "c", seed=4), progress=False)
-    cc = torch.load(c / "maddpg.pt", weights_only=False)
+    cc = load_checkpoint(c / "maddpg.pt")
     assert not torch.equal(ca["actors"][0]["1.weight"], cc["actors"][0]["1.weight"])
 
 
@@ -272,7 +273,7 @@ def test_shared_actor_exports_exact_per_pursuer_actors():
 
 def test_shared_training_smoke_and_resume_guard(tmp_path):
     out = maddpg.train(_args(tmp_path, share=True), progress=False)
-    ck = torch.load(out / "maddpg.pt", weights_only=False)
+    ck = load_checkpoint(out / "maddpg.pt")
     assert ck["config"]["share"] is True and len(ck["actors"]) == 3
     assert _rollout_steps(out) > 0
     with pytest.raises(ValueError, match="share"):
@@ -394,7 +395,7 @@ def test_range_feature_actors_export_exactly_and_train(tmp_path, share):
         net.load_state_dict(actors.export(i))
         torch.testing.assert_close(net(obs[:, i]), joint[:, i], rtol=1e-6, atol=1e-6)
     out = maddpg.train(_args(tmp_path, range_features=True, share=share), progress=False)
-    ck = torch.load(out / "maddpg.pt", weights_only=False)
+    ck = load_checkpoint(out / "maddpg.pt")
     assert ck["config"]["features"] == [n, k]
     env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, max_time=10.0)
     pol = make_policy("maddpg", checkpoint=out)
@@ -480,7 +481,7 @@ def test_policy_delay_and_target_noise():
 def test_twin_training_smoke_and_resume_guard(tmp_path):
     args = _args(tmp_path, twin_critics=True, target_noise=0.2, policy_delay=2)
     out = maddpg.train(args, progress=False)
-    ck = torch.load(out / "maddpg.pt", weights_only=False)
+    ck = load_checkpoint(out / "maddpg.pt")
     assert ck["config"]["twin_critics"] is True
     assert _rollout_steps(out) > 0
     with pytest.raises(ValueError, match="twin_critics"):
