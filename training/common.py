@@ -94,10 +94,10 @@ MADDPG_ENV_FIELDS = ("hard_starts", "hard_gap")
 """EnvArgs fields only the MADDPG trainer uses (its own reset loop)."""
 
 
-def make_env(args: EnvArgs, training: bool = True) -> Any:
-    """The training ParallelEnv: pursuers are agents, the evader is scripted.
+def env_kwargs(args: EnvArgs, training: bool = True) -> dict[str, Any]:
+    """The keywords of the training env: pursuers are agents, the evader is scripted.
 
-    ``training=False`` gives the evaluation env: the pursuers' true bodies
+    ``training=False`` gives the evaluation env's: the pursuers' true bodies
     (``body_margin`` only applies in training).
     """
     extra = dict(args.extra)
@@ -109,19 +109,24 @@ def make_env(args: EnvArgs, training: bool = True) -> Any:
         true = pursuit_env.parallel_env(scenario=args.scenario, n_pursuers=args.pursuers, **extra)
         radius = true.unwrapped.params.radius[: args.pursuers]
         extra["pursuer_radius"] = [float(r) + args.body_margin for r in radius]
-    return pursuit_env.parallel_env(
-        scenario=args.scenario,
-        n_pursuers=args.pursuers,
-        evader_policy=args.evader,
-        max_time=args.max_time,
-        reward_own_progress=args.reward_own_progress,
-        reward_collision=args.reward_collision,
-        reward_clearance=args.reward_clearance,
-        clearance_margin=args.clearance_margin,
-        reward_encirclement=args.reward_encirclement,
-        end_on_contact=args.end_on_contact,
+    return {
+        "scenario": args.scenario,
+        "n_pursuers": args.pursuers,
+        "evader_policy": args.evader,
+        "max_time": args.max_time,
+        "reward_own_progress": args.reward_own_progress,
+        "reward_collision": args.reward_collision,
+        "reward_clearance": args.reward_clearance,
+        "clearance_margin": args.clearance_margin,
+        "reward_encirclement": args.reward_encirclement,
+        "end_on_contact": args.end_on_contact,
         **extra,
-    )
+    }
+
+
+def make_env(args: EnvArgs, training: bool = True) -> Any:
+    """The training ParallelEnv (``env_kwargs``); ``training=False``: the evaluation env."""
+    return pursuit_env.parallel_env(**env_kwargs(args, training))
 
 
 def hard_start(

@@ -3,9 +3,10 @@
 Not MADDPG: one policy network and one value network shared by every pursuer, each
 pursuer's transitions being separate samples of the same single-agent problem
 (independent learning with shared parameters, Gupta et al. 2017; Terry et al. 2020).
-SuperSuit's ``pettingzoo_env_to_vec_env_v1`` turns the ParallelEnv (with
-``evader_policy=`` set, so every agent has the same spaces) into a vector env with one
-slot per pursuer, and ``concat_vec_envs_v1`` stacks ``n_envs`` copies of it. Observations
+``pursuit_env.wrappers.sb3.SB3VecEnv`` turns ``n_envs`` worlds of the batched env (with
+``evader_policy=`` set, so every agent has the same spaces) into an SB3 VecEnv with one
+slot per pursuer of each world, passing time-limit truncations on so that PPO bootstraps
+at ``max_time`` (``--vec-env supersuit`` builds the same slots through SuperSuit). Observations
 are scaled to order one by the fixed ``agents.learned.observation_scale`` (stored in the
 checkpoint, so execution applies the same factors), not by running statistics.
 
@@ -29,6 +30,7 @@ from typing import Any
 import numpy as np
 import torch
 
+import pursuit_env
 from agents.learned import (
     SB3_FORMAT,
     SB3_WEIGHTS,
@@ -40,8 +42,7 @@ from agents.learned import (
     read_sb3_weights,
     write_atomic,
 )
-from pursuit_env.wrappers.supersuit import pettingzoo_env_to_vec_env
-from training.common import ENV_FIELDS, EnvArgs, evaluate, make_env, scale_of
+from training.common import ENV_FIELDS, EnvArgs, env_kwargs, evaluate, make_env, scale_of
 
 
 @dataclass
@@ -63,16 +64,32 @@ class SB3Args(EnvArgs):
     clip_range: float = 0.2
     ent_coef: float = 0.0
     hidden: int = 64
+    vec_env: str = "native"
+    """``native`` (the batched env's SB3 VecEnv) or ``supersuit`` (same slots and seeds)."""
 
 
 def make_vec_env(args: SB3Args) -> tuple[Any, np.ndarray, int]:
-    """SuperSuit vector env of scaled observations; returns (venv, scale, obs_dim)."""
-    import gymnasium
-    import supersuit as ss
+    """The SB3 VecEnv of scaled observations; returns (venv, scale, obs_dim).
 
+    ``args.vec_env``: ``"native"`` (``pursuit_env.wrappers.sb3.SB3VecEnv`` on
+    ``pursuit_env.vector_env``) or ``"supersuit"`` (SuperSuit's vector env with final
+    infos kept); both give the same slots, seeds and observations.
+    """
     env = make_env(args)
     scale = scale_of(env, args)
     box = env.observation_space(env.possible_agents[0])
+    if args.vec_env == "native":
+        from pursuit_env.wrappers.sb3 import SB3VecEnv
+
+        venv = pursuit_env.vector_env(num_envs=args.n_envs, **env_kwargs(args))
+        return SB3VecEnv(venv, obs_scale=scale), scale, int(box.shape[0])
+    if args.vec_env != "supersuit":
+        raise ValueError(f"vec_env must be 'native' or 'supersuit', got {args.vec_env!r}")
+    import gymnasium
+    import supersuit as ss
+
+    from pursuit_env.wrappers.supersuit import pettingzoo_env_to_vec_env
+
     space = gymnasium.spaces.Box(-np.inf, np.inf, box.shape, np.float32)
     env = ss.observation_lambda_v0(
         env, lambda obs, _space: (obs * scale).astype(np.float32), lambda _s: space
@@ -257,7 +274,12 @@ CLI_FIELDS = (
     "batch",
     "epochs",
     "lr",
+    "gamma",
+    "gae_lambda",
+    "clip_range",
     "ent_coef",
+    "hidden",
+    "vec_env",
 )
 """SB3Args fields exposed as ``pursuit-train --algo sb3`` flags."""
 
