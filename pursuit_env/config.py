@@ -10,13 +10,15 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from pursuit_env.physics import MAX_SUBSTEPS, substeps_needed
 from pursuit_env.scenarios import Box, Scenario, check_box, load_scenario
+from pursuit_env.scenarios.base import MAX_LENGTH, MAX_SPEED, is_real, real
 
 DYNAMICS = ("single", "double", "triple")
 """Dynamics: velocity, acceleration or jerk command (the action's meaning)."""
@@ -96,7 +98,9 @@ class EnvConfig:
     render_mode: str | None = None
     """None, "rgb_array" or "human"."""
     physics_substeps: int = 4
-    """pymunk sub-steps per env step (fixed, for determinism)."""
+    """Fewest pymunk sub-steps per env step; the env takes more (a fixed count for the
+    configuration, so still deterministic) where a fast body could otherwise pass
+    through a thin obstacle or another body (see docs/robustness.md)."""
     sensing_range: float = 5.0
     """Obstacles nearer than this [m] appear in the observation vector."""
     n_obstacle_obs: int = 4
@@ -166,6 +170,9 @@ class Params:
     space_limit: Box | None
     pursuer_spawn: Box
     evader_spawn: Box
+    substeps: int = 4
+    """pymunk sub-steps per env step: ``physics_substeps``, raised where a body could
+    pass through an obstacle or another body (``physics.substeps_needed``)."""
 
     @property
     def n_agents(self) -> int:
@@ -173,98 +180,132 @@ class Params:
         return self.n_pursuers + 1
 
 
-def _positive(name: str, value: Any, allow_zero: bool = False) -> float:
+MAX_ACCEL = 1e6
+"""Largest acceleration limit accepted [m/s^2]."""
+MAX_JERK = 1e8
+"""Largest jerk limit accepted [m/s^3]."""
+MAX_DT = 1e4
+"""Longest env step accepted [s]."""
+MAX_TIME = 1e9
+"""Longest episode accepted [s]."""
+MAX_WEIGHT = 1e6
+"""Largest reward weight accepted (in absolute value)."""
+MAX_COUNT = 1000
+"""Most pursuers, and most obstacle slots in an observation, accepted."""
+
+
+def _positive(name: str, value: Any, allow_zero: bool = False, limit: float = MAX_LENGTH) -> float:
+    if not is_real(value):
+        raise ValueError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
     try:
         v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    except OverflowError:
+        v = math.inf
     if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         bound = ">= 0" if allow_zero else "> 0"
         raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    if v > limit:
+        raise ValueError(f"{name} must be <= {limit:g}, got {value!r}")
     return v
 
 
-def _per_pursuer(name: str, value: Any, n: int, allow_zero: bool = False) -> np.ndarray:
-    if isinstance(value, (str, bytes)):
+def _integer(name: str, value: Any, lo: int, hi: int | None = None) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
+    if value < lo:
+        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
+    if hi is not None and value > hi:
+        raise ValueError(f"{name} must be an integer <= {hi}, got {value!r}")
+    return int(value)
+
+
+def _per_pursuer(
+    name: str, value: Any, n: int, allow_zero: bool = False, limit: float = MAX_LENGTH
+) -> np.ndarray:
+    if isinstance(value, (str, bytes, Mapping)):
         raise ValueError(f"{name} must be a number or {n} numbers, got {value!r}")
     if np.ndim(value) == 0:
-        return np.full(n, _positive(name, value, allow_zero))
-    vals = list(value)
+        return np.full(n, _positive(name, value, allow_zero, limit))
+    try:
+        vals = list(value)
+    except TypeError:
+        raise ValueError(f"{name} must be a number or {n} numbers, got {value!r}") from None
     if len(vals) != n:
         raise ValueError(f"{name} needs one value or n_pursuers={n} values, got {len(vals)}")
-    return np.array([_positive(f"{name}[{k}]", v, allow_zero) for k, v in enumerate(vals)])
+    return np.array([_positive(f"{name}[{k}]", v, allow_zero, limit) for k, v in enumerate(vals)])
+
+
+def _choice(name: str, value: Any, options: tuple[Any, ...]) -> Any:
+    if not any(value is o or (isinstance(value, str) and value == o) for o in options):
+        raise ValueError(f"{name} must be one of {options}, got {value!r}")
+    return value
+
+
+def _contains(outer: Box, inner: Box) -> bool:
+    return (
+        outer[0] <= inner[0]
+        and outer[1] <= inner[1]
+        and inner[2] <= outer[2]
+        and inner[3] <= outer[3]
+    )
 
 
 def resolve(config: EnvConfig) -> Params:
-    """Validate ``config`` against its scenario; raise ValueError naming the field."""
+    """Validate ``config`` against its scenario; raise ValueError naming the field.
+
+    A value taken from the scenario's ``defaults`` is named as
+    ``scenario file '<path>': defaults.<key>``.
+    """
     scenario = load_scenario(config.scenario)
-    bad = sorted(set(scenario.defaults) - _SCENARIO_KEYS)
+    where = scenario.label
+    bad = sorted(str(k) for k in set(scenario.defaults) - _SCENARIO_KEYS)
     if bad:
         raise ValueError(
-            f"scenario {scenario.name}: unknown key(s) {bad} in defaults; "
-            f"valid: {sorted(_SCENARIO_KEYS)}"
+            f"{where}: unknown key(s) {bad} in defaults; valid: {sorted(_SCENARIO_KEYS)}"
         )
 
-    def pick(key: str) -> Any:
+    def pick(key: str) -> tuple[Any, str]:
+        """The value in force for ``key`` and how an error message names it."""
         v = getattr(config, key)
         if v is not None:
-            return v
+            return v, key
         if key in scenario.defaults:
-            return scenario.defaults[key]
-        return PAPER_DEFAULTS[key]
+            return scenario.defaults[key], f"{where}: defaults.{key}"
+        return PAPER_DEFAULTS[key], key
 
-    n = pick("n_pursuers")
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"n_pursuers must be an integer >= 1, got {n!r}")
-    n = int(n)
-    dyn = pick("dynamics")
-    if dyn not in DYNAMICS:
-        raise ValueError(f"dynamics must be one of {DYNAMICS}, got {dyn!r}")
-    edyn = pick("evader_dynamics") or dyn
-    if edyn not in DYNAMICS:
-        raise ValueError(f"evader_dynamics must be one of {DYNAMICS}, got {edyn!r}")
-    if config.init not in INITS:
-        raise ValueError(f"init must be one of {INITS}, got {config.init!r}")
+    n = _integer(*reversed(pick("n_pursuers")), 1, MAX_COUNT)
+    dyn = _choice(*reversed(pick("dynamics")), DYNAMICS)
+    edyn_v, edyn_name = pick("evader_dynamics")
+    edyn = dyn if edyn_v is None else _choice(edyn_name, edyn_v, DYNAMICS)
+    _choice("init", config.init, INITS)
     if config.init != "any" and n < 3:
         raise ValueError(
             f"init={config.init!r} needs n_pursuers >= 3 (a hull with an interior), got {n}"
         )
-    if config.render_mode not in (None, "rgb_array", "human"):
-        raise ValueError(
-            f"render_mode must be None, 'rgb_array' or 'human', got {config.render_mode!r}"
+    _choice("render_mode", config.render_mode, (None, "rgb_array", "human"))
+
+    def per(key: str, ekey: str, allow_zero: bool = False, limit: float = MAX_LENGTH) -> np.ndarray:
+        v, name = pick(key)
+        ev, ename = pick(ekey)
+        return np.append(
+            _per_pursuer(name, v, n, allow_zero, limit), _positive(ename, ev, allow_zero, limit)
         )
-    radius = np.append(
-        _per_pursuer("pursuer_radius", pick("pursuer_radius"), n, allow_zero=True),
-        _positive("evader_radius", pick("evader_radius"), allow_zero=True),
-    )
-    speed = np.append(
-        _per_pursuer("pursuer_speed", pick("pursuer_speed"), n),
-        _positive("evader_speed", pick("evader_speed")),
-    )
-    accel = np.append(
-        _per_pursuer("pursuer_accel", pick("pursuer_accel"), n),
-        _positive("evader_accel", pick("evader_accel")),
-    )
-    jerk = np.append(
-        _per_pursuer("pursuer_jerk", pick("pursuer_jerk"), n),
-        _positive("evader_jerk", pick("evader_jerk")),
-    )
-    rc = _positive("capture_radius", pick("capture_radius"), allow_zero=True)
-    dt = _positive("dt", pick("dt"))
-    max_time = _positive("max_time", pick("max_time"))
-    if config.max_cycles is not None and (
-        isinstance(config.max_cycles, bool)
-        or not isinstance(config.max_cycles, (int, np.integer))
-        or config.max_cycles < 1
-    ):
-        raise ValueError(f"max_cycles must be None or an integer >= 1, got {config.max_cycles!r}")
-    sub = config.physics_substeps
-    if isinstance(sub, bool) or not isinstance(sub, (int, np.integer)) or sub < 1:
-        raise ValueError(f"physics_substeps must be an integer >= 1, got {sub!r}")
+
+    radius = per("pursuer_radius", "evader_radius", allow_zero=True)
+    speed = per("pursuer_speed", "evader_speed", limit=MAX_SPEED)
+    accel = per("pursuer_accel", "evader_accel", limit=MAX_ACCEL)
+    jerk = per("pursuer_jerk", "evader_jerk", limit=MAX_JERK)
+    rc_v, rc_name = pick("capture_radius")
+    rc = _positive(rc_name, rc_v, allow_zero=True)
+    dt_v, dt_name = pick("dt")
+    dt = _positive(dt_name, dt_v, limit=MAX_DT)
+    mt_v, mt_name = pick("max_time")
+    max_time = _positive(mt_name, mt_v, limit=MAX_TIME)
+    if config.max_cycles is not None:
+        _integer("max_cycles", config.max_cycles, 1)
+    sub = _integer("physics_substeps", config.physics_substeps, 1, MAX_SUBSTEPS)
     _positive("sensing_range", config.sensing_range)
-    k = config.n_obstacle_obs
-    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
-        raise ValueError(f"n_obstacle_obs must be an integer >= 0, got {k!r}")
+    _integer("n_obstacle_obs", config.n_obstacle_obs, 0, MAX_COUNT)
     _positive("spawn_clearance", config.spawn_clearance, allow_zero=True)
     _positive("clearance_margin", config.clearance_margin)
     if not isinstance(config.end_on_contact, (bool, np.bool_)):
@@ -278,16 +319,34 @@ def resolve(config: EnvConfig) -> Params:
         "reward_escape",
         "reward_collision",
     ):
-        v = getattr(config, key)
-        if not (isinstance(v, (int, float)) and math.isfinite(v)):
-            raise ValueError(f"{key} must be a finite number, got {v!r}")
+        real(getattr(config, key), key, MAX_WEIGHT)
+    kw = config.evader_policy_kwargs
+    if kw is not None and not (isinstance(kw, Mapping) and all(isinstance(k, str) for k in kw)):
+        raise ValueError(
+            f"evader_policy_kwargs must be None or a dict of keyword arguments, got {kw!r}"
+        )
 
+    pursuer_spawn = scenario.pursuer_spawn or scenario.spawn_box
+    evader_spawn = scenario.evader_spawn or scenario.spawn_box
     if isinstance(config.space_limit, str) and config.space_limit == SCENARIO_DEFAULT:
         limit = scenario.resolved_space_limit()
+        limit_name = f"{where}: space_limit"
     elif config.space_limit is None:
         limit = None
     else:
         limit = check_box(config.space_limit, "space_limit")
+        limit_name = "space_limit"
+    if limit is not None and not _contains(limit, evader_spawn):
+        raise ValueError(
+            f"{limit_name}={limit} does not contain the evader's spawn box {evader_spawn}: "
+            "the evader would start outside it and every episode end at once; use a "
+            "larger space_limit, None for no limit, or move the spawn box"
+        )
+
+    single = np.array([d == "single" for d in (dyn,) * n + (edyn,)])
+    parts = [*scenario.static_parts(), *(mo.vertices for mo in scenario.moving_obstacles)]
+    mover_speed = max((mo.speed for mo in scenario.moving_obstacles), default=0.0)
+    substeps = substeps_needed(radius, speed, accel, single, parts, mover_speed, dt, sub)
 
     if speed[n] >= speed[:n].min():
         warnings.warn(
@@ -308,6 +367,7 @@ def resolve(config: EnvConfig) -> Params:
         dt=dt,
         max_time=max_time,
         space_limit=limit,
-        pursuer_spawn=scenario.pursuer_spawn or scenario.spawn_box,
-        evader_spawn=scenario.evader_spawn or scenario.spawn_box,
+        pursuer_spawn=pursuer_spawn,
+        evader_spawn=evader_spawn,
+        substeps=substeps,
     )

@@ -194,9 +194,7 @@ class PursuitEvasionEnv(ParallelEnv):
             pos = self._check_positions(options["positions"])
         else:
             pos = self._sample_configuration()
-        self._world = World(
-            p.radius, self._static_parts, p.scenario.moving_obstacles, p.config.physics_substeps
-        )
+        self._world = World(p.radius, self._static_parts, p.scenario.moving_obstacles, p.substeps)
         self._world.place(pos, 0.0)
         n_all = p.n_agents
         self._pos = _frozen(pos)
@@ -372,7 +370,7 @@ class PursuitEvasionEnv(ParallelEnv):
             vel, acc = self._vel.copy(), self._acc.copy()
             o = self._orders
             single, double, triple = o == 1, o == 2, o == 3
-            for _ in range(k):
+            for j in range(k):
                 if triple.any():
                     acc[triple] += u[triple] * (p.jerk[triple] * h)[:, None]
                     acc[triple] = dyn.clip_norm(acc[triple], p.accel[triple])
@@ -380,7 +378,8 @@ class PursuitEvasionEnv(ParallelEnv):
                     acc[double] = u[double] * p.accel[double][:, None]
                 vel[~single] += acc[~single] * h
                 vel[~single] = dyn.clip_norm(vel[~single], p.speed[~single])
-                vel[single] = u[single] * p.speed[single][:, None]
+                if j == 0:
+                    vel[single] = u[single] * p.speed[single][:, None]
                 w.set_velocities(vel)
                 w.substep(h)
                 vel = w.velocities()

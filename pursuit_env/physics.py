@@ -5,10 +5,17 @@ bounce) whose velocity the dynamics sets; static obstacles are polygons on the s
 body; moving obstacles are kinematic polygons that follow their shuttle exactly. Bodies
 cannot pass through each other. Every contact that begins is counted by pair kind.
 Imports neither pettingzoo nor the geometry of the controllers.
+
+pymunk has no continuous collision detection: a body that moves too far in one
+sub-step, or presses into a contact for several, can come out on the far side of a
+thin obstacle or of another body. ``substeps_needed`` chooses the sub-step count that
+keeps the worst penetration below half the depth at which that happens (see
+docs/robustness.md).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -39,6 +46,134 @@ _PAIRS = {
     (EVADER, MOVING): "evader_obstacle",
     (PURSUER, EVADER): "pursuer_evader",
 }
+
+
+COLLISION_BIAS = pymunk.Space().collision_bias
+"""pymunk's default penetration left after one second of correction (0.9^60)."""
+
+SAFE_FRACTION = 0.5
+"""Worst penetration allowed, as a fraction of the depth at which a body passes through."""
+
+MAX_SUBSTEPS = 10_000
+"""Most sub-steps per env step the env accepts; a configuration needing more is refused."""
+
+
+def min_width(polygon: np.ndarray) -> float:
+    """Width [m] of a convex polygon: its thickness across its thinnest direction.
+
+    The smallest, over its edges, of the farthest vertex's distance from the edge's line.
+    """
+    pts = np.asarray(polygon, dtype=float)
+    edge = np.roll(pts, -1, axis=0) - pts
+    length = np.hypot(edge[:, 0], edge[:, 1])
+    keep = length > 0
+    rel = pts[None, :, :] - pts[keep][:, None, :]
+    cross = edge[keep][:, None, 0] * rel[..., 1] - edge[keep][:, None, 1] * rel[..., 0]
+    return float((np.abs(cross).max(axis=1) / length[keep]).min())
+
+
+def penetration_bound(
+    reach: float, press: float, dt: float, k: int, bias: float = COLLISION_BIAS
+) -> float:
+    """Worst depth [m] a body sinks into a contact with ``k`` sub-steps per step of ``dt``.
+
+    pymunk removes a fraction ``c = 1 - bias**h`` of a penetration per sub-step of
+    ``h = dt / k`` s. A body arriving with closing speed ``reach`` [m/s] sinks in by
+    ``reach h`` once per env step (its command is set again each step), which at
+    steady state gives ``reach h / (1 - bias**dt)``; one whose dynamics push it on by
+    ``press`` [m/s] at every sub-step (double/triple integrators: ``min(a h, v)``)
+    adds ``press h / c``.
+
+    Args:
+        reach: closing speed of the fastest pair [m/s].
+        press: normal speed re-applied at every sub-step [m/s] (0 for single integrators).
+        dt: env step [s].
+        k: sub-steps per env step.
+        bias: pymunk's collision bias (fraction of a penetration left after 1 s).
+    """
+    h = dt / k
+    per_step = 1.0 - bias**dt
+    depth = reach * h / per_step
+    if press > 0.0:
+        depth += press * h / (1.0 - bias**h)
+    return depth
+
+
+def substeps_needed(
+    radius: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    single: np.ndarray,
+    parts: Sequence[np.ndarray],
+    mover_speed: float,
+    dt: float,
+    minimum: int,
+) -> int:
+    """Fewest sub-steps >= ``minimum`` that keep bodies from passing through.
+
+    Two features can be passed through: an obstacle part of width w by a body of
+    radius r once its centre sinks ``r + w / 2`` in, and another body once the pair
+    sinks ``r_i + r_j``. The rule takes the smallest radii, the thinnest part and the
+    fastest bodies (plus the fastest moving obstacle against obstacles) and asks that
+    ``penetration_bound`` stay within ``SAFE_FRACTION`` of each feature. Configurations
+    that already meet it keep ``minimum``.
+
+    Args:
+        radius: body radius per robot [m].
+        speed: speed limit per robot [m/s].
+        accel: acceleration limit per robot [m/s^2].
+        single: per robot, True for single-integrator dynamics.
+        parts: every obstacle part (static and moving), convex vertex arrays [m].
+        mover_speed: the fastest moving obstacle's speed [m/s] (0 without).
+        dt: env step [s].
+        minimum: the configured ``physics_substeps``.
+
+    Raises:
+        ValueError: when more than ``MAX_SUBSTEPS`` would be needed, naming dt and speeds.
+    """
+    r = np.sort(np.asarray(radius, dtype=float))
+    v = np.sort(np.asarray(speed, dtype=float))[::-1]
+    checks = []  # (closing speed [m/s], depth [m] at which it passes through, what)
+    width = min((min_width(p) for p in parts), default=math.inf)
+    if math.isfinite(width):
+        checks.append(
+            (v[0] + mover_speed, r[0] + width / 2, f"an obstacle part {width:.3g} m wide")
+        )
+    if len(r) > 1 and r[0] + r[1] > 0:
+        checks.append((v[0] + v[1], r[0] + r[1], "another body"))
+    if not checks:
+        return minimum
+    acc = np.asarray(accel, dtype=float)[~np.asarray(single)]
+    spd = np.asarray(speed, dtype=float)[~np.asarray(single)]
+
+    def failing(k: int) -> list[tuple[float, float, str]]:
+        h = dt / k
+        press = float(np.minimum(acc * h, spd).max()) if len(acc) else 0.0
+        return [c for c in checks if penetration_bound(c[0], press, dt, k) > SAFE_FRACTION * c[1]]
+
+    def ok(k: int) -> bool:
+        return not failing(k)
+
+    if ok(minimum):
+        return minimum
+    worst = failing(MAX_SUBSTEPS)
+    if worst:
+        _, depth, what = worst[0]
+        raise ValueError(
+            f"dt={dt} s with speed limits up to {v[0]} m/s (pursuer_speed, evader_speed"
+            f"{', moving obstacle speed' if mover_speed else ''}) would need more than "
+            f"{MAX_SUBSTEPS} pymunk sub-steps per step to keep a body (radius {r[0]} m) "
+            f"from passing through {what} (it passes once {depth:.3g} m deep); lower dt "
+            "or the speeds, or use larger bodies / thicker obstacles"
+        )
+    lo, hi = minimum, MAX_SUBSTEPS  # ok(hi), not ok(lo): the smallest k with ok(k)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if ok(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
 
 
 class World:

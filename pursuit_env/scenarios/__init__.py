@@ -75,71 +75,94 @@ _TOP_KEYS = {
 }
 
 
-def scenario_from_dict(data: Mapping[str, Any], name: str = "custom") -> Scenario:
-    """Build and validate a Scenario from a parsed scenario file (see module doc)."""
+def _items(value: Any, where: str) -> list[Any]:
+    """``value`` as a list of entries; raise ValueError naming ``where`` otherwise."""
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, (list, tuple)):
+        raise ValueError(f"{where} must be a list (an array of tables), got {value!r}")
+    return list(value)
+
+
+def _text(value: Any, where: str) -> str:
+    if not isinstance(value, str):
+        raise ValueError(f"{where} must be a string, got {value!r}")
+    return value
+
+
+def scenario_from_dict(data: Mapping[str, Any], name: str = "custom", source: str = "") -> Scenario:
+    """Build and validate a Scenario from a parsed scenario file (see module doc).
+
+    Every error is a ValueError that names the scenario (``source``, the file, when
+    given) and the key path, e.g. ``obstacles[2].vertices[1][0]``.
+    """
+    where = f"scenario file {source!r}" if source else f"scenario {name}"
     if not isinstance(data, Mapping):
-        raise ValueError(f"scenario {name}: top level must be a table/object")
-    unknown = sorted(set(data) - _TOP_KEYS)
-    if unknown:
+        raise ValueError(f"{where}: top level must be a table/object, got {type(data).__name__}")
+    if not data:
         raise ValueError(
-            f"scenario {name}: unknown key(s) {unknown}; valid keys: {sorted(_TOP_KEYS)}"
+            f"{where} is empty; give at least a spawn_box or obstacles "
+            f"(valid keys: {sorted(_TOP_KEYS)})"
         )
-    name = str(data.get("name", name))
+    unknown = sorted(str(k) for k in set(data) - _TOP_KEYS)
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; valid keys: {sorted(_TOP_KEYS)}")
+    name = _text(data.get("name", name), f"{where}: name")
     obstacles = []
-    for k, ob in enumerate(data.get("obstacles", [])):
-        label = f"scenario {name}: obstacles[{k}]"
+    for k, ob in enumerate(_items(data.get("obstacles", []), f"{where}: obstacles")):
+        label = f"{where}: obstacles[{k}]"
         if not isinstance(ob, Mapping):
-            raise ValueError(f"{label} must be a table with 'vertices' or 'parts'")
-        bad = sorted(set(ob) - {"name", "vertices", "parts"})
+            raise ValueError(f"{label} must be a table with 'vertices' or 'parts', got {ob!r}")
+        bad = sorted(str(x) for x in set(ob) - {"name", "vertices", "parts"})
         if bad:
-            raise ValueError(f"{label}: unknown key(s) {bad}")
+            raise ValueError(f"{label}: unknown key(s) {bad}; valid: ['name', 'parts', 'vertices']")
         if ("vertices" in ob) == ("parts" in ob):
             raise ValueError(f"{label} needs exactly one of 'vertices' or 'parts'")
-        parts = [ob["vertices"]] if "vertices" in ob else list(ob["parts"])
-        obstacles.append(Obstacle.make(parts, f"{label} ({ob.get('name', k)})"))
+        ob_name = _text(ob.get("name", str(k)), f"{label}.name")
+        if "vertices" in ob:
+            parts, labels = [ob["vertices"]], [f"{label}.vertices"]
+        else:
+            parts = _items(ob["parts"], f"{label}.parts")
+            labels = [f"{label}.parts[{j}]" for j in range(len(parts))]
+        obstacles.append(Obstacle.make(parts, f"{label} ({ob_name})", labels))
     movers = []
-    for k, mo in enumerate(data.get("moving_obstacles", [])):
-        label = f"scenario {name}: moving_obstacles[{k}]"
+    for k, mo in enumerate(_items(data.get("moving_obstacles", []), f"{where}: moving_obstacles")):
+        label = f"{where}: moving_obstacles[{k}]"
         if not isinstance(mo, Mapping):
-            raise ValueError(f"{label} must be a table")
-        bad = sorted(set(mo) - {"name", "vertices", "path", "speed", "phase"})
+            raise ValueError(f"{label} must be a table, got {mo!r}")
+        keys = {"name", "vertices", "path", "speed", "phase"}
+        bad = sorted(str(x) for x in set(mo) - keys)
         if bad:
-            raise ValueError(f"{label}: unknown key(s) {bad}")
+            raise ValueError(f"{label}: unknown key(s) {bad}; valid: {sorted(keys)}")
         for req in ("vertices", "path", "speed"):
             if req not in mo:
                 raise ValueError(f"{label} needs '{req}'")
+        _text(mo.get("name", ""), f"{label}.name")
         movers.append(
             MovingObstacle.make(
-                mo["vertices"],
-                mo["path"],
-                float(mo["speed"]),
-                float(mo.get("phase", 0.0)),
-                f"{label} ({mo.get('name', k)})",
+                mo["vertices"], mo["path"], mo["speed"], mo.get("phase", 0.0), label
             )
         )
-    spawn = check_box(data.get("spawn_box", (0, 0, 20, 20)), f"scenario {name}: spawn_box")
+    spawn = check_box(data.get("spawn_box", (0, 0, 20, 20)), f"{where}: spawn_box")
     ps = data.get("pursuer_spawn")
     es = data.get("evader_spawn")
     limit = data.get("space_limit")
     unbounded = isinstance(limit, str) and limit.lower() == "none"
     defaults = data.get("defaults", {})
     if not isinstance(defaults, Mapping):
-        raise ValueError(f"scenario {name}: defaults must be a table")
+        raise ValueError(f"{where}: defaults must be a table, got {defaults!r}")
     return Scenario(
         name=name,
         obstacles=tuple(obstacles),
         moving_obstacles=tuple(movers),
         spawn_box=spawn,
-        pursuer_spawn=None if ps is None else check_box(ps, f"scenario {name}: pursuer_spawn"),
-        evader_spawn=None if es is None else check_box(es, f"scenario {name}: evader_spawn"),
+        pursuer_spawn=None if ps is None else check_box(ps, f"{where}: pursuer_spawn"),
+        evader_spawn=None if es is None else check_box(es, f"{where}: evader_spawn"),
         space_limit=(
-            None
-            if (limit is None or unbounded)
-            else check_box(limit, f"scenario {name}: space_limit")
+            None if (limit is None or unbounded) else check_box(limit, f"{where}: space_limit")
         ),
         unbounded=unbounded,
         defaults=dict(defaults),
-        description=str(data.get("description", "")),
+        description=_text(data.get("description", ""), f"{where}: description"),
+        source=source,
     )
 
 
@@ -161,10 +184,13 @@ def load_scenario(scenario: str | Path | Scenario) -> Scenario:
     except OSError as exc:
         raise ValueError(f"scenario={key!r}: cannot read the file ({exc})") from None
     try:
+        text = raw.decode("utf-8-sig")  # a UTF-8 byte-order mark before the text is fine
         if path.suffix.lower() == ".toml":
-            data = tomllib.loads(raw.decode("utf-8"))
+            data = tomllib.loads(text)
         else:
-            data = json.loads(raw.decode("utf-8"))
+            data = json.loads(text)
     except (UnicodeDecodeError, tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"scenario={key!r}: not valid {path.suffix[1:].upper()}: {exc}") from None
-    return scenario_from_dict(data, name=path.stem)
+    except RecursionError:
+        raise ValueError(f"scenario={key!r}: nested too deeply to be a scenario file") from None
+    return scenario_from_dict(data, name=path.stem, source=key)

@@ -19,18 +19,45 @@ Box = tuple[float, float, float, float]
 """An axis-aligned box ``(x_min, y_min, x_max, y_max)`` in metres."""
 
 
+MAX_LENGTH = 1e6
+"""Largest length or coordinate [m] accepted anywhere (1000 km): keeps every distance,
+square and observation finite."""
+MAX_SPEED = 1e4
+"""Largest speed [m/s] accepted for a robot or a moving obstacle (10 km/s)."""
+
+
+def is_real(value: Any) -> bool:
+    """Whether ``value`` is a real number (Python or numpy int/float), not a bool or str."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def real(value: Any, name: str, limit: float = math.inf) -> float:
+    """``value`` as a finite float with ``|value| <= limit``; raise ValueError naming ``name``."""
+    if not is_real(value):
+        raise ValueError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+    try:
+        v = float(value)
+    except OverflowError:  # a Python int beyond the float range
+        raise ValueError(f"{name} must be within +-{limit:g}, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if abs(v) > limit:
+        raise ValueError(f"{name} must be within +-{limit:g}, got {value!r}")
+    return v
+
+
 def check_box(value: Any, name: str) -> Box:
     """Validate a box ``(x_min, y_min, x_max, y_max)`` [m]; raise naming ``name``."""
-    try:
-        box = tuple(float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be (x_min, y_min, x_max, y_max) in m, got {value!r}"
-        ) from None
-    if len(box) != 4 or not all(math.isfinite(v) for v in box):
+    if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__len__"):
+        raise ValueError(f"{name} must be (x_min, y_min, x_max, y_max) in m, got {value!r}")
+    vals = list(value)
+    if len(vals) != 4:
         raise ValueError(
             f"{name} must be 4 finite numbers (x_min, y_min, x_max, y_max), got {value!r}"
         )
+    box = tuple(real(v, f"{name}[{k}]", MAX_LENGTH) for k, v in enumerate(vals))
     if not (box[0] < box[2] and box[1] < box[3]):
         raise ValueError(f"{name} must have x_min < x_max and y_min < y_max, got {box}")
     return box  # type: ignore[return-value]
@@ -43,17 +70,26 @@ def grow_box(box: Box, factor: float = 1.0) -> Box:
 
 
 def _convex_part(vertices: Any, name: str) -> np.ndarray:
-    try:
-        pts = np.array(vertices, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: vertices must be [[x, y], ...] in m, got {vertices!r}") from None
-    if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 3:
+    if isinstance(vertices, (str, bytes, Mapping)) or not hasattr(vertices, "__len__"):
+        raise ValueError(f"{name}: vertices must be [[x, y], ...] in m, got {vertices!r}")
+    rows = list(vertices)
+    if len(rows) < 3:
         raise ValueError(
-            f"{name}: a convex part needs at least 3 vertices [[x, y], ...], got shape {pts.shape}"
+            f"{name}: a convex part needs at least 3 vertices [[x, y], ...], got {len(rows)}"
         )
-    if not np.all(np.isfinite(pts)):
-        raise ValueError(f"{name}: vertices must be finite, got {pts.tolist()}")
-    if not geometry.is_convex(pts):
+    for k, row in enumerate(rows):
+        if isinstance(row, (str, bytes, Mapping)) or not hasattr(row, "__len__") or len(row) != 2:
+            raise ValueError(f"{name}[{k}] must be a vertex [x, y] in m, got {row!r}")
+    pts = np.array(
+        [
+            [real(c, f"{name}[{k}][{j}]", MAX_LENGTH) for j, c in enumerate(row)]
+            for k, row in enumerate(rows)
+        ],
+        dtype=float,
+    )
+    scale = float(np.ptp(pts, axis=0).max())
+    # relative tolerance: a 1e-5 m square is as convex as a 1 m one
+    if scale == 0.0 or not geometry.is_convex(pts, tol=1e-9 * scale * scale):
         raise ValueError(
             f"{name}: polygon {pts.tolist()} is not convex; give a non-convex obstacle "
             "as several convex parts (parts = [[...], [...]])"
@@ -73,11 +109,20 @@ class Obstacle:
     """Label for messages and plots."""
 
     @classmethod
-    def make(cls, parts: Sequence[Any], name: str = "obstacle") -> Obstacle:
-        """Validate convex ``parts`` (vertex lists, m) and build the obstacle."""
+    def make(
+        cls, parts: Sequence[Any], name: str = "obstacle", labels: Sequence[str] | None = None
+    ) -> Obstacle:
+        """Validate convex ``parts`` (vertex lists, m) and build the obstacle.
+
+        ``labels`` name each part in error messages (default ``"<name> part <k>"``).
+        """
+        if isinstance(parts, (str, bytes, Mapping)) or not hasattr(parts, "__len__"):
+            raise ValueError(f"{name}: parts must be a list of vertex lists, got {parts!r}")
         if len(parts) == 0:
             raise ValueError(f"{name}: an obstacle needs at least one convex part")
-        return cls(tuple(_convex_part(p, f"{name} part {k}") for k, p in enumerate(parts)), name)
+        if labels is None:
+            labels = [f"{name} part {k}" for k in range(len(parts))]
+        return cls(tuple(_convex_part(p, lab) for p, lab in zip(parts, labels, strict=True)), name)
 
 
 @dataclass(frozen=True)
@@ -109,18 +154,24 @@ class MovingObstacle:
         name: str = "moving obstacle",
     ) -> MovingObstacle:
         """Validate and build a shuttling obstacle (vertices m, path m, speed m/s)."""
-        verts = _convex_part(vertices, name)
-        try:
-            pth = (float(path[0]), float(path[1]))
-        except (TypeError, ValueError, IndexError):
-            raise ValueError(f"{name}: path must be [dx, dy] in m, got {path!r}") from None
-        if len(path) != 2 or not all(math.isfinite(v) for v in pth):
-            raise ValueError(f"{name}: path must be [dx, dy] in m, got {path!r}")
-        if not (math.isfinite(speed) and speed >= 0):
-            raise ValueError(f"{name}: speed must be >= 0 m/s, got {speed!r}")
-        if not (0.0 <= phase < 1.0):
-            raise ValueError(f"{name}: phase must be in [0, 1), got {phase!r}")
-        return cls(verts, pth, float(speed), float(phase), name)
+        verts = _convex_part(vertices, f"{name}.vertices")
+        if (
+            isinstance(path, (str, bytes, Mapping))
+            or not hasattr(path, "__len__")
+            or len(path) != 2
+        ):
+            raise ValueError(f"{name}.path must be [dx, dy] in m, got {path!r}")
+        pth = (
+            real(path[0], f"{name}.path[0]", MAX_LENGTH),
+            real(path[1], f"{name}.path[1]", MAX_LENGTH),
+        )
+        spd = real(speed, f"{name}.speed", MAX_SPEED)
+        if spd < 0:
+            raise ValueError(f"{name}.speed must be >= 0 m/s, got {speed!r}")
+        ph = real(phase, f"{name}.phase")
+        if not (0.0 <= ph < 1.0):
+            raise ValueError(f"{name}.phase must be in [0, 1), got {phase!r}")
+        return cls(verts, pth, spd, ph, name)
 
     @property
     def length(self) -> float:
@@ -170,6 +221,13 @@ class Scenario:
     """Environment settings this scenario suggests (e.g. ``n_pursuers``, ``dt``)."""
     description: str = ""
     """What the scenario reproduces."""
+    source: str = ""
+    """The file it was read from ("" for built-in and in-code scenarios)."""
+
+    @property
+    def label(self) -> str:
+        """How error messages name it: ``scenario file '<path>'`` or ``scenario <name>``."""
+        return f"scenario file {self.source!r}" if self.source else f"scenario {self.name}"
 
     def static_parts(self) -> list[np.ndarray]:
         """Every convex part of every static obstacle."""
