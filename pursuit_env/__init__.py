@@ -9,8 +9,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from pettingzoo.utils.conversions import parallel_to_aec
-
 from pursuit_env.config import EnvConfig
 from pursuit_env.env import PursuitEvasionEnv
 from pursuit_env.registry import make_registered_policy, policy_names, register_policy
@@ -41,8 +39,14 @@ def parallel_env(render_mode: str | None = None, **kwargs: Any) -> PursuitEvasio
 
 
 def env(render_mode: str | None = None, **kwargs: Any) -> Any:
-    """The AEC form of ``parallel_env`` (PettingZoo's conversion), same arguments."""
-    return parallel_to_aec(parallel_env(render_mode=render_mode, **kwargs))
+    """The AEC form of ``parallel_env``, same arguments.
+
+    PettingZoo's conversion, with each action checked at its own agent's turn (see
+    ``pursuit_env.aec``): a refused action raises and leaves nothing buffered.
+    """
+    from pursuit_env.aec import aec_env
+
+    return aec_env(parallel_env(render_mode=render_mode, **kwargs))
 
 
 raw_env = env

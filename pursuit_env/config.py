@@ -336,12 +336,32 @@ def resolve(config: EnvConfig) -> Params:
     else:
         limit = check_box(config.space_limit, "space_limit")
         limit_name = "space_limit"
-    if limit is not None and not _contains(limit, evader_spawn):
-        raise ValueError(
-            f"{limit_name}={limit} does not contain the evader's spawn box {evader_spawn}: "
-            "the evader would start outside it and every episode end at once; use a "
-            "larger space_limit, None for no limit, or move the spawn box"
+    if limit is not None:
+        re = float(radius[n])
+        area = (
+            evader_spawn[0] + re,
+            evader_spawn[1] + re,
+            evader_spawn[2] - re,
+            evader_spawn[3] - re,
         )
+        if not (area[0] <= area[2] and area[1] <= area[3]):
+            area = evader_spawn
+        if not (
+            limit[0] < area[2] and area[0] < limit[2] and limit[1] < area[3] and area[1] < limit[3]
+        ):
+            raise ValueError(
+                f"{limit_name}={limit} does not overlap the evader's spawn box "
+                f"{evader_spawn}: every random start would be outside it and the episode "
+                "end at its first step; use a larger space_limit, None for no limit, or "
+                "move the spawn box"
+            )
+        if not _contains(limit, area):
+            warnings.warn(
+                f"{limit_name}={limit} does not contain the evader's spawn box "
+                f"{evader_spawn}: a random start outside it ends the episode at once "
+                "(outcome escaped)",
+                stacklevel=3,
+            )
 
     single = np.array([d == "single" for d in (dyn,) * n + (edyn,)])
     parts = [*scenario.static_parts(), *(mo.vertices for mo in scenario.moving_obstacles)]

@@ -57,6 +57,7 @@ from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.geometry import EdgeSet, signed_distance_to_hull
 from pursuit_env.metrics import step_metrics
 from pursuit_env.physics import World
+from pursuit_env.scenarios.base import MAX_LENGTH
 from pursuit_env.view import AgentView, _ro, assemble_view, encode_rows, obs_size, other_order
 
 FPS = 15
@@ -224,15 +225,70 @@ class PursuitEvasionEnv(ParallelEnv):
         return obs, infos
 
     def _check_positions(self, positions: Any) -> np.ndarray:
+        """``options['positions']`` as a checked ``(n + 1, 2)`` array [m].
+
+        Refused (ValueError naming the robot): not numbers, the wrong shape, beyond
+        ``MAX_LENGTH``, a body overlapping an obstacle (static, or moving at t = 0) or
+        another body, or the evader outside the space limit.
+        """
         p = self.params
+        if isinstance(positions, (str, bytes)):
+            raise ValueError(f"options['positions'] must be numbers, got {positions!r}")
         try:
             pos = np.array(positions, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ValueError(f"options['positions'] must be numbers, got {positions!r}") from None
         if pos.shape != (p.n_agents, 2) or not np.all(np.isfinite(pos)):
             raise ValueError(
                 f"options['positions'] must be a finite ({p.n_agents}, 2) array "
                 f"(pursuers, then the evader) [m], got shape {pos.shape}"
+            )
+        names = [f"pursuer_{i}" for i in range(p.n_pursuers)] + ["evader_0"]
+        far = np.abs(pos).max(axis=1) > MAX_LENGTH
+        if far.any():
+            i = int(np.argmax(far))
+            raise ValueError(
+                f"options['positions']: {names[i]} at {pos[i].tolist()} is beyond "
+                f"+-{MAX_LENGTH:g} m"
+            )
+        r = p.radius
+        slack = 1e-9
+        movers = p.scenario.moving_obstacles
+        obstacles = p.scenario.obstacles
+        for es, labels, offsets in (
+            (
+                self._static_edges,
+                [f"obstacle {obstacles[k].name!r}" for k in self._static_ids],
+                None,
+            ),
+            (self._moving_edges, [f"moving obstacle {mo.name!r}" for mo in movers], movers),
+        ):
+            if not es.n_polygons:
+                continue
+            if offsets is not None:
+                es = es.shifted(np.array([mo.offset(0.0) for mo in movers]).reshape(-1, 2))
+            d = es.distances(pos)[0] - r[:, None]
+            if (d < -slack).any():
+                i, k = np.unravel_index(int(np.argmin(d)), d.shape)
+                raise ValueError(
+                    f"options['positions']: {names[i]} at {pos[i].tolist()} overlaps "
+                    f"{labels[k]} (its body of radius {r[i]} m is {-d[i, k]:.3g} m inside)"
+                )
+        diff = pos[:, None] - pos[None]
+        gap = np.hypot(diff[..., 0], diff[..., 1]) - r[:, None] - r[None]
+        np.fill_diagonal(gap, np.inf)
+        if (gap < -slack).any():
+            i, j = np.unravel_index(int(np.argmin(gap)), gap.shape)
+            i, j = min(i, j), max(i, j)
+            raise ValueError(
+                f"options['positions']: {names[i]} at {pos[i].tolist()} and {names[j]} at "
+                f"{pos[j].tolist()} overlap (centres {gap[i, j] + r[i] + r[j]:.3g} m apart, "
+                f"radii {r[i]} + {r[j]} m)"
+            )
+        if p.space_limit is not None and not _inside(pos[-1], p.space_limit):
+            raise ValueError(
+                f"options['positions']: evader_0 at {pos[-1].tolist()} starts outside the "
+                f"space_limit {p.space_limit}"
             )
         return pos
 
@@ -295,7 +351,14 @@ class PursuitEvasionEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ step
     def _gather_actions(self, actions: dict[str, Any]) -> np.ndarray:
-        """Validated ``(N, 2)`` unit-disk commands; raises before touching state."""
+        """Validated ``(N, 2)`` unit-disk commands; raises before touching state.
+
+        Commands longer than 1 are scaled onto the unit disk, finite ones of any size
+        included (they are divided by their largest component first, so the norm does
+        not overflow); NaN and inf are refused.
+        """
+        if self._world is None:
+            raise RuntimeError("step() called before reset(); call reset() first")
         if self._done:
             raise RuntimeError(
                 "step() called on a finished episode (outcome "
@@ -312,11 +375,12 @@ class PursuitEvasionEnv(ParallelEnv):
                 f"missing {missing}, unknown or extra {extra}"
             )
         try:
-            u = np.array([actions[a] for a in live], dtype=np.float64)
-        except (TypeError, ValueError):
+            u = np.array([actions[a] for a in live])
+        except (TypeError, ValueError, OverflowError):
             u = None
-        if u is None or u.shape != (len(live), 2):
-            self._diagnose(actions)
+        if u is None or u.shape != (len(live), 2) or u.dtype.kind not in "fiu":
+            self._diagnose(actions)  # not numbers (strings and bools included), or misshapen
+        u = u.astype(np.float64, copy=False)
         long = False  # one plain-Python pass: finite, and inside the unit disk?
         for x, y in u.tolist():
             if not x * x + y * y <= 1.0:  # also true for NaN and inf
@@ -334,20 +398,37 @@ class PursuitEvasionEnv(ParallelEnv):
             u = np.vstack([u, a])
             long = long or not float(a[0]) ** 2 + float(a[1]) ** 2 <= 1.0
         if long:  # commands longer than 1 go onto the unit disk
-            u = u / np.maximum(np.hypot(u[:, 0], u[:, 1]), 1.0)[:, None]
+            with np.errstate(over="ignore"):
+                norm = np.hypot(u[:, 0], u[:, 1])
+            if not np.isfinite(norm).all():  # finite but huge: hypot overflowed
+                u = u / np.maximum(np.abs(u).max(axis=1), 1.0)[:, None]
+                norm = np.hypot(u[:, 0], u[:, 1])
+            u = u / np.maximum(norm, 1.0)[:, None]
         return u
+
+    def check_action(self, agent: str, action: Any) -> None:
+        """Raise a ValueError naming ``agent`` unless ``action`` is 2 finite numbers.
+
+        Commands longer than 1 are fine (``step`` scales them onto the unit disk).
+        The AEC form calls this at each agent's turn, before buffering the action.
+        """
+        try:
+            v = np.asarray(action)
+        except (TypeError, ValueError, OverflowError):
+            v = None
+        if v is None or v.dtype.kind not in "fiu" or isinstance(action, (str, bytes)):
+            raise ValueError(f"action of {agent} must be 2 numbers (int or float), got {action!r}")
+        if v.shape != (2,):
+            raise ValueError(
+                f"action of {agent} must have shape (2,), got shape {v.shape}: {action!r}"
+            )
+        if not np.isfinite(v).all():
+            raise ValueError(f"action of {agent} must be finite, got {v.tolist()}")
 
     def _diagnose(self, actions: dict[str, Any]) -> None:
         """Raise a ValueError naming the first agent whose action is malformed."""
         for a in self.agents:
-            try:
-                v = np.asarray(actions[a], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(f"action of {a} must be 2 numbers, got {actions[a]!r}") from None
-            if v.shape != (2,):
-                raise ValueError(f"action of {a} must have shape (2,), got shape {v.shape}: {v!r}")
-            if not np.isfinite(v).all():
-                raise ValueError(f"action of {a} must be finite, got {v.tolist()}")
+            self.check_action(a, actions[a])
         raise ValueError(f"actions could not be read as numbers: {actions!r}")  # pragma: no cover
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
