@@ -19,6 +19,7 @@ from agents import kernel
 from agents.base import velocity_action
 from agents.cells import clip_robots, obstacle_halfplanes, swept_regions
 from agents.navigation import gaussian_centroid
+from agents.params import MAX_LENGTH, MAX_MARGIN, MAX_WEIGHT, choice, number
 from pursuit_env import AgentView
 from pursuit_env.geometry import (
     bisector_halfplane,
@@ -64,6 +65,7 @@ class AreaMinimisation:
 
     def __init__(self, edge_tol: float = 1e-6) -> None:
         """See the class docstring."""
+        number("edge_tol", edge_tol, 0.0, 1.0, unit="m")
         self.edge_tol = float(edge_tol)
 
     def reset(self, seed: int | None = None) -> None:
@@ -125,8 +127,7 @@ class SurroundHunt:
 
     def __init__(self, slow_evader: str = "half_plane") -> None:
         """See the class docstring."""
-        if slow_evader not in ("half_plane", "clip"):
-            raise ValueError(f"slow_evader must be 'half_plane' or 'clip', got {slow_evader!r}")
+        choice("slow_evader", slow_evader, ("half_plane", "clip"))
         self.slow_evader = slow_evader
 
     def reset(self, seed: int | None = None) -> None:
@@ -188,9 +189,9 @@ class ObstacleAwareVoronoi:
 
     def __init__(self, sigma: float = 1.0, gain: float = 1.0, margin: float = 1e-3) -> None:
         """See the class docstring."""
-        for name, val in (("sigma", sigma), ("gain", gain)):
-            if not (isinstance(val, (int, float)) and val > 0 and math.isfinite(val)):
-                raise ValueError(f"{name} must be positive and finite, got {val!r}")
+        number("sigma", sigma, 0.0, MAX_LENGTH, lo_open=True, unit="m")
+        number("gain", gain, 0.0, MAX_WEIGHT, lo_open=True, unit="1/s")
+        number("margin", margin, 0.0, MAX_MARGIN, unit="m")
         self.sigma, self.gain, self.margin = float(sigma), float(gain), float(margin)
         self._ws: kernel.Workspace | None = None
 

@@ -53,6 +53,7 @@ from agents import kernel
 from agents.base import velocity_action
 from agents.cells import clip_robots, obstacle_halfplanes, segment_blocked, swept_regions
 from agents.navigation import euclidean_centroid, geodesic_field, weighted_centroid
+from agents.params import MAX_LENGTH, MAX_MARGIN, choice, flag, number
 from pursuit_env import AgentView
 from pursuit_env.geometry import (
     box_polygon,
@@ -156,22 +157,26 @@ class BECBVC:
         blocked_window: float = math.inf,
     ) -> None:
         """See the class docstring."""
-        if shrink not in ("min", "paper"):
-            raise ValueError(f"shrink must be 'min' or 'paper', got {shrink!r}")
-        if density not in DENSITIES:
-            raise ValueError(f"density must be one of {DENSITIES}, got {density!r}")
-        if separator not in ("closed", "qp"):
-            raise ValueError(f"separator must be 'closed' or 'qp', got {separator!r}")
-        for name, v in (
-            ("density_scale", 1.0 if density_scale is None else density_scale),
-            ("grid", grid),
-        ):
-            if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
-                raise ValueError(f"{name} must be a positive length in m, got {v!r}")
-        if delta_floor is not None and not (delta_floor >= 0 and math.isfinite(delta_floor)):
-            raise ValueError(f"delta_floor must be >= 0 m, got {delta_floor!r}")
-        if not (margin >= 0 and math.isfinite(margin)):
-            raise ValueError(f"margin must be >= 0 m, got {margin!r}")
+        choice("shrink", shrink, ("min", "paper"))
+        choice("density", density, tuple(DENSITIES))
+        choice("separator", separator, ("closed", "qp"))
+        if density_scale is not None:
+            number("density_scale", density_scale, 0.0, MAX_LENGTH, lo_open=True, unit="m")
+        number("grid", grid, 0.0, 100.0, lo_open=True, unit="m")
+        if delta_floor is not None:
+            number("delta_floor", delta_floor, 0.0, MAX_LENGTH, unit="m")
+        number("margin", margin, 0.0, MAX_MARGIN, unit="m")
+        flag("record_trace", record_trace)
+        choice("blocked", blocked, ("navigate", "paper"))
+        number(
+            "blocked_window",
+            blocked_window,
+            0.0,
+            MAX_LENGTH,
+            lo_open=True,
+            unit="m",
+            allow_inf=True,
+        )
         self.shrink = shrink
         self.delta_floor = delta_floor
         self.density = density
@@ -180,13 +185,7 @@ class BECBVC:
         self.separator = separator
         self.margin = float(margin)
         self.record_trace = record_trace
-        if blocked not in ("navigate", "paper"):
-            raise ValueError(f"blocked must be 'navigate' or 'paper', got {blocked!r}")
         self.blocked = blocked
-        if not blocked_window > 0:
-            raise ValueError(
-                f"blocked_window must be a positive length in m, got {blocked_window!r}"
-            )
         self.blocked_window = float(blocked_window)
         self.reset()
 

@@ -16,6 +16,7 @@ import numpy as np
 from agents import kernel
 from agents.base import velocity_action
 from agents.cells import clip_robots, obstacle_halfplanes, swept_regions
+from agents.params import MAX_WEIGHT, choice, number
 from pursuit_env import AgentView
 from pursuit_env.geometry import (
     box_polygon,
@@ -89,10 +90,8 @@ class RandomEvader:
 
     def __init__(self, hold: float = 2.0, speed_fraction: float = 1.0) -> None:
         """See the class docstring."""
-        if not (hold > 0 and math.isfinite(hold)):
-            raise ValueError(f"hold must be a positive time in s, got {hold!r}")
-        if not (0 < speed_fraction <= 1):
-            raise ValueError(f"speed_fraction must be in (0, 1], got {speed_fraction!r}")
+        number("hold", hold, 0.0, 1e6, lo_open=True, unit="s")
+        number("speed_fraction", speed_fraction, 0.0, 1.0, lo_open=True)
         self.hold = float(hold)
         self.speed_fraction = float(speed_fraction)
         self.reset()
@@ -207,11 +206,10 @@ class PotentialFieldEvader:
         self, k_e: float = 1.0, kappa: float = 1.0, c: float = 1.0, origin: str = "world"
     ) -> None:
         """See the class docstring."""
-        if origin not in ("world", "spawn"):
-            raise ValueError(f"origin must be 'world' or 'spawn', got {origin!r}")
-        for name, v in (("k_e", k_e), ("kappa", kappa), ("c", c)):
-            if not (isinstance(v, (int, float)) and math.isfinite(v)):
-                raise ValueError(f"{name} must be a finite number, got {v!r}")
+        choice("origin", origin, ("world", "spawn"))
+        number("k_e", k_e, -MAX_WEIGHT, MAX_WEIGHT)
+        number("kappa", kappa, 0.0, 10.0)  # dist ** kappa: larger overflows
+        number("c", c, -MAX_WEIGHT, MAX_WEIGHT)
         self.k_e, self.kappa, self.c, self.origin = float(k_e), float(kappa), float(c), origin
 
     def reset(self, seed: int | None = None) -> None:

@@ -43,6 +43,8 @@ class HumanEvader:
 
     def __init__(self, keys: Keys | None = None) -> None:
         """See the class docstring."""
+        if keys is not None and not callable(keys):
+            raise ValueError(f"keys must be None or a callable returning key states, got {keys!r}")
         self.keys = keys or pygame_keys
 
     def reset(self, seed: int | None = None) -> None:

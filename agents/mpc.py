@@ -34,6 +34,7 @@ import scipy.sparse as sp
 from agents.base import velocity_action
 from agents.becbvc import BECBVC
 from agents.bspline import derivative_maps, duration, evaluate
+from agents.params import MAX_MARGIN, MAX_WEIGHT, integer, number
 from pursuit_env import AgentView
 
 
@@ -59,12 +60,14 @@ class BSplinePlanner:
         margin: float = 0.02,
     ) -> None:
         """See the class docstring."""
-        if degree < 3:
-            raise ValueError(f"degree must be >= 3 (jerk is the command), got {degree}")
-        if n_ctrl < degree + 4:
-            raise ValueError(f"n_ctrl must be >= degree + 4 = {degree + 4}, got {n_ctrl}")
-        if sides < 4:
-            raise ValueError(f"sides must be >= 4, got {sides}")
+        degree = integer("degree", degree, 3, 10)  # >= 3: jerk is the command
+        n_ctrl = integer("n_ctrl", n_ctrl, degree + 4, 200)
+        sides = integer("sides", sides, 4, 256)
+        # both weights > 0: w_jerk <= 0 makes the QP unbounded or flat, w_goal <= 0 pushes
+        # the plan away from its target
+        number("w_jerk", w_jerk, 0.0, MAX_WEIGHT, lo_open=True)
+        number("w_goal", w_goal, 0.0, MAX_WEIGHT, lo_open=True)
+        number("margin", margin, 0.0, MAX_MARGIN, unit="m")
         self.n_ctrl, self.degree, self.sides = int(n_ctrl), int(degree), int(sides)
         self.w_jerk, self.w_goal, self.margin = float(w_jerk), float(w_goal), float(margin)
         ang = 2 * np.pi * np.arange(self.sides) / self.sides
@@ -232,8 +235,7 @@ class BECBVCMPC(BECBVC):
     def __init__(self, span_steps: int = 3, **params: Any) -> None:
         """See the class docstring."""
         params.pop("dynamics", None)
-        if span_steps < 1:
-            raise ValueError(f"span_steps must be >= 1, got {span_steps}")
+        span_steps = integer("span_steps", span_steps, 1, 100)
         self.span_steps = int(span_steps)
         planner = {k: params.pop(k) for k in list(params) if k in _PLANNER_KEYS}
         if "plan_margin" in planner:
