@@ -192,6 +192,16 @@ MAX_WEIGHT = 1e6
 """Largest reward weight accepted (in absolute value)."""
 MAX_COUNT = 1000
 """Most pursuers, and most obstacle slots in an observation, accepted."""
+REWARD_KEYS = (
+    "reward_progress",
+    "reward_own_progress",
+    "reward_clearance",
+    "reward_encirclement",
+    "reward_capture",
+    "reward_escape",
+    "reward_collision",
+)
+"""The reward weights (finite, at most ``MAX_WEIGHT`` in absolute value)."""
 
 
 def _positive(name: str, value: Any, allow_zero: bool = False, limit: float = MAX_LENGTH) -> float:
@@ -310,15 +320,7 @@ def resolve(config: EnvConfig) -> Params:
     _positive("clearance_margin", config.clearance_margin)
     if not isinstance(config.end_on_contact, (bool, np.bool_)):
         raise ValueError(f"end_on_contact must be True or False, got {config.end_on_contact!r}")
-    for key in (
-        "reward_progress",
-        "reward_own_progress",
-        "reward_clearance",
-        "reward_encirclement",
-        "reward_capture",
-        "reward_escape",
-        "reward_collision",
-    ):
+    for key in REWARD_KEYS:
         real(getattr(config, key), key, MAX_WEIGHT)
     kw = config.evader_policy_kwargs
     if kw is not None and not (isinstance(kw, Mapping) and all(isinstance(k, str) for k in kw)):
@@ -374,6 +376,18 @@ def resolve(config: EnvConfig) -> Params:
             "Theorem 1's encirclement and capture guarantee assumes v_e,max < v_p,max",
             stacklevel=3,
         )
+    # numbers as plain Python values: np.float32(1.0) behaves exactly as 1.0
+    config = dataclasses.replace(
+        config,
+        **{key: float(getattr(config, key)) for key in REWARD_KEYS},
+        sensing_range=float(config.sensing_range),
+        spawn_clearance=float(config.spawn_clearance),
+        clearance_margin=float(config.clearance_margin),
+        n_obstacle_obs=int(config.n_obstacle_obs),
+        physics_substeps=sub,
+        max_cycles=None if config.max_cycles is None else int(config.max_cycles),
+        end_on_contact=bool(config.end_on_contact),
+    )
     return Params(
         config=config,
         scenario=scenario,

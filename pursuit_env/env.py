@@ -79,9 +79,10 @@ class PursuitEvasionEnv(ParallelEnv):
             config = EnvConfig.from_kwargs(**kwargs)
         elif kwargs:
             raise TypeError("pass either an EnvConfig or keyword arguments, not both")
-        self.config = config
         self.params: Params = resolve(config)
         p = self.params
+        config = p.config  # validated, its numbers plain Python values
+        self.config = config
         self.render_mode = config.render_mode
         n = p.n_pursuers
         self.n_pursuers = n

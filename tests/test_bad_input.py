@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import pursuit_env
+from pursuit_env.scenarios import scenario_from_dict
 from tests.conftest import box, scene
 
 
@@ -199,3 +200,243 @@ def test_json_example_equals_toml_example():
         for oa, ob in zip(a.obstacles, b.obstacles, strict=True)
         for p, q in zip(oa.parts, ob.parts, strict=True)
     )
+
+
+# ---------------------------------------------------------------- refusals, round 2
+def _twin_states_equal(a, b):
+    return np.array_equal(a.state(), b.state()) and np.array_equal(
+        a.view("pursuer_0").positions, b.view("pursuer_0").positions
+    )
+
+
+def test_step_before_reset_is_a_clear_runtime_error():
+    e = pursuit_env.parallel_env(scenario="open")
+    with pytest.raises(RuntimeError, match=r"before reset\(\)"):
+        e.step({a: np.zeros(2) for a in e.possible_agents})
+
+
+def test_aec_bad_action_is_refused_at_its_own_turn_and_nothing_is_buffered():
+    bad, twin = pursuit_env.env(scenario="dense"), pursuit_env.env(scenario="dense")
+    for e in (bad, twin):
+        e.reset(seed=0)
+    assert bad.agent_selection == "pursuer_0"
+    with pytest.raises(ValueError, match="action of pursuer_0 must be finite"):
+        bad.step(np.array([np.nan, 0.0]))
+    assert bad.agent_selection == "pursuer_0"  # the turn stays; a valid action may follow
+    rng = np.random.default_rng(0)
+    for _ in range(3 * len(bad.agents)):  # three full cycles of valid actions
+        act = rng.uniform(-1, 1, 2)
+        for e in (bad, twin):
+            e.step(act)
+    assert bad.agent_selection == twin.agent_selection
+    np.testing.assert_array_equal(bad.state(), twin.state())
+    for agent in bad.agents:
+        np.testing.assert_array_equal(bad.observe(agent), twin.observe(agent))
+
+
+@pytest.mark.parametrize("bad", [[np.inf, 0], "fast", None, [0.1, 0.2, 0.3], [True, False]])
+def test_aec_refuses_at_the_last_agent_too(bad):
+    e = pursuit_env.env(scenario="open")
+    e.reset(seed=0)
+    for _ in range(len(e.agents) - 1):
+        e.step(np.zeros(2))
+    last = e.agent_selection
+    with pytest.raises(ValueError, match=f"action of {last}"):
+        e.step(bad)
+    e.step(np.zeros(2))  # the retry with a valid action completes the cycle
+    assert e.agent_selection == "pursuer_0"
+
+
+def test_huge_finite_actions_are_scaled_not_zeroed():
+    a, b = (pursuit_env.parallel_env(scenario="open") for _ in range(2))
+    a.reset(seed=0)
+    b.reset(seed=0)
+    huge = {x: np.array([-1.7e308, 1.7e308]) for x in a.agents}
+    a.step(huge)
+    b.step({x: np.array([-1.0, 1.0]) for x in b.agents})
+    assert _twin_states_equal(a, b)
+    assert np.hypot(*a.view("pursuer_0").velocity) == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"dt": "0.3"}, r"dt must be a number, got '0.3'"),
+        ({"spawn_clearance": "5"}, "spawn_clearance must be a number"),
+        ({"pursuer_radius": True}, "pursuer_radius must be a number, got True"),
+        ({"evader_radius": np.bool_(True)}, "evader_radius must be a number"),
+        ({"space_limit": "1234"}, "space_limit must be"),
+        ({"space_limit": (100, 100, 100.001, 100.001)}, "does not overlap the evader's spawn"),
+        ({"pursuer_speed": 1e308}, r"pursuer_speed must be <= 10000"),
+        ({"dt": 1e308}, "dt must be <= 10000"),
+        ({"max_time": 1e300}, "max_time must be <="),
+        ({"pursuer_radius": 1e300}, "pursuer_radius must be <="),
+        ({"space_limit": (0, 0, 1e300, 1e300)}, r"space_limit\[2\] must be within"),
+        ({"reward_capture": 1e300}, "reward_capture must be within"),
+        ({"reward_capture": "10"}, "reward_capture must be a number"),
+        ({"n_pursuers": 10**6}, "n_pursuers must be an integer <= 1000"),
+        ({"n_pursuers": np.float64(3.0)}, "n_pursuers must be an integer"),
+        ({"evader_policy_kwargs": ["hold", 1]}, "evader_policy_kwargs must be None or a dict"),
+        ({"physics_substeps": 10**6}, "physics_substeps must be an integer <="),
+    ],
+)
+def test_inputs_accepted_before_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        pursuit_env.parallel_env(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("value", "twin"),
+    [(np.float32(1.0), 1.0), (np.int64(3), 3), (np.float64(0.5), 0.5), (2, 2.0)],
+)
+def test_numpy_scalars_for_reward_weights_behave_as_floats(value, twin):
+    envs = [
+        pursuit_env.parallel_env(scenario="dense", reward_progress=v, reward_capture=v)
+        for v in (value, twin)
+    ]
+    rewards = []
+    for e in envs:
+        e.reset(seed=1)
+        _, rew, *_ = e.step({a: np.array([0.5, 0.5]) for a in e.agents})
+        rewards.append(rew)
+    assert rewards[0] == rewards[1]
+
+
+def _scene_file(tmp_path, text, suffix=".toml", bom=False, name="scene"):
+    path = tmp_path / f"{name}{suffix}"
+    path.write_bytes((b"\xef\xbb\xbf" if bom else b"") + text.encode())
+    return str(path)
+
+
+SCENE_TOML = """spawn_box = [0, 0, 20, 20]
+[[obstacles]]
+name = "block"
+vertices = [[5, 5], [7, 5], [7, 7], [5, 7]]
+"""
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".json"])
+def test_byte_order_mark_before_a_valid_file_is_fine(tmp_path, suffix):
+    data = {"spawn_box": [0, 0, 20, 20], "obstacles": [{"vertices": box(5, 5, 7, 7)}]}
+    text = SCENE_TOML if suffix == ".toml" else json.dumps(data)
+    with_bom = pursuit_env.load_scenario(_scene_file(tmp_path, text, suffix, True, "a"))
+    plain = pursuit_env.load_scenario(_scene_file(tmp_path, text, suffix, False, "b"))
+    assert with_bom.spawn_box == plain.spawn_box
+    assert np.array_equal(with_bom.obstacles[0].parts[0], plain.obstacles[0].parts[0])
+
+
+def test_tiny_square_is_convex():
+    sc = scene(obstacles=[box(3, 3, 3 + 1e-5, 3 + 1e-5)])
+    assert sc.obstacles[0].parts[0].shape == (4, 2)
+    env = pursuit_env.parallel_env(scenario=sc)
+    env.reset(seed=0)
+
+
+def test_empty_scenario_file_is_refused(tmp_path):
+    path = _scene_file(tmp_path, "", ".toml")
+    with pytest.raises(ValueError, match=rf"scenario file '{path}' is empty"):
+        pursuit_env.load_scenario(path)
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        ('[[obstacles]]\nvertices = "square"', r"obstacles\[0\]\.vertices"),
+        (
+            "[[obstacles]]\nvertices = [[0, 0], [1, 0], [1, true]]",
+            r"obstacles\[0\]\.vertices\[2\]\[1\]",
+        ),
+        (
+            '[[obstacles]]\nvertices = [[0, 0], [1, 0], ["1", 1]]',
+            r"obstacles\[0\]\.vertices\[2\]\[0\]",
+        ),
+        ("[[obstacles]]\nparts = 3", r"obstacles\[0\]\.parts"),
+        ("[[obstacles]]\nparts = [[[0, 0], [1, 0]]]", r"obstacles\[0\]\.parts\[0\]"),
+        ("obstacles = 3", "obstacles must be a list"),
+        ("obstacles = [3]", r"obstacles\[0\] must be a table"),
+        ("name = 3\nspawn_box = [0, 0, 20, 20]", "name must be a string"),
+        ('spawn_box = [0, 0, 20, "20"]', r"spawn_box\[3\] must be a number"),
+        ("spawn_box = [0, 0, 20, nan]", r"spawn_box\[3\] must be finite"),
+        ("space_limit = 5", "space_limit must be"),
+        (
+            '[[moving_obstacles]]\nvertices = [[0,0],[1,0],[1,1]]\npath = [1, 0]\nspeed = "fast"',
+            r"moving_obstacles\[0\]\.speed must be a number",
+        ),
+        (
+            "[[moving_obstacles]]\nvertices = [[0,0],[1,0],[1,1]]\npath = [1]\nspeed = 1",
+            r"moving_obstacles\[0\]\.path must be",
+        ),
+        (
+            "[[moving_obstacles]]\nvertices = [[0,0],[1,0],[1,1]]\npath = [1, 0]\nspeed = 1\n"
+            "phase = 2",
+            r"moving_obstacles\[0\]\.phase must be in",
+        ),
+        ("defaults = 3", "defaults must be a table"),
+    ],
+)
+def test_scenario_file_errors_name_the_file_and_the_key(tmp_path, text, key):
+    path = _scene_file(tmp_path, text)
+    with pytest.raises(ValueError, match=rf"scenario file '{path}'.*{key}"):
+        pursuit_env.parallel_env(scenario=path)
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        ("[defaults]\ndt = '0.1'", "defaults.dt must be a number"),
+        ("[defaults]\npursuer_speed = -1", "defaults.pursuer_speed must be finite and > 0"),
+        ("[defaults]\nn_pursuers = 2.5", "defaults.n_pursuers must be an integer"),
+        ("[defaults]\ndynamics = 'quad'", "defaults.dynamics must be one of"),
+        ("[defaults]\nwarp = 9", r"unknown key\(s\) \['warp'\] in defaults"),
+    ],
+)
+def test_scenario_defaults_errors_name_the_file_and_the_key(tmp_path, text, key):
+    path = _scene_file(tmp_path, "spawn_box = [0, 0, 20, 20]\n" + text)
+    with pytest.raises(ValueError, match=rf"scenario file '{path}'.*{key}"):
+        pursuit_env.parallel_env(scenario=path)
+
+
+@pytest.mark.parametrize(
+    ("positions", "match"),
+    [
+        ([[6.0, 6.0], [0, 10], [10, 10]], r"pursuer_0 at \[6.0, 6.0\] overlaps obstacle '.*\(b\)'"),
+        ([[0, 0], [0.5, 0.0], [10, 10]], "pursuer_0 at .* and pursuer_1 at .* overlap"),
+        ([[0, 0], [3, 0], [3.2, 0.3]], "pursuer_1 at .* and evader_0 at .* overlap"),
+        ([[0, 0], [3, 0], [100, 100]], "evader_0 at .* outside the space_limit"),
+        ([[0, 0], [3, 0], [1e300, 0]], "evader_0 at .* beyond"),
+    ],
+)
+def test_reset_positions_refused_naming_the_robot(positions, match):
+    sc = scenario_from_dict(
+        {"obstacles": [{"name": "b", "vertices": box(5, 5, 7, 7)}], "spawn_box": [-20, -20, 20, 20]}
+    )
+    e = pursuit_env.parallel_env(scenario=sc, n_pursuers=2)
+    e.reset(seed=0)
+    before = e.state().copy()
+    with pytest.raises(ValueError, match=match):
+        e.reset(seed=0, options={"positions": positions})
+    assert np.array_equal(before, e.state())  # the episode in progress is untouched
+
+
+@pytest.mark.parametrize(
+    ("name", "params", "match"),
+    [
+        ("becbvc", {"margin": 1e6}, r"margin must be in \[0, 1\] m"),
+        ("becbvc", {"margin": math.nan}, "margin must be a finite number"),
+        ("becbvc", {"grid": "0.4"}, "grid must be a number"),
+        ("becbvc", {"record_trace": "yes"}, "record_trace must be True or False"),
+        ("becbvc-mpc", {"w_jerk": -1}, r"w_jerk must be in \(0, 1e\+06\]"),
+        ("becbvc-mpc", {"w_goal": -1}, "w_goal must be in"),
+        ("becbvc-mpc", {"n_ctrl": 8.5}, "n_ctrl must be an integer"),
+        ("becbvc-mpc", {"span_steps": 0}, "span_steps must be an integer in"),
+        ("oavc", {"margin": -0.1}, "margin must be in"),
+        ("oavc", {"sigma": True}, "sigma must be a number"),
+        ("random", {"hold": math.inf}, "hold must be a finite number"),
+        ("pfp", {"kappa": 400}, r"kappa must be in \[0, 10\]"),
+        ("am", {"edge_tol": "tiny"}, "edge_tol must be a number"),
+        ("sh", {"slow_evader": 3}, "slow_evader must be one of"),
+    ],
+)
+def test_policy_parameters_are_checked(name, params, match):
+    with pytest.raises(ValueError, match=match):
+        pursuit_env.make_registered_policy(name, **params)
