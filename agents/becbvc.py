@@ -178,7 +178,7 @@ class BECBVC:
             allow_inf=True,
         )
         self.shrink = shrink
-        self.delta_floor = delta_floor
+        self.delta_floor = None if delta_floor is None else float(delta_floor)
         self.density = density
         self.density_scale = None if density_scale is None else float(density_scale)
         self.grid = float(grid)

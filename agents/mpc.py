@@ -239,6 +239,7 @@ class BECBVCMPC(BECBVC):
         self.span_steps = int(span_steps)
         planner = {k: params.pop(k) for k in list(params) if k in _PLANNER_KEYS}
         if "plan_margin" in planner:
+            number("plan_margin", planner["plan_margin"], 0.0, MAX_MARGIN, unit="m")
             planner["margin"] = planner.pop("plan_margin")
         super().__init__(**params)
         self.planner = BSplinePlanner(**planner)

@@ -52,11 +52,11 @@ def number(
     """
     if not _is_real(value):
         raise ValueError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+    u = f" {unit}" if unit else ""
     try:
         v = float(value)
-    except OverflowError:
-        v = math.inf
-    u = f" {unit}" if unit else ""
+    except OverflowError:  # an int beyond the float range
+        raise ValueError(f"{name} must be at most {hi:g}{u}, got {value!r}") from None
     if math.isnan(v) or (math.isinf(v) and not (allow_inf and v > 0)):
         raise ValueError(f"{name} must be a finite number{u}, got {value!r}")
     if math.isinf(v):  # +inf, allowed: no limit

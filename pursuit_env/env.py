@@ -196,6 +196,7 @@ class PursuitEvasionEnv(ParallelEnv):
             pos = self._check_positions(options["positions"])
         else:
             pos = self._sample_configuration()
+            self._check_random_start(pos)
         self._world = World(p.radius, self._static_parts, p.scenario.moving_obstacles, p.substeps)
         self._world.place(pos, 0.0)
         n_all = p.n_agents
@@ -293,6 +294,21 @@ class PursuitEvasionEnv(ParallelEnv):
             )
         return pos
 
+    def _check_random_start(self, pos: np.ndarray) -> None:
+        """Refuse a random start that puts the evader outside the space limit.
+
+        That episode would end at its first step (outcome escaped); it only happens
+        when the space limit does not contain the evader's spawn box (warned when the
+        env is made).
+        """
+        lim = self.params.space_limit
+        if lim is not None and not _inside(pos[-1], lim):
+            raise ValueError(
+                f"reset: the random start puts evader_0 at {pos[-1].tolist()}, outside "
+                f"space_limit={lim}; make the space limit contain the evader's spawn box "
+                f"{self.params.evader_spawn}, or pass options['positions']"
+            )
+
     def _sample_configuration(self) -> np.ndarray:
         """Collision-free random positions in the spawn boxes, by rejection [m]."""
         p = self.params
@@ -375,6 +391,10 @@ class PursuitEvasionEnv(ParallelEnv):
                 f"actions must have exactly the live agents {live}; "
                 f"missing {missing}, unknown or extra {extra}"
             )
+        for a in live:  # arrays of numbers pass at once; anything else is checked
+            x = actions[a]
+            if type(x) is not np.ndarray or x.dtype.kind not in "fiu":
+                self.check_action(a, x)
         try:
             u = np.array([actions[a] for a in live])
         except (TypeError, ValueError, OverflowError):
@@ -401,9 +421,11 @@ class PursuitEvasionEnv(ParallelEnv):
         if long:  # commands longer than 1 go onto the unit disk
             with np.errstate(over="ignore"):
                 norm = np.hypot(u[:, 0], u[:, 1])
-            if not np.isfinite(norm).all():  # finite but huge: hypot overflowed
-                u = u / np.maximum(np.abs(u).max(axis=1), 1.0)[:, None]
-                norm = np.hypot(u[:, 0], u[:, 1])
+            huge = ~np.isfinite(norm)  # finite but huge: hypot overflowed
+            if huge.any():  # those rows divided by their largest component first
+                u = u.copy()
+                u[huge] /= np.abs(u[huge]).max(axis=1)[:, None]
+                norm[huge] = np.hypot(u[huge, 0], u[huge, 1])
             u = u / np.maximum(norm, 1.0)[:, None]
         return u
 
