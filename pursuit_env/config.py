@@ -330,6 +330,25 @@ def resolve(config: EnvConfig) -> Params:
 
     pursuer_spawn = scenario.pursuer_spawn or scenario.spawn_box
     evader_spawn = scenario.evader_spawn or scenario.spawn_box
+    for key, box, r, who in (
+        (
+            "pursuer_spawn" if scenario.pursuer_spawn else "spawn_box",
+            pursuer_spawn,
+            radius[:n].max(),
+            "a pursuer",
+        ),
+        (
+            "evader_spawn" if scenario.evader_spawn else "spawn_box",
+            evader_spawn,
+            radius[n],
+            "the evader",
+        ),
+    ):
+        if min(box[2] - box[0], box[3] - box[1]) < 2 * r:
+            raise ValueError(
+                f"{where}: {key}={box} is too small for {who}'s body (diameter {2 * r} m); "
+                "use a larger box or smaller radii"
+            )
     if isinstance(config.space_limit, str) and config.space_limit == SCENARIO_DEFAULT:
         limit = scenario.resolved_space_limit()
         limit_name = f"{where}: space_limit"

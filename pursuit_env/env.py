@@ -301,12 +301,15 @@ class PursuitEvasionEnv(ParallelEnv):
         when the space limit does not contain the evader's spawn box (warned when the
         env is made).
         """
-        lim = self.params.space_limit
+        p = self.params
+        lim = p.space_limit
         if lim is not None and not _inside(pos[-1], lim):
+            own = isinstance(p.config.space_limit, str)  # the scenario's limit
+            name = f"{p.scenario.label}: space_limit" if own else "space_limit"
             raise ValueError(
                 f"reset: the random start puts evader_0 at {pos[-1].tolist()}, outside "
-                f"space_limit={lim}; make the space limit contain the evader's spawn box "
-                f"{self.params.evader_spawn}, or pass options['positions']"
+                f"{name}={lim}; make the space limit contain the evader's spawn box "
+                f"{p.evader_spawn}, or pass options['positions']"
             )
 
     def _sample_configuration(self) -> np.ndarray:

@@ -332,6 +332,12 @@ def test_tiny_square_is_convex():
     env.reset(seed=0)
 
 
+def test_spawn_box_smaller_than_a_body_is_refused(tmp_path):
+    path = _scene_file(tmp_path, "spawn_box = [0, 0, 20, 0.25]")
+    with pytest.raises(ValueError, match=rf"scenario file '{path}': spawn_box=.* too small"):
+        pursuit_env.parallel_env(scenario=path)
+
+
 def test_empty_scenario_file_is_refused(tmp_path):
     path = _scene_file(tmp_path, "", ".toml")
     with pytest.raises(ValueError, match=rf"scenario file '{path}' is empty"):

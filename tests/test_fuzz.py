@@ -23,6 +23,8 @@ import collections
 import contextlib
 import copy
 import dataclasses
+import importlib
+import inspect
 import json
 import math
 import warnings
@@ -33,6 +35,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+import agents
 import pursuit_env
 from pursuit_env.scenarios import scenario_from_dict
 
@@ -255,6 +258,8 @@ def run_actions(tally: Tally, seed: int, cases: int) -> None:
             continue
         if expect is MISSING:
             tally.fail("actions", f"{what}: malformed action accepted")
+            restart()
+            continue
         twin.step(plain)
         if _env_snapshot(subject) != _env_snapshot(twin):
             tally.fail("actions", f"{what}: differs from its twin")
@@ -689,7 +694,7 @@ def run_scenarios(tally: Tally, seed: int, cases: int, folder: Path) -> None:
                 msg = str(exc)
                 if top == "defaults" and (str(file) not in msg or "defaults" not in msg):
                     tally.fail("scenarios", f"{what}: defaults error lacks file or key: {msg}")
-                elif str(file) in msg or path[-1] in msg or "spawn box" in msg or "dt=" in msg:
+                elif str(file) in msg or str(path[-1]) in msg or "spawn box" in msg or "dt=" in msg:
                     tally.clear("scenarios")
                 else:
                     tally.fail("scenarios", f"{what}: env refusal names neither file nor key")
@@ -758,6 +763,14 @@ POLICY_PARAMS: dict[str, dict[str, tuple[str, Any]]] = {
 }
 
 
+def optional_parameter(name: str, key: str) -> bool:
+    """Whether the policy's parameter ``key`` defaults to None (None then means "default")."""
+    module, attr = agents.POLICIES[name].split(":")
+    cls = getattr(importlib.import_module(module), attr)
+    param = inspect.signature(cls.__init__).parameters.get(key)
+    return param is not None and param.default is None
+
+
 def _act(policy: Any, view: Any) -> bytes:
     policy.reset(seed=0)
     return np.asarray(policy.act(view), dtype=np.float64).tobytes()
@@ -775,6 +788,8 @@ def run_policies(tally: Tally, seed: int, cases: int) -> None:
         kind, base = POLICY_PARAMS[name][key]
         pool = keyword_pool(rng, kind, base)
         value, canon, must = pool[int(rng.integers(len(pool)))]
+        if value is None and optional_parameter(name, key):
+            canon, must = None, True
         what = f"case {case}: {name}({key}={value!r})"[:200]
         view = env.view("evader_0" if name in ("random", "pfp") else "pursuer_0")
         with _quiet():
