@@ -379,8 +379,8 @@ def resolve(config: EnvConfig) -> Params:
         if not _contains(limit, area):
             warnings.warn(
                 f"{limit_name}={limit} does not contain the evader's spawn box "
-                f"{evader_spawn}: a random start outside it ends the episode at once "
-                "(outcome escaped)",
+                f"{evader_spawn}: reset() refuses a random start outside it (pass "
+                "options['positions'] instead)",
                 stacklevel=3,
             )
 

@@ -56,7 +56,7 @@ from pursuit_env import dynamics as dyn
 from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.geometry import EdgeSet, signed_distance_to_hull
 from pursuit_env.metrics import step_metrics
-from pursuit_env.physics import World
+from pursuit_env.physics import SAFE_FRACTION, World
 from pursuit_env.scenarios.base import MAX_LENGTH
 from pursuit_env.view import AgentView, _ro, assemble_view, encode_rows, obs_size, other_order
 
@@ -230,8 +230,11 @@ class PursuitEvasionEnv(ParallelEnv):
         """``options['positions']`` as a checked ``(n + 1, 2)`` array [m].
 
         Refused (ValueError naming the robot): not numbers, the wrong shape, beyond
-        ``MAX_LENGTH``, a body overlapping an obstacle (static, or moving at t = 0) or
-        another body, or the evader outside the space limit.
+        ``MAX_LENGTH``, a body inside an obstacle (static, or moving at t = 0: its centre
+        inside, or more than ``SAFE_FRACTION`` of its radius deep) or on top of another
+        body (overlapping by more than ``SAFE_FRACTION`` of the radii's sum), or the
+        evader outside the space limit. Shallower overlaps are kept: pymunk pushes the
+        bodies apart at the first step and counts a contact.
         """
         p = self.params
         if isinstance(positions, (str, bytes)):
@@ -254,7 +257,7 @@ class PursuitEvasionEnv(ParallelEnv):
                 f"+-{MAX_LENGTH:g} m"
             )
         r = p.radius
-        slack = 1e-9
+        deep = SAFE_FRACTION  # deeper overlaps could be resolved to the wrong side
         movers = p.scenario.moving_obstacles
         obstacles = p.scenario.obstacles
         for es, labels, offsets in (
@@ -269,23 +272,28 @@ class PursuitEvasionEnv(ParallelEnv):
                 continue
             if offsets is not None:
                 es = es.shifted(np.array([mo.offset(0.0) for mo in movers]).reshape(-1, 2))
-            d = es.distances(pos)[0] - r[:, None]
-            if (d < -slack).any():
-                i, k = np.unravel_index(int(np.argmin(d)), d.shape)
+            dist = es.distances(pos)[0]
+            bad = (dist <= 0.0) | (r[:, None] - dist > deep * r[:, None])
+            if bad.any():
+                i, k = np.unravel_index(int(np.argmax(bad)), bad.shape)
+                where = (
+                    "its centre inside" if dist[i, k] <= 0 else f"{r[i] - dist[i, k]:.3g} m deep"
+                )
                 raise ValueError(
-                    f"options['positions']: {names[i]} at {pos[i].tolist()} overlaps "
-                    f"{labels[k]} (its body of radius {r[i]} m is {-d[i, k]:.3g} m inside)"
+                    f"options['positions']: {names[i]} at {pos[i].tolist()} is inside "
+                    f"{labels[k]} ({where}; radius {r[i]} m)"
                 )
         diff = pos[:, None] - pos[None]
-        gap = np.hypot(diff[..., 0], diff[..., 1]) - r[:, None] - r[None]
-        np.fill_diagonal(gap, np.inf)
-        if (gap < -slack).any():
-            i, j = np.unravel_index(int(np.argmin(gap)), gap.shape)
-            i, j = min(i, j), max(i, j)
+        centres = np.hypot(diff[..., 0], diff[..., 1])
+        sums = r[:, None] + r[None]
+        bad = centres < (1.0 - deep) * sums
+        np.fill_diagonal(bad, False)
+        if bad.any():
+            i, j = np.unravel_index(int(np.argmax(bad)), bad.shape)
             raise ValueError(
                 f"options['positions']: {names[i]} at {pos[i].tolist()} and {names[j]} at "
-                f"{pos[j].tolist()} overlap (centres {gap[i, j] + r[i] + r[j]:.3g} m apart, "
-                f"radii {r[i]} + {r[j]} m)"
+                f"{pos[j].tolist()} are on top of each other (centres {centres[i, j]:.3g} m "
+                f"apart, radii {r[i]} + {r[j]} m)"
             )
         if p.space_limit is not None and not _inside(pos[-1], p.space_limit):
             raise ValueError(

@@ -405,9 +405,13 @@ def test_scenario_defaults_errors_name_the_file_and_the_key(tmp_path, text, key)
 @pytest.mark.parametrize(
     ("positions", "match"),
     [
-        ([[6.0, 6.0], [0, 10], [10, 10]], r"pursuer_0 at \[6.0, 6.0\] overlaps obstacle '.*\(b\)'"),
-        ([[0, 0], [0.5, 0.0], [10, 10]], "pursuer_0 at .* and pursuer_1 at .* overlap"),
-        ([[0, 0], [3, 0], [3.2, 0.3]], "pursuer_1 at .* and evader_0 at .* overlap"),
+        (
+            [[6.0, 6.0], [0, 10], [10, 10]],
+            r"pursuer_0 at \[6.0, 6.0\] is inside obstacle '.*\(b\)'",
+        ),
+        ([[0, 0], [4.9, 6], [10, 10]], r"pursuer_1 at .* is inside obstacle .*\(0.2 m deep"),
+        ([[0, 0], [0.25, 0.0], [10, 10]], "pursuer_0 at .* and pursuer_1 at .* on top of each"),
+        ([[0, 0], [3, 0], [3.1, 0.1]], "pursuer_1 at .* and evader_0 at .* on top of each other"),
         ([[0, 0], [3, 0], [100, 100]], "evader_0 at .* outside the space_limit"),
         ([[0, 0], [3, 0], [1e300, 0]], "evader_0 at .* beyond"),
     ],
@@ -446,3 +450,12 @@ def test_reset_positions_refused_naming_the_robot(positions, match):
 def test_policy_parameters_are_checked(name, params, match):
     with pytest.raises(ValueError, match=match):
         pursuit_env.make_registered_policy(name, **params)
+
+
+def test_shallow_overlap_at_reset_is_kept_and_counted_as_a_contact():
+    sc = scene(obstacles=[box(5, 5, 7, 7)], spawn_box=[-20, -20, 20, 20])
+    e = pursuit_env.parallel_env(scenario=sc, n_pursuers=2)
+    e.reset(seed=0, options={"positions": [[4.75, 6.0], [0.0, 0.0], [10.0, 10.0]]})
+    e.step({a: np.zeros(2) for a in e.agents})
+    assert e._world.contacts["pursuer_obstacle"] == 1
+    assert e.view("pursuer_0").position[0] < 4.75  # pushed out, to the side it came from
