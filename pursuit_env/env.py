@@ -189,14 +189,20 @@ class PursuitEvasionEnv(ParallelEnv):
         ``options`` may hold ``positions`` (an ``(n + 1, 2)`` array [m], evader last)
         to start from a given configuration instead.
         """
-        if seed is not None:
-            self._np_random, self._seed_value = seeding.np_random(seed)
+        saved = (self._np_random, self._seed_value, self._np_random.bit_generator.state)
+        try:  # a refused start leaves the episode and the random generator as they were
+            if seed is not None:
+                self._np_random, self._seed_value = seeding.np_random(seed)
+            if options and "positions" in options:
+                pos = self._check_positions(options["positions"])
+            else:
+                pos = self._sample_configuration()
+                self._check_random_start(pos)
+        except ValueError:
+            self._np_random, self._seed_value = saved[:2]
+            self._np_random.bit_generator.state = saved[2]
+            raise
         p = self.params
-        if options and "positions" in options:
-            pos = self._check_positions(options["positions"])
-        else:
-            pos = self._sample_configuration()
-            self._check_random_start(pos)
         self._world = World(p.radius, self._static_parts, p.scenario.moving_obstacles, p.substeps)
         self._world.place(pos, 0.0)
         n_all = p.n_agents

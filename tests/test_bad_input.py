@@ -422,10 +422,11 @@ def test_reset_positions_refused_naming_the_robot(positions, match):
     )
     e = pursuit_env.parallel_env(scenario=sc, n_pursuers=2)
     e.reset(seed=0)
-    before = e.state().copy()
+    before, rng = e.state().copy(), e.np_random.bit_generator.state
     with pytest.raises(ValueError, match=match):
-        e.reset(seed=0, options={"positions": positions})
+        e.reset(seed=5, options={"positions": positions})
     assert np.array_equal(before, e.state())  # the episode in progress is untouched
+    assert e.np_random.bit_generator.state == rng  # and so is the random generator
 
 
 @pytest.mark.parametrize(
@@ -459,3 +460,22 @@ def test_shallow_overlap_at_reset_is_kept_and_counted_as_a_contact():
     e.step({a: np.zeros(2) for a in e.agents})
     assert e._world.contacts["pursuer_obstacle"] == 1
     assert e.view("pursuer_0").position[0] < 4.75  # pushed out, to the side it came from
+
+
+def test_refused_random_start_leaves_the_generator_alone():
+    sc = scene(spawn_box=[0, 0, 20, 20], space_limit=[0, 0, 3, 3])
+    with pytest.warns(UserWarning, match="does not contain the evader's spawn box"):
+        e = pursuit_env.parallel_env(scenario=sc, n_pursuers=1)
+    e.reset(seed=0, options={"positions": [[10.0, 10.0], [1.0, 1.0]]})
+    rng = e.np_random.bit_generator.state
+    refused = 0
+    for _ in range(5):  # most random starts put the evader outside [0, 3]^2
+        try:
+            e.reset()
+        except ValueError as exc:
+            assert "outside scenario test: space_limit" in str(exc)
+            assert e.np_random.bit_generator.state == rng
+            refused += 1
+        else:
+            rng = e.np_random.bit_generator.state
+    assert refused >= 1

@@ -694,7 +694,7 @@ def run_scenarios(tally: Tally, seed: int, cases: int, folder: Path) -> None:
                 msg = str(exc)
                 if top == "defaults" and (str(file) not in msg or "defaults" not in msg):
                     tally.fail("scenarios", f"{what}: defaults error lacks file or key: {msg}")
-                elif str(file) in msg or str(path[-1]) in msg or "spawn box" in msg or "dt=" in msg:
+                elif str(file) in msg or top in msg or "spawn box" in msg or "dt=" in msg:
                     tally.clear("scenarios")
                 else:
                     tally.fail("scenarios", f"{what}: env refusal names neither file nor key")
