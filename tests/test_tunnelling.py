@@ -186,3 +186,25 @@ def test_absurd_configuration_is_refused(kwargs, what):
 def test_absurd_head_on_is_refused_naming_dt():
     with pytest.raises(ValueError, match=r"dt=100.0 s.*another body"):
         _quiet_env(scenario="open", pursuer_speed=1e4, dt=100.0)
+
+
+@pytest.mark.parametrize("dt", [0.1, 0.24, 1.0])
+def test_single_integrator_evader_in_a_triple_team_is_kept_out(dt):
+    """Its command is applied once per step, as in an all-single team, so sub-steps help."""
+    sc = scene(obstacles=[box(WALL_X, -50, WALL_X + 0.05, 50)], spawn_box=[-20, -20, 20, 20])
+    env = _quiet_env(
+        scenario=sc,
+        n_pursuers=1,
+        dynamics="triple",
+        evader_dynamics="single",
+        evader_speed=5.0,
+        dt=dt,
+        max_time=1e6,
+        space_limit=None,
+    )
+    for t, x0 in enumerate(np.linspace(3.5, 4.4, 4)):
+        env.reset(seed=t, options={"positions": [[-15.0, 15.0], [x0, 0.0]]})
+        for _ in range(int(4 / (5.0 * dt)) + 10):
+            env.step({"pursuer_0": np.zeros(2), "evader_0": np.array([1.0, 0.0])})
+        assert env.view("evader_0").position[0] < WALL_X, (dt, x0, env.params.substeps)
+        assert env._world.contacts["evader_obstacle"] == 1  # the approach is counted
