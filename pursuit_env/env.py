@@ -67,7 +67,8 @@ from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.geometry import EdgeSet, signed_distance_to_hull
 from pursuit_env.metrics import step_metrics
 from pursuit_env.outcome import Outcome
-from pursuit_env.physics import CONTACT_KINDS, World
+from pursuit_env.physics import CONTACT_KINDS, SAFE_FRACTION, World
+from pursuit_env.scenarios.base import MAX_LENGTH
 from pursuit_env.view import AgentView, _ro, assemble_view, encode_rows, obs_size, other_order
 
 FPS = 15
@@ -111,9 +112,10 @@ class PursuitEvasionEnv(ParallelEnv):
             config = EnvConfig.from_kwargs(**kwargs)
         elif kwargs:
             raise TypeError("pass either an EnvConfig or keyword arguments, not both")
-        self.config = config
         self.params: Params = resolve(config)
         p = self.params
+        config = p.config  # validated, its numbers plain Python values
+        self.config = config
         self.render_mode = config.render_mode
         n = p.n_pursuers
         self.n_pursuers = n
@@ -220,16 +222,21 @@ class PursuitEvasionEnv(ParallelEnv):
         ``options`` may hold ``positions`` (an ``(n + 1, 2)`` array [m], evader last)
         to start from a given configuration instead.
         """
-        if seed is not None:
-            self._np_random, self._seed_value = seeding.np_random(seed)
+        saved = (self._np_random, self._seed_value, self._np_random.bit_generator.state)
+        try:  # a refused start leaves the episode and the random generator as they were
+            if seed is not None:
+                self._np_random, self._seed_value = seeding.np_random(seed)
+            if options and "positions" in options:
+                pos = self._check_positions(options["positions"])
+            else:
+                pos = self._sample_configuration()
+                self._check_random_start(pos)
+        except ValueError:
+            self._np_random, self._seed_value = saved[:2]
+            self._np_random.bit_generator.state = saved[2]
+            raise
         p = self.params
-        if options and "positions" in options:
-            pos = self._check_positions(options["positions"])
-        else:
-            pos = self._sample_configuration()
-        self._world = World(
-            p.radius, self._static_parts, p.scenario.moving_obstacles, p.config.physics_substeps
-        )
+        self._world = World(p.radius, self._static_parts, p.scenario.moving_obstacles, p.substeps)
         self._world.place(pos, 0.0)
         n_all = p.n_agents
         self._pos = _frozen(pos)
@@ -259,17 +266,98 @@ class PursuitEvasionEnv(ParallelEnv):
         return obs, infos
 
     def _check_positions(self, positions: Any) -> np.ndarray:
+        """``options['positions']`` as a checked ``(n + 1, 2)`` array [m].
+
+        Refused (ValueError naming the robot): not numbers, the wrong shape, beyond
+        ``MAX_LENGTH``, a body inside an obstacle (static, or moving at t = 0: its centre
+        inside, or more than ``SAFE_FRACTION`` of its radius deep) or on top of another
+        body (overlapping by more than ``SAFE_FRACTION`` of the radii's sum), or the
+        evader outside the space limit. Shallower overlaps are kept: pymunk pushes the
+        bodies apart at the first step and counts a contact.
+        """
         p = self.params
+        if isinstance(positions, (str, bytes)):
+            raise ValueError(f"options['positions'] must be numbers, got {positions!r}")
         try:
             pos = np.array(positions, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ValueError(f"options['positions'] must be numbers, got {positions!r}") from None
         if pos.shape != (p.n_agents, 2) or not np.all(np.isfinite(pos)):
             raise ValueError(
                 f"options['positions'] must be a finite ({p.n_agents}, 2) array "
                 f"(pursuers, then the evader) [m], got shape {pos.shape}"
             )
+        names = [f"pursuer_{i}" for i in range(p.n_pursuers)] + ["evader_0"]
+        far = np.abs(pos).max(axis=1) > MAX_LENGTH
+        if far.any():
+            i = int(np.argmax(far))
+            raise ValueError(
+                f"options['positions']: {names[i]} at {pos[i].tolist()} is beyond "
+                f"+-{MAX_LENGTH:g} m"
+            )
+        r = p.radius
+        deep = SAFE_FRACTION  # deeper overlaps could be resolved to the wrong side
+        movers = p.scenario.moving_obstacles
+        obstacles = p.scenario.obstacles
+        for es, labels, offsets in (
+            (
+                self._static_edges,
+                [f"obstacle {obstacles[k].name!r}" for k in self._static_ids],
+                None,
+            ),
+            (self._moving_edges, [f"moving obstacle {mo.name!r}" for mo in movers], movers),
+        ):
+            if not es.n_polygons:
+                continue
+            if offsets is not None:
+                es = es.shifted(np.array([mo.offset(0.0) for mo in movers]).reshape(-1, 2))
+            dist = es.distances(pos)[0]
+            bad = (dist <= 0.0) | (r[:, None] - dist > deep * r[:, None])
+            if bad.any():
+                i, k = np.unravel_index(int(np.argmax(bad)), bad.shape)
+                where = (
+                    "its centre inside" if dist[i, k] <= 0 else f"{r[i] - dist[i, k]:.3g} m deep"
+                )
+                raise ValueError(
+                    f"options['positions']: {names[i]} at {pos[i].tolist()} is inside "
+                    f"{labels[k]} ({where}; radius {r[i]} m)"
+                )
+        diff = pos[:, None] - pos[None]
+        centres = np.hypot(diff[..., 0], diff[..., 1])
+        sums = r[:, None] + r[None]
+        bad = centres < (1.0 - deep) * sums
+        np.fill_diagonal(bad, False)
+        if bad.any():
+            i, j = np.unravel_index(int(np.argmax(bad)), bad.shape)
+            raise ValueError(
+                f"options['positions']: {names[i]} at {pos[i].tolist()} and {names[j]} at "
+                f"{pos[j].tolist()} are on top of each other (centres {centres[i, j]:.3g} m "
+                f"apart, radii {r[i]} + {r[j]} m)"
+            )
+        if p.space_limit is not None and not _inside(pos[-1], p.space_limit):
+            raise ValueError(
+                f"options['positions']: evader_0 at {pos[-1].tolist()} starts outside the "
+                f"space_limit {p.space_limit}"
+            )
         return pos
+
+    def _check_random_start(self, pos: np.ndarray) -> None:
+        """Refuse a random start that puts the evader outside the space limit.
+
+        That episode would end at its first step (outcome escaped); it only happens
+        when the space limit does not contain the evader's spawn box (warned when the
+        env is made).
+        """
+        p = self.params
+        lim = p.space_limit
+        if lim is not None and not _inside(pos[-1], lim):
+            own = isinstance(p.config.space_limit, str)  # the scenario's limit
+            name = f"{p.scenario.label}: space_limit" if own else "space_limit"
+            raise ValueError(
+                f"reset: the random start puts evader_0 at {pos[-1].tolist()}, outside "
+                f"{name}={lim}; make the space limit contain the evader's spawn box "
+                f"{p.evader_spawn}, or pass options['positions']"
+            )
 
     def _sample_configuration(self) -> np.ndarray:
         """Collision-free random positions in the spawn boxes, by rejection [m]."""
@@ -330,7 +418,14 @@ class PursuitEvasionEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ step
     def _gather_actions(self, actions: dict[str, Any]) -> np.ndarray:
-        """Validated ``(N, 2)`` unit-disk commands; raises before touching state."""
+        """Validated ``(N, 2)`` unit-disk commands; raises before touching state.
+
+        Commands longer than 1 are scaled onto the unit disk, finite ones of any size
+        included (they are divided by their largest component first, so the norm does
+        not overflow); NaN and inf are refused.
+        """
+        if self._world is None:
+            raise RuntimeError("step() called before reset(); call reset() first")
         if self._done:
             raise RuntimeError(
                 "step() called on a finished episode (outcome "
@@ -346,12 +441,17 @@ class PursuitEvasionEnv(ParallelEnv):
                 f"actions must have exactly the live agents {live}; "
                 f"missing {missing}, unknown or extra {extra}"
             )
+        for a in live:  # arrays of numbers pass at once; anything else is checked
+            x = actions[a]
+            if type(x) is not np.ndarray or x.dtype.kind not in "fiu":
+                self.check_action(a, x)
         try:
-            u = np.array([actions[a] for a in live], dtype=np.float64)
-        except (TypeError, ValueError):
+            u = np.array([actions[a] for a in live])
+        except (TypeError, ValueError, OverflowError):
             u = None
-        if u is None or u.shape != (len(live), 2):
-            self._diagnose(actions)
+        if u is None or u.shape != (len(live), 2) or u.dtype.kind not in "fiu":
+            self._diagnose(actions)  # not numbers (strings and bools included), or misshapen
+        u = u.astype(np.float64, copy=False)
         long = False  # one plain-Python pass: finite, and inside the unit disk?
         for x, y in u.tolist():
             if not x * x + y * y <= 1.0:  # also true for NaN and inf
@@ -369,20 +469,39 @@ class PursuitEvasionEnv(ParallelEnv):
             u = np.vstack([u, a])
             long = long or not float(a[0]) ** 2 + float(a[1]) ** 2 <= 1.0
         if long:  # commands longer than 1 go onto the unit disk
-            u = u / np.maximum(np.hypot(u[:, 0], u[:, 1]), 1.0)[:, None]
+            with np.errstate(over="ignore"):
+                norm = np.hypot(u[:, 0], u[:, 1])
+            huge = ~np.isfinite(norm)  # finite but huge: hypot overflowed
+            if huge.any():  # those rows divided by their largest component first
+                u = u.copy()
+                u[huge] /= np.abs(u[huge]).max(axis=1)[:, None]
+                norm[huge] = np.hypot(u[huge, 0], u[huge, 1])
+            u = u / np.maximum(norm, 1.0)[:, None]
         return u
+
+    def check_action(self, agent: str, action: Any) -> None:
+        """Raise a ValueError naming ``agent`` unless ``action`` is 2 finite numbers.
+
+        Commands longer than 1 are fine (``step`` scales them onto the unit disk).
+        The AEC form calls this at each agent's turn, before buffering the action.
+        """
+        try:
+            v = np.asarray(action)
+        except (TypeError, ValueError, OverflowError):
+            v = None
+        if v is None or v.dtype.kind not in "fiu" or isinstance(action, (str, bytes)):
+            raise ValueError(f"action of {agent} must be 2 numbers (int or float), got {action!r}")
+        if v.shape != (2,):
+            raise ValueError(
+                f"action of {agent} must have shape (2,), got shape {v.shape}: {action!r}"
+            )
+        if not np.isfinite(v).all():
+            raise ValueError(f"action of {agent} must be finite, got {v.tolist()}")
 
     def _diagnose(self, actions: dict[str, Any]) -> None:
         """Raise a ValueError naming the first agent whose action is malformed."""
         for a in self.agents:
-            try:
-                v = np.asarray(actions[a], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(f"action of {a} must be 2 numbers, got {actions[a]!r}") from None
-            if v.shape != (2,):
-                raise ValueError(f"action of {a} must have shape (2,), got shape {v.shape}: {v!r}")
-            if not np.isfinite(v).all():
-                raise ValueError(f"action of {a} must be finite, got {v.tolist()}")
+            self.check_action(a, actions[a])
         raise ValueError(f"actions could not be read as numbers: {actions!r}")  # pragma: no cover
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -405,7 +524,7 @@ class PursuitEvasionEnv(ParallelEnv):
             vel, acc = self._vel.copy(), self._acc.copy()
             o = self._orders
             single, double, triple = o == 1, o == 2, o == 3
-            for _ in range(k):
+            for j in range(k):
                 if triple.any():
                     acc[triple] += u[triple] * (p.jerk[triple] * h)[:, None]
                     acc[triple] = dyn.clip_norm(acc[triple], p.accel[triple])
@@ -413,7 +532,8 @@ class PursuitEvasionEnv(ParallelEnv):
                     acc[double] = u[double] * p.accel[double][:, None]
                 vel[~single] += acc[~single] * h
                 vel[~single] = dyn.clip_norm(vel[~single], p.speed[~single])
-                vel[single] = u[single] * p.speed[single][:, None]
+                if j == 0:
+                    vel[single] = u[single] * p.speed[single][:, None]
                 w.set_velocities(vel)
                 w.substep(h)
                 vel = w.velocities()
