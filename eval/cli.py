@@ -12,7 +12,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from eval.grid import EVADERS, INITS, METHODS, Grid, GridMismatchError, run_grid
+from eval.grid import (
+    BACKENDS,
+    EVADERS,
+    INITS,
+    METHODS,
+    Grid,
+    GridMismatchError,
+    OutputError,
+    TrialsFileError,
+    run_grid,
+)
 from eval.report import make_figures, write_report
 from eval.summary import success_table, summarise, write_summary
 
@@ -40,7 +50,27 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--max-time", type=float, default=None, help="episode limit [s]")
     ap.add_argument("--no-space-limit", action="store_true", help="the evader cannot escape")
     ap.add_argument(
-        "--workers", type=int, default=None, help="worker processes (default: all cores)"
+        "--workers",
+        type=int,
+        default=None,
+        help="worker processes, or the CPUs of a local Ray (default: all cores)",
+    )
+    ap.add_argument(
+        "--backend",
+        default="process",
+        choices=BACKENDS,
+        help="process: a local pool (default); ray: Ray tasks (docs/scaling.md)",
+    )
+    ap.add_argument(
+        "--address",
+        default=None,
+        help="--backend ray: the cluster to join (default: start a local Ray)",
+    )
+    ap.add_argument(
+        "--batch",
+        type=int,
+        default=None,
+        help="--backend ray: trials per task (default: from the grid size)",
     )
     ap.add_argument("--out", default="results/eval", help="output folder")
     ap.add_argument("--resume", action="store_true", help="skip trials already in DIR/trials.csv")
@@ -51,19 +81,49 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+FOLDER_ERRORS = (GridMismatchError, OutputError, TrialsFileError)
+"""Errors about ``--out`` and its files: one line on stderr, exit code 2."""
+
+
+def _fail(message: str) -> int:
+    print(f"pursuit-eval: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _interrupted(out: Path) -> int:
+    print(f"\ninterrupted: finished trials are in {out / 'trials.csv'}; --resume continues",
+          file=sys.stderr)  # fmt: skip
+    return 130
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``pursuit-eval``; returns the exit code."""
     ap = build_parser()
     args = ap.parse_args(argv)
     out = Path(args.out)
+    if args.backend != "ray" and (args.address is not None or args.batch is not None):
+        ap.error("--address and --batch need --backend ray")
+    if args.batch is not None and args.batch < 1:
+        ap.error(f"--batch must be >= 1, got {args.batch}")
+    if args.backend == "ray":
+        from eval.backends import require_ray
+
+        try:
+            require_ray()
+        except ImportError as exc:
+            return _fail(str(exc))
     if args.paper:
         from eval.paper import run_paper
 
+        if args.backend != "process":
+            ap.error("--paper runs on --backend process only")
         try:
             run_paper(out, workers=args.workers, resume=args.resume, overwrite=args.overwrite,
                       progress=not args.quiet)  # fmt: skip
-        except GridMismatchError as exc:
-            ap.error(str(exc))
+        except FOLDER_ERRORS as exc:
+            return _fail(str(exc))
+        except KeyboardInterrupt:
+            return _interrupted(out)
         return 0
     env: dict = {}
     if args.max_time is not None:
@@ -89,13 +149,12 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         ap.error(str(exc))
     try:
-        rows = run_grid(grid, out, args.workers, args.resume, args.overwrite, not args.quiet)
-    except GridMismatchError as exc:
-        ap.error(str(exc))
+        rows = run_grid(grid, out, args.workers, args.resume, args.overwrite, not args.quiet,
+                        backend=args.backend, address=args.address, batch=args.batch)  # fmt: skip
+    except FOLDER_ERRORS as exc:
+        return _fail(str(exc))
     except KeyboardInterrupt:
-        print(f"\ninterrupted: finished trials are in {out / 'trials.csv'}; --resume continues",
-              file=sys.stderr)  # fmt: skip
-        return 130
+        return _interrupted(out)
     summary = summarise(rows)
     write_summary(summary, out / "summary.csv")
     figures = [] if args.no_figures else make_figures(grid, rows, out)

@@ -1,20 +1,24 @@
 """The trial grid: methods x evaders x scenarios x team sizes x seeds, in parallel.
 
 Every method runs on the same seeds (the same initial configurations). Finished trials
-are appended to ``trials.csv`` as they complete, so an interrupted run keeps them and
+are appended to ``trials.csv`` as they complete, each row as one write of a complete line,
+so an interrupted run keeps them (a row cut off by a kill is dropped on resume) and
 ``resume=True`` skips them; the grid's definition is kept in ``grid.json`` so that a
-folder holding another grid's results is never silently mixed with this one.
+folder holding another grid's results is never silently mixed with this one. Trials run
+in local worker processes or, with ``backend="ray"``, as Ray tasks (``eval.backends``);
+either way only the driver writes the files.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
-import time
-from collections.abc import Callable, Iterable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+import tempfile
+import warnings
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -244,12 +248,157 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def read_trials(path: Path) -> list[dict[str, str]]:
-    """Rows of a ``trials.csv`` (strings, as written)."""
+class GridMismatchError(ValueError):
+    """The output folder holds another grid's results."""
+
+
+class OutputError(ValueError):
+    """The output folder cannot be used (a file, not creatable, not writable, corrupt)."""
+
+
+class TrialsFileError(ValueError):
+    """A ``trials.csv`` that cannot be continued; the message names the file and line."""
+
+
+_INT_COLUMNS = ("n_pursuers", "seed", "success", "collisions", "steps", "escapable")
+_FLOAT_COLUMNS = (
+    "capture_time",
+    "encirclement_time",
+    "min_obstacle_distance",
+    "min_pursuer_distance",
+    "wall_time",
+)
+_FLAG_COLUMNS = ("success", "escapable")
+
+
+def _check_row(values: list[str], where: str) -> dict[str, str]:
+    """The row of ``values`` as a dict, or TrialsFileError naming ``where`` and the field."""
+    if len(values) != len(COLUMNS):
+        raise TrialsFileError(
+            f"{where}: {len(values)} fields, expected {len(COLUMNS)} ({','.join(COLUMNS)})"
+        )
+    row = dict(zip(COLUMNS, values, strict=True))
+    for k in _INT_COLUMNS:
+        try:
+            int(row[k])
+        except ValueError:
+            raise TrialsFileError(f"{where}: {k} must be an integer, got {row[k]!r}") from None
+    for k in _FLAG_COLUMNS:
+        if row[k] not in ("0", "1"):
+            raise TrialsFileError(f"{where}: {k} must be 0 or 1, got {row[k]!r}")
+    for k in _FLOAT_COLUMNS:
+        try:
+            float(row[k])
+        except ValueError:
+            raise TrialsFileError(f"{where}: {k} must be a number, got {row[k]!r}") from None
+    for k in ("method", "evader", "scenario", "init", "outcome"):
+        if not row[k]:
+            raise TrialsFileError(f"{where}: {k} is empty")
+    return row
+
+
+def read_trials(path: Path, grid_keys: set[tuple[str, ...]] | None = None) -> list[dict[str, str]]:
+    """Rows of a ``trials.csv`` (strings, as written), checked.
+
+    The header must be ``COLUMNS``, every row complete with parseable numbers, and no
+    trial twice; with ``grid_keys``, every row's trial must be one of them.
+
+    Raises:
+        TrialsFileError: naming the file and line of the first bad row.
+    """
     if not path.exists():
         return []
+    rows: list[dict[str, str]] = []
+    seen: dict[tuple[str, ...], int] = {}
     with path.open(newline="") as f:
-        return list(csv.DictReader(f))
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None:
+            return []
+        if header != COLUMNS:
+            raise TrialsFileError(
+                f"{path}:1: header {','.join(header)!r} is not {','.join(COLUMNS)!r}; "
+                "this file was not written by this version of pursuit-eval"
+            )
+        for values in reader:
+            where = f"{path}:{reader.line_num}"
+            row = _check_row(values, where)
+            key = row_key(row)
+            if key in seen:
+                raise TrialsFileError(
+                    f"{where}: trial {key} is already on line {seen[key]}; "
+                    "remove one of them or start again with --overwrite"
+                )
+            if grid_keys is not None and key not in grid_keys:
+                raise TrialsFileError(
+                    f"{where}: trial {key} is not one of this grid's trials; "
+                    "use another --out, or --overwrite to start again"
+                )
+            seen[key] = reader.line_num
+            rows.append(row)
+    return rows
+
+
+def drop_partial_line(path: Path) -> int:
+    """Cut a last line that has no newline (a write that was interrupted) off ``path``.
+
+    Every row is written whole with one write of a complete line, so only a kill or a
+    crash in the middle of it leaves a line without its newline. Warns when it cuts.
+
+    Returns:
+        The number of bytes dropped (0 when the file ends with a newline or is absent).
+    """
+    if not path.is_file():
+        return 0
+    data = path.read_bytes()
+    if not data or data.endswith(b"\n"):
+        return 0
+    keep = data.rfind(b"\n") + 1
+    with path.open("r+b") as f:
+        f.truncate(keep)
+        f.flush()
+        os.fsync(f.fileno())
+    dropped = len(data) - keep
+    warnings.warn(
+        f"{path}: dropped a partial last line ({dropped} bytes, an interrupted write); "
+        "that trial runs again",
+        stacklevel=2,
+    )
+    return dropped
+
+
+class TrialsWriter:
+    """Appends rows to ``trials.csv``, each as one write of a complete line, then fsync.
+
+    A kill can only leave a last line without its newline, which ``drop_partial_line``
+    (called on open) removes.
+    """
+
+    def __init__(self, path: Path) -> None:
+        drop_partial_line(path)
+        self.path = path
+        self._fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        if os.fstat(self._fd).st_size == 0:
+            self._write_line(COLUMNS)
+
+    def _write_line(self, values: list[str]) -> None:
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow(values)
+        data = buf.getvalue().encode()
+        while data:
+            n = os.write(self._fd, data)
+            data = data[n:]
+        os.fsync(self._fd)
+
+    def write(self, row: dict[str, Any]) -> None:
+        """Append one ``trials.csv`` row (a dict with every column)."""
+        self._write_line([_fmt(row[k]) for k in COLUMNS])
+
+    def close(self) -> None:
+        """Close the file."""
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
 
 
 def row_key(row: dict[str, Any]) -> tuple[str, ...]:
@@ -257,13 +406,56 @@ def row_key(row: dict[str, Any]) -> tuple[str, ...]:
     return tuple(str(row[k]) for k in KEY)
 
 
-class GridMismatchError(ValueError):
-    """The output folder holds another grid's results."""
+def _write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _check_out(out: Path) -> None:
+    """Create ``out`` if needed; OutputError with one clear sentence if it is unusable."""
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"--out {out} is a file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create the output folder {out}: {exc.strerror}") from None
+    try:
+        fd, probe = tempfile.mkstemp(dir=out, prefix=".write-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutputError(f"cannot write into the output folder {out}: {exc.strerror}") from None
+
+
+def _has_rows(path: Path) -> bool:
+    """Whether ``path`` holds anything past its header line."""
+    if not path.is_file():
+        return False
+    with path.open("rb") as f:
+        f.readline()
+        return bool(f.read(1))
 
 
 def prepare_out(out: Path, grid: Grid, resume: bool, overwrite: bool) -> set[tuple[str, ...]]:
-    """Check ``out`` against ``grid``; return the keys of trials already done."""
-    out.mkdir(parents=True, exist_ok=True)
+    """Check ``out`` against ``grid``; return the keys of trials already done.
+
+    Raises:
+        OutputError: ``out`` is a file, cannot be created or written, or holds a
+            ``grid.json`` that is not JSON.
+        GridMismatchError: ``out`` holds another grid's results, or this grid's without
+            ``resume``.
+        TrialsFileError: with ``resume``, a bad row of ``trials.csv`` (file and line named).
+    """
+    _check_out(out)
     meta = out / "grid.json"
     trials = out / "trials.csv"
     current = json.dumps(asdict(grid), sort_keys=True)
@@ -271,21 +463,38 @@ def prepare_out(out: Path, grid: Grid, resume: bool, overwrite: bool) -> set[tup
         for f in (meta, trials):
             f.unlink(missing_ok=True)
     if meta.exists():
-        previous = meta.read_text()
-        if json.dumps(json.loads(previous), sort_keys=True) != current:
+        try:
+            previous = json.loads(meta.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise OutputError(
+                f"{meta} is not a readable grid definition ({exc}); "
+                "use another --out, or --overwrite to replace it"
+            ) from None
+        if json.dumps(previous, sort_keys=True) != current:
             raise GridMismatchError(
                 f"{out} holds the results of another grid ({meta}); use another --out, "
                 "or --overwrite to replace them"
             )
-        if not resume and trials.exists() and read_trials(trials):
+        if not resume and _has_rows(trials):
             raise GridMismatchError(
                 f"{out} already holds results of this grid; --resume to continue it, "
                 "--overwrite to start again"
             )
-    elif trials.exists() and read_trials(trials):
+    elif _has_rows(trials):
         raise GridMismatchError(f"{trials} exists but {meta} does not; refusing to mix results")
-    meta.write_text(json.dumps(asdict(grid), indent=2, sort_keys=True))
-    return {row_key(r) for r in read_trials(trials)} if resume else set()
+    if not resume:
+        trials.unlink(missing_ok=True)  # at most a header: it starts afresh
+    done: set[tuple[str, ...]] = set()
+    if resume:
+        drop_partial_line(trials)
+        keys = {_spec_key(s) for s in grid.specs()}
+        done = {row_key(r) for r in read_trials(trials, keys)}
+    _write_atomic(meta, json.dumps(asdict(grid), indent=2, sort_keys=True))
+    return done
+
+
+BACKENDS = ("process", "ray")
+"""Where trials run: ``process``, a pool of local worker processes; ``ray``, Ray tasks."""
 
 
 def run_grid(
@@ -296,44 +505,71 @@ def run_grid(
     overwrite: bool = False,
     progress: bool = True,
     on_row: Callable[[dict[str, Any]], None] | None = None,
+    backend: str = "process",
+    address: str | None = None,
+    batch: int | None = None,
 ) -> list[dict[str, str]]:
     """Run every missing trial of ``grid`` into ``out/trials.csv``; return all rows.
 
     Trials of unavailable methods are skipped (``unavailable_methods`` lists them).
-    Ctrl-C stops the pool; finished trials stay in the file.
+    Only this process writes ``trials.csv``, a row as each trial finishes; Ctrl-C
+    stops the workers and keeps the finished trials in the file.
+
+    Args:
+        grid: What to run.
+        out: The output folder.
+        workers: ``process``: worker processes (default: all cores; 1 runs in this
+            process). ``ray`` started here: its CPUs (default: all cores).
+        resume: Skip the trials already in ``out/trials.csv``.
+        overwrite: Delete the results in ``out`` first.
+        progress: Show a progress bar of finished trials.
+        on_row: Called with each new row after it is written.
+        backend: One of ``BACKENDS``.
+        address: ``ray``: the cluster to join (``ray start --head`` prints it); None
+            starts a local Ray.
+        batch: ``ray``: trials per task (default: chosen from the grid and the CPUs).
+
+    Raises:
+        ValueError: an unknown backend; see ``prepare_out`` for the output folder's.
+        ImportError: ``ray`` without Ray installed (the message says how to install it).
     """
     from tqdm import tqdm
 
+    from eval import backends
+
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; valid: {list(BACKENDS)}")
+    if backend == "ray":
+        backends.require_ray()
     grid.validate()
     done = prepare_out(out, grid, resume, overwrite)
     specs = [
         s for s in grid.specs() if available(s["method"], s["evader"]) and _spec_key(s) not in done
     ]
     path = out / "trials.csv"
-    new_file = not path.exists() or path.stat().st_size == 0
-    workers = workers or os.cpu_count() or 1
-    with path.open("a", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
-        if new_file:
-            writer.writeheader()
-            f.flush()
+    writer = TrialsWriter(path)
+    try:
 
         def write(row: dict[str, Any]) -> None:
-            writer.writerow({k: _fmt(row[k]) for k in COLUMNS})
-            f.flush()
+            writer.write(row)
             if on_row is not None:
                 on_row(row)
 
         bar = tqdm(total=len(specs), desc="trials", unit="trial", disable=not progress)
         try:
-            if workers <= 1:
-                for s in specs:
-                    write(run_trial(s))
-                    bar.update(1)
+            if backend == "ray":
+                backends.run_ray(
+                    run_trial, specs, write, bar.update, address=address, cpus=workers,
+                    batch=batch, key=row_key,
+                )  # fmt: skip
             else:
-                _parallel(specs, workers, write, bar)
+                backends.run_process(
+                    run_trial, specs, write, bar.update, workers or os.cpu_count() or 1
+                )
         finally:
             bar.close()
+    finally:
+        writer.close()
     return read_trials(path)
 
 
@@ -352,26 +588,3 @@ def _default_n(spec: dict[str, Any]) -> int:
     return int(
         load_scenario(spec["scenario"]).defaults.get("n_pursuers", PAPER_DEFAULTS["n_pursuers"])
     )
-
-
-def _parallel(
-    specs: Iterable[dict[str, Any]], workers: int, write: Callable[[dict[str, Any]], None], bar: Any
-) -> None:
-    pending: set[Future] = set()
-    queue = list(specs)
-    ex = ProcessPoolExecutor(max_workers=workers)
-    try:
-        while queue or pending:
-            while queue and len(pending) < 2 * workers:
-                pending.add(ex.submit(run_trial, queue.pop(0)))
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                write(fut.result())
-                bar.update(1)
-    except BaseException:
-        for fut in pending:
-            fut.cancel()
-        ex.shutdown(wait=False, cancel_futures=True)
-        raise
-    ex.shutdown(wait=True)
-    time.sleep(0)

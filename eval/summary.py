@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import statistics
+import tempfile
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -101,12 +103,23 @@ def summarise(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
 
 
 def write_summary(rows: list[dict[str, Any]], path: Path) -> None:
-    """Write ``summary.csv`` (floats with 6 significant digits)."""
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=SUMMARY_COLUMNS)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    """Write ``summary.csv`` (floats with 6 significant digits).
+
+    Through a temporary file in the same folder, replaced at once: never half-written.
+    """
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=SUMMARY_COLUMNS)
+            w.writeheader()
+            for r in rows:
+                w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def success_table(summary: list[dict[str, Any]]) -> str:

@@ -1,0 +1,176 @@
+"""Where the trials of a grid run: a local process pool, or Ray tasks on a cluster.
+
+Both take the trial function and stream its rows back to the driver, which alone writes
+them (``write``), one as each trial finishes; ``advance(k)`` is told of every k finished
+trials (the progress bar). An interrupt (Ctrl-C) stops the workers and propagates, what
+was written stays.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import multiprocessing
+import signal
+from collections import deque
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+Spec = dict[str, Any]
+Row = dict[str, Any]
+
+RAY_INSTALL = 'pip install -e ".[ray]"'
+"""How to install the ``ray`` extra (from the repository root)."""
+
+RAY_MAX_RETRIES = 3
+"""Times Ray runs a task again whose worker died (a crash, a lost node); a trial that
+raises is not retried, its error stops the grid as with the process pool."""
+
+_ROOT = Path(__file__).resolve().parents[1]
+
+
+def _ignore_sigint() -> None:
+    """Pool initializer: workers ignore Ctrl-C, the driver alone handles it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_process(
+    fn: Callable[[Spec], Row],
+    specs: Sequence[Spec],
+    write: Callable[[Row], None],
+    advance: Callable[[int], Any],
+    workers: int,
+) -> None:
+    """Run ``fn`` on every spec in ``workers`` local processes (1: in this process).
+
+    At most two trials per worker are queued at a time. On an interrupt or an error the
+    queued trials are cancelled and the workers terminated (their running trials lost).
+    """
+    if workers <= 1:
+        for s in specs:
+            write(fn(s))
+            advance(1)
+        return
+    before = {p.pid for p in multiprocessing.active_children()}
+    pending: set[Future] = set()
+    queue = deque(specs)
+    ex = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+    try:
+        while queue or pending:
+            while queue and len(pending) < 2 * workers:
+                pending.add(ex.submit(fn, queue.popleft()))
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                write(fut.result())
+                advance(1)
+    except BaseException:
+        for fut in pending:
+            fut.cancel()
+        ex.shutdown(wait=False, cancel_futures=True)
+        # the pool's workers ignore SIGINT and would finish their trials first: stop them
+        for p in multiprocessing.active_children():
+            if p.pid not in before:
+                p.terminate()
+        raise
+    ex.shutdown(wait=True)
+
+
+def require_ray() -> Any:
+    """The ``ray`` module; ImportError saying how to install it if it is missing."""
+    try:
+        import ray
+    except ImportError:
+        raise ImportError(
+            f"--backend ray needs Ray, which is not installed: {RAY_INSTALL}"
+        ) from None
+    return ray
+
+
+def _run_batch(fn: Callable[[Spec], Row], specs: list[Spec]) -> list[Row]:
+    """One Ray task: the rows of a few trials, in order."""
+    return [fn(s) for s in specs]
+
+
+def default_batch(n_trials: int, cpus: int) -> int:
+    """Trials per Ray task: enough tasks for 4 per CPU, at most 8 trials in one."""
+    return max(1, min(8, math.ceil(n_trials / (4 * max(1, cpus)))))
+
+
+def run_ray(
+    fn: Callable[[Spec], Row],
+    specs: Sequence[Spec],
+    write: Callable[[Row], None],
+    advance: Callable[[int], Any],
+    address: str | None = None,
+    cpus: int | None = None,
+    batch: int | None = None,
+    key: Callable[[Row], Any] | None = None,
+) -> None:
+    """Run ``fn`` on every spec as Ray tasks of ``batch`` trials each.
+
+    Joins the running Ray of this process, else the cluster at ``address``, else starts
+    a local Ray with ``cpus`` CPUs (default: all cores), which it shuts down at the end.
+    A task whose worker dies is run again (``RAY_MAX_RETRIES``); rows come back only
+    from tasks that finished, and a row whose ``key`` was written already is dropped,
+    so no trial is written twice. ``fn`` must be importable on the workers (a module
+    function of this repository, installed there).
+
+    Args:
+        fn: The trial function, spec -> row.
+        specs: The trials.
+        write: Called with each row, in the driver.
+        advance: Called with the number of trials of each finished task.
+        address: A Ray cluster (``ray start --head`` prints it), or None.
+        cpus: CPUs of a local Ray started here.
+        batch: Trials per task (default: ``default_batch``).
+        key: A row's identity, for the duplicate check (default: none).
+    """
+    ray = require_ray()
+    started = False
+    if not ray.is_initialized():
+        kwargs: dict[str, Any] = {"logging_level": logging.WARNING}
+        if address is None:
+            # a local Ray: workers find this repository as the driver does
+            kwargs.update(
+                num_cpus=cpus,
+                include_dashboard=False,
+                runtime_env={"env_vars": {"PYTHONPATH": str(_ROOT)}},
+            )
+        ray.init(address=address, **kwargs)
+        started = True
+    try:
+        n_cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+        size = batch or default_batch(len(specs), n_cpus)
+        if size < 1:
+            raise ValueError(f"batch must be >= 1 trial per task, got {size}")
+        task = ray.remote(num_cpus=1, max_retries=RAY_MAX_RETRIES, retry_exceptions=False)(
+            _run_batch
+        )
+        queue = deque(list(specs[i : i + size]) for i in range(0, len(specs), size))
+        pending: dict[Any, int] = {}
+        written: set[Any] = set()
+        try:
+            while queue or pending:
+                while queue and len(pending) < 2 * n_cpus:
+                    b = queue.popleft()
+                    pending[task.remote(fn, b)] = len(b)
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for ref in ready:
+                    n = pending.pop(ref)
+                    for row in ray.get(ref):
+                        k = key(row) if key is not None else None
+                        if k is not None and k in written:
+                            continue
+                        write(row)
+                        if k is not None:
+                            written.add(k)
+                    advance(n)
+        except BaseException:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            raise
+    finally:
+        if started:
+            ray.shutdown()
