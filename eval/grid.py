@@ -223,6 +223,10 @@ def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
     ep, env = run_episode(spec)
     p = env.params
     start = ep.trajectory["positions"][0]
+    escapable = straight_escape_exists(
+        start, p.speed, p.radius, p.capture_radius, p.space_limit,
+        obstacles=p.scenario.static_parts(), moving_obstacles=p.scenario.moving_obstacles,
+    )  # fmt: skip
     row = {k: spec[k] for k in KEY}
     row["n_pursuers"] = p.n_pursuers
     row.update(
@@ -234,9 +238,7 @@ def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
         min_pursuer_distance=ep.min_pursuer_distance,
         collisions=ep.collisions,
         steps=ep.steps,
-        escapable=int(
-            straight_escape_exists(start, p.speed, p.radius, p.capture_radius, p.space_limit)
-        ),
+        escapable=int(escapable),
         wall_time=ep.wall_time,
     )
     return row

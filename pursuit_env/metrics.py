@@ -22,11 +22,17 @@ measure (no obstacle, one pursuer) are ``inf``.
 from __future__ import annotations
 
 import functools
+import itertools
 import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pursuit_env.geometry import signed_distance_to_hull, signed_distance_to_hull_list
+
+if TYPE_CHECKING:
+    from pursuit_env.scenarios.base import MovingObstacle
 
 _SMALL = 12
 """Up to this many pursuers, plain Python beats numpy's per-call overhead."""
@@ -117,6 +123,113 @@ def step_metrics(
     }
 
 
+def _point_segment_distance(p: np.ndarray, s0: np.ndarray, s1: np.ndarray) -> np.ndarray:
+    """Distances [m] from points ``p`` to segments ``s0``-``s1`` (broadcast, last axis xy)."""
+    d = s1 - s0
+    dd = (d * d).sum(axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(dd > 0, ((p - s0) * d).sum(axis=-1) / dd, 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    q = s0 + t[..., None] * d
+    return np.sqrt(((p - q) ** 2).sum(axis=-1))
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def segment_polygon_distance(a: np.ndarray, b: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distances [m] from segments ``a``-``b`` (each ``(D, 2)``) to a convex polygon.
+
+    ``poly`` is a CCW ``(k, 2)`` vertex array [m]; 0 where a segment touches, crosses or
+    lies inside it.
+    """
+    a = np.asarray(a, dtype=float)[:, None, :]  # (D, 1, 2)
+    b = np.asarray(b, dtype=float)[:, None, :]
+    p0 = np.asarray(poly, dtype=float)[None, :, :]  # (1, k, 2)
+    p1 = np.roll(p0, -1, axis=1)
+    # a proper crossing of the segment and an edge; touching is caught by the distances
+    o1 = _cross(b - a, p0 - a)
+    o2 = _cross(b - a, p1 - a)
+    o3 = _cross(p1 - p0, a - p0)
+    o4 = _cross(p1 - p0, b - p0)
+    crossing = ((o1 * o2 < 0) & (o3 * o4 < 0)).any(axis=1)
+    inside = (o3 >= 0).all(axis=1)  # ``a`` inside the CCW polygon
+    d = np.minimum.reduce(
+        [
+            _point_segment_distance(a, p0, p1),
+            _point_segment_distance(b, p0, p1),
+            _point_segment_distance(p0, a, b),
+            _point_segment_distance(p1, a, b),
+        ]
+    ).min(axis=1)
+    return np.where(crossing | inside, 0.0, d)
+
+
+def _turnarounds(mover: MovingObstacle, horizon: float) -> list[float]:
+    """Times in (0, horizon) [s] at which a shuttling obstacle turns back."""
+    length, v = mover.length, mover.speed
+    if length == 0.0 or v == 0.0:
+        return []
+    # s(t) = 2 L phase + v t reaches a multiple of L at each end of the path
+    s0 = 2.0 * length * mover.phase
+    k = math.floor(s0 / length) + 1
+    out = []
+    while (t := (k * length - s0) / v) < horizon:
+        out.append(t)
+        k += 1
+    return out
+
+
+def straight_run_blocked(
+    start: np.ndarray,
+    heading: np.ndarray,
+    exit_time: np.ndarray,
+    speed: float,
+    radius: float,
+    obstacles: Sequence[np.ndarray] = (),
+    moving_obstacles: Sequence[MovingObstacle] = (),
+) -> np.ndarray:
+    """Which straight runs a body meets an obstacle on before ``exit_time``.
+
+    The body (radius ``radius`` [m]) starts at ``start`` [m] at time 0 and runs at
+    ``speed`` [m/s] along each unit ``heading`` (``(D, 2)``) until ``exit_time``
+    (``(D,)``, s). A run is blocked if the body comes closer than its radius to a static
+    convex part (``obstacles``: CCW ``(k, 2)`` vertex arrays [m]) or to a moving obstacle
+    where that obstacle is at the same time: its shuttle is known in advance, so between
+    two turnarounds the run is a straight segment in the obstacle's frame and the test is
+    exact (no sampling), the same as for a static part.
+
+    Returns:
+        ``(D,)`` bool array, True where the run is blocked.
+    """
+    start = np.asarray(start, dtype=float)
+    heading = np.asarray(heading, dtype=float)
+    exit_time = np.asarray(exit_time, dtype=float)
+    blocked = np.zeros(len(heading), dtype=bool)
+    end = start[None, :] + speed * exit_time[:, None] * heading
+    a = np.broadcast_to(start, end.shape)
+    for part in obstacles:
+        blocked |= segment_polygon_distance(a, end, part) < radius
+    horizon = float(exit_time.max()) if len(exit_time) else 0.0
+    for mover in moving_obstacles:
+        times = [0.0, *_turnarounds(mover, horizon), horizon]
+        for ta, tb in itertools.pairwise(times):
+            live = exit_time > ta  # runs still going in this piece
+            if not live.any():
+                break
+            tb_d = np.minimum(tb, exit_time[live])
+            oa = np.array(mover.offset(ta))
+            # the offset at the piece's end, from its constant velocity on the piece
+            vel = np.array(mover.velocity(0.5 * (ta + tb)))
+            ob = oa[None, :] + (tb_d - ta)[:, None] * vel[None, :]
+            ra = start[None, :] + speed * ta * heading[live] - oa[None, :]
+            rb = start[None, :] + speed * tb_d[:, None] * heading[live] - ob
+            hit = segment_polygon_distance(ra, rb, mover.vertices) < radius
+            blocked[np.flatnonzero(live)[hit]] = True
+    return blocked
+
+
 def straight_escape_exists(
     positions: np.ndarray,
     speed: np.ndarray,
@@ -125,14 +238,23 @@ def straight_escape_exists(
     space_limit: tuple[float, float, float, float] | None,
     directions: int = 720,
     samples: int = 400,
+    *,
+    obstacles: Sequence[np.ndarray] = (),
+    moving_obstacles: Sequence[MovingObstacle] = (),
 ) -> bool:
     """Whether the evader (last row) can leave the space limit by a straight run.
 
-    It runs at v_e,max along one of ``directions`` headings; pursuer i intercepts if for
-    some t before the exit it can be within capture reach of the evader's position
-    then: ||p_e + v_e t u - p_i|| - (r_i + r_e + r_c) <= v_i t (obstacles ignored). If
-    some heading is intercepted by no pursuer, no pursuit strategy can guarantee a
-    capture within the limit from this configuration. False without a space limit.
+    It runs at v_e,max along one of ``directions`` headings from time 0 until its centre
+    leaves the limit. A heading is blocked if its body (r_e) meets an obstacle on the way:
+    a static convex part of ``obstacles`` (CCW vertex arrays [m], e.g.
+    ``Scenario.static_parts()``) or one of ``moving_obstacles`` where it is at that time
+    (``straight_run_blocked``; the episode starts at time 0). Pursuer i intercepts if for
+    some t before the exit it can be within capture reach of the evader's position then:
+    ||p_e + v_e t u - p_i|| - (r_i + r_e + r_c) <= v_i t, pursuers going straight through
+    obstacles (which only overrates them). If some heading is neither blocked nor
+    intercepted, no pursuit strategy can guarantee a capture within the limit from this
+    configuration. False without a space limit. With no obstacles given, obstacles are
+    ignored (the result of earlier versions).
     """
     if space_limit is None:
         return False
@@ -160,4 +282,9 @@ def straight_escape_exists(
     path = pe[None, None, :] + ve * t[..., None] * u[:, None, :]  # (D, S, 2)
     d = np.linalg.norm(path[:, :, None, :] - pp[None, None, :, :], axis=3)  # (D, S, n)
     caught = (d - reach[None, None, :] <= speed[:-1][None, None, :] * t[..., None]).any(axis=(1, 2))
-    return bool((~caught).any())
+    free = ~caught
+    if free.any() and (len(obstacles) or len(moving_obstacles)):
+        free[free] = ~straight_run_blocked(
+            pe, u[free], exit_t[free], ve, float(radius[-1]), obstacles, moving_obstacles
+        )
+    return bool(free.any())
