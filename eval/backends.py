@@ -15,7 +15,6 @@ import signal
 from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from pathlib import Path
 from typing import Any
 
 Spec = dict[str, Any]
@@ -27,8 +26,6 @@ RAY_INSTALL = 'pip install -e ".[ray]"'
 RAY_MAX_RETRIES = 3
 """Times Ray runs a task again whose worker died (a crash, a lost node); a trial that
 raises is not retried, its error stops the grid as with the process pool."""
-
-_ROOT = Path(__file__).resolve().parents[1]
 
 
 def _ignore_sigint() -> None:
@@ -132,12 +129,9 @@ def run_ray(
     if not ray.is_initialized():
         kwargs: dict[str, Any] = {"logging_level": logging.WARNING}
         if address is None:
-            # a local Ray: workers find this repository as the driver does
-            kwargs.update(
-                num_cpus=cpus,
-                include_dashboard=False,
-                runtime_env={"env_vars": {"PYTHONPATH": str(_ROOT)}},
-            )
+            # a local Ray: its workers inherit this process's environment and folder, so
+            # they import this repository as the driver does
+            kwargs.update(num_cpus=cpus, include_dashboard=False)
         ray.init(address=address, **kwargs)
         started = True
     try:

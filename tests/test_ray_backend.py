@@ -1,0 +1,125 @@
+"""pursuit-eval --backend ray: the same results as the process pool, worker deaths retried."""
+
+import os
+import sys
+
+import pytest
+
+from eval import backends
+from eval.cli import main
+from eval.grid import Grid, TrialsWriter, read_trials, row_key, run_grid, run_trial
+
+GRID = Grid(["becbvc"], ["gp", "mcp"], ["open"], [3], trials=4, env={"max_time": 30.0})
+ARGS = ["--scenario", "open", "--pursuers", "3", "--evaders", "gp,mcp", "--trials", "4",
+        "--max-time", "30", "--quiet", "--no-figures"]  # fmt: skip
+
+
+def _without_wall_time(rows):
+    return sorted(tuple((k, str(v)) for k, v in r.items() if k != "wall_time") for r in rows)
+
+
+# --- without Ray (fast suite) ---------------------------------------------------------------
+
+
+def test_ray_backend_without_ray_says_how_to_install(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    assert main([*ARGS, "--backend", "ray", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'pip install -e ".[ray]"' in err[0]
+    assert not (tmp_path / "r").exists()  # nothing started, nothing written
+    with pytest.raises(ImportError, match=r"pip install -e \"\.\[ray\]\""):
+        run_grid(GRID, tmp_path / "g", backend="ray", progress=False)
+
+
+def test_backend_options_are_checked(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main([*ARGS, "--address", "10.0.0.1:6379", "--out", str(tmp_path / "a")])
+    assert "--address and --batch need --backend ray" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main([*ARGS, "--backend", "slurm", "--out", str(tmp_path / "a")])
+    assert "invalid choice: 'slurm'" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="unknown backend 'slurm'"):
+        run_grid(GRID, tmp_path / "b", backend="slurm", progress=False)
+
+
+@pytest.mark.parametrize(
+    ("n", "cpus", "want"), [(1, 2, 1), (8, 2, 1), (80, 2, 8), (1000, 2, 8), (40, 4, 3)]
+)
+def test_default_batch_gives_four_tasks_per_cpu_at_most_eight_trials(n, cpus, want):
+    assert backends.default_batch(n, cpus) == want
+
+
+# --- with a local Ray (full suite) -----------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, logging_level="warning")
+    yield ray
+    ray.shutdown()
+
+
+@pytest.mark.full
+def test_same_summary_csv_on_both_backends(local_ray, tmp_path, capsys):
+    assert main([*ARGS, "--workers", "2", "--out", str(tmp_path / "process")]) == 0
+    assert main([*ARGS, "--backend", "ray", "--out", str(tmp_path / "ray")]) == 0
+    assert main([*ARGS, "--backend", "ray", "--batch", "3", "--out", str(tmp_path / "b3")]) == 0
+    want = (tmp_path / "process" / "summary.csv").read_text()
+    assert want.count("\n") == 1 + 2
+    assert (tmp_path / "ray" / "summary.csv").read_text() == want
+    assert (tmp_path / "b3" / "summary.csv").read_text() == want
+    rows = _without_wall_time(read_trials(tmp_path / "process" / "trials.csv"))
+    assert _without_wall_time(read_trials(tmp_path / "ray" / "trials.csv")) == rows
+
+
+@pytest.mark.full
+@pytest.mark.parametrize("batch", [1, 3])
+def test_a_killed_ray_worker_loses_no_trial_and_duplicates_none(local_ray, tmp_path, batch):
+    marker = tmp_path / "killed"
+    victim = 5  # the trial whose worker dies, once
+
+    def trial_killing_its_worker_once(spec):  # a closure: Ray ships it by value
+        if spec["seed"] == victim and spec["evader"] == "gp" and not marker.exists():
+            marker.touch()
+            os._exit(1)  # the worker process dies mid-trial, as in a crash
+        return run_trial(spec)
+
+    grid = Grid(["becbvc"], ["gp", "mcp"], ["open"], [3], trials=6, env={"max_time": 30.0})
+    specs = grid.specs()
+    path = tmp_path / "trials.csv"
+    writer = TrialsWriter(path)
+    finished = []
+    try:
+        backends.run_ray(trial_killing_its_worker_once, specs, writer.write, finished.append,
+                         batch=batch, key=row_key)  # fmt: skip
+    finally:
+        writer.close()
+    assert marker.exists()  # the worker really died
+    keys = {row_key({**s, "n_pursuers": 3}) for s in specs}
+    rows = read_trials(path, keys)  # raises on a duplicate or a stranger
+    assert {row_key(r) for r in rows} == keys and len(rows) == len(specs)
+    assert sum(finished) == len(specs)  # the progress bar counted each trial once
+    expected = [run_trial(s) for s in specs if s["seed"] in (victim - 1, victim)]
+    got = [r for r in rows if int(r["seed"]) in (victim - 1, victim)]
+    assert _without_wall_time(got) == _without_wall_time(expected)
+
+
+@pytest.mark.full
+def test_interrupted_ray_run_keeps_its_rows_and_resume_completes(local_ray, tmp_path):
+    done = []
+
+    def stop_after_three(row):
+        done.append(row)
+        if len(done) == 3:
+            raise KeyboardInterrupt  # as Ctrl-C in the driver
+
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        run_grid(GRID, out, backend="ray", batch=1, progress=False, on_row=stop_after_three)
+    kept = read_trials(out / "trials.csv")
+    assert len(kept) == 3
+    rows = run_grid(GRID, out, backend="ray", resume=True, progress=False)
+    assert len(rows) == 8 and rows[:3] == kept
+    process = run_grid(GRID, tmp_path / "process", workers=2, progress=False)
+    assert _without_wall_time(rows) == _without_wall_time(process)
