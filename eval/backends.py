@@ -9,7 +9,6 @@ was written stays.
 from __future__ import annotations
 
 import logging
-import math
 import multiprocessing
 import signal
 from collections import deque
@@ -91,8 +90,13 @@ def _run_batch(fn: Callable[[Spec], Row], specs: list[Spec]) -> list[Row]:
 
 
 def default_batch(n_trials: int, cpus: int) -> int:
-    """Trials per Ray task: enough tasks for 4 per CPU, at most 8 trials in one."""
-    return max(1, min(8, math.ceil(n_trials / (4 * max(1, cpus)))))
+    """Trials per Ray task: 1, up to 4 when there are over 16 tasks per CPU even so.
+
+    A task costs Ray a few ms, a trial 0.1-1 s: batching saves little, while the last
+    tasks of a grid, when some CPUs are idle already, grow with the batch
+    (docs/scaling.md has the measurements).
+    """
+    return max(1, min(4, n_trials // (16 * max(1, cpus))))
 
 
 def run_ray(
@@ -162,8 +166,9 @@ def run_ray(
                             written.add(k)
                     advance(n)
         except BaseException:
-            for ref in pending:
-                ray.cancel(ref, force=True)
+            if not started:  # a Ray started here goes down with its tasks below
+                for ref in pending:
+                    ray.cancel(ref)
             raise
     finally:
         if started:

@@ -43,9 +43,10 @@ def test_backend_options_are_checked(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    ("n", "cpus", "want"), [(1, 2, 1), (8, 2, 1), (80, 2, 8), (1000, 2, 8), (40, 4, 3)]
+    ("n", "cpus", "want"),
+    [(1, 2, 1), (40, 2, 1), (64, 2, 2), (100, 2, 3), (1000, 2, 4), (1000, 64, 1)],
 )
-def test_default_batch_gives_four_tasks_per_cpu_at_most_eight_trials(n, cpus, want):
+def test_default_batch_is_one_unless_there_are_many_tasks_per_cpu(n, cpus, want):
     assert backends.default_batch(n, cpus) == want
 
 

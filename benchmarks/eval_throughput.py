@@ -1,0 +1,107 @@
+"""pursuit-eval throughput: trials/s of the process pool and of a local Ray, in one run.
+
+Usage: ``python benchmarks/eval_throughput.py [--trials 10] [--repeats 3] [--cpus 2]
+[--batch 1,auto] [--quick]``
+
+Runs Table I's grid (B-ECBVC, 3 pursuers, ``two_obstacles``, the four evaders, ``--trials``
+seeds each) with ``--backend process`` (``--cpus`` workers) and with ``--backend ray`` on a
+local Ray of ``--cpus`` CPUs, for each ``--batch`` (trials per Ray task; ``auto`` is the
+default of ``eval.backends.default_batch``). Every run writes its own ``trials.csv`` in a
+temporary folder. Each backend first runs a small warm-up grid (the pool's fork, Ray's
+worker start and imports; timed and reported apart; the driver runs one trial first, so the
+pool's forked workers start with every module imported), then the runs take turns, repeat by
+repeat (a slow spell of the machine hits all alike). It prints the median trials/s, the
+ratio to the process pool, and Ray's overhead per trial: (t_ray - t_process) / trials, in
+ms and in % of the process pool's time per trial. ``--quick`` (for CI): 2 seeds, one
+repeat. Without Ray installed only the process pool runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from eval.backends import RAY_INSTALL
+from eval.grid import EVADERS, Grid, run_grid, run_trial
+
+
+def _grid(trials: int, seed: int = 0) -> Grid:
+    return Grid(["becbvc"], list(EVADERS), ["two_obstacles"], [3], trials=trials, seed=seed)
+
+
+def _run(grid: Grid, root: Path, name: str, cpus: int, backend: str, batch: int | None) -> float:
+    """Wall time [s] of one run of ``grid`` into a fresh folder."""
+    out = Path(tempfile.mkdtemp(dir=root, prefix=f"{name}-"))
+    t0 = time.perf_counter()
+    rows = run_grid(grid, out, workers=cpus, progress=False, backend=backend, batch=batch)
+    dt = time.perf_counter() - t0
+    assert len(rows) == len(grid.specs()), (name, len(rows))
+    return dt
+
+
+def main() -> None:
+    """Print the figures."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=10, help="seeds per evader")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--cpus", type=int, default=2, help="pool workers and local Ray CPUs")
+    ap.add_argument("--batch", default="1,auto", help="trials per Ray task, comma-separated")
+    ap.add_argument("--quick", action="store_true", help="2 seeds, 1 repeat (CI)")
+    args = ap.parse_args()
+    if args.quick:
+        args.trials, args.repeats = 2, 1
+    batches = [None if b == "auto" else int(b) for b in args.batch.split(",") if b]
+    grid = _grid(args.trials)
+    n = len(grid.specs())
+    warm = _grid(1, seed=1000)
+    try:
+        import ray
+    except ImportError:
+        ray = None
+        print(f"ray is not installed ({RAY_INSTALL}): the process pool only")
+    runs: dict[str, tuple[str, int | None]] = {"process": ("process", None)}
+    if ray is not None:
+        for b in batches:
+            runs[f"ray batch={b or 'auto'}"] = ("ray", b)
+    times: dict[str, list[float]] = {k: [] for k in runs}
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        t0 = time.perf_counter()
+        run_trial(warm.specs()[0])  # the driver imports all a trial needs: forks inherit it
+        _run(warm, root, "warm", args.cpus, "process", None)
+        print(
+            f"process pool warm-up ({len(warm.specs())} trials): {time.perf_counter() - t0:.1f} s"
+        )
+        if ray is not None:
+            t0 = time.perf_counter()
+            ray.init(num_cpus=args.cpus, include_dashboard=False, logging_level=logging.WARNING)
+            t1 = time.perf_counter()
+            _run(warm, root, "warm", args.cpus, "ray", None)
+            print(f"ray.init: {t1 - t0:.1f} s, warm-up ({len(warm.specs())} trials): "
+                  f"{time.perf_counter() - t1:.1f} s")  # fmt: skip
+        try:
+            for _ in range(args.repeats):
+                for name, (backend, b) in runs.items():
+                    times[name].append(_run(grid, root, "run", args.cpus, backend, b))
+        finally:
+            if ray is not None:
+                ray.shutdown()
+    base = statistics.median(times["process"])
+    print(f"{n} trials (two_obstacles, 3 pursuers, 4 evaders x {args.trials} seeds), "
+          f"{args.cpus} CPUs, median of {args.repeats}:")  # fmt: skip
+    for name, ts in times.items():
+        t = statistics.median(ts)
+        line = f"  {name:16s} {n / t:6.2f} trials/s  ({t:6.1f} s)"
+        if name != "process":
+            over = (t - base) / n
+            line += (f"  ratio to process {base / t:5.3f}, overhead per trial "
+                     f"{1000 * over:+6.1f} ms ({100 * over / (base / n):+5.1f} %)")  # fmt: skip
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
