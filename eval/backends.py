@@ -111,8 +111,10 @@ def run_ray(
 ) -> None:
     """Run ``fn`` on every spec as Ray tasks of ``batch`` trials each.
 
-    Joins the running Ray of this process, else the cluster at ``address``, else starts
-    a local Ray with ``cpus`` CPUs (default: all cores), which it shuts down at the end.
+    Joins the running Ray of this process, else the cluster at ``address`` (``auto``:
+    the one ``ray start`` made on this machine), else starts a new local Ray with
+    ``cpus`` CPUs (default: all cores). A Ray it joined or started, it leaves at the end
+    (a local one stops).
     A task whose worker dies is run again (``RAY_MAX_RETRIES``); rows come back only
     from tasks that finished, and a row whose ``key`` was written already is dropped,
     so no trial is written twice. ``fn`` must be importable on the workers (a module
@@ -133,10 +135,11 @@ def run_ray(
     if not ray.is_initialized():
         kwargs: dict[str, Any] = {"logging_level": logging.WARNING}
         if address is None:
-            # a local Ray: its workers inherit this process's environment and folder, so
-            # they import this repository as the driver does
+            # a new local Ray ("local": not one found through RAY_ADDRESS or `ray start`);
+            # its workers inherit this process's environment and folder, so they import
+            # this repository as the driver does
             kwargs.update(num_cpus=cpus, include_dashboard=False)
-        ray.init(address=address, **kwargs)
+        ray.init(address=address or "local", **kwargs)
         started = True
     try:
         n_cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))

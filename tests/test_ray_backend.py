@@ -1,7 +1,11 @@
 """pursuit-eval --backend ray: the same results as the process pool, worker deaths retried."""
 
 import os
+import signal
+import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -124,3 +128,28 @@ def test_interrupted_ray_run_keeps_its_rows_and_resume_completes(local_ray, tmp_
     assert len(rows) == 8 and rows[:3] == kept
     process = run_grid(GRID, tmp_path / "process", workers=2, progress=False)
     assert _without_wall_time(rows) == _without_wall_time(process)
+
+
+@pytest.mark.full
+def test_ctrl_c_on_a_ray_run_exits_130_and_resume_completes(tmp_path):
+    pytest.importorskip("ray")
+    out = tmp_path / "sig"
+    args = ["--scenario", "open", "--evaders", "mcp", "--trials", "20", "--backend", "ray",
+            "--workers", "2", "--batch", "1", "--quiet", "--no-figures", "--out", str(out)]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    proc = subprocess.Popen([sys.executable, "-m", "eval.cli", *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)  # fmt: skip
+    trials = out / "trials.csv"
+    deadline = time.time() + 180
+    while time.time() < deadline and (not trials.exists() or len(read_trials(trials)) < 2):
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the whole foreground group
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err.decode()[-1500:]
+    kept = read_trials(trials)
+    assert 2 <= len(kept) < 20
+    r = subprocess.run([sys.executable, "-m", "eval.cli", *args, "--resume"], env=env,
+                       capture_output=True, timeout=300, check=False)  # fmt: skip
+    assert r.returncode == 0, r.stderr.decode()[-1500:]
+    assert sorted(int(x["seed"]) for x in read_trials(trials)) == list(range(20))
