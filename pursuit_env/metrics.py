@@ -280,9 +280,13 @@ def straight_escape_exists(
     s = np.linspace(0.0, 1.0, samples)
     t = exit_t[:, None] * s[None, :]  # (D, S)
     path = pe[None, None, :] + ve * t[..., None] * u[:, None, :]  # (D, S, 2)
-    d = np.linalg.norm(path[:, :, None, :] - pp[None, None, :, :], axis=3)  # (D, S, n)
-    caught = (d - reach[None, None, :] <= speed[:-1][None, None, :] * t[..., None]).any(axis=(1, 2))
-    free = ~caught
+    px, py = path[..., 0], path[..., 1]
+    free = np.ones(directions, dtype=bool)
+    for i in range(len(pp)):  # one pursuer at a time: (D, S) arrays, not (D, S, n, 2)
+        dx = px - pp[i, 0]
+        dy = py - pp[i, 1]
+        d = np.sqrt(dx * dx + dy * dy)
+        free &= ~(d - reach[i] <= speed[i] * t).any(axis=1)
     if free.any() and (len(obstacles) or len(moving_obstacles)):
         free[free] = ~straight_run_blocked(
             pe, u[free], exit_t[free], ve, float(radius[-1]), obstacles, moving_obstacles
