@@ -12,7 +12,8 @@ worker start and imports; timed and reported apart; the driver runs one trial fi
 pool's forked workers start with every module imported), then the runs take turns, repeat by
 repeat (a slow spell of the machine hits all alike). It prints the median trials/s, the
 ratio to the process pool, and Ray's overhead per trial: (t_ray - t_process) / trials, in
-ms and in % of the process pool's time per trial. ``--quick`` (for CI): 2 seeds, one
+ms and in % of the process pool's time per trial, and, apart, what one Ray task costs the
+driver (tasks of an empty trial function, one after another on the CPUs). ``--quick`` (for CI): 2 seeds, one
 repeat. Without Ray installed only the process pool runs.
 """
 
@@ -41,6 +42,23 @@ def _run(grid: Grid, root: Path, name: str, cpus: int, backend: str, batch: int 
     dt = time.perf_counter() - t0
     assert len(rows) == len(grid.specs()), (name, len(rows))
     return dt
+
+
+def _empty_trial(spec: dict) -> dict:
+    return spec
+
+
+def _ray_cost_per_task(n: int) -> float:
+    """Seconds per task of ``n`` empty trials (batch 1) through ``run_ray``, in the driver."""
+    from eval import backends
+
+    specs = [{"k": k} for k in range(n)]
+    got: list[dict] = []
+    t0 = time.perf_counter()
+    backends.run_ray(_empty_trial, specs, got.append, lambda k: None, batch=1)
+    dt = time.perf_counter() - t0
+    assert len(got) == n
+    return dt / n
 
 
 def main() -> None:
@@ -78,11 +96,16 @@ def main() -> None:
         )
         if ray is not None:
             t0 = time.perf_counter()
-            ray.init(num_cpus=args.cpus, include_dashboard=False, logging_level=logging.WARNING)
+            ray.init(
+                address="local", num_cpus=args.cpus, include_dashboard=False,
+                logging_level=logging.WARNING,
+            )  # fmt: skip
             t1 = time.perf_counter()
             _run(warm, root, "warm", args.cpus, "ray", None)
             print(f"ray.init: {t1 - t0:.1f} s, warm-up ({len(warm.specs())} trials): "
                   f"{time.perf_counter() - t1:.1f} s")  # fmt: skip
+            per_task = _ray_cost_per_task(200 if args.quick else 1000)
+            print(f"Ray's cost of one task (empty trials, batch 1): {1000 * per_task:.1f} ms")
         try:
             for _ in range(args.repeats):
                 for name, (backend, b) in runs.items():
@@ -91,6 +114,10 @@ def main() -> None:
             if ray is not None:
                 ray.shutdown()
     base = statistics.median(times["process"])
+    cpu_per_trial = statistics.median(times["process"]) * args.cpus / n
+    print(
+        f"a trial takes about {cpu_per_trial:.3f} CPU-s (the process pool's time x CPUs / trials)"
+    )
     print(f"{n} trials (two_obstacles, 3 pursuers, 4 evaders x {args.trials} seeds), "
           f"{args.cpus} CPUs, median of {args.repeats}:")  # fmt: skip
     for name, ts in times.items():
