@@ -12,8 +12,10 @@ worker start and imports; timed and reported apart; the driver runs one trial fi
 pool's forked workers start with every module imported), then the runs take turns, repeat by
 repeat (a slow spell of the machine hits all alike). It prints the median trials/s, the
 ratio to the process pool, and Ray's overhead per trial: (t_ray - t_process) / trials, in
-ms and in % of the process pool's time per trial, and, apart, what one Ray task costs the
-driver (tasks of an empty trial function, one after another on the CPUs). ``--quick`` (for CI): 2 seeds, one
+ms and in % of the process pool's time per trial; beside the wall time, the CPU time of the
+whole process tree (driver, workers, and Ray's raylet, GCS and agents), less sensitive to
+other jobs on the machine; and, apart, what one Ray task costs (tasks of an empty trial
+function). ``--quick`` (for CI): 2 seeds, one
 repeat. Without Ray installed only the process pool runs.
 """
 
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import statistics
 import tempfile
 import time
@@ -34,14 +37,46 @@ def _grid(trials: int, seed: int = 0) -> Grid:
     return Grid(["becbvc"], list(EVADERS), ["two_obstacles"], [3], trials=trials, seed=seed)
 
 
-def _run(grid: Grid, root: Path, name: str, cpus: int, backend: str, batch: int | None) -> float:
-    """Wall time [s] of one run of ``grid`` into a fresh folder."""
+def _tree_cpu() -> float:
+    """CPU seconds of this process, its reaped children and its live descendants (Linux).
+
+    The pool's workers are reaped at its shutdown; Ray's (and its raylet, GCS and agents)
+    live on, read from ``/proc``.
+    """
+    t = os.times()
+    total = t.user + t.system + t.children_user + t.children_system
+    tick = os.sysconf("SC_CLK_TCK")
+    parent: dict[int, int] = {}
+    cpu: dict[int, float] = {}
+    for d in Path("/proc").glob("[0-9]*"):
+        try:
+            f = (d / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        parent[int(d.name)] = int(f[1])
+        cpu[int(d.name)] = (int(f[11]) + int(f[12])) / tick
+    me = os.getpid()
+    for pid, seconds in cpu.items():
+        q = parent.get(pid)
+        while q is not None and q > 1 and q != me:
+            q = parent.get(q)
+        if q == me and pid != me:
+            total += seconds
+    return total
+
+
+def _run(
+    grid: Grid, root: Path, name: str, cpus: int, backend: str, batch: int | None
+) -> tuple[float, float]:
+    """Wall time and CPU time [s] of one run of ``grid`` into a fresh folder."""
     out = Path(tempfile.mkdtemp(dir=root, prefix=f"{name}-"))
+    c0 = _tree_cpu()
     t0 = time.perf_counter()
     rows = run_grid(grid, out, workers=cpus, progress=False, backend=backend, batch=batch)
     dt = time.perf_counter() - t0
+    dc = _tree_cpu() - c0
     assert len(rows) == len(grid.specs()), (name, len(rows))
-    return dt
+    return dt, dc
 
 
 def _empty_trial(spec: dict) -> dict:
@@ -85,7 +120,7 @@ def main() -> None:
     if ray is not None:
         for b in batches:
             runs[f"ray batch={b or 'auto'}"] = ("ray", b)
-    times: dict[str, list[float]] = {k: [] for k in runs}
+    times: dict[str, list[tuple[float, float]]] = {k: [] for k in runs}
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         t0 = time.perf_counter()
@@ -113,20 +148,18 @@ def main() -> None:
         finally:
             if ray is not None:
                 ray.shutdown()
-    base = statistics.median(times["process"])
-    cpu_per_trial = statistics.median(times["process"]) * args.cpus / n
-    print(
-        f"a trial takes about {cpu_per_trial:.3f} CPU-s (the process pool's time x CPUs / trials)"
-    )
+    wall = {k: statistics.median(w for w, _ in v) for k, v in times.items()}
+    cpu = {k: statistics.median(c for _, c in v) for k, v in times.items()}
     print(f"{n} trials (two_obstacles, 3 pursuers, 4 evaders x {args.trials} seeds), "
           f"{args.cpus} CPUs, median of {args.repeats}:")  # fmt: skip
-    for name, ts in times.items():
-        t = statistics.median(ts)
-        line = f"  {name:16s} {n / t:6.2f} trials/s  ({t:6.1f} s)"
+    for name in times:
+        t, c = wall[name], cpu[name]
+        line = f"  {name:16s} {n / t:6.2f} trials/s ({t:5.1f} s), {c / n:.3f} CPU-s/trial"
         if name != "process":
-            over = (t - base) / n
-            line += (f"  ratio to process {base / t:5.3f}, overhead per trial "
-                     f"{1000 * over:+6.1f} ms ({100 * over / (base / n):+5.1f} %)")  # fmt: skip
+            over = (t - wall["process"]) / n
+            line += (f"; ratio to process {wall['process'] / t:5.3f}, overhead per trial "
+                     f"{1000 * over:+5.1f} ms ({100 * over / (wall['process'] / n):+5.1f} %), "
+                     f"CPU {100 * (c / cpu['process'] - 1):+5.1f} %")  # fmt: skip
         print(line)
 
 
