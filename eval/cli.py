@@ -3,7 +3,10 @@
 ``pursuit-eval --scenario dense --pursuers 4 --methods becbvc --evaders random,gp,mcp,pfp
 --trials 20 --out results/dense`` writes ``trials.csv``, ``summary.csv``, ``report.md`` and
 PNG figures into the folder and prints the success-rate table. ``--paper`` runs every
-experiment of the paper's Section VI instead.
+experiment of the paper's Section VI instead. ``--backend ray [--address ADDR]`` runs the
+trials as Ray tasks, on a local Ray or a cluster (docs/scaling.md). A problem with
+``--out`` or its files is one line on stderr and exit code 2; Ctrl-C keeps the finished
+trials (exit code 130) and ``--resume`` continues.
 """
 
 from __future__ import annotations

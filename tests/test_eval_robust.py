@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import pursuit_env
+from eval import backends
 from eval.cli import main
 from eval.grid import (
     COLUMNS,
@@ -223,6 +224,27 @@ def test_out_with_a_corrupt_grid_json(tmp_path, capsys):
     assert (out / "grid.json").read_text() == '{"methods": ["becbvc"], "evad'
     assert main([*TINY, "--out", str(out), "--overwrite"]) == 0  # --overwrite replaces it
     assert len(_read(out / "trials.csv")) == 1
+
+
+def _worker_pid(spec):
+    time.sleep(0.05)
+    return {"pid": os.getpid(), "sigint": signal.getsignal(signal.SIGINT) == signal.SIG_IGN}
+
+
+def test_pool_workers_ignore_sigint_only_the_driver_handles_it():
+    rows = []
+    sent = set()
+
+    def write(row):
+        rows.append(row)
+        if row["pid"] not in sent:  # Ctrl-C as a terminal sends it, to the worker itself
+            sent.add(row["pid"])
+            os.kill(row["pid"], signal.SIGINT)
+
+    backends.run_process(_worker_pid, [{}] * 12, write, lambda k: None, workers=2)
+    assert len(rows) == 12 and all(r["sigint"] for r in rows)
+    assert len(sent) == 2 and os.getpid() not in sent
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the driver's
 
 
 def test_ctrl_c_with_a_pool_no_worker_traceback_and_resume_completes(tmp_path):
