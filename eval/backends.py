@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import signal
+import socket
 from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -71,6 +72,37 @@ def run_process(
                 p.terminate()
         raise
     ex.shutdown(wait=True)
+
+
+class BackendError(RuntimeError):
+    """A backend that cannot run here: a Ray cluster that cannot be reached."""
+
+
+def check_reachable(address: str, timeout: float = 5.0) -> None:
+    """Raise BackendError unless something listens at a Ray ``address`` (``host:port``).
+
+    Ray itself would retry a dead address for minutes; ``auto`` (a cluster that
+    ``ray start`` made on this machine) is left to Ray, which says at once if there is none.
+
+    Args:
+        address: ``host:port``, optionally ``ray://host:port``, or ``auto``.
+        timeout: Seconds to wait for the connection.
+    """
+    if address == "auto":
+        return
+    hostport = address.split("://", 1)[-1].rstrip("/")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise BackendError(
+            f"--address must be HOST:PORT (as `ray start --head` prints), got {address!r}"
+        )
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise BackendError(
+            f"cannot reach a Ray cluster at {address} ({exc.strerror or exc}); "
+            "start it with `ray start --head` there, or leave out --address for a local Ray"
+        ) from None
 
 
 def require_ray() -> Any:
@@ -139,7 +171,12 @@ def run_ray(
             # its workers inherit this process's environment and folder, so they import
             # this repository as the driver does
             kwargs.update(num_cpus=cpus, include_dashboard=False)
-        ray.init(address=address or "local", **kwargs)
+        else:
+            check_reachable(address)
+        try:
+            ray.init(address=address or "local", **kwargs)
+        except ConnectionError as exc:
+            raise BackendError(f"cannot join the Ray cluster at {address}: {exc}") from None
         started = True
     try:
         n_cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))

@@ -15,6 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from eval.backends import BackendError
 from eval.grid import (
     BACKENDS,
     EVADERS,
@@ -84,8 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-FOLDER_ERRORS = (GridMismatchError, OutputError, TrialsFileError)
-"""Errors about ``--out`` and its files: one line on stderr, exit code 2."""
+FOLDER_ERRORS = (GridMismatchError, OutputError, TrialsFileError, BackendError)
+"""Errors about ``--out`` and its files, or an unreachable Ray cluster: one line on
+stderr, exit code 2."""
 
 
 def _fail(message: str) -> int:

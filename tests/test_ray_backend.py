@@ -2,6 +2,7 @@
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -44,6 +45,37 @@ def test_backend_options_are_checked(tmp_path, capsys):
     assert "invalid choice: 'slurm'" in capsys.readouterr().err
     with pytest.raises(ValueError, match="unknown backend 'slurm'"):
         run_grid(GRID, tmp_path / "b", backend="slurm", progress=False)
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_an_unreachable_cluster_address_is_an_error_at_once():
+    port = _free_port()  # closed again: nothing listens there
+    with pytest.raises(
+        backends.BackendError, match=f"cannot reach a Ray cluster at 127.0.0.1:{port}"
+    ):
+        backends.check_reachable(f"127.0.0.1:{port}", timeout=2.0)
+    with pytest.raises(backends.BackendError, match="--address must be HOST:PORT"):
+        backends.check_reachable("headnode")
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        backends.check_reachable(f"127.0.0.1:{server.getsockname()[1]}", timeout=2.0)
+        backends.check_reachable(f"ray://127.0.0.1:{server.getsockname()[1]}", timeout=2.0)
+
+
+@pytest.mark.full
+def test_unreachable_address_through_the_cli_is_one_line_and_exit_2(tmp_path, capsys):
+    pytest.importorskip("ray")
+    port = _free_port()
+    assert main([*ARGS, "--backend", "ray", "--address", f"127.0.0.1:{port}",
+                 "--out", str(tmp_path / "r")]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pursuit-eval: error: cannot reach a Ray cluster")
 
 
 @pytest.mark.parametrize(
