@@ -146,8 +146,7 @@ def run_ray(
     Joins the running Ray of this process, else the cluster at ``address`` (``auto``:
     the one ``ray start`` made on this machine), else starts a new local Ray with
     ``cpus`` CPUs (default: all cores). A Ray it joined or started, it leaves at the end
-    (a local one stops).
-    A task whose worker dies is run again (``RAY_MAX_RETRIES``); rows come back only
+    (a local one stops). A task whose worker dies is run again (``RAY_MAX_RETRIES``); rows come back only
     from tasks that finished, and a row whose ``key`` was written already is dropped,
     so no trial is written twice. ``fn`` must be importable on the workers (a module
     function of this repository, installed there).
@@ -180,7 +179,7 @@ def run_ray(
         started = True
     try:
         n_cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
-        size = batch or default_batch(len(specs), n_cpus)
+        size = default_batch(len(specs), n_cpus) if batch is None else batch
         if size < 1:
             raise ValueError(f"batch must be >= 1 trial per task, got {size}")
         task = ray.remote(num_cpus=1, max_retries=RAY_MAX_RETRIES, retry_exceptions=False)(

@@ -53,6 +53,12 @@ def _free_port():
         return s.getsockname()[1]
 
 
+@pytest.mark.full
+def test_batch_below_one_is_refused(local_ray):
+    with pytest.raises(ValueError, match="batch must be >= 1 trial per task, got 0"):
+        backends.run_ray(run_trial, GRID.specs(), print, print, batch=0)
+
+
 def test_an_unreachable_cluster_address_is_an_error_at_once():
     port = _free_port()  # closed again: nothing listens there
     with pytest.raises(
@@ -69,12 +75,16 @@ def test_an_unreachable_cluster_address_is_an_error_at_once():
 
 
 @pytest.mark.full
-def test_unreachable_address_through_the_cli_is_one_line_and_exit_2(tmp_path, capsys):
+def test_unreachable_address_through_the_cli_is_one_line_and_exit_2(tmp_path):
     pytest.importorskip("ray")
     port = _free_port()
-    assert main([*ARGS, "--backend", "ray", "--address", f"127.0.0.1:{port}",
-                 "--out", str(tmp_path / "r")]) == 2  # fmt: skip
-    err = capsys.readouterr().err.strip().splitlines()
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    # a fresh process: this one may have a Ray running already (which run_ray would join)
+    r = subprocess.run([sys.executable, "-m", "eval.cli", *ARGS, "--backend", "ray",
+                        "--address", f"127.0.0.1:{port}", "--out", str(tmp_path / "r")],
+                       env=env, capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
+    assert r.returncode == 2, r.stderr[-1000:]
+    err = r.stderr.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("pursuit-eval: error: cannot reach a Ray cluster")
 
 
