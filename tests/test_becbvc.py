@@ -74,7 +74,14 @@ def _table1(evader, seeds):
         ep, env = run("two_obstacles", evader, seed=seed)
         p = env.params
         start = ep.trajectory["positions"][0]
-        if straight_escape_exists(start, p.speed, p.radius, p.capture_radius, p.space_limit):
+        if straight_escape_exists(
+            start,
+            p.speed,
+            p.radius,
+            p.capture_radius,
+            p.space_limit,
+            obstacles=p.scenario.static_parts(),
+        ):
             continue  # no pursuer strategy can hold this one inside the limit
         total += 1
         wins += ep.success
