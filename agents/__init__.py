@@ -11,25 +11,13 @@ import importlib
 from typing import Any
 
 from agents.base import Policy, velocity_action
+from pursuit_env.registry import entry_point_targets
 
 __all__ = ["POLICIES", "Policy", "make_policy", "velocity_action"]
 
-POLICIES: dict[str, str] = {
-    "am": "agents.baselines:AreaMinimisation",
-    "becbvc": "agents.becbvc:BECBVC",
-    "becbvc-mpc": "agents.mpc:BECBVCMPC",
-    "direct": "agents.direct:DirectPursuer",
-    "gp": "agents.evaders:GreedyEvader",
-    "human": "agents.human:HumanEvader",
-    "maddpg": "agents.learned:LearnedPursuer",
-    "mcp": "agents.evaders:CentroidEvader",
-    "oavc": "agents.baselines:ObstacleAwareVoronoi",
-    "pfp": "agents.evaders:PotentialFieldEvader",
-    "random": "agents.evaders:RandomEvader",
-    "sb3": "agents.learned:SB3Pursuer",
-    "sh": "agents.baselines:SurroundHunt",
-}
-"""Policy names and the class each builds (``module:attr``)."""
+POLICIES: dict[str, str] = entry_point_targets()
+"""Policy names and the class each builds (``module:attr``): the ``pursuit_env.policies``
+entry points of the installed packages (this project's are in its ``pyproject.toml``)."""
 
 
 def make_policy(name: str, **params: Any) -> Policy:
@@ -38,6 +26,8 @@ def make_policy(name: str, **params: Any) -> Policy:
     ``make_policy("becbvc", dynamics="triple")`` (or ``"double"``) gives the B-ECBVC
     with the B-spline MPC (``"becbvc-mpc"``).
     """
+    if not POLICIES:
+        raise ImportError("no policies are registered: install the package (pip install -e .)")
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}")
     if name == "becbvc" and params.get("dynamics", "single") in ("double", "triple"):

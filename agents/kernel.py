@@ -22,6 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from agents.partindex import index_for
+from agents.quadrature import SUB_TRIANGLE_BARYCENTRES
+
 try:  # the compiled extension, built by setup.py's cffi_modules
     from pursuit_env._ckernel import ffi, lib
 except ImportError:  # pragma: no cover - exercised only without a compiler
@@ -60,13 +63,11 @@ class PackedParts:
 
 
 def packed(parts: Sequence[np.ndarray]) -> PackedParts:
-    """The PackedParts of a static obstacle set, kept on its ``cells.PartIndex``.
+    """The PackedParts of a static obstacle set, kept on its ``partindex.PartIndex``.
 
     One cache per obstacle set (the PartIndex's, keyed on the sequence's identity) and
     the same bounding circles as the Python path's culling.
     """
-    from agents.cells import index_for  # cells imports this module
-
     idx = index_for(parts)
     pk = idx.packed
     if pk is None:
@@ -220,9 +221,7 @@ def grid_centroid(ws: Workspace, field: Any, scale: float) -> Point | None:
     """``navigation.weighted_centroid`` of the last cell in ``ws`` under ``field`` [m]."""
     global _BARY_C
     if _BARY_C is None:
-        from agents.navigation import _BARY
-
-        _BARY_C = ffi.new("double[]", [w for b in _BARY for w in b])
+        _BARY_C = ffi.new("double[]", [w for b in SUB_TRIANGLE_BARYCENTRES for w in b])
     g = field.g if field.g.flags.c_contiguous else np.ascontiguousarray(field.g)
     ny, nx = g.shape
     ok = lib.pe_grid_centroid(

@@ -23,6 +23,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 from agents import kernel
+from agents.quadrature import SUB_TRIANGLE_BARYCENTRES
 from pursuit_env.geometry import EdgeSet
 
 _CACHE: OrderedDict[tuple, Field] = OrderedDict()
@@ -177,24 +178,6 @@ def _grid_graph(
     return blocked, adjacency
 
 
-def _sub_triangle_centroids(m: int) -> np.ndarray:
-    """Barycentric coordinates ``(m^2, 3)`` of a triangle's sub-triangle centroids.
-
-    The m^2 sub-triangles of its uniform subdivision each carry 1/m^2 of its area.
-    """
-    out = []
-    for i in range(m):
-        for j in range(m - i):
-            out.append(((i + 1 / 3) / m, (j + 1 / 3) / m))  # upright sub-triangle
-            if i + j < m - 1:
-                out.append(((i + 2 / 3) / m, (j + 2 / 3) / m))  # inverted one
-    uv = np.array(out)
-    return np.column_stack([1.0 - uv.sum(axis=1), uv])
-
-
-_BARY = [tuple(b) for b in _sub_triangle_centroids(3).tolist()]
-
-
 def cell_quadrature(
     cell: list[tuple[float, float]],
 ) -> tuple[list[tuple[float, float]], list[float]]:
@@ -208,12 +191,12 @@ def cell_quadrature(
     x0, y0 = cell[0]
     pts: list[tuple[float, float]] = []
     ws: list[float] = []
-    m = len(_BARY)
+    m = len(SUB_TRIANGLE_BARYCENTRES)
     for k in range(1, len(cell) - 1):
         x1, y1 = cell[k]
         x2, y2 = cell[k + 1]
         a = 0.5 * abs((x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)) / m
-        for b0, b1, b2 in _BARY:
+        for b0, b1, b2 in SUB_TRIANGLE_BARYCENTRES:
             pts.append((b0 * x0 + b1 * x1 + b2 * x2, b0 * y0 + b1 * y1 + b2 * y2))
             ws.append(a)
     return pts, ws

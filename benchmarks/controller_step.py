@@ -80,11 +80,10 @@ def _kernel(on: bool) -> None:
     """Switch the compiled geometry on or off (off: the plain-Python reference)."""
     import agents.kernel as ak
     import pursuit_env.geometry as pg
-    import pursuit_env.view as pv
 
-    loaded = pg._load_kernel() if on else None
+    loaded = pg.load_kernel() if on else None
     ak.AVAILABLE = on and ak.lib is not None
-    pg._KERNEL = pv._KERNEL = loaded
+    pg.KERNEL = loaded
 
 
 def main() -> None:

@@ -23,6 +23,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from agents import POLICIES
+
 COLUMNS = [
     "method",
     "evader",
@@ -46,24 +48,23 @@ COLUMNS = [
 KEY = ("method", "evader", "scenario", "n_pursuers", "init", "seed")
 """Columns that identify a trial."""
 
-METHODS: dict[str, tuple[str, dict[str, Any]]] = {
-    "becbvc": ("becbvc", {}),
-    "becbvc-paper": ("becbvc", {"shrink": "paper"}),
-    "becbvc-uniform": ("becbvc", {"density": "uniform"}),
-    "becbvc-mpc": ("becbvc-mpc", {}),
-    "direct": ("direct", {}),
-    "am": ("am", {}),
-    "sh": ("sh", {}),
-    "oavc": ("oavc", {}),
-    "maddpg": ("maddpg", {}),
-    "sb3": ("sb3", {}),
-}
-"""Pursuit methods by name: (agents policy, its parameters). Variants of B-ECBVC:
-``-paper`` uses eq. (15) as printed, ``-uniform`` Section III's uniform density,
-``-mpc`` the B-spline MPC for double/triple integrators (Section V)."""
-
 EVADERS = ("random", "gp", "mcp", "pfp")
 """Evader policies of the paper."""
+VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
+    "becbvc-paper": ("becbvc", {"shrink": "paper"}),
+    "becbvc-uniform": ("becbvc", {"density": "uniform"}),
+}
+"""Variants of B-ECBVC: ``-paper`` uses eq. (15) as printed, ``-uniform`` Section III's
+uniform density."""
+
+METHODS: dict[str, tuple[str, dict[str, Any]]] = {
+    **{name: (name, {}) for name in sorted(POLICIES) if name not in (*EVADERS, "human")},
+    **VARIANTS,
+}
+"""Pursuit methods by name: (registered policy, its parameters): every registered pursuer
+policy (``agents.POLICIES``, from the entry points; ``becbvc-mpc`` is the B-spline MPC
+for double/triple integrators, Section V) and the ``VARIANTS``."""
+
 INITS = ("any", "encircled", "not_encircled", "mixed")
 """``mixed``: the first half of the seeds encircled, the rest not (Fig. 8a)."""
 
@@ -93,8 +94,6 @@ def available(method: str, evader: str | None = None) -> bool:
 
     A method that does not is reported as unavailable, never faked.
     """
-    from agents import POLICIES
-
     if METHODS[method][0] not in POLICIES:
         return False
     if method in CHECKPOINT_FILES:

@@ -69,7 +69,7 @@ from pursuit_env.metrics import step_metrics
 from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS, SAFE_FRACTION, World
 from pursuit_env.scenarios.base import MAX_LENGTH
-from pursuit_env.view import AgentView, _ro, assemble_view, encode_rows, obs_size, other_order
+from pursuit_env.view import AgentView, assemble_view, encode_rows, obs_size, other_order, read_only
 
 FPS = 15
 
@@ -162,14 +162,14 @@ class PursuitEvasionEnv(ParallelEnv):
             "positions": None,
             "velocities": None,
             "accelerations": None,
-            "radii": _ro(p.radius),
-            "speed_limits": _ro(p.speed),
-            "accel_limits": _ro(p.accel),
-            "jerk_limits": _ro(p.jerk),
+            "radii": read_only(p.radius),
+            "speed_limits": read_only(p.speed),
+            "accel_limits": read_only(p.accel),
+            "jerk_limits": read_only(p.jerk),
             "obstacles": tuple(self._static_parts),
             "obstacle_ids": self._static_ids,
             "moving_obstacles": (),
-            "moving_velocities": _ro(np.zeros((0, 2))),
+            "moving_velocities": read_only(np.zeros((0, 2))),
             "capture_radius": p.capture_radius,
             "time": None,
             "dt": p.dt,
@@ -702,9 +702,9 @@ class PursuitEvasionEnv(ParallelEnv):
             if movers:
                 offs = self._world.mover_offsets()
                 shared["moving_obstacles"] = tuple(
-                    _ro(mo.vertices + off) for mo, off in zip(movers, offs, strict=True)
+                    read_only(mo.vertices + off) for mo, off in zip(movers, offs, strict=True)
                 )
-                shared["moving_velocities"] = _ro(
+                shared["moving_velocities"] = read_only(
                     np.array([mo.velocity(self._world.time) for mo in movers]).reshape(-1, 2)
                 )
             shared["time"] = self._time
@@ -797,7 +797,7 @@ def _shareable(a: np.ndarray) -> np.ndarray:
     A copied or unpickled env holds writable copies of its state arrays; those are not
     handed out.
     """
-    return _ro(a) if a.flags.writeable else a
+    return read_only(a) if a.flags.writeable else a
 
 
 def _inside(p: np.ndarray, box: tuple[float, float, float, float]) -> bool:

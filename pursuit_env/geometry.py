@@ -286,13 +286,13 @@ class EdgeSet:
         Through the compiled kernel when it is built (the same operations in the same
         order: the same bits, tested), else ``distances_numpy``.
         """
-        if _KERNEL is None:
+        if KERNEL is None:
             return self.distances_numpy(points)
         pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
         a, p = len(pts), self.n_polygons
         if p == 0:
             return np.zeros((a, 0)), np.zeros((a, 0, 2))
-        ffi, lib = _KERNEL
+        ffi, lib = KERNEL
         if self._c is None:
             self._c = tuple(
                 ffi.from_buffer("double[]", np.ascontiguousarray(v))
@@ -345,7 +345,7 @@ class EdgeSet:
         return dist, near
 
 
-def _load_kernel() -> tuple | None:
+def load_kernel() -> tuple | None:
     """``(ffi, lib)`` of the compiled geometry (``_kernel.c``), or None.
 
     None when it was not built or ``PURSUIT_PURE_PYTHON=1`` asks for the reference code.
@@ -359,7 +359,9 @@ def _load_kernel() -> tuple | None:
     return ffi, lib
 
 
-_KERNEL = _load_kernel()
+KERNEL = load_kernel()
+"""The compiled kernel ``(ffi, lib)``, or None (pure Python: no compiler, or
+``PURSUIT_PURE_PYTHON=1``). Read it as ``geometry.KERNEL`` at call time."""
 
 
 try:  # the ufunc np.clip dispatches to, called without np.clip's Python wrapper

@@ -21,6 +21,11 @@ def register_policy(name: str, factory: Callable[..., Any]) -> None:
     _RUNTIME[name] = factory
 
 
+def entry_point_targets() -> dict[str, str]:
+    """Every policy declared through entry points: name -> ``"module:attr"``."""
+    return {ep.name: ep.value for ep in entry_points(group=GROUP)}
+
+
 def policy_names() -> list[str]:
     """Every registered policy name (entry points and run-time registrations)."""
     return sorted({ep.name for ep in entry_points(group=GROUP)} | set(_RUNTIME))

@@ -28,10 +28,12 @@ from typing import Any
 
 import numpy as np
 
-from pursuit_env.geometry import _KERNEL, EdgeSet
+from pursuit_env import geometry
+from pursuit_env.geometry import EdgeSet
 
 
-def _ro(a: np.ndarray) -> np.ndarray:
+def read_only(a: np.ndarray) -> np.ndarray:
+    """A float copy of ``a`` that cannot be written (views share it safely)."""
     a = np.array(a, dtype=float)
     a.setflags(write=False)
     return a
@@ -243,8 +245,8 @@ def encode_rows(
     gh = _gather_stacked(rows_b, order_i.tobytes(), big_n, n, k)
     flat = np.concatenate((positions, velocities, accelerations, centre, _ZERO), axis=None)
     n_parts = obstacle_dist.shape[1]
-    if _KERNEL is not None and n_parts <= 512:  # compiled: the same operations and bits
-        ffi, lib = _KERNEL
+    if geometry.KERNEL is not None and n_parts <= 512:  # compiled: the same operations and bits
+        ffi, lib = geometry.KERNEL
         width = gh.shape[1]
         out = np.empty((a, width), dtype=np.float32)
         pos = np.ascontiguousarray(positions, dtype=np.float64)
@@ -353,10 +355,10 @@ def encode(view: AgentView) -> np.ndarray:
 
 __all__ = [
     "AgentView",
-    "_ro",
     "assemble_view",
     "encode",
     "encode_rows",
     "obs_size",
     "other_order",
+    "read_only",
 ]

@@ -1,13 +1,17 @@
 """What both learned baselines share.
 
-The training env's settings, the env itself, the observation scale and the periodic
-evaluation.
+The training env's settings, the env itself, the observation scale, the periodic
+evaluation, the learning curve and the ``pursuit-train`` flag parsing (``run_trainer``).
 """
 
 from __future__ import annotations
 
+import argparse
+import csv
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -237,3 +241,82 @@ def evaluate(
         "success_rate": wins / episodes,
         "capture_time": float(np.mean(times)) if times else float("nan"),
     }
+
+
+def add_fields(ap: argparse.ArgumentParser, cls: Any, fields: tuple[str, ...]) -> None:
+    """One ``--flag`` per dataclass field, typed by its default (bools as --x/--no-x)."""
+    for f in fields:
+        default = getattr(cls, f)
+        flag = f"--{f.replace('_', '-')}"
+        if isinstance(default, bool):
+            ap.add_argument(flag, action=argparse.BooleanOptionalAction, default=default)
+        else:
+            ap.add_argument(flag, type=type(default), default=default)
+
+
+def run_trainer(
+    algo: str,
+    doc: str,
+    cls: Any,
+    fields: tuple[str, ...],
+    train: Any,
+    filename: str,
+    argv: list[str] | None,
+) -> int:
+    """Parse ``pursuit-train --algo ALGO`` flags into ``cls``, train, name the checkpoint."""
+    ap = argparse.ArgumentParser(prog=f"pursuit-train --algo {algo}", description=doc)
+    ap.add_argument("--algo", default=algo, choices=[algo])
+    add_fields(ap, cls, fields)
+    ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--quiet", action="store_true")
+    ap.add_argument(
+        "--seeds",
+        default=None,
+        help="several training seeds, e.g. 0,1,2: one run per seed in OUT/seed-<s>/, "
+        "and the aggregate curve (mean, min-max) in OUT/curve.csv and curve.png",
+    )
+    ap.add_argument("--backend", choices=["process", "ray"], default="process")
+    ap.add_argument("--address", default=None, help="Ray cluster address (--backend ray)")
+    ap.add_argument("--workers", type=int, default=None, help="seeds at a time (process)")
+    a = ap.parse_args(argv)
+    args = cls(**{f: getattr(a, f) for f in fields})
+    if a.seeds is None:
+        if a.backend != "process" or a.address:
+            ap.error("--backend ray and --address go with --seeds")
+        out = train(args, resume=a.resume, progress=not a.quiet)
+        print(f"wrote {out / filename}")
+        return 0
+    from training.seeds import parse_seeds, run_seeds
+
+    try:
+        seeds = parse_seeds(a.seeds)
+        folders = run_seeds(train, args, seeds, a.resume, a.backend, a.address, a.workers)
+    except (ValueError, ImportError, FileNotFoundError) as exc:
+        print(f"pursuit-train: {exc}", file=sys.stderr)
+        return 2
+    for f in folders:
+        print(f"wrote {f / filename}")
+    print(f"wrote {Path(args.out) / 'curve.csv'} (across seeds {a.seeds})")
+    return 0
+
+
+def plot_curve(csv_path: Path, png: Path) -> None:
+    """Plot a run's ``curve.csv`` (periodic success rate against env steps) to ``png``."""
+    rows = list(csv.DictReader(csv_path.open()))
+    if not rows:
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = [int(r["step"]) for r in rows]
+    fig, ax = plt.subplots(figsize=(5, 3))
+    ax.plot(s, [float(r["success_rate"]) for r in rows], "o-")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("success rate (eval)")
+    ax.set_ylim(-0.05, 1.05)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(png, dpi=80)
+    plt.close(fig)

@@ -15,7 +15,6 @@ lr 1e-4 / 1e-3, gamma 0.95, tau 0.01, batch 256, buffer 5e5; hidden 64.
 
 from __future__ import annotations
 
-import csv
 import functools
 import itertools
 import json
@@ -49,6 +48,8 @@ from training.common import (
     MADDPG_ENV_FIELDS,
     EnvArgs,
     make_env,
+    plot_curve,
+    run_trainer,
     scale_of,
     training_reset,
 )
@@ -638,29 +639,8 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
             bar.set_postfix(success=ev["success_rate"])
             save(out, model, args, obs_dim, step + 1, scale)
     save(out, model, args, obs_dim, args.steps, scale)
-    _plot_curve(curve_path, out / "curve.png")
+    plot_curve(curve_path, out / "curve.png")
     return out
-
-
-def _plot_curve(csv_path: Path, png: Path) -> None:
-    rows = list(csv.DictReader(csv_path.open()))
-    if not rows:
-        return
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    s = [int(r["step"]) for r in rows]
-    fig, ax = plt.subplots(figsize=(5, 3))
-    ax.plot(s, [float(r["success_rate"]) for r in rows], "o-")
-    ax.set_xlabel("env steps")
-    ax.set_ylabel("success rate (eval)")
-    ax.set_ylim(-0.05, 1.05)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(png, dpi=80)
-    plt.close(fig)
 
 
 CLI_FIELDS = (
@@ -687,8 +667,6 @@ CLI_FIELDS = (
 
 def main(argv: list[str] | None = None) -> int:
     """``pursuit-train --algo maddpg ...``."""
-    from training.cli import run_trainer
-
     doc = __doc__.splitlines()[0]
     return run_trainer("maddpg", doc, Args, CLI_FIELDS, train, "maddpg.pt", argv)
 

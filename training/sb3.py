@@ -42,7 +42,16 @@ from agents.learned import (
     read_sb3_weights,
     write_atomic,
 )
-from training.common import ENV_FIELDS, EnvArgs, env_kwargs, evaluate, make_env, scale_of
+from training.common import (
+    ENV_FIELDS,
+    EnvArgs,
+    env_kwargs,
+    evaluate,
+    make_env,
+    plot_curve,
+    run_trainer,
+    scale_of,
+)
 
 
 @dataclass
@@ -181,8 +190,6 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
     from stable_baselines3.common.logger import configure
     from tqdm import tqdm
 
-    from training.maddpg import _plot_curve
-
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     random.seed(args.seed)
@@ -263,7 +270,7 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
     save_model(model, zip_path)
     _write_config(out, args, obs_dim, scale, model.num_timesteps // n, model.num_timesteps)
     venv.close()
-    _plot_curve(curve_path, out / "curve.png")
+    plot_curve(curve_path, out / "curve.png")
     return out
 
 
@@ -286,8 +293,6 @@ CLI_FIELDS = (
 
 def main(argv: list[str] | None = None) -> int:
     """``pursuit-train --algo sb3 ...``."""
-    from training.cli import run_trainer
-
     doc = __doc__.splitlines()[0]
     return run_trainer("sb3", doc, SB3Args, CLI_FIELDS, train, "sb3.zip", argv)
 
