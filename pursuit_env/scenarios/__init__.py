@@ -34,11 +34,10 @@ File format (TOML shown; JSON has the same keys)::
 from __future__ import annotations
 
 import json
+import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
-
-import tomllib
 
 from pursuit_env.scenarios.base import (
     Box,
