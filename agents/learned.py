@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from pursuit_env import AgentView, encode
+from pursuit_env.view import obs_size, obstacle_entry, obstacle_slots, robot_entry
 
 FORMAT = "pursuit-maddpg-1"
 
@@ -40,14 +41,16 @@ def observation_scale(
     """
     ol = length if obstacle_length is None else obstacle_length
     n, k = n_pursuers, n_obstacle_obs
-    s = np.empty(6 + 4 * n + 3 * k, np.float32)
+    s = np.empty(obs_size(n, k), np.float32)
     s[0:2], s[2:4], s[4:6] = 1 / speed, 1 / accel, 1 / length
     for j in range(n):
-        s[6 + 4 * j : 8 + 4 * j] = 1 / length
-        s[8 + 4 * j : 10 + 4 * j] = 1 / speed
+        e = robot_entry(j)
+        s[e : e + 2] = 1 / length
+        s[e + 2 : e + 4] = 1 / speed
     for j in range(k):
-        s[6 + 4 * n + 3 * j : 8 + 4 * n + 3 * j] = 1 / ol
-        s[8 + 4 * n + 3 * j] = 1.0
+        e = obstacle_entry(n, j)
+        s[e : e + 2] = 1 / ol
+        s[e + 2] = 1.0
     return s
 
 
@@ -113,12 +116,12 @@ def range_features(n_pursuers: int, n_obstacle_obs: int) -> Any:
 
     n, k = n_pursuers, n_obstacle_obs
     off, vel, sign = [], [], []
-    for j in range(n):  # other robots: offset at 6 + 4j, relative velocity at 8 + 4j
-        off.append([6 + 4 * j, 7 + 4 * j])
-        vel.append([8 + 4 * j, 9 + 4 * j])
+    for j in range(n):  # other robots: offset, then relative velocity
+        off.append([robot_entry(j), robot_entry(j) + 1])
+        vel.append([robot_entry(j) + 2, robot_entry(j) + 3])
         sign.append(-1.0)  # o' = v_rel: the range closes at -o . v_rel / |o|
-    for j in range(k):  # obstacle slots: offset at 6 + 4n + 3j; the own velocity at 0
-        off.append([6 + 4 * n + 3 * j, 7 + 4 * n + 3 * j])
+    for j in range(k):  # obstacle slots: the offset; the own velocity is at 0
+        off.append([obstacle_entry(n, j), obstacle_entry(n, j) + 1])
         vel.append([0, 1])
         sign.append(1.0)  # a static point: o' = -v, the range closes at o . v / |o|
 
@@ -377,8 +380,7 @@ def _check_layout(config: dict[str, Any], path: str | Path) -> tuple[int, int]:
     """``(obs_dim, n_pursuers)`` after checking that they fit ``pursuit_env.view``'s layout."""
     obs_dim = config_int(config, "obs_dim", path)
     n = config_int(config, "n_pursuers", path)
-    k3 = obs_dim - 6 - 4 * n  # 6 own entries, 4 per other robot, 3 per obstacle slot
-    if k3 < 0 or k3 % 3:
+    if obstacle_slots(obs_dim, n) is None:
         raise CheckpointError(
             f"checkpoint {path}: config obs_dim={obs_dim} does not fit n_pursuers={n} "
             "(expected 6 + 4 n_pursuers + 3 n_obstacle_obs)"
@@ -418,7 +420,7 @@ def read_maddpg(path: str | Path) -> dict[str, Any]:
     if features is not None:
         ok = isinstance(features, list) and len(features) == 2
         ok = ok and all(isinstance(x, int) and not isinstance(x, bool) for x in features)
-        if not ok or features[0] != n or 6 + 4 * features[0] + 3 * features[1] != obs_dim:
+        if not ok or features[0] != n or obs_size(features[0], features[1]) != obs_dim:
             raise CheckpointError(
                 f"checkpoint {p}: config features={features!r} is not "
                 f"[n_pursuers, n_obstacle_obs] of this observation layout"

@@ -164,9 +164,33 @@ def assemble_view(own: dict[str, Any], shared: dict[str, Any]) -> AgentView:
     return v
 
 
+OWN_SIZE = 6
+"""Entries of the robot's own state: velocity (2), acceleration (2), position (2)."""
+ROBOT_SIZE = 4
+"""Entries per other robot: offset p_j - p_i (2), relative velocity v_j - v_i (2)."""
+OBSTACLE_SIZE = 3
+"""Entries per obstacle slot: offset q - p_i (2), presence flag (1)."""
+
+
 def obs_size(n_pursuers: int, n_obstacle_obs: int) -> int:
     """Length of the observation vector for n pursuers and K obstacle entries."""
-    return 6 + 4 * n_pursuers + 3 * n_obstacle_obs
+    return OWN_SIZE + ROBOT_SIZE * n_pursuers + OBSTACLE_SIZE * n_obstacle_obs
+
+
+def robot_entry(j: int) -> int:
+    """Index of the j-th other robot's offset x [m]; its relative velocity follows at +2."""
+    return OWN_SIZE + ROBOT_SIZE * j
+
+
+def obstacle_entry(n_pursuers: int, j: int) -> int:
+    """Index of obstacle slot j's offset x [m]; its flag is at +2."""
+    return OWN_SIZE + ROBOT_SIZE * n_pursuers + OBSTACLE_SIZE * j
+
+
+def obstacle_slots(obs_dim: int, n_pursuers: int) -> int | None:
+    """K such that ``obs_size(n_pursuers, K) == obs_dim``; None if there is no such K."""
+    rest = obs_dim - OWN_SIZE - ROBOT_SIZE * n_pursuers
+    return rest // OBSTACLE_SIZE if rest >= 0 and rest % OBSTACLE_SIZE == 0 else None
 
 
 def other_order(n_pursuers: int) -> np.ndarray:
@@ -354,11 +378,17 @@ def encode(view: AgentView) -> np.ndarray:
 
 
 __all__ = [
+    "OBSTACLE_SIZE",
+    "OWN_SIZE",
+    "ROBOT_SIZE",
     "AgentView",
     "assemble_view",
     "encode",
     "encode_rows",
     "obs_size",
+    "obstacle_entry",
+    "obstacle_slots",
     "other_order",
     "read_only",
+    "robot_entry",
 ]
