@@ -1,6 +1,6 @@
 """The paper's scripted comparison methods (Section VI-C): AM, SH and OAVC.
 
-How well each law is sourced is in ``../shared/ALGORITHMS.md`` (sections 2.1-2.3):
+How well each law is sourced (see also docs/errata.md):
 AM follows a public implementation of Pierson et al. 2017; SH follows code whose
 structure matches Fang et al. 2022's abstract (its constants are not verified against
 the paper); OAVC is a reconstruction of Pierson & Rus 2017 from its title and the

@@ -136,7 +136,7 @@ class CentroidEvader:
 
     The cell is among all robots, clipped by the evader's obstacle separators and
     bounded by the space limit (an un-encircled evader's Voronoi cell is unbounded,
-    DESIGN.md errata); with no space limit, by the spawn box grown by its own size.
+    docs/errata.md); with no space limit, by the spawn box grown by its own size.
     The evader runs at v_e,max and lands on the centroid when it is nearer than a step.
     """
 

@@ -2,7 +2,7 @@
 
 Each step the pursuer takes its B-ECBVC and target as the single-integrator law would
 (``BECBVC.decide``), then plans a clamped uniform B-spline (degree 3 by default, spans
-of dt) as a QP solved by OSQP (``../shared/ALGORITHMS.md`` section 4):
+of dt) as a QP solved by OSQP (docs/mpc.md):
 
 * variables: the control points Q_0..Q_N;
 * equalities: the curve starts at the robot's position, velocity and acceleration

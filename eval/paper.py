@@ -2,7 +2,7 @@
 
 Each experiment is a trial grid in its own sub-folder (``fig5_7``, ``fig8a``, ``fig8b``,
 ``fig9``, ``fig10``, ``table1``, ``table1_nolimit``, ``fig13``, ``fig12``); ``report.md``
-sets our numbers beside the paper's (DESIGN.md lists them) with every figure. Methods
+sets our numbers beside the paper's (docs/errata.md lists our readings) with every figure. Methods
 (or learned checkpoints) not in this checkout are listed as unavailable.
 """
 
@@ -129,7 +129,7 @@ def experiments() -> list[Experiment]:
         ),
         Experiment(
             "table1_nolimit",
-            "Table I without a space limit (DESIGN.md: report both)",
+            "Table I without a space limit (docs/errata.md: report both)",
             _table1({"space_limit": None}),
             "(the paper defines no space limit)",
             figures=False,

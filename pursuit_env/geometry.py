@@ -454,7 +454,7 @@ def bisector_halfplane(
     """Voronoi half-plane of p against q, moved toward p by ``buffer`` [m].
 
     ``{x : n . x <= n . (p + q) / 2 - buffer}`` with ``n = (q - p) / ||q - p||`` (eq. 6 with
-    the sign DESIGN.md corrects: a_ij = p_j - p_i). Coincident points have no bisector;
+    the sign docs/errata.md corrects: a_ij = p_j - p_i). Coincident points have no bisector;
     the line through them with normal ``(tie, 0)`` splits them (``tie`` = +1 for one of
     the pair, -1 for the other) so both still get a valid cell.
     """
@@ -476,7 +476,7 @@ def separating_halfplane(
 ) -> HalfPlane:
     """Max-margin separator of point p from a convex obstacle, pushed onto it (eq. 16).
 
-    Closed form of eq. (16) as DESIGN.md corrects it: the normal is the direction from p
+    Closed form of eq. (16) as docs/errata.md corrects it: the normal is the direction from p
     to the obstacle's nearest point q, and ``b = min_l n . psi_l`` moves the line onto the
     obstacle; ``buffer`` [m] then moves it back toward p (eq. 17: beta_io = r_i ||a_io||
     with ||n|| = 1). A point touching or inside the obstacle takes the outward normal of

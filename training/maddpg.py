@@ -9,7 +9,7 @@ all observations and all actions, target networks with polyak averaging
 and stable-baselines3's logger for CSV and TensorBoard. Seeded in Python, numpy, torch
 and the env, so the same seed gives the same updates.
 
-Hyperparameter defaults follow the paper's MADDPG code (``../shared/ALGORITHMS.md`` 3.1):
+Hyperparameter defaults follow the paper's MADDPG code (docs/learned.md):
 lr 1e-4 / 1e-3, gamma 0.95, tau 0.01, batch 256, buffer 5e5; hidden 64.
 """
 

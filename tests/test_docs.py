@@ -1,0 +1,48 @@
+"""The README is a manual and the docs stand alone: links resolve, nothing points outside."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
+
+
+def test_readme_is_a_manual_of_at_most_250_lines():
+    assert len((ROOT / "README.md").read_text().splitlines()) <= 250
+
+
+def test_every_relative_link_resolves():
+    broken = []
+    for doc in DOCS:
+        for target in LINK.findall(doc.read_text()):
+            if re.match(r"^(https?:|mailto:|#)", target):
+                continue
+            path = (doc.parent / target.split("#", 1)[0]).resolve()
+            if not path.exists() or ROOT not in path.parents:
+                broken.append(f"{doc.relative_to(ROOT)} -> {target}")
+    assert not broken, "\n".join(broken)
+
+
+def test_no_file_refers_outside_the_repository():
+    files = subprocess.run(
+        ["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+    pattern = re.compile(r"DESIGN\.md|ALGORITHMS\.md|STACK\.md|STYLE\.md|\.\./shared")
+    me = Path(__file__).resolve()
+    hits = []
+    for name in files:
+        path = ROOT / name
+        if path == me or path.suffix in {".png", ".gif", ".pt", ".zip", ".so"}:
+            continue
+        try:
+            text = path.read_text()
+        except (UnicodeDecodeError, OSError):
+            continue
+        hits += [
+            f"{name}:{i}" for i, line in enumerate(text.splitlines(), 1) if pattern.search(line)
+        ]
+    assert not hits, "\n".join(hits)
