@@ -69,3 +69,19 @@ def test_ray_backend_gives_the_same_runs(tmp_path):
         ray.shutdown()
     b = run_seeds(maddpg.train, _args(tmp_path / "proc"), [0, 1], workers=1)
     assert [_curve(x / "curve.csv") for x in a] == [_curve(x / "curve.csv") for x in b]
+
+
+def test_every_trainer_setting_is_a_flag_and_unused_ones_are_refused(tmp_path):
+    import dataclasses
+
+    from training import sb3
+
+    for mod, cls in ((maddpg, maddpg.Args), (sb3, sb3.SB3Args)):
+        names = {f.name for f in dataclasses.fields(cls)} - {"extra"}
+        skipped = names - set(mod.CLI_FIELDS)
+        assert skipped <= {"hard_starts", "hard_gap"}, skipped
+    assert {"tau", "buffer", "grad_clip"} <= set(maddpg.CLI_FIELDS)
+    assert {"gamma", "gae_lambda", "clip_range", "hidden"} <= set(sb3.CLI_FIELDS)
+    with pytest.raises(ValueError, match="hard_starts"):
+        sb3.train(sb3.SB3Args(out=str(tmp_path), hard_starts=0.5), progress=False)
+    assert not any(tmp_path.iterdir())  # refused before anything was written

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -73,29 +74,28 @@ class EnvArgs:
     """Extra env keyword arguments."""
 
 
-ENV_FIELDS = (
-    "scenario",
-    "pursuers",
-    "evader",
-    "steps",
-    "seed",
-    "out",
-    "max_time",
-    "eval_every",
-    "eval_episodes",
-    "reward_own_progress",
-    "reward_collision",
-    "reward_clearance",
-    "clearance_margin",
-    "reward_encirclement",
-    "end_on_contact",
-    "obstacle_length",
-    "body_margin",
-)
-"""EnvArgs fields exposed as flags by both trainers."""
-
 MADDPG_ENV_FIELDS = ("hard_starts", "hard_gap")
 """EnvArgs fields only the MADDPG trainer uses (its own reset loop)."""
+
+
+def cli_fields(cls: Any, exclude: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """Every field of the trainer's settings dataclass ``cls``, as ``pursuit-train`` flags.
+
+    ``extra`` (a dict of env keywords) is the Python API's only; ``exclude`` names fields
+    the trainer does not use (they are then no flags, and ``check_unused`` refuses them).
+    """
+    return tuple(f.name for f in dataclasses.fields(cls) if f.name not in ("extra", *exclude))
+
+
+def check_unused(args: Any, unused: tuple[str, ...]) -> None:
+    """ValueError naming each field of ``args`` in ``unused`` that differs from its default."""
+    defaults = type(args)()
+    bad = [f for f in unused if getattr(args, f) != getattr(defaults, f)]
+    if bad:
+        raise ValueError(
+            f"{type(args).__name__}: {', '.join(bad)} is not used by this trainer "
+            f"(got {', '.join(f'{f}={getattr(args, f)!r}' for f in bad)})"
+        )
 
 
 def env_kwargs(args: EnvArgs, training: bool = True) -> dict[str, Any]:

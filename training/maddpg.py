@@ -44,9 +44,8 @@ from agents.learned import (
     write_atomic,
 )
 from training.common import (
-    ENV_FIELDS,
-    MADDPG_ENV_FIELDS,
     EnvArgs,
+    cli_fields,
     make_env,
     plot_curve,
     run_trainer,
@@ -643,25 +642,7 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
     return out
 
 
-CLI_FIELDS = (
-    *ENV_FIELDS,
-    *MADDPG_ENV_FIELDS,
-    "learning_starts",
-    "batch",
-    "train_every",
-    "lr_actor",
-    "lr_critic",
-    "gamma",
-    "noise_start",
-    "noise_end",
-    "share",
-    "range_features",
-    "twin_critics",
-    "target_noise",
-    "policy_delay",
-    "hidden",
-    "critic_hidden",
-)
+CLI_FIELDS = cli_fields(Args)
 """Args fields exposed as ``pursuit-train`` flags."""
 
 

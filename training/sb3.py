@@ -43,8 +43,10 @@ from agents.learned import (
     write_atomic,
 )
 from training.common import (
-    ENV_FIELDS,
+    MADDPG_ENV_FIELDS,
     EnvArgs,
+    check_unused,
+    cli_fields,
     env_kwargs,
     evaluate,
     make_env,
@@ -190,6 +192,7 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
     from stable_baselines3.common.logger import configure
     from tqdm import tqdm
 
+    check_unused(args, MADDPG_ENV_FIELDS)  # hard starts need MADDPG's own reset loop
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     random.seed(args.seed)
@@ -274,20 +277,7 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
     return out
 
 
-CLI_FIELDS = (
-    *ENV_FIELDS,
-    "n_envs",
-    "n_steps",
-    "batch",
-    "epochs",
-    "lr",
-    "gamma",
-    "gae_lambda",
-    "clip_range",
-    "ent_coef",
-    "hidden",
-    "vec_env",
-)
+CLI_FIELDS = cli_fields(SB3Args, exclude=MADDPG_ENV_FIELDS)
 """SB3Args fields exposed as ``pursuit-train --algo sb3`` flags."""
 
 
