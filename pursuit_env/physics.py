@@ -21,11 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 import pymunk
 
-try:  # pymunk's own cffi binding: the same C calls its properties make, minus the wrapper
-    from pymunk._chipmunk import lib as _cp
-except ImportError:  # pragma: no cover - another pymunk build
-    _cp = None
-
+from pursuit_env import chipmunk
 from pursuit_env.scenarios import MovingObstacle
 
 PURSUER, EVADER, STATIC, MOVING = 1, 2, 3, 4
@@ -232,7 +228,7 @@ class World:
         for (a, b), kind in _PAIRS.items():
             self.space.on_collision(a, b, begin=self._begin, data=kind)
         self.time = 0.0
-        self._cbodies = [b._body for b in self.bodies] if _cp is not None else None
+        self._cbodies = chipmunk.handles(self.bodies)
 
     def _begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, kind: str) -> None:
         self.contacts[kind] += 1
@@ -261,23 +257,19 @@ class World:
     def positions(self) -> np.ndarray:
         """Robot positions ``(N, 2)`` [m]."""
         if self._cbodies is not None:
-            get = _cp.cpBodyGetPosition
-            return np.array([(q.x, q.y) for q in map(get, self._cbodies)])
+            return chipmunk.positions(self._cbodies)
         return np.array([tuple(b.position) for b in self.bodies])
 
     def velocities(self) -> np.ndarray:
         """Robot body velocities ``(N, 2)`` [m/s] (after contacts)."""
         if self._cbodies is not None:
-            get = _cp.cpBodyGetVelocity
-            return np.array([(q.x, q.y) for q in map(get, self._cbodies)])
+            return chipmunk.velocities(self._cbodies)
         return np.array([tuple(b.velocity) for b in self.bodies])
 
     def set_velocities(self, v: np.ndarray) -> None:
         """Set every robot's body velocity [m/s] for the next sub-steps."""
         if self._cbodies is not None:
-            put = _cp.cpBodySetVelocity
-            for body, vxy in zip(self._cbodies, v.tolist(), strict=True):
-                put(body, vxy)
+            chipmunk.set_velocities(self._cbodies, v)
             return
         for body, (vx, vy) in zip(self.bodies, v.tolist(), strict=True):
             body.velocity = (vx, vy)
@@ -293,23 +285,13 @@ class World:
         """``k`` sub-steps of ``h`` seconds (same result as ``substep`` k times).
 
         Without moving obstacles, once pymunk has checked the bodies (its first step),
-        the loop calls chipmunk's ``cpSpaceStep`` directly with the space locked as
-        ``Space.step`` does; nothing is added or removed during a step, so pymunk's
-        deferred add/remove and post-step queues, the only other work of
-        ``Space.step``, stay empty.
+        the space is stepped by ``chipmunk.step_space`` (``cpSpaceStep`` as
+        ``Space.step`` calls it, without its bookkeeping; see ``pursuit_env.chipmunk``).
         """
-        sp = self.space
-        if self.moving_bodies or _cp is None or sp._bodies_to_check or sp._post_step_callbacks:
+        if self.moving_bodies or not chipmunk.step_space(self.space, k, h):
             for _ in range(k):
                 self.substep(h)
             return
-        step, ptr = _cp.cpSpaceStep, sp._space
-        sp._locked = True
-        try:
-            for _ in range(k):
-                step(ptr, h)
-        finally:
-            sp._locked = False
         self.time += k * h
 
     def mover_offsets(self, t: float | None = None) -> np.ndarray:

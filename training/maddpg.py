@@ -592,7 +592,6 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
         if isinstance(start, bool) or not isinstance(start, int) or start < 0:
             raise CheckpointError(f"checkpoint {ck['path']}: step={start!r} is not a count")
     logger = configure(str(out / "logs"), ["csv", "tensorboard"])
-    noise = NormalActionNoise(np.zeros(2), np.full(2, args.noise_start))
     buf = Buffer(min(args.buffer, max(args.steps, 1)), n, obs_dim)
     curve_path = out / "curve.csv"
     if not resume or not curve_path.exists():
@@ -602,7 +601,8 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
     bar = tqdm(range(start, args.steps), desc="maddpg", unit="step", disable=not progress)
     for step in bar:
         frac = min(1.0, step / max(1, args.steps))
-        noise._sigma = np.full(2, args.noise_start + frac * (args.noise_end - args.noise_start))
+        sigma = args.noise_start + frac * (args.noise_end - args.noise_start)
+        noise = NormalActionNoise(np.zeros(2), np.full(2, sigma))  # public API, same draws
         o = np.stack([obs[a] for a in names])
         if step < args.learning_starts and not resume:
             a = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
