@@ -120,11 +120,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.paper:
         from eval.paper import run_paper
 
-        if args.backend != "process":
-            ap.error("--paper runs on --backend process only")
         try:
             run_paper(out, workers=args.workers, resume=args.resume, overwrite=args.overwrite,
-                      progress=not args.quiet)  # fmt: skip
+                      progress=not args.quiet, backend=args.backend,
+                      address=args.address)  # fmt: skip
         except FOLDER_ERRORS as exc:
             return _fail(str(exc))
         except KeyboardInterrupt:

@@ -273,8 +273,24 @@ def run_paper(
     overwrite: bool = False,
     progress: bool = True,
     only: list[str] | None = None,
+    backend: str = "process",
+    address: str | None = None,
 ) -> Path:
-    """Run the experiments into ``out`` and write ``out/report.md``."""
+    """Run the experiments into ``out`` and write ``out/report.md``.
+
+    ``backend="ray"`` runs every grid's trials as Ray tasks: on the cluster at ``address``,
+    or on one local Ray started here for the whole run.
+    """
+    if backend == "ray" and address is None:
+        from eval.backends import require_ray
+
+        ray = require_ray()
+        if not ray.is_initialized():
+            ray.init(address="local", num_cpus=workers, include_dashboard=False)
+            try:
+                return run_paper(out, workers, resume, overwrite, progress, only, "ray", None)
+            finally:
+                ray.shutdown()
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     sections = []
@@ -282,7 +298,9 @@ def run_paper(
         if only and exp.key not in only:
             continue
         sub = out / exp.key
-        rows = run_grid(exp.grid, sub, workers, resume, overwrite, progress)
+        rows = run_grid(
+            exp.grid, sub, workers, resume, overwrite, progress, backend=backend, address=address
+        )
         summary = summarise(rows)
         write_summary(summary, sub / "summary.csv")
         figs = make_figures(exp.grid, rows, sub, max_settings=1) if exp.figures else []

@@ -195,3 +195,16 @@ def test_ctrl_c_on_a_ray_run_exits_130_and_resume_completes(tmp_path):
                        capture_output=True, timeout=300, check=False)  # fmt: skip
     assert r.returncode == 0, r.stderr.decode()[-1500:]
     assert sorted(int(x["seed"]) for x in read_trials(trials)) == list(range(20))
+
+
+@pytest.mark.full
+def test_paper_experiments_on_ray_give_the_process_pool_summary(tmp_path):
+    pytest.importorskip("ray")
+    from eval.paper import run_paper
+
+    kw = {"only": ["fig13"], "progress": False}
+    run_paper(tmp_path / "process", workers=2, **kw)
+    run_paper(tmp_path / "ray", workers=2, backend="ray", **kw)
+    a = (tmp_path / "process" / "fig13" / "summary.csv").read_text()
+    b = (tmp_path / "ray" / "fig13" / "summary.csv").read_text()
+    assert a == b and a.count("\n") == 5  # header + one row per evader
