@@ -68,6 +68,7 @@ from pursuit_env.geometry import EdgeSet, signed_distance_to_hull
 from pursuit_env.metrics import step_metrics
 from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS, SAFE_FRACTION, World
+from pursuit_env.rewards import inside, outcome_of, pursuer_terms, shared_reward
 from pursuit_env.scenarios.base import MAX_LENGTH
 from pursuit_env.view import AgentView, assemble_view, encode_rows, obs_size, other_order, read_only
 
@@ -334,7 +335,7 @@ class PursuitEvasionEnv(ParallelEnv):
                 f"{pos[j].tolist()} are on top of each other (centres {centres[i, j]:.3g} m "
                 f"apart, radii {r[i]} + {r[j]} m)"
             )
-        if p.space_limit is not None and not _inside(pos[-1], p.space_limit):
+        if p.space_limit is not None and not inside(pos[-1], p.space_limit):
             raise ValueError(
                 f"options['positions']: evader_0 at {pos[-1].tolist()} starts outside the "
                 f"space_limit {p.space_limit}"
@@ -350,7 +351,7 @@ class PursuitEvasionEnv(ParallelEnv):
         """
         p = self.params
         lim = p.space_limit
-        if lim is not None and not _inside(pos[-1], lim):
+        if lim is not None and not inside(pos[-1], lim):
             own = isinstance(p.config.space_limit, str)  # the scenario's limit
             name = f"{p.scenario.label}: space_limit" if own else "space_limit"
             raise ValueError(
@@ -549,55 +550,18 @@ class PursuitEvasionEnv(ParallelEnv):
         m = self._metrics
         if m["encircled"] and self._first_encircled is None:
             self._first_encircled = self._time
-        outcome = "running"
-        if m["capture_distance"] <= p.capture_radius:
-            outcome = "captured"
-        elif p.space_limit is not None and not _inside(pos[-1], p.space_limit):
-            outcome = "escaped"
-        elif self._time >= p.max_time - 1e-9 or (
-            p.config.max_cycles is not None and self._steps >= p.config.max_cycles
-        ):
-            outcome = "timeout"
         new_contacts = None
         if w.n_contacts != self._prev_n_contacts:  # someone touched something
             self._prev_n_contacts = w.n_contacts
             new_contacts = w.agent_contacts - self._prev_agent_contacts
             self._prev_agent_contacts = w.agent_contacts.copy()
-            if p.config.end_on_contact and new_contacts[:-1].any():
-                outcome = "collided"
+        began = new_contacts is not None and bool(new_contacts[:-1].any())
+        outcome = outcome_of(p, m["capture_distance"], pos[-1], self._time, self._steps, began)
         self._outcome = outcome
-        cfg = p.config
-        shared = cfg.reward_progress * (self._last_dc - m["capture_distance"])
-        if cfg.reward_encirclement:
-            out = max(m["encirclement_distance"], 0.0)
-            shared += cfg.reward_encirclement * (self._last_de - out)
-            self._last_de = out
-        if outcome == "captured":
-            shared += cfg.reward_capture
-        elif outcome == "escaped":
-            shared -= cfg.reward_escape
-        self._last_dc = m["capture_distance"]
-        live = self.agents
-        shared = float(shared)
-        rewards = dict.fromkeys(live, shared)
-        if cfg.reward_own_progress or cfg.reward_clearance:  # per-pursuer shaping terms
-            own = self._own_distances()
-            per = cfg.reward_own_progress * (self._last_own - own)
-            self._last_own = own
-            if cfg.reward_clearance:
-                per -= cfg.reward_clearance * np.clip(
-                    1.0 - self._gaps() / cfg.clearance_margin, 0, 1
-                )
-            for name, extra in zip(self.possible_agents, per.tolist(), strict=False):
-                if name in rewards:
-                    rewards[name] += extra
-        if self._evader_policy is None:
-            rewards["evader_0"] = -shared
-        if new_contacts is not None:
-            for a in live:
-                rewards[a] -= cfg.reward_collision * float(new_contacts[self._index[a]])
+        rewards = self._rewards(outcome, new_contacts)
         terminated = outcome in ("captured", "escaped", "collided")
         truncated = outcome == "timeout"
+        live = self.agents
         terms = dict.fromkeys(live, terminated)
         truncs = dict.fromkeys(live, truncated)
         obs = self._observations()
@@ -608,6 +572,31 @@ class PursuitEvasionEnv(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terms, truncs, infos
+
+    def _rewards(self, outcome: str, new_contacts: np.ndarray | None) -> dict[str, float]:
+        """This step's reward per live agent (module docstring, "Rewards")."""
+        cfg = self.params.config
+        m = self._metrics
+        shared, self._last_de = shared_reward(
+            cfg, self._last_dc, m["capture_distance"], self._last_de,
+            m["encirclement_distance"], outcome,
+        )  # fmt: skip
+        self._last_dc = m["capture_distance"]
+        live = self.agents
+        rewards = dict.fromkeys(live, shared)
+        if cfg.reward_own_progress or cfg.reward_clearance:  # per-pursuer shaping terms
+            own = self._own_distances()
+            per = pursuer_terms(cfg, self._last_own, own, self._gaps)
+            self._last_own = own
+            for name, extra in zip(self.possible_agents, per.tolist(), strict=False):
+                if name in rewards:
+                    rewards[name] += extra
+        if self._evader_policy is None:
+            rewards["evader_0"] = -shared
+        if new_contacts is not None:
+            for a in live:
+                rewards[a] -= cfg.reward_collision * float(new_contacts[self._index[a]])
+        return rewards
 
     # ------------------------------------------------------------------ derived
     def _gaps(self) -> np.ndarray:
@@ -798,8 +787,3 @@ def _shareable(a: np.ndarray) -> np.ndarray:
     handed out.
     """
     return read_only(a) if a.flags.writeable else a
-
-
-def _inside(p: np.ndarray, box: tuple[float, float, float, float]) -> bool:
-    x, y = p.tolist()  # Python floats: the same comparisons, without numpy scalars
-    return box[0] <= x <= box[2] and box[1] <= y <= box[3]
