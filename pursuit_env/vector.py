@@ -39,25 +39,52 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from pursuit_env.batched import BatchedWorlds
 from pursuit_env.config import EnvConfig
 from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
+
+BACKENDS = ("fast", "loop")
+"""``vector_env`` backends: the batched engine, or the per-world reference loop."""
 
 
 class PursuitVectorEnv:
     """``num_envs`` worlds of ``PursuitEvasionEnv(**kwargs)`` (see the module docstring)."""
 
-    def __init__(self, num_envs: int, **kwargs: Any) -> None:
-        """Build ``num_envs`` worlds; keywords are ``parallel_env``'s (EnvConfig fields)."""
+    def __init__(self, num_envs: int, backend: str = "fast", **kwargs: Any) -> None:
+        """Build ``num_envs`` worlds; keywords are ``parallel_env``'s (EnvConfig fields).
+
+        ``backend``: ``"fast"`` (default) steps the worlds as arrays (``pursuit_env.batched``)
+        where it can: static scenarios, no ``render_mode``, ``evader_policy`` None or a
+        registered name; otherwise, and with ``"loop"``, it steps each world's
+        ``PursuitEvasionEnv`` in turn (the reference). ``self.backend`` says which runs.
+        """
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         if kwargs.get("render_mode") == "human":
             raise ValueError("render_mode='human' opens a window per world; use 'rgb_array'")
         config = EnvConfig.from_kwargs(**kwargs)
         self.num_envs = int(num_envs)
-        self.envs = [PursuitEvasionEnv(config) for _ in range(self.num_envs)]
-        first = self.envs[0]
+        first = PursuitEvasionEnv(config)
+        fast = (
+            backend == "fast"
+            and not first.params.scenario.moving_obstacles
+            and config.render_mode is None
+            and (config.evader_policy is None or isinstance(config.evader_policy, str))
+        )
+        self.backend = "fast" if fast else "loop"
+        """The backend that steps the worlds: ``"fast"`` or ``"loop"``."""
+        self._engine: BatchedWorlds | None = None
+        self.envs: list[PursuitEvasionEnv] = []
+        """The loop backend's worlds (empty with the fast backend)."""
+        if fast:
+            self._engine = BatchedWorlds(config, self.num_envs)
+        else:
+            self.envs = [first] + [PursuitEvasionEnv(config) for _ in range(self.num_envs - 1)]
+        self._first = first
         self.config = config
         self.params = first.params
         self.possible_agents: list[str] = list(first.possible_agents)
@@ -73,11 +100,11 @@ class PursuitVectorEnv:
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
         """The single-world observation space of ``agent``."""
-        return self.envs[0].observation_space(self._known(agent))
+        return self._first.observation_space(self._known(agent))
 
     def action_space(self, agent: str) -> gymnasium.spaces.Box:
         """The single-world action space of ``agent``: Box(-1, 1, (2,))."""
-        return self.envs[0].action_space(self._known(agent))
+        return self._first.action_space(self._known(agent))
 
     def _known(self, agent: str) -> str:
         if agent not in self.possible_agents:
@@ -96,6 +123,13 @@ class PursuitVectorEnv:
             isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
         ):
             raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+        if self._engine is not None:
+            eng = self._engine
+            eng.reset_worlds(np.arange(self.num_envs), None if seed is None else int(seed), options)
+            self._reset_done = True
+            infos = eng.infos()
+            self.reset_infos = dict(infos)
+            return eng.observations(), infos
         results = [
             env.reset(seed=None if seed is None else int(seed) + k, options=options)
             for k, env in enumerate(self.envs)
@@ -123,6 +157,8 @@ class PursuitVectorEnv:
         if not self._reset_done:
             raise RuntimeError("call reset() before step()")
         u = self._check_actions(actions)
+        if self._engine is not None:
+            return self._fast_step(u)
         n, agents = self.num_envs, self.possible_agents
         rewards = {a: np.zeros(n, np.float32) for a in agents}
         terms = {a: np.zeros(n, bool) for a in agents}
@@ -153,6 +189,36 @@ class PursuitVectorEnv:
                 self.reset_infos[key] = np.where(ended, col, self.reset_infos[key])
         infos["final_observation"] = final_obs
         return self._stack_obs(obs_rows), rewards, terms, truncs, infos
+
+    def _fast_step(self, u: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
+        eng = self._engine
+        assert eng is not None
+        agents = self.possible_agents
+        n = self.n_pursuers
+        u_p = np.stack([u[f"pursuer_{i}"] for i in range(n)], axis=1)
+        if "evader_0" in u:
+            u_p = np.concatenate([u_p, u["evader_0"][:, None]], axis=1)
+        res = eng.step(u_p)
+        rew, term, trunc = res["rewards"], res["terminated"], res["truncated"]
+        obs, infos = res["obs"], res["infos"]
+        rewards = {a: rew[:, i].copy() for i, a in enumerate(agents)}
+        terms = {a: term.copy() for a in agents}
+        truncs = {a: trunc.copy() for a in agents}
+        ended = np.flatnonzero(term | trunc)
+        final_obs = {a: np.zeros((self.num_envs, self._obs_dim), np.float32) for a in agents}
+        out: dict[str, Any] = dict(infos)
+        if len(ended):
+            for a in agents:
+                final_obs[a][ended] = obs[a][ended]
+            eng.reset_worlds(ended, None, None)
+            fresh = eng.observations(ended)
+            for a in agents:
+                obs[a][ended] = fresh[a]
+            new = eng.infos()
+            for key, col in new.items():
+                self.reset_infos[key][ended] = col[ended]
+        out["final_observation"] = final_obs
+        return obs, rewards, terms, truncs, out
 
     def _check_actions(self, actions: dict[str, Any]) -> dict[str, np.ndarray]:
         if not isinstance(actions, dict):
@@ -198,6 +264,8 @@ class PursuitVectorEnv:
         """``(N, state_dim)`` float32: every world's ``state()``."""
         if not self._reset_done:
             raise RuntimeError("call reset() before state()")
+        if self._engine is not None:
+            return self._engine.state()
         return np.stack([env.state() for env in self.envs])
 
     def render(self, index: int = 0) -> np.ndarray | None:
@@ -206,6 +274,8 @@ class PursuitVectorEnv:
             raise ValueError(f"index must be an integer in [0, {self.num_envs}), got {index!r}")
         if not 0 <= index < self.num_envs:
             raise ValueError(f"index must be in [0, {self.num_envs}), got {index}")
+        if self._engine is not None:  # no render_mode: the single env's warning and None
+            return self._first.render()
         return self.envs[int(index)].render()
 
     def close(self) -> None:
@@ -214,6 +284,9 @@ class PursuitVectorEnv:
             env.close()
 
 
-def vector_env(num_envs: int, **kwargs: Any) -> PursuitVectorEnv:
-    """``num_envs`` worlds of ``parallel_env(**kwargs)`` stepped as one (see the module)."""
-    return PursuitVectorEnv(num_envs, **kwargs)
+def vector_env(num_envs: int, backend: str = "fast", **kwargs: Any) -> PursuitVectorEnv:
+    """``num_envs`` worlds of ``parallel_env(**kwargs)`` stepped as one (see the module).
+
+    ``backend="loop"`` keeps the per-world reference loop (see ``PursuitVectorEnv``).
+    """
+    return PursuitVectorEnv(num_envs, backend=backend, **kwargs)

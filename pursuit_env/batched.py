@@ -1,0 +1,865 @@
+"""The batched engine behind ``vector_env``'s default (``backend="fast"``) path.
+
+N worlds of one static scenario are held as arrays (positions, velocities, metrics,
+contact counts, ...). Each world keeps its own pymunk ``World``, the authority on
+contacts, but pays for it only where a contact is possible:
+
+* **free worlds.** At the start of a step a world is *free* when no body can touch an
+  obstacle part or another body during the step: every body's reach is at most its
+  speed limit times dt (every dynamics clips the speed to it), and a world is free when
+  each body's gap to each part exceeds its reach plus ``MARGIN``, and each pair's gap
+  exceeds both reaches plus ``MARGIN``. A free world's sub-steps are integrated in numpy
+  with the float operations chipmunk performs on a body that touches nothing (per
+  sub-step ``p = p + (v + v_bias) h`` with ``v_bias = 0``, then ``v = v * 1 + 0 * h``:
+  damping 1, no force, no gravity; ``tests/test_vector_fast.py`` checks the bits against
+  ``pymunk.Space.step``). Its pymunk bodies are written back (``Body.position``) only
+  when it next takes the slow path.
+* **slow worlds** step through their ``World`` exactly as the single env does. A world
+  that took the slow path with a possible contact stays slow for one more step even
+  if the test passes (a *cool-down*): chipmunk keeps a separated pair's arbiter, with
+  its accumulated impulses, for ``collision_persistence`` (3) space steps, and only a
+  space that is stepped lets it expire; after one slow contact-free step of
+  ``physics_substeps`` >= 3 sub-steps the cache is empty, as in the single env.
+
+Observations (``view.encode_rows`` over all worlds' rows at once), metrics, rewards,
+outcomes and infos are then computed for all worlds in numpy, and the scripted
+evaders Random, GP and PFP are vectorised over worlds (each world's Random evader
+keeps drawing from its own generator). The results are the single env's bit for bit
+(the same float operations: ``py_hypot`` is CPython's ``math.hypot``, the hull
+distance takes the same edges in the same direction); a world whose hull or evader
+cell is not the generic case takes the single env's own code for that item.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from pursuit_env import dynamics as dyn
+from pursuit_env.config import EnvConfig, Params
+from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
+from pursuit_env.geometry import EdgeSet, signed_distance_to_hull_list
+from pursuit_env.outcome import Outcome
+from pursuit_env.physics import CONTACT_KINDS, World
+from pursuit_env.view import AgentView, encode_rows, other_order
+
+MARGIN = 0.01
+"""Extra gap [m] a free world keeps beyond every body's reach (contacts start at 0)."""
+
+CATCH_UP = 8
+"""A lagging space still equal to the single env's replays up to this many skipped
+steps at its next pymunk step (longer lags are replayed only when a contact with two
+shapes is possible)."""
+
+_HULL_TOL = 1e-9
+"""|cross| [m^2] below which three pursuers count as collinear (the hull then takes the
+single env's own code: its monotone chain drops points within 1e-12)."""
+
+_SPLIT = 134217729.0  # 2**27 + 1: Veltkamp's split of a double into two halves
+
+
+# --------------------------------------------------------------------------- primitives
+def py_hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``math.hypot(x, y)`` elementwise, bit for bit (CPython 3.8+'s ``vector_norm``).
+
+    Python's ``math.hypot`` is not libm's ``hypot`` (which ``np.hypot`` calls): it scales
+    by a power of two, squares exactly (Dekker's product), sums with compensation and
+    applies one differential correction; the results differ in the last bit now and
+    then. This is the same sequence of float operations on arrays. Finite inputs [m];
+    subnormal magnitudes go through ``math.hypot`` itself.
+    """
+    ax = np.abs(np.asarray(x, dtype=np.float64))
+    ay = np.abs(np.asarray(y, dtype=np.float64))
+    big = np.maximum(ax, ay)
+    _, e = np.frexp(big)
+    scale = np.ldexp(1.0, -e)
+    csum = np.ones_like(big)
+    frac1 = np.zeros_like(big)
+    frac2 = np.zeros_like(big)
+    for v in (ax, ay):
+        xs = v * scale
+        hi, lo = _two_prod(xs, xs)
+        s = csum + hi
+        frac2 = frac2 + ((csum - s) + hi)
+        frac1 = frac1 + lo
+        csum = s
+    with np.errstate(invalid="ignore", divide="ignore"):
+        h = np.sqrt(csum - 1.0 + (frac1 + frac2))
+        hi, lo = _two_prod(-h, h)
+        s = csum + hi
+        frac2 = frac2 + ((csum - s) + hi)
+        frac1 = frac1 + lo
+        csum = s
+        xc = csum - 1.0 + (frac1 + frac2)
+        h = h + xc / (2.0 * h)
+        out = h / scale
+    out = np.where(big == 0.0, big, out)
+    tiny = (big < 2.0**-1021) & (big > 0.0)
+    if tiny.any():  # pragma: no cover - subnormal distances do not occur in a scene
+        pairs = zip(ax[tiny].tolist(), ay[tiny].tolist(), strict=True)
+        out[tiny] = [math.hypot(a, b) for a, b in pairs]
+    return out
+
+
+def py_square(x: np.ndarray) -> np.ndarray:
+    """``x ** 2`` of Python floats elementwise, bit for bit.
+
+    Python's ``x ** 2`` calls libm's ``pow``, which is not correctly rounded: near a
+    rounding midpoint it can differ from ``x * x`` (correctly rounded) by one ulp. Where
+    the exact square (``x * x`` plus Dekker's exact error) lies within 0.05 ulp of a
+    midpoint (about one value in ten), the value is ``math.pow(x, 2.0)`` itself.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    p = x * x
+    _, err = _two_prod(x, x)
+    m, e = np.frexp(p)
+    ulp = np.ldexp(1.0, e - 53)
+    amb = (np.abs(np.abs(err) - 0.5 * ulp) <= 0.05 * ulp) | (m == 0.5)
+    if amb.any():  # boolean indexing: the same (C) order on both sides, any memory layout
+        p[amb] = [math.pow(v, 2.0) for v in x[amb].tolist()]
+    return p
+
+
+def _two_prod(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(a b, its exact rounding error)`` by Dekker's product (what ``fma`` would give)."""
+    p = a * b
+    t = _SPLIT * a
+    ah = t - (t - a)
+    al = a - ah
+    t = _SPLIT * b
+    bh = t - (t - b)
+    bl = b - bh
+    err = ((ah * bh - p) + ah * bl + al * bh) + al * bl
+    return p, err
+
+
+def free_substeps(pos: np.ndarray, vel: np.ndarray, h: float, k: int) -> np.ndarray:
+    """Positions [m] after ``k`` contact-free chipmunk sub-steps of ``h`` s at ``vel`` [m/s].
+
+    Per sub-step chipmunk moves a body by ``(v + v_bias) h`` with ``v_bias = 0``; its
+    velocity is then ``v * 1 + 0 * h`` (damping 1, no force): both as here, bit for bit.
+    """
+    v = vel + 0.0
+    p = pos
+    for _ in range(k):
+        p = p + v * h
+    return p
+
+
+def hull_signed_distance(pe: np.ndarray, pp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``signed_distance_to_hull`` [m] of each world's evader ``(N, 2)`` to its pursuers.
+
+    ``pp`` is ``(N, n, 2)``. Returns the distances and a mask of the worlds computed
+    here; the others (fewer than 3 pursuers, or three of them within ``_HULL_TOL`` of
+    collinear) are left for the single env's function. The directed edges are those of
+    the CCW hull (every other pursuer strictly on the left), with the same float
+    operations per edge as ``geometry.signed_distance_to_hull_list``, so the minimum
+    and the inside test are the same bits.
+    """
+    big_n, n = pp.shape[0], pp.shape[1]
+    out = np.zeros(big_n)
+    if n < 3:
+        return out, np.zeros(big_n, bool)
+    ii, jj = np.nonzero(~np.eye(n, dtype=bool))  # directed pairs i -> j
+    ax, ay = pp[:, ii, 0], pp[:, ii, 1]  # (N, E)
+    ex, ey = pp[:, jj, 0] - ax, pp[:, jj, 1] - ay
+    # cross of every other point k against edge i -> j: (N, E, n)
+    cx = ex[..., None] * (pp[:, None, :, 1] - ay[..., None]) - ey[..., None] * (
+        pp[:, None, :, 0] - ax[..., None]
+    )
+    other = (np.arange(n)[None, :] != ii[:, None]) & (np.arange(n)[None, :] != jj[:, None])
+    ok = ~(np.abs(cx) <= _HULL_TOL)[:, other].reshape(big_n, -1).any(axis=1)
+    is_edge = np.where(other[None], cx > 0.0, True).all(axis=2)  # (N, E)
+    px, py = pe[:, 0:1], pe[:, 1:2]
+    rx, ry = px - ax, py - ay
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inside = ~((ex * ry - ey * rx < 0.0) & is_edge).any(axis=1)
+        ll = ex * ex + ey * ey
+        t = (rx * ex + ry * ey) / ll
+        t = np.where(t < 0.0, 0.0, np.where(t > 1.0, 1.0, t))
+        dx, dy = rx - t * ex, ry - t * ey
+        d2 = np.where(is_edge, dx * dx + dy * dy, np.inf)
+    best = np.sqrt(d2.min(axis=1))
+    out = np.where(inside, -best, best)
+    return out, ok
+
+
+# --------------------------------------------------------------------------- evaders
+class _Evaders:
+    """Every world's scripted evader, vectorised when its type allows.
+
+    ``kind`` is "random", "gp" or "pfp" for the paper's evaders of exactly those types
+    with single-integrator evader dynamics, else "generic": each world's policy acts on
+    its own AgentView (MCP, custom registered policies, other dynamics).
+    """
+
+    def __init__(self, name: str, kwargs: dict, n_worlds: int, params: Params) -> None:
+        from pursuit_env.registry import make_registered_policy
+
+        self.policies = [make_registered_policy(name, **kwargs) for _ in range(n_worlds)]
+        self.kind = "generic"
+        if params.dynamics[-1] == "single":
+            from agents import evaders as ev  # the scripted evaders (agents imports us)
+
+            self._safe_velocity = ev.safe_velocity
+            kinds = {ev.RandomEvader: "random", ev.GreedyEvader: "gp"}
+            kinds[ev.PotentialFieldEvader] = "pfp"
+            types = {type(p) for p in self.policies}
+            if len(types) == 1:
+                self.kind = kinds.get(types.pop(), "generic")
+        self.heading = np.zeros(n_worlds)
+        self.until = np.full(n_worlds, -math.inf)
+        self.cos = np.ones(n_worlds)
+        self.sin = np.zeros(n_worlds)
+
+    def reset(self, k: int, seed: int) -> None:
+        """World ``k``'s evader starts an episode (as ``policy.reset(seed=seed)``)."""
+        self.policies[k].reset(seed=seed)
+        self.heading[k], self.until[k] = 0.0, -math.inf
+        self.cos[k], self.sin[k] = 1.0, 0.0
+
+
+# --------------------------------------------------------------------------- engine
+class BatchedWorlds:
+    """The state and batched step of N worlds of one static scenario (see the module).
+
+    Args:
+        config: the worlds' EnvConfig (static scenario, no render mode, evader policy
+            None or a registered name).
+        num_envs: N.
+    """
+
+    def __init__(self, config: EnvConfig, num_envs: int) -> None:
+        """Build N samplers (for resets), the per-world policies and the arrays."""
+        self.config = config
+        sampler_cfg = dataclasses.replace(config, evader_policy=None, evader_policy_kwargs=None)
+        self.samplers = [PursuitEvasionEnv(sampler_cfg) for _ in range(num_envs)]
+        first = self.samplers[0]
+        p: Params = first.params
+        self.params = p
+        self.N = num_envs
+        self.n = p.n_pursuers
+        self.A = p.n_agents
+        sc = p.scenario
+        if sc.moving_obstacles:
+            raise ValueError("the batched engine takes static scenarios only")
+        self.static_parts = sc.static_parts()
+        self.edges = EdgeSet(self.static_parts)
+        self.P = self.edges.n_polygons
+        box = sc.spawn_box
+        self.centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
+        self.orders = np.array([dyn.ORDER[d] for d in p.dynamics])
+        self.all_single = bool((self.orders == 1).all())
+        self.reach = p.speed * p.dt * (1.0 + 1e-9)
+        self.radius = p.radius
+        cfg = config
+        self.has_policy = cfg.evader_policy is not None
+        self.evaders = (
+            _Evaders(cfg.evader_policy, cfg.evader_policy_kwargs or {}, num_envs, p)
+            if self.has_policy
+            else None
+        )
+        self.agents = [f"pursuer_{i}" for i in range(self.n)]
+        if not self.has_policy:
+            self.agents.append("evader_0")
+        self.obs_rows = np.arange(len(self.agents))
+        order = other_order(self.n)
+        self.flat_order = (order[None] + (np.arange(num_envs) * self.A)[:, None, None]).reshape(
+            -1, self.n
+        )
+        self.flat_rows = (self.obs_rows[None] + (np.arange(num_envs) * self.A)[:, None]).reshape(-1)
+        self.obs_dim = 6 + 4 * self.n + 3 * cfg.n_obstacle_obs
+        self.worlds: list[World] = [None] * num_envs  # type: ignore[list-item]
+        z = np.zeros
+        n_all, N = self.A, num_envs
+        self.pos, self.vel, self.acc = z((N, n_all, 2)), z((N, n_all, 2)), z((N, n_all, 2))
+        self.steps = z(N, np.int64)
+        self.time = z(N)
+        self.outcome = z(N, np.int64)
+        self.clean = np.ones(N, bool)
+        self.exact = np.ones(N, bool)
+        self.pm_steps = z(N, np.int64)
+        self.lag_vel, self.lag_acc = z((N, n_all, 2)), z((N, n_all, 2))
+        self.start_pos = z((N, n_all, 2))
+        self.history = z((N, 16, n_all, 2))
+        self.contacts = z((N, len(CONTACT_KINDS)), np.int64)
+        self.n_contacts = z(N, np.int64)
+        self.agent_contacts = z((N, n_all), np.int64)
+        self.prev_agent_contacts = z((N, n_all), np.int64)
+        self.prev_n_contacts = z(N, np.int64)
+        self.first_enc = np.full(N, math.inf)
+        self.last_dc, self.last_de, self.last_own = z(N), z(N), z((N, self.n))
+        self.odist, self.onear = z((N, n_all, self.P)), z((N, n_all, self.P, 2))
+        self.metrics: dict[str, np.ndarray] = {}
+        self._view_template: AgentView | None = None
+        self.free_count = 0
+        """World-steps taken on the free path so far (for benchmarks and tests)."""
+        self.slow_count = 0
+        """World-steps taken through pymunk so far."""
+        self.replayed = 0
+        """Skipped world-steps later replayed through pymunk (catch-ups and rebuilds)."""
+        self.replay_mismatches = 0
+        """Replays whose positions differed from the arrays' (0 unless a bug: tested)."""
+
+    # ------------------------------------------------------------------ reset
+    def reset_worlds(self, ks: np.ndarray, seed: int | None, options: dict | None) -> None:
+        """Start a new episode in worlds ``ks`` (world k seeded ``seed + k`` unless None)."""
+        p = self.params
+        for k in ks.tolist():
+            env = self.samplers[k]
+            env.reset(seed=None if seed is None else seed + k, options=options)
+            pos = np.array(env.view("evader_0").positions)
+            if self._view_template is None:
+                self._view_template = env.view("evader_0")
+            if self.evaders is not None:
+                self.evaders.reset(k, int(env.np_random.integers(2**31)))
+            w = World(p.radius, self.static_parts, (), p.config.physics_substeps)
+            w.place(pos, 0.0)
+            self.worlds[k] = w
+            self.pos[k] = pos
+        self.vel[ks] = 0.0
+        self.acc[ks] = 0.0
+        self.steps[ks] = 0
+        self.time[ks] = 0.0
+        self.outcome[ks] = Outcome.RUNNING
+        self.clean[ks] = True
+        self.exact[ks] = True
+        self.pm_steps[ks] = 0
+        self.start_pos[ks] = self.pos[ks]
+        for arr in (self.contacts, self.n_contacts, self.agent_contacts):
+            arr[ks] = 0
+        self.prev_agent_contacts[ks] = 0
+        self.prev_n_contacts[ks] = 0
+        self._geometry(ks)
+        m = self.metrics
+        self.last_dc[ks] = m["capture_distance"][ks]
+        self.last_de[ks] = np.maximum(m["encirclement_distance"][ks], 0.0)
+        self.last_own[ks] = self._own_distances()[ks]
+        self.first_enc[ks] = np.where(m["encircled"][ks], 0.0, math.inf)
+
+    # ------------------------------------------------------------------ geometry
+    def _geometry(self, ks: np.ndarray | None = None) -> None:
+        """Obstacle distances and metrics of worlds ``ks`` (None: all) at their positions."""
+        sel = slice(None) if ks is None else ks
+        pos = self.pos[sel]
+        m = len(pos)
+        if self.P:
+            d, q = self.edges.distances(pos.reshape(-1, 2))
+            self.odist[sel] = d.reshape(m, self.A, self.P)
+            self.onear[sel] = q.reshape(m, self.A, self.P, 2)
+        met = self._metrics(pos, self.odist[sel])
+        if ks is None or not self.metrics:
+            if ks is None:
+                self.metrics = met
+                return
+            self.metrics = {
+                key: np.zeros(self.N, dtype=v.dtype) for key, v in met.items()
+            }  # first reset
+        for key, v in met.items():
+            self.metrics[key][sel] = v
+
+    def _metrics(self, pos: np.ndarray, odist: np.ndarray) -> dict[str, np.ndarray]:
+        """``metrics.step_metrics`` of every world in ``pos`` ``(M, A, 2)``, same bits."""
+        n = self.n
+        r = self.radius
+        pe, pp = pos[:, -1], pos[:, :n]
+        d = py_hypot(pp[..., 0] - pe[:, None, 0], pp[..., 1] - pe[:, None, 1]) - r[:n]
+        dc = np.maximum(0.0, d.min(axis=1) - r[n])
+        d_o = (
+            odist[:, :n].reshape(len(pos), -1).min(axis=1) if self.P else np.full(len(pos), np.inf)
+        )
+        if n >= 2:
+            i, j = np.triu_indices(n, 1)
+            d2 = py_square(pp[:, i, 0] - pp[:, j, 0]) + py_square(pp[:, i, 1] - pp[:, j, 1])
+            d_p = np.sqrt(d2.min(axis=1))
+        else:
+            d_p = np.full(len(pos), np.inf)
+        de, ok = hull_signed_distance(pe, pp)
+        for k in np.flatnonzero(~ok).tolist():
+            de[k] = signed_distance_to_hull_list(float(pe[k, 0]), float(pe[k, 1]), pp[k].tolist())
+        return {
+            "capture_distance": dc,
+            "encirclement_distance": de,
+            "encircled": de <= 0.0,
+            "min_obstacle_distance": d_o,
+            "min_pursuer_distance": d_p,
+        }
+
+    def _own_distances(self) -> np.ndarray:
+        d = self.pos[:, :-1] - self.pos[:, -1:]
+        return np.hypot(d[..., 0], d[..., 1])
+
+    # ------------------------------------------------------------------ views
+    def view(self, k: int, agent: str = "evader_0") -> AgentView:
+        """World ``k``'s AgentView of ``agent`` now (the single env's ``view``)."""
+        assert self._view_template is not None
+        i = self.A - 1 if agent == "evader_0" else int(agent.rsplit("_", 1)[1])
+        return dataclasses.replace(
+            self._view_template,
+            agent=agent,
+            index=i,
+            role="evader" if i == self.n else "pursuer",
+            dynamics=self.params.dynamics[i],
+            positions=_ro(self.pos[k]),
+            velocities=_ro(self.vel[k]),
+            accelerations=_ro(self.acc[k]),
+            time=float(self.time[k]),
+        )
+
+    # ------------------------------------------------------------------ evader
+    def evader_actions(self) -> np.ndarray:
+        """``(N, 2)`` float64: each world's evader command (raises on a bad one)."""
+        ev = self.evaders
+        assert ev is not None
+        p = self.params
+        if ev.kind == "generic":
+            out = np.zeros((self.N, 2))
+            for k, pol in enumerate(ev.policies):
+                a = np.asarray(pol.act(self.view(k)), dtype=np.float64)
+                if a.shape != (2,) or not np.isfinite(a).all():
+                    raise ValueError(
+                        f"evader_policy {pol!r} of world {k} returned {a!r}; "
+                        "expected 2 finite numbers"
+                    )
+                out[k] = a
+            return out
+        pe = self.pos[:, -1]
+        pp = self.pos[:, : self.n]
+        vmax = float(p.speed[-1])
+        if ev.kind == "random":
+            due = np.flatnonzero(self.time >= ev.until).tolist()
+            for k in due:
+                pol = ev.policies[k]
+                h = float(pol.rng.uniform(0.0, 2.0 * math.pi))
+                ev.heading[k] = h
+                ev.until[k] = float(self.time[k]) + pol.hold - 1e-9
+                ev.cos[k], ev.sin[k] = math.cos(h), math.sin(h)
+            v = ev.policies[0].speed_fraction * vmax
+            d = np.stack([v * ev.cos, v * ev.sin], axis=1)
+        elif ev.kind == "gp":
+            diff = pp - pe[:, None]
+            g = np.argmin((diff**2).sum(axis=2), axis=1)
+            d = _unit(pe - pp[np.arange(self.N), g]) * vmax
+        else:  # pfp
+            pol = ev.policies[0]
+            rel = pe[:, None] - pp
+            dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
+            dd = (pol.k_e * rel / dist[..., None] ** pol.kappa).sum(axis=1)
+            if pol.origin == "world":
+                o = np.zeros(2)
+            else:
+                o = self.centre
+            dd = dd + pol.c * (pe - o)
+            d = _unit(dd) * vmax
+        v = self._safe(d)
+        ux, uy = v[:, 0] / vmax, v[:, 1] / vmax
+        nrm = py_hypot(ux, uy)
+        long = nrm > 1.0
+        ux = np.where(long, ux / nrm, ux)
+        uy = np.where(long, uy / nrm, uy)
+        return np.stack([ux, uy], axis=1).astype(np.float32).astype(np.float64)
+
+    def _safe(self, d: np.ndarray) -> np.ndarray:
+        """``agents.evaders.safe_velocity`` of every world's evader for ``d`` (N, 2) [m/s]."""
+        if not self.P:
+            return d
+        p = self.params
+        dt = p.dt
+        step = float(p.speed[-1]) * dt + 1e-6
+        reach = math.sqrt(2.0) * step * (1.0 + 1e-9) + 1e-9
+        buf = float(p.radius[-1]) + 1e-3
+        far = (self.odist[:, -1] - buf > reach + 1e-6).all(axis=1)
+        pe = self.pos[:, -1]
+        tx = pe[:, 0] + d[:, 0] * dt
+        ty = pe[:, 1] + d[:, 1] * dt
+        out = np.stack([(tx - pe[:, 0]) / dt, (ty - pe[:, 1]) / dt], axis=1)
+        ev = self.evaders
+        assert ev is not None
+        for k in np.flatnonzero(~far).tolist():
+            out[k] = ev._safe_velocity(self.view(k), d[k])
+        return out
+
+    # ------------------------------------------------------------------ step
+    def step(self, u_p: np.ndarray) -> dict[str, Any]:
+        """Advance every world by dt with pursuer commands ``u_p`` ``(N, n, 2)`` float64.
+
+        Returns the step's arrays (rewards, flags, observations, infos); worlds that
+        end are not reset here.
+        """
+        p, cfg = self.params, self.params.config
+        N, n = self.N, self.n
+        if self.has_policy:
+            u = np.concatenate([u_p, self.evader_actions()[:, None]], axis=1)
+        else:
+            u = u_p
+        sq = u[..., 0] * u[..., 0] + u[..., 1] * u[..., 1]
+        long = ~(sq <= 1.0).all(axis=1)
+        if long.any():
+            hyp = np.hypot(u[..., 0], u[..., 1])
+            u = np.where(long[:, None, None], u / np.maximum(hyp, 1.0)[..., None], u)
+        free = self._free()
+        t_max = int(self.steps.max())
+        if t_max >= self.history.shape[1]:  # room for this step's commands
+            grown = np.zeros((N, 2 * (t_max + 1), self.A, 2))
+            grown[:, : self.history.shape[1]] = self.history
+            self.history = grown
+        self.history[np.arange(N), self.steps] = u
+        dt = p.dt
+        k_sub = p.config.physics_substeps
+        h = dt / k_sub
+        old = self.pos
+        new_pos = old.copy()
+        new_vel = self.vel.copy()
+        new_acc = self.acc.copy()
+        fi = np.flatnonzero(free)
+        going = fi[self.pm_steps[fi] == self.steps[fi]]  # the lag starts here
+        self.lag_vel[going] = self.vel[going]
+        self.lag_acc[going] = self.acc[going]
+        if len(fi):
+            self._free_step(fi, u[fi], new_pos, new_vel, new_acc, h, k_sub, dt)
+        slow = np.flatnonzero(~free)
+        risky = self._risky(slow)
+        for k, rk in zip(slow.tolist(), risky.tolist(), strict=True):
+            self._slow_step(k, u[k], new_pos, new_vel, new_acc, h, k_sub, dt, rk)
+        self.free_count += len(fi)
+        self.slow_count += len(slow)
+        self.clean[slow] = self._test(old[slow], self.odist[slow]) & (k_sub >= self._persistence())
+        self.pos, self.vel, self.acc = new_pos, new_vel, new_acc
+        self.steps += 1
+        self.time = self.steps * dt
+        self._geometry()
+        m = self.metrics
+        newly = m["encircled"] & np.isinf(self.first_enc)
+        self.first_enc = np.where(newly, self.time, self.first_enc)
+        outcome = np.full(N, int(Outcome.RUNNING), np.int64)
+        dc = m["capture_distance"]
+        captured = dc <= p.capture_radius
+        if p.space_limit is not None:
+            x0, y0, x1, y1 = p.space_limit
+            e = self.pos[:, -1]
+            out_box = ~((x0 <= e[:, 0]) & (e[:, 0] <= x1) & (y0 <= e[:, 1]) & (e[:, 1] <= y1))
+        else:
+            out_box = np.zeros(N, bool)
+        timeout = self.time >= p.max_time - 1e-9
+        if cfg.max_cycles is not None:
+            timeout |= self.steps >= cfg.max_cycles
+        outcome[timeout] = Outcome.TIMEOUT
+        outcome[out_box] = Outcome.ESCAPED
+        outcome[captured] = Outcome.CAPTURED
+        changed = self.n_contacts != self.prev_n_contacts
+        new_contacts = np.where(changed[:, None], self.agent_contacts - self.prev_agent_contacts, 0)
+        self.prev_n_contacts = self.n_contacts.copy()
+        self.prev_agent_contacts = np.where(
+            changed[:, None], self.agent_contacts, self.prev_agent_contacts
+        )
+        if cfg.end_on_contact:
+            outcome[changed & new_contacts[:, :-1].any(axis=1)] = Outcome.COLLIDED
+        self.outcome = outcome
+        shared = cfg.reward_progress * (self.last_dc - dc)
+        if cfg.reward_encirclement:
+            out_de = np.maximum(m["encirclement_distance"], 0.0)
+            shared = shared + cfg.reward_encirclement * (self.last_de - out_de)
+            self.last_de = out_de
+        shared = np.where(outcome == Outcome.CAPTURED, shared + cfg.reward_capture, shared)
+        shared = np.where(outcome == Outcome.ESCAPED, shared - cfg.reward_escape, shared)
+        self.last_dc = dc
+        rew = np.repeat(shared[:, None], len(self.agents), axis=1)
+        if cfg.reward_own_progress or cfg.reward_clearance:
+            own = self._own_distances()
+            per = cfg.reward_own_progress * (self.last_own - own)
+            self.last_own = own
+            if cfg.reward_clearance:
+                per = per - cfg.reward_clearance * np.clip(
+                    1.0 - self._gaps() / cfg.clearance_margin, 0, 1
+                )
+            rew[:, :n] = rew[:, :n] + per
+        if not self.has_policy:
+            rew[:, n] = -shared
+        coll = rew - cfg.reward_collision * new_contacts[:, : len(self.agents)].astype(float)
+        rew = np.where(changed[:, None], coll, rew)
+        terminated = np.isin(outcome, (Outcome.CAPTURED, Outcome.ESCAPED, Outcome.COLLIDED))
+        truncated = outcome == Outcome.TIMEOUT
+        return {
+            "rewards": rew.astype(np.float32),
+            "terminated": terminated,
+            "truncated": truncated,
+            "obs": self.observations(),
+            "infos": self.infos(),
+        }
+
+    def _persistence(self) -> int:
+        return int(self.worlds[0].space.collision_persistence)
+
+    def _test(self, pos: np.ndarray, odist: np.ndarray) -> np.ndarray:
+        """The conservative no-contact test of worlds at ``pos`` (M, A, 2) (see the module)."""
+        r, reach = self.radius, self.reach
+        ok = np.ones(len(pos), bool)
+        if self.P:
+            gap = odist - r[:, None] - reach[:, None]
+            ok &= (gap > MARGIN).reshape(len(pos), self.A * self.P).all(axis=1)
+        i, j = np.triu_indices(self.A, 1)
+        d = np.hypot(pos[:, i, 0] - pos[:, j, 0], pos[:, i, 1] - pos[:, j, 1])
+        ok &= (d - (r[i] + r[j]) - (reach[i] + reach[j]) > MARGIN).all(axis=1)
+        return ok
+
+    def _free(self) -> np.ndarray:
+        return self._test(self.pos, self.odist) & self.clean
+
+    def _free_step(
+        self,
+        fi: np.ndarray,
+        u: np.ndarray,
+        new_pos: np.ndarray,
+        new_vel: np.ndarray,
+        new_acc: np.ndarray,
+        h: float,
+        k_sub: int,
+        dt: float,
+    ) -> None:
+        """The free worlds ``fi``: the single env's step with chipmunk's free sub-steps."""
+        p = self.params
+        old = self.pos[fi]
+        m = len(fi)
+        if self.all_single:
+            v = u * p.speed[None, :, None]
+            pos = free_substeps(old, v, h, k_sub)
+            new_pos[fi] = pos
+            new_vel[fi] = (pos - old) / dt
+            return
+        o = np.tile(self.orders, m)
+        single, double, triple = o == 1, o == 2, o == 3
+        uu = u.reshape(-1, 2)
+        vel = self.vel[fi].reshape(-1, 2).copy()
+        acc = self.acc[fi].reshape(-1, 2).copy()
+        pos = old.reshape(-1, 2)
+        speed, accel, jerk = (np.tile(a, m) for a in (p.speed, p.accel, p.jerk))
+        for _ in range(k_sub):
+            if triple.any():
+                acc[triple] += uu[triple] * (jerk[triple] * h)[:, None]
+                acc[triple] = dyn.clip_norm(acc[triple], accel[triple])
+            if double.any():
+                acc[double] = uu[double] * accel[double][:, None]
+            vel[~single] += acc[~single] * h
+            vel[~single] = dyn.clip_norm(vel[~single], speed[~single])
+            vel[single] = uu[single] * speed[single][:, None]
+            v = vel + 0.0
+            pos = pos + v * h
+            vel = v * 1.0 + 0.0
+        vel[single] = (pos[single] - old.reshape(-1, 2)[single]) / dt
+        new_pos[fi] = pos.reshape(m, self.A, 2)
+        new_vel[fi] = vel.reshape(m, self.A, 2)
+        new_acc[fi] = acc.reshape(m, self.A, 2)
+
+    def _slow_step(
+        self,
+        k: int,
+        u: np.ndarray,
+        new_pos: np.ndarray,
+        new_vel: np.ndarray,
+        new_acc: np.ndarray,
+        h: float,
+        k_sub: int,
+        dt: float,
+        risky: bool,
+    ) -> None:
+        """World ``k`` through pymunk, as ``PursuitEvasionEnv.step`` does.
+
+        A world whose pymunk space lags behind (free steps) first catches up: by
+        replaying the skipped steps when its space is still the single env's (then it
+        stays so) and the lag is short or the step ``risky``; by a rebuild from the
+        episode's start when it is not and the step is risky; else its bodies are moved
+        to the arrays' positions (the space's BB tree then differs from the single
+        env's, which orders contacts: harmless while no robot can touch two shapes).
+        """
+        w = self.worlds[k]
+        lag = int(self.steps[k] - self.pm_steps[k])
+        if lag and self.exact[k] and (risky or lag <= CATCH_UP):
+            self._replay(k, w, int(self.pm_steps[k]), self.lag_vel[k], self.lag_acc[k])
+        elif risky and (lag or not self.exact[k]):
+            p = self.params
+            w = World(p.radius, self.static_parts, (), p.config.physics_substeps)
+            w.place(self.start_pos[k], 0.0)
+            self.worlds[k] = w
+            z = np.zeros((self.A, 2))
+            self._replay(k, w, 0, z, z)
+        elif lag:
+            for body, (x, y) in zip(w.bodies, self.pos[k].tolist(), strict=True):
+                body.position = (x, y)
+            self.exact[k] = False
+        self._pymunk_step(
+            k, w, u, new_pos, new_vel, new_acc, h, k_sub, dt, self.vel[k], self.acc[k]
+        )
+        self.pm_steps[k] = self.steps[k] + 1
+        if w.n_contacts != self.n_contacts[k]:
+            self.n_contacts[k] = w.n_contacts
+            self.agent_contacts[k] = w.agent_contacts
+            self.contacts[k] = [w.contacts[kind] for kind in CONTACT_KINDS]
+
+    def _replay(self, k: int, w: World, start: int, vel: np.ndarray, acc: np.ndarray) -> None:
+        """Step ``w`` through world ``k``'s commands of steps ``start..now`` (recorded)."""
+        p = self.params
+        k_sub = p.config.physics_substeps
+        h = p.dt / k_sub
+        pos = np.zeros((1, self.A, 2))
+        v, a = vel.copy(), acc.copy()
+        for s in range(start, int(self.steps[k])):
+            pv, pa = np.zeros((1, self.A, 2)), np.zeros((1, self.A, 2))
+            self._pymunk_step(0, w, self.history[k, s], pos, pv, pa, h, k_sub, p.dt, v, a)
+            v, a = pv[0], pa[0]
+        self.replayed += int(self.steps[k]) - start
+        now = w.positions()
+        if not np.array_equal(now, self.pos[k]):  # pragma: no cover - a bug: tested
+            self.replay_mismatches += 1
+            self.pos[k] = now
+        self.exact[k] = True
+
+    def _risky(self, ks: np.ndarray) -> np.ndarray:
+        """Worlds ``ks`` where a robot may touch two shapes (parts or robots) this step."""
+        if not len(ks):
+            return np.zeros(0, bool)
+        r, reach = self.radius, self.reach
+        pos = self.pos[ks]
+        count = np.zeros((len(ks), self.A), np.int64)
+        if self.P:
+            gap = self.odist[ks] - r[:, None] - reach[:, None]
+            count += (gap <= MARGIN).sum(axis=2)
+        d = pos[:, :, None] - pos[:, None]
+        pair = np.hypot(d[..., 0], d[..., 1]) - (r[:, None] + r) - (reach[:, None] + reach)
+        near = pair <= MARGIN
+        near[:, np.arange(self.A), np.arange(self.A)] = False
+        count += near.sum(axis=2)
+        return (count >= 2).any(axis=1)
+
+    def _pymunk_step(
+        self,
+        k: int,
+        w: World,
+        u: np.ndarray,
+        new_pos: np.ndarray,
+        new_vel: np.ndarray,
+        new_acc: np.ndarray,
+        h: float,
+        k_sub: int,
+        dt: float,
+        vel0: np.ndarray,
+        acc0: np.ndarray,
+    ) -> None:
+        """One env step of ``w`` with commands ``u``; results into row ``k`` of the arrays."""
+        p = self.params
+        old = w.positions()
+        if self.all_single:
+            w.set_velocities(u * p.speed[:, None])
+            w.substeps_of(k_sub, h)
+            pos = w.positions()
+            vel = (pos - old) / dt
+            acc = acc0
+        else:
+            vel, acc = vel0.copy(), acc0.copy()
+            o = self.orders
+            single, double, triple = o == 1, o == 2, o == 3
+            for _ in range(k_sub):
+                if triple.any():
+                    acc[triple] += u[triple] * (p.jerk[triple] * h)[:, None]
+                    acc[triple] = dyn.clip_norm(acc[triple], p.accel[triple])
+                if double.any():
+                    acc[double] = u[double] * p.accel[double][:, None]
+                vel[~single] += acc[~single] * h
+                vel[~single] = dyn.clip_norm(vel[~single], p.speed[~single])
+                vel[single] = u[single] * p.speed[single][:, None]
+                w.set_velocities(vel)
+                w.substep(h)
+                vel = w.velocities()
+            pos = w.positions()
+            vel[single] = (pos[single] - old[single]) / dt
+        new_pos[k], new_vel[k], new_acc[k] = pos, vel, acc
+
+    def _gaps(self) -> np.ndarray:
+        """``(N, n)``: the single env's ``_gaps`` of every world [m]."""
+        n, r = self.n, self.radius[:-1]
+        q = self.pos[:, :-1]
+        gap = np.full((self.N, n), np.inf)
+        if self.P:
+            gap = self.odist[:, :-1].min(axis=2) - r
+        if n > 1:
+            d = q[:, :, None] - q[:, None]
+            pair = np.hypot(d[..., 0], d[..., 1]) - r - r[:, None]
+            pair[:, np.arange(n), np.arange(n)] = np.inf
+            gap = np.minimum(gap, pair.min(axis=2))
+        return gap
+
+    # ------------------------------------------------------------------ outputs
+    def observations(self, ks: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Observations: agent -> ``(N, obs_dim)`` float32 (worlds ``ks`` only, if given)."""
+        cfg = self.params.config
+        a = len(self.agents)
+        if ks is None:
+            rows, order = self.flat_rows, self.flat_order
+            pos, vel, acc = self.pos, self.vel, self.acc
+            odist, onear = self.odist, self.onear
+            m = self.N
+        else:
+            m = len(ks)
+            rows = (self.obs_rows[None] + (np.arange(m) * self.A)[:, None]).reshape(-1)
+            order = self.flat_order[: m * self.A]
+            pos, vel, acc = self.pos[ks], self.vel[ks], self.acc[ks]
+            odist, onear = self.odist[ks], self.onear[ks]
+        flat_d = odist.reshape(m * self.A, self.P)[rows]
+        flat_q = onear.reshape(m * self.A, self.P, 2)[rows]
+        obs = encode_rows(
+            rows,
+            pos.reshape(-1, 2),
+            vel.reshape(-1, 2),
+            acc.reshape(-1, 2),
+            order,
+            self.centre,
+            flat_d,
+            flat_q,
+            cfg.sensing_range,
+            cfg.n_obstacle_obs,
+        ).reshape(m, a, self.obs_dim)
+        return {name: obs[:, i] for i, name in enumerate(self.agents)}
+
+    def infos(self) -> dict[str, np.ndarray]:
+        """Infos: key -> ``(N,)`` array, the single env's info values of every world."""
+        m = self.metrics
+        out: dict[str, np.ndarray] = {}
+        for key in (
+            "capture_distance",
+            "encirclement_distance",
+            "min_obstacle_distance",
+            "min_pursuer_distance",
+        ):
+            out[key] = m[key].copy()
+        out["encircled"] = m["encircled"].astype(np.int64)
+        for c, kind in enumerate(CONTACT_KINDS):
+            out[f"contacts_{kind}"] = self.contacts[:, c].copy()
+        out["contacts"] = self.n_contacts.copy()
+        out["time"] = self.time.astype(np.float64)
+        out["outcome"] = self.outcome.copy()
+        out["encirclement_time"] = self.first_enc.copy()
+        assert tuple(out) == INFO_KEYS
+        return out
+
+    def state(self) -> np.ndarray:
+        """``(N, state_dim)`` float32: the single env's ``state()`` of every world."""
+        rel = (self.pos - self.centre).reshape(self.N, -1)
+        t = (self.time / self.params.max_time)[:, None]
+        parts = [rel, self.vel.reshape(self.N, -1), self.acc.reshape(self.N, -1), t]
+        return np.concatenate(parts, axis=1).astype(np.float32)
+
+
+def _unit(d: np.ndarray) -> np.ndarray:
+    """Rows of ``d`` ``(N, 2)`` over their length (zeros below 1e-12), as the evaders do."""
+    nrm = np.hypot(d[:, 0], d[:, 1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = d / nrm[:, None]
+    return np.where((nrm > 1e-12)[:, None], out, 0.0)
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    out = np.array(a, dtype=float)
+    out.setflags(write=False)
+    return out

@@ -1,0 +1,193 @@
+"""The batched engine (``vector_env``'s default backend) against the per-world loop.
+
+Every comparison is bit for bit (``np.array_equal``): observations, rewards, flags,
+infos, final observations, reset infos and ``state()``, through autoresets.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymunk
+import pytest
+
+import pursuit_env
+from pursuit_env import INFO_KEYS, batched
+from pursuit_env.geometry import signed_distance_to_hull
+from tests.conftest import DYNAMICS, SCENARIOS
+
+
+def _pair(n, **kw):
+    fast = pursuit_env.vector_env(num_envs=n, **kw)
+    loop = pursuit_env.vector_env(num_envs=n, backend="loop", **kw)
+    return fast, loop
+
+
+def _same(a, b, what):
+    if isinstance(a, tuple):
+        assert len(a) == len(b), what
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _same(x, y, f"{what}[{i}]")
+        return
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), what
+        for key in a:
+            _same(a[key], b[key], f"{what}[{key!r}]")
+        return
+    assert np.asarray(a).dtype == np.asarray(b).dtype, what
+    assert np.array_equal(a, b), f"{what} differs: {a} vs {b}"
+
+
+def _compare(steps, n=3, seed=5, amp=1.2, **kw):
+    """Run fast and loop side by side with the same random actions; return fast."""
+    fast, loop = _pair(n, **kw)
+    _same(fast.reset(seed=seed), loop.reset(seed=seed), "reset")
+    _same(fast.state(), loop.state(), "state")
+    rng = np.random.default_rng(seed)
+    ended = 0
+    for t in range(steps):
+        acts = {a: rng.uniform(-amp, amp, (n, 2)).astype(np.float32) for a in fast.possible_agents}
+        out_f, out_l = fast.step(acts), loop.step(acts)
+        for name, a, b in zip(("obs", "rew", "term", "trunc", "infos"), out_f, out_l, strict=True):
+            _same(a, b, f"step {t} {name}")
+        _same(fast.reset_infos, loop.reset_infos, f"step {t} reset_infos")
+        _same(fast.state(), loop.state(), f"step {t} state")
+        ended += int((out_f[2]["pursuer_0"] | out_f[3]["pursuer_0"]).sum())
+    assert fast.backend == ("loop" if kw.get("scenario") == "dynamic" else "fast")
+    if fast.backend == "fast":
+        assert fast._engine.replay_mismatches == 0
+    return fast, ended
+
+
+# ------------------------------------------------------------------ primitives
+def test_free_substeps_are_pymunk_bit_for_bit():
+    rng = np.random.default_rng(0)
+    for trial in range(300):
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        body = pymunk.Body(1.0, float("inf"))
+        space.add(body, pymunk.Circle(body, 0.3))
+        p, v = rng.uniform(-50, 50, 2), rng.uniform(-0.5, 0.5, 2)
+        if trial % 5 == 0:
+            v[trial % 2] = -0.0  # the sign of zero, too
+        body.position, body.velocity = tuple(p), tuple(v)
+        h, k = 0.24 / 4, 1 + trial % 6
+        for _ in range(k):
+            space.step(h)
+        q = batched.free_substeps(p[None], v[None], h, k)[0]
+        assert np.array(tuple(body.position)).tobytes() == q.tobytes()
+        assert np.array(tuple(body.velocity)).tobytes() == (v * 1.0 + 0.0).tobytes()
+
+
+def test_py_hypot_is_math_hypot_bit_for_bit():
+    rng = np.random.default_rng(1)
+    for scale in (1e-6, 1e-2, 1.0, 30.0, 1e4):
+        x, y = rng.uniform(-scale, scale, (2, 20000))
+        y[:50] = 0.0
+        x[:10] = 0.0
+        got = batched.py_hypot(x, y)
+        want = np.array([math.hypot(a, b) for a, b in zip(x.tolist(), y.tolist(), strict=True)])
+        assert got.tobytes() == want.tobytes()
+    assert (batched.py_hypot(x, y) != np.hypot(x, y)).any()  # np.hypot is not the same
+
+
+def test_py_square_is_python_pow_bit_for_bit():
+    rng = np.random.default_rng(2)
+    x = rng.uniform(-40, 40, 100000)
+    want = np.array([v**2 for v in x.tolist()])
+    assert batched.py_square(x).tobytes() == want.tobytes()
+    assert (x * x != want).any()  # x * x is not the same
+    f = x.reshape(400, 250).T  # any memory layout (here Fortran order)
+    assert (
+        batched.py_square(f).tobytes() == np.ascontiguousarray(want.reshape(400, 250).T).tobytes()
+    )
+
+
+@pytest.mark.parametrize("n", [3, 4, 6])
+def test_hull_signed_distance_is_geometry_bit_for_bit(n):
+    rng = np.random.default_rng(n)
+    pp = rng.uniform(0, 10, (4000, n, 2))
+    pe = rng.uniform(-2, 12, (4000, 2))
+    pp[:5, 1] = pp[:5, 0]  # duplicates and collinear triples: left to the reference
+    pp[5:10, 2] = (pp[5:10, 0] + pp[5:10, 1]) / 2
+    got, ok = batched.hull_signed_distance(pe, pp)
+    assert not ok[:10].any() and ok[10:].mean() > 0.99
+    want = np.array([signed_distance_to_hull(e, p) for e, p in zip(pe, pp, strict=True)])
+    assert np.array_equal(got[ok], want[ok])
+    assert (got[ok] < 0).any() and (got[ok] > 0).any()  # inside and outside both seen
+
+
+# ------------------------------------------------------------------ fast == loop
+@pytest.mark.parametrize("scenario", SCENARIOS)
+@pytest.mark.parametrize("dynamics", DYNAMICS)
+@pytest.mark.parametrize("evader", [None, "random"])
+def test_fast_equals_loop_with_autoreset(scenario, dynamics, evader):
+    kw = {"scenario": scenario, "dynamics": dynamics, "max_cycles": 12}
+    if evader:
+        kw["evader_policy"] = evader
+    _, ended = _compare(30, **kw)
+    assert ended >= 6  # every world autoreset at least twice
+
+
+@pytest.mark.parametrize("evader", ["gp", "pfp", "mcp"])
+def test_fast_equals_loop_for_each_scripted_evader(evader):
+    fast, _ = _compare(40, scenario="dense", evader_policy=evader, max_cycles=25)
+    kind = fast._engine.evaders.kind
+    assert kind == ("generic" if evader == "mcp" else evader)
+
+
+def test_fast_equals_loop_with_every_reward_term_and_end_on_contact():
+    kw = {
+        "scenario": "dense",
+        "reward_own_progress": 0.5,
+        "reward_clearance": 0.3,
+        "reward_encirclement": 0.7,
+        "end_on_contact": True,
+        "max_cycles": 40,
+    }
+    _, ended = _compare(60, n=4, amp=3.0, **kw)
+    assert ended > 0
+
+
+def test_contact_heavy_worlds_replay_and_stay_exact():
+    """arena with triple integrators: robots press on walls and on each other."""
+    fast, _ = _compare(120, n=4, scenario="arena", dynamics="triple", max_cycles=120)
+    eng = fast._engine
+    assert eng.free_count > 0 and eng.slow_count > 0 and eng.replayed > 0
+    assert eng.replay_mismatches == 0
+
+
+def test_most_world_steps_are_free_in_two_obstacles_and_backends():
+    venv = pursuit_env.vector_env(num_envs=16, scenario="two_obstacles", evader_policy="random")
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        venv.step({a: rng.uniform(-1, 1, (16, 2)) for a in venv.possible_agents})
+    eng = venv._engine
+    assert venv.backend == "fast" and eng.free_count > 4 * eng.slow_count
+    assert pursuit_env.vector_env(num_envs=2, scenario="dynamic").backend == "loop"
+    assert pursuit_env.vector_env(num_envs=2, render_mode="rgb_array").backend == "loop"
+    assert pursuit_env.vector_env(num_envs=2, backend="loop").backend == "loop"
+    with pytest.raises(ValueError, match="backend"):
+        pursuit_env.vector_env(num_envs=2, backend="gpu")
+
+
+def test_fast_keys_and_dtypes_are_the_loops():
+    fast, loop = _pair(2, scenario="open", evader_policy="gp")
+    of, inf_f = fast.reset(seed=0)
+    _, inf_l = loop.reset(seed=0)
+    assert list(inf_f) == list(INFO_KEYS) == list(inf_l)
+    assert all(of[a].dtype == np.float32 for a in fast.possible_agents)
+
+
+@pytest.mark.full
+@pytest.mark.parametrize("scenario", [s for s in SCENARIOS if s != "dynamic"])
+@pytest.mark.parametrize("dynamics", DYNAMICS)
+def test_fast_equals_loop_many_seeds(scenario, dynamics):
+    for seed in range(6):
+        evader = [None, "random", "gp"][seed % 3]
+        kw = {"scenario": scenario, "dynamics": dynamics, "max_cycles": 150}
+        if evader:
+            kw["evader_policy"] = evader
+        _compare(300, n=6, seed=seed, **kw)
