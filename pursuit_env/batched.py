@@ -32,16 +32,17 @@ cell is not the generic case takes the single env's own code for that item.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any
 
 import numpy as np
+import pymunk
+from gymnasium.utils import seeding
 
 from pursuit_env import dynamics as dyn
-from pursuit_env.config import EnvConfig, Params
-from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
-from pursuit_env.geometry import EdgeSet, signed_distance_to_hull_list
+from pursuit_env.config import EnvConfig, Params, resolve
+from pursuit_env.env import INFO_KEYS
+from pursuit_env.geometry import EdgeSet, signed_distance_to_hull, signed_distance_to_hull_list
 from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS, World
 from pursuit_env.view import AgentView, encode_rows, other_order
@@ -187,6 +188,73 @@ def hull_signed_distance(pe: np.ndarray, pp: np.ndarray) -> tuple[np.ndarray, np
     return out, ok
 
 
+# --------------------------------------------------------------------------- resets
+def sample_configuration(params: Params, rng: np.random.Generator, edges: EdgeSet) -> np.ndarray:
+    """A collision-free random start ``(n + 1, 2)`` [m] of a static scenario.
+
+    The same rejection sampling, with the same draws from ``rng``, as
+    ``PursuitEvasionEnv.reset`` (evader first, then the pursuers in order; 200 tries a
+    robot, 200 configurations), so world k's start is the single env's seeded S + k.
+    """
+    p = params
+    n = p.n_pursuers
+    r = p.radius
+    clear = p.config.spawn_clearance
+    boxes = [p.pursuer_spawn] * n + [p.evader_spawn]
+    for _ in range(200):
+        pos = np.zeros((n + 1, 2))
+        ok = True
+        for i in [n, *range(n)]:
+            b = boxes[i]
+            for _ in range(200):
+                q = np.array(
+                    [
+                        rng.uniform(b[0] + r[i], b[2] - r[i]),
+                        rng.uniform(b[1] + r[i], b[3] - r[i]),
+                    ]
+                )
+                if edges.n_polygons and edges.distances(q[None])[0].min() < r[i] + clear:
+                    continue
+                placed = [n, *range(i)] if i < n else []
+                if all(
+                    math.dist(q, pos[j])
+                    >= r[i] + r[j] + clear + (p.capture_radius if j == n else 0.0)
+                    for j in placed
+                ):
+                    pos[i] = q
+                    break
+            else:
+                ok = False
+                break
+        if not ok:
+            continue
+        if p.config.init != "any":
+            inside = signed_distance_to_hull(pos[n], pos[:n]) <= 0.0
+            if inside != (p.config.init == "encircled"):
+                continue
+        return pos
+    raise ValueError(
+        f"spawn box pursuer_spawn={p.pursuer_spawn}, evader_spawn={p.evader_spawn} of "
+        f"scenario {p.scenario.name!r}: found no collision-free configuration of "
+        f"{n} pursuers (r_i={r[:n].max()} m) and an evader (r_e={r[n]} m) with "
+        f"init={p.config.init!r} in 200 attempts; use a larger box or fewer robots"
+    )
+
+
+def check_positions(params: Params, positions: Any) -> np.ndarray:
+    """``options['positions']`` as a finite ``(n + 1, 2)`` array [m], or a ValueError."""
+    try:
+        pos = np.array(positions, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"options['positions'] must be numbers, got {positions!r}") from None
+    if pos.shape != (params.n_agents, 2) or not np.all(np.isfinite(pos)):
+        raise ValueError(
+            f"options['positions'] must be a finite ({params.n_agents}, 2) array "
+            f"(pursuers, then the evader) [m], got shape {pos.shape}"
+        )
+    return pos
+
+
 # --------------------------------------------------------------------------- evaders
 class _Evaders:
     """Every world's scripted evader, vectorised when its type allows.
@@ -233,12 +301,11 @@ class BatchedWorlds:
     """
 
     def __init__(self, config: EnvConfig, num_envs: int) -> None:
-        """Build N samplers (for resets), the per-world policies and the arrays."""
+        """Build the per-world generators and policies, and the arrays."""
         self.config = config
-        sampler_cfg = dataclasses.replace(config, evader_policy=None, evader_policy_kwargs=None)
-        self.samplers = [PursuitEvasionEnv(sampler_cfg) for _ in range(num_envs)]
-        first = self.samplers[0]
-        p: Params = first.params
+        p: Params = resolve(config)
+        self.rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
+        """Each world's generator, as a PursuitEvasionEnv's ``np_random``."""
         self.params = p
         self.N = num_envs
         self.n = p.n_pursuers
@@ -246,7 +313,10 @@ class BatchedWorlds:
         sc = p.scenario
         if sc.moving_obstacles:
             raise ValueError("the batched engine takes static scenarios only")
-        self.static_parts = sc.static_parts()
+        self.static_parts = tuple(sc.static_parts())
+        self.static_ids = tuple(k for k, o in enumerate(sc.obstacles) for _ in range(len(o.parts)))
+        self._ro_radius, self._ro_speed = _ro(p.radius), _ro(p.speed)
+        self._ro_accel, self._ro_jerk = _ro(p.accel), _ro(p.jerk)
         self.edges = EdgeSet(self.static_parts)
         self.P = self.edges.n_polygons
         box = sc.spawn_box
@@ -272,7 +342,9 @@ class BatchedWorlds:
         )
         self.flat_rows = (self.obs_rows[None] + (np.arange(num_envs) * self.A)[:, None]).reshape(-1)
         self.obs_dim = 6 + 4 * self.n + 3 * cfg.n_obstacle_obs
-        self.worlds: list[World] = [None] * num_envs  # type: ignore[list-item]
+        self.worlds: list[World | None] = [None] * num_envs
+        """Each world's pymunk World, built at its first pymunk step (None before)."""
+        self.persistence = int(pymunk.Space().collision_persistence)
         z = np.zeros
         n_all, N = self.A, num_envs
         self.pos, self.vel, self.acc = z((N, n_all, 2)), z((N, n_all, 2)), z((N, n_all, 2))
@@ -294,7 +366,6 @@ class BatchedWorlds:
         self.last_dc, self.last_de, self.last_own = z(N), z(N), z((N, self.n))
         self.odist, self.onear = z((N, n_all, self.P)), z((N, n_all, self.P, 2))
         self.metrics: dict[str, np.ndarray] = {}
-        self._view_template: AgentView | None = None
         self.free_count = 0
         """World-steps taken on the free path so far (for benchmarks and tests)."""
         self.slow_count = 0
@@ -308,17 +379,17 @@ class BatchedWorlds:
     def reset_worlds(self, ks: np.ndarray, seed: int | None, options: dict | None) -> None:
         """Start a new episode in worlds ``ks`` (world k seeded ``seed + k`` unless None)."""
         p = self.params
+        given = None
+        if options and "positions" in options:
+            given = check_positions(p, options["positions"])
         for k in ks.tolist():
-            env = self.samplers[k]
-            env.reset(seed=None if seed is None else seed + k, options=options)
-            pos = np.array(env.view("evader_0").positions)
-            if self._view_template is None:
-                self._view_template = env.view("evader_0")
+            if seed is not None:
+                self.rngs[k] = seeding.np_random(seed + k)[0]
+            rng = self.rngs[k]
+            pos = given.copy() if given is not None else sample_configuration(p, rng, self.edges)
             if self.evaders is not None:
-                self.evaders.reset(k, int(env.np_random.integers(2**31)))
-            w = World(p.radius, self.static_parts, (), p.config.physics_substeps)
-            w.place(pos, 0.0)
-            self.worlds[k] = w
+                self.evaders.reset(k, int(rng.integers(2**31)))
+            self.worlds[k] = None
             self.pos[k] = pos
         self.vel[ks] = 0.0
         self.acc[ks] = 0.0
@@ -395,18 +466,34 @@ class BatchedWorlds:
     # ------------------------------------------------------------------ views
     def view(self, k: int, agent: str = "evader_0") -> AgentView:
         """World ``k``'s AgentView of ``agent`` now (the single env's ``view``)."""
-        assert self._view_template is not None
+        p = self.params
         i = self.A - 1 if agent == "evader_0" else int(agent.rsplit("_", 1)[1])
-        return dataclasses.replace(
-            self._view_template,
+        sc = p.scenario
+        cfg = p.config
+        return AgentView(
             agent=agent,
             index=i,
             role="evader" if i == self.n else "pursuer",
-            dynamics=self.params.dynamics[i],
+            dynamics=p.dynamics[i],
+            agent_names=(*(f"pursuer_{j}" for j in range(self.n)), "evader_0"),
             positions=_ro(self.pos[k]),
             velocities=_ro(self.vel[k]),
             accelerations=_ro(self.acc[k]),
+            radii=self._ro_radius,
+            speed_limits=self._ro_speed,
+            accel_limits=self._ro_accel,
+            jerk_limits=self._ro_jerk,
+            obstacles=self.static_parts,
+            obstacle_ids=self.static_ids,
+            moving_obstacles=(),
+            moving_velocities=_ro(np.zeros((0, 2))),
+            capture_radius=p.capture_radius,
             time=float(self.time[k]),
+            dt=p.dt,
+            space_limit=p.space_limit,
+            spawn_box=sc.spawn_box,
+            sensing_range=cfg.sensing_range,
+            n_obstacle_obs=cfg.n_obstacle_obs,
         )
 
     # ------------------------------------------------------------------ evader
@@ -526,7 +613,7 @@ class BatchedWorlds:
             self._slow_step(k, u[k], new_pos, new_vel, new_acc, h, k_sub, dt, rk)
         self.free_count += len(fi)
         self.slow_count += len(slow)
-        self.clean[slow] = self._test(old[slow], self.odist[slow]) & (k_sub >= self._persistence())
+        self.clean[slow] = self._test(old[slow], self.odist[slow]) & (k_sub >= self.persistence)
         self.pos, self.vel, self.acc = new_pos, new_vel, new_acc
         self.steps += 1
         self.time = self.steps * dt
@@ -589,9 +676,6 @@ class BatchedWorlds:
             "obs": self.observations(),
             "infos": self.infos(),
         }
-
-    def _persistence(self) -> int:
-        return int(self.worlds[0].space.collision_persistence)
 
     def _test(self, pos: np.ndarray, odist: np.ndarray) -> np.ndarray:
         """The conservative no-contact test of worlds at ``pos`` (M, A, 2) (see the module)."""
@@ -675,14 +759,13 @@ class BatchedWorlds:
         env's, which orders contacts: harmless while no robot can touch two shapes).
         """
         w = self.worlds[k]
+        if w is None:  # never stepped: the single env's world at the episode's start
+            w = self._new_world(k)
         lag = int(self.steps[k] - self.pm_steps[k])
         if lag and self.exact[k] and (risky or lag <= CATCH_UP):
             self._replay(k, w, int(self.pm_steps[k]), self.lag_vel[k], self.lag_acc[k])
         elif risky and (lag or not self.exact[k]):
-            p = self.params
-            w = World(p.radius, self.static_parts, (), p.config.physics_substeps)
-            w.place(self.start_pos[k], 0.0)
-            self.worlds[k] = w
+            w = self._new_world(k)
             z = np.zeros((self.A, 2))
             self._replay(k, w, 0, z, z)
         elif lag:
@@ -697,6 +780,14 @@ class BatchedWorlds:
             self.n_contacts[k] = w.n_contacts
             self.agent_contacts[k] = w.agent_contacts
             self.contacts[k] = [w.contacts[kind] for kind in CONTACT_KINDS]
+
+    def _new_world(self, k: int) -> World:
+        """A fresh World for world ``k`` at its episode's start (as the env's reset)."""
+        p = self.params
+        w = World(p.radius, self.static_parts, (), p.config.physics_substeps)
+        w.place(self.start_pos[k], 0.0)
+        self.worlds[k] = w
+        return w
 
     def _replay(self, k: int, w: World, start: int, vel: np.ndarray, acc: np.ndarray) -> None:
         """Step ``w`` through world ``k``'s commands of steps ``start..now`` (recorded)."""
