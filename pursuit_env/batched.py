@@ -32,6 +32,7 @@ cell is not the generic case takes the single env's own code for that item.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -75,6 +76,9 @@ def py_hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     ax = np.abs(np.asarray(x, dtype=np.float64))
     ay = np.abs(np.asarray(y, dtype=np.float64))
     big = np.maximum(ax, ay)
+    zero = big == 0.0
+    if zero.any():  # hypot(0, 0) = 0; computed on (1, 0) below, without 0 / 0
+        ax, big = np.where(zero, 1.0, ax), np.where(zero, 1.0, big)
     _, e = np.frexp(big)
     scale = np.ldexp(1.0, -e)
     csum = np.ones_like(big)
@@ -87,17 +91,17 @@ def py_hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         frac2 = frac2 + ((csum - s) + hi)
         frac1 = frac1 + lo
         csum = s
-    with np.errstate(invalid="ignore", divide="ignore"):
-        h = np.sqrt(csum - 1.0 + (frac1 + frac2))
-        hi, lo = _two_prod(-h, h)
-        s = csum + hi
-        frac2 = frac2 + ((csum - s) + hi)
-        frac1 = frac1 + lo
-        csum = s
-        xc = csum - 1.0 + (frac1 + frac2)
-        h = h + xc / (2.0 * h)
-        out = h / scale
-    out = np.where(big == 0.0, big, out)
+    h = np.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _two_prod(-h, h)
+    s = csum + hi
+    frac2 = frac2 + ((csum - s) + hi)
+    frac1 = frac1 + lo
+    csum = s
+    xc = csum - 1.0 + (frac1 + frac2)
+    h = h + xc / (2.0 * h)
+    out = h / scale
+    if zero.any():
+        out[zero] = 0.0
     tiny = (big < 2.0**-1021) & (big > 0.0)
     if tiny.any():  # pragma: no cover - subnormal distances do not occur in a scene
         pairs = zip(ax[tiny].tolist(), ay[tiny].tolist(), strict=True)
@@ -164,28 +168,41 @@ def hull_signed_distance(pe: np.ndarray, pp: np.ndarray) -> tuple[np.ndarray, np
     out = np.zeros(big_n)
     if n < 3:
         return out, np.zeros(big_n, bool)
-    ii, jj = np.nonzero(~np.eye(n, dtype=bool))  # directed pairs i -> j
+    ii, jj, kk = _hull_index(n)
     ax, ay = pp[:, ii, 0], pp[:, ii, 1]  # (N, E)
     ex, ey = pp[:, jj, 0] - ax, pp[:, jj, 1] - ay
-    # cross of every other point k against edge i -> j: (N, E, n)
-    cx = ex[..., None] * (pp[:, None, :, 1] - ay[..., None]) - ey[..., None] * (
-        pp[:, None, :, 0] - ax[..., None]
+    # cross of every other point k against edge i -> j: (N, E, n - 2)
+    cx = ex[..., None] * (pp[:, kk, 1] - ay[..., None]) - ey[..., None] * (
+        pp[:, kk, 0] - ax[..., None]
     )
-    other = (np.arange(n)[None, :] != ii[:, None]) & (np.arange(n)[None, :] != jj[:, None])
-    ok = ~(np.abs(cx) <= _HULL_TOL)[:, other].reshape(big_n, -1).any(axis=1)
-    is_edge = np.where(other[None], cx > 0.0, True).all(axis=2)  # (N, E)
+    ok = (np.abs(cx) > _HULL_TOL).reshape(big_n, -1).all(axis=1)
+    is_edge = (cx > 0.0).all(axis=2)  # (N, E)
     px, py = pe[:, 0:1], pe[:, 1:2]
     rx, ry = px - ax, py - ay
-    with np.errstate(invalid="ignore", divide="ignore"):
-        inside = ~((ex * ry - ey * rx < 0.0) & is_edge).any(axis=1)
-        ll = ex * ex + ey * ey
-        t = (rx * ex + ry * ey) / ll
-        t = np.where(t < 0.0, 0.0, np.where(t > 1.0, 1.0, t))
-        dx, dy = rx - t * ex, ry - t * ey
-        d2 = np.where(is_edge, dx * dx + dy * dy, np.inf)
+    inside = ~((ex * ry - ey * rx < 0.0) & is_edge).any(axis=1)
+    ll = ex * ex + ey * ey
+    ll[ll == 0.0] = 1.0  # coincident pursuers: such worlds are not ``ok`` (no 0 / 0)
+    t = (rx * ex + ry * ey) / ll
+    t = np.where(t < 0.0, 0.0, np.where(t > 1.0, 1.0, t))
+    dx, dy = rx - t * ex, ry - t * ey
+    d2 = np.where(is_edge, dx * dx + dy * dy, np.inf)
     best = np.sqrt(d2.min(axis=1))
     out = np.where(inside, -best, best)
     return out, ok
+
+
+@functools.cache
+def _hull_index(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Directed pairs ``i -> j`` of n points ``(E,)`` and the other points ``(E, n - 2)``."""
+    ii, jj = np.nonzero(~np.eye(n, dtype=bool))
+    kk = np.array([[k for k in range(n) if k not in (i, j)] for i, j in zip(ii, jj, strict=True)])
+    return ii, jj, kk.reshape(len(ii), n - 2)
+
+
+@functools.cache
+def _pairs(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """``np.triu_indices(m, 1)``, kept."""
+    return np.triu_indices(m, 1)
 
 
 # --------------------------------------------------------------------------- resets
@@ -443,7 +460,7 @@ class BatchedWorlds:
             odist[:, :n].reshape(len(pos), -1).min(axis=1) if self.P else np.full(len(pos), np.inf)
         )
         if n >= 2:
-            i, j = np.triu_indices(n, 1)
+            i, j = _pairs(n)
             d2 = py_square(pp[:, i, 0] - pp[:, j, 0]) + py_square(pp[:, i, 1] - pp[:, j, 1])
             d_p = np.sqrt(d2.min(axis=1))
         else:
@@ -684,7 +701,7 @@ class BatchedWorlds:
         if self.P:
             gap = odist - r[:, None] - reach[:, None]
             ok &= (gap > MARGIN).reshape(len(pos), self.A * self.P).all(axis=1)
-        i, j = np.triu_indices(self.A, 1)
+        i, j = _pairs(self.A)
         d = np.hypot(pos[:, i, 0] - pos[:, j, 0], pos[:, i, 1] - pos[:, j, 1])
         ok &= (d - (r[i] + r[j]) - (reach[i] + reach[j]) > MARGIN).all(axis=1)
         return ok
@@ -945,9 +962,9 @@ class BatchedWorlds:
 def _unit(d: np.ndarray) -> np.ndarray:
     """Rows of ``d`` ``(N, 2)`` over their length (zeros below 1e-12), as the evaders do."""
     nrm = np.hypot(d[:, 0], d[:, 1])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out = d / nrm[:, None]
-    return np.where((nrm > 1e-12)[:, None], out, 0.0)
+    out = np.zeros_like(d)
+    np.divide(d, nrm[:, None], out=out, where=(nrm > 1e-12)[:, None])
+    return out
 
 
 def _ro(a: np.ndarray) -> np.ndarray:

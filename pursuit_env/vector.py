@@ -10,7 +10,16 @@
 
 Every keyword of ``pursuit_env.parallel_env`` is accepted. World k's first episode is
 exactly ``parallel_env(**kwargs)`` reset with seed S + k and fed the same actions: the
-same observations, rewards, flags and infos, bit for bit (each world *is* such an env).
+same observations, rewards, flags and infos, bit for bit.
+
+## Backends
+``backend="fast"`` holds the worlds as arrays (``pursuit_env.batched``): a world where
+no contact is possible this step is integrated in numpy, the others step through their
+own pymunk space; observations, metrics, rewards, infos and the scripted evaders are
+computed for all worlds at once. ``backend="loop"`` steps N ``PursuitEvasionEnv``
+objects in turn (the reference; also what ``"fast"`` uses for moving obstacles,
+``render_mode`` or an ``evader_policy`` object). ``"auto"`` (default) is fast from
+``AUTO_FAST_MIN`` worlds on. See docs/vector.md for the design and the speed.
 
 ## Returns
 * ``obs``: agent -> ``(N, obs_dim)`` float32; ``state()``: ``(N, state_dim)`` float32;
@@ -43,20 +52,27 @@ from pursuit_env.batched import BatchedWorlds
 from pursuit_env.config import EnvConfig
 from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
 
-BACKENDS = ("fast", "loop")
-"""``vector_env`` backends: the batched engine, or the per-world reference loop."""
+BACKENDS = ("auto", "fast", "loop")
+"""``vector_env`` backends: by size, the batched engine, or the per-world reference loop."""
+
+AUTO_FAST_MIN = 4
+"""Fewest worlds for which ``backend="auto"`` takes the batched engine (at 1-3 worlds
+the per-world loop is faster: ``benchmarks/vector_step.py``)."""
 
 
 class PursuitVectorEnv:
     """``num_envs`` worlds of ``PursuitEvasionEnv(**kwargs)`` (see the module docstring)."""
 
-    def __init__(self, num_envs: int, backend: str = "fast", **kwargs: Any) -> None:
+    def __init__(self, num_envs: int, backend: str = "auto", **kwargs: Any) -> None:
         """Build ``num_envs`` worlds; keywords are ``parallel_env``'s (EnvConfig fields).
 
-        ``backend``: ``"fast"`` (default) steps the worlds as arrays (``pursuit_env.batched``)
+        ``backend``: ``"fast"`` steps the worlds as arrays (``pursuit_env.batched``)
         where it can: static scenarios, no ``render_mode``, ``evader_policy`` None or a
         registered name; otherwise, and with ``"loop"``, it steps each world's
-        ``PursuitEvasionEnv`` in turn (the reference). ``self.backend`` says which runs.
+        ``PursuitEvasionEnv`` in turn (the reference). ``"auto"`` (default) is ``"fast"``
+        from ``AUTO_FAST_MIN`` worlds on and ``"loop"`` below (where the arrays' fixed
+        cost per step exceeds the loop's). Both give the same results, bit for bit;
+        ``self.backend`` says which runs.
         """
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -70,7 +86,7 @@ class PursuitVectorEnv:
         self.num_envs = int(num_envs)
         first = PursuitEvasionEnv(config)
         fast = (
-            backend == "fast"
+            (backend == "fast" or (backend == "auto" and self.num_envs >= AUTO_FAST_MIN))
             and not first.params.scenario.moving_obstacles
             and config.render_mode is None
             and (config.evader_policy is None or isinstance(config.evader_policy, str))
@@ -284,9 +300,9 @@ class PursuitVectorEnv:
             env.close()
 
 
-def vector_env(num_envs: int, backend: str = "fast", **kwargs: Any) -> PursuitVectorEnv:
+def vector_env(num_envs: int, backend: str = "auto", **kwargs: Any) -> PursuitVectorEnv:
     """``num_envs`` worlds of ``parallel_env(**kwargs)`` stepped as one (see the module).
 
-    ``backend="loop"`` keeps the per-world reference loop (see ``PursuitVectorEnv``).
+    ``backend``: ``"auto"``, ``"fast"`` or ``"loop"`` (see ``PursuitVectorEnv``).
     """
     return PursuitVectorEnv(num_envs, backend=backend, **kwargs)

@@ -15,11 +15,12 @@ import pytest
 import pursuit_env
 from pursuit_env import INFO_KEYS, batched
 from pursuit_env.geometry import signed_distance_to_hull
+from tests import test_vector as suite
 from tests.conftest import DYNAMICS, SCENARIOS
 
 
 def _pair(n, **kw):
-    fast = pursuit_env.vector_env(num_envs=n, **kw)
+    fast = pursuit_env.vector_env(num_envs=n, backend="fast", **kw)
     loop = pursuit_env.vector_env(num_envs=n, backend="loop", **kw)
     return fast, loop
 
@@ -169,6 +170,9 @@ def test_most_world_steps_are_free_in_two_obstacles_and_backends():
     assert pursuit_env.vector_env(num_envs=2, scenario="dynamic").backend == "loop"
     assert pursuit_env.vector_env(num_envs=2, render_mode="rgb_array").backend == "loop"
     assert pursuit_env.vector_env(num_envs=2, backend="loop").backend == "loop"
+    assert pursuit_env.vector_env(num_envs=2).backend == "loop"  # auto: few worlds
+    assert pursuit_env.vector_env(num_envs=2, backend="fast").backend == "fast"
+    assert pursuit_env.vector_env(num_envs=pursuit_env.vector.AUTO_FAST_MIN).backend == "fast"
     with pytest.raises(ValueError, match="backend"):
         pursuit_env.vector_env(num_envs=2, backend="gpu")
 
@@ -191,3 +195,33 @@ def test_fast_equals_loop_many_seeds(scenario, dynamics):
         if evader:
             kw["evader_policy"] = evader
         _compare(300, n=6, seed=seed, **kw)
+
+
+# ------------------------------------------------------------------ test_vector.py, fast
+@pytest.fixture
+def fast_backend(monkeypatch):
+    """``pursuit_env.vector_env`` with ``backend="fast"`` (test_vector.py uses 3 worlds)."""
+    make = pursuit_env.vector_env
+
+    def fast(num_envs, **kw):
+        venv = make(num_envs, backend="fast", **kw)
+        supported = kw.get("scenario") != "dynamic" and "render_mode" not in kw
+        assert venv.backend == ("fast" if supported else "loop")
+        return venv
+
+    monkeypatch.setattr(pursuit_env, "vector_env", fast)
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+@pytest.mark.parametrize("dynamics", DYNAMICS)
+@pytest.mark.parametrize("evader", [None, "gp"])
+def test_vector_suite_world_k_on_fast_backend(fast_backend, scenario, dynamics, evader):
+    suite.test_world_k_is_parallel_env_seeded_s_plus_k(scenario, dynamics, evader)
+
+
+def test_vector_suite_rest_on_fast_backend(fast_backend):
+    suite.test_autoreset_same_step_and_reproducible()
+    for params in suite.test_bad_actions_raise_and_no_world_moves.pytestmark[0].args[1]:
+        suite.test_bad_actions_raise_and_no_world_moves(*params)
+    suite.test_bad_construction_and_order_of_calls()
+    suite.test_spaces_are_the_single_world_ones_and_render_one_world()
