@@ -214,14 +214,16 @@ def main() -> None:
                     return f"{statistics.median(r[a] / r[b] for r in rounds):.2f}"
 
                 eng = live["ours"].venv._engine  # type: ignore[attr-defined]
-                free = eng.free_count / max(1, eng.free_count + eng.slow_count)
+                free = "-"  # share of world-steps on the free path (the loop backend: -)
+                if eng is not None:
+                    free = f"{eng.free_count / max(1, eng.free_count + eng.slow_count):.2f}"
                 cols = [
                     f"{med[k]:9.0f}" if k in med else f"{'-':>9}"
                     for k in ("ours", "supersuit", "vmas")
                 ]
                 print(
                     f"{scenario:>13} {n:>2} {evader:>6} {size:>5} {' '.join(cols)} "
-                    f"{ratio('ours', 'vmas'):>9} {ratio('ours', 'supersuit'):>8} {free:5.2f}",
+                    f"{ratio('ours', 'vmas'):>9} {ratio('ours', 'supersuit'):>8} {free:>5}",
                     flush=True,
                 )
                 if "parallel" in med:

@@ -340,7 +340,6 @@ class BatchedWorlds:
         self.centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
         self.orders = np.array([dyn.ORDER[d] for d in p.dynamics])
         self.all_single = bool((self.orders == 1).all())
-        self.reach = p.speed * p.dt * (1.0 + 1e-9)
         self.radius = p.radius
         cfg = config
         self.has_policy = cfg.evader_policy is not None
@@ -604,7 +603,8 @@ class BatchedWorlds:
         if long.any():
             hyp = np.hypot(u[..., 0], u[..., 1])
             u = np.where(long[:, None, None], u / np.maximum(hyp, 1.0)[..., None], u)
-        free = self._free()
+        reach = self._reach(u)
+        free = self._test(self.pos, self.odist, reach) & self.clean
         t_max = int(self.steps.max())
         if t_max >= self.history.shape[1]:  # room for this step's commands
             grown = np.zeros((N, 2 * (t_max + 1), self.A, 2))
@@ -625,12 +625,29 @@ class BatchedWorlds:
         if len(fi):
             self._free_step(fi, u[fi], new_pos, new_vel, new_acc, h, k_sub, dt)
         slow = np.flatnonzero(~free)
-        risky = self._risky(slow)
-        for k, rk in zip(slow.tolist(), risky.tolist(), strict=True):
-            self._slow_step(k, u[k], new_pos, new_vel, new_acc, h, k_sub, dt, rk)
+        risky = self._risky(slow, reach[slow])
+        if self.all_single and len(slow):  # one loop over the worlds, arrays around it
+            ws = [self._prepare(k, rk) for k, rk in zip(slow.tolist(), risky.tolist(), strict=True)]
+            out = []
+            for w, v in zip(ws, u[slow] * p.speed[None, :, None], strict=True):
+                w.set_velocities(v)
+                w.substeps_of(k_sub, h)
+                out.append(w.positions())
+            pos_s = np.array(out)
+            new_pos[slow] = pos_s
+            new_vel[slow] = (pos_s - old[slow]) / dt
+            self.pm_steps[slow] = self.steps[slow] + 1
+            seen = np.array([w.n_contacts for w in ws]) != self.n_contacts[slow]
+            for i in np.flatnonzero(seen).tolist():
+                self._read_contacts(int(slow[i]), ws[i])
+        else:
+            for k, rk in zip(slow.tolist(), risky.tolist(), strict=True):
+                self._slow_step(k, u[k], new_pos, new_vel, new_acc, h, k_sub, dt, rk)
         self.free_count += len(fi)
         self.slow_count += len(slow)
-        self.clean[slow] = self._test(old[slow], self.odist[slow]) & (k_sub >= self.persistence)
+        self.clean[slow] = self._test(old[slow], self.odist[slow], reach[slow]) & (
+            k_sub >= self.persistence
+        )
         self.pos, self.vel, self.acc = new_pos, new_vel, new_acc
         self.steps += 1
         self.time = self.steps * dt
@@ -694,20 +711,35 @@ class BatchedWorlds:
             "infos": self.infos(),
         }
 
-    def _test(self, pos: np.ndarray, odist: np.ndarray) -> np.ndarray:
-        """The conservative no-contact test of worlds at ``pos`` (M, A, 2) (see the module)."""
-        r, reach = self.radius, self.reach
+    def _test(self, pos: np.ndarray, odist: np.ndarray, reach: np.ndarray) -> np.ndarray:
+        """The conservative no-contact test of worlds at ``pos`` (M, A, 2) (see the module).
+
+        ``reach`` ``(M, A)`` [m] bounds each body's travel this step.
+        """
+        r = self.radius
         ok = np.ones(len(pos), bool)
         if self.P:
-            gap = odist - r[:, None] - reach[:, None]
+            gap = odist - (r + reach)[..., None]
             ok &= (gap > MARGIN).reshape(len(pos), self.A * self.P).all(axis=1)
         i, j = _pairs(self.A)
         d = np.hypot(pos[:, i, 0] - pos[:, j, 0], pos[:, i, 1] - pos[:, j, 1])
-        ok &= (d - (r[i] + r[j]) - (reach[i] + reach[j]) > MARGIN).all(axis=1)
+        ok &= (d - (r[i] + r[j]) - (reach[:, i] + reach[:, j]) > MARGIN).all(axis=1)
         return ok
 
-    def _free(self) -> np.ndarray:
-        return self._test(self.pos, self.odist) & self.clean
+    def _reach(self, u: np.ndarray) -> np.ndarray:
+        """``(N, A)`` [m]: how far each body can travel this step under commands ``u``.
+
+        A single integrator moves by exactly ``|u| v_max dt`` without a contact; the
+        other dynamics clip their speed to ``v_max``: ``v_max dt``. Both grown by 1e-9
+        relative (round-off).
+        """
+        p = self.params
+        reach = np.broadcast_to(p.speed * p.dt, u.shape[:2]).copy()
+        single = self.orders == 1
+        if single.any():
+            mag = np.hypot(u[..., 0], u[..., 1])
+            reach[:, single] = (mag * (p.speed * p.dt))[:, single]
+        return reach * (1.0 + 1e-9) + 1e-12
 
     def _free_step(
         self,
@@ -775,6 +807,21 @@ class BatchedWorlds:
         to the arrays' positions (the space's BB tree then differs from the single
         env's, which orders contacts: harmless while no robot can touch two shapes).
         """
+        w = self._prepare(k, risky)
+        self._pymunk_step(
+            k, w, u, new_pos, new_vel, new_acc, h, k_sub, dt, self.vel[k], self.acc[k], self.pos[k]
+        )
+        self.pm_steps[k] = self.steps[k] + 1
+        if w.n_contacts != self.n_contacts[k]:
+            self._read_contacts(k, w)
+
+    def _read_contacts(self, k: int, w: World) -> None:
+        self.n_contacts[k] = w.n_contacts
+        self.agent_contacts[k] = w.agent_contacts
+        self.contacts[k] = [w.contacts[kind] for kind in CONTACT_KINDS]
+
+    def _prepare(self, k: int, risky: bool) -> World:
+        """World ``k``'s pymunk World, brought to the arrays' state (see ``_slow_step``)."""
         w = self.worlds[k]
         if w is None:  # never stepped: the single env's world at the episode's start
             w = self._new_world(k)
@@ -789,14 +836,7 @@ class BatchedWorlds:
             for body, (x, y) in zip(w.bodies, self.pos[k].tolist(), strict=True):
                 body.position = (x, y)
             self.exact[k] = False
-        self._pymunk_step(
-            k, w, u, new_pos, new_vel, new_acc, h, k_sub, dt, self.vel[k], self.acc[k]
-        )
-        self.pm_steps[k] = self.steps[k] + 1
-        if w.n_contacts != self.n_contacts[k]:
-            self.n_contacts[k] = w.n_contacts
-            self.agent_contacts[k] = w.agent_contacts
-            self.contacts[k] = [w.contacts[kind] for kind in CONTACT_KINDS]
+        return w
 
     def _new_world(self, k: int) -> World:
         """A fresh World for world ``k`` at its episode's start (as the env's reset)."""
@@ -813,10 +853,11 @@ class BatchedWorlds:
         h = p.dt / k_sub
         pos = np.zeros((1, self.A, 2))
         v, a = vel.copy(), acc.copy()
+        cur = w.positions()
         for s in range(start, int(self.steps[k])):
             pv, pa = np.zeros((1, self.A, 2)), np.zeros((1, self.A, 2))
-            self._pymunk_step(0, w, self.history[k, s], pos, pv, pa, h, k_sub, p.dt, v, a)
-            v, a = pv[0], pa[0]
+            self._pymunk_step(0, w, self.history[k, s], pos, pv, pa, h, k_sub, p.dt, v, a, cur)
+            v, a, cur = pv[0], pa[0], pos[0].copy()
         self.replayed += int(self.steps[k]) - start
         now = w.positions()
         if not np.array_equal(now, self.pos[k]):  # pragma: no cover - a bug: tested
@@ -824,18 +865,20 @@ class BatchedWorlds:
             self.pos[k] = now
         self.exact[k] = True
 
-    def _risky(self, ks: np.ndarray) -> np.ndarray:
+    def _risky(self, ks: np.ndarray, reach: np.ndarray) -> np.ndarray:
         """Worlds ``ks`` where a robot may touch two shapes (parts or robots) this step."""
         if not len(ks):
             return np.zeros(0, bool)
-        r, reach = self.radius, self.reach
+        r = self.radius
         pos = self.pos[ks]
         count = np.zeros((len(ks), self.A), np.int64)
         if self.P:
-            gap = self.odist[ks] - r[:, None] - reach[:, None]
+            gap = self.odist[ks] - (r + reach)[..., None]
             count += (gap <= MARGIN).sum(axis=2)
         d = pos[:, :, None] - pos[:, None]
-        pair = np.hypot(d[..., 0], d[..., 1]) - (r[:, None] + r) - (reach[:, None] + reach)
+        pair = (
+            np.hypot(d[..., 0], d[..., 1]) - (r[:, None] + r) - (reach[..., None] + reach[:, None])
+        )
         near = pair <= MARGIN
         near[:, np.arange(self.A), np.arange(self.A)] = False
         count += near.sum(axis=2)
@@ -854,10 +897,10 @@ class BatchedWorlds:
         dt: float,
         vel0: np.ndarray,
         acc0: np.ndarray,
+        old: np.ndarray,
     ) -> None:
-        """One env step of ``w`` with commands ``u``; results into row ``k`` of the arrays."""
+        """One env step of ``w`` (bodies at ``old``) with commands ``u``, into row ``k``."""
         p = self.params
-        old = w.positions()
         if self.all_single:
             w.set_velocities(u * p.speed[:, None])
             w.substeps_of(k_sub, h)
