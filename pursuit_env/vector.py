@@ -51,6 +51,10 @@ import numpy as np
 from pursuit_env.batched import BatchedWorlds
 from pursuit_env.config import EnvConfig
 from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
+from pursuit_env.physics import CONTACT_KINDS
+
+_INT_KEYS = ("encircled", *(f"contacts_{kind}" for kind in CONTACT_KINDS), "contacts", "outcome")
+_INT_COLUMNS = [INFO_KEYS.index(key) for key in _INT_KEYS]
 
 BACKENDS = ("auto", "fast", "loop")
 """``vector_env`` backends: by size, the batched engine, or the per-world reference loop."""
@@ -246,7 +250,18 @@ class PursuitVectorEnv:
                 f"actions must have exactly the agents {self.possible_agents}; "
                 f"missing {missing}, unknown or extra {extra}"
             )
-        out = {}
+        agents = self.possible_agents
+        try:  # the common case in one array: every agent's (N, 2) commands, all finite
+            stacked = np.array([actions[a] for a in agents], dtype=np.float64)
+        except (TypeError, ValueError):
+            stacked = None
+        if (
+            stacked is not None
+            and stacked.shape == (len(agents), self.num_envs, 2)
+            and np.isfinite(stacked).all()
+        ):
+            return dict(zip(agents, stacked, strict=True))
+        out = {}  # else find and name the first bad one
         for a in self.possible_agents:
             try:
                 arr = np.asarray(actions[a], dtype=np.float64)
@@ -268,12 +283,18 @@ class PursuitVectorEnv:
         return out
 
     def _stack_obs(self, rows: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+        if len(rows) == 1:
+            return {a: rows[0][a][None].copy() for a in self.possible_agents}
         return {a: np.stack([r[a] for r in rows]) for a in self.possible_agents}
 
     def _stack_infos(self, rows: list[dict[str, dict]]) -> dict[str, np.ndarray]:
         first = self.possible_agents[0]
-        per = [r[first] for r in rows]
-        return {key: np.array([p[key] for p in per]) for key in INFO_KEYS}
+        table = np.array([[r[first][key] for key in INFO_KEYS] for r in rows], dtype=np.float64)
+        ints = table[:, _INT_COLUMNS].astype(np.int64)  # counts and codes: exact below 2**53
+        out = {key: table[:, c] for c, key in enumerate(INFO_KEYS)}
+        for c, col in zip(_INT_COLUMNS, ints.T, strict=True):
+            out[INFO_KEYS[c]] = col
+        return out
 
     # ------------------------------------------------------------------ extras
     def state(self) -> np.ndarray:
