@@ -5,10 +5,11 @@ contact counts, ...). Each world keeps its own pymunk ``World``, the authority o
 contacts, but pays for it only where a contact is possible:
 
 * **free worlds.** At the start of a step a world is *free* when no body can touch an
-  obstacle part or another body during the step: every body's reach is at most its
-  speed limit times dt (every dynamics clips the speed to it), and a world is free when
-  each body's gap to each part exceeds its reach plus ``MARGIN``, and each pair's gap
-  exceeds both reaches plus ``MARGIN``. A free world's sub-steps are integrated in numpy
+  obstacle part or another body during the step: a double or triple integrator travels
+  at most its speed limit times dt (both clip the speed to it), a single integrator the
+  straight segment it is commanded (see ``_test``), and a world is free when every
+  body's gap to every part, and every pair's gap, stays above ``MARGIN`` over the
+  step. A free world's sub-steps are integrated in numpy
   with the float operations chipmunk performs on a body that touches nothing (per
   sub-step ``p = p + (v + v_bias) h`` with ``v_bias = 0``, then ``v = v * 1 + 0 * h``:
   damping 1, no force, no gravity; ``tests/test_vector_fast.py`` checks the bits against
@@ -386,6 +387,8 @@ class BatchedWorlds:
         """World-steps taken on the free path so far (for benchmarks and tests)."""
         self.slow_count = 0
         """World-steps taken through pymunk so far."""
+        self.cool_count = 0
+        """World-steps taken through pymunk only as an arbiter cool-down (see the module)."""
         self.replayed = 0
         """Skipped world-steps later replayed through pymunk (catch-ups and rebuilds)."""
         self.replay_mismatches = 0
@@ -604,7 +607,10 @@ class BatchedWorlds:
             hyp = np.hypot(u[..., 0], u[..., 1])
             u = np.where(long[:, None, None], u / np.maximum(hyp, 1.0)[..., None], u)
         reach = self._reach(u)
-        free = self._test(self.pos, self.odist, reach) & self.clean
+        disp = u * (p.speed * p.dt)[None, :, None]  # a single integrator's travel [m]
+        passed = self._test(self.pos, self.odist, self.onear, reach, disp)
+        free = passed & self.clean
+        self.cool_count += int((passed & ~self.clean).sum())
         t_max = int(self.steps.max())
         if t_max >= self.history.shape[1]:  # room for this step's commands
             grown = np.zeros((N, 2 * (t_max + 1), self.A, 2))
@@ -645,9 +651,9 @@ class BatchedWorlds:
                 self._slow_step(k, u[k], new_pos, new_vel, new_acc, h, k_sub, dt, rk)
         self.free_count += len(fi)
         self.slow_count += len(slow)
-        self.clean[slow] = self._test(old[slow], self.odist[slow], reach[slow]) & (
-            k_sub >= self.persistence
-        )
+        self.clean[slow] = self._test(
+            old[slow], self.odist[slow], self.onear[slow], reach[slow], disp[slow]
+        ) & (k_sub >= self.persistence)
         self.pos, self.vel, self.acc = new_pos, new_vel, new_acc
         self.steps += 1
         self.time = self.steps * dt
@@ -711,19 +717,45 @@ class BatchedWorlds:
             "infos": self.infos(),
         }
 
-    def _test(self, pos: np.ndarray, odist: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    def _test(
+        self,
+        pos: np.ndarray,
+        odist: np.ndarray,
+        onear: np.ndarray,
+        reach: np.ndarray,
+        disp: np.ndarray,
+    ) -> np.ndarray:
         """The conservative no-contact test of worlds at ``pos`` (M, A, 2) (see the module).
 
-        ``reach`` ``(M, A)`` [m] bounds each body's travel this step.
+        ``reach`` ``(M, A)`` [m] bounds each body's travel this step. A single integrator
+        travels the straight segment ``disp`` ``(M, A, 2)`` [m]; its distance to a convex
+        part (or, for two of them, their centre distance) is convex along it, so it stays
+        above ``f(0) + min(0, f'(0))`` with ``f'(0)`` the change along ``disp``: the
+        bound used for them (moving away costs no margin); the others lose their reach.
         """
         r = self.radius
-        ok = np.ones(len(pos), bool)
+        m = len(pos)
+        ok = np.ones(m, bool)
+        straight = self.orders == 1
         if self.P:
-            gap = odist - (r + reach)[..., None]
-            ok &= (gap > MARGIN).reshape(len(pos), self.A * self.P).all(axis=1)
+            bound = odist - reach[..., None]
+            if straight.any():
+                rel = pos[:, :, None, :] - onear  # p - q, (M, A, P, 2)
+                dot = rel[..., 0] * disp[:, :, None, 0] + rel[..., 1] * disp[:, :, None, 1]
+                slope = np.minimum(dot, 0.0) / np.maximum(odist, 1e-300)
+                bound[:, straight] = (odist + slope)[:, straight]
+            ok &= (bound - r[:, None] > MARGIN).reshape(m, self.A * self.P).all(axis=1)
         i, j = _pairs(self.A)
-        d = np.hypot(pos[:, i, 0] - pos[:, j, 0], pos[:, i, 1] - pos[:, j, 1])
-        ok &= (d - (r[i] + r[j]) - (reach[:, i] + reach[:, j]) > MARGIN).all(axis=1)
+        rx, ry = pos[:, i, 0] - pos[:, j, 0], pos[:, i, 1] - pos[:, j, 1]
+        d = np.hypot(rx, ry)
+        bound = d - (reach[:, i] + reach[:, j])
+        both = straight[i] & straight[j]
+        if both.any():
+            dv = disp[:, i] - disp[:, j]
+            dot = rx * dv[..., 0] + ry * dv[..., 1]
+            lower = d + np.minimum(dot, 0.0) / np.maximum(d, 1e-300)
+            bound[:, both] = lower[:, both]
+        ok &= (bound - (r[i] + r[j]) > MARGIN).all(axis=1)
         return ok
 
     def _reach(self, u: np.ndarray) -> np.ndarray:

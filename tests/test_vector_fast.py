@@ -225,3 +225,11 @@ def test_vector_suite_rest_on_fast_backend(fast_backend):
         suite.test_bad_actions_raise_and_no_world_moves(*params)
     suite.test_bad_construction_and_order_of_calls()
     suite.test_spaces_are_the_single_world_ones_and_render_one_world()
+
+
+def test_without_replays_contacts_drift(monkeypatch):
+    """The replays are needed: skip them (move bodies only) and arena drifts from the loop."""
+    monkeypatch.setattr(batched, "CATCH_UP", 0)
+    monkeypatch.setattr(batched.BatchedWorlds, "_risky", lambda self, ks, reach: ks < 0)
+    with pytest.raises(AssertionError, match="differs"):
+        _compare(60, n=8, seed=0, scenario="arena", dynamics="triple", evader_policy="random")
