@@ -564,8 +564,8 @@ class BatchedWorlds:
         ux, uy = v[:, 0] / vmax, v[:, 1] / vmax
         nrm = py_hypot(ux, uy)
         long = nrm > 1.0
-        ux = np.where(long, ux / nrm, ux)
-        uy = np.where(long, uy / nrm, uy)
+        ux = np.divide(ux, nrm, out=ux.copy(), where=long)  # only where longer than 1
+        uy = np.divide(uy, nrm, out=uy.copy(), where=long)
         return np.stack([ux, uy], axis=1).astype(np.float32).astype(np.float64)
 
     def _safe(self, d: np.ndarray) -> np.ndarray:

@@ -180,25 +180,25 @@ class PursuitVectorEnv:
         if self._engine is not None:
             return self._fast_step(u)
         n, agents = self.num_envs, self.possible_agents
-        rewards = {a: np.zeros(n, np.float32) for a in agents}
-        terms = {a: np.zeros(n, bool) for a in agents}
-        truncs = {a: np.zeros(n, bool) for a in agents}
+        table = np.empty((n, 3, len(agents)))  # rewards, terminations, truncations
         obs_rows: list[dict[str, np.ndarray]] = []
         info_rows: list[dict[str, dict]] = []
-        final_obs = {a: np.zeros((n, self._obs_dim), np.float32) for a in agents}
+        final_block = np.zeros((len(agents), n, self._obs_dim), np.float32)
+        final_obs = dict(zip(agents, final_block, strict=True))
         reset_rows: list[dict[str, dict] | None] = [None] * n
         for k, env in enumerate(self.envs):
             o, r, te, tr, inf = env.step({a: u[a][k] for a in agents})
-            for a in agents:
-                rewards[a][k] = r[a]
-                terms[a][k] = te[a]
-                truncs[a][k] = tr[a]
+            table[k] = [[r[a] for a in agents], [te[a] for a in agents], [tr[a] for a in agents]]
             if not env.agents:  # the episode ended: keep its last obs, start the next
                 for a in agents:
                     final_obs[a][k] = o[a]
                 o, reset_rows[k] = env.reset()
             obs_rows.append(o)
             info_rows.append(inf)
+        cols = table.transpose(1, 2, 0)  # (3, agents, N)
+        rewards = dict(zip(agents, np.ascontiguousarray(cols[0], np.float32), strict=True))
+        terms = dict(zip(agents, np.ascontiguousarray(cols[1] != 0.0), strict=True))
+        truncs = dict(zip(agents, np.ascontiguousarray(cols[2] != 0.0), strict=True))
         infos: dict[str, Any] = self._stack_infos(info_rows)
         if any(r is not None for r in reset_rows):
             fresh = self._stack_infos(
@@ -283,8 +283,8 @@ class PursuitVectorEnv:
         return out
 
     def _stack_obs(self, rows: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-        if len(rows) == 1:
-            return {a: rows[0][a][None].copy() for a in self.possible_agents}
+        if len(rows) == 1:  # a view: the env builds fresh observation arrays every step
+            return {a: rows[0][a][None] for a in self.possible_agents}
         return {a: np.stack([r[a] for r in rows]) for a in self.possible_agents}
 
     def _stack_infos(self, rows: list[dict[str, dict]]) -> dict[str, np.ndarray]:

@@ -233,3 +233,20 @@ def test_without_replays_contacts_drift(monkeypatch):
     monkeypatch.setattr(batched.BatchedWorlds, "_risky", lambda self, ks, reach: ks < 0)
     with pytest.raises(AssertionError, match="differs"):
         _compare(60, n=8, seed=0, scenario="arena", dynamics="triple", evader_policy="random")
+
+
+def test_reset_with_given_positions_and_bad_positions():
+    pos = [[2.0, 2.0], [4.0, 2.0], [2.0, 4.0], [8.0, 8.0]]
+    fast, loop = _pair(2, scenario="two_obstacles", evader_policy="gp")
+    _same(
+        fast.reset(seed=1, options={"positions": pos}),
+        loop.reset(seed=1, options={"positions": pos}),
+        "reset with positions",
+    )
+    acts = {a: np.full((2, 2), 0.5) for a in fast.possible_agents}
+    _same(fast.step(acts), loop.step(acts), "step")
+    before = fast.state().copy()
+    for venv in (fast, loop):
+        with pytest.raises(ValueError, match=r"options\['positions'\]"):
+            venv.reset(options={"positions": [[0.0, 0.0]]})
+    assert np.array_equal(fast.state(), before)  # a bad reset leaves the worlds as they were
