@@ -651,9 +651,8 @@ class BatchedWorlds:
                 self._slow_step(k, u[k], new_pos, new_vel, new_acc, h, k_sub, dt, rk)
         self.free_count += len(fi)
         self.slow_count += len(slow)
-        self.clean[slow] = self._test(
-            old[slow], self.odist[slow], self.onear[slow], reach[slow], disp[slow]
-        ) & (k_sub >= self.persistence)
+        # a slow step that passed the test (a cool-down) had no contact: the cache expires
+        self.clean[slow] = passed[slow] & (k_sub >= self.persistence)
         self.pos, self.vel, self.acc = new_pos, new_vel, new_acc
         self.steps += 1
         self.time = self.steps * dt
