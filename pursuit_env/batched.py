@@ -706,7 +706,7 @@ class BatchedWorlds:
             rew[:, n] = -shared
         coll = rew - cfg.reward_collision * new_contacts[:, : len(self.agents)].astype(float)
         rew = np.where(changed[:, None], coll, rew)
-        terminated = np.isin(outcome, (Outcome.CAPTURED, Outcome.ESCAPED, Outcome.COLLIDED))
+        terminated = (outcome != Outcome.RUNNING) & (outcome != Outcome.TIMEOUT)
         truncated = outcome == Outcome.TIMEOUT
         return {
             "rewards": rew.astype(np.float32),
