@@ -88,6 +88,11 @@ class RandomEvader:
         speed_fraction: fraction of v_e,max to run at, in (0, 1].
     """
 
+    vector_kind = "random"
+    """The batched env (``pursuit_env.batched``) steps this exact class vectorised."""
+    safe_velocity = staticmethod(safe_velocity)
+    """The obstacle-safe shortening of a velocity every evader's step goes through."""
+
     def __init__(self, hold: float = 2.0, speed_fraction: float = 1.0) -> None:
         """See the class docstring."""
         number("hold", hold, 0.0, 1e6, lo_open=True, unit="s")
@@ -118,6 +123,11 @@ class GreedyEvader:
     ``v = v_e,max (p_e - p_g) / ||p_e - p_g||``, p_g the nearest pursuer. Eq. (21) as
     printed has ``p_g - p_e``, which runs *into* the pursuer; the text says away.
     """
+
+    vector_kind = "gp"
+    """The batched env (``pursuit_env.batched``) steps this exact class vectorised."""
+    safe_velocity = staticmethod(safe_velocity)
+    """The obstacle-safe shortening of a velocity every evader's step goes through."""
 
     def reset(self, seed: int | None = None) -> None:
         """Nothing to forget."""
@@ -201,6 +211,11 @@ class PotentialFieldEvader:
         origin: the frame origin of the ``+ p_e`` term [m]; ``"world"`` is (0, 0),
             ``"spawn"`` the spawn box's centre.
     """
+
+    vector_kind = "pfp"
+    """The batched env (``pursuit_env.batched``) steps this exact class vectorised."""
+    safe_velocity = staticmethod(safe_velocity)
+    """The obstacle-safe shortening of a velocity every evader's step goes through."""
 
     def __init__(
         self, k_e: float = 1.0, kappa: float = 1.0, c: float = 1.0, origin: str = "world"

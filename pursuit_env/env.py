@@ -228,7 +228,7 @@ class PursuitEvasionEnv(ParallelEnv):
             if seed is not None:
                 self._np_random, self._seed_value = seeding.np_random(seed)
             if options and "positions" in options:
-                pos = self._check_positions(options["positions"])
+                pos = self.check_positions(options["positions"])
             else:
                 pos = self._sample_configuration()
                 self._check_random_start(pos)
@@ -266,7 +266,7 @@ class PursuitEvasionEnv(ParallelEnv):
             self.render()
         return obs, infos
 
-    def _check_positions(self, positions: Any) -> np.ndarray:
+    def check_positions(self, positions: Any) -> np.ndarray:
         """``options['positions']`` as a checked ``(n + 1, 2)`` array [m].
 
         Refused (ValueError naming the robot): not numbers, the wrong shape, beyond
