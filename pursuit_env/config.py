@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from pursuit_env.scenarios import Box, Scenario, check_box, load_scenario
+from pursuit_env.spawn import check_team_fits, check_team_size
 
 DYNAMICS = ("single", "double", "triple")
 """Dynamics: velocity, acceleration or jerk command (the action's meaning)."""
@@ -217,6 +218,7 @@ def resolve(config: EnvConfig) -> Params:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n_pursuers must be an integer >= 1, got {n!r}")
     n = int(n)
+    check_team_size(n, scenario.pursuer_spawn or scenario.spawn_box, scenario.name)
     dyn = pick("dynamics")
     if dyn not in DYNAMICS:
         raise ValueError(f"dynamics must be one of {DYNAMICS}, got {dyn!r}")
@@ -295,6 +297,10 @@ def resolve(config: EnvConfig) -> Params:
             "Theorem 1's encirclement and capture guarantee assumes v_e,max < v_p,max",
             stacklevel=3,
         )
+    check_team_fits(
+        n, radius[:n], config.spawn_clearance, scenario.pursuer_spawn or scenario.spawn_box,
+        scenario.name,
+    )  # fmt: skip
     return Params(
         config=config,
         scenario=scenario,

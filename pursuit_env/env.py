@@ -57,6 +57,7 @@ from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.geometry import EdgeSet, signed_distance_to_hull
 from pursuit_env.metrics import step_metrics
 from pursuit_env.physics import World
+from pursuit_env.spawn import SpawnGrid, mover_track
 from pursuit_env.view import AgentView, _ro, assemble_view, encode_rows, obs_size, other_order
 
 FPS = 15
@@ -239,25 +240,35 @@ class PursuitEvasionEnv(ParallelEnv):
         return pos
 
     def _sample_configuration(self) -> np.ndarray:
-        """Collision-free random positions in the spawn boxes, by rejection [m]."""
+        """Collision-free random positions in the spawn boxes, by rejection [m].
+
+        The evader first, then pursuers 0..n-1: each candidate is drawn uniformly in its
+        box (x, then y) and kept when it is ``r_i + spawn_clearance`` clear of every
+        static part and of every moving obstacle's whole track (``spawn.mover_track``),
+        and ``r_i + r_j + spawn_clearance`` (plus r_c to the evader) clear of the robots
+        placed before it, found through a ``spawn.SpawnGrid`` (O(1) per candidate). Up
+        to 200 candidates per robot, 200 attempts at the whole configuration.
+        """
         p = self.params
         rng = self._np_random
         n = p.n_pursuers
         r = p.radius
         clear = p.config.spawn_clearance
-        movers = EdgeSet(
-            [mo.vertices + np.array(mo.offset(0.0)) for mo in p.scenario.moving_obstacles]
-        )
+        tracks = EdgeSet([mover_track(mo.vertices, mo.path) for mo in p.scenario.moving_obstacles])
         boxes = [p.pursuer_spawn] * n + [p.evader_spawn]
+        # a grid cell a hair wider than the largest pursuer-pursuer distance tested, so
+        # round-off in the cell index never hides a robot that is too close
+        cell = (2.0 * float(r[:n].max()) + clear) * (1.0 + 1e-9) + 1e-9
 
         def free(q: np.ndarray, i: int) -> bool:
-            for es in (self._static_edges, movers):
+            for es in (self._static_edges, tracks):
                 if es.n_polygons and es.distances(q[None])[0].min() < r[i] + clear:
                     return False
             return True
 
         for _ in range(200):
             pos = np.zeros((n + 1, 2))
+            grid = SpawnGrid(cell)
             ok = True
             for i in [n, *range(n)]:
                 b = boxes[i]
@@ -270,13 +281,20 @@ class PursuitEvasionEnv(ParallelEnv):
                     )
                     if not free(q, i):
                         continue
-                    placed = [n, *range(i)] if i < n else []
+                    if i == n:  # the evader: nothing placed yet
+                        pos[i] = q
+                        break
+                    # the same test as against every placed robot: only the evader and
+                    # the pursuers in the grid's neighbourhood can be closer than
+                    # r_i + r_j + clear <= cell
+                    if math.dist(q, pos[n]) < r[i] + r[n] + clear + p.capture_radius:
+                        continue
+                    x, y = q.tolist()
                     if all(
-                        math.dist(q, pos[j])
-                        >= r[i] + r[j] + clear + (p.capture_radius if j == n else 0.0)
-                        for j in placed
+                        math.dist(q, pos[j]) >= r[i] + r[j] + clear + 0.0 for j in grid.near(x, y)
                     ):
                         pos[i] = q
+                        grid.add(i, x, y)
                         break
                 else:
                     ok = False
