@@ -2,7 +2,7 @@
 
 Each step the pursuer takes its B-ECBVC and target as the single-integrator law would
 (``BECBVC.decide``), then plans a clamped uniform B-spline (degree 3 by default, spans
-of dt) as a QP solved by OSQP (``../shared/ALGORITHMS.md`` section 4):
+of dt) as a QP solved by OSQP:
 
 * variables: the control points Q_0..Q_N;
 * equalities: the curve starts at the robot's position, velocity and acceleration
@@ -17,9 +17,22 @@ of dt) as a QP solved by OSQP (``../shared/ALGORITHMS.md`` section 4):
 
 The first span is executed: its (constant, for a cubic) jerk is the triple
 integrator's command; a double integrator gets the span's mean acceleration. The QP is
-warm-started from the previous solution shifted by one span. When it is infeasible or
-OSQP fails, the robot brakes (a command toward zero velocity) and the trace says why:
-never an exception mid-episode.
+warm-started from the previous solution shifted by one span.
+
+When the plan fails (the state already leaves the cell, the QP is infeasible, OSQP
+fails), braking is not safe: a moving obstacle's swept region may have taken the
+robot's place, and a stopped robot is run into. The fallbacks, in order (``trace``
+records ``fallback``, why the first plan failed, and ``mode``, what ran):
+
+1. ``safety``: the same QP in the safety cell (separators and buffers, no E: E is for
+   pursuit, not for safety);
+2. ``recover``: the recovery QP (``BSplinePlanner.plan(soft=True)``) in the safety
+   cell: the dynamics limits stay hard, the cell rows get priced slacks, so the robot
+   moves back into its safety cell, out of the movers' sweep, as fast as its
+   speed/acceleration/jerk allow;
+3. ``escape``: if OSQP fails even then, a velocity command at full speed toward the
+   nearest point of the safety cell; ``brake`` only inside the safety cell or with no
+   safety cell at all. Never an exception mid-episode.
 """
 
 from __future__ import annotations
@@ -35,6 +48,7 @@ from agents.base import velocity_action
 from agents.becbvc import BECBVC
 from agents.bspline import derivative_maps, duration, evaluate
 from pursuit_env import AgentView
+from pursuit_env.geometry import nearest_point_in_convex, point_in_convex
 
 
 class BSplinePlanner:
@@ -47,6 +61,8 @@ class BSplinePlanner:
         w_jerk: weight of the jerk cost.
         w_goal: weight of the pull of the last control points to the target.
         margin: extra clearance inside the cell [m].
+        w_slack: price per metre of a recovery plan's cell violation (``plan(soft=True)``),
+            per free control point and half-plane.
     """
 
     def __init__(
@@ -57,6 +73,7 @@ class BSplinePlanner:
         w_jerk: float = 1e-3,
         w_goal: float = 1.0,
         margin: float = 0.02,
+        w_slack: float = 1e4,
     ) -> None:
         """See the class docstring."""
         if degree < 3:
@@ -67,6 +84,9 @@ class BSplinePlanner:
             raise ValueError(f"sides must be >= 4, got {sides}")
         self.n_ctrl, self.degree, self.sides = int(n_ctrl), int(degree), int(sides)
         self.w_jerk, self.w_goal, self.margin = float(w_jerk), float(w_goal), float(margin)
+        self.w_slack = float(w_slack)
+        self.slack = 0.0
+        """The largest cell violation [m] of the last recovery plan."""
         ang = 2 * np.pi * np.arange(self.sides) / self.sides
         self.normals = np.column_stack([np.cos(ang), np.sin(ang)])
         self._maps: dict[float, list[np.ndarray]] = {}
@@ -119,9 +139,11 @@ class BSplinePlanner:
         goal_weight[nz - 1] += 2 * self.w_goal  # Q_{N-2} = Q_{N-1} = Q_N: three times
         hess = self.w_jerk * j_lin.T @ j_lin + np.diag(goal_weight)
         p_mat = sp.triu(sp.csc_matrix(np.kron(2 * hess, np.eye(2))), format="csc")
+        deriv_rows = np.vstack(rows)
         out = {
             "deriv": deriv,
-            "deriv_rows": np.vstack(rows),
+            "deriv_rows": deriv_rows,
+            "fixed_rows": ~np.any(deriv_rows != 0.0, axis=1),
             "j_lin": j_lin,
             "j_lin_fixed": j_full,
             "goal_weight": goal_weight,
@@ -138,6 +160,7 @@ class BSplinePlanner:
         target: tuple[float, float],
         limits: tuple[float, float, float],
         h: float,
+        soft: bool = False,
     ) -> np.ndarray | None:
         """Control points ``(N + 1, 2)`` [m] of a safe, feasible plan, or None.
 
@@ -146,6 +169,12 @@ class BSplinePlanner:
         equalities are eliminated: Q_0..Q_2 follow from the state, Q_{N-1} and Q_N
         repeat Q_{N-2}; the QP is over Q_3..Q_{N-2}, relative to p and with the
         derivative rows scaled by h^k (well conditioned for OSQP).
+
+        ``soft=True`` is the recovery plan for a robot whose state leaves the cell (a
+        moving obstacle's swept region took its place): every cell row gets a slack
+        ``s >= 0`` priced ``w_slack`` per metre in the cost, so the plan reaches the cell
+        as soon as the dynamics limits (still hard) allow, and is None only if the
+        solver fails.
         """
         m = self.n_ctrl
         _, d1, d2, _ = self.maps(h)
@@ -156,11 +185,12 @@ class BSplinePlanner:
         q0 = np.zeros(2)
         q1 = q0 + v0 / d1[0, 1]
         q2 = (a0 - d2[0, 0] * q0 - d2[0, 1] * q1) / d2[0, 2]
-        for q in (q1, q2):  # the first span's hull must lie in the cell
-            if any(nx * q[0] + ny * q[1] > c + 1e-9 for nx, ny, c in planes):
-                self.status = "initial state leaves the cell"
-                self._prev = None
-                return None
+        if not soft:
+            for q in (q1, q2):  # the first span's hull must lie in the cell
+                if any(nx * q[0] + ny * q[1] > c + 1e-9 for nx, ny, c in planes):
+                    self.status = "initial state leaves the cell"
+                    self._prev = None
+                    return None
         nz = m - 5  # free points Q_3 .. Q_{m-3}
         st = self._structure(h, limits)
         fixed = np.zeros((m, 2))
@@ -169,22 +199,46 @@ class BSplinePlanner:
         upper_d = np.concatenate(
             [bound - (sub @ fixed @ self.normals.T).ravel() for sub, bound in st["deriv"]]
         )
+        deriv_rows = st["deriv_rows"]
+        # rows without a free point (V_1 = 3 (Q_2 - Q_1) / h): the state alone decides
+        # them, no plan can change them, and near full speed V_1 may lie just outside the
+        # K-gon (whose sides are at v_max cos(pi / K)): such a row would only make the QP
+        # infeasible, so it is dropped (the env still clips the speed to v_max)
+        upper_d = np.where(st["fixed_rows"], np.inf, upper_d)
+        n_s = nz * len(planes) if soft else 0  # one slack per free point and plane
         if planes:
             hmat = np.array([[nx, ny] for nx, ny, _ in planes])
             cvec = np.array([c for _, _, c in planes])
             cell_rows = np.kron(np.eye(nz), hmat)
-            a_dense = np.vstack([cell_rows, st["deriv_rows"]])
-            upper = np.concatenate([np.tile(cvec, nz), upper_d])
+            if soft:
+                a_dense = np.block(
+                    [
+                        [cell_rows, -np.eye(n_s)],
+                        [np.zeros((n_s, 2 * nz)), np.eye(n_s)],
+                        [deriv_rows, np.zeros((len(deriv_rows), n_s))],
+                    ]
+                )
+                upper = np.concatenate([np.tile(cvec, nz), np.full(n_s, np.inf), upper_d])
+                lower = np.concatenate(
+                    [np.full(n_s, -np.inf), np.zeros(n_s), np.full(len(upper_d), -np.inf)]
+                )
+            else:
+                a_dense = np.vstack([cell_rows, deriv_rows])
+                upper = np.concatenate([np.tile(cvec, nz), upper_d])
+                lower = np.full(len(upper), -np.inf)
         else:
-            a_dense, upper = st["deriv_rows"], upper_d
+            a_dense, upper = deriv_rows, upper_d
+            lower = np.full(len(upper), -np.inf)
         a_mat = sp.csc_matrix(a_dense)
-        lower = np.full(len(upper), -np.inf)
         tol = 1e-3  # solve with bounds tightened by tol, accept within the true bounds
         # cost: jerk smoothness + pull of the last points (and, weakly, all) to the target
         grad = st["j_lin"].T @ (st["j_lin_fixed"] @ fixed) * self.w_jerk
         grad -= st["goal_weight"][:, None] * tgt
         p_mat = st["p_mat"]
         q_vec = 2 * grad.ravel()
+        if soft:
+            p_mat = sp.block_diag([p_mat, sp.csc_matrix((n_s, n_s))], format="csc")
+            q_vec = np.concatenate([q_vec, np.full(n_s, self.w_slack)])
         solver = osqp.OSQP()
         solver.setup(
             p_mat,
@@ -198,7 +252,7 @@ class BSplinePlanner:
             polishing=False,
             verbose=False,
         )
-        if self._prev is not None and len(self._prev) == 2 * nz:
+        if not soft and self._prev is not None and len(self._prev) == 2 * nz:
             solver.warm_start(x=np.concatenate([self._prev[2:], self._prev[-2:]]))
         res = solver.solve(raise_error=False)
         self.status = str(res.info.status)
@@ -206,7 +260,15 @@ class BSplinePlanner:
             self._prev = None
             return None
         x = res.x
-        if np.any(a_mat @ x > upper):  # an inaccurate answer that breaks a true bound
+        if soft:  # the limits must hold; the cell rows hold up to their slack
+            viol = a_mat @ x - upper
+            if np.any(viol[len(upper) - len(upper_d) :] > 0) or np.any(x[2 * nz :] < -tol):
+                self.status = "violates constraints"
+                self._prev = None
+                return None
+            self.slack = float(x[2 * nz :].max(initial=0.0))
+            x = x[: 2 * nz]
+        elif np.any(a_mat @ x > upper):  # an inaccurate answer that breaks a true bound
             self.status = "violates constraints"
             self._prev = None
             return None
@@ -215,7 +277,7 @@ class BSplinePlanner:
         return ctrl + p
 
 
-_PLANNER_KEYS = {"n_ctrl", "degree", "sides", "w_jerk", "w_goal", "plan_margin"}
+_PLANNER_KEYS = {"n_ctrl", "degree", "sides", "w_jerk", "w_goal", "plan_margin", "w_slack"}
 
 
 class BECBVCMPC(BECBVC):
@@ -225,8 +287,9 @@ class BECBVCMPC(BECBVC):
     ``w_jerk``, ``w_goal``, ``plan_margin``) and ``span_steps``: knot spans of that many
     replanning steps (3: spans of 0.3 s and a 2.1 s horizon at dt = 0.1 s, long enough
     for a jerk-limited robot to get anywhere and stop; the first 0.1 s is executed).
-    ``trace`` records ``plan`` (the control points) and ``fallback`` (None, or why the
-    robot braked).
+    ``trace`` records ``plan`` (the control points, None without one), ``fallback`` (None,
+    or why the plan in the B-ECBVC failed) and ``mode`` (``plan``, ``safety``,
+    ``recover``, ``escape`` or ``brake``: the module docstring's fallbacks).
     """
 
     def __init__(self, span_steps: int = 3, **params: Any) -> None:
@@ -249,7 +312,7 @@ class BECBVCMPC(BECBVC):
         self.fallbacks = 0
 
     def act(self, view: AgentView) -> np.ndarray:
-        """Plan in the cell and command the first span; brake if the QP fails."""
+        """Plan in the cell; on failure fall back as the class docstring says."""
         h = view.dt * self.span_steps
         self.sweep_horizon = self.planner.horizon(h)
         i = view.index
@@ -258,17 +321,26 @@ class BECBVCMPC(BECBVC):
             float(view.accel_limits[i]),
             float(view.jerk_limits[i]),
         )
-        reason = None
+        state = (view.position, view.velocity, view.acceleration)
+        reason, mode, ctrl, safe = None, "plan", None, None
         try:
             d = self.decide(view)
-            region = d["cell"] if d["cell"] else self.safety_cell(view)
-            planes = _halfplanes(region) if region else []
-            ctrl = None
-            if planes:
-                state = (view.position, view.velocity, view.acceleration)
-                ctrl = self.planner.plan(state, planes, d["target"], limits, h)
+            if d["cell"]:
+                ctrl = self.planner.plan(state, _halfplanes(d["cell"]), d["target"], limits, h)
+                if ctrl is None:
+                    reason = f"qp: {self.planner.status}"
+            else:
+                reason = "empty cell"
             if ctrl is None:
-                reason = f"qp: {self.planner.status}" if planes else "no safe region"
+                safe = self.safety_cell(view)
+                planes = _halfplanes(safe) if safe else []
+                mode = "safety"
+                ctrl = self.planner.plan(state, planes, d["target"], limits, h) if planes else None
+                if ctrl is None and planes:
+                    mode = "recover"
+                    ctrl = self.planner.plan(state, planes, d["target"], limits, h, soft=True)
+                if ctrl is None:
+                    reason += f"; {'no safety cell' if not planes else self.planner.status}"
         except (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError) as exc:
             d = {
                 "cell": [],
@@ -278,19 +350,42 @@ class BECBVCMPC(BECBVC):
                 "empty": True,
             }
             ctrl, reason = None, f"error: {exc}"
-        if ctrl is None:
+        if reason is not None:
             self.fallbacks += 1
-            self._record(view, d, plan=None, fallback=reason)
-            return velocity_action(view, np.zeros(2), tau=max(h, 0.3))  # brake
+        if ctrl is None:
+            mode, v_des = self._escape_velocity(view, safe)
+            self._record(view, d, plan=None, fallback=reason, mode=mode)
+            return velocity_action(view, v_des, tau=max(h, 0.3))
         if view.dynamics == "triple":
             cmd = (self.planner.maps(h)[3] @ ctrl)[0] / limits[2]
         else:  # double: the mean acceleration over the first span
             k = self.planner.degree
             dv = evaluate(ctrl, k, h, h, derivative=1) - evaluate(ctrl, k, h, 0.0, derivative=1)
             cmd = dv / h / limits[1]
-        self._record(view, d, plan=ctrl, fallback=None)
+        self._record(view, d, plan=ctrl, fallback=reason, mode=mode)
         n = float(np.hypot(cmd[0], cmd[1]))
         return (cmd / n if n > 1.0 else cmd).astype(np.float32)
+
+    @staticmethod
+    def _escape_velocity(
+        view: AgentView, safe: list[tuple[float, float]] | None
+    ) -> tuple[str, np.ndarray]:
+        """The last resort when no plan exists: (mode, desired velocity [m/s]).
+
+        Outside its safety cell the robot heads for the cell's nearest point at full
+        speed ("escape"): every half-plane it breaks is broken less at each point of
+        that segment, and it keeps every one it meets. Inside it (or with no cell)
+        it brakes ("brake").
+        """
+        p = (float(view.position[0]), float(view.position[1]))
+        if safe and not point_in_convex(p[0], p[1], safe, 1e-9):
+            q = nearest_point_in_convex(p, safe)
+            dx, dy = q[0] - p[0], q[1] - p[1]
+            dist = math.hypot(dx, dy)
+            if dist > 1e-12:
+                vmax = float(view.speed_limits[view.index])
+                return "escape", np.array([dx, dy]) * (vmax / dist)
+        return "brake", np.zeros(2)
 
 
 def _halfplanes(poly: list[tuple[float, float]]) -> list[tuple[float, float, float]]:

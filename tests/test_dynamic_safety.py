@@ -1,0 +1,164 @@
+"""Safety among moving obstacles: the MPC's fallbacks and the dynamic scenario's trials.
+
+The fast suite checks the recovery plan, the fallbacks of a robot whose safety cell
+excludes it (a start inside a shuttle's sweep, built explicitly) and a seeded sample;
+the full suite runs 200 configurations x 4 evaders for ``becbvc-mpc`` and ``becbvc``
+on seeds that played no part in developing the fallbacks (docs/dynamic_obstacles.md).
+"""
+
+import numpy as np
+import pytest
+import shapely
+
+import pursuit_env
+from agents import make_policy
+from agents.bspline import duration, evaluate
+from agents.mpc import BECBVCMPC, BSplinePlanner
+from eval.grid import Grid, run_grid
+from eval.rollout import rollout
+from pursuit_env.geometry import EdgeSet, point_in_convex
+
+# pursuer_0 at rest 0.28 m above shuttle 0's lane, 1.04 m ahead of it: the shuttle's
+# sweep over the MPC's 2.1 s horizon covers the robot's buffered position, so its
+# safety cell excludes it (the old start rule, which tested the shuttle at t = 0 only,
+# drew this start for seed 1004)
+IN_SWEEP = [[3.54, 7.68], [14.82, 16.54], [3.24, 11.17], [6.72, 16.3], [0.32, 2.82]]
+EVADERS = ["random", "gp", "mcp", "pfp"]
+VERIFY_SEEDS = range(5000, 5200)
+
+
+def _halfplanes_of_box(x0, y0, x1, y1):
+    return [(1.0, 0.0, x1), (-1.0, 0.0, -x0), (0.0, 1.0, y1), (0.0, -1.0, -y0)]
+
+
+def test_recovery_plan_reaches_the_cell_within_the_limits():
+    planner = BSplinePlanner()
+    cell = _halfplanes_of_box(0.4, -2.0, 3.0, 2.0)  # the robot at 0 is 0.4 m outside
+    lim, h = (1.0, 2.0, 5.0), 0.3
+    state = (np.zeros(2), np.array([0.0, 0.3]), np.zeros(2))
+    assert planner.plan(state, cell, (2.0, 0.0), lim, h) is None
+    assert planner.status == "initial state leaves the cell"
+    ctrl = planner.plan(state, cell, (2.0, 0.0), lim, h, soft=True)
+    assert ctrl is not None, planner.status
+    inside = shapely.box(0.4 + planner.margin, -2.0, 3.0, 2.0).buffer(1e-6)
+    ts = np.linspace(0, duration(len(ctrl), 3, h), 300)
+    xs = np.array([evaluate(ctrl, 3, h, t) for t in ts])
+    assert inside.contains(shapely.Point(xs[-1]))  # it ends in the cell
+    entered = next(k for k, x in enumerate(xs) if inside.contains(shapely.Point(x)))
+    assert ts[entered] < 1.2  # 0.4 m from rest with j = 5, a = 2: ~0.8 s
+    assert np.all(xs[entered:, 0] >= 0.4 + planner.margin - 1e-6)  # and stays there
+    for t in ts:
+        for k, bound in ((2, lim[1]), (3, lim[2])):
+            assert np.hypot(*evaluate(ctrl, 3, h, t, k)) <= bound * (1 + 1e-4)
+        assert np.hypot(*evaluate(ctrl, 3, h, t, 1)) <= lim[0] * (1 + 1e-3)
+    assert evaluate(ctrl, 3, h, 0.0, 1) == pytest.approx(state[1], abs=1e-9)
+
+
+def _env(max_time=6.0):
+    env = pursuit_env.parallel_env(scenario="dynamic", max_time=max_time)
+    env.reset(seed=0, options={"positions": np.array(IN_SWEEP)})
+    return env
+
+
+def _sweep_gap(env, t):
+    """Centre distance [m] of pursuer_0 to shuttle 0 at time t."""
+    mo = env.params.scenario.moving_obstacles[0]
+    body = EdgeSet([mo.vertices + np.array(mo.offset(t))])
+    return float(body.distances(env.view("pursuer_0").positions[:1])[0].min())
+
+
+class _Braking(BECBVCMPC):
+    """The fallback this module replaces: brake whenever the plan in the cell fails."""
+
+    def act(self, view):
+        a = super().act(view)
+        if self.trace[-1]["fallback"] is not None:
+            from agents.base import velocity_action
+
+            return velocity_action(view, np.zeros(2), tau=0.3)
+        return a
+
+
+@pytest.mark.parametrize("braking", [False, True])
+def test_robot_outside_its_cell_moves_out_of_the_movers_way(braking):
+    env = _env()
+    pols = {
+        a: make_policy("random") if a == "evader_0" else (_Braking() if braking else BECBVCMPC())
+        for a in env.possible_agents
+    }
+    for k, pol in enumerate(pols.values()):
+        pol.reset(seed=k)
+    p0 = pols["pursuer_0"]
+    gaps, inside = [], []
+    while env.agents and env.view("pursuer_0").time < 4.0:
+        v = env.view("pursuer_0")
+        acts = {a: pols[a].act(env.view(a)) for a in env.agents}
+        safe = p0.safety_cell(v)
+        inside.append(bool(safe) and point_in_convex(*v.position.tolist(), safe, 1e-9))
+        env.step(acts)
+        gaps.append(_sweep_gap(env, env.view("pursuer_0").time))
+    first = p0.trace[0]
+    assert "initial state leaves the cell" in first["fallback"]
+    assert not inside[0]
+    if braking:  # the old fallback: the shuttle runs into the stopped robot
+        assert min(gaps) < env.params.radius[0]
+        return
+    assert first["mode"] == "recover"
+    assert np.linalg.norm(env.view("pursuer_0").positions[0] - IN_SWEEP[0]) > 0.1
+    assert any(inside[:15])  # back in its safety cell within 1.5 s
+    assert min(gaps) >= env.params.radius[0]
+
+
+def test_without_any_plan_the_robot_heads_for_its_safety_cell():
+    env = _env()
+    pol = BECBVCMPC()
+    pol.reset(seed=0)
+    pol.planner.plan = lambda *a, **k: None  # a solver that always fails
+    v = env.view("pursuer_0")
+    a = pol.act(v)
+    assert pol.trace[-1]["mode"] == "escape"
+    assert np.hypot(*a) > 0.5  # a real command, not a brake
+    safe = pol.safety_cell(v)
+    from pursuit_env.geometry import nearest_point_in_convex
+
+    q = np.array(nearest_point_in_convex(tuple(v.position), safe)) - v.position
+    # at rest, a triple integrator's jerk is the direction it will move in
+    assert np.dot(a, q) / (np.linalg.norm(a) * np.linalg.norm(q)) > 0.99
+    # inside its safety cell with no plan, it brakes
+    env2 = pursuit_env.parallel_env(scenario="dynamic")
+    env2.reset(seed=3)
+    pol.reset(seed=0)
+    pol.planner.plan = lambda *a, **k: None
+    pol.act(env2.view("pursuer_0"))
+    assert pol.trace[-1]["mode"] == "brake"
+
+
+@pytest.mark.parametrize("method", ["becbvc-mpc", "becbvc"])
+@pytest.mark.parametrize("evader", EVADERS)
+def test_start_inside_the_sweep_has_no_contact(method, evader):
+    env = _env(max_time=8.0)
+    pols = {
+        a: make_policy(evader) if a == "evader_0" else make_policy(method)
+        for a in env.possible_agents
+    }
+    opts = {"positions": np.array(IN_SWEEP)}
+    reset = env.reset
+    env.reset = lambda seed=None, options=None: reset(seed=seed, options=opts)
+    ep = rollout(env, pols, seed=1)
+    assert ep.collisions == 0
+    assert ep.min_obstacle_distance >= env.params.radius[0]
+
+
+@pytest.mark.full
+def test_dynamic_scenario_has_no_contact_over_200_configurations(tmp_path):
+    grid = Grid(
+        methods=["becbvc-mpc", "becbvc"],
+        evaders=EVADERS,
+        scenarios=["dynamic"],
+        trials=len(VERIFY_SEEDS),
+        seed=VERIFY_SEEDS[0],
+    )
+    rows = run_grid(grid, tmp_path, progress=False)
+    assert len(rows) == 2 * 4 * len(VERIFY_SEEDS)
+    bad = [r for r in rows if int(r["collisions"]) or float(r["min_obstacle_distance"]) < 0.3]
+    assert not bad, [(r["method"], r["evader"], r["seed"]) for r in bad]
