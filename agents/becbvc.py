@@ -19,7 +19,8 @@ Each step, pursuer i, from its own view and memory:
    every pursuer's bisector moved toward p_i by r_i, and a separating half-plane to
    every obstacle that can reach the cell (eq. 16 as corrected, closed form; OSQP with
    ``separator="qp"``), moved onto the obstacle and back by r_i. Moving obstacles are
-   replaced by the region they sweep over the step.
+   replaced by the region they sweep over the step (the MPC: its horizon), both ways
+   along their velocity: a shuttle may reverse at the end of its track.
 3. The target: the cell's centroid under the navigation density φ = exp(−g/λ),
    g the obstacle-aware shortest-path distance to the evader (Section IV): the
    straight-line distance while the robot sees the evader (exact there, and cheap),
@@ -35,7 +36,9 @@ Each step, pursuer i, from its own view and memory:
    ``blocked="paper"`` keeps E on the evader.
 4. The step (eq. 13): v_p,max toward the target, shortened to land on it when it is
    nearer than v_p,max dt (no chattering). Target and robot lie in the convex cell,
-   so the whole step does: this is the collision-free guarantee.
+   so the whole step does: this is the collision-free guarantee. A double or triple
+   integrator (without the MPC: ``agents.mpc``) tracks that velocity, and also no faster
+   than it can stop at the target (``stopping_speed``); it has no such guarantee.
 
 ``policy.trace`` keeps, per step, the cell polygon, the target, E's bounds and the
 phase ("encircling" or "capturing") for plotting.
@@ -112,6 +115,43 @@ def team_geometry(positions: np.ndarray, n: int) -> TeamGeometry:
     )
     _TEAM[:] = [(positions, team)]
     return team
+
+
+def stopping_time(view: AgentView) -> float:
+    """A bound [s] on the time this robot needs to stop from its limits' worst state.
+
+    0 for a single integrator (it sets its velocity); v_max / a_max for a double
+    integrator; v_max / a_max + a_max / j_max for a triple one (the acceleration must
+    first turn round at the jerk limit). A robot that steps toward its cell's centroid
+    but cannot stop within a step must keep clear of where a moving obstacle can be
+    until it has stopped.
+    """
+    if view.dynamics == "single":
+        return 0.0
+    i = view.index
+    v, a = float(view.speed_limits[i]), float(view.accel_limits[i])
+    t = v / a
+    if view.dynamics == "triple":
+        t += a / float(view.jerk_limits[i])
+    return t
+
+
+def stopping_speed(view: AgentView, dist: float) -> float:
+    """The speed [m/s] from which this robot can still stop within ``dist`` [m].
+
+    Braking at a_max after a delay τ (one step dt, plus a_max / j_max for a triple
+    integrator, whose acceleration turns round at the jerk limit) covers s τ + s^2 / 2a;
+    this is the s at which that equals ``dist``. A double or triple integrator that
+    chased its target at the single-integrator law's speed overshot it by up to
+    v^2 / 2a + v a / j (0.45 m at v = 1, a = 2, j = 5 m/s^3), into whatever lies beyond
+    its cell.
+    """
+    i = view.index
+    a = float(view.accel_limits[i])
+    tau = view.dt
+    if view.dynamics == "triple":
+        tau += a / float(view.jerk_limits[i])
+    return a * (math.sqrt(tau * tau + 2.0 * max(dist, 0.0) / a) - tau)
 
 
 class BECBVC:
@@ -191,7 +231,8 @@ class BECBVC:
         self.reset()
 
     sweep_horizon: float | None = None
-    """How far ahead [s] moving obstacles' swept regions reach (None: one step dt)."""
+    """How far ahead [s] moving obstacles' swept regions reach (None: one step dt plus
+    the robot's ``stopping_time``: 0 for a single integrator)."""
 
     def reset(self, seed: int | None = None) -> None:
         """Forget E's recursion and the trace."""
@@ -238,19 +279,30 @@ class BECBVC:
         return dx, dy
 
     # ------------------------------------------------------------------ cell
+    def _movers(self, view: AgentView) -> tuple[tuple[np.ndarray, ...], np.ndarray, float]:
+        """(bodies, velocities, horizon) whose swept regions stand for the movers.
+
+        A moving obstacle covers, over the horizon h, the region it sweeps at its current
+        velocity v; but a shuttle reverses at the ends of its track, at a time the view
+        does not tell, and comes back over the place it left. So each body is moved back
+        by v h and swept over 2 h: the hull of its positions between -v h and +v h, every
+        place it can reach within h moving along its line at speed |v|.
+        """
+        h = self.sweep_horizon
+        if h is None:
+            h = view.dt + stopping_time(view)
+        bodies, vel = view.moving_obstacles, view.moving_velocities
+        if not len(bodies):
+            return bodies, vel, h
+        back = tuple(b - v * h for b, v in zip(bodies, vel, strict=True))
+        return back, vel, 2.0 * h
+
     def _obstacle_planes(self, view: AgentView, reach: float) -> list[tuple[float, float, float]]:
         p = view.position
         r = view.radius
+        bodies, vel, h = self._movers(view)
         return obstacle_halfplanes(
-            p,
-            r,
-            view.obstacles,
-            reach,
-            view.moving_obstacles,
-            view.moving_velocities,
-            view.dt if self.sweep_horizon is None else self.sweep_horizon,
-            self.margin,
-            self.separator,
+            p, r, view.obstacles, reach, bodies, vel, h, self.margin, self.separator
         )
 
     def cell(
@@ -279,8 +331,7 @@ class BECBVC:
         i = view.index
         n = view.n_pursuers
         if self._ws is not None and self.separator == "closed":  # the compiled path
-            h = view.dt if self.sweep_horizon is None else self.sweep_horizon
-            swept = swept_regions(view.moving_obstacles, view.moving_velocities, h)
+            swept = swept_regions(*self._movers(view))
             poly = kernel.robot_cell(
                 self._ws, box, i, view.positions, view.radii, n + 1, True, n, self.margin,
                 view.obstacles, view.radius + self.margin, swept,
@@ -402,6 +453,8 @@ class BECBVC:
         dx, dy = target[0] - p[0], target[1] - p[1]
         dist = math.hypot(dx, dy)
         step = min(view.speed_limit * view.dt, dist)  # eq. (13), landing on the target when near
+        if view.dynamics != "single":  # no faster than it can stop at the target
+            step = min(step, stopping_speed(view, dist) * view.dt)
         k = step / (dist * view.dt) if dist > 1e-12 else 0.0
         self._record(view, d)
         return velocity_action(view, (dx * k, dy * k))

@@ -6,17 +6,22 @@ the full suite runs 200 configurations x 4 evaders for ``becbvc-mpc`` and ``becb
 on seeds that played no part in developing the fallbacks (docs/dynamic_obstacles.md).
 """
 
+import math
+
 import numpy as np
 import pytest
 import shapely
 
 import pursuit_env
+from agents import becbvc as becbvc_module
 from agents import make_policy
+from agents.becbvc import BECBVC, stopping_speed
 from agents.bspline import duration, evaluate
 from agents.mpc import BECBVCMPC, BSplinePlanner
 from eval.grid import Grid, run_grid
 from eval.rollout import rollout
 from pursuit_env.geometry import EdgeSet, point_in_convex
+from tests.conftest import box, scene
 
 # pursuer_0 at rest 0.28 m above shuttle 0's lane, 1.04 m ahead of it: the shuttle's
 # sweep over the MPC's 2.1 s horizon covers the robot's buffered position, so its
@@ -162,3 +167,81 @@ def test_dynamic_scenario_has_no_contact_over_200_configurations(tmp_path):
     assert len(rows) == 2 * 4 * len(VERIFY_SEEDS)
     bad = [r for r in rows if int(r["collisions"]) or float(r["min_obstacle_distance"]) < 0.3]
     assert not bad, [(r["method"], r["evader"], r["seed"]) for r in bad]
+
+
+class _OneWay(BECBVCMPC):
+    """The sweep this module replaces: only ahead of the shuttle, at its current velocity."""
+
+    def _movers(self, view):
+        h = self.sweep_horizon
+        return view.moving_obstacles, view.moving_velocities, h
+
+
+def _behind_a_shuttle():
+    """One triple-integrator pursuer right behind a shuttle that turns back at t = 6 s.
+
+    The shuttle runs +x over 3 m; the evader stands still beyond the track's end, so
+    the pursuer wants to follow the shuttle.
+    """
+    mover = {"vertices": box(5, 9.6, 6, 10.4), "path": [3, 0], "speed": 0.5}
+    sc = scene(moving=[mover], spawn_box=[0, 0, 20, 20])
+    env = pursuit_env.parallel_env(
+        scenario=sc, n_pursuers=1, dynamics="triple", evader_dynamics="single",
+        pursuer_speed=1.0, pursuer_accel=2.0, pursuer_jerk=5.0, evader_speed=0.01,
+        dt=0.1, max_time=12.0, space_limit=None,
+    )  # fmt: skip
+    opts = {"positions": np.array([[4.6, 10.0], [18.0, 10.0]])}
+    reset = env.reset
+    env.reset = lambda seed=None, options=None: reset(seed=seed, options=opts)
+    return env
+
+
+@pytest.mark.parametrize("one_way", [False, True])
+def test_pursuer_behind_a_shuttle_survives_its_reversal(one_way):
+    env = _behind_a_shuttle()
+    pols = {"pursuer_0": _OneWay() if one_way else BECBVCMPC(), "evader_0": make_policy("random")}
+    ep = rollout(env, pols, seed=0)
+    if one_way:  # the shuttle comes back over the place it left, onto the pursuer
+        assert ep.collisions > 0
+    else:
+        assert ep.collisions == 0
+        assert ep.min_obstacle_distance >= env.params.radius[0]
+
+
+@pytest.mark.parametrize("stop_aware", [True, False])
+def test_plain_becbvc_behind_a_shuttle(stop_aware, monkeypatch):
+    if not stop_aware:  # the single-integrator law's speed, tracked by a triple integrator
+        monkeypatch.setattr(becbvc_module, "stopping_speed", lambda view, dist: math.inf)
+    env = _behind_a_shuttle()
+    ep = rollout(env, {"pursuer_0": BECBVC(), "evader_0": make_policy("random")}, seed=0)
+    if stop_aware:
+        assert ep.collisions == 0
+        assert ep.min_obstacle_distance >= env.params.radius[0]
+    else:  # it overshoots its targets into the shuttle's way
+        assert ep.collisions > 0
+
+
+@pytest.mark.parametrize("dynamics", ["double", "triple"])
+def test_stopping_speed_stops_within_the_distance(dynamics):
+    env = pursuit_env.parallel_env(
+        scenario="open", dynamics=dynamics, pursuer_speed=1.0, pursuer_accel=2.0,
+        pursuer_jerk=5.0, dt=0.1,
+    )  # fmt: skip
+    env.reset(seed=0)
+    view = env.view("pursuer_0")
+    a_max, j_max, h = 2.0, 5.0, 1e-4
+    for dist in (0.02, 0.1, 0.4, 1.0):
+        s = stopping_speed(view, dist)
+        assert s > 0
+        # from speed s at zero acceleration: one step dt as it is, then the hardest
+        # braking the limits allow (the triple integrator's acceleration ramps down at
+        # the jerk limit)
+        x, v, a, t = 0.0, s, 0.0, 0.0
+        while v > 0:
+            if t >= view.dt:
+                a = -a_max if dynamics == "double" else max(a - j_max * h, -a_max)
+            v += a * h
+            x += max(v, 0.0) * h
+            t += h
+        assert x <= dist * (1 + 1e-3) + 1e-4
+        assert stopping_speed(view, 4 * dist) > s  # and it grows with the distance
