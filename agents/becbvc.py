@@ -27,7 +27,9 @@ Each step, pursuer i, from its own view and memory:
    Dijkstra on a grid once an obstacle blocks the line. ``density="uniform"`` is
    Section III's φ = C (eq. 11), whose centroid law is eq. (13).
    An empty cell (E shrunk past the robot, or a separator cut it away): the point of
-   the safety cell (all separators and buffers, no E) nearest the evader.
+   the safety cell (all separators and buffers, no E) nearest the evader. A robot
+   outside its safety cell (a moving obstacle's sweep took its place) heads for the
+   point of that cell nearest itself first.
    A pursuer whose straight line to the evader is blocked by an obstacle centres a
    window of E's size (at most ``blocked_window``) on itself instead
    (``blocked="navigate"``): E around the evader would
@@ -41,7 +43,8 @@ Each step, pursuer i, from its own view and memory:
    than it can stop at the target (``stopping_speed``); it has no such guarantee.
 
 ``policy.trace`` keeps, per step, the cell polygon, the target, E's bounds and the
-phase ("encircling" or "capturing") for plotting.
+phase ("encircling" or "capturing") for plotting, and (the plain law) ``recover``:
+whether the robot headed back into its safety cell instead.
 """
 
 from __future__ import annotations
@@ -70,6 +73,9 @@ DENSITIES = ("navigation", "grid", "uniform")
 """Densities of the centroid: see ``BECBVC``'s ``density`` argument."""
 SAFETY_BOX = 1e3
 """Half-size [m] of the box that stands in for 'unbounded' in the safety cell."""
+OUTSIDE_TOL = 1e-6
+"""How far [m] outside its safety cell a robot must be before it heads back into it
+first (round-off alone leaves a robot up to ~1e-12 m outside)."""
 
 
 @dataclass(frozen=True)
@@ -450,11 +456,22 @@ class BECBVC:
         d = self.decide(view)
         p = self._positions(view)[view.index]
         target = d["target"]
+        poly = d["cell"]
+        recover = False
+        if not (poly and point_in_convex(p[0], p[1], poly, OUTSIDE_TOL)):
+            # outside its B-ECBVC: is it outside the safety cell too (a mover's sweep
+            # took its place)? Then the way to the target may cross the excluded region:
+            # it first goes the shortest way back into the safety cell
+            safe = self.safety_cell(view)
+            if safe and not point_in_convex(p[0], p[1], safe, OUTSIDE_TOL):
+                target = nearest_point_in_convex((p[0], p[1]), safe)
+                d = {**d, "target": target}
+                recover = True
         dx, dy = target[0] - p[0], target[1] - p[1]
         dist = math.hypot(dx, dy)
         step = min(view.speed_limit * view.dt, dist)  # eq. (13), landing on the target when near
         if view.dynamics != "single":  # no faster than it can stop at the target
             step = min(step, stopping_speed(view, dist) * view.dt)
         k = step / (dist * view.dt) if dist > 1e-12 else 0.0
-        self._record(view, d)
+        self._record(view, d, recover=recover)
         return velocity_action(view, (dx * k, dy * k))

@@ -245,3 +245,26 @@ def test_stopping_speed_stops_within_the_distance(dynamics):
             t += h
         assert x <= dist * (1 + 1e-3) + 1e-4
         assert stopping_speed(view, 4 * dist) > s  # and it grows with the distance
+
+
+def test_plain_becbvc_outside_its_safety_cell_goes_back_the_shortest_way():
+    # pursuer_0 0.2 m above shuttle 0's body: inside the region the shuttle can reach
+    # before the robot stops, so its safety cell excludes it; its target lies away to
+    # the side, but it first climbs straight out of the lane
+    pos = [[2.9, 7.6], *IN_SWEEP[1:]]
+    env = pursuit_env.parallel_env(scenario="dynamic")
+    env.reset(seed=0, options={"positions": np.array(pos)})
+    pol = BECBVC()
+    pol.reset(seed=0)
+    v = env.view("pursuer_0")
+    a = pol.act(v)
+    rec = pol.trace[-1]
+    assert rec["recover"] and not rec["in_cell"]
+    tx, ty = rec["target"]
+    assert abs(tx - 2.9) < 1e-6 and 7.4 + 0.3 < ty < 7.8  # straight up, just out
+    assert a[1] > 0.9 and abs(a[0]) < 0.1  # at rest, the jerk points where it goes
+    # and the pursuers that are inside their safety cells are not diverted
+    pol1 = BECBVC()
+    pol1.reset(seed=0)
+    pol1.act(env.view("pursuer_1"))
+    assert not pol1.trace[-1]["recover"]
