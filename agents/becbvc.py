@@ -29,7 +29,7 @@ Each step, pursuer i, from its own view and memory:
    An empty cell (E shrunk past the robot, or a separator cut it away): the point of
    the safety cell (all separators and buffers, no E) nearest the evader. A robot
    outside its safety cell (a moving obstacle's sweep took its place) heads for the
-   point of that cell nearest itself first.
+   point of that cell nearest to where it would stop (``stopping_point``) first.
    A pursuer whose straight line to the evader is blocked by an obstacle centres a
    window of E's size (at most ``blocked_window``) on itself instead
    (``blocked="navigate"``): E around the evader would
@@ -158,6 +158,25 @@ def stopping_speed(view: AgentView, dist: float) -> float:
     if view.dynamics == "triple":
         tau += a / float(view.jerk_limits[i])
     return a * (math.sqrt(tau * tau + 2.0 * max(dist, 0.0) / a) - tau)
+
+
+def stopping_point(view: AgentView) -> tuple[float, float]:
+    """Where [m] this robot would about come to rest if it braked now.
+
+    Its position for a single integrator; else the position moved along its velocity v
+    by |v| (τ + |v| / 2 a_max), τ as in ``stopping_speed``.
+    """
+    px, py = float(view.position[0]), float(view.position[1])
+    if view.dynamics == "single":
+        return px, py
+    i = view.index
+    vx, vy = float(view.velocity[0]), float(view.velocity[1])
+    a = float(view.accel_limits[i])
+    tau = view.dt
+    if view.dynamics == "triple":
+        tau += a / float(view.jerk_limits[i])
+    ahead = tau + math.hypot(vx, vy) / (2.0 * a)
+    return px + vx * ahead, py + vy * ahead
 
 
 class BECBVC:
@@ -461,10 +480,11 @@ class BECBVC:
         if not (poly and point_in_convex(p[0], p[1], poly, OUTSIDE_TOL)):
             # outside its B-ECBVC: is it outside the safety cell too (a mover's sweep
             # took its place)? Then the way to the target may cross the excluded region:
-            # it first goes the shortest way back into the safety cell
+            # it first goes back into the safety cell, to the point nearest to where it
+            # would stop (a robot already on its way out keeps going)
             safe = self.safety_cell(view)
             if safe and not point_in_convex(p[0], p[1], safe, OUTSIDE_TOL):
-                target = nearest_point_in_convex((p[0], p[1]), safe)
+                target = nearest_point_in_convex(stopping_point(view), safe)
                 d = {**d, "target": target}
                 recover = True
         dx, dy = target[0] - p[0], target[1] - p[1]
