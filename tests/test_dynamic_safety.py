@@ -165,7 +165,8 @@ def test_dynamic_scenario_has_no_contact_over_200_configurations(tmp_path):
     )
     rows = run_grid(grid, tmp_path, progress=False)
     assert len(rows) == 2 * 4 * len(VERIFY_SEEDS)
-    bad = [r for r in rows if int(r["collisions"]) or float(r["min_obstacle_distance"]) < 0.3]
+    r_i = pursuit_env.parallel_env(scenario="dynamic").params.radius[0]
+    bad = [r for r in rows if int(r["collisions"]) or float(r["min_obstacle_distance"]) < r_i]
     assert not bad, [(r["method"], r["evader"], r["seed"]) for r in bad]
 
 
