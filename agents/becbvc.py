@@ -8,7 +8,7 @@ Each step, pursuer i, from its own view and memory:
    x- (y-) displacement over the last step of the pursuer farthest along x (y),
    γ = Δx / (Δx + Δy), Δx ← Δx − Dγ, Δy ← Δy − D(1 − γ).
 
-   ``shrink="paper"`` applies the recursion as written. DESIGN.md records why it
+   ``shrink="paper"`` applies the recursion as written. It
    stalls (D is at most v_p dt |cos| a step, so E ends up larger than the team and
    pulls it outward; against MCP everyone settles, D → 0, E freezes), so the default
    ``shrink="min"`` takes Δ ← min(eq. 10, Δ − Dγ): E never lags the team. Both keep
