@@ -44,7 +44,7 @@ from gymnasium.utils import seeding
 from pursuit_env import dynamics as dyn
 from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
-from pursuit_env.geometry import EdgeSet, signed_distance_to_hull, signed_distance_to_hull_list
+from pursuit_env.geometry import EdgeSet, signed_distance_to_hull_list
 from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS, World
 from pursuit_env.view import AgentView, encode_rows, other_order
@@ -207,58 +207,6 @@ def _pairs(m: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 # --------------------------------------------------------------------------- resets
-def sample_configuration(params: Params, rng: np.random.Generator, edges: EdgeSet) -> np.ndarray:
-    """A collision-free random start ``(n + 1, 2)`` [m] of a static scenario.
-
-    The same rejection sampling, with the same draws from ``rng``, as
-    ``PursuitEvasionEnv.reset`` (evader first, then the pursuers in order; 200 tries a
-    robot, 200 configurations), so world k's start is the single env's seeded S + k.
-    """
-    p = params
-    n = p.n_pursuers
-    r = p.radius
-    clear = p.config.spawn_clearance
-    boxes = [p.pursuer_spawn] * n + [p.evader_spawn]
-    for _ in range(200):
-        pos = np.zeros((n + 1, 2))
-        ok = True
-        for i in [n, *range(n)]:
-            b = boxes[i]
-            for _ in range(200):
-                q = np.array(
-                    [
-                        rng.uniform(b[0] + r[i], b[2] - r[i]),
-                        rng.uniform(b[1] + r[i], b[3] - r[i]),
-                    ]
-                )
-                if edges.n_polygons and edges.distances(q[None])[0].min() < r[i] + clear:
-                    continue
-                placed = [n, *range(i)] if i < n else []
-                if all(
-                    math.dist(q, pos[j])
-                    >= r[i] + r[j] + clear + (p.capture_radius if j == n else 0.0)
-                    for j in placed
-                ):
-                    pos[i] = q
-                    break
-            else:
-                ok = False
-                break
-        if not ok:
-            continue
-        if p.config.init != "any":
-            inside = signed_distance_to_hull(pos[n], pos[:n]) <= 0.0
-            if inside != (p.config.init == "encircled"):
-                continue
-        return pos
-    raise ValueError(
-        f"spawn box pursuer_spawn={p.pursuer_spawn}, evader_spawn={p.evader_spawn} of "
-        f"scenario {p.scenario.name!r}: found no collision-free configuration of "
-        f"{n} pursuers (r_i={r[:n].max()} m) and an evader (r_e={r[n]} m) with "
-        f"init={p.config.init!r} in 200 attempts; use a larger box or fewer robots"
-    )
-
-
 # --------------------------------------------------------------------------- evaders
 class _Evaders:
     """Every world's scripted evader, vectorised when its type allows.
@@ -309,7 +257,8 @@ class BatchedWorlds:
         self.config = config
         p: Params = resolve(config)
         self.rules = PursuitEvasionEnv(config)
-        """A world never stepped: the single env's own start rules (``check_positions``)."""
+        """A world never stepped: the single env's own start rules (``check_positions``,
+        ``sample_configuration``), so both draw the same starts from the same seeds."""
         self.rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
         """Each world's generator, as a PursuitEvasionEnv's ``np_random``."""
         self.params = p
@@ -385,7 +334,6 @@ class BatchedWorlds:
     # ------------------------------------------------------------------ reset
     def reset_worlds(self, ks: np.ndarray, seed: int | None, options: dict | None) -> None:
         """Start a new episode in worlds ``ks`` (world k seeded ``seed + k`` unless None)."""
-        p = self.params
         given = None
         if options and "positions" in options:
             given = self.rules.check_positions(options["positions"])
@@ -393,7 +341,7 @@ class BatchedWorlds:
             if seed is not None:
                 self.rngs[k] = seeding.np_random(seed + k)[0]
             rng = self.rngs[k]
-            pos = given.copy() if given is not None else sample_configuration(p, rng, self.edges)
+            pos = given.copy() if given is not None else self.rules.sample_configuration(rng)
             if self.evaders is not None:
                 self.evaders.reset(k, int(rng.integers(2**31)))
             self.worlds[k] = None

@@ -19,6 +19,7 @@ import numpy as np
 from pursuit_env.physics import MAX_SUBSTEPS, substeps_needed
 from pursuit_env.scenarios import Box, Scenario, check_box, load_scenario
 from pursuit_env.scenarios.base import MAX_LENGTH, MAX_SPEED, is_real, real
+from pursuit_env.spawn import check_team_fits, check_team_size
 
 DYNAMICS = ("single", "double", "triple")
 """Dynamics: velocity, acceleration or jerk command (the action's meaning)."""
@@ -283,7 +284,8 @@ def resolve(config: EnvConfig) -> Params:
             return scenario.defaults[key], f"{where}: defaults.{key}"
         return PAPER_DEFAULTS[key], key
 
-    n = _integer(*reversed(pick("n_pursuers")), 1, MAX_COUNT)
+    n = _integer(*reversed(pick("n_pursuers")), 1)  # bounded by spawn.check_team_size
+    check_team_size(n, scenario.pursuer_spawn or scenario.spawn_box, scenario.name)
     dyn = _choice(*reversed(pick("dynamics")), DYNAMICS)
     edyn_v, edyn_name = pick("evader_dynamics")
     edyn = dyn if edyn_v is None else _choice(edyn_name, edyn_v, DYNAMICS)
@@ -407,6 +409,10 @@ def resolve(config: EnvConfig) -> Params:
         max_cycles=None if config.max_cycles is None else int(config.max_cycles),
         end_on_contact=bool(config.end_on_contact),
     )
+    check_team_fits(
+        n, radius[:n], config.spawn_clearance, scenario.pursuer_spawn or scenario.spawn_box,
+        scenario.name,
+    )  # fmt: skip
     return Params(
         config=config,
         scenario=scenario,

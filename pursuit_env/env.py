@@ -70,6 +70,7 @@ from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS, SAFE_FRACTION, World
 from pursuit_env.rewards import inside, outcome_of, pursuer_terms, shared_reward
 from pursuit_env.scenarios.base import MAX_LENGTH
+from pursuit_env.spawn import SpawnGrid, mover_track
 from pursuit_env.view import AgentView, assemble_view, encode_rows, obs_size, other_order, read_only
 
 FPS = 15
@@ -230,7 +231,7 @@ class PursuitEvasionEnv(ParallelEnv):
             if options and "positions" in options:
                 pos = self.check_positions(options["positions"])
             else:
-                pos = self._sample_configuration()
+                pos = self.sample_configuration()
                 self._check_random_start(pos)
         except ValueError:
             self._np_random, self._seed_value = saved[:2]
@@ -360,26 +361,39 @@ class PursuitEvasionEnv(ParallelEnv):
                 f"{p.evader_spawn}, or pass options['positions']"
             )
 
-    def _sample_configuration(self) -> np.ndarray:
-        """Collision-free random positions in the spawn boxes, by rejection [m]."""
+    def sample_configuration(self, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Collision-free random positions in the spawn boxes, by rejection [m].
+
+        Draws from ``rng`` (default: the env's own generator; the batched env passes
+        each world's).
+
+        The evader first, then pursuers 0..n-1: each candidate is drawn uniformly in its
+        box (x, then y) and kept when it is ``r_i + spawn_clearance`` clear of every
+        static part and of every moving obstacle's whole track (``spawn.mover_track``),
+        and ``r_i + r_j + spawn_clearance`` (plus r_c to the evader) clear of the robots
+        placed before it, found through a ``spawn.SpawnGrid`` (O(1) per candidate). Up
+        to 200 candidates per robot, 200 attempts at the whole configuration.
+        """
         p = self.params
-        rng = self._np_random
+        rng = self._np_random if rng is None else rng
         n = p.n_pursuers
         r = p.radius
         clear = p.config.spawn_clearance
-        movers = EdgeSet(
-            [mo.vertices + np.array(mo.offset(0.0)) for mo in p.scenario.moving_obstacles]
-        )
+        tracks = EdgeSet([mover_track(mo.vertices, mo.path) for mo in p.scenario.moving_obstacles])
         boxes = [p.pursuer_spawn] * n + [p.evader_spawn]
+        # a grid cell a hair wider than the largest pursuer-pursuer distance tested, so
+        # round-off in the cell index never hides a robot that is too close
+        cell = (2.0 * float(r[:n].max()) + clear) * (1.0 + 1e-9) + 1e-9
 
         def free(q: np.ndarray, i: int) -> bool:
-            for es in (self._static_edges, movers):
+            for es in (self._static_edges, tracks):
                 if es.n_polygons and es.distances(q[None])[0].min() < r[i] + clear:
                     return False
             return True
 
         for _ in range(200):
             pos = np.zeros((n + 1, 2))
+            grid = SpawnGrid(cell)
             ok = True
             for i in [n, *range(n)]:
                 b = boxes[i]
@@ -392,13 +406,20 @@ class PursuitEvasionEnv(ParallelEnv):
                     )
                     if not free(q, i):
                         continue
-                    placed = [n, *range(i)] if i < n else []
+                    if i == n:  # the evader: nothing placed yet
+                        pos[i] = q
+                        break
+                    # the same test as against every placed robot: only the evader and
+                    # the pursuers in the grid's neighbourhood can be closer than
+                    # r_i + r_j + clear <= cell
+                    if math.dist(q, pos[n]) < r[i] + r[n] + clear + p.capture_radius:
+                        continue
+                    x, y = q.tolist()
                     if all(
-                        math.dist(q, pos[j])
-                        >= r[i] + r[j] + clear + (p.capture_radius if j == n else 0.0)
-                        for j in placed
+                        math.dist(q, pos[j]) >= r[i] + r[j] + clear + 0.0 for j in grid.near(x, y)
                     ):
                         pos[i] = q
+                        grid.add(i, x, y)
                         break
                 else:
                     ok = False

@@ -274,7 +274,7 @@ def test_huge_finite_actions_are_scaled_not_zeroed():
         ({"space_limit": (0, 0, 1e300, 1e300)}, r"space_limit\[2\] must be within"),
         ({"reward_capture": 1e300}, "reward_capture must be within"),
         ({"reward_capture": "10"}, "reward_capture must be a number"),
-        ({"n_pursuers": 10**6}, "n_pursuers must be an integer <= 1000"),
+        ({"n_pursuers": 10**6}, r"n_pursuers=1000000 .* more than"),
         ({"n_pursuers": np.float64(3.0)}, "n_pursuers must be an integer"),
         ({"evader_policy_kwargs": ["hold", 1]}, "evader_policy_kwargs must be None or a dict"),
         ({"physics_substeps": 10**6}, "physics_substeps must be an integer <="),
