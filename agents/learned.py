@@ -189,29 +189,6 @@ MAX_SIZE = 4096
 damaged size must not allocate gigabytes before the weights are compared with it)."""
 
 
-def write_atomic(path: str | Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` so that ``path`` is never half-written.
-
-    The bytes go to a temporary file in the same folder, are flushed to disk, then the
-    file replaces ``path`` in one ``os.replace``; on failure the temporary is removed
-    and ``path`` is left as it was.
-    """
-    import os
-    import tempfile
-
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def torch_bytes(obj: Any) -> bytes:
     """``torch.save(obj)`` into memory (for ``write_atomic``)."""
     import io

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from agents import POLICIES
+from pursuit_env.files import write_atomic
 
 COLUMNS = [
     "method",
@@ -407,20 +408,6 @@ def row_key(row: dict[str, Any]) -> tuple[str, ...]:
     return tuple(str(row[k]) for k in KEY)
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _check_out(out: Path) -> None:
     """Create ``out`` if needed; OutputError with one clear sentence if it is unusable."""
     if out.exists() and not out.is_dir():
@@ -490,7 +477,7 @@ def prepare_out(out: Path, grid: Grid, resume: bool, overwrite: bool) -> set[tup
         drop_partial_line(trials)
         keys = {_spec_key(s) for s in grid.specs()}
         done = {row_key(r) for r in read_trials(trials, keys)}
-    _write_atomic(meta, json.dumps(asdict(grid), indent=2, sort_keys=True))
+    write_atomic(meta, json.dumps(asdict(grid), indent=2, sort_keys=True))
     return done
 
 

@@ -32,8 +32,8 @@ from agents.learned import (
     observation_scale,
     read_maddpg,
     torch_bytes,
-    write_atomic,
 )
+from pursuit_env.files import write_atomic
 from training import maddpg, sb3
 from training.common import evaluate
 

@@ -41,8 +41,8 @@ from agents.learned import (
     n_range_features,
     range_features,
     torch_bytes,
-    write_atomic,
 )
+from pursuit_env.files import write_atomic
 from training.common import (
     EnvArgs,
     cli_fields,

@@ -40,8 +40,8 @@ from agents.learned import (
     check_state_dict,
     read_sb3_config,
     read_sb3_weights,
-    write_atomic,
 )
+from pursuit_env.files import write_atomic
 from training.common import (
     MADDPG_ENV_FIELDS,
     EnvArgs,

@@ -15,12 +15,15 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import math
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
+
+from pursuit_env.files import write_atomic
 
 RAY_INSTALL = 'pip install -e ".[ray]"'
 """How to install the ``ray`` extra (from the repository root)."""
@@ -115,12 +118,11 @@ def aggregate(folders: Sequence[Path], out: Path) -> Path:
     fields = ["step", "seeds"] + [
         f"{k}_{s}" for k in ("success_rate", "capture_time") for s in ("mean", "min", "max")
     ]
-    tmp = out / "curve.csv.tmp"
-    with tmp.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, out / "curve.csv")
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=fields)
+    w.writeheader()
+    w.writerows(rows)
+    write_atomic(out / "curve.csv", buf.getvalue())
     _plot(rows, out / "curve.png")
     return out / "curve.csv"
 
