@@ -216,18 +216,18 @@ def _gather_index(
     pos, vel, acc = 0, 2 * big_n, 4 * big_n
     centre, zero = 6 * big_n, 6 * big_n + 2
     width = 6 + 4 * n + 3 * k
-    rows = np.frombuffer(rows_b, dtype=np.intp).tolist()
-    order_rows = np.frombuffer(order_b, dtype=np.intp).reshape(big_n, n)
+    rows = np.frombuffer(rows_b, dtype=np.intp)
+    order = np.frombuffer(order_b, dtype=np.intp).reshape(big_n, n)[rows]  # (A, n)
     g = np.full((len(rows), width), zero, dtype=np.intp)
     h = np.full((len(rows), width), zero, dtype=np.intp)
-    for a, r in enumerate(rows):
-        for c in range(2):
-            g[a, 0 + c] = vel + 2 * r + c
-            g[a, 2 + c] = acc + 2 * r + c
-            g[a, 4 + c], h[a, 4 + c] = pos + 2 * r + c, centre + c
-            for j, o in enumerate(order_rows[r].tolist()):
-                g[a, 6 + 4 * j + c], h[a, 6 + 4 * j + c] = pos + 2 * o + c, pos + 2 * r + c
-                g[a, 8 + 4 * j + c], h[a, 8 + 4 * j + c] = vel + 2 * o + c, vel + 2 * r + c
+    c = np.arange(2)
+    own = 2 * rows[:, None] + c  # (A, 2): x, y of the agent's own row
+    g[:, 0:2], g[:, 2:4] = vel + own, acc + own
+    g[:, 4:6], h[:, 4:6] = pos + own, centre + c
+    other = 2 * order[:, :, None] + c  # (A, n, 2)
+    col = 6 + 4 * np.arange(n)[:, None] + c  # (n, 2): each other robot's offset columns
+    g[:, col], h[:, col] = pos + other, pos + own[:, None, :]
+    g[:, col + 2], h[:, col + 2] = vel + other, vel + own[:, None, :]
     g.setflags(write=False)
     h.setflags(write=False)
     return g, h

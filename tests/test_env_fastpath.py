@@ -194,3 +194,33 @@ def test_views_equal_dataclass_construction_and_keep_their_step():
         for a, v in views.items():
             assert np.array_equal(v.positions, kept[a])
             assert not np.array_equal(env.view(a).positions, kept[a])
+
+
+def _ref_gather_index(rows_b, order_b, big_n, n, k):
+    """view._gather_index as first written (a loop per row and robot)."""
+    pos, vel, acc = 0, 2 * big_n, 4 * big_n
+    centre, zero = 6 * big_n, 6 * big_n + 2
+    width = 6 + 4 * n + 3 * k
+    rows = np.frombuffer(rows_b, dtype=np.intp).tolist()
+    order_rows = np.frombuffer(order_b, dtype=np.intp).reshape(big_n, n)
+    g = np.full((len(rows), width), zero, dtype=np.intp)
+    h = np.full((len(rows), width), zero, dtype=np.intp)
+    for a, r in enumerate(rows):
+        for c in range(2):
+            g[a, 0 + c] = vel + 2 * r + c
+            g[a, 2 + c] = acc + 2 * r + c
+            g[a, 4 + c], h[a, 4 + c] = pos + 2 * r + c, centre + c
+            for j, o in enumerate(order_rows[r].tolist()):
+                g[a, 6 + 4 * j + c], h[a, 6 + 4 * j + c] = pos + 2 * o + c, pos + 2 * r + c
+                g[a, 8 + 4 * j + c], h[a, 8 + 4 * j + c] = vel + 2 * o + c, vel + 2 * r + c
+    return g, h
+
+
+@pytest.mark.parametrize(("n", "k", "scripted"), [(1, 0, False), (3, 4, False), (7, 2, True)])
+def test_gather_index_equals_its_loop(n, k, scripted):
+    order = view.other_order(n)
+    rows = np.arange(n if scripted else n + 1, dtype=np.intp)
+    args = (rows.tobytes(), np.ascontiguousarray(order).tobytes(), n + 1, n, k)
+    got = view._gather_index(*args)
+    want = _ref_gather_index(*args)
+    assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
