@@ -74,10 +74,11 @@ def check_team_size(n: int, box: Sequence[float], scenario: str) -> None:
     ``box`` (the pursuers' spawn box [m]) and ``scenario`` only go into the message.
     """
     if n > MAX_PURSUERS:
+        tenths = 160 * n * n // 2**30  # GiB x 10 in integers: an absurd n overflows a float
         raise ValueError(
             f"n_pursuers={n} (pursuer_spawn={tuple(box)} of scenario {scenario!r}) is more "
             f"than MAX_PURSUERS={MAX_PURSUERS}: every agent observes every other one, so "
-            f"one step's observations alone would take ~{16 * n * n / 2**30:.1f} GiB"
+            f"one step's observations alone would take ~{f'{tenths / 10:.1f}' if tenths < 10**7 else '>1e6'} GiB"
         )
 
 

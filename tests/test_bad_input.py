@@ -275,6 +275,7 @@ def test_huge_finite_actions_are_scaled_not_zeroed():
         ({"reward_capture": 1e300}, "reward_capture must be within"),
         ({"reward_capture": "10"}, "reward_capture must be a number"),
         ({"n_pursuers": 10**6}, r"n_pursuers=1000000 .* more than"),
+        ({"n_pursuers": 10**180}, r"more than MAX_PURSUERS"),
         ({"n_pursuers": np.float64(3.0)}, "n_pursuers must be an integer"),
         ({"evader_policy_kwargs": ["hold", 1]}, "evader_policy_kwargs must be None or a dict"),
         ({"physics_substeps": 10**6}, "physics_substeps must be an integer <="),
