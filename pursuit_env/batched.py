@@ -730,21 +730,14 @@ class BatchedWorlds:
             new_vel[fi] = (pos - old) / dt
             return
         o = np.tile(self.orders, m)
-        single, double, triple = o == 1, o == 2, o == 3
+        single = o == 1
         uu = u.reshape(-1, 2)
         vel = self.vel[fi].reshape(-1, 2).copy()
         acc = self.acc[fi].reshape(-1, 2).copy()
         pos = old.reshape(-1, 2)
         speed, accel, jerk = (np.tile(a, m) for a in (p.speed, p.accel, p.jerk))
-        for _ in range(k_sub):
-            if triple.any():
-                acc[triple] += uu[triple] * (jerk[triple] * h)[:, None]
-                acc[triple] = dyn.clip_norm(acc[triple], accel[triple])
-            if double.any():
-                acc[double] = uu[double] * accel[double][:, None]
-            vel[~single] += acc[~single] * h
-            vel[~single] = dyn.clip_norm(vel[~single], speed[~single])
-            vel[single] = uu[single] * speed[single][:, None]
+        for j in range(k_sub):
+            dyn.substep_command(uu, vel, acc, o, speed, accel, jerk, h, first=j == 0)
             v = vel + 0.0
             pos = pos + v * h
             vel = v * 1.0 + 0.0
@@ -868,31 +861,7 @@ class BatchedWorlds:
     ) -> None:
         """One env step of ``w`` (bodies at ``old``) with commands ``u``, into row ``k``."""
         p = self.params
-        if self.all_single:
-            w.set_velocities(u * p.speed[:, None])
-            w.substeps_of(k_sub, h)
-            pos = w.positions()
-            vel = (pos - old) / dt
-            acc = acc0
-        else:
-            vel, acc = vel0.copy(), acc0.copy()
-            o = self.orders
-            single, double, triple = o == 1, o == 2, o == 3
-            for j in range(k_sub):
-                if triple.any():
-                    acc[triple] += u[triple] * (p.jerk[triple] * h)[:, None]
-                    acc[triple] = dyn.clip_norm(acc[triple], p.accel[triple])
-                if double.any():
-                    acc[double] = u[double] * p.accel[double][:, None]
-                vel[~single] += acc[~single] * h
-                vel[~single] = dyn.clip_norm(vel[~single], p.speed[~single])
-                if j == 0:  # as the single env: set once, then pymunk's (after contacts)
-                    vel[single] = u[single] * p.speed[single][:, None]
-                w.set_velocities(vel)
-                w.substep(h)
-                vel = w.velocities()
-            pos = w.positions()
-            vel[single] = (pos[single] - old[single]) / dt
+        pos, vel, acc = w.advance(u, old, vel0, acc0, self.orders, p.speed, p.accel, p.jerk, dt)
         new_pos[k], new_vel[k], new_acc[k] = pos, vel, acc
 
     def _gaps(self) -> np.ndarray:

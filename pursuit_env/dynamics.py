@@ -32,3 +32,34 @@ def clip_norm(x: np.ndarray, limit: np.ndarray) -> np.ndarray:
     scale = np.where(n > limit, limit / np.maximum(n, 1e-300), 1.0)
     x *= scale[:, None]
     return x
+
+
+def substep_command(
+    u: np.ndarray,
+    vel: np.ndarray,
+    acc: np.ndarray,
+    orders: np.ndarray,
+    speed: np.ndarray,
+    accel: np.ndarray,
+    jerk: np.ndarray,
+    h: float,
+    first: bool,
+) -> None:
+    """Before one physics sub-step of ``h`` [s]: apply the commands ``u`` in place.
+
+    Triple integrators integrate jerk into acceleration (clipped to ``accel`` [m/s^2]),
+    double integrators take ``u * accel``; both integrate acceleration into velocity
+    (clipped to ``speed`` [m/s]). Single integrators are given ``u * speed`` at the
+    ``first`` sub-step only; after it their velocity is what the physics left (contacts).
+    ``orders`` holds each row's integrator order (1, 2, 3).
+    """
+    single, double, triple = orders == 1, orders == 2, orders == 3
+    if triple.any():
+        acc[triple] += u[triple] * (jerk[triple] * h)[:, None]
+        acc[triple] = clip_norm(acc[triple], accel[triple])
+    if double.any():
+        acc[double] = u[double] * accel[double][:, None]
+    vel[~single] += acc[~single] * h
+    vel[~single] = clip_norm(vel[~single], speed[~single])
+    if first:
+        vel[single] = u[single] * speed[single][:, None]

@@ -180,8 +180,6 @@ class PursuitEvasionEnv(ParallelEnv):
             "sensing_range": p.config.sensing_range,
             "n_obstacle_obs": p.config.n_obstacle_obs,
         }
-        self._all_single = bool((self._orders == 1).all())
-        self._speed_col = p.speed[:, None]
         self._np_random, self._seed_value = seeding.np_random(None)
         self._world: World | None = None
         self._renderer: Any = None
@@ -533,34 +531,9 @@ class PursuitEvasionEnv(ParallelEnv):
         w = self._world
         assert w is not None
         dt = p.dt
-        k = w.substeps
-        h = dt / k
-        old = self._pos
-        if self._all_single:
-            w.set_velocities(u * self._speed_col)
-            w.substeps_of(k, h)
-            pos = w.positions()
-            vel = (pos - old) / dt
-            acc = self._acc
-        else:
-            vel, acc = self._vel.copy(), self._acc.copy()
-            o = self._orders
-            single, double, triple = o == 1, o == 2, o == 3
-            for j in range(k):
-                if triple.any():
-                    acc[triple] += u[triple] * (p.jerk[triple] * h)[:, None]
-                    acc[triple] = dyn.clip_norm(acc[triple], p.accel[triple])
-                if double.any():
-                    acc[double] = u[double] * p.accel[double][:, None]
-                vel[~single] += acc[~single] * h
-                vel[~single] = dyn.clip_norm(vel[~single], p.speed[~single])
-                if j == 0:
-                    vel[single] = u[single] * p.speed[single][:, None]
-                w.set_velocities(vel)
-                w.substep(h)
-                vel = w.velocities()
-            pos = w.positions()
-            vel[single] = (pos[single] - old[single]) / dt
+        pos, vel, acc = w.advance(
+            u, self._pos, self._vel, self._acc, self._orders, p.speed, p.accel, p.jerk, dt
+        )
         self._pos, self._vel, self._acc = _frozen(pos), _frozen(vel), _frozen(acc)
         self._steps += 1
         self._time = self._steps * dt

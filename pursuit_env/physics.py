@@ -22,6 +22,7 @@ import numpy as np
 import pymunk
 
 from pursuit_env import chipmunk
+from pursuit_env.dynamics import substep_command
 from pursuit_env.scenarios import MovingObstacle
 
 PURSUER, EVADER, STATIC, MOVING = 1, 2, 3, 4
@@ -293,6 +294,43 @@ class World:
                 self.substep(h)
             return
         self.time += k * h
+
+    def advance(
+        self,
+        u: np.ndarray,
+        old: np.ndarray,
+        vel: np.ndarray,
+        acc: np.ndarray,
+        orders: np.ndarray,
+        speed: np.ndarray,
+        accel: np.ndarray,
+        jerk: np.ndarray,
+        dt: float,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One env step of ``dt`` [s] under commands ``u``: new positions, velocities, accels.
+
+        ``old`` [m], ``vel`` and ``acc`` are the bodies' state before the step (not
+        modified); ``orders``,
+        ``speed``, ``accel`` and ``jerk`` are per robot (``dynamics.substep_command``).
+        Single-integrator velocities are the step's mean, (end - start) / dt.
+        """
+        k = self.substeps
+        h = dt / k
+        if (orders == 1).all():
+            self.set_velocities(u * speed[:, None])
+            self.substeps_of(k, h)
+            pos = self.positions()
+            return pos, (pos - old) / dt, acc
+        vel, acc = vel.copy(), acc.copy()
+        for j in range(k):
+            substep_command(u, vel, acc, orders, speed, accel, jerk, h, first=j == 0)
+            self.set_velocities(vel)
+            self.substep(h)
+            vel = self.velocities()
+        pos = self.positions()
+        single = orders == 1
+        vel[single] = (pos[single] - old[single]) / dt
+        return pos, vel, acc
 
     def mover_offsets(self, t: float | None = None) -> np.ndarray:
         """Translation of each moving obstacle at time ``t`` (default now) ``(M, 2)`` [m]."""
