@@ -561,3 +561,136 @@ def swept_polygon(poly: np.ndarray, dx: float, dy: float) -> np.ndarray:
     """
     base = np.asarray(poly, dtype=float)
     return convex_hull(np.vstack([base, base + np.array([dx, dy])]))
+
+
+# --------------------------------------------------------------------------- batched
+# The same float operations as the plain-Python paths above, over arrays of worlds
+# (the batched env, pursuit_env.batched; tested bit for bit against the originals).
+
+_HULL_TOL = 1e-9
+"""|cross| [m^2] below which three pursuers count as collinear (the hull then takes the
+single env's own code: its monotone chain drops points within 1e-12)."""
+
+_SPLIT = 134217729.0  # 2**27 + 1: Veltkamp's split of a double into two halves
+
+
+def py_hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``math.hypot(x, y)`` elementwise, bit for bit (CPython 3.8+'s ``vector_norm``).
+
+    Python's ``math.hypot`` is not libm's ``hypot`` (which ``np.hypot`` calls): it scales
+    by a power of two, squares exactly (Dekker's product), sums with compensation and
+    applies one differential correction; the results differ in the last bit now and
+    then. This is the same sequence of float operations on arrays. Finite inputs [m];
+    subnormal magnitudes go through ``math.hypot`` itself.
+    """
+    ax = np.abs(np.asarray(x, dtype=np.float64))
+    ay = np.abs(np.asarray(y, dtype=np.float64))
+    big = np.maximum(ax, ay)
+    zero = big == 0.0
+    if zero.any():  # hypot(0, 0) = 0; computed on (1, 0) below, without 0 / 0
+        ax, big = np.where(zero, 1.0, ax), np.where(zero, 1.0, big)
+    _, e = np.frexp(big)
+    scale = np.ldexp(1.0, -e)
+    csum = np.ones_like(big)
+    frac1 = np.zeros_like(big)
+    frac2 = np.zeros_like(big)
+    for v in (ax, ay):
+        xs = v * scale
+        hi, lo = _two_prod(xs, xs)
+        s = csum + hi
+        frac2 = frac2 + ((csum - s) + hi)
+        frac1 = frac1 + lo
+        csum = s
+    h = np.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _two_prod(-h, h)
+    s = csum + hi
+    frac2 = frac2 + ((csum - s) + hi)
+    frac1 = frac1 + lo
+    csum = s
+    xc = csum - 1.0 + (frac1 + frac2)
+    h = h + xc / (2.0 * h)
+    out = h / scale
+    if zero.any():
+        out[zero] = 0.0
+    tiny = (big < 2.0**-1021) & (big > 0.0)
+    if tiny.any():  # pragma: no cover - subnormal distances do not occur in a scene
+        pairs = zip(ax[tiny].tolist(), ay[tiny].tolist(), strict=True)
+        out[tiny] = [math.hypot(a, b) for a, b in pairs]
+    return out
+
+
+def py_square(x: np.ndarray) -> np.ndarray:
+    """``x ** 2`` of Python floats elementwise, bit for bit.
+
+    Python's ``x ** 2`` calls libm's ``pow``, which is not correctly rounded: near a
+    rounding midpoint it can differ from ``x * x`` (correctly rounded) by one ulp. Where
+    the exact square (``x * x`` plus Dekker's exact error) lies within 0.05 ulp of a
+    midpoint (about one value in ten), the value is ``math.pow(x, 2.0)`` itself.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    p = x * x
+    _, err = _two_prod(x, x)
+    m, e = np.frexp(p)
+    ulp = np.ldexp(1.0, e - 53)
+    amb = (np.abs(np.abs(err) - 0.5 * ulp) <= 0.05 * ulp) | (m == 0.5)
+    if amb.any():  # boolean indexing: the same (C) order on both sides, any memory layout
+        p[amb] = [math.pow(v, 2.0) for v in x[amb].tolist()]
+    return p
+
+
+def _two_prod(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(a b, its exact rounding error)`` by Dekker's product (what ``fma`` would give)."""
+    p = a * b
+    t = _SPLIT * a
+    ah = t - (t - a)
+    al = a - ah
+    t = _SPLIT * b
+    bh = t - (t - b)
+    bl = b - bh
+    err = ((ah * bh - p) + ah * bl + al * bh) + al * bl
+    return p, err
+
+
+def signed_distance_to_hull_batch(pe: np.ndarray, pp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``signed_distance_to_hull`` [m] of each world's evader ``(N, 2)`` to its pursuers.
+
+    ``pp`` is ``(N, n, 2)``. Returns the distances and a mask of the worlds computed
+    here; the others (fewer than 3 pursuers, or three of them within ``_HULL_TOL`` of
+    collinear) are left for the single env's function. The directed edges are those of
+    the CCW hull (every other pursuer strictly on the left), with the same float
+    operations per edge as ``geometry.signed_distance_to_hull_list``, so the minimum
+    and the inside test are the same bits.
+    """
+    big_n, n = pp.shape[0], pp.shape[1]
+    out = np.zeros(big_n)
+    if n < 3:
+        return out, np.zeros(big_n, bool)
+    ii, jj, kk = _hull_index(n)
+    ax, ay = pp[:, ii, 0], pp[:, ii, 1]  # (N, E)
+    ex, ey = pp[:, jj, 0] - ax, pp[:, jj, 1] - ay
+    # cross of every other point k against edge i -> j: (N, E, n - 2)
+    cx = ex[..., None] * (pp[:, kk, 1] - ay[..., None]) - ey[..., None] * (
+        pp[:, kk, 0] - ax[..., None]
+    )
+    ok = (np.abs(cx) > _HULL_TOL).reshape(big_n, -1).all(axis=1)
+    is_edge = (cx > 0.0).all(axis=2)  # (N, E)
+    px, py = pe[:, 0:1], pe[:, 1:2]
+    rx, ry = px - ax, py - ay
+    inside = ~((ex * ry - ey * rx < 0.0) & is_edge).any(axis=1)
+    ll = ex * ex + ey * ey
+    ll[ll == 0.0] = 1.0  # coincident pursuers: such worlds are not ``ok`` (no 0 / 0)
+    t = (rx * ex + ry * ey) / ll
+    t = np.where(t < 0.0, 0.0, np.where(t > 1.0, 1.0, t))
+    dx, dy = rx - t * ex, ry - t * ey
+    d2 = np.where(is_edge, dx * dx + dy * dy, np.inf)
+    best = np.sqrt(d2.min(axis=1))
+    out = np.where(inside, -best, best)
+    return out, ok
+
+
+@functools.cache
+def _hull_index(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Directed pairs ``i -> j`` of n points ``(E,)`` and the other points ``(E, n - 2)``."""
+    ii, jj = np.nonzero(~np.eye(n, dtype=bool))
+    kk = np.array([[k for k in range(n) if k not in (i, j)] for i, j in zip(ii, jj, strict=True)])
+    return ii, jj, kk.reshape(len(ii), n - 2)

@@ -13,7 +13,7 @@ import pymunk
 import pytest
 
 import pursuit_env
-from pursuit_env import INFO_KEYS, batched
+from pursuit_env import INFO_KEYS, batched, geometry
 from pursuit_env.geometry import signed_distance_to_hull
 from tests import test_vector as suite
 from tests.conftest import DYNAMICS, SCENARIOS
@@ -87,21 +87,21 @@ def test_py_hypot_is_math_hypot_bit_for_bit():
         x, y = rng.uniform(-scale, scale, (2, 20000))
         y[:50] = 0.0
         x[:10] = 0.0
-        got = batched.py_hypot(x, y)
+        got = geometry.py_hypot(x, y)
         want = np.array([math.hypot(a, b) for a, b in zip(x.tolist(), y.tolist(), strict=True)])
         assert got.tobytes() == want.tobytes()
-    assert (batched.py_hypot(x, y) != np.hypot(x, y)).any()  # np.hypot is not the same
+    assert (geometry.py_hypot(x, y) != np.hypot(x, y)).any()  # np.hypot is not the same
 
 
 def test_py_square_is_python_pow_bit_for_bit():
     rng = np.random.default_rng(2)
     x = rng.uniform(-40, 40, 100000)
     want = np.array([v**2 for v in x.tolist()])
-    assert batched.py_square(x).tobytes() == want.tobytes()
+    assert geometry.py_square(x).tobytes() == want.tobytes()
     assert (x * x != want).any()  # x * x is not the same
     f = x.reshape(400, 250).T  # any memory layout (here Fortran order)
     assert (
-        batched.py_square(f).tobytes() == np.ascontiguousarray(want.reshape(400, 250).T).tobytes()
+        geometry.py_square(f).tobytes() == np.ascontiguousarray(want.reshape(400, 250).T).tobytes()
     )
 
 
@@ -112,7 +112,7 @@ def test_hull_signed_distance_is_geometry_bit_for_bit(n):
     pe = rng.uniform(-2, 12, (4000, 2))
     pp[:5, 1] = pp[:5, 0]  # duplicates and collinear triples: left to the reference
     pp[5:10, 2] = (pp[5:10, 0] + pp[5:10, 1]) / 2
-    got, ok = batched.hull_signed_distance(pe, pp)
+    got, ok = geometry.signed_distance_to_hull_batch(pe, pp)
     assert not ok[:10].any() and ok[10:].mean() > 0.99
     want = np.array([signed_distance_to_hull(e, p) for e, p in zip(pe, pp, strict=True)])
     assert np.array_equal(got[ok], want[ok])
