@@ -462,7 +462,7 @@ class BatchedWorlds:
                 self._read_contacts(int(slow[i]), ws[i])
         else:
             for k, rk in zip(slow.tolist(), risky.tolist(), strict=True):
-                self._slow_step(k, u[k], new_pos, new_vel, new_acc, h, k_sub, dt, rk)
+                self._slow_step(k, u[k], new_pos, new_vel, new_acc, dt, rk)
         self.free_count += len(fi)
         self.slow_count += len(slow)
         # a slow step that passed the test (a cool-down) had no contact: the cache expires
@@ -631,8 +631,6 @@ class BatchedWorlds:
         new_pos: np.ndarray,
         new_vel: np.ndarray,
         new_acc: np.ndarray,
-        h: float,
-        k_sub: int,
         dt: float,
         risky: bool,
     ) -> None:
@@ -647,7 +645,7 @@ class BatchedWorlds:
         """
         w = self._prepare(k, risky)
         self._pymunk_step(
-            k, w, u, new_pos, new_vel, new_acc, h, k_sub, dt, self.vel[k], self.acc[k], self.pos[k]
+            k, w, u, new_pos, new_vel, new_acc, dt, self.vel[k], self.acc[k], self.pos[k]
         )
         self.pm_steps[k] = self.steps[k] + 1
         if w.n_contacts != self.n_contacts[k]:
@@ -687,14 +685,12 @@ class BatchedWorlds:
     def _replay(self, k: int, w: World, start: int, vel: np.ndarray, acc: np.ndarray) -> None:
         """Step ``w`` through world ``k``'s commands of steps ``start..now`` (recorded)."""
         p = self.params
-        k_sub = p.substeps
-        h = p.dt / k_sub
         pos = np.zeros((1, self.A, 2))
         v, a = vel.copy(), acc.copy()
         cur = w.positions()
         for s in range(start, int(self.steps[k])):
             pv, pa = np.zeros((1, self.A, 2)), np.zeros((1, self.A, 2))
-            self._pymunk_step(0, w, self.history[k, s], pos, pv, pa, h, k_sub, p.dt, v, a, cur)
+            self._pymunk_step(0, w, self.history[k, s], pos, pv, pa, p.dt, v, a, cur)
             v, a, cur = pv[0], pa[0], pos[0].copy()
         self.replayed += int(self.steps[k]) - start
         now = w.positions()
@@ -730,8 +726,6 @@ class BatchedWorlds:
         new_pos: np.ndarray,
         new_vel: np.ndarray,
         new_acc: np.ndarray,
-        h: float,
-        k_sub: int,
         dt: float,
         vel0: np.ndarray,
         acc0: np.ndarray,
