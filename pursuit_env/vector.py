@@ -37,6 +37,13 @@ not end are zeros; ``terminations | truncations`` says which rows are meaningful
 new episode's reset infos are ``venv.reset_infos``. The new episode's seed comes from the
 world's own random stream, so a run is reproducible from the seed given to ``reset``.
 
+With ``autoreset=False`` (what TorchRL expects: ``pursuit_env.wrappers.torchrl``) a
+world that ends stays ended: its rows keep the final step, there is no
+``"final_observation"``, and ``step`` refuses to run until ``reset(mask=...)`` has started
+the ended worlds again (``venv.done`` says which). ``reset(mask=m)`` resets only the
+worlds where ``m`` is True (seeded ``seed + k``, or from their own stream) and returns
+every world's current rows, the others' unchanged.
+
 Agents never die mid-episode (an episode ends for every agent at once), so every
 agent's arrays have all N rows at every step.
 """
@@ -53,8 +60,15 @@ from pursuit_env.config import EnvConfig
 from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
 from pursuit_env.physics import CONTACT_KINDS
 
-_INT_KEYS = ("encircled", *(f"contacts_{kind}" for kind in CONTACT_KINDS), "contacts", "outcome")
-_INT_COLUMNS = [INFO_KEYS.index(key) for key in _INT_KEYS]
+INT_INFO_KEYS = (
+    "encircled",
+    *(f"contacts_{kind}" for kind in CONTACT_KINDS),
+    "contacts",
+    "outcome",
+)
+"""The info keys whose ``(N,)`` arrays are int64 (flags, counts, the ``Outcome`` code); the
+others are float64."""
+_INT_COLUMNS = [INFO_KEYS.index(key) for key in INT_INFO_KEYS]
 
 BACKENDS = ("auto", "fast", "loop")
 """``vector_env`` backends: by size, the batched engine, or the per-world reference loop."""
@@ -67,7 +81,9 @@ the per-world loop is faster: ``benchmarks/vector_step.py``)."""
 class PursuitVectorEnv:
     """``num_envs`` worlds of ``PursuitEvasionEnv(**kwargs)`` (see the module docstring)."""
 
-    def __init__(self, num_envs: int, backend: str = "auto", **kwargs: Any) -> None:
+    def __init__(
+        self, num_envs: int, backend: str = "auto", autoreset: bool = True, **kwargs: Any
+    ) -> None:
         """Build ``num_envs`` worlds; keywords are ``parallel_env``'s (EnvConfig fields).
 
         ``backend``: ``"fast"`` steps the worlds as arrays (``pursuit_env.batched``)
@@ -76,12 +92,15 @@ class PursuitVectorEnv:
         ``PursuitEvasionEnv`` in turn (the reference). ``"auto"`` (default) is ``"fast"``
         from ``AUTO_FAST_MIN`` worlds on and ``"loop"`` below (where the arrays' fixed
         cost per step exceeds the loop's). Both give the same results, bit for bit;
-        ``self.backend`` says which runs.
+        ``self.backend`` says which runs. ``autoreset``: reset an ended world inside the
+        ``step`` that ended it (default), or leave it ended until ``reset(mask=...)``.
         """
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if not isinstance(autoreset, bool):
+            raise TypeError(f"autoreset must be True or False, got {autoreset!r}")
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         if kwargs.get("render_mode") == "human":
@@ -113,6 +132,13 @@ class PursuitVectorEnv:
         self.state_space = first.state_space
         self.render_mode = config.render_mode
         self._obs_dim = int(first.observation_space(self.possible_agents[0]).shape[0])
+        self.autoreset = autoreset
+        """Whether a world that ends is reset inside the same ``step`` (module docstring)."""
+        self.done = np.zeros(self.num_envs, bool)
+        """``(N,)`` bool: the worlds whose episode has ended and not been reset (only with
+        ``autoreset=False``; always all False with autoreset)."""
+        self._obs_rows: list[dict[str, np.ndarray]] = []  # loop backend: each world's latest
+        self._info_rows: list[dict[str, dict]] = []
         self._reset_done = False
         self.reset_infos: dict[str, np.ndarray] = {}
         """The reset infos of each world's current episode (key -> (N,) array)."""
@@ -133,32 +159,64 @@ class PursuitVectorEnv:
 
     # ------------------------------------------------------------------ episodes
     def reset(
-        self, seed: int | None = None, options: dict | None = None
+        self, seed: int | None = None, options: dict | None = None, mask: Any = None
     ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        """Reset every world; world k gets seed ``seed + k`` (None: continue its stream).
+        """Reset every world, or those where ``mask`` is True; world k gets seed ``seed + k``.
 
-        ``options`` is passed to every world's reset (e.g. ``{"positions": ...}``).
+        ``seed`` None: each reset world continues its own stream. ``options`` is passed to
+        every reset world (e.g. ``{"positions": ...}``). ``mask``: ``(N,)`` bool (the
+        first reset must reset every world). Returns every world's current observations
+        and infos: the reset worlds' new ones, the others' unchanged.
         """
         if seed is not None and (
             isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
         ):
             raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+        ks = self._worlds_of(mask)
+        seed = None if seed is None else int(seed)
         if self._engine is not None:
             eng = self._engine
-            eng.reset_worlds(np.arange(self.num_envs), None if seed is None else int(seed), options)
-            self._reset_done = True
+            eng.reset_worlds(ks, seed, options)
             infos = eng.infos()
-            self.reset_infos = dict(infos)
-            return eng.observations(), infos
-        results = [
-            env.reset(seed=None if seed is None else int(seed) + k, options=options)
-            for k, env in enumerate(self.envs)
-        ]
+            obs = eng.observations()
+            if len(ks) == self.num_envs:
+                self.reset_infos = dict(infos)
+            else:
+                for key, col in infos.items():
+                    self.reset_infos[key][ks] = col[ks]
+        else:
+            if not self._obs_rows:
+                self._obs_rows = [{}] * self.num_envs
+                self._info_rows = [{}] * self.num_envs
+            for k in ks.tolist():
+                o, inf = self.envs[k].reset(
+                    seed=None if seed is None else seed + k, options=options
+                )
+                self._obs_rows[k], self._info_rows[k] = o, inf
+            obs = self._stack_obs(self._obs_rows)
+            infos = self._stack_infos(self._info_rows)
+            if len(ks) == self.num_envs:
+                self.reset_infos = dict(infos)
+            else:
+                for key, col in infos.items():
+                    self.reset_infos[key][ks] = col[ks]
         self._reset_done = True
-        obs = self._stack_obs([r[0] for r in results])
-        infos = self._stack_infos([r[1] for r in results])
-        self.reset_infos = infos
-        return obs, dict(infos)
+        self.done[ks] = False
+        return obs, infos
+
+    def _worlds_of(self, mask: Any) -> np.ndarray:
+        """The indices of the worlds ``mask`` selects (all for None); checks the mask."""
+        if mask is None:
+            return np.arange(self.num_envs)
+        m = np.asarray(mask)
+        if m.dtype != bool or m.shape != (self.num_envs,):
+            raise ValueError(
+                f"mask must be a ({self.num_envs},) bool array (num_envs,), "
+                f"got {m.dtype} of shape {m.shape}"
+            )
+        if not self._reset_done and not m.all():
+            raise ValueError("the first reset must reset every world (mask all True or None)")
+        return np.flatnonzero(m)
 
     def step(
         self, actions: dict[str, Any]
@@ -176,6 +234,12 @@ class PursuitVectorEnv:
         """
         if not self._reset_done:
             raise RuntimeError("call reset() before step()")
+        if self.done.any():
+            ended = np.flatnonzero(self.done).tolist()
+            raise RuntimeError(
+                f"worlds {ended[:10]}{'...' if len(ended) > 10 else ''} have ended "
+                "(autoreset=False); reset them with reset(mask=venv.done) before step()"
+            )
         u = self._check_actions(actions)
         if self._engine is not None:
             return self._fast_step(u)
@@ -189,12 +253,16 @@ class PursuitVectorEnv:
         for k, env in enumerate(self.envs):
             o, r, te, tr, inf = env.step({a: u[a][k] for a in agents})
             table[k] = [[r[a] for a in agents], [te[a] for a in agents], [tr[a] for a in agents]]
-            if not env.agents:  # the episode ended: keep its last obs, start the next
+            if not env.agents and self.autoreset:  # ended: keep its last obs, start the next
                 for a in agents:
                     final_obs[a][k] = o[a]
                 o, reset_rows[k] = env.reset()
             obs_rows.append(o)
             info_rows.append(inf)
+        self._obs_rows = obs_rows
+        self._info_rows = [
+            r if r is not None else i for r, i in zip(reset_rows, info_rows, strict=True)
+        ]
         cols = table.transpose(1, 2, 0)  # (3, agents, N)
         rewards = dict(zip(agents, np.ascontiguousarray(cols[0], np.float32), strict=True))
         terms = dict(zip(agents, np.ascontiguousarray(cols[1] != 0.0), strict=True))
@@ -207,7 +275,11 @@ class PursuitVectorEnv:
             ended = np.array([r is not None for r in reset_rows])
             for key, col in fresh.items():
                 self.reset_infos[key] = np.where(ended, col, self.reset_infos[key])
-        infos["final_observation"] = final_obs
+        if self.autoreset:
+            infos["final_observation"] = final_obs
+        else:
+            self.done |= cols[1, 0] != 0.0
+            self.done |= cols[2, 0] != 0.0
         return self._stack_obs(obs_rows), rewards, terms, truncs, infos
 
     def _fast_step(self, u: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
@@ -224,6 +296,9 @@ class PursuitVectorEnv:
         rewards = {a: rew[:, i].copy() for i, a in enumerate(agents)}
         terms = {a: term.copy() for a in agents}
         truncs = {a: trunc.copy() for a in agents}
+        if not self.autoreset:
+            self.done |= term | trunc
+            return obs, rewards, terms, truncs, dict(infos)
         ended = np.flatnonzero(term | trunc)
         final_obs = {a: np.zeros((self.num_envs, self._obs_dim), np.float32) for a in agents}
         out: dict[str, Any] = dict(infos)
@@ -321,9 +396,12 @@ class PursuitVectorEnv:
             env.close()
 
 
-def vector_env(num_envs: int, backend: str = "auto", **kwargs: Any) -> PursuitVectorEnv:
+def vector_env(
+    num_envs: int, backend: str = "auto", autoreset: bool = True, **kwargs: Any
+) -> PursuitVectorEnv:
     """``num_envs`` worlds of ``parallel_env(**kwargs)`` stepped as one (see the module).
 
-    ``backend``: ``"auto"``, ``"fast"`` or ``"loop"`` (see ``PursuitVectorEnv``).
+    ``backend``: ``"auto"``, ``"fast"`` or ``"loop"``; ``autoreset``: reset ended worlds
+    inside ``step`` (default) or wait for ``reset(mask=...)`` (see ``PursuitVectorEnv``).
     """
-    return PursuitVectorEnv(num_envs, backend=backend, **kwargs)
+    return PursuitVectorEnv(num_envs, backend=backend, autoreset=autoreset, **kwargs)
