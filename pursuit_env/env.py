@@ -437,13 +437,7 @@ class PursuitEvasionEnv(ParallelEnv):
         )
 
     # ------------------------------------------------------------------ step
-    def _gather_actions(self, actions: dict[str, Any]) -> np.ndarray:
-        """Validated ``(N, 2)`` unit-disk commands; raises before touching state.
-
-        Commands longer than 1 are scaled onto the unit disk, finite ones of any size
-        included (they are divided by their largest component first, so the norm does
-        not overflow); NaN and inf are refused.
-        """
+    def _check_running(self) -> None:
         if self._world is None:
             raise RuntimeError("step() called before reset(); call reset() first")
         if self._done:
@@ -451,6 +445,15 @@ class PursuitEvasionEnv(ParallelEnv):
                 "step() called on a finished episode (outcome "
                 f"{self._outcome!r}); call reset() first"
             )
+
+    def _gather_actions(self, actions: dict[str, Any]) -> np.ndarray:
+        """Validated ``(N, 2)`` unit-disk commands; raises before touching state.
+
+        Commands longer than 1 are scaled onto the unit disk, finite ones of any size
+        included (they are divided by their largest component first, so the norm does
+        not overflow); NaN and inf are refused.
+        """
+        self._check_running()
         if not isinstance(actions, dict):
             raise ValueError(f"actions must be a dict agent -> action, got {type(actions)}")
         live = self.agents
@@ -471,6 +474,10 @@ class PursuitEvasionEnv(ParallelEnv):
             u = None
         if u is None or u.shape != (len(live), 2) or u.dtype.kind not in "fiu":
             self._diagnose(actions)  # not numbers (strings and bools included), or misshapen
+        return self._commands(u, actions)
+
+    def _commands(self, u: np.ndarray, actions: dict[str, Any]) -> np.ndarray:
+        """``u`` (live agents, 2) numbers as unit-disk commands, the evader's appended."""
         u = u.astype(np.float64, copy=False)
         long = False  # one plain-Python pass: finite, and inside the unit disk?
         for x, y in u.tolist():
@@ -527,6 +534,44 @@ class PursuitEvasionEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         """Advance one replanning step dt; see the module docstring for the returns."""
         u = self._gather_actions(actions)
+        live = self.agents
+        obs, rewards, terminated, truncated = self._advance(u)
+        info = self._info()
+        out = (
+            dict(zip(live, obs, strict=True)),
+            dict(zip(live, rewards, strict=True)),
+            dict.fromkeys(live, terminated),
+            dict.fromkeys(live, truncated),
+            {a: dict(info) for a in live},
+        )
+        self._end_step(terminated or truncated)
+        return out
+
+    def step_arrays(self, actions: np.ndarray) -> tuple[np.ndarray, list[float], bool, bool, dict]:
+        """``step`` on arrays, for batching: the same step, without the per-agent dicts.
+
+        ``actions``: ``(len(agents), 2)`` numbers, one row per live agent in ``agents``
+        order (bad input raises as in ``step``). Returns the observations
+        ``(len(agents), obs_dim)`` float32 (rows in the same order), the rewards (a list,
+        same order), terminated, truncated, and the infos (one dict: every agent's infos
+        are this dict).
+        """
+        self._check_running()
+        live = self.agents
+        u = np.asarray(actions)
+        if u.shape != (len(live), 2) or u.dtype.kind not in "fiu":
+            raise ValueError(
+                f"actions must be a ({len(live)}, 2) array of numbers (one row per agent "
+                f"in {live}), got {u.dtype} of shape {u.shape}"
+            )
+        u = self._commands(u, dict(zip(live, u, strict=True)))
+        obs, rewards, terminated, truncated = self._advance(u)
+        info = self._info()
+        self._end_step(terminated or truncated)
+        return obs, rewards, terminated, truncated, info
+
+    def _advance(self, u: np.ndarray) -> tuple[np.ndarray, list[float], bool, bool]:
+        """Step the world with commands ``u``: observation rows, rewards, flags."""
         p = self.params
         w = self._world
         assert w is not None
@@ -555,20 +600,17 @@ class PursuitEvasionEnv(ParallelEnv):
         rewards = self._rewards(outcome, new_contacts)
         terminated = outcome in ("captured", "escaped", "collided")
         truncated = outcome == "timeout"
-        live = self.agents
-        terms = dict.fromkeys(live, terminated)
-        truncs = dict.fromkeys(live, truncated)
-        obs = self._observations()
-        infos = self._infos()
-        if terminated or truncated:
+        return self._observation_rows(), rewards, terminated, truncated
+
+    def _end_step(self, ended: bool) -> None:
+        if ended:
             self._done = True
             self.agents = []
         if self.render_mode == "human":
             self.render()
-        return obs, rewards, terms, truncs, infos
 
-    def _rewards(self, outcome: str, new_contacts: np.ndarray | None) -> dict[str, float]:
-        """This step's reward per live agent (module docstring, "Rewards")."""
+    def _rewards(self, outcome: str, new_contacts: np.ndarray | None) -> list[float]:
+        """This step's reward per live agent, in ``agents`` order (module docstring)."""
         cfg = self.params.config
         m = self._metrics
         shared, self._last_de = shared_reward(
@@ -576,20 +618,19 @@ class PursuitEvasionEnv(ParallelEnv):
             m["encirclement_distance"], outcome,
         )  # fmt: skip
         self._last_dc = m["capture_distance"]
-        live = self.agents
-        rewards = dict.fromkeys(live, shared)
+        live = self.agents  # every agent: an episode ends for all at once
+        rewards = [shared] * len(live)
         if cfg.reward_own_progress or cfg.reward_clearance:  # per-pursuer shaping terms
             own = self._own_distances()
             per = pursuer_terms(cfg, self._last_own, own, self._gaps)
             self._last_own = own
-            for name, extra in zip(self.possible_agents, per.tolist(), strict=False):
-                if name in rewards:
-                    rewards[name] += extra
+            for i, extra in enumerate(per.tolist()):
+                rewards[i] += extra
         if self._evader_policy is None:
-            rewards["evader_0"] = -shared
+            rewards[-1] = -shared
         if new_contacts is not None:
-            for a in live:
-                rewards[a] -= cfg.reward_collision * float(new_contacts[self._index[a]])
+            for i, a in enumerate(live):
+                rewards[i] -= cfg.reward_collision * float(new_contacts[self._index[a]])
         return rewards
 
     # ------------------------------------------------------------------ derived
@@ -632,6 +673,9 @@ class PursuitEvasionEnv(ParallelEnv):
         self._metrics = step_metrics(self._pos, self.params.radius, self._odist[:-1])
 
     def _observations(self) -> dict[str, np.ndarray]:
+        return dict(zip(self.agents, self._observation_rows(), strict=True)) if self.agents else {}
+
+    def _observation_rows(self) -> np.ndarray:
         cfg = self.params.config
         rows = self._agent_rows
         everyone = self._evader_policy is None
@@ -647,9 +691,13 @@ class PursuitEvasionEnv(ParallelEnv):
             cfg.sensing_range,
             cfg.n_obstacle_obs,
         )
-        return dict(zip(self.agents, obs, strict=True)) if self.agents else {}
+        return obs
 
     def _infos(self) -> dict[str, dict]:
+        info = self._info()
+        return {a: dict(info) for a in self.agents}
+
+    def _info(self) -> dict[str, float | int]:
         assert self._world is not None
         m = self._metrics
         contacts = self._world.contacts
@@ -662,7 +710,7 @@ class PursuitEvasionEnv(ParallelEnv):
         info["outcome"] = _OUTCOME_CODE[self._outcome]
         t_e = self._first_encircled
         info["encirclement_time"] = math.inf if t_e is None else t_e
-        return {a: dict(info) for a in self.agents}
+        return info
 
     # ------------------------------------------------------------------ views
     def view(self, agent: str) -> AgentView:

@@ -50,6 +50,7 @@ agent's arrays have all N rows at every step.
 
 from __future__ import annotations
 
+import operator
 from typing import Any
 
 import gymnasium
@@ -69,6 +70,7 @@ INT_INFO_KEYS = (
 """The info keys whose ``(N,)`` arrays are int64 (flags, counts, the ``Outcome`` code); the
 others are float64."""
 _INT_COLUMNS = [INFO_KEYS.index(key) for key in INT_INFO_KEYS]
+_INFO_VALUES = operator.itemgetter(*INFO_KEYS)
 
 BACKENDS = ("auto", "fast", "loop")
 """``vector_env`` backends: by size, the batched engine, or the per-world reference loop."""
@@ -137,8 +139,11 @@ class PursuitVectorEnv:
         self.done = np.zeros(self.num_envs, bool)
         """``(N,)`` bool: the worlds whose episode has ended and not been reset (only with
         ``autoreset=False``; always all False with autoreset)."""
-        self._obs_rows: list[dict[str, np.ndarray]] = []  # loop backend: each world's latest
-        self._info_rows: list[dict[str, dict]] = []
+        # the loop backend's latest rows: observations (N, agents, obs_dim), one info each
+        self._obs_block = np.zeros(
+            (self.num_envs, len(self.possible_agents), self._obs_dim), np.float32
+        )
+        self._info_rows: list[dict[str, float | int]] = []
         self._reset_done = False
         self.reset_infos: dict[str, np.ndarray] = {}
         """The reset infos of each world's current episode (key -> (N,) array)."""
@@ -185,15 +190,16 @@ class PursuitVectorEnv:
                 for key, col in infos.items():
                     self.reset_infos[key][ks] = col[ks]
         else:
-            if not self._obs_rows:
-                self._obs_rows = [{}] * self.num_envs
+            if not self._info_rows:
                 self._info_rows = [{}] * self.num_envs
+            agents, first = self.possible_agents, self.possible_agents[0]
             for k in ks.tolist():
                 o, inf = self.envs[k].reset(
                     seed=None if seed is None else seed + k, options=options
                 )
-                self._obs_rows[k], self._info_rows[k] = o, inf
-            obs = self._stack_obs(self._obs_rows)
+                self._obs_block[k] = [o[a] for a in agents]
+                self._info_rows[k] = inf[first]
+            obs = self._obs_dict(self._obs_block)
             infos = self._stack_infos(self._info_rows)
             if len(ks) == self.num_envs:
                 self.reset_infos = dict(infos)
@@ -244,53 +250,79 @@ class PursuitVectorEnv:
         if self._engine is not None:
             return self._fast_step(u)
         n, agents = self.num_envs, self.possible_agents
+        if n == 1:
+            return self._single_step(u[:, 0])
+        first = agents[0]
         table = np.empty((n, 3, len(agents)))  # rewards, terminations, truncations
-        obs_rows: list[dict[str, np.ndarray]] = []
-        info_rows: list[dict[str, dict]] = []
+        block = self._obs_block  # each world's latest observations, rewritten in place
         final_block = np.zeros((len(agents), n, self._obs_dim), np.float32)
-        final_obs = dict(zip(agents, final_block, strict=True))
-        reset_rows: list[dict[str, dict] | None] = [None] * n
+        info_rows: list[dict[str, float | int]] = []
+        ended: list[int] = []
         for k, env in enumerate(self.envs):
-            o, r, te, tr, inf = env.step({a: u[a][k] for a in agents})
-            table[k] = [[r[a] for a in agents], [te[a] for a in agents], [tr[a] for a in agents]]
-            if not env.agents and self.autoreset:  # ended: keep its last obs, start the next
-                for a in agents:
-                    final_obs[a][k] = o[a]
-                o, reset_rows[k] = env.reset()
-            obs_rows.append(o)
+            o, r, te, tr, inf = env.step_arrays(u[:, k])
+            table[k, 0] = r
+            table[k, 1] = te
+            table[k, 2] = tr
             info_rows.append(inf)
-        self._obs_rows = obs_rows
-        self._info_rows = [
-            r if r is not None else i for r, i in zip(reset_rows, info_rows, strict=True)
-        ]
+            if (te or tr) and self.autoreset:  # keep its last obs, start the next episode
+                final_block[:, k] = o
+                o_new, i_new = env.reset()
+                block[k] = [o_new[a] for a in agents]
+                self._info_rows[k] = i_new[first]
+                ended.append(k)
+            else:
+                block[k] = o
+                self._info_rows[k] = inf
         cols = table.transpose(1, 2, 0)  # (3, agents, N)
         rewards = dict(zip(agents, np.ascontiguousarray(cols[0], np.float32), strict=True))
         terms = dict(zip(agents, np.ascontiguousarray(cols[1] != 0.0), strict=True))
         truncs = dict(zip(agents, np.ascontiguousarray(cols[2] != 0.0), strict=True))
         infos: dict[str, Any] = self._stack_infos(info_rows)
-        if any(r is not None for r in reset_rows):
-            fresh = self._stack_infos(
-                [r if r is not None else i for r, i in zip(reset_rows, info_rows, strict=True)]
-            )
-            ended = np.array([r is not None for r in reset_rows])
+        if ended:
+            fresh = self._stack_infos([self._info_rows[k] for k in ended])
             for key, col in fresh.items():
-                self.reset_infos[key] = np.where(ended, col, self.reset_infos[key])
+                self.reset_infos[key][ended] = col
         if self.autoreset:
-            infos["final_observation"] = final_obs
+            infos["final_observation"] = dict(zip(agents, final_block, strict=True))
         else:
             self.done |= cols[1, 0] != 0.0
             self.done |= cols[2, 0] != 0.0
-        return self._stack_obs(obs_rows), rewards, terms, truncs, infos
+        return self._obs_dict(block), rewards, terms, truncs, infos
 
-    def _fast_step(self, u: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
+    def _single_step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
+        """The loop backend's step of one world: the same results with fewer arrays."""
+        env, agents = self.envs[0], self.possible_agents
+        o, r, te, tr, inf = env.step_arrays(u)
+        a = len(agents)
+        rewards = dict(zip(agents, np.array(r, np.float32)[:, None], strict=True))
+        flags = np.empty((2, a, 1), bool)
+        flags[0], flags[1] = te, tr
+        terms = dict(zip(agents, flags[0], strict=True))
+        truncs = dict(zip(agents, flags[1], strict=True))
+        infos: dict[str, Any] = self._stack_infos([inf])
+        self._info_rows[0] = inf
+        rows = o[:, None]  # (agents, 1, obs_dim): each agent's (1, obs_dim) block
+        if te or tr:
+            if self.autoreset:
+                infos["final_observation"] = dict(zip(agents, rows, strict=True))
+                o_new, i_new = env.reset()
+                rows = np.array([o_new[x] for x in agents])[:, None]
+                self._info_rows[0] = i_new[agents[0]]
+                for key, col in self._stack_infos(self._info_rows).items():
+                    self.reset_infos[key] = col
+            else:
+                self.done[0] = True
+        elif self.autoreset:
+            zeros = np.zeros((a, 1, self._obs_dim), np.float32)
+            infos["final_observation"] = dict(zip(agents, zeros, strict=True))
+        self._obs_block[0] = rows[:, 0]
+        return dict(zip(agents, rows, strict=True)), rewards, terms, truncs, infos
+
+    def _fast_step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
         eng = self._engine
         assert eng is not None
         agents = self.possible_agents
-        n = self.n_pursuers
-        u_p = np.stack([u[f"pursuer_{i}"] for i in range(n)], axis=1)
-        if "evader_0" in u:
-            u_p = np.concatenate([u_p, u["evader_0"][:, None]], axis=1)
-        res = eng.step(u_p)
+        res = eng.step(u.transpose(1, 0, 2))  # (N, agents, 2): the pursuers, the evader last
         rew, term, trunc = res["rewards"], res["terminated"], res["truncated"]
         obs, infos = res["obs"], res["infos"]
         rewards = {a: rew[:, i].copy() for i, a in enumerate(agents)}
@@ -315,7 +347,8 @@ class PursuitVectorEnv:
         out["final_observation"] = final_obs
         return obs, rewards, terms, truncs, out
 
-    def _check_actions(self, actions: dict[str, Any]) -> dict[str, np.ndarray]:
+    def _check_actions(self, actions: dict[str, Any]) -> np.ndarray:
+        """The actions as one ``(agents, N, 2)`` float64 array, checked."""
         if not isinstance(actions, dict):
             raise ValueError(f"actions must be a dict agent -> (N, 2) array, got {type(actions)}")
         missing = [a for a in self.possible_agents if a not in actions]
@@ -335,7 +368,7 @@ class PursuitVectorEnv:
             and stacked.shape == (len(agents), self.num_envs, 2)
             and np.isfinite(stacked).all()
         ):
-            return dict(zip(agents, stacked, strict=True))
+            return stacked
         out = {}  # else find and name the first bad one
         for a in self.possible_agents:
             try:
@@ -355,20 +388,18 @@ class PursuitVectorEnv:
                 k = int(np.flatnonzero(bad)[0])
                 raise ValueError(f"actions[{a!r}][{k}] (world {k}) is not finite: {arr[k]}")
             out[a] = arr
-        return out
+        return np.array([out[a] for a in agents])
 
-    def _stack_obs(self, rows: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-        if len(rows) == 1:  # a view: the env builds fresh observation arrays every step
-            return {a: rows[0][a][None] for a in self.possible_agents}
-        return {a: np.stack([r[a] for r in rows]) for a in self.possible_agents}
+    def _obs_dict(self, block: np.ndarray) -> dict[str, np.ndarray]:
+        """``(N, agents, obs_dim)`` -> agent -> ``(N, obs_dim)`` (contiguous copies)."""
+        return {a: np.ascontiguousarray(block[:, i]) for i, a in enumerate(self.possible_agents)}
 
-    def _stack_infos(self, rows: list[dict[str, dict]]) -> dict[str, np.ndarray]:
-        first = self.possible_agents[0]
-        table = np.array([[r[first][key] for key in INFO_KEYS] for r in rows], dtype=np.float64)
-        ints = table[:, _INT_COLUMNS].astype(np.int64)  # counts and codes: exact below 2**53
-        out = {key: table[:, c] for c, key in enumerate(INFO_KEYS)}
-        for c, col in zip(_INT_COLUMNS, ints.T, strict=True):
-            out[INFO_KEYS[c]] = col
+    def _stack_infos(self, rows: list[dict[str, float | int]]) -> dict[str, np.ndarray]:
+        """One info dict per world -> key -> ``(N,)`` array (int64 for ``INT_INFO_KEYS``)."""
+        table = np.array([_INFO_VALUES(r) for r in rows], dtype=np.float64).T  # (keys, N)
+        out = dict(zip(INFO_KEYS, table, strict=True))  # rows: float64 views
+        ints = table[_INT_COLUMNS].astype(np.int64)  # counts and codes: exact below 2**53
+        out.update(zip(INT_INFO_KEYS, ints, strict=True))
         return out
 
     # ------------------------------------------------------------------ extras
