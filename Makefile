@@ -13,7 +13,7 @@ LOCK := requirements-lock.txt
 # every install goes through the lock file (pip constraints): the versions CI tested
 PIPC := $(PIP) install -q -c $(LOCK)
 
-$(VENV)/.installed: pyproject.toml setup.py pursuit_env/_kernel.c pursuit_env/_kernel_build.py $(LOCK)
+$(VENV)/.installed: pyproject.toml setup.py pursuit_env/_kernel.c pursuit_env/_kernel_build.py agents/_kernel.c agents/_kernel_build.py $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade "pip>=24,<27"
 	$(PIPC) torch==2.13.0  # the local CPU wheel, before anything that needs torch

@@ -1,8 +1,10 @@
-"""Builds the compiled cell geometry (pursuit_env/_kernel.c) through cffi.
+"""Builds the two compiled geometry kernels through cffi.
 
+The env's (pursuit_env/_kernel.c) and the controllers' (agents/_kernel.c).
 The rest of the package metadata lives in pyproject.toml. Without a working C compiler
 the install still succeeds (with a warning) and the controllers run the plain-Python
-reference of the same geometry, several times slower (see agents/kernel.py).
+reference of the same geometry, several times slower (see agents/kernel.py and
+pursuit_env/geometry.py).
 """
 
 from setuptools import setup
@@ -28,4 +30,7 @@ class OptionalBuildExt(build_ext):
                 raise
 
 
-setup(cffi_modules=["pursuit_env/_kernel_build.py:ffi"], cmdclass={"build_ext": OptionalBuildExt})
+setup(
+    cffi_modules=["pursuit_env/_kernel_build.py:ffi", "agents/_kernel_build.py:ffi"],
+    cmdclass={"build_ext": OptionalBuildExt},
+)

@@ -18,15 +18,10 @@ import numpy as np
 from agents import kernel
 from agents.base import velocity_action
 from agents.cells import clip_robots, obstacle_halfplanes, swept_regions
+from agents.geometry import bisector_halfplane, box_polygon, clip_halfplanes, polygon_centroid
 from agents.navigation import gaussian_centroid
 from agents.params import MAX_LENGTH, MAX_MARGIN, MAX_WEIGHT, choice, number
 from pursuit_env import AgentView
-from pursuit_env.geometry import (
-    bisector_halfplane,
-    box_polygon,
-    clip_halfplanes,
-    polygon_centroid,
-)
 
 
 def _bounding_box(view: AgentView) -> tuple[float, float, float, float]:

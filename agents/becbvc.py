@@ -58,17 +58,17 @@ import numpy as np
 from agents import kernel
 from agents.base import velocity_action
 from agents.cells import clip_robots, obstacle_halfplanes, segment_blocked, swept_regions
-from agents.navigation import euclidean_centroid, geodesic_field, weighted_centroid
-from agents.params import MAX_LENGTH, MAX_MARGIN, choice, flag, number
-from pursuit_env import AgentView
-from pursuit_env.geometry import (
+from agents.geometry import (
     box_polygon,
     clip_halfplanes,
     nearest_point_in_convex,
     point_in_convex,
     polygon_centroid,
-    signed_distance_to_hull_list,
 )
+from agents.navigation import euclidean_centroid, geodesic_field, weighted_centroid
+from agents.params import MAX_LENGTH, MAX_MARGIN, choice, flag, number
+from pursuit_env import AgentView
+from pursuit_env.geometry import signed_distance_to_hull_list
 
 DENSITIES = ("navigation", "grid", "uniform")
 """Densities of the centroid: see ``BECBVC``'s ``density`` argument."""

@@ -1,7 +1,8 @@
 """Safe convex cells: Voronoi, buffered Voronoi and obstacle separators for one robot.
 
 Controllers (B-ECBVC, OAVC, the evaders) build their cells here from what their
-AgentView holds; the geometry primitives live in ``pursuit_env.geometry``.
+AgentView holds; the geometry primitives live in ``agents.geometry`` (and the compiled
+port in ``agents.kernel``).
 
 Only half-planes that can cut the cell are built: robots are taken nearest first and
 the scan stops once a robot's bisector lies beyond the cell's farthest vertex (a robot
@@ -18,18 +19,16 @@ from collections.abc import Sequence
 import numpy as np
 
 from agents import kernel
-from agents.partindex import index_for
-from pursuit_env.geometry import (
+from agents.geometry import (
     HalfPlane,
-    Point,
     bisector_halfplane,
     clip_polygon,
     point_polygon_distance,
-    point_segment_distance,
     separating_halfplane,
     separating_halfplane_qp,
-    swept_polygon,
 )
+from agents.partindex import index_for
+from pursuit_env.geometry import Point, point_segment_distance, swept_polygon
 
 
 def _reach(poly: list[Point], px: float, py: float) -> float:

@@ -16,14 +16,9 @@ import numpy as np
 from agents import kernel
 from agents.base import velocity_action
 from agents.cells import clip_robots, obstacle_halfplanes, swept_regions
+from agents.geometry import box_polygon, clip_halfplanes, nearest_point_in_convex, polygon_centroid
 from agents.params import MAX_WEIGHT, choice, number
 from pursuit_env import AgentView
-from pursuit_env.geometry import (
-    box_polygon,
-    clip_halfplanes,
-    nearest_point_in_convex,
-    polygon_centroid,
-)
 
 _WS: list[kernel.Workspace] = []
 

@@ -1,15 +1,15 @@
-"""The compiled cell geometry (``_kernel.c`` through cffi) behind a small Python API.
+"""The controllers' compiled geometry (``agents/_kernel.c`` through cffi) behind a small API.
 
 A robot's safe convex cell (its box cut by buffered Voronoi half-planes and obstacle
 separators), the blocked-line test and the navigation-density centroid are the inner
 loop of every B-ECBVC decision. In plain Python they cost ~150 us a pursuer in
 ``dense``; the C port of the same reference code (``agents/cells.py``,
-``pursuit_env/geometry.py``, ``agents/navigation.py``) takes a few. Results agree
+``agents/geometry.py``, ``agents/navigation.py``) takes a few. Results agree
 with the Python reference to round-off; ``tests/test_kernel.py`` checks that on
 random scenes.
 
 ``AVAILABLE`` is False when the extension was not built (``pip install`` builds it
-with the package; ``python pursuit_env/_kernel_build.py`` rebuilds it in place) or when the
+with the package; ``python agents/_kernel_build.py`` rebuilds it in place) or when the
 environment variable ``PURSUIT_PURE_PYTHON=1`` asks for the reference code; callers
 then take the Python path. Units: metres.
 """
@@ -26,7 +26,7 @@ from agents.partindex import index_for
 from agents.quadrature import SUB_TRIANGLE_BARYCENTRES
 
 try:  # the compiled extension, built by setup.py's cffi_modules
-    from pursuit_env._ckernel import ffi, lib
+    from agents._ckernel import ffi, lib
 except ImportError:  # pragma: no cover - exercised only without a compiler
     ffi = lib = None
 

@@ -47,9 +47,9 @@ import scipy.sparse as sp
 from agents.base import velocity_action
 from agents.becbvc import BECBVC
 from agents.bspline import derivative_maps, duration, evaluate
+from agents.geometry import nearest_point_in_convex, point_in_convex
 from agents.params import MAX_MARGIN, MAX_WEIGHT, integer, number
 from pursuit_env import AgentView
-from pursuit_env.geometry import nearest_point_in_convex, point_in_convex
 
 
 class BSplinePlanner:

@@ -1,4 +1,4 @@
-"""cffi build script of ``pursuit_env._ckernel`` (the compiled cell geometry, ``_kernel.c``).
+"""cffi build script of ``pursuit_env._ckernel`` (the env's compiled geometry, ``_kernel.c``).
 
 ``setup.py`` names it in ``cffi_modules``, so ``pip install`` compiles it; run it
 directly (``python pursuit_env/_kernel_build.py``) to rebuild in place after editing the C.
@@ -13,28 +13,12 @@ from cffi import FFI
 HERE = Path(__file__).resolve().parent
 
 CDEF = """
-double pe_point_polygon(double px, double py, const double *pts, int k, double *qx, double *qy);
-int pe_cell(const double *box, int k_box, const double *pos, const double *radii, int m, int i,
-            int buffered, int unbuffered, double margin, const double *verts, const int *offs,
-            const double *circ, int n_parts, const double *xverts, const int *xoffs,
-            int n_xparts, double buf, void *order_, double *work, double *planes,
-            int cap_planes, double *out, int cap, int *n_sep);
-int pe_segment_blocked(double ax, double ay, double bx, double by, const double *verts,
-                       const int *offs, const double *circ, int n_parts, double clearance);
-int pe_euclidean_centroid(const double *cell, int k, double tx, double ty, double lam,
-                          double *edges, double *c);
-int pe_grid_centroid(const double *cell, int k, const double *g, int nx, int ny, double x0,
-                     double y0, double h, double scale, const double *bary, double *c);
-void pe_grid_mask(const double *verts, const int *offs, int n_parts, double radius, double x0,
-                  double y0, double h, int nx, int ny, unsigned char *blocked);
 void pe_edge_distances(const double *pts, int a, int p, int k, const double *ax,
                        const double *ay, const double *ex, const double *ey,
                        const double *inv_ll, double *dist, double *near);
 void pe_encode(const double *flat, const intptr_t *gh, int a, int width, const intptr_t *rows,
                const double *pos, const double *odist, const double *onear, int n_parts,
                int take, double sensing, int col, float *out);
-int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int source,
-                     double *g, double *hkey, int *hnode, long cap);
 """
 
 ffi = FFI()

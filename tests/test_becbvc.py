@@ -7,7 +7,7 @@ import shapely
 import pursuit_env
 from agents import make_policy
 from agents.becbvc import BECBVC
-from pursuit_env.geometry import point_polygon_distance
+from agents.geometry import point_polygon_distance
 from pursuit_env.metrics import straight_escape_exists
 from tests.conftest import box, scene
 from tests.trials import run

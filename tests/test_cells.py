@@ -6,14 +6,15 @@ import pytest
 import shapely
 
 from agents.cells import clip_robots, obstacle_halfplanes
-from pursuit_env import geometry
-from pursuit_env.geometry import (
-    as_ccw,
+from agents.geometry import (
     box_polygon,
     clip_halfplanes,
+    point_polygon_distance,
     separating_halfplane,
     separating_halfplane_qp,
 )
+from pursuit_env import geometry
+from pursuit_env.geometry import as_ccw
 
 
 def _random_positions(rng, k, lo=0.0, hi=20.0, min_gap=0.8):
@@ -83,12 +84,12 @@ def test_separating_halfplane_separates_and_matches_osqp(seed):
     poly = _random_convex(rng)
     while True:
         p = rng.uniform(-8, 8, 2)
-        if geometry.point_polygon_distance(p, poly)[0] > 0.05:
+        if point_polygon_distance(p, poly)[0] > 0.05:
             break
     nx, ny, c = separating_halfplane(p, poly)
     assert nx * p[0] + ny * p[1] < c  # the robot on its side
     assert (poly @ np.array([nx, ny]) >= c - 1e-9).all()  # the obstacle on the other
-    d, _ = geometry.point_polygon_distance(p, poly)
+    d, _ = point_polygon_distance(p, poly)
     assert c - (nx * p[0] + ny * p[1]) == pytest.approx(d)  # pushed onto the obstacle
     qnx, qny, qc = separating_halfplane_qp(p, poly)
     assert (qnx, qny, qc) == pytest.approx((nx, ny, c), abs=1e-6)
@@ -127,7 +128,7 @@ def test_obstacle_culling_keeps_the_cell_exact(rng):
     parts = [_random_convex(rng) + rng.uniform(-20, 20, 2) for _ in range(40)]
     for _ in range(50):
         p = rng.uniform(-20, 20, 2)
-        if min(geometry.point_polygon_distance(p, q)[0] for q in parts) < 0.5:
+        if min(point_polygon_distance(p, q)[0] for q in parts) < 0.5:
             continue
         box = box_polygon(p[0] - 6, p[1] - 6, p[0] + 6, p[1] + 6)
         reach = max(math.hypot(x - p[0], y - p[1]) for x, y in box)

@@ -17,10 +17,11 @@ from agents import becbvc as becbvc_module
 from agents import make_policy
 from agents.becbvc import BECBVC, stopping_speed
 from agents.bspline import duration, evaluate
+from agents.geometry import point_in_convex
 from agents.mpc import BECBVCMPC, BSplinePlanner
 from eval.grid import Grid, run_grid
 from eval.rollout import rollout
-from pursuit_env.geometry import EdgeSet, point_in_convex
+from pursuit_env.geometry import EdgeSet
 from tests.conftest import box, scene
 
 # pursuer_0 at rest 0.28 m above shuttle 0's lane, 1.04 m ahead of it: the shuttle's
@@ -124,7 +125,7 @@ def test_without_any_plan_the_robot_heads_for_its_safety_cell():
     assert pol.trace[-1]["mode"] == "escape"
     assert np.hypot(*a) > 0.5  # a real command, not a brake
     safe = pol.safety_cell(v)
-    from pursuit_env.geometry import nearest_point_in_convex
+    from agents.geometry import nearest_point_in_convex
 
     q = np.array(nearest_point_in_convex(tuple(v.position), safe)) - v.position
     # at rest, a triple integrator's jerk is the direction it will move in

@@ -1,4 +1,5 @@
-"""The compiled cell geometry (pursuit_env/_kernel.c) against its plain-Python reference."""
+"""The compiled geometry (agents/_kernel.c for the controllers, pursuit_env/_kernel.c for the
+env) against its plain-Python reference."""
 
 import math
 import os
@@ -9,24 +10,32 @@ import pytest
 import pursuit_env
 from agents import kernel, make_policy
 from agents.cells import clip_robots, obstacle_halfplanes, segment_blocked_py
+from agents.geometry import box_polygon, clip_halfplanes, point_polygon_distance
 from agents.navigation import euclidean_centroid
-from pursuit_env.geometry import (
-    box_polygon,
-    clip_halfplanes,
-    convex_hull,
-    point_polygon_distance,
-    swept_polygon,
-)
+from pursuit_env.geometry import convex_hull, swept_polygon
 
 
 def test_the_extension_is_built_and_used():
     # pip install builds it (setup.py cffi_modules; a failed build only warns there, so
     # that a machine without a compiler still installs): a missing build must fail here
-    assert kernel.lib is not None, (
-        "pursuit_env._ckernel was not built: python pursuit_env/_kernel_build.py"
-    )
+    assert kernel.lib is not None, "agents._ckernel was not built: python agents/_kernel_build.py"
     if os.environ.get("PURSUIT_PURE_PYTHON", "") != "1":
         assert kernel.AVAILABLE
+        assert pursuit_env.geometry.KERNEL is not None, (
+            "pursuit_env._ckernel was not built: python pursuit_env/_kernel_build.py"
+        )
+
+
+def test_each_layer_owns_its_kernel():
+    """The env's kernel has only the env's functions; the controllers' only theirs."""
+    if kernel.lib is None or pursuit_env.geometry.KERNEL is None:
+        pytest.skip("extensions not built")
+    env_lib = pursuit_env.geometry.KERNEL[1]
+    env_fns = {n for n in dir(env_lib) if n.startswith("pe_")}
+    agent_fns = {n for n in dir(kernel.lib) if n.startswith("pe_")}
+    assert env_fns == {"pe_edge_distances", "pe_encode"}
+    assert not env_fns & agent_fns
+    assert {"pe_cell", "pe_point_polygon", "pe_grid_dijkstra"} <= agent_fns
 
 
 built = pytest.mark.skipif(kernel.lib is None, reason="extension not built")

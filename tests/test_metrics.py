@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import pursuit_env
+from agents.geometry import point_polygon_distance, polygon_centroid
 from pursuit_env import Outcome, geometry
 from pursuit_env.metrics import capture_distance, min_pursuer_distance
 from tests.conftest import box, scene
@@ -77,16 +78,16 @@ def test_env_reports_hand_computed_metrics():
 
 def test_point_polygon_distance_and_edge_set_agree(rng):
     polys = [geometry.as_ccw(box(0, 0, 2, 1)), geometry.as_ccw([[5, 5], [7, 5], [6, 7]])]
-    assert geometry.point_polygon_distance((3, 0.5), polys[0])[0] == pytest.approx(1.0)
-    assert geometry.point_polygon_distance((1, 0.5), polys[0])[0] == 0.0
-    d, q = geometry.point_polygon_distance((-1, -1), polys[0])
+    assert point_polygon_distance((3, 0.5), polys[0])[0] == pytest.approx(1.0)
+    assert point_polygon_distance((1, 0.5), polys[0])[0] == 0.0
+    d, q = point_polygon_distance((-1, -1), polys[0])
     assert d == pytest.approx(math.sqrt(2)) and q == pytest.approx((0, 0))
     es = geometry.EdgeSet(polys)
     pts = rng.uniform(-2, 9, (300, 2))
     dist, near = es.distances(pts)
     for a, p in enumerate(pts):
         for k, poly in enumerate(polys):
-            dd, qq = geometry.point_polygon_distance(p, poly)
+            dd, qq = point_polygon_distance(p, poly)
             assert dist[a, k] == pytest.approx(dd, abs=1e-12)
             assert near[a, k] == pytest.approx(qq, abs=1e-12)
 
@@ -113,5 +114,5 @@ def test_is_convex(poly, convex):
 
 
 def test_polygon_centroid():
-    area, cx, cy = geometry.polygon_centroid(WIDE)
+    area, cx, cy = polygon_centroid(WIDE)
     assert (area, cx, cy) == pytest.approx((12.0, 3.0, 1.0))

@@ -4,6 +4,7 @@ import pytest
 import shapely
 
 import pursuit_env
+from agents.geometry import point_polygon_distance
 from pursuit_env import geometry
 from pursuit_env.scenarios import load_scenario
 from tests.conftest import SCENARIOS
@@ -70,7 +71,7 @@ def test_initial_configurations_are_collision_free(scenario):
         assert info["min_pursuer_distance"] >= 2 * p.radius[0]
         for i in range(n + 1):
             for part in view.all_obstacle_parts():
-                assert geometry.point_polygon_distance(pos[i], part)[0] >= p.radius[i]
+                assert point_polygon_distance(pos[i], part)[0] >= p.radius[i]
             box = p.evader_spawn if i == n else p.pursuer_spawn
             assert box[0] <= pos[i, 0] <= box[2] and box[1] <= pos[i, 1] <= box[3]
 

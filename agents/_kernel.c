@@ -1,0 +1,661 @@
+/* Compiled controller geometry (agents/kernel.py calls it through cffi;
+ * agents/_kernel_build.py builds it as agents._ckernel).
+ *
+ * A line-for-line port of the plain-Python reference: a robot's safe convex cell
+ * (agents/cells.py clip_robots, obstacle_halfplanes; agents/geometry.py
+ * separating_halfplane, point_polygon_distance), the blocked-line test, both centroids
+ * and the grid's blocked mask and Dijkstra (agents/navigation.py). Same formulas, same
+ * order of operations, no fused multiply-add: the results agree with the reference to
+ * round-off (tests/test_kernel.py). Units: metres throughout.
+ *
+ * Polygons are CCW vertex arrays (x0, y0, x1, y1, ...). Convex parts are packed as
+ * one vertex array `verts`, with part k's vertices at offs[k] .. offs[k+1]-1 and its
+ * bounding circle (cx, cy, r) at circ[3k .. 3k+2].
+ */
+#include <math.h>
+#include <stdint.h>
+
+#define PE_EMPTY 0
+#define PE_OVERFLOW (-1)
+
+/* One Sutherland-Hodgman pass: in (k vertices) cut by nx x + ny y <= c, into out
+ * (room for cap vertices). Returns the vertex count, or PE_OVERFLOW. */
+static int clip_one(const double *in, int k, double nx, double ny, double c, double *out, int cap)
+{
+    int m = 0;
+    if (k == 0)
+        return 0;
+    double px = in[2 * (k - 1)], py = in[2 * (k - 1) + 1];
+    double pv = nx * px + ny * py - c;
+    for (int q = 0; q < k; q++) {
+        double qx = in[2 * q], qy = in[2 * q + 1];
+        double qv = nx * qx + ny * qy - c;
+        if (qv <= 0.0) {
+            if (pv > 0.0) {
+                double t = pv / (pv - qv);
+                if (m >= cap)
+                    return PE_OVERFLOW;
+                out[2 * m] = px + t * (qx - px);
+                out[2 * m + 1] = py + t * (qy - py);
+                m++;
+            }
+            if (m >= cap)
+                return PE_OVERFLOW;
+            out[2 * m] = qx;
+            out[2 * m + 1] = qy;
+            m++;
+        } else if (pv <= 0.0) {
+            double t = pv / (pv - qv);
+            if (m >= cap)
+                return PE_OVERFLOW;
+            out[2 * m] = px + t * (qx - px);
+            out[2 * m + 1] = py + t * (qy - py);
+            m++;
+        }
+        px = qx;
+        py = qy;
+        pv = qv;
+    }
+    return m;
+}
+
+/* clip_one from *cur into *nxt, then swap the two buffers: the cut polygon is *cur. */
+static int cut(double **cur, double **nxt, int k, double nx, double ny, double c, int cap)
+{
+    k = clip_one(*cur, k, nx, ny, c, *nxt, cap);
+    double *t = *cur;
+    *cur = *nxt;
+    *nxt = t;
+    return k;
+}
+
+static double reach_of(const double *poly, int k, double px, double py)
+{
+    double r = 0.0;
+    for (int q = 0; q < k; q++) {
+        double d = hypot(poly[2 * q] - px, poly[2 * q + 1] - py);
+        if (d > r)
+            r = d;
+    }
+    return r;
+}
+
+/* Distance from p to the convex polygon pts (k vertices; 0 inside) and its nearest
+ * point (qx, qy). As geometry.point_polygon_distance, including k = 1 and k = 2. */
+double pe_point_polygon(double px, double py, const double *pts, int k, double *qx, double *qy)
+{
+    if (k == 1) {
+        *qx = pts[0];
+        *qy = pts[1];
+        return hypot(px - pts[0], py - pts[1]);
+    }
+    int inside = k >= 3;
+    double best2 = INFINITY, bx_ = px, by_ = py;
+    double ax, ay;
+    int start;
+    if (k >= 3) {
+        ax = pts[2 * (k - 1)];
+        ay = pts[2 * (k - 1) + 1];
+        start = 0;
+    } else {
+        ax = pts[0];
+        ay = pts[1];
+        start = 1;
+    }
+    for (int q = start; q < k; q++) {
+        double bx = pts[2 * q], by = pts[2 * q + 1];
+        double ex = bx - ax, ey = by - ay;
+        double rx = px - ax, ry = py - ay;
+        if (ex * ry - ey * rx < 0.0)
+            inside = 0;
+        double ll = ex * ex + ey * ey;
+        double t = ll <= 0.0 ? 0.0 : (rx * ex + ry * ey) / ll;
+        t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+        double nqx = ax + t * ex, nqy = ay + t * ey;
+        double d2 = (px - nqx) * (px - nqx) + (py - nqy) * (py - nqy);
+        if (d2 < best2) {
+            best2 = d2;
+            bx_ = nqx;
+            by_ = nqy;
+        }
+        ax = bx;
+        ay = by;
+    }
+    if (inside) {
+        *qx = px;
+        *qy = py;
+        return 0.0;
+    }
+    *qx = bx_;
+    *qy = by_;
+    return sqrt(best2);
+}
+
+/* geometry.separating_halfplane with the nearest point known: n . x <= c. */
+static void separator(double px, double py, const double *pts, int k, double d, double qx,
+                      double qy, double buffer, double *nx_, double *ny_, double *c_)
+{
+    double nx = 0.0, ny = 0.0;
+    if (d > 1e-9) {
+        nx = (qx - px) / d;
+        ny = (qy - py) / d;
+    } else {
+        double best = -INFINITY;
+        double ax = pts[2 * (k - 1)], ay = pts[2 * (k - 1) + 1];
+        for (int q = 0; q < k; q++) {
+            double bx = pts[2 * q], by = pts[2 * q + 1];
+            double ex = bx - ax, ey = by - ay;
+            double le = hypot(ex, ey);
+            if (le > 0.0) {
+                double ox = ey / le, oy = -ex / le;
+                double s = ox * (px - ax) + oy * (py - ay);
+                if (s > best) {
+                    best = s;
+                    nx = -ox;
+                    ny = -oy;
+                }
+            }
+            ax = bx;
+            ay = by;
+        }
+    }
+    double c = INFINITY;
+    for (int q = 0; q < k; q++) {
+        double v = nx * pts[2 * q] + ny * pts[2 * q + 1];
+        if (v < c)
+            c = v;
+    }
+    *nx_ = nx;
+    *ny_ = ny;
+    *c_ = c - buffer;
+}
+
+typedef struct {
+    double d2;
+    int j;
+} order_t;
+
+/* (d2, j) lexicographic: ties in index order, as Python's stable sort by distance */
+static int before(const order_t *x, const order_t *y)
+{
+    return x->d2 < y->d2 || (x->d2 == y->d2 && x->j < y->j);
+}
+
+static void sift_down(order_t *h, int size, int pos)
+{
+    order_t item = h[pos];
+    for (;;) {
+        int c = 2 * pos + 1;
+        if (c >= size)
+            break;
+        if (c + 1 < size && before(&h[c + 1], &h[c]))
+            c++;
+        if (!before(&h[c], &item))
+            break;
+        h[pos] = h[c];
+        pos = c;
+    }
+    h[pos] = item;
+}
+
+/* Separating half-planes (eq. 16, 17) of p to the parts that can reach a cell of
+ * radius `reach` about p, appended to planes (3 doubles each, room for cap_planes).
+ * circ may be NULL (no culling: moving obstacles' swept regions). Returns the new
+ * plane count, or PE_OVERFLOW. */
+static int add_separators(double px, double py, double reach, double buf, const double *verts,
+                          const int *offs, const double *circ, int n_parts, double *planes,
+                          int n_planes, int cap_planes)
+{
+    for (int k = 0; k < n_parts; k++) {
+        if (circ != NULL && !(hypot(circ[3 * k] - px, circ[3 * k + 1] - py) - circ[3 * k + 2]
+                              <= reach + buf))
+            continue;
+        const double *pts = verts + 2 * offs[k];
+        int nv = offs[k + 1] - offs[k];
+        double qx, qy;
+        double d = pe_point_polygon(px, py, pts, nv, &qx, &qy);
+        if (d - buf > reach)
+            continue;
+        if (n_planes >= cap_planes)
+            return PE_OVERFLOW;
+        separator(px, py, pts, nv, d, qx, qy, buf, planes + 3 * n_planes,
+                  planes + 3 * n_planes + 1, planes + 3 * n_planes + 2);
+        n_planes++;
+    }
+    return n_planes;
+}
+
+/* Robot i's safe convex cell: `box` (k_box vertices) cut by its Voronoi half-planes
+ * against every other robot (buffered by r_i + margin unless `buffered` is 0 or the
+ * robot is `unbuffered`; nearest first, stopping once a bisector lies beyond the
+ * cell), then by the buffered separators (buffer `buf`) to the static parts (culled
+ * by bounding circle) and the `extra` parts (moving obstacles' swept regions).
+ *
+ * pos: m robots' positions (2m), radii: m. `order` is scratch for m entries, `work`
+ * for cap vertices and `planes` for cap_planes planes. The cell goes to `out` (cap
+ * vertices). Returns its vertex count (>= 3), PE_EMPTY, or PE_OVERFLOW.
+ * *n_sep receives the number of obstacle separators built. */
+int pe_cell(const double *box, int k_box, const double *pos, const double *radii, int m, int i,
+            int buffered, int unbuffered, double margin, const double *verts, const int *offs,
+            const double *circ, int n_parts, const double *xverts, const int *xoffs,
+            int n_xparts, double buf, void *order_, double *work, double *planes,
+            int cap_planes, double *out, int cap, int *n_sep)
+{
+    order_t *order = order_;
+    double px = pos[2 * i], py = pos[2 * i + 1];
+    double ri = radii[i];
+    int n_other = 0;
+    *n_sep = 0;
+    for (int j = 0; j < m; j++) {
+        if (j == i)
+            continue;
+        double dx = pos[2 * j] - px, dy = pos[2 * j + 1] - py;
+        order[n_other].d2 = dx * dx + dy * dy;
+        order[n_other].j = j;
+        n_other++;
+    }
+    /* nearest first through a binary heap: the scan stops after a few robots, so a
+     * full sort of all m would be wasted at large m */
+    for (int o = n_other / 2 - 1; o >= 0; o--)
+        sift_down(order, n_other, o);
+    int heap = n_other;
+    if (k_box > cap)
+        return PE_OVERFLOW;
+    double *cur = out, *nxt = work;
+    for (int q = 0; q < 2 * k_box; q++)
+        cur[q] = box[q];
+    int k = k_box;
+    double reach = reach_of(cur, k, px, py);
+    while (heap > 0) {
+        int j = order[0].j;
+        order[0] = order[--heap];
+        sift_down(order, heap, 0);
+        double qx = pos[2 * j], qy = pos[2 * j + 1];
+        double d = hypot(qx - px, qy - py);
+        double b = (!buffered || j == unbuffered) ? 0.0 : ri + margin;
+        if (d / 2.0 - b > reach)
+            break;
+        double nx, ny;
+        if (d < 1e-12) {
+            nx = i < j ? 1.0 : -1.0;
+            ny = 0.0;
+        } else {
+            nx = (qx - px) / d;
+            ny = (qy - py) / d;
+        }
+        double c = nx * (px + qx) / 2.0 + ny * (py + qy) / 2.0 - b;
+        k = cut(&cur, &nxt, k, nx, ny, c, cap);
+        if (k < 3)
+            return k < 0 ? PE_OVERFLOW : PE_EMPTY;
+        reach = reach_of(cur, k, px, py);
+    }
+    int n_planes = 0;
+    if (n_parts > 0 || n_xparts > 0) {
+        n_planes = add_separators(px, py, reach, buf, verts, offs, circ, n_parts, planes, 0,
+                                  cap_planes);
+        if (n_planes >= 0)
+            n_planes = add_separators(px, py, reach, buf, xverts, xoffs, NULL, n_xparts, planes,
+                                      n_planes, cap_planes);
+        if (n_planes < 0)
+            return PE_OVERFLOW;
+    }
+    *n_sep = n_planes;
+    for (int s = 0; s < n_planes; s++) {
+        k = cut(&cur, &nxt, k, planes[3 * s], planes[3 * s + 1], planes[3 * s + 2], cap);
+        if (k < 3)
+            return k < 0 ? PE_OVERFLOW : PE_EMPTY;
+    }
+    if (cur != out)
+        for (int q = 0; q < 2 * k; q++)
+            out[q] = cur[q];
+    return k;
+}
+
+static double point_segment(double px, double py, double ax, double ay, double bx, double by)
+{
+    double dx = bx - ax, dy = by - ay;
+    double ll = dx * dx + dy * dy;
+    double t = ll <= 0.0 ? 0.0 : ((px - ax) * dx + (py - ay) * dy) / ll;
+    t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+    return hypot(px - (ax + t * dx), py - (ay + t * dy));
+}
+
+static double segment_polygon(double ax, double ay, double bx, double by, const double *pts,
+                              int k)
+{
+    double dx = bx - ax, dy = by - ay, qx, qy;
+    double da = pe_point_polygon(ax, ay, pts, k, &qx, &qy);
+    double db = pe_point_polygon(bx, by, pts, k, &qx, &qy);
+    double best = da < db ? da : db;
+    if (best == 0.0)
+        return 0.0;
+    double cx = pts[2 * (k - 1)], cy = pts[2 * (k - 1) + 1];
+    for (int q = 0; q < k; q++) {
+        double x = pts[2 * q], y = pts[2 * q + 1];
+        double ex = x - cx, ey = y - cy;
+        double den = dx * ey - dy * ex;
+        if (den != 0.0) {
+            double t = ((cx - ax) * ey - (cy - ay) * ex) / den;
+            double u = ((cx - ax) * dy - (cy - ay) * dx) / den;
+            if (0.0 <= t && t <= 1.0 && 0.0 <= u && u <= 1.0)
+                return 0.0;
+        }
+        double e = point_segment(cx, cy, ax, ay, bx, by);
+        if (e < best)
+            best = e;
+        cx = x;
+        cy = y;
+    }
+    return best;
+}
+
+/* Whether segment a-b passes within `clearance` of any part (cells.segment_blocked). */
+int pe_segment_blocked(double ax, double ay, double bx, double by, const double *verts,
+                       const int *offs, const double *circ, int n_parts, double clearance)
+{
+    double mx = 0.5 * (ax + bx), my = 0.5 * (ay + by);
+    double half = 0.5 * hypot(bx - ax, by - ay);
+    for (int k = 0; k < n_parts; k++) {
+        double cx = circ[3 * k], cy = circ[3 * k + 1], rr = circ[3 * k + 2];
+        if (!(hypot(cx - mx, cy - my) - rr <= half + clearance))
+            continue;
+        if (point_segment(cx, cy, ax, ay, bx, by) > rr + clearance)
+            continue;
+        if (segment_polygon(ax, ay, bx, by, verts + 2 * offs[k], offs[k + 1] - offs[k]) <
+            clearance)
+            return 1;
+    }
+    return 0;
+}
+
+/* 5-point Gauss-Legendre on [0, 1], ascending nodes (numpy's leggauss(5) mapped, the
+ * same doubles as navigation._GL). */
+static const double GL_X[5] = {0.04691007703066802, 0.23076534494715845, 0.5,
+                               0.7692346550528415, 0.9530899229693319};
+static const double GL_W[5] = {0.11846344252809464, 0.23931433524968315, 0.28444444444444433,
+                               0.23931433524968315, 0.11846344252809464};
+
+/* Centroid of a convex CCW cell under exp(-||p - t|| / lam) (navigation.euclidean_centroid).
+ * `edges` is scratch for 5k doubles. Returns 1 and the centroid in c[0..1], or 0 (None). */
+int pe_euclidean_centroid(const double *cell, int k, double tx, double ty, double lam,
+                          double *edges, double *c)
+{
+    if (k < 3)
+        return 0;
+    int ne = 0;
+    double total = 0.0, hmin = INFINITY;
+    for (int i = 0; i < k; i++) {
+        int i1 = (i + 1) % k;
+        double ax = cell[2 * i] - tx, ay = cell[2 * i + 1] - ty;
+        double bx = cell[2 * i1] - tx, by = cell[2 * i1 + 1] - ty;
+        double cross = ax * by - ay * bx;
+        double sweep = atan2(cross, ax * bx + ay * by);
+        double ex = bx - ax, ey = by - ay;
+        double ll = ex * ex + ey * ey;
+        if (ll <= 0.0 || sweep == 0.0)
+            continue;
+        double h = fabs(cross) / sqrt(ll);
+        double t = -(ax * ex + ay * ey) / ll;
+        double fx = ax + t * ex, fy = ay + t * ey;
+        double tc = t > 1.0 ? 1.0 : (t < 0.0 ? 0.0 : t);
+        double dseg = hypot(ax + tc * ex, ay + tc * ey);
+        if (dseg < hmin)
+            hmin = dseg;
+        double *e = edges + 5 * ne++;
+        e[0] = atan2(ay, ax);
+        e[1] = sweep;
+        e[2] = h;
+        e[3] = atan2(fy, fx);
+        e[4] = dseg;
+        total += sweep;
+    }
+    double winding = 2.0 * M_PI * nearbyint(total / (2.0 * M_PI));
+    if (ne == 0)
+        return 0;
+    double u_min = winding != 0.0 ? 0.0 : hmin / lam;
+    double mm = 0.0, mx = 0.0, my = 0.0;
+    for (int s = 0; s < ne; s++) {
+        const double *e = edges + 5 * s;
+        double th0 = e[0], sweep = e[1], h = e[2], thn = e[3], dseg = e[4];
+        if (dseg / lam - u_min > 25.0)
+            continue;
+        double uh = h / lam;
+        double pieces_f = ceil(fabs(sweep) * sqrt(1.0 + uh) / 1.6);
+        int pieces = pieces_f < 1.0 ? 1 : (int)pieces_f;
+        double dth = sweep / pieces;
+        double cn = cos(thn), sn = sin(thn);
+        for (int q = 0; q < pieces; q++) {
+            double base = th0 + q * dth;
+            for (int g = 0; g < 5; g++) {
+                double th = base + GL_X[g] * dth;
+                double ct = cos(th), st = sin(th); /* one sincos */
+                double cc = ct * cn + st * sn;     /* cos(th - thn) */
+                if (cc <= 1e-12)
+                    continue;
+                double u = uh / cc;
+                double w = exp(u_min - u) * GL_W[g] * dth;
+                mm += w * (1.0 + u);
+                double r2 = w * (u * u + 2.0 * u + 2.0);
+                mx += r2 * ct;
+                my += r2 * st;
+            }
+        }
+    }
+    double mass = winding != 0.0 ? winding * exp(u_min) - mm : -mm;
+    if (!(mass > 0.0))
+        return 0;
+    c[0] = tx - lam * mx / mass;
+    c[1] = ty - lam * my / mass;
+    return 1;
+}
+
+/* navigation.weighted_centroid: the centroid of a convex CCW cell under
+ * exp(-g / scale), g the grid field (ny x nx, node (0, 0) at (x0, y0), spacing h;
+ * nearest node, inf outside or blocked), by the 9-point rule on a fan of triangles.
+ * `bary` (27 doubles) is the rule's table. Returns 1 and c[0..1], or 0 (None). */
+int pe_grid_centroid(const double *cell, int k, const double *g, int nx, int ny, double x0,
+                     double y0, double h, double scale, const double *bary, double *c)
+{
+    if (k < 3)
+        return 0;
+    double gm = INFINITY;
+    double cx0 = cell[0], cy0 = cell[1];
+    /* two passes: the smallest finite g first (as the reference), then the sums */
+    for (int pass = 0; pass < 2; pass++) {
+        double sw = 0.0, sx = 0.0, sy = 0.0;
+        for (int t = 1; t < k - 1; t++) {
+            double x1 = cell[2 * t], y1 = cell[2 * t + 1];
+            double x2 = cell[2 * t + 2], y2 = cell[2 * t + 3];
+            double a = 0.5 * fabs((x1 - cx0) * (y2 - cy0) - (y1 - cy0) * (x2 - cx0)) / 9.0;
+            for (int b = 0; b < 9; b++) {
+                const double *w = bary + 3 * b;
+                double x = w[0] * cx0 + w[1] * x1 + w[2] * x2;
+                double y = w[0] * cy0 + w[1] * y1 + w[2] * y2;
+                double fx = nearbyint((x - x0) / h), fy = nearbyint((y - y0) / h);
+                double gg = INFINITY;
+                if (fx >= 0.0 && fx < nx && fy >= 0.0 && fy < ny)
+                    gg = g[(long)fy * nx + (long)fx];
+                if (!(gg < INFINITY))
+                    continue;
+                if (pass == 0) {
+                    if (gg < gm)
+                        gm = gg;
+                } else {
+                    double f = a * exp((gm - gg) / scale);
+                    sw += f;
+                    sx += f * x;
+                    sy += f * y;
+                }
+            }
+        }
+        if (pass == 0 && gm == INFINITY)
+            return 0;
+        if (pass == 1) {
+            if (!(sw > 0.0))
+                return 0;
+            c[0] = sx / sw;
+            c[1] = sy / sw;
+        }
+    }
+    return 1;
+}
+
+/* navigation._grid_graph's blocked mask: node (j, i) at (x0 + h i, y0 + h j) is
+ * blocked (1) when it lies within `radius` of a part (distance < radius, 0 inside,
+ * boundary inside), tested only inside each part's bounding box grown by radius, with
+ * EdgeSet.distances' formulas. blocked: ny x nx bytes, zeroed by the caller. */
+void pe_grid_mask(const double *verts, const int *offs, int n_parts, double radius, double x0,
+                  double y0, double h, int nx, int ny, unsigned char *blocked)
+{
+    for (int k = 0; k < n_parts; k++) {
+        const double *p = verts + 2 * offs[k];
+        int nv = offs[k + 1] - offs[k];
+        double bx0 = INFINITY, by0 = INFINITY, bx1 = -INFINITY, by1 = -INFINITY;
+        for (int q = 0; q < nv; q++) {
+            if (p[2 * q] < bx0)
+                bx0 = p[2 * q];
+            if (p[2 * q] > bx1)
+                bx1 = p[2 * q];
+            if (p[2 * q + 1] < by0)
+                by0 = p[2 * q + 1];
+            if (p[2 * q + 1] > by1)
+                by1 = p[2 * q + 1];
+        }
+        bx0 -= radius;
+        by0 -= radius;
+        bx1 += radius;
+        by1 += radius;
+        /* searchsorted(left): the first node coordinate >= the bound */
+        int i0 = 0, i1 = 0, j0 = 0, j1 = 0;
+        while (i0 < nx && x0 + h * i0 < bx0)
+            i0++;
+        i1 = i0;
+        while (i1 < nx && x0 + h * i1 < bx1)
+            i1++;
+        while (j0 < ny && y0 + h * j0 < by0)
+            j0++;
+        j1 = j0;
+        while (j1 < ny && y0 + h * j1 < by1)
+            j1++;
+        for (int j = j0; j < j1; j++) {
+            double py = y0 + h * j;
+            for (int i = i0; i < i1; i++) {
+                double px = x0 + h * i;
+                double best2 = INFINITY, mincross = INFINITY;
+                for (int q = 0; q < nv; q++) {
+                    int q1 = (q + 1) % nv;
+                    double ax = p[2 * q], ay = p[2 * q + 1];
+                    double ex = p[2 * q1] - ax, ey = p[2 * q1 + 1] - ay;
+                    double ll = ex * ex + ey * ey;
+                    double inv = ll > 0.0 ? 1.0 / ll : 0.0;
+                    double rx = px - ax, ry = py - ay;
+                    double t = (rx * ex + ry * ey) * inv;
+                    t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+                    double dx = rx - t * ex, dy = ry - t * ey;
+                    double d2 = dx * dx + dy * dy;
+                    if (d2 < best2)
+                        best2 = d2;
+                    double cr = ex * ry - ey * rx;
+                    if (cr < mincross)
+                        mincross = cr;
+                }
+                double d = mincross >= 0.0 ? 0.0 : sqrt(best2);
+                if (d < radius)
+                    blocked[(long)j * nx + i] = 1;
+            }
+        }
+    }
+}
+
+/* A binary min-heap of (key, node) pairs in two arrays of `*size` entries. */
+static void heap_push(double *key, int *node, long *size, double k, int v)
+{
+    long pos = (*size)++;
+    while (pos > 0) {
+        long par = (pos - 1) / 2;
+        if (!(k < key[par]))
+            break;
+        key[pos] = key[par];
+        node[pos] = node[par];
+        pos = par;
+    }
+    key[pos] = k;
+    node[pos] = v;
+}
+
+/* Drop the minimum (read key[0], node[0] first). */
+static void heap_pop(double *key, int *node, long *size)
+{
+    long n = --(*size);
+    if (n <= 0)
+        return;
+    double kd = key[n];
+    int kn = node[n];
+    long pos = 0;
+    for (;;) {
+        long c = 2 * pos + 1;
+        if (c >= n)
+            break;
+        if (c + 1 < n && key[c + 1] < key[c])
+            c++;
+        if (!(key[c] < kd))
+            break;
+        key[pos] = key[c];
+        node[pos] = node[c];
+        pos = c;
+    }
+    key[pos] = kd;
+    node[pos] = kn;
+}
+
+/* Dijkstra from node `source` over the 8-connected grid of free nodes (edges h and
+ * h sqrt 2; a diagonal only where both orthogonal neighbours are free: no corner
+ * cutting), as navigation._grid_graph + scipy's dijkstra. g: ny x nx distances [m]
+ * (inf unreachable or blocked). heap: scratch of 2 * 8 * nx * ny + 8 entries
+ * (doubles for keys, ints for nodes). Returns 0, or -1 when the heap overflows. */
+int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int source,
+                     double *g, double *hkey, int *hnode, long cap)
+{
+    long n = (long)nx * ny;
+    for (long q = 0; q < n; q++)
+        g[q] = INFINITY;
+    if (source < 0 || source >= n || blocked[source])
+        return 0;
+    double diag = h * sqrt(2.0);
+    long size = 0;
+    g[source] = 0.0;
+    heap_push(hkey, hnode, &size, 0.0, source);
+    static const int DI[8] = {1, -1, 0, 0, 1, -1, 1, -1};
+    static const int DJ[8] = {0, 0, 1, -1, 1, 1, -1, -1};
+    while (size > 0) {
+        double d = hkey[0];
+        int u = hnode[0];
+        heap_pop(hkey, hnode, &size);
+        if (d > g[u])
+            continue; /* stale entry */
+        int ui = u % nx, uj = u / nx;
+        for (int e = 0; e < 8; e++) {
+            int vi = ui + DI[e], vj = uj + DJ[e];
+            if (vi < 0 || vi >= nx || vj < 0 || vj >= ny)
+                continue;
+            int v = vj * nx + vi;
+            if (blocked[v])
+                continue;
+            double w = h;
+            if (e >= 4) {
+                if (blocked[uj * nx + vi] || blocked[vj * nx + ui])
+                    continue;
+                w = diag;
+            }
+            double nd = d + w;
+            if (nd < g[v]) {
+                g[v] = nd;
+                if (size >= cap)
+                    return -1;
+                heap_push(hkey, hnode, &size, nd, v);
+            }
+        }
+    }
+    return 0;
+}
+

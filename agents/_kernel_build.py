@@ -1,0 +1,48 @@
+"""cffi build script of ``agents._ckernel`` (the controllers' compiled geometry, ``_kernel.c``).
+
+``setup.py`` names it in ``cffi_modules``, so ``pip install`` compiles it; run it
+directly (``python agents/_kernel_build.py``) to rebuild in place after editing the C.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from cffi import FFI
+
+HERE = Path(__file__).resolve().parent
+
+CDEF = """
+double pe_point_polygon(double px, double py, const double *pts, int k, double *qx, double *qy);
+int pe_cell(const double *box, int k_box, const double *pos, const double *radii, int m, int i,
+            int buffered, int unbuffered, double margin, const double *verts, const int *offs,
+            const double *circ, int n_parts, const double *xverts, const int *xoffs,
+            int n_xparts, double buf, void *order_, double *work, double *planes,
+            int cap_planes, double *out, int cap, int *n_sep);
+int pe_segment_blocked(double ax, double ay, double bx, double by, const double *verts,
+                       const int *offs, const double *circ, int n_parts, double clearance);
+int pe_euclidean_centroid(const double *cell, int k, double tx, double ty, double lam,
+                          double *edges, double *c);
+int pe_grid_centroid(const double *cell, int k, const double *g, int nx, int ny, double x0,
+                     double y0, double h, double scale, const double *bary, double *c);
+void pe_grid_mask(const double *verts, const int *offs, int n_parts, double radius, double x0,
+                  double y0, double h, int nx, int ny, unsigned char *blocked);
+int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int source,
+                     double *g, double *hkey, int *hnode, long cap);
+"""
+
+ffi = FFI()
+ffi.cdef(CDEF)
+ffi.set_source(
+    "agents._ckernel",
+    (HERE / "_kernel.c").read_text(),
+    # no fused multiply-add: the C must round exactly as the Python reference does
+    extra_compile_args=["-O2", "-ffp-contract=off", "-std=c99", "-D_DEFAULT_SOURCE"],
+    libraries=["m"],
+)
+
+if __name__ == "__main__":
+    import os
+
+    os.chdir(HERE.parent)  # the repository root: the module lands in agents/
+    ffi.compile(verbose=False)
