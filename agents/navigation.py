@@ -25,6 +25,7 @@ from scipy.sparse.csgraph import dijkstra
 from agents import kernel
 from agents.quadrature import SUB_TRIANGLE_BARYCENTRES
 from pursuit_env.geometry import EdgeSet
+from pursuit_env.memo import PartsMemo
 
 _CACHE: OrderedDict[tuple, Field] = OrderedDict()
 _CACHE_SIZE = 16
@@ -66,19 +67,15 @@ class Field:
         return out
 
 
-_KEYS: dict[int, tuple[Sequence[np.ndarray], tuple]] = {}
+_PART_BYTES: PartsMemo[tuple[bytes, ...]] = PartsMemo(
+    lambda parts: tuple(np.asarray(p).tobytes() for p in parts)
+)
 _GRAPHS: OrderedDict[tuple, tuple[np.ndarray, sp.csr_matrix]] = OrderedDict()
 
 
 def _key(parts: Sequence[np.ndarray], radius: float, h: float) -> tuple:
-    """A hashable identity of (obstacles, r_i, h), memoised on the parts object."""
-    hit = _KEYS.get(id(parts))
-    if hit is None or hit[0] is not parts:
-        if len(_KEYS) > 64:
-            _KEYS.clear()
-        hit = (parts, tuple(np.asarray(p).tobytes() for p in parts))
-        _KEYS[id(parts)] = hit
-    return (hit[1], round(radius, 9), round(h, 9))
+    """A hashable identity of (obstacles, r_i, h): the parts' bytes, memoised on them."""
+    return (_PART_BYTES(parts), round(radius, 9), round(h, 9))
 
 
 def geodesic_field(

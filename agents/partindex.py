@@ -10,6 +10,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from pursuit_env.memo import PartsMemo
+
 
 class PartIndex:
     """Bounding circles and vertex lists of a fixed set of convex parts, for culling.
@@ -49,23 +51,12 @@ class PartIndex:
         return np.flatnonzero(d <= reach).tolist()
 
 
-_INDEX: dict[int, PartIndex] = {}
+_INDEX: PartsMemo[PartIndex] = PartsMemo(PartIndex)
 
 
 def index_for(parts: Sequence[np.ndarray]) -> PartIndex:
-    """The PartIndex of ``parts``, cached while the same sequence object is passed."""
-    hit = _INDEX.get(id(parts))
-    if (hit is not None and hit.parts is parts) or (
-        hit is not None
-        and len(hit.parts) == len(parts)
-        and all(a is b for a, b in zip(hit.parts, parts, strict=True))
-    ):
-        return hit
-    idx = PartIndex(parts)
-    if len(_INDEX) > 64:
-        _INDEX.clear()
-    _INDEX[id(parts)] = idx
-    return idx
+    """The PartIndex of ``parts``, built once per sequence of the same array objects."""
+    return _INDEX(parts)
 
 
 __all__ = ["PartIndex", "index_for"]

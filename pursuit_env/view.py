@@ -30,6 +30,7 @@ import numpy as np
 
 from pursuit_env import geometry
 from pursuit_env.geometry import EdgeSet
+from pursuit_env.memo import PartsMemo
 
 
 def read_only(a: np.ndarray) -> np.ndarray:
@@ -335,23 +336,8 @@ def _obstacle_index(rows_b: bytes, take: int, n_parts: int) -> tuple[np.ndarray,
     return starts, own
 
 
-_EDGES: dict[int, tuple[tuple[np.ndarray, ...], EdgeSet]] = {}
-
-
-def _static_edges(parts: tuple[np.ndarray, ...]) -> EdgeSet:
-    """The packed edges of a view's static parts, kept per parts tuple.
-
-    Every view of one env shares one ``obstacles`` tuple; the entry holds that tuple,
-    so its id cannot be reused while cached.
-    """
-    hit = _EDGES.get(id(parts))
-    if hit is not None and hit[0] is parts:
-        return hit[1]
-    if len(_EDGES) >= 32:
-        _EDGES.clear()
-    es = EdgeSet(parts)
-    _EDGES[id(parts)] = (parts, es)
-    return es
+_static_edges: PartsMemo[EdgeSet] = PartsMemo(EdgeSet, maxsize=32)
+"""The packed edges of a view's static parts (every view of one env shares them)."""
 
 
 def encode(view: AgentView) -> np.ndarray:
