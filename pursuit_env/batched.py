@@ -44,15 +44,11 @@ from gymnasium.utils import seeding
 from pursuit_env import dynamics as dyn
 from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
-from pursuit_env.geometry import (
-    EdgeSet,
-    py_hypot,
-    py_square,
-    signed_distance_to_hull_batch,
-    signed_distance_to_hull_list,
-)
+from pursuit_env.geometry import EdgeSet, py_hypot
+from pursuit_env.metrics import step_metrics_batch
 from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS, World
+from pursuit_env.rewards import outcome_codes, pursuer_terms, shared_rewards
 from pursuit_env.view import AgentView, encode_rows, other_order, read_only
 
 MARGIN = 0.01
@@ -267,30 +263,7 @@ class BatchedWorlds:
 
     def _metrics(self, pos: np.ndarray, odist: np.ndarray) -> dict[str, np.ndarray]:
         """``metrics.step_metrics`` of every world in ``pos`` ``(M, A, 2)``, same bits."""
-        n = self.n
-        r = self.radius
-        pe, pp = pos[:, -1], pos[:, :n]
-        d = py_hypot(pp[..., 0] - pe[:, None, 0], pp[..., 1] - pe[:, None, 1]) - r[:n]
-        dc = np.maximum(0.0, d.min(axis=1) - r[n])
-        d_o = (
-            odist[:, :n].reshape(len(pos), -1).min(axis=1) if self.P else np.full(len(pos), np.inf)
-        )
-        if n >= 2:
-            i, j = _pairs(n)
-            d2 = py_square(pp[:, i, 0] - pp[:, j, 0]) + py_square(pp[:, i, 1] - pp[:, j, 1])
-            d_p = np.sqrt(d2.min(axis=1))
-        else:
-            d_p = np.full(len(pos), np.inf)
-        de, ok = signed_distance_to_hull_batch(pe, pp)
-        for k in np.flatnonzero(~ok).tolist():
-            de[k] = signed_distance_to_hull_list(float(pe[k, 0]), float(pe[k, 1]), pp[k].tolist())
-        return {
-            "capture_distance": dc,
-            "encirclement_distance": de,
-            "encircled": de <= 0.0,
-            "min_obstacle_distance": d_o,
-            "min_pursuer_distance": d_p,
-        }
+        return step_metrics_batch(pos, self.radius, odist[:, : self.n])
 
     def _own_distances(self) -> np.ndarray:
         d = self.pos[:, :-1] - self.pos[:, -1:]
@@ -474,48 +447,25 @@ class BatchedWorlds:
         m = self.metrics
         newly = m["encircled"] & np.isinf(self.first_enc)
         self.first_enc = np.where(newly, self.time, self.first_enc)
-        outcome = np.full(N, int(Outcome.RUNNING), np.int64)
-        dc = m["capture_distance"]
-        captured = dc <= p.capture_radius
-        if p.space_limit is not None:
-            x0, y0, x1, y1 = p.space_limit
-            e = self.pos[:, -1]
-            out_box = ~((x0 <= e[:, 0]) & (e[:, 0] <= x1) & (y0 <= e[:, 1]) & (e[:, 1] <= y1))
-        else:
-            out_box = np.zeros(N, bool)
-        timeout = self.time >= p.max_time - 1e-9
-        if cfg.max_cycles is not None:
-            timeout |= self.steps >= cfg.max_cycles
-        outcome[timeout] = Outcome.TIMEOUT
-        outcome[out_box] = Outcome.ESCAPED
-        outcome[captured] = Outcome.CAPTURED
         changed = self.n_contacts != self.prev_n_contacts
         new_contacts = np.where(changed[:, None], self.agent_contacts - self.prev_agent_contacts, 0)
         self.prev_n_contacts = self.n_contacts.copy()
         self.prev_agent_contacts = np.where(
             changed[:, None], self.agent_contacts, self.prev_agent_contacts
         )
-        if cfg.end_on_contact:
-            outcome[changed & new_contacts[:, :-1].any(axis=1)] = Outcome.COLLIDED
+        dc = m["capture_distance"]
+        began = changed & new_contacts[:, :-1].any(axis=1)
+        outcome = outcome_codes(p, dc, self.pos[:, -1], self.time, self.steps, began)
         self.outcome = outcome
-        shared = cfg.reward_progress * (self.last_dc - dc)
-        if cfg.reward_encirclement:
-            out_de = np.maximum(m["encirclement_distance"], 0.0)
-            shared = shared + cfg.reward_encirclement * (self.last_de - out_de)
-            self.last_de = out_de
-        shared = np.where(outcome == Outcome.CAPTURED, shared + cfg.reward_capture, shared)
-        shared = np.where(outcome == Outcome.ESCAPED, shared - cfg.reward_escape, shared)
+        shared, self.last_de = shared_rewards(
+            cfg, self.last_dc, dc, self.last_de, m["encirclement_distance"], outcome
+        )
         self.last_dc = dc
         rew = np.repeat(shared[:, None], len(self.agents), axis=1)
         if cfg.reward_own_progress or cfg.reward_clearance:
             own = self._own_distances()
-            per = cfg.reward_own_progress * (self.last_own - own)
+            rew[:, :n] = rew[:, :n] + pursuer_terms(cfg, self.last_own, own, self._gaps)
             self.last_own = own
-            if cfg.reward_clearance:
-                per = per - cfg.reward_clearance * np.clip(
-                    1.0 - self._gaps() / cfg.clearance_margin, 0, 1
-                )
-            rew[:, :n] = rew[:, :n] + per
         if not self.has_policy:
             rew[:, n] = -shared
         coll = rew - cfg.reward_collision * new_contacts[:, : len(self.agents)].astype(float)

@@ -29,7 +29,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pursuit_env.geometry import signed_distance_to_hull, signed_distance_to_hull_list
+from pursuit_env.geometry import (
+    py_hypot,
+    py_square,
+    signed_distance_to_hull,
+    signed_distance_to_hull_batch,
+    signed_distance_to_hull_list,
+)
 
 if TYPE_CHECKING:
     from pursuit_env.scenarios.base import MovingObstacle
@@ -120,6 +126,45 @@ def step_metrics(
         "encircled": d_e <= 0.0,
         "min_obstacle_distance": d_o,
         "min_pursuer_distance": math.sqrt(d_p2),
+    }
+
+
+def step_metrics_batch(
+    positions: np.ndarray, radius: np.ndarray, pursuer_obstacle_dist: np.ndarray
+) -> dict[str, np.ndarray]:
+    """``step_metrics`` of M worlds at once, the same bits: ``(M,)`` arrays [m].
+
+    ``positions`` ``(M, n + 1, 2)`` (evader last), ``radius`` ``(n + 1,)``,
+    ``pursuer_obstacle_dist`` ``(M, n, P)``. The batched env (``pursuit_env.batched``)
+    computes its worlds' metrics here; the same float operations as the plain-Python
+    path above, over arrays (``py_hypot``, ``py_square`` round as ``math.hypot`` and
+    ``x * x`` do), and tested against it bit for bit.
+    """
+    n = positions.shape[1] - 1
+    m = len(positions)
+    r = radius
+    pe, pp = positions[:, -1], positions[:, :n]
+    d = py_hypot(pp[..., 0] - pe[:, None, 0], pp[..., 1] - pe[:, None, 1]) - r[:n]
+    dc = np.maximum(0.0, d.min(axis=1) - r[n])
+    if pursuer_obstacle_dist.size:
+        d_o = pursuer_obstacle_dist.reshape(m, -1).min(axis=1)
+    else:
+        d_o = np.full(m, np.inf)
+    if n >= 2:
+        i, j = _pairs(n)
+        d2 = py_square(pp[:, i, 0] - pp[:, j, 0]) + py_square(pp[:, i, 1] - pp[:, j, 1])
+        d_p = np.sqrt(d2.min(axis=1))
+    else:
+        d_p = np.full(m, np.inf)
+    de, ok = signed_distance_to_hull_batch(pe, pp)
+    for k in np.flatnonzero(~ok).tolist():
+        de[k] = signed_distance_to_hull_list(float(pe[k, 0]), float(pe[k, 1]), pp[k].tolist())
+    return {
+        "capture_distance": dc,
+        "encirclement_distance": de,
+        "encircled": de <= 0.0,
+        "min_obstacle_distance": d_o,
+        "min_pursuer_distance": d_p,
     }
 
 

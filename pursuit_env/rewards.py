@@ -2,7 +2,10 @@
 
 The env (``pursuit_env.env``) calls these once per step; the rules are documented in its
 module docstring ("Episode end", "Rewards"). Scalars in, scalars out, in the same float
-operations as ever (the env's hash tests guard the bits).
+operations as ever (the env's hash tests guard the bits). The batched env
+(``pursuit_env.batched``) calls the array forms beside them (``outcome_codes``,
+``shared_rewards``; ``pursuer_terms`` serves both): the same rules over M worlds, the same
+bits (``tests/test_vector_fast.py`` compares the two envs step by step).
 """
 
 from __future__ import annotations
@@ -10,6 +13,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+
+from pursuit_env.outcome import Outcome
 
 
 def outcome_of(
@@ -44,6 +49,60 @@ def outcome_of(
     return outcome
 
 
+def outcome_codes(
+    params: Any,
+    capture_distance: np.ndarray,
+    evader_position: np.ndarray,
+    time: np.ndarray,
+    steps: np.ndarray,
+    pursuer_began_contact: np.ndarray,
+) -> np.ndarray:
+    """``outcome_of`` for M worlds: ``(M,)`` int64 ``Outcome`` codes.
+
+    Arguments as ``outcome_of``'s, each an ``(M,)`` array (``evader_position``
+    ``(M, 2)``). The same precedence: collided (with ``end_on_contact``) over captured
+    over escaped over timeout.
+    """
+    out = np.full(len(capture_distance), int(Outcome.RUNNING), np.int64)
+    if params.space_limit is not None:
+        x0, y0, x1, y1 = params.space_limit
+        e = evader_position
+        out_box = ~((x0 <= e[:, 0]) & (e[:, 0] <= x1) & (y0 <= e[:, 1]) & (e[:, 1] <= y1))
+    else:
+        out_box = np.zeros(len(out), bool)
+    timeout = time >= params.max_time - 1e-9
+    if params.config.max_cycles is not None:
+        timeout |= steps >= params.config.max_cycles
+    out[timeout] = Outcome.TIMEOUT
+    out[out_box] = Outcome.ESCAPED
+    out[capture_distance <= params.capture_radius] = Outcome.CAPTURED
+    if params.config.end_on_contact:
+        out[pursuer_began_contact] = Outcome.COLLIDED
+    return out
+
+
+def shared_rewards(
+    config: Any,
+    last_capture_distance: np.ndarray,
+    capture_distance: np.ndarray,
+    last_outside: np.ndarray,
+    encirclement_distance: np.ndarray,
+    outcome: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``shared_reward`` for M worlds: ``(M,)`` rewards and the new max(d_e, 0) [m].
+
+    ``outcome`` holds ``Outcome`` codes (``outcome_codes``).
+    """
+    shared = config.reward_progress * (last_capture_distance - capture_distance)
+    outside = last_outside
+    if config.reward_encirclement:
+        outside = np.maximum(encirclement_distance, 0.0)
+        shared = shared + config.reward_encirclement * (last_outside - outside)
+    shared = np.where(outcome == Outcome.CAPTURED, shared + config.reward_capture, shared)
+    shared = np.where(outcome == Outcome.ESCAPED, shared - config.reward_escape, shared)
+    return shared, outside
+
+
 def shared_reward(
     config: Any,
     last_capture_distance: float,
@@ -70,7 +129,7 @@ def shared_reward(
 
 
 def pursuer_terms(config: Any, last_own: np.ndarray, own: np.ndarray, gaps: Any) -> np.ndarray:
-    """``(n,)`` per-pursuer shaping: own progress [per m] minus the clearance penalty.
+    """``(..., n)`` per-pursuer shaping: own progress [per m] minus the clearance penalty.
 
     ``gaps`` is called (it returns the bodies' gaps [m]) only when the penalty is on.
     """
