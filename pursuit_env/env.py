@@ -143,6 +143,9 @@ class PursuitEvasionEnv(ParallelEnv):
         self._static_ids = tuple(k for k, o in enumerate(sc.obstacles) for _ in range(len(o.parts)))
         self._static_edges = EdgeSet(self._static_parts)
         self._moving_edges = EdgeSet([mo.vertices for mo in sc.moving_obstacles])
+        self._track_edges = EdgeSet(
+            [mover_track(mo.vertices, mo.path) for mo in sc.moving_obstacles]
+        )
         n_parts = self._static_edges.n_polygons + self._moving_edges.n_polygons
         self._no_parts = (np.zeros((n + 1, 0)), np.zeros((n + 1, 0, 2))) if n_parts == 0 else None
         box = sc.spawn_box
@@ -359,6 +362,29 @@ class PursuitEvasionEnv(ParallelEnv):
                 f"{p.evader_spawn}, or pass options['positions']"
             )
 
+    def clear_of_obstacles(self, q: np.ndarray, i: int) -> bool:
+        """Whether robot ``i`` centred at ``q`` [m] may start there as far as obstacles go.
+
+        The random start's rule: the body ``r_i + spawn_clearance`` clear of every static
+        part and of every moving obstacle's whole track (``spawn.mover_track``).
+        """
+        r = float(self.params.radius[i]) + self.params.config.spawn_clearance
+        for es in (self._static_edges, self._track_edges):
+            if es.n_polygons and es.distances(np.asarray(q, float)[None])[0].min() < r:
+                return False
+        return True
+
+    def spawn_gap(self, i: int, j: int) -> float:
+        """The least centre distance [m] robots ``i`` and ``j`` may start at.
+
+        ``r_i + r_j + spawn_clearance``, plus the capture radius r_c when one of them is
+        the evader (a start is never already a capture).
+        """
+        p = self.params
+        gap = float(p.radius[i] + p.radius[j]) + p.config.spawn_clearance
+        n = p.n_pursuers
+        return gap + p.capture_radius if n in (i, j) else gap + 0.0
+
     def sample_configuration(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """Collision-free random positions in the spawn boxes, by rejection [m].
 
@@ -377,17 +403,11 @@ class PursuitEvasionEnv(ParallelEnv):
         n = p.n_pursuers
         r = p.radius
         clear = p.config.spawn_clearance
-        tracks = EdgeSet([mover_track(mo.vertices, mo.path) for mo in p.scenario.moving_obstacles])
         boxes = [p.pursuer_spawn] * n + [p.evader_spawn]
         # a grid cell a hair wider than the largest pursuer-pursuer distance tested, so
         # round-off in the cell index never hides a robot that is too close
         cell = (2.0 * float(r[:n].max()) + clear) * (1.0 + 1e-9) + 1e-9
-
-        def free(q: np.ndarray, i: int) -> bool:
-            for es in (self._static_edges, tracks):
-                if es.n_polygons and es.distances(q[None])[0].min() < r[i] + clear:
-                    return False
-            return True
+        free = self.clear_of_obstacles
 
         for _ in range(200):
             pos = np.zeros((n + 1, 2))
@@ -410,12 +430,10 @@ class PursuitEvasionEnv(ParallelEnv):
                     # the same test as against every placed robot: only the evader and
                     # the pursuers in the grid's neighbourhood can be closer than
                     # r_i + r_j + clear <= cell
-                    if math.dist(q, pos[n]) < r[i] + r[n] + clear + p.capture_radius:
+                    if math.dist(q, pos[n]) < self.spawn_gap(i, n):
                         continue
                     x, y = q.tolist()
-                    if all(
-                        math.dist(q, pos[j]) >= r[i] + r[j] + clear + 0.0 for j in grid.near(x, y)
-                    ):
+                    if all(math.dist(q, pos[j]) >= self.spawn_gap(i, j) for j in grid.near(x, y)):
                         pos[i] = q
                         grid.add(i, x, y)
                         break

@@ -19,7 +19,6 @@ import numpy as np
 
 import pursuit_env
 from agents.learned import observation_scale
-from pursuit_env.geometry import EdgeSet
 from pursuit_env.outcome import Outcome, is_success
 
 
@@ -143,8 +142,9 @@ def hard_start(
     (half the time) or from a random teammate. These are the starts a learned pursuer
     fails most often from, and rare in uniform spawns: it has to leave a wall or a
     teammate before it chases. Every other body keeps its place; the result obeys the
-    env's spawn rules (clearances, the capture radius round the evader). None if no
-    such place was found in ``tries`` draws.
+    env's own spawn rules (``clear_of_obstacles``, ``spawn_gap``: clearances, moving
+    obstacles' tracks, the capture radius round the evader) and its pursuer box. None if
+    no such place was found in ``tries`` draws.
     """
     u = env.unwrapped
     p = u.params
@@ -155,12 +155,12 @@ def hard_start(
     pos = np.array(u.view(u.possible_agents[0]).positions, float)  # pursuers, evader last
     parts = [np.asarray(q) for o in p.scenario.obstacles for q in o.parts]
     parts += [mo.vertices + np.array(mo.offset(0.0)) for mo in p.scenario.moving_obstacles]
-    edges = EdgeSet(parts) if parts else None
+    edges = bool(parts)
     box = p.pursuer_spawn
     for _ in range(tries):
         i = int(rng.integers(n))
         g = rng.uniform(clear, gap)
-        if edges is not None and (rng.random() < 0.5 or n == 1):  # beside an obstacle part
+        if edges and (rng.random() < 0.5 or n == 1):  # beside an obstacle part
             verts = parts[int(rng.integers(len(parts)))]
             k = int(rng.integers(len(verts)))
             a, b = verts[k], verts[(k + 1) % len(verts)]
@@ -176,11 +176,10 @@ def hard_start(
             q = pos[j] + (r[i] + r[j] + g) * np.array([np.cos(ang), np.sin(ang)])
         if not (box[0] + r[i] <= q[0] <= box[2] - r[i] and box[1] + r[i] <= q[1] <= box[3] - r[i]):
             continue
-        if edges is not None and edges.distances(q[None])[0].min() < r[i] + clear - 1e-9:
+        if not u.clear_of_obstacles(q, i):
             continue
         others = [m for m in range(n + 1) if m != i]
-        need = [r[i] + r[m] + clear + (p.capture_radius if m == n else 0.0) for m in others]
-        if all(np.hypot(*(q - pos[m])) >= need_m for m, need_m in zip(others, need, strict=True)):
+        if all(np.hypot(*(q - pos[m])) >= u.spawn_gap(i, m) for m in others):
             out = pos.copy()
             out[i] = q
             return out
