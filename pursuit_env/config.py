@@ -261,58 +261,39 @@ def _contains(outer: Box, inner: Box) -> bool:
     )
 
 
-def resolve(config: EnvConfig) -> Params:
-    """Validate ``config`` against its scenario; raise ValueError naming the field.
+class _Picker:
+    """The value in force for each keyword: the config's, the scenario file's, the paper's."""
 
-    A value taken from the scenario's ``defaults`` is named as
-    ``scenario file '<path>': defaults.<key>``.
-    """
-    scenario = load_scenario(config.scenario)
-    where = scenario.label
-    bad = sorted(str(k) for k in set(scenario.defaults) - _SCENARIO_KEYS)
-    if bad:
-        raise ValueError(
-            f"{where}: unknown key(s) {bad} in defaults; valid: {sorted(_SCENARIO_KEYS)}"
-        )
+    def __init__(self, config: EnvConfig, scenario: Scenario) -> None:
+        self.config, self.scenario, self.where = config, scenario, scenario.label
+        bad = sorted(str(k) for k in set(scenario.defaults) - _SCENARIO_KEYS)
+        if bad:
+            raise ValueError(
+                f"{self.where}: unknown key(s) {bad} in defaults; valid: {sorted(_SCENARIO_KEYS)}"
+            )
 
-    def pick(key: str) -> tuple[Any, str]:
+    def __call__(self, key: str) -> tuple[Any, str]:
         """The value in force for ``key`` and how an error message names it."""
-        v = getattr(config, key)
+        v = getattr(self.config, key)
         if v is not None:
             return v, key
-        if key in scenario.defaults:
-            return scenario.defaults[key], f"{where}: defaults.{key}"
+        if key in self.scenario.defaults:
+            return self.scenario.defaults[key], f"{self.where}: defaults.{key}"
         return PAPER_DEFAULTS[key], key
 
-    n = _integer(*reversed(pick("n_pursuers")), 1)  # bounded by spawn.check_team_size
-    check_team_size(n, scenario.pursuer_spawn or scenario.spawn_box, scenario.name)
-    dyn = _choice(*reversed(pick("dynamics")), DYNAMICS)
-    edyn_v, edyn_name = pick("evader_dynamics")
-    edyn = dyn if edyn_v is None else _choice(edyn_name, edyn_v, DYNAMICS)
-    _choice("init", config.init, INITS)
-    if config.init != "any" and n < 3:
-        raise ValueError(
-            f"init={config.init!r} needs n_pursuers >= 3 (a hull with an interior), got {n}"
-        )
-    _choice("render_mode", config.render_mode, (None, "rgb_array", "human"))
-
-    def per(key: str, ekey: str, allow_zero: bool = False, limit: float = MAX_LENGTH) -> np.ndarray:
-        v, name = pick(key)
-        ev, ename = pick(ekey)
+    def per_robot(
+        self, key: str, ekey: str, n: int, allow_zero: bool = False, limit: float = MAX_LENGTH
+    ) -> np.ndarray:
+        """``(n + 1,)``: the pursuers' ``key`` (one value or one each), the evader's ``ekey``."""
+        v, name = self(key)
+        ev, ename = self(ekey)
         return np.append(
             _per_pursuer(name, v, n, allow_zero, limit), _positive(ename, ev, allow_zero, limit)
         )
 
-    radius = per("pursuer_radius", "evader_radius", allow_zero=True)
-    speed = per("pursuer_speed", "evader_speed", limit=MAX_SPEED)
-    accel = per("pursuer_accel", "evader_accel", limit=MAX_ACCEL)
-    jerk = per("pursuer_jerk", "evader_jerk", limit=MAX_JERK)
-    rc_v, rc_name = pick("capture_radius")
-    rc = _positive(rc_name, rc_v, allow_zero=True)
-    dt_v, dt_name = pick("dt")
-    dt = _positive(dt_name, dt_v, limit=MAX_DT)
-    mt_v, mt_name = pick("max_time")
-    max_time = _positive(mt_name, mt_v, limit=MAX_TIME)
+
+def _check_options(config: EnvConfig) -> int:
+    """Check the keywords no scenario sets; returns ``physics_substeps``."""
     if config.max_cycles is not None:
         _integer("max_cycles", config.max_cycles, 1)
     sub = _integer("physics_substeps", config.physics_substeps, 1, MAX_SUBSTEPS)
@@ -329,90 +310,132 @@ def resolve(config: EnvConfig) -> Params:
         raise ValueError(
             f"evader_policy_kwargs must be None or a dict of keyword arguments, got {kw!r}"
         )
+    return sub
 
-    pursuer_spawn = scenario.pursuer_spawn or scenario.spawn_box
-    evader_spawn = scenario.evader_spawn or scenario.spawn_box
+
+def _check_spawn_boxes(scenario: Scenario, radius: np.ndarray, n: int) -> None:
+    """Each spawn box must hold its robot's body."""
     for key, box, r, who in (
         (
             "pursuer_spawn" if scenario.pursuer_spawn else "spawn_box",
-            pursuer_spawn,
+            scenario.pursuer_spawn or scenario.spawn_box,
             radius[:n].max(),
             "a pursuer",
         ),
         (
             "evader_spawn" if scenario.evader_spawn else "spawn_box",
-            evader_spawn,
+            scenario.evader_spawn or scenario.spawn_box,
             radius[n],
             "the evader",
         ),
     ):
         if min(box[2] - box[0], box[3] - box[1]) < 2 * r:
             raise ValueError(
-                f"{where}: {key}={box} is too small for {who}'s body (diameter {2 * r} m); "
-                "use a larger box or smaller radii"
+                f"{scenario.label}: {key}={box} is too small for {who}'s body "
+                f"(diameter {2 * r} m); use a larger box or smaller radii"
             )
+
+
+def _space_limit(
+    config: EnvConfig, scenario: Scenario, evader_spawn: Box, evader_radius: float
+) -> Box | None:
+    """The space limit in force, checked against the evader's spawn box."""
     if isinstance(config.space_limit, str) and config.space_limit == SCENARIO_DEFAULT:
         limit = scenario.resolved_space_limit()
-        limit_name = f"{where}: space_limit"
+        limit_name = f"{scenario.label}: space_limit"
     elif config.space_limit is None:
-        limit = None
+        return None
     else:
         limit = check_box(config.space_limit, "space_limit")
         limit_name = "space_limit"
-    if limit is not None:
-        re = float(radius[n])
-        area = (
-            evader_spawn[0] + re,
-            evader_spawn[1] + re,
-            evader_spawn[2] - re,
-            evader_spawn[3] - re,
+    if limit is None:
+        return None
+    re = evader_radius
+    area = (
+        evader_spawn[0] + re,
+        evader_spawn[1] + re,
+        evader_spawn[2] - re,
+        evader_spawn[3] - re,
+    )
+    if not (area[0] <= area[2] and area[1] <= area[3]):
+        area = evader_spawn
+    if not (
+        limit[0] < area[2] and area[0] < limit[2] and limit[1] < area[3] and area[1] < limit[3]
+    ):
+        raise ValueError(
+            f"{limit_name}={limit} does not overlap the evader's spawn box "
+            f"{evader_spawn}: every random start would be outside it and the episode "
+            "end at its first step; use a larger space_limit, None for no limit, or "
+            "move the spawn box"
         )
-        if not (area[0] <= area[2] and area[1] <= area[3]):
-            area = evader_spawn
-        if not (
-            limit[0] < area[2] and area[0] < limit[2] and limit[1] < area[3] and area[1] < limit[3]
-        ):
-            raise ValueError(
-                f"{limit_name}={limit} does not overlap the evader's spawn box "
-                f"{evader_spawn}: every random start would be outside it and the episode "
-                "end at its first step; use a larger space_limit, None for no limit, or "
-                "move the spawn box"
-            )
-        if not _contains(limit, area):
-            warnings.warn(
-                f"{limit_name}={limit} does not contain the evader's spawn box "
-                f"{evader_spawn}: reset() refuses a random start outside it (pass "
-                "options['positions'] instead)",
-                stacklevel=3,
-            )
-
-    single = np.array([d == "single" for d in (dyn,) * n + (edyn,)])
-    parts = [*scenario.static_parts(), *(mo.vertices for mo in scenario.moving_obstacles)]
-    mover_speed = max((mo.speed for mo in scenario.moving_obstacles), default=0.0)
-    substeps = substeps_needed(radius, speed, accel, single, parts, mover_speed, dt, sub)
-
-    if speed[n] >= speed[:n].min():
+    if not _contains(limit, area):
         warnings.warn(
-            f"evader_speed={speed[n]} m/s >= pursuer_speed={speed[:n].min()} m/s: "
-            "Theorem 1's encirclement and capture guarantee assumes v_e,max < v_p,max",
-            stacklevel=3,
+            f"{limit_name}={limit} does not contain the evader's spawn box "
+            f"{evader_spawn}: reset() refuses a random start outside it (pass "
+            "options['positions'] instead)",
+            stacklevel=4,
         )
-    # numbers as plain Python values: np.float32(1.0) behaves exactly as 1.0
-    config = dataclasses.replace(
+    return limit
+
+
+def _plain(config: EnvConfig, substeps: int) -> EnvConfig:
+    """``config`` with its numbers as plain Python values (np.float32(1.0) acts as 1.0)."""
+    return dataclasses.replace(
         config,
         **{key: float(getattr(config, key)) for key in REWARD_KEYS},
         sensing_range=float(config.sensing_range),
         spawn_clearance=float(config.spawn_clearance),
         clearance_margin=float(config.clearance_margin),
         n_obstacle_obs=int(config.n_obstacle_obs),
-        physics_substeps=sub,
+        physics_substeps=substeps,
         max_cycles=None if config.max_cycles is None else int(config.max_cycles),
         end_on_contact=bool(config.end_on_contact),
     )
-    check_team_fits(
-        n, radius[:n], config.spawn_clearance, scenario.pursuer_spawn or scenario.spawn_box,
-        scenario.name,
-    )  # fmt: skip
+
+
+def resolve(config: EnvConfig) -> Params:
+    """Validate ``config`` against its scenario; raise ValueError naming the field.
+
+    A value taken from the scenario's ``defaults`` is named as
+    ``scenario file '<path>': defaults.<key>``.
+    """
+    scenario = load_scenario(config.scenario)
+    pick = _Picker(config, scenario)
+    n = _integer(*reversed(pick("n_pursuers")), 1)  # bounded by spawn.check_team_size
+    check_team_size(n, scenario.pursuer_spawn or scenario.spawn_box, scenario.name)
+    dyn = _choice(*reversed(pick("dynamics")), DYNAMICS)
+    edyn_v, edyn_name = pick("evader_dynamics")
+    edyn = dyn if edyn_v is None else _choice(edyn_name, edyn_v, DYNAMICS)
+    _choice("init", config.init, INITS)
+    if config.init != "any" and n < 3:
+        raise ValueError(
+            f"init={config.init!r} needs n_pursuers >= 3 (a hull with an interior), got {n}"
+        )
+    _choice("render_mode", config.render_mode, (None, "rgb_array", "human"))
+    radius = pick.per_robot("pursuer_radius", "evader_radius", n, allow_zero=True)
+    speed = pick.per_robot("pursuer_speed", "evader_speed", n, limit=MAX_SPEED)
+    accel = pick.per_robot("pursuer_accel", "evader_accel", n, limit=MAX_ACCEL)
+    jerk = pick.per_robot("pursuer_jerk", "evader_jerk", n, limit=MAX_JERK)
+    rc = _positive(*reversed(pick("capture_radius")), allow_zero=True)
+    dt = _positive(*reversed(pick("dt")), limit=MAX_DT)
+    max_time = _positive(*reversed(pick("max_time")), limit=MAX_TIME)
+    sub = _check_options(config)
+    _check_spawn_boxes(scenario, radius, n)
+    pursuer_spawn = scenario.pursuer_spawn or scenario.spawn_box
+    evader_spawn = scenario.evader_spawn or scenario.spawn_box
+    limit = _space_limit(config, scenario, evader_spawn, float(radius[n]))
+    single = np.array([d == "single" for d in (dyn,) * n + (edyn,)])
+    parts = [*scenario.static_parts(), *(mo.vertices for mo in scenario.moving_obstacles)]
+    mover_speed = max((mo.speed for mo in scenario.moving_obstacles), default=0.0)
+    substeps = substeps_needed(radius, speed, accel, single, parts, mover_speed, dt, sub)
+    if speed[n] >= speed[:n].min():
+        warnings.warn(
+            f"evader_speed={speed[n]} m/s >= pursuer_speed={speed[:n].min()} m/s: "
+            "Theorem 1's encirclement and capture guarantee assumes v_e,max < v_p,max",
+            stacklevel=3,
+        )
+    config = _plain(config, sub)
+    check_team_fits(n, radius[:n], config.spawn_clearance, pursuer_spawn, scenario.name)
     return Params(
         config=config,
         scenario=scenario,
