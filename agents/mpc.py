@@ -179,25 +179,44 @@ class BSplinePlanner:
         as soon as the dynamics limits (still hard) allow, and is None only if the
         solver fails.
         """
-        m = self.n_ctrl
-        _, d1, d2, _ = self.maps(h)
-        p, v0, a0 = (np.asarray(x, dtype=float) for x in state)
-        tgt = np.asarray(target, float) - p
+        p = np.asarray(state[0], dtype=float)
         planes = [(nx, ny, c - nx * p[0] - ny * p[1] - self.margin) for nx, ny, c in planes]
-        # the fixed control points (relative to p): Q_0 = 0, then V_0 = v0, A_0 = a0
+        fixed = self._fixed_points(state, h)
+        if not soft and not _inside(planes, fixed[1:3]):  # the first span's hull
+            self.status = "initial state leaves the cell"
+            self._prev = None
+            return None
+        st = self._structure(h, limits)
+        a_mat, lower, upper, n_deriv = self._constraints(planes, st, fixed, soft)
+        p_mat, q_vec = self._cost(st, fixed, np.asarray(target, float) - p, len(planes), soft)
+        x = self._solve(p_mat, q_vec, a_mat, lower, upper, n_deriv, soft)
+        if x is None:
+            return None
+        ctrl = st["t_mat"] @ x.reshape(-1, 2) + fixed
+        return ctrl + p
+
+    def _fixed_points(
+        self, state: tuple[np.ndarray, np.ndarray, np.ndarray], h: float
+    ) -> np.ndarray:
+        """``(N + 1, 2)``: Q_0 = 0, Q_1, Q_2 from (v0, a0) (relative to p [m]); others 0."""
+        _, d1, d2, _ = self.maps(h)
+        v0, a0 = (np.asarray(x, dtype=float) for x in state[1:])
         q0 = np.zeros(2)
         q1 = q0 + v0 / d1[0, 1]
         q2 = (a0 - d2[0, 0] * q0 - d2[0, 1] * q1) / d2[0, 2]
-        if not soft:
-            for q in (q1, q2):  # the first span's hull must lie in the cell
-                if any(nx * q[0] + ny * q[1] > c + 1e-9 for nx, ny, c in planes):
-                    self.status = "initial state leaves the cell"
-                    self._prev = None
-                    return None
-        nz = m - 5  # free points Q_3 .. Q_{m-3}
-        st = self._structure(h, limits)
-        fixed = np.zeros((m, 2))
+        fixed = np.zeros((self.n_ctrl, 2))
         fixed[1], fixed[2] = q1, q2
+        return fixed
+
+    def _constraints(
+        self, planes: list[tuple[float, float, float]], st: dict, fixed: np.ndarray, soft: bool
+    ) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray, int]:
+        """The QP's rows, A with lower and upper bounds, and the number of limit rows.
+
+        The cell for every free point (with slacks when ``soft``), then the derivative
+        limits.
+        """
+        nz = self.n_ctrl - 5  # free points Q_3 .. Q_{m-3}
         # derivative rows: fixed blocks on z, bounds shifted by the fixed points' share
         upper_d = np.concatenate(
             [bound - (sub @ fixed @ self.normals.T).ravel() for sub, bound in st["deriv"]]
@@ -232,16 +251,43 @@ class BSplinePlanner:
         else:
             a_dense, upper = deriv_rows, upper_d
             lower = np.full(len(upper), -np.inf)
-        a_mat = sp.csc_matrix(a_dense)
-        tol = 1e-3  # solve with bounds tightened by tol, accept within the true bounds
-        # cost: jerk smoothness + pull of the last points (and, weakly, all) to the target
+        return sp.csc_matrix(a_dense), lower, upper, len(upper_d)
+
+    def _cost(
+        self, st: dict, fixed: np.ndarray, tgt: np.ndarray, n_planes: int, soft: bool
+    ) -> tuple[sp.csc_matrix, np.ndarray]:
+        """The QP's cost (P, q): jerk smoothness and the pull to the target.
+
+        The last points (and, weakly, all) are pulled to ``tgt`` (relative to p [m]);
+        with ``soft``, each metre of slack costs ``w_slack``.
+        """
         grad = st["j_lin"].T @ (st["j_lin_fixed"] @ fixed) * self.w_jerk
         grad -= st["goal_weight"][:, None] * tgt
         p_mat = st["p_mat"]
         q_vec = 2 * grad.ravel()
         if soft:
+            n_s = (self.n_ctrl - 5) * n_planes
             p_mat = sp.block_diag([p_mat, sp.csc_matrix((n_s, n_s))], format="csc")
             q_vec = np.concatenate([q_vec, np.full(n_s, self.w_slack)])
+        return p_mat, q_vec
+
+    def _solve(
+        self,
+        p_mat: sp.csc_matrix,
+        q_vec: np.ndarray,
+        a_mat: sp.csc_matrix,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        n_deriv: int,
+        soft: bool,
+    ) -> np.ndarray | None:
+        """The free points ``(2 nz,)`` from OSQP, or None (``self.status`` says why).
+
+        Solved with the bounds tightened by a tolerance, the answer accepted only within
+        the true bounds (the limits hard, the cell up to its slack when ``soft``).
+        """
+        nz = self.n_ctrl - 5
+        tol = 1e-3  # solve with bounds tightened by tol, accept within the true bounds
         solver = osqp.OSQP()
         solver.setup(
             p_mat,
@@ -265,7 +311,7 @@ class BSplinePlanner:
         x = res.x
         if soft:  # the limits must hold; the cell rows hold up to their slack
             viol = a_mat @ x - upper
-            if np.any(viol[len(upper) - len(upper_d) :] > 0) or np.any(x[2 * nz :] < -tol):
+            if np.any(viol[len(upper) - n_deriv :] > 0) or np.any(x[2 * nz :] < -tol):
                 self.status = "violates constraints"
                 self._prev = None
                 return None
@@ -276,8 +322,12 @@ class BSplinePlanner:
             self._prev = None
             return None
         self._prev = x
-        ctrl = st["t_mat"] @ x.reshape(nz, 2) + fixed
-        return ctrl + p
+        return x
+
+
+def _inside(planes: list[tuple[float, float, float]], points: np.ndarray) -> bool:
+    """Whether every point lies in every half-plane ``n . x <= c`` (to 1e-9 m)."""
+    return not any(nx * q[0] + ny * q[1] > c + 1e-9 for q in points for nx, ny, c in planes)
 
 
 _PLANNER_KEYS = {"n_ctrl", "degree", "sides", "w_jerk", "w_goal", "plan_margin", "w_slack"}
