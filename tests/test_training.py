@@ -13,7 +13,7 @@ from agents import make_policy
 from agents.learned import load_checkpoint
 from eval import rollout
 from pursuit_env import encode
-from training import maddpg, sb3
+from training import maddpg, maddpg_nets, sb3
 
 
 def _args(tmp_path, **kw):
@@ -94,7 +94,7 @@ def test_stacked_networks_are_separate_per_pursuer():
     assert torch.equal(out2[:, 0], out[:, 0]) and torch.equal(out2[:, 2], out[:, 2])
     assert not torch.equal(out2[:, 1], out[:, 1])
     # gradient clipping is per member: a huge gradient on one leaves the others alone
-    net = maddpg.StackedMLP(2, [3, 1])  # linear: the gradient of w is the input
+    net = maddpg_nets.StackedMLP(2, [3, 1])  # linear: the gradient of w is the input
     x = torch.ones(2, 1, 3)
     x[1] *= 1e4
     net(x).sum().backward()
@@ -255,7 +255,7 @@ def test_shared_actor_exports_exact_per_pursuer_actors():
     torch.manual_seed(0)
     n, d = 3, 30
     scale = np.linspace(0.1, 2.0, d)
-    shared = maddpg.SharedActors(n, d, 16, scale)
+    shared = maddpg_nets.SharedActors(n, d, 16, scale)
     obs = torch.randn(5, n, d)
     joint = shared(obs)  # (5, n, 2)
     for i in range(n):
@@ -263,7 +263,7 @@ def test_shared_actor_exports_exact_per_pursuer_actors():
         net.load_state_dict(shared.export(i))
         torch.testing.assert_close(net(obs[:, i]), joint[:, i], rtol=1e-6, atol=1e-6)
     assert not torch.allclose(joint[:, 0], joint[:, 1])  # the index does change the action
-    critic = maddpg.SharedCritic(n, d, 16, scale)
+    critic = maddpg_nets.SharedCritic(n, d, 16, scale)
     act = torch.rand(5, n, 2)
     q = critic(obs, act)
     per = critic(obs, act[None].expand(n, -1, -1, -1))
@@ -386,7 +386,7 @@ def test_range_feature_actors_export_exactly_and_train(tmp_path, share):
     n, k = 3, 4
     d = 6 + 4 * n + 3 * k
     scale = np.linspace(0.1, 2.0, d)
-    cls = maddpg.SharedActors if share else maddpg.Actors
+    cls = maddpg_nets.SharedActors if share else maddpg_nets.Actors
     actors = cls(n, d, 16, scale, (n, k))
     obs = torch.randn(5, n, d)
     joint = actors(obs)
