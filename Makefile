@@ -7,7 +7,7 @@ export SDL_VIDEODRIVER ?= dummy
 export SDL_AUDIODRIVER ?= dummy
 export PYGAME_HIDE_SUPPORT_PROMPT := 1
 
-.PHONY: install test test-full eval paper-report bench bench-quick lint format clean
+.PHONY: install test test-full eval paper-report bench bench-quick lint format docs clean
 
 LOCK := requirements-lock.txt
 # every install goes through the lock file (pip constraints): the versions CI tested
@@ -54,6 +54,9 @@ bench-quick: install  # every benchmark for a few steps (also run by make test)
 format: install
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
+
+docs: install  # regenerate the generated parts of docs/ (tests/test_docs.py checks them)
+	$(PY) -m pursuit_env.reference
 
 clean:
 	rm -rf $(VENV) results build *.egg-info

@@ -46,3 +46,21 @@ def test_no_file_refers_outside_the_repository():
             f"{name}:{i}" for i, line in enumerate(text.splitlines(), 1) if pattern.search(line)
         ]
     assert not hits, "\n".join(hits)
+
+
+def test_the_keyword_table_is_generated_from_the_code():
+    """docs/environment.md's keyword table is ``pursuit_env.reference``'s output: a field
+    added, renamed or re-documented in EnvConfig without regenerating fails here."""
+    import dataclasses
+
+    from pursuit_env import EnvConfig, reference
+
+    text = reference.DOC.read_text()
+    block = reference.current_block(text)
+    assert block is not None, "docs/environment.md lost its generated keyword block"
+    assert block == reference.generated_block(), (
+        "docs/environment.md is stale: run `python -m pursuit_env.reference`"
+    )
+    for f in dataclasses.fields(EnvConfig):  # and the generator documents every field
+        assert f"| `{f.name}` |" in block
+        assert reference.field_docs().get(f.name), f"EnvConfig.{f.name} has no docstring"
