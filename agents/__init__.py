@@ -8,31 +8,66 @@
 from __future__ import annotations
 
 import importlib
+import inspect
 from typing import Any
 
 from agents.base import Policy, velocity_action
 from pursuit_env.registry import entry_point_targets
 
-__all__ = ["POLICIES", "Policy", "make_policy", "velocity_action"]
+__all__ = ["POLICIES", "Policy", "is_learned", "make_policy", "velocity_action"]
 
 POLICIES: dict[str, str] = entry_point_targets()
 """Policy names and the class each builds (``module:attr``): the ``pursuit_env.policies``
 entry points of the installed packages (this project's are in its ``pyproject.toml``)."""
 
 
-def make_policy(name: str, **params: Any) -> Policy:
+def _policy_class(name: str) -> Any:
+    """The class (or factory) registered as ``name``."""
+    module, attr = POLICIES[name].split(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def is_learned(name: str) -> bool:
+    """Whether the policy registered as ``name`` is learned: built from a ``checkpoint=``.
+
+    Every learned pursuer (``maddpg``, ``sb3`` and any other registered one) takes its
+    trained weights as a ``checkpoint`` parameter; no hand-written controller does.
+    """
+    if name not in POLICIES:
+        raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}")
+    try:
+        params = inspect.signature(_policy_class(name)).parameters
+    except (TypeError, ValueError):  # no signature to read: not a learned policy
+        return False
+    return "checkpoint" in params
+
+
+def make_policy(name: str, shield: bool = False, **params: Any) -> Policy:
     """Build the policy registered as ``name`` with its parameters.
 
     ``make_policy("becbvc", dynamics="triple")`` (or ``"double"``) gives the B-ECBVC
-    with the B-spline MPC (``"becbvc-mpc"``).
+    with the B-spline MPC (``"becbvc-mpc"``). ``shield=True`` wraps a learned pursuer
+    (``is_learned``) in ``agents.shield.ShieldedPolicy``, which keeps each of its steps
+    inside B-ECBVC's safety cell; for any other policy it raises ValueError.
     """
     if not POLICIES:
         raise ImportError("no policies are registered: install the package (pip install -e .)")
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}")
+    if not isinstance(shield, bool):
+        raise TypeError(f"shield must be True or False, got {shield!r}")
+    if shield:
+        if not is_learned(name):
+            learned = [n for n in sorted(POLICIES) if is_learned(n)]
+            raise ValueError(
+                f"shield=True: {name!r} is not a learned policy (the shield wraps the "
+                f"learned pursuers: {learned})"
+            )
+        from agents.shield import ShieldedPolicy
+
+        return ShieldedPolicy(make_policy(name, **params))
     if name == "becbvc" and params.get("dynamics", "single") in ("double", "triple"):
         name = "becbvc-mpc"  # higher-order dynamics: the B-spline MPC (Section V)
     elif name == "becbvc":
         params.pop("dynamics", None)
-    module, attr = POLICIES[name].split(":")
-    return getattr(importlib.import_module(module), attr)(**params)
+    return _policy_class(name)(**params)

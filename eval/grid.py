@@ -51,12 +51,25 @@ KEY = ("method", "evader", "scenario", "n_pursuers", "init", "seed")
 
 EVADERS = ("random", "gp", "mcp", "pfp")
 """Evader policies of the paper."""
+
+CHECKPOINTS = Path(__file__).resolve().parents[1] / "checkpoints"
+"""Where learned methods find their shipped checkpoints (``<method>/table1-<evader>``);
+the environment variable ``PURSUIT_CHECKPOINTS`` points elsewhere."""
+
+CHECKPOINT_FILES = {"maddpg": "maddpg.pt", "sb3": "sb3.zip"}
+"""The file a learned method's checkpoint folder must hold."""
+
+SHIELD_SUFFIX = "-shield"
+"""``<learned method>-shield``: that method inside the safety shield (``agents.shield``)."""
+
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "becbvc-paper": ("becbvc", {"shrink": "paper"}),
     "becbvc-uniform": ("becbvc", {"density": "uniform"}),
+    **{f"{m}{SHIELD_SUFFIX}": (m, {"shield": True}) for m in CHECKPOINT_FILES},
 }
-"""Variants of B-ECBVC: ``-paper`` uses eq. (15) as printed, ``-uniform`` Section III's
-uniform density."""
+"""Variants: ``becbvc-paper`` uses eq. (15) as printed, ``becbvc-uniform`` Section III's
+uniform density; ``<m>-shield`` for every learned method ``m`` (each of
+``CHECKPOINT_FILES``) runs ``m``'s checkpoint inside the safety shield."""
 
 METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     **{name: (name, {}) for name in sorted(POLICIES) if name not in (*EVADERS, "human")},
@@ -70,17 +83,19 @@ INITS = ("any", "encircled", "not_encircled", "mixed")
 """``mixed``: the first half of the seeds encircled, the rest not (Fig. 8a)."""
 
 
-CHECKPOINTS = Path(__file__).resolve().parents[1] / "checkpoints"
-"""Where learned methods find their shipped checkpoints (``<method>/table1-<evader>``);
-the environment variable ``PURSUIT_CHECKPOINTS`` points elsewhere."""
+def learned_base(method: str) -> str | None:
+    """The learned method whose checkpoints ``method`` runs, or None if not learned.
 
-CHECKPOINT_FILES = {"maddpg": "maddpg.pt", "sb3": "sb3.zip"}
-"""The file a learned method's checkpoint folder must hold."""
+    A learned method runs its own; a variant of one (``maddpg-shield``) its policy's.
+    """
+    base = METHODS[method][0] if method in METHODS else method
+    return base if base in CHECKPOINT_FILES else None
 
 
 def checkpoint_for(method: str, evader: str) -> Path | None:
-    """The shipped checkpoint of a learned method against ``evader``, if any."""
-    if method not in CHECKPOINT_FILES:
+    """The shipped checkpoint of a learned method (or its variant) against ``evader``, if any."""
+    method = learned_base(method)
+    if method is None:
         return None
     root = Path(os.environ.get("PURSUIT_CHECKPOINTS", CHECKPOINTS))
     path = root / method / f"table1-{evader}" / CHECKPOINT_FILES[method]
@@ -97,11 +112,11 @@ def available(method: str, evader: str | None = None) -> bool:
     """
     if METHODS[method][0] not in POLICIES:
         return False
-    if method in CHECKPOINT_FILES:
+    if learned_base(method) is not None:
         try:
             import torch  # noqa: F401
 
-            if method == "sb3":
+            if learned_base(method) == "sb3":
                 import stable_baselines3  # noqa: F401
         except ImportError:
             return False
