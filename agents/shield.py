@@ -136,13 +136,40 @@ def shield_action(view: AgentView, action: np.ndarray, cell: list[Point]) -> np.
     if point_in_convex(tx, ty, cell):
         return a
     out = step_toward(view, nearest_point_in_convex((tx, ty), cell))
-    if view.dynamics == "single":  # float32 rounding may leave S by ~1e-8 m: shorten
-        for k in (1.0 - 1e-6, 1.0 - 1e-3, 0.5, 0.0):
-            x, y = action_target(view, out)
-            if point_in_convex(x, y, cell, ROUND_TOL):
-                break
-            out = (out.astype(np.float64) * k).astype(np.float32)
+    if view.dynamics == "single":  # float32 rounding may leave S by ~1e-8 m
+        out = _rounded_inside(view, out, cell)
     return out
+
+
+def _rounded_inside(view: AgentView, out: np.ndarray, cell: list[Point]) -> np.ndarray:
+    """``out`` with its single-integrator target in ``cell`` (within ``ROUND_TOL``).
+
+    Else the float32 neighbour of ``out`` (one ulp per component) whose target is
+    inside and nearest, else ``out`` shortened toward 0 (p is in the cell).
+    """
+    x, y = action_target(view, out)
+    if point_in_convex(x, y, cell, ROUND_TOL):
+        return out
+    best, best_d = None, math.inf
+    for cx in (np.nextafter(out[0], np.float32(-2)), out[0], np.nextafter(out[0], np.float32(2))):
+        for cy in (
+            np.nextafter(out[1], np.float32(-2)),
+            out[1],
+            np.nextafter(out[1], np.float32(2)),
+        ):
+            c = np.array([cx, cy], dtype=np.float32)
+            x2, y2 = action_target(view, c)
+            d = math.hypot(x2 - x, y2 - y)
+            if d < best_d and point_in_convex(x2, y2, cell, ROUND_TOL):
+                best, best_d = c, d
+    if best is not None:
+        return best
+    for k in (1.0 - 1e-6, 1.0 - 1e-3, 0.5, 0.0):  # p is in S: shorter steps approach it
+        c = (out.astype(np.float64) * k).astype(np.float32)
+        x, y = action_target(view, c)
+        if point_in_convex(x, y, cell, ROUND_TOL):
+            return c
+    return c
 
 
 class ShieldedPolicy:
