@@ -1,6 +1,7 @@
 """Per-act cost of the safety shield beside the learned actor it wraps.
 
 Usage: ``python benchmarks/shield_cost.py [--method maddpg] [--evader random] [--episodes 5]``
+(``--quick``: one episode of at most 20 steps, a smoke test)
 
 Runs ``--episodes`` Table I episodes (``two_obstacles``, 3 pursuers, seeds 0, 1, ...)
 with the shielded method (``make_policy(method, shield=True)``, the shipped checkpoint)
@@ -30,7 +31,10 @@ def main() -> None:
     ap.add_argument("--method", default="maddpg")
     ap.add_argument("--evader", default="random")
     ap.add_argument("--episodes", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="1 episode, at most 20 steps")
     args = ap.parse_args()
+    if args.quick:
+        args.episodes = 1
     ckpt = checkpoint_for(args.method, args.evader)
     if ckpt is None:
         raise SystemExit(f"no shipped checkpoint for {args.method} against {args.evader}")
@@ -49,7 +53,9 @@ def main() -> None:
         env.reset(seed=ep)
         for k, p in enumerate(pols.values()):
             p.reset(seed=1000 * ep + k)
-        while env.agents:
+        for _ in range(20 if args.quick else 10**9):
+            if not env.agents:
+                break
             acts = {}
             for a in env.agents:
                 view = env.view(a)
