@@ -55,7 +55,8 @@ Point = tuple[float, float]
 
 ROUND_TOL = 1e-10
 """How far [m] outside S the float32-rounded single-integrator target may lie; beyond
-it the step is shortened (rounding an action of norm 1 moves it by ~1e-8 m)."""
+it a float32 neighbour of the action is taken (rounding an action of norm 1 moves its
+target by up to ~1e-8 m per 0.1 m of step)."""
 
 
 def unit_disk(action: np.ndarray) -> np.ndarray:
