@@ -8,9 +8,13 @@ sets our numbers beside the paper's (docs/errata.md lists our readings) with eve
 
 from __future__ import annotations
 
+import itertools
 import math
 import shutil
+import statistics
+import textwrap
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,9 +22,10 @@ from typing import Any
 import matplotlib.pyplot as plt
 
 from eval import plots
-from eval.grid import Grid, available, run_grid
+from eval.grid import EVADERS, Grid, available, run_grid
 from eval.report import make_figures, summary_markdown
 from eval.summary import summarise, write_summary
+from pursuit_env.files import write_atomic
 
 COMPARISON = {
     "pursuer_speed": 0.3,
@@ -30,6 +35,24 @@ COMPARISON = {
     "evader_radius": 0.0,
 }
 """Section VI-C.1: v_e/v_p = 0.9, r_c = 0.5 m, r_i = 0."""
+
+# The paper's own numbers (its claims, Section VI), set beside ours in the report.
+PAPER_FIG5_TC = {"mcp": 80.16, "gp": 55.20, "pfp": 78.00}
+"""The paper's Fig. 5 capture times t_c [s] by evader, one configuration each."""
+PAPER_FIG9_TC = {"becbvc": 8.50, "sh": 9.26}
+"""The paper's Fig. 9 capture times t_c [s], ours and SH's, one configuration."""
+PAPER_FIG12_TC = 28.8
+"""The paper's Fig. 12 capture time t_c [s] of ours against MCP in the corridor."""
+PAPER_TABLE1 = {
+    "becbvc": {"random": 100, "gp": 100, "mcp": 100, "pfp": 90},
+    "maddpg": {"random": 100, "gp": 80, "mcp": 35, "pfp": 25},
+}
+"""The paper's Table I success rates [%] by method and evader."""
+
+
+def _rates(rates: dict[str, float]) -> str:
+    """Rates [%] as "a / b / c / d" in the order Random / GP / MCP / PFP ("–" if absent)."""
+    return " / ".join(f"{rates[e]:.0f}" if e in rates else "–" for e in EVADERS)
 
 
 @dataclass
@@ -72,8 +95,9 @@ def experiments() -> list[Experiment]:
                 seed=8,
                 init="not_encircled",
             ),
-            "t_c = 80.16 s (MCP), 55.20 s (GP), 78.00 s (PFP); D_o > r_i and D_p > 2 r_i "
-            "throughout (Fig. 7)",
+            "t_c = "
+            + ", ".join(f"{t:.2f} s ({e.upper()})" for e, t in PAPER_FIG5_TC.items())
+            + "; D_o > r_i and D_p > 2 r_i throughout (Fig. 7)",
         ),
         Experiment(
             "fig8a",
@@ -103,7 +127,8 @@ def experiments() -> list[Experiment]:
                 init="mixed",
                 env=dict(COMPARISON),
             ),
-            "one configuration: ours t_c = 8.50 s, SH t_c = 9.26 s",
+            f"one configuration: ours t_c = {PAPER_FIG9_TC['becbvc']:.2f} s, SH t_c = "
+            f"{PAPER_FIG9_TC['sh']:.2f} s",
         ),
         Experiment(
             "fig10",
@@ -124,8 +149,8 @@ def experiments() -> list[Experiment]:
             "table1",
             "Table I: 3 pursuers, two obstacles, 20 configurations, default space limit",
             _table1({}),
-            "success Random / GP / MCP / PFP: ours 100 / 100 / 100 / 90 %, MADDPG 100 / 80 / "
-            "35 / 25 %",
+            f"success Random / GP / MCP / PFP: ours {_rates(PAPER_TABLE1['becbvc'])} %, "
+            f"MADDPG {_rates(PAPER_TABLE1['maddpg'])} %",
         ),
         Experiment(
             "table1_nolimit",
@@ -146,7 +171,7 @@ def experiments() -> list[Experiment]:
             "fig12",
             "Fig. 12: ours vs OAVC against MCP in the non-convex corridor, 3 pursuers",
             Grid(["becbvc", "oavc"], ["mcp"], ["corridor"], [3], trials=20),
-            "ours captures at t_c = 28.8 s; OAVC gets stuck in the corridor's corners",
+            f"ours captures at t_c = {PAPER_FIG12_TC} s; OAVC gets stuck in the corridor's corners",
         ),
     ]
 
@@ -169,7 +194,11 @@ def _ours(exp: Experiment, summary: list[dict[str, Any]], rows: list[dict[str, s
         parts = [f"{r['evader'].upper()} t_c = {_t(r['capture_time_mean'])} s" for r in s]
         do = min(r["min_obstacle_distance"] for r in s)
         dp = min(r["min_pursuer_distance"] for r in s)
-        return f"{', '.join(parts)}; min D_o = {do:.2f} m (r_i = 0.3), min D_p = {dp:.2f} m (2 r_i = 0.6)."
+        ri = float(_setting(exp.key, "pursuer_radius"))
+        return (
+            f"{', '.join(parts)}; min D_o = {do:.2f} m (r_i = {ri:g}), min D_p = {dp:.2f} m "
+            f"(2 r_i = {2 * ri:g})."
+        )
     if exp.key == "fig8b":
         parts = [
             f"n = {r['n_pursuers']}: {_fmt_rate(r)}, min D_o {r['min_obstacle_distance']:.2f} m, "
@@ -218,52 +247,503 @@ def _by_start(rows: list[dict[str, str]]) -> str:
     return "; ".join(parts) + "."
 
 
-DISCUSSION = """## Where our numbers differ from the paper's, and why
+# The discussion: every number in it is computed from the rows of the run; the paper's own
+# are the PAPER_* constants above.
 
-* **Fig. 5's capture times** (MCP 80.16 s, GP 55.20 s, PFP 78.00 s there) come from one
-  hand-picked configuration per policy; ours from one seeded configuration (seed 8, not
-  encircled at the start): MCP 72.0 s, GP 102.0 s, PFP 98.4 s, so the same order of
-  magnitude, not the same runs. Over 40 configurations (Fig. 8a) mean t_c is 11–17 s from
-  encircled and 14–34 s from non-encircled starts. Encirclement often does not precede
-  capture from non-encircled starts: with v_p = 1.5 v_e a pursuer usually closes in a tail
-  chase first (t_e is then "–").
-* **Table I**: one of the 20 configurations (seed 12) is *escapable* — all pursuers start
-  14 m behind the evader, which is 21 m from the space limit; a straight run cannot be
-  intercepted, so no pursuit strategy wins it (GP and PFP take it). Among the other 19 we
-  match or exceed the paper's 100 / 100 / 100 / 90 %. The paper never defines its space
-  limit; without one every configuration is captured. At the paper's comparison ratio
-  v_e/v_p = 0.9, 12 of these 20 configurations would be escapable, so Table I cannot
-  have used 0.9 with a limit like ours; we run it at the default speeds. Without a
-  space limit all 20 are captured for every evader (seed 12 against GP by a long tail
-  chase).
-* **Figs. 9, 10** (v_e/v_p = 0.9, r_c = 0.5 m, r_i = 0), over 40 seeded configurations
-  each, 20 starting encircled and 20 not. The paper shows one run of each (t_c = 8.5 s
-  against SH's 9.26 s, so its evader started close and encircled). From encircled starts
-  B-ECBVC and SH both capture every PFP evader (median t_c 18 s vs 17 s): the claim holds
-  there. Against MCP, B-ECBVC beats AM from non-encircled starts by 18 to 6 of 20 (AM
-  "fails to encircle", as Fig. 10 says) and ties it from encircled ones. It does *not*
-  hold against PFP from non-encircled starts (B-ECBVC 8/20, SH 18/20; winnable 5/7 vs
-  7/7): PFP's radial run is a straight chase, where SH's Apollonius interception gains
-  on a 0.9-speed evader and a move-to-centroid pursuer closes at only v_p - v_e. Two
-  corrections were needed to get here (earlier runs gave 2/20): the density's centroid
-  is now integrated exactly along the radius (the fixed quadrature had misplaced it by
-  metres in large cells), and λ scales with the capture reach (a third of r_c + r_i + r_e:
-  a pursuer beside the evader settles at about 2.4 λ, which must lie inside the reach).
-* **Learned baselines** (Table I): over 100 seeds our MADDPG checkpoints (600k steps, 26 min
-  each) succeed against Random / GP / MCP / PFP in 77 / 41 / 57 / 54 % against the paper's
-  MADDPG's 100 / 80 / 35 / 25 %; our parameter-sharing PPO (SB3) in 46 / 25 / 32 / 36 %.
-  Success here means a capture with no pursuer contact: against Random every MADDPG episode
-  ends in a capture, 23 of them after a contact with an obstacle or a teammate; the paper
-  does not say whether its rate counts contacts. The 20-seed rows above are the first 20 of
-  those 100 seeds. B-ECBVC's guarantee (every step inside the buffered cell) is what the
-  learned pursuers lack.
-* **Fig. 12** agrees: OAVC (our reconstruction) stalls against the corridor's walls in
-  7 of 20 runs, B-ECBVC captures all 20 (its blocked pursuers navigate by the geodesic
-  density round the walls).
-* **Fig. 8b**: the margins shrink with n as in the paper, and stay above r_i and 2 r_i in
-  every trial; our minimum D_p is set by the initial configurations (bodies start at
-  least 2 r_i + 0.2 m apart) rather than by the motion.
-"""
+Rows = list[dict[str, str]]
+
+
+def _ev(evader: str) -> str:
+    """An evader's name as the paper writes it (Random, GP, MCP, PFP)."""
+    return "Random" if evader == "random" else evader.upper()
+
+
+def _setting(key: str, name: str) -> Any:
+    """Env parameter ``name`` of experiment ``key``: its grid's, the scenario's or the paper's."""
+    from pursuit_env.config import PAPER_DEFAULTS
+    from pursuit_env.scenarios import load_scenario
+
+    grid = next(e.grid for e in experiments() if e.key == key)
+    return {
+        **PAPER_DEFAULTS,
+        **load_scenario(grid.scenarios[0]).defaults,
+        **{k: v for k, v in grid.env.items() if v is not None},
+    }[name]
+
+
+def _pick(rows: Rows, **match: Any) -> Rows:
+    """The rows whose columns equal ``match`` (compared as strings)."""
+    return [r for r in rows if all(r[k] == str(v) for k, v in match.items())]
+
+
+def _wins(rows: Rows) -> int:
+    return sum(r["success"] == "1" for r in rows)
+
+
+def _captured(rows: Rows) -> Rows:
+    return [r for r in rows if r["outcome"] == "captured"]
+
+
+def _winnable(rows: Rows) -> Rows:
+    return [r for r in rows if r["escapable"] != "1"]
+
+
+def _mean_tc(rows: Rows) -> float:
+    """Mean t_c [s] over the captured rows (NaN if none)."""
+    tc = [float(r["capture_time"]) for r in _captured(rows)]
+    return statistics.fmean(tc) if tc else math.nan
+
+
+def _median_tc(rows: Rows) -> float:
+    """Median t_c [s] over the successful rows (NaN if none)."""
+    tc = [float(r["capture_time"]) for r in rows if r["success"] == "1"]
+    return statistics.median(tc) if tc else math.nan
+
+
+def _sec(v: float) -> str:
+    return "–" if math.isnan(v) else f"{v:.1f} s"
+
+
+def _pct(k: int, n: int) -> float:
+    return 100 * k / n if n else math.nan
+
+
+def _seeds(seeds: list[str]) -> str:
+    ss = sorted({int(s) for s in seeds})
+    return ("seed " if len(ss) == 1 else "seeds ") + ", ".join(map(str, ss))
+
+
+def _names(names: list[str]) -> str:
+    """Names joined as "A", "A and B", "A, B and C"."""
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def _verdict(a: float, b: float) -> str:
+    """How ``a`` compares with ``b``: "beats", "ties" or "trails"."""
+    return "beats" if a > b else "ties" if a == b else "trails"
+
+
+def _versus(ours: dict[str, float], paper: dict[str, float], more: str, less: str) -> str:
+    """Per evader, whether ``ours`` is above (``more``), below (``less``) or equal to ``paper``."""
+    groups: dict[str, list[str]] = {more: [], less: [], "equal": []}
+    for e, p in paper.items():
+        if e in ours and not math.isnan(ours[e]):
+            groups[more if ours[e] > p else less if ours[e] < p else "equal"].append(_ev(e))
+    return ", ".join(f"{w} for {_names(es)}" for w, es in groups.items() if es)
+
+
+def _fig5(rows: Rows) -> str | None:
+    """Fig. 5: our capture time per evader beside the paper's; Fig. 7's margins."""
+    rows = _pick(rows, method="becbvc")
+    if not rows:
+        return None
+    ours: dict[str, float] = {}
+    parts = []
+    for e in PAPER_FIG5_TC:
+        rr = _pick(rows, evader=e)
+        if rr and len(_captured(rr)) == len(rr):
+            ours[e] = _mean_tc(rr)
+            parts.append(f"{_ev(e)} {_sec(ours[e])}")
+        elif rr:
+            parts.append(f"{_ev(e)} captured in {len(_captured(rr))} of {len(rr)}")
+    starts = " or ".join(sorted({r["init"].replace("_", " ") for r in rows}))
+    text = (
+        "**Fig. 5's capture times** (the paper's: "
+        + ", ".join(f"{_ev(e)} {t:.2f} s" for e, t in PAPER_FIG5_TC.items())
+        + ") come from one hand-picked configuration per policy, ours from "
+        f"{_seeds([r['seed'] for r in rows])} ({starts} at the start): {', '.join(parts)}"
+    )
+    if ours:
+        text += f" (against the paper's: {_versus(ours, PAPER_FIG5_TC, 'longer', 'shorter')})"
+    ri = float(_setting("fig5_7", "pursuer_radius"))
+    do = min(float(r["min_obstacle_distance"]) for r in rows)
+    dp = min(float(r["min_pursuer_distance"]) for r in rows)
+    held = do > ri and dp > 2 * ri
+    return text + (
+        f"; not the same runs. D_o > r_i and D_p > 2 r_i {'hold' if held else 'do not hold'} "
+        f"throughout (min D_o {do:.2f} m, min D_p {dp:.2f} m, r_i = {ri:g} m), "
+        + ("as in Fig. 7." if held else "unlike Fig. 7.")
+    )
+
+
+def _fig8a(rows: Rows) -> str | None:
+    """Fig. 8a: capture times by start and evader, and captures without encirclement."""
+    rows = _pick(rows, method="becbvc")
+    if not rows:
+        return None
+    evaders = [e for e in EVADERS if _pick(rows, evader=e)]
+    enc = {e: _mean_tc(_pick(rows, evader=e, init="encircled")) for e in evaders}
+    nenc = {e: _mean_tc(_pick(rows, evader=e, init="not_encircled")) for e in evaders}
+    both = [e for e in evaders if not (math.isnan(enc[e]) or math.isnan(nenc[e]))]
+
+    def span(ts: dict[str, float]) -> str:
+        vs = [v for v in ts.values() if not math.isnan(v)]
+        return f"{min(vs):.0f}–{max(vs):.0f} s" if vs else "–"
+
+    caps = _captured(rows)
+    text = (
+        f"**Fig. 8a** (the paper: always captured, encircled starts faster, PFP and MCP slower "
+        f"than GP): B-ECBVC captures {len(caps)} of {len(rows)} ({_wins(rows)} successes); "
+        f"mean t_c per evader is {span(enc)} from encircled and {span(nenc)} from "
+        "non-encircled starts"
+    )
+    if both:
+        faster = sum(enc[e] < nenc[e] for e in both)
+        text += f", shorter from encircled starts against {faster} of {len(both)} evaders" + (
+            ", as in the paper" if faster == len(both) else ""
+        )
+    mean = {e: _mean_tc(_pick(rows, evader=e)) for e in evaders}
+    if "gp" in mean and not math.isnan(mean["gp"]):
+        others = [e for e in ("pfp", "mcp") if e in mean and not math.isnan(mean[e])]
+        slower = [_ev(e) for e in others if mean[e] > mean["gp"]]
+        text += ". Mean t_c: " + ", ".join(f"{_ev(e)} {_sec(mean[e])}" for e in evaders)
+        if others and len(slower) == len(others):
+            text += f"; {_names(slower)} slower than GP, as in the paper"
+        elif others:
+            text += f"; slower than GP: {_names(slower) if slower else 'none'}, unlike the paper"
+    late = _captured(_pick(rows, init="not_encircled"))
+    chase = [r for r in late if math.isnan(float(r["encirclement_time"]))]
+    if late:
+        ratio = float(_setting("fig8a", "pursuer_speed")) / float(_setting("fig8a", "evader_speed"))
+        text += (
+            f". Of the {len(late)} captures from non-encircled starts, {len(chase)} came "
+            'with no encirclement first (t_e "–")'
+            + (
+                f": with v_p = {ratio:.2g} v_e a pursuer can close in a tail chase first"
+                if chase
+                else ""
+            )
+        )
+    return text + "."
+
+
+def _escapable_seeds(rows: Rows) -> list[str]:
+    return sorted({r["seed"] for r in rows if r["escapable"] == "1"}, key=int)
+
+
+def _table1_bullet(rows: Rows, nolimit: Rows) -> str | None:
+    """Table I: the escapable configurations, our rates over the others, no space limit."""
+    ours, free = _pick(rows, method="becbvc"), _pick(nolimit, method="becbvc")
+    if not ours and not free:
+        return None
+    parts = []
+    lost: list[tuple[str, str]] = []
+    if ours:
+        seeds = {r["seed"] for r in ours}
+        esc = _escapable_seeds(ours)
+        lost = [(r["seed"], r["evader"]) for r in ours if r["seed"] in esc and r["success"] != "1"]
+        if esc:
+            one = len(esc) == 1
+            losers = [_ev(e) for e in EVADERS if any(e == x for _, x in lost)]
+            parts.append(
+                f"{len(esc)} of the {len(seeds)} configurations ({_seeds(esc)}) "
+                f"{'is' if one else 'are'} *escapable*: a straight run to the space limit "
+                f"that no pursuer can intercept, so no pursuit strategy wins "
+                f"{'it' if one else 'them'}"
+                + (
+                    f" (B-ECBVC loses {'it' if one else 'them'} against {_names(losers)})"
+                    if losers
+                    else ""
+                )
+            )
+        else:
+            parts.append(f"none of the {len(seeds)} configurations is escapable")
+        rates = {
+            e: _pct(_wins(w), len(w)) for e in EVADERS if (w := _winnable(_pick(ours, evader=e)))
+        }
+        paper = PAPER_TABLE1["becbvc"]
+        below = [_ev(e) for e in EVADERS if e in rates and rates[e] < paper[e]]
+        parts.append(
+            f"over the {'other ' if esc else ''}{len(seeds) - len(esc)}, B-ECBVC succeeds "
+            f"against Random / GP / MCP / PFP in {_rates(rates)} % (the paper's: "
+            f"{_rates(paper)} %): "
+            + (
+                f"below the paper's against {_names(below)}"
+                if below
+                else "it matches or exceeds them"
+            )
+        )
+    if free:
+        caps = {e: (len(_captured(rr)), len(rr)) for e in EVADERS if (rr := _pick(free, evader=e))}
+        every = all(c == n for c, n in caps.values())
+        text = (
+            "the paper never defines its space limit (docs/errata.md); without one B-ECBVC "
+            + ("captures every configuration against every evader (" if every else "captures (")
+            + ", ".join(f"{_ev(e)} {c}/{n}" for e, (c, n) in caps.items())
+            + ")"
+        )
+        ends = []
+        for seed, e in lost:
+            for r in _pick(free, seed=seed, evader=e):
+                how = f"captured at t_c = {_sec(float(r['capture_time']))}"
+                ends.append(
+                    f"{_seeds([seed])} against {_ev(e)} "
+                    + (how if r["outcome"] == "captured" else r["outcome"])
+                )
+        if ends:
+            text += f"; the runs the limit lost end without it as: {'; '.join(ends)}"
+        parts.append(text)
+    speeds = float(_setting("table1", "evader_speed")) / float(_setting("table1", "pursuer_speed"))
+    parts.append(
+        f"Table I runs at the paper's default speeds (v_e/v_p = {speeds:.2g}), not at the "
+        "comparisons' 0.9 (why: docs/controllers.md)"
+    )
+    return (
+        "**Table I**: "
+        + ". ".join(p[0].upper() + p[1:] if i else p for i, p in enumerate(parts))
+        + "."
+    )
+
+
+def _head_to_head(rows: Rows, other: str, init: str) -> tuple[str, int, int]:
+    """B-ECBVC against ``other`` from ``init`` starts: (sentence, our wins, its wins)."""
+    a, b = _pick(rows, method="becbvc", init=init), _pick(rows, method=other, init=init)
+    wa, wb = _winnable(a), _winnable(b)
+    text = (
+        f"from {init.replace('not_', 'non-')} starts B-ECBVC {_wins(a)}/{len(a)} vs {other.upper()} "
+        f"{_wins(b)}/{len(b)} (winnable {_wins(wa)}/{len(wa)} vs {_wins(wb)}/{len(wb)}; median "
+        f"t_c {_sec(_median_tc(a))} vs {_sec(_median_tc(b))}): B-ECBVC "
+        f"{_verdict(_wins(a), _wins(b))} {other.upper()}"
+    )
+    return text, _wins(a), _wins(b)
+
+
+def _speed_ratio() -> float:
+    """v_e/v_p of the comparisons (Figs. 9, 10)."""
+    return float(COMPARISON["evader_speed"] / COMPARISON["pursuer_speed"])
+
+
+def _comparison_setting() -> str:
+    return (
+        f"v_e/v_p = {_speed_ratio():.2g}, r_c = {COMPARISON['capture_radius']:g} m, "
+        f"r_i = {COMPARISON['pursuer_radius']:g}"
+    )
+
+
+def _starts(rows: Rows) -> str:
+    seeds = {(r["init"], r["seed"]) for r in rows}
+    n_enc = sum(i == "encircled" for i, _ in seeds)
+    return f"{len(seeds)} seeded configurations, {n_enc} starting encircled and {len(seeds) - n_enc} not"
+
+
+def _fig9(rows: Rows) -> str | None:
+    """Fig. 9: B-ECBVC against SH (PFP evader) by start."""
+    if not _pick(rows, method="becbvc") or not _pick(rows, method="sh"):
+        return None
+    parts, hard = [], False
+    for init in ("encircled", "not_encircled"):
+        if _pick(rows, init=init):
+            text, a, b = _head_to_head(rows, "sh", init)
+            parts.append(text)
+            hard |= init == "not_encircled" and b > a
+    text = (
+        f"**Fig. 9** ({_comparison_setting()}; {_starts(rows)}). The paper shows one run "
+        f"(t_c = {PAPER_FIG9_TC['becbvc']:.2f} s against SH's {PAPER_FIG9_TC['sh']:.2f} s). "
+        "Ours: " + "; ".join(parts) + "."
+    )
+    if hard:
+        text += (
+            " PFP's radial run is a straight chase, where SH's Apollonius interception gains "
+            f"on a {_speed_ratio():.2g}-speed evader and a move-to-centroid pursuer closes at "
+            "only v_p - v_e."
+        )
+    return text
+
+
+def _fig10(rows: Rows) -> str | None:
+    """Fig. 10: B-ECBVC against AM (MCP evader) by start, and who encircles."""
+    if not _pick(rows, method="becbvc") or not _pick(rows, method="am"):
+        return None
+    parts = [
+        _head_to_head(rows, "am", init)[0]
+        for init in ("encircled", "not_encircled")
+        if _pick(rows, init=init)
+    ]
+    text = (
+        f"**Fig. 10** ({_comparison_setting()}; {_starts(rows)}; the paper: AM fails to "
+        "encircle, ours keeps the evader encircled until capture). Ours: " + "; ".join(parts)
+    )
+    late = {m: _pick(rows, method=m, init="not_encircled") for m in ("becbvc", "am")}
+    if late["am"] and late["becbvc"]:
+        enc = {
+            m: sum(not math.isnan(float(r["encirclement_time"])) for r in rr)
+            for m, rr in late.items()
+        }
+        text += (
+            f". From non-encircled starts AM encircles the evader in {enc['am']} of "
+            f"{len(late['am'])} runs, B-ECBVC in {enc['becbvc']} of {len(late['becbvc'])}"
+        )
+    return text + "."
+
+
+LEARNED = {"maddpg": "MADDPG", "sb3": "parameter-sharing PPO (SB3)"}
+"""The learned baselines of Table I, as the discussion names them."""
+
+
+def _learned(rows: Rows) -> str | None:
+    """Table I's learned baselines: rates over their seeds, captures with contacts."""
+    methods = [m for m in LEARNED if _pick(rows, method=m)]
+    if not methods:
+        return None
+    seeds = {r["seed"] for r in rows if r["method"] in methods}
+    parts, caps = [], []
+    for m in methods:
+        rr = _pick(rows, method=m)
+        rates = {e: _pct(_wins(x), len(x)) for e in EVADERS if (x := _pick(rr, evader=e))}
+        text = f"our {LEARNED[m]} succeeds in {_rates(rates)} %"
+        if m in PAPER_TABLE1:
+            paper = PAPER_TABLE1[m]
+            text += (
+                f" (the paper's {m.upper()}: {_rates(paper)} %; ours is "
+                f"{_versus(rates, paper, 'higher', 'lower')})"
+            )
+        parts.append(text)
+        n_cap = {e: len(_captured(_pick(rr, evader=e))) for e in EVADERS if _pick(rr, evader=e)}
+        touched = {
+            e: sum(r["success"] != "1" for r in _captured(_pick(rr, evader=e))) for e in n_cap
+        }
+        caps.append(
+            f"{m.upper()} captures {' / '.join(str(n_cap[e]) for e in n_cap)} of "
+            f"{' / '.join(str(len(_pick(rr, evader=e))) for e in n_cap)} "
+            f"({' / '.join(str(touched[e]) for e in n_cap)} of them after a pursuer contact)"
+        )
+    contacts = {
+        m: sum(int(r["collisions"]) for r in _pick(rows, method=m)) for m in ["becbvc", *methods]
+    }
+    ours = _pick(rows, method="becbvc")
+    text = (
+        f"**Learned baselines** (Table I, {len(seeds)} seeds): against Random / GP / MCP / PFP, "
+        + "; ".join(parts)
+        + ". Success means a capture with no pursuer contact; counting every capture, "
+        + "; ".join(caps)
+        + ". The paper does not say whether its rate counts contacts."
+    )
+    if ours:
+        text += " Pursuer contacts over these trials: " + ", ".join(
+            f"{'B-ECBVC' if m == 'becbvc' else m.upper()} {c}" for m, c in contacts.items()
+        )
+        if contacts["becbvc"] == 0 and any(contacts[m] > 0 for m in methods):
+            text += (
+                ": B-ECBVC's guarantee (every step inside the buffered cell) is what the "
+                "learned pursuers lack"
+            )
+        text += "."
+    return text
+
+
+def _fig12(rows: Rows) -> str | None:
+    """Fig. 12: OAVC's failed runs against B-ECBVC's captures in the corridor."""
+    ours, oavc = _pick(rows, method="becbvc"), _pick(rows, method="oavc")
+    if not ours or not oavc:
+        return None
+
+    def fails(rr: Rows) -> str:
+        bad = [r["outcome"] for r in rr if r["success"] != "1"]
+        how = ", ".join(f"{o} {bad.count(o)}" for o in sorted(set(bad)))
+        return f"{len(bad)} of {len(rr)} runs" + (f" ({how})" if bad else "")
+
+    better = _wins(ours) > _wins(oavc)
+    text = (
+        f"**Fig. 12** (the paper: ours captures at t_c = {PAPER_FIG12_TC} s, OAVC gets stuck in "
+        f"the corridor's corners): OAVC (our reconstruction) fails in {fails(oavc)}, B-ECBVC "
+        f"in {fails(ours)} (mean t_c {_sec(_mean_tc(ours))}): B-ECBVC "
+        f"{_verdict(_wins(ours), _wins(oavc))} OAVC"
+    )
+    if better:
+        text += ", as in the paper (its blocked pursuers navigate by the geodesic density round the walls)"
+    return text + "."
+
+
+def _fig8b(rows: Rows) -> str | None:
+    """Fig. 8b: minimum margins per team size against r_i and 2 r_i."""
+    rows = _pick(rows, method="becbvc")
+    if not rows:
+        return None
+    ri = float(_setting("fig8b", "pursuer_radius"))
+    ns = sorted({int(r["n_pursuers"]) for r in rows})
+    do = [min(float(r["min_obstacle_distance"]) for r in _pick(rows, n_pursuers=n)) for n in ns]
+    dp = [min(float(r["min_pursuer_distance"]) for r in _pick(rows, n_pursuers=n)) for n in ns]
+    below = [
+        r
+        for r in rows
+        if float(r["min_obstacle_distance"]) <= ri or float(r["min_pursuer_distance"]) <= 2 * ri
+    ]
+    per = {len(_pick(rows, n_pursuers=n)) for n in ns}
+
+    def grows(vs: list[float]) -> bool:
+        return any(b > a for a, b in itertools.pairwise(vs))
+
+    if len(ns) < 2:
+        trend = ""
+    elif not grows(do) and not grows(dp):
+        trend = "; neither grows with n, as in the paper"
+    else:
+        trend = (
+            "; "
+            + " and ".join(
+                f"min {name} grows with n" for name, vs in (("D_o", do), ("D_p", dp)) if grows(vs)
+            )
+            + ", unlike the paper"
+        )
+    return (
+        f"**Fig. 8b** (the paper: min D_o > r_i and min D_p > 2 r_i for every n, both "
+        f"decreasing as n grows): over {'/'.join(map(str, sorted(per)))} trials per n, "
+        f"min D_o is {' / '.join(f'{v:.2f}' for v in do)} m and min D_p "
+        f"{' / '.join(f'{v:.2f}' for v in dp)} m for n = {' / '.join(map(str, ns))} "
+        f"(r_i = {ri:g} m, 2 r_i = {2 * ri:g} m): "
+        + (
+            "above r_i and 2 r_i in every trial"
+            if not below
+            else f"at or below them in {len(below)} of {len(rows)} trials"
+        )
+        + trend
+        + "."
+    )
+
+
+def discussion(results: Mapping[str, Rows]) -> str:
+    """The report's discussion of our numbers beside the paper's, from the run's rows.
+
+    Args:
+        results: Experiment key (``Experiment.key``) -> its ``trials.csv`` rows (strings,
+            as ``run_grid`` returns them). An experiment missing here has no bullet.
+
+    Returns:
+        The Markdown section, or "" when none of its experiments was run.
+    """
+    known = {e.key for e in experiments()}
+    bad = sorted(set(results) - known)
+    if bad:
+        raise ValueError(f"unknown experiment key(s) {bad}; valid: {sorted(known)}")
+    rows = {k: list(results.get(k, [])) for k in known}
+    bullets = [
+        _fig5(rows["fig5_7"]),
+        _fig8a(rows["fig8a"]),
+        _table1_bullet(rows["table1"], rows["table1_nolimit"]),
+        _fig9(rows["fig9"]),
+        _fig10(rows["fig10"]),
+        _learned(rows["table1"]),
+        _fig12(rows["fig12"]),
+        _fig8b(rows["fig8b"]),
+    ]
+    bullets = [b for b in bullets if b]
+    if not bullets:
+        return ""
+    return (
+        "\n".join(
+            [
+                "## Our numbers beside the paper's",
+                "",
+                *(
+                    textwrap.fill(
+                        b, 92, initial_indent="* ", subsequent_indent="  ", break_on_hyphens=False
+                    )
+                    for b in bullets
+                ),
+            ]
+        )
+        + "\n"
+    )
 
 
 def run_paper(
@@ -294,6 +774,7 @@ def run_paper(
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     sections = []
+    results: dict[str, list[dict[str, str]]] = {}
     for exp in experiments():
         if only and exp.key not in only:
             continue
@@ -301,11 +782,12 @@ def run_paper(
         rows = run_grid(
             exp.grid, sub, workers, resume, overwrite, progress, backend=backend, address=address
         )
+        results[exp.key] = rows
         summary = summarise(rows)
         write_summary(summary, sub / "summary.csv")
         figs = make_figures(exp.grid, rows, sub, max_settings=1) if exp.figures else []
         if exp.key == "fig8b":
-            r = float(exp.grid.env.get("pursuer_radius", 0.3))
+            r = float(_setting(exp.key, "pursuer_radius"))
             fig = plots.plot_safety_by_team(rows, r)
             fig.savefig(sub / "safety_by_team.png", dpi=80)
             plt.close(fig)
@@ -357,7 +839,7 @@ def run_paper(
         "",
     ]
     report = out / "report.md"
-    report.write_text("\n".join(head + sections + ["", DISCUSSION]))
+    write_atomic(report, "\n".join(head + sections + ["", discussion(results)]))
     return report
 
 
@@ -376,5 +858,5 @@ def publish(out: Path, docs: Path) -> Path:
         shutil.copy(png, dest)
         text = text.replace(ref, f"(paper/{dest.name})")
     path = docs / "paper_report.md"
-    path.write_text(text)
+    write_atomic(path, text)
     return path
