@@ -2,8 +2,10 @@
 
 Each experiment is a trial grid in its own sub-folder (``fig5_7``, ``fig8a``, ``fig8b``,
 ``fig9``, ``fig10``, ``table1``, ``table1_nolimit``, ``fig13``, ``fig12``); ``report.md``
-sets our numbers beside the paper's (docs/errata.md lists our readings) with every figure. Methods
-(or learned checkpoints) not in this checkout are listed as unavailable.
+sets our numbers beside the paper's (docs/errata.md lists our readings) with every figure, and
+ends with a discussion (``discussion``) computed from the same run's rows: the paper's own numbers
+are the ``PAPER_*`` constants. Methods (or learned checkpoints) not in this checkout are listed as
+unavailable.
 """
 
 from __future__ import annotations
@@ -237,8 +239,7 @@ def _by_start(rows: list[dict[str, str]]) -> str:
             if not rr:
                 continue
             win = [r for r in rr if r["escapable"] == "0"]
-            tc = sorted(float(r["capture_time"]) for r in rr if r["success"] == "1")
-            med = f"{tc[len(tc) // 2]:.1f} s" if tc else "–"
+            med = _sec(_median_tc(rr))
             parts.append(
                 f"{method.upper()} from {init.replace('_', '-')} starts "
                 f"{sum(r['success'] == '1' for r in rr)}/{len(rr)} (winnable "
