@@ -46,10 +46,10 @@ from agents.becbvc import (
     stopping_point,
     stopping_speed,
 )
+from agents.geometry import nearest_point_in_convex, point_in_convex
 from agents.params import MAX_MARGIN, number
 from pursuit_env import AgentView
 from pursuit_env.dynamics import ORDER, substep_command
-from pursuit_env.geometry import nearest_point_in_convex, point_in_convex
 
 Point = tuple[float, float]
 

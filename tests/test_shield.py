@@ -11,6 +11,7 @@ import pytest
 import pursuit_env
 from agents import POLICIES, is_learned, make_policy
 from agents.becbvc import BECBVC
+from agents.geometry import nearest_point_in_convex, point_in_convex
 from agents.shield import ShieldedPolicy, reached_velocity
 from eval.grid import (
     CHECKPOINT_FILES,
@@ -23,7 +24,6 @@ from eval.grid import (
     run_trial,
 )
 from pursuit_env.env_ids import env_ids
-from pursuit_env.geometry import nearest_point_in_convex, point_in_convex
 
 SCENARIOS = ["open", "two_obstacles", "dense", "corridor", "dynamic", "arena"]
 
