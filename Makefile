@@ -47,6 +47,7 @@ paper-report: eval
 bench: install
 	$(PY) benchmarks/env_step.py
 	$(PY) benchmarks/controller_step.py
+	$(PY) benchmarks/shield_cost.py
 
 bench-quick: install  # every benchmark for a few steps (also run by make test)
 	for f in benchmarks/*.py; do $(PY) $$f --quick || exit 1; done
