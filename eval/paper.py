@@ -828,12 +828,20 @@ def run_paper(
         text += [f"![{f.stem}]({exp.key}/{f.name})" for f in figs]
         sections.append("\n".join(text))
     elapsed = time.perf_counter() - t0
+    n_trials = sum(len(rows) for rows in results.values())
+    episode_time = sum(float(r["wall_time"]) for rows in results.values() for r in rows)
+    when = (
+        f"this call took {elapsed:.0f} s, reusing finished trials (`--resume`)"
+        if resume
+        else f"in {elapsed:.0f} s ({workers or 'all'} workers)"
+    )
     head = [
         "# The paper's experiments, reproduced",
         "",
         "Wang, Xi, Ding, Chen, *Distributed Encirclement and Capture of Multiple Pursuers "
         "With Collision Avoidance*, IEEE TIE 2024, Section VI. Made by `pursuit-eval "
-        f"--paper` in {elapsed:.0f} s on this machine ({workers or 'all'} workers). Success = "
+        f"--paper` ({n_trials} trials, {episode_time:.0f} s of episode time summed over "
+        f"them; {when}). Success = "
         "captured within the space limit and max_time with no pursuer contact; "
         "*escapable* configurations are those no pursuit strategy can win (a straight run "
         "of the evader to the limit that no pursuer can intercept).",
