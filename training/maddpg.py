@@ -295,6 +295,52 @@ def save(path: Path, model: MADDPG, args: Args, obs_dim: int, step: int, scale: 
     write_atomic(path / "config.json", json.dumps(config, indent=2).encode())
 
 
+def seed_everything(seed: int) -> None:
+    """Seed Python, numpy and torch; deterministic single-threaded torch."""
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+    torch.use_deterministic_algorithms(True)
+    torch.set_num_threads(1)
+
+
+def resume_from(model: MADDPG, out: Path, args: Args, obs_dim: int, n: int) -> int:
+    """Load ``out/maddpg.pt`` into ``model`` after checking it fits; the step it reached."""
+    ck = load_checkpoint(out)
+    if ck["config"]["obs_dim"] != obs_dim or ck["config"]["n_pursuers"] != n:
+        raise ValueError(f"checkpoint {ck['path']} does not match this env (obs/agents)")
+    for key in ("range_features", "twin_critics", "share"):
+        if bool(ck["config"].get(key, False)) != getattr(args, key):
+            raise ValueError(
+                f"checkpoint {ck['path']} was trained with {key}="
+                f"{not getattr(args, key)}; resume it with the same --{key.replace('_', '-')} "
+                "setting"
+            )
+    model.load(ck)
+    start = ck.get("step")
+    if isinstance(start, bool) or not isinstance(start, int) or start < 0:
+        raise CheckpointError(f"checkpoint {ck['path']}: step={start!r} is not a count")
+    return start
+
+
+def explore(
+    model: MADDPG, o: np.ndarray, step: int, args: Args, rng: np.random.Generator, warm: bool
+) -> np.ndarray:
+    """The behaviour action ``(n, 2)`` for observations ``o``.
+
+    Uniform until ``learning_starts`` (unless ``warm``: a resumed run), then the actors
+    plus Gaussian noise whose std decays linearly over the run.
+    """
+    n = len(o)
+    if step < args.learning_starts and not warm:
+        return rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+    frac = min(1.0, step / max(1, args.steps))
+    sigma = args.noise_start + frac * (args.noise_end - args.noise_start)
+    noise = NormalActionNoise(np.zeros(2), np.full(2, sigma))  # public API, same draws
+    a = model.act(o) + np.stack([noise() for _ in range(n)])
+    return np.clip(a, -1, 1).astype(np.float32)
+
+
 def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
     """Train; returns the output folder (``maddpg.pt``, ``config.json``, ``curve.csv``)."""
     from stable_baselines3.common.logger import configure
@@ -302,11 +348,7 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    random.seed(args.seed)
-    np.random.seed(args.seed)
-    torch.manual_seed(args.seed)
-    torch.use_deterministic_algorithms(True)
-    torch.set_num_threads(1)
+    seed_everything(args.seed)
     rng = np.random.default_rng(args.seed)
     env = make_env(args)
     start_rng = np.random.default_rng([args.seed, 1])  # hard starts (training only)
@@ -315,32 +357,10 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
     n = len(names)
     obs_dim = env.observation_space(names[0]).shape[0]
     scale = scale_for(env, args)
-    features = features_for(env, args)
-    model = MADDPG(n, obs_dim, args, scale, features)
+    model = MADDPG(n, obs_dim, args, scale, features_for(env, args))
     start = 0
     if resume and (out / "maddpg.pt").exists():
-        ck = load_checkpoint(out)
-        if ck["config"]["obs_dim"] != obs_dim or ck["config"]["n_pursuers"] != n:
-            raise ValueError(f"checkpoint {ck['path']} does not match this env (obs/agents)")
-        if bool(ck["config"].get("range_features", False)) != args.range_features:
-            raise ValueError(
-                f"checkpoint {ck['path']} was trained with "
-                f"range_features={not args.range_features}; resume it with the same setting"
-            )
-        if bool(ck["config"].get("twin_critics", False)) != args.twin_critics:
-            raise ValueError(
-                f"checkpoint {ck['path']} was trained with twin_critics="
-                f"{not args.twin_critics}; resume it with the same setting"
-            )
-        if bool(ck["config"].get("share", False)) != args.share:
-            raise ValueError(
-                f"checkpoint {ck['path']} was trained with share={not args.share}; "
-                f"resume it with the same --share setting"
-            )
-        model.load(ck)
-        start = ck.get("step")
-        if isinstance(start, bool) or not isinstance(start, int) or start < 0:
-            raise CheckpointError(f"checkpoint {ck['path']}: step={start!r} is not a count")
+        start = resume_from(model, out, args, obs_dim, n)
     logger = configure(str(out / "logs"), ["csv", "tensorboard"])
     buf = Buffer(min(args.buffer, max(args.steps, 1)), n, obs_dim)
     curve_path = out / "curve.csv"
@@ -350,23 +370,14 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
     episode = 0
     bar = tqdm(range(start, args.steps), desc="maddpg", unit="step", disable=not progress)
     for step in bar:
-        frac = min(1.0, step / max(1, args.steps))
-        sigma = args.noise_start + frac * (args.noise_end - args.noise_start)
-        noise = NormalActionNoise(np.zeros(2), np.full(2, sigma))  # public API, same draws
         o = np.stack([obs[a] for a in names])
-        if step < args.learning_starts and not resume:
-            a = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
-        else:
-            a = np.clip(model.act(o) + np.stack([noise() for _ in range(n)]), -1, 1).astype(
-                np.float32
-            )
+        a = explore(model, o, step, args, rng, warm=resume)
         obs2, rew, term, trunc, _ = env.step({x: a[i] for i, x in enumerate(names)})
         done_term = any(term.values())
-        done = done_term or any(trunc.values())
         o2 = np.stack([obs2[x] for x in names]) if obs2 else o
         buf.add(o, a, np.array([rew[x] for x in names], np.float32), o2, done_term)
         obs = obs2
-        if done:
+        if done_term or any(trunc.values()):
             episode += 1
             obs, _ = training_reset(env, args.seed + 1000 + episode, args, start_rng)
         if len(buf) >= max(args.batch, args.learning_starts) and step % args.train_every == 0:
