@@ -185,26 +185,11 @@ def load_weights(model: Any, zip_path: Path, cfg_path: Path, obs_dim: int, n: in
     model.num_timesteps = steps
 
 
-def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
-    """Train PS-PPO; returns the output folder (``sb3.zip``, ``config.json``, ``curve.csv``)."""
+def make_ppo(args: SB3Args, venv: Any) -> Any:
+    """stable-baselines3's PPO with ``args``' hyperparameters on ``venv`` (CPU, seeded)."""
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.logger import configure
-    from tqdm import tqdm
 
-    check_unused(args, MADDPG_ENV_FIELDS)  # hard starts need MADDPG's own reset loop
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    random.seed(args.seed)
-    np.random.seed(args.seed)
-    torch.manual_seed(args.seed)
-    torch.set_num_threads(1)
-    venv, scale, obs_dim = make_vec_env(args)
-    n = args.pursuers
-    total = args.steps * n  # SB3 counts agent transitions
-    zip_path = out / "sb3.zip"
-    curve_path = out / "curve.csv"
-    model = PPO(
+    return PPO(
         "MlpPolicy",
         venv,
         learning_rate=args.lr,
@@ -220,12 +205,20 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
         device="cpu",
         verbose=0,
     )
-    if resume and zip_path.exists():
-        load_weights(model, zip_path, out / "config.json", obs_dim, n)
-    else:
-        resume = False
-        curve_path.write_text("step,success_rate,capture_time,wall_time\n")
-    model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"]))
+
+
+def progress_callback(
+    model: Any, args: SB3Args, out: Path, obs_dim: int, scale: np.ndarray, progress: bool
+) -> Any:
+    """An SB3 callback: a tqdm bar over joint steps, evaluations and checkpoints.
+
+    Every ``eval_every`` joint steps it evaluates (a row of ``curve.csv``) and saves.
+    """
+    from stable_baselines3.common.callbacks import BaseCallback
+    from tqdm import tqdm
+
+    n = args.pursuers
+    zip_path, curve_path = out / "sb3.zip", out / "curve.csv"
     t0 = time.perf_counter()
 
     def act(obs: np.ndarray) -> np.ndarray:
@@ -243,9 +236,8 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
                 unit="step",
                 disable=not progress,
             )
-            self.next_eval = (self.num_timesteps // n // max(args.eval_every, 1) + 1) * max(
-                args.eval_every, 1
-            )
+            every = max(args.eval_every, 1)
+            self.next_eval = (self.num_timesteps // n // every + 1) * every
 
         def _on_step(self) -> bool:
             joint = self.num_timesteps // n
@@ -268,12 +260,38 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
         def _on_training_end(self) -> None:
             self.bar.close()
 
+    return Progress()
+
+
+def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
+    """Train PS-PPO; returns the output folder (``sb3.zip``, ``config.json``, ``curve.csv``)."""
+    from stable_baselines3.common.logger import configure
+
+    check_unused(args, MADDPG_ENV_FIELDS)  # hard starts need MADDPG's own reset loop
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+    torch.set_num_threads(1)
+    venv, scale, obs_dim = make_vec_env(args)
+    n = args.pursuers
+    total = args.steps * n  # SB3 counts agent transitions
+    zip_path = out / "sb3.zip"
+    model = make_ppo(args, venv)
+    if resume and zip_path.exists():
+        load_weights(model, zip_path, out / "config.json", obs_dim, n)
+    else:
+        resume = False
+        (out / "curve.csv").write_text("step,success_rate,capture_time,wall_time\n")
+    model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"]))
+    callback = progress_callback(model, args, out, obs_dim, scale, progress)
     remaining = max(0, total - model.num_timesteps)
-    model.learn(remaining, callback=Progress(), reset_num_timesteps=not resume)
+    model.learn(remaining, callback=callback, reset_num_timesteps=not resume)
     save_model(model, zip_path)
     _write_config(out, args, obs_dim, scale, model.num_timesteps // n, model.num_timesteps)
     venv.close()
-    plot_curve(curve_path, out / "curve.png")
+    plot_curve(out / "curve.csv", out / "curve.png")
     return out
 
 
