@@ -12,10 +12,12 @@ trials (exit code 130) and ``--resume`` continues.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
 from eval.backends import BackendError
+from eval.deadline import write_deadline
 from eval.grid import (
     BACKENDS,
     EVADERS,
@@ -80,6 +82,14 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--resume", action="store_true", help="skip trials already in DIR/trials.csv")
     ap.add_argument("--overwrite", action="store_true", help="replace results in DIR")
     ap.add_argument("--no-figures", action="store_true", help="tables only")
+    ap.add_argument(
+        "--capture-deadline",
+        type=float,
+        default=None,
+        metavar="T",
+        help="also report success by deadline T [s] (captured, no contact, t_c <= T): "
+        "DIR/deadline.csv",
+    )
     ap.add_argument("--paper", action="store_true", help="run every experiment of the paper")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     return ap
@@ -106,6 +116,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
     out = Path(args.out)
+    cd = args.capture_deadline
+    if cd is not None and not (math.isfinite(cd) and cd >= 0):
+        ap.error(f"--capture-deadline must be a finite number of seconds >= 0, got {cd!r}")
     if args.backend != "ray" and (args.address is not None or args.batch is not None):
         ap.error("--address and --batch need --backend ray")
     if args.batch is not None and args.batch < 1:
@@ -161,6 +174,8 @@ def main(argv: list[str] | None = None) -> int:
         return _interrupted(out)
     summary = summarise(rows)
     write_summary(summary, out / "summary.csv")
+    if args.capture_deadline is not None:
+        write_deadline(rows, args.capture_deadline, out / "deadline.csv")
     figures = [] if args.no_figures else make_figures(grid, rows, out)
     report = write_report(out, grid, summary, figures)
     print(success_table(summary))

@@ -175,6 +175,28 @@ def plot_capture_bars(rows: list[dict[str, str]]) -> Figure:
     return fig
 
 
+def plot_deadline_curve(rows: list[dict[str, str]]) -> Figure:
+    """Success (captured, no contact) by a capture deadline T [s], per method and evader."""
+    from eval.deadline import deadline_grid, success_by_deadline
+
+    ts = deadline_grid(rows)
+    curves = success_by_deadline(rows, ts.tolist())
+    evaders = sorted({e for _, e in curves})
+    fig, axes = plt.subplots(1, len(evaders), figsize=(3.6 * len(evaders), 3.2), squeeze=False)
+    for ax, e in zip(axes[0], evaders, strict=True):
+        for (m, ev), c in curves.items():
+            if ev == e:
+                ax.plot(ts, 100 * c, label=m)
+        ax.set_title(e.upper())
+        ax.set_xlabel("capture deadline T [s]")
+        ax.set_ylim(-2, 102)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("success by T [%]")
+    axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
 def plot_safety_by_team(rows: list[dict[str, str]], radius: float) -> Figure:
     """Fig. 8b: per team size, the mean and the minimum over trials of D_o and D_p."""
     ns = sorted({int(r["n_pursuers"]) for r in rows})

@@ -46,6 +46,7 @@ def make_figures(
     figs: list[Path] = []
     if any(r["outcome"] == "captured" for r in rows):
         figs.append(_save(plots.plot_capture_bars(rows), out / "capture_times.png"))
+        figs.append(_save(plots.plot_deadline_curve(rows), out / "deadline.png"))
     radius = float(grid.env.get("pursuer_radius", 0.3))
     if rows:
         figs.append(_save(plots.plot_safety_by_team(rows, radius), out / "safety_by_team.png"))
