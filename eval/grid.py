@@ -74,7 +74,7 @@ CHECKPOINTS = Path(__file__).resolve().parents[1] / "checkpoints"
 """Where learned methods find their shipped checkpoints (``<method>/table1-<evader>``);
 the environment variable ``PURSUIT_CHECKPOINTS`` points elsewhere."""
 
-CHECKPOINT_FILES = {"maddpg": "maddpg.pt", "sb3": "sb3.zip"}
+CHECKPOINT_FILES = {"maddpg": "maddpg.pt", "sb3": "sb3.zip", "mappo": "mappo.pt"}
 """The file a learned method's checkpoint folder must hold."""
 
 

@@ -26,15 +26,16 @@ objects in turn (the reference; also what ``"fast"`` uses for moving obstacles,
 * ``rewards``: agent -> ``(N,)`` float32; ``terminations`` / ``truncations``: agent ->
   ``(N,)`` bool;
 * ``infos``: info key (``pursuit_env.INFO_KEYS``) -> ``(N,)`` array (float64 or int64),
-  plus ``"final_observation"`` (below).
+  plus ``"final_observation"`` and ``"final_state"`` (below).
 
 ## Autoreset (stable-baselines3's same-step convention)
 A world whose episode ends in a ``step`` is reset inside that same call. Its row of
 ``obs`` is then the new episode's first observation; its rows of rewards, flags and infos
 are the final step's (so ``infos["outcome"][k]`` says how the episode ended), and the
 final observation is ``infos["final_observation"][agent][k]`` (rows of worlds that did
-not end are zeros; ``terminations | truncations`` says which rows are meaningful). The
-new episode's reset infos are ``venv.reset_infos``. The new episode's seed comes from the
+not end are zeros; ``terminations | truncations`` says which rows are meaningful), and
+its final ``state()`` is ``infos["final_state"][k]`` (``(N, state_dim)`` float32, zeros
+likewise; a centralised value bootstraps a truncation from it). The new episode's reset infos are ``venv.reset_infos``. The new episode's seed comes from the
 world's own random stream, so a run is reproducible from the seed given to ``reset``.
 
 Agents never die mid-episode (an episode ends for every agent at once), so every
@@ -185,13 +186,15 @@ class PursuitVectorEnv:
         info_rows: list[dict[str, dict]] = []
         final_block = np.zeros((len(agents), n, self._obs_dim), np.float32)
         final_obs = dict(zip(agents, final_block, strict=True))
+        final_state = np.zeros((n, self.state_space.shape[0]), np.float32)
         reset_rows: list[dict[str, dict] | None] = [None] * n
         for k, env in enumerate(self.envs):
             o, r, te, tr, inf = env.step({a: u[a][k] for a in agents})
             table[k] = [[r[a] for a in agents], [te[a] for a in agents], [tr[a] for a in agents]]
-            if not env.agents:  # the episode ended: keep its last obs, start the next
+            if not env.agents:  # the episode ended: keep its last obs and state, start the next
                 for a in agents:
                     final_obs[a][k] = o[a]
+                final_state[k] = env.state()
                 o, reset_rows[k] = env.reset()
             obs_rows.append(o)
             info_rows.append(inf)
@@ -208,6 +211,7 @@ class PursuitVectorEnv:
             for key, col in fresh.items():
                 self.reset_infos[key] = np.where(ended, col, self.reset_infos[key])
         infos["final_observation"] = final_obs
+        infos["final_state"] = final_state
         return self._stack_obs(obs_rows), rewards, terms, truncs, infos
 
     def _fast_step(self, u: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
@@ -227,9 +231,11 @@ class PursuitVectorEnv:
         ended = np.flatnonzero(term | trunc)
         final_obs = {a: np.zeros((self.num_envs, self._obs_dim), np.float32) for a in agents}
         out: dict[str, Any] = dict(infos)
+        final_state = np.zeros((self.num_envs, self.state_space.shape[0]), np.float32)
         if len(ended):
             for a in agents:
                 final_obs[a][ended] = obs[a][ended]
+            final_state[ended] = eng.state()[ended]
             eng.reset_worlds(ended, None, None)
             fresh = eng.observations(ended)
             for a in agents:
@@ -238,6 +244,7 @@ class PursuitVectorEnv:
             for key, col in new.items():
                 self.reset_infos[key][ended] = col[ended]
         out["final_observation"] = final_obs
+        out["final_state"] = final_state
         return obs, rewards, terms, truncs, out
 
     def _check_actions(self, actions: dict[str, Any]) -> dict[str, np.ndarray]:

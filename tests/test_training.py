@@ -239,7 +239,7 @@ def test_cli_dispatches_on_algo(tmp_path):
         text=True,
         check=False,
     )
-    assert r.returncode == 2 and "--algo must be maddpg or sb3, got 'ppo'" in r.stderr
+    assert r.returncode == 2 and "--algo must be maddpg, sb3 or mappo, got 'ppo'" in r.stderr
     r = subprocess.run(
         [sys.executable, "-m", "training.cli", "--algo", "sb3", "--help"],
         capture_output=True,

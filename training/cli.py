@@ -1,4 +1,4 @@
-"""``pursuit-train --algo maddpg|sb3 ...``: train a learned baseline (see each module)."""
+"""``pursuit-train --algo maddpg|sb3|mappo ...``: train a learned baseline (see each module)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import sys
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Dispatch on ``--algo`` (default maddpg) to ``training.maddpg`` or ``training.sb3``."""
+    """Dispatch on ``--algo`` (default maddpg) to ``training.maddpg``, ``.sb3`` or ``.mappo``."""
     args = list(sys.argv[1:] if argv is None else argv)
     algo = "maddpg"
     for i, a in enumerate(args):
@@ -18,11 +18,15 @@ def main(argv: list[str] | None = None) -> int:
         from training import sb3
 
         return sb3.main(args)
+    if algo == "mappo":
+        from training import mappo
+
+        return mappo.main(args)
     if algo in ("-h", "--help") or algo == "maddpg":
         from training import maddpg
 
         return maddpg.main(args)
-    print(f"pursuit-train: --algo must be maddpg or sb3, got {algo!r}", file=sys.stderr)
+    print(f"pursuit-train: --algo must be maddpg, sb3 or mappo, got {algo!r}", file=sys.stderr)
     return 2
 
 

@@ -1,0 +1,271 @@
+"""MAPPO (training/mappo.py): targets, determinism, checkpoints, resume, registry."""
+
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+import agents
+import pursuit_env
+from agents import make_policy
+from agents.learned import CheckpointError, torch_bytes
+from agents.mappo_policy import MAPPOPursuer, read_mappo
+from eval import rollout
+from eval.grid import CHECKPOINT_FILES, checkpoint_for
+from training import maddpg, mappo
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def registered(monkeypatch):
+    """``mappo`` as pyproject.toml declares it (the installed metadata may predate it)."""
+    eps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["entry-points"]
+    monkeypatch.setitem(agents.POLICIES, "mappo", eps["pursuit_env.policies"]["mappo"])
+
+
+def _args(tmp_path, **kw):
+    base = {
+        "steps": 128,
+        "num_envs": 8,
+        "n_steps": 16,
+        "eval_every": 0,
+        "max_time": 12.0,
+        "out": str(tmp_path / "run"),
+        "seed": 3,
+    }
+    base.update(kw)
+    return mappo.MAPPOArgs(**base)
+
+
+# ------------------------------------------------------------------ targets
+def test_gae_by_hand_terminations_mask_truncations_bootstrap():
+    g, lam = 0.9, 0.8
+    rew = torch.tensor([[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]])
+    val = torch.tensor([[0.5, 0.5], [1.0, 1.0], [1.5, 1.5]])
+    # column 0: one episode; column 1: terminated at t=0, truncated at t=1 with V(final)=10
+    nxt = torch.tensor([[1.0, 7.0], [1.5, 10.0], [4.0, 4.0]])
+    term = torch.tensor([[0.0, 1.0], [0.0, 0.0], [0.0, 0.0]])
+    ended = torch.tensor([[0.0, 1.0], [0.0, 1.0], [0.0, 0.0]])
+    adv, ret = mappo.gae(rew, val, nxt, term, ended, g, lam)
+    # column 0: delta = 1.4, 2.35, 5.1; A2 = 5.1, A1 = 2.35 + 0.72 * 5.1, A0 = 1.4 + 0.72 A1
+    a1 = 2.35 + 0.72 * 5.1
+    # column 1: t=0 terminated: delta = 1 - 0.5 (the 7 is masked), the recursion cut;
+    # t=1 truncated: delta = 2 + 0.9 * 10 - 1 = 10 (bootstrapped), cut from t=2
+    expected = torch.tensor([[1.4 + 0.72 * a1, 0.5], [a1, 10.0], [5.1, 5.1]])
+    assert torch.allclose(adv, expected, atol=1e-5)
+    assert torch.allclose(ret, expected + val, atol=1e-5)
+
+
+def test_bootstrap_values_take_the_final_value_where_an_episode_ended():
+    values = np.array([[1.0], [2.0], [3.0]])
+    final = np.array([[0.0], [20.0], [0.0]])
+    ended = np.array([[0.0], [1.0], [0.0]])
+    nxt = mappo.bootstrap_values(values, np.array([4.0]), final, ended)
+    assert nxt.tolist() == [[2.0], [20.0], [4.0]]  # not 3 (the next episode's first value)
+
+
+@pytest.mark.parametrize("backend", ["fast", "loop"])
+def test_vector_env_final_state_is_the_ended_worlds_state(backend):
+    kw = {"scenario": "two_obstacles", "evader_policy": "random", "max_cycles": 4}
+    venv = pursuit_env.vector_env(num_envs=4, backend=backend, **kw)
+    assert venv.backend == backend
+    venv.reset(seed=3)
+    u = {a: np.full((4, 2), 0.5) for a in venv.possible_agents}
+    for _ in range(3):
+        *_, infos = venv.step(u)
+        assert infos["final_state"].shape == (4, venv.state_space.shape[0])
+        assert infos["final_state"].dtype == np.float32 and not infos["final_state"].any()
+    *_, trunc, infos = venv.step(u)
+    assert trunc["pursuer_0"].all()
+    for k in range(4):
+        single = pursuit_env.parallel_env(**kw)
+        single.reset(seed=3 + k)
+        for _ in range(4):
+            single.step(dict.fromkeys(single.agents, np.full(2, 0.5)))
+        assert np.array_equal(infos["final_state"][k], single.state())
+    assert not np.array_equal(venv.state(), infos["final_state"])  # the new episodes'
+
+
+def test_truncated_rows_bootstrap_from_final_observation_and_state(tmp_path, monkeypatch):
+    steps, calls = [], []
+    real_make, real_value = mappo.make_vec_env, mappo.MAPPO.value
+
+    def make(a):
+        venv = real_make(a)
+        real_step = venv.step
+
+        def step(actions):
+            out = real_step(actions)
+            steps.append((out[2]["pursuer_0"].copy(), out[3]["pursuer_0"].copy(), out[4]))
+            return out
+
+        venv.step = step
+        return venv
+
+    def value(self, obs, state):
+        calls.append((len(steps), obs.copy(), state.copy()))
+        return real_value(self, obs, state)
+
+    monkeypatch.setattr(mappo, "make_vec_env", make)
+    monkeypatch.setattr(mappo.MAPPO, "value", value)
+    mappo.train(_args(tmp_path, max_time=1.2, num_envs=4, steps=64), progress=False)
+    checked = 0
+    for after, obs, state in calls:
+        if after % 16 == 0 and len(obs) == 12:  # the rollout-end bootstrap
+            continue
+        term, trunc, infos = steps[after - 1]
+        cut = np.flatnonzero(trunc & ~term)
+        assert len(cut) and len(obs) == 3 * len(cut)
+        fo = np.stack([infos["final_observation"][f"pursuer_{i}"] for i in range(3)], axis=1)
+        assert np.array_equal(obs.reshape(len(cut), 3, -1), fo[cut])
+        assert np.array_equal(state.reshape(len(cut), 3, -1)[:, 1], infos["final_state"][cut])
+        checked += 1
+    assert checked >= 3  # 1.2 s = 5 steps: every world truncates several times
+
+
+def test_value_norm_debiased_statistics_round_trip():
+    vn = mappo.ValueNorm()
+    x = torch.tensor([1.0, 3.0, 5.0, 7.0])
+    vn.update(x)
+    mean, std = vn.stats()
+    assert float(mean) == pytest.approx(4.0)  # debiased: the first batch's own mean
+    assert float(std) == pytest.approx(float(x.std(unbiased=False)), rel=1e-6)
+    assert torch.allclose(vn.denormalize(vn.normalize(x)), x, atol=1e-6)
+    assert torch.equal(mappo.ValueNorm(enabled=False).normalize(x), x)
+
+
+# ------------------------------------------------------------------ training
+def test_same_seed_same_first_update(tmp_path):
+    ca = read_mappo(mappo.train(_args(tmp_path / "a"), progress=False))
+    cb = read_mappo(mappo.train(_args(tmp_path / "b"), progress=False))
+    assert ca["updates"] == 1 == cb["updates"]
+    for k in ca["actor"]:
+        assert torch.equal(ca["actor"][k], cb["actor"][k]), k
+    for k in ca["networks"]["critic"]:
+        assert torch.equal(ca["networks"]["critic"][k], cb["networks"]["critic"][k]), k
+    assert torch.equal(ca["networks"]["log_std"], cb["networks"]["log_std"])
+    cc = read_mappo(mappo.train(_args(tmp_path / "c", seed=4), progress=False))
+    assert not torch.equal(ca["actor"]["1.weight"], cc["actor"]["1.weight"])
+    torch.manual_seed(3)  # the run's initial parameters: the update changed them
+    fresh = mappo.MAPPO(30, 25, _args(tmp_path), np.ones(30), np.ones(25))
+    assert not torch.equal(ca["actor"]["1.weight"], fresh.actor.state_dict()["1.weight"])
+
+
+def test_smoke_run_gives_a_checkpoint_make_policy_runs(tmp_path, registered):
+    out = mappo.train(_args(tmp_path, steps=384, eval_every=128, eval_episodes=1), progress=False)
+    rows = (out / "curve.csv").read_text().strip().splitlines()
+    assert rows[0] == "step,success_rate,capture_time,wall_time" and len(rows) == 4
+    assert [int(r.split(",")[0]) for r in rows[1:]] == [128, 256, 384]
+    assert (out / "curve.png").stat().st_size > 1000
+    assert (out / "config.json").is_file() and (out / "logs" / "progress.csv").is_file()
+    pol = make_policy("mappo", checkpoint=out)
+    assert isinstance(pol, MAPPOPursuer)
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, max_time=10.0)
+    pols = {
+        a: make_policy("random") if a == "evader_0" else make_policy("mappo", checkpoint=out)
+        for a in env.possible_agents
+    }
+    ep = rollout(env, pols, seed=0)
+    assert ep.steps > 0
+    env.reset(seed=1)  # the action is the deterministic mean of the trained actor
+    view = env.view("pursuer_1")
+    ck = read_mappo(out)
+    net = mappo.make_actor(*ck["actor_args"])
+    net.load_state_dict(ck["actor"])
+    with torch.no_grad():
+        mean = net(torch.as_tensor(pursuit_env.encode(view))[None])[0].numpy()
+    assert np.array_equal(pol.act(view), mean) and np.array_equal(pol.act(view), mean)
+
+
+def test_resume_continues_the_run(tmp_path):
+    a = _args(tmp_path, steps=128, eval_every=128, eval_episodes=1)
+    out = mappo.train(a, progress=False)
+    first = read_mappo(out)
+    a.steps = 256
+    mappo.train(a, resume=True, progress=False)
+    ck = read_mappo(out)
+    assert ck["step"] == 256 and ck["updates"] == 2 and ck["wall_time"] >= first["wall_time"]
+    assert not torch.equal(ck["actor"]["1.weight"], first["actor"]["1.weight"])
+    opt = ck["networks"]["opt_critic"]["state"]
+    assert int(next(iter(opt.values()))["step"]) == 2 * 5 * 2  # Adam kept counting
+    rows = (out / "curve.csv").read_text().strip().splitlines()
+    assert [r.split(",")[0] for r in rows[1:]] == ["128", "256"]
+    with pytest.raises(ValueError, match=r"mappo\.pt has hidden=64, this run 32"):
+        mappo.train(_args(tmp_path, steps=384, hidden=32), resume=True, progress=False)
+
+
+def test_bad_checkpoints_are_refused_naming_the_file(tmp_path, registered):
+    with pytest.raises(ValueError, match="checkpoint=PATH"):
+        make_policy("mappo")
+    with pytest.raises(CheckpointError, match=r"nothing\.pt does not exist"):
+        make_policy("mappo", checkpoint=tmp_path / "nothing.pt")
+    out = mappo.train(_args(tmp_path), progress=False)
+    good = (out / "mappo.pt").read_bytes()
+    cut = tmp_path / "cut" / "mappo.pt"
+    cut.parent.mkdir()
+    cut.write_bytes(good[: len(good) // 2])
+    with pytest.raises(CheckpointError, match=r"cut/mappo\.pt is not a readable torch file"):
+        make_policy("mappo", checkpoint=cut.parent)
+    foreign = tmp_path / "foreign"
+    mad = maddpg.train(
+        maddpg.Args(steps=50, learning_starts=50, eval_every=0, out=str(foreign)), progress=False
+    )
+    (mad / "maddpg.pt").rename(foreign / "mappo.pt")
+    with pytest.raises(CheckpointError, match=r"foreign/mappo\.pt is not a pursuit-mappo-1"):
+        make_policy("mappo", checkpoint=foreign)
+    ck = torch.load(out / "mappo.pt", weights_only=True)
+    ck["actor"]["1.weight"] = torch.zeros(64, 5)
+    shape = tmp_path / "shape" / "mappo.pt"
+    shape.parent.mkdir()
+    shape.write_bytes(torch_bytes(ck))
+    with pytest.raises(CheckpointError, match=r"shape/mappo\.pt: actor 1\.weight has shape"):
+        make_policy("mappo", checkpoint=shape)
+    # the resume state is checked too, and a refused resume leaves the run untouched
+    ck = torch.load(out / "mappo.pt", weights_only=True)
+    ck["networks"]["critic"]["net.0.weight"] = torch.zeros(3, 3)
+    (out / "mappo.pt").write_bytes(torch_bytes(ck))
+    before = (out / "curve.csv").read_bytes()
+    with pytest.raises(CheckpointError, match=r"run/mappo\.pt: networks\.critic net\.0\.weight"):
+        mappo.train(_args(tmp_path, steps=256), resume=True, progress=False)
+    assert (out / "curve.csv").read_bytes() == before
+
+
+# ------------------------------------------------------------------ settings, registry
+def test_every_setting_is_a_flag_and_bad_ones_are_refused(tmp_path):
+    import dataclasses
+
+    names = {f.name for f in dataclasses.fields(mappo.MAPPOArgs)} - {"extra"}
+    assert names - set(mappo.CLI_FIELDS) == {"hard_starts", "hard_gap"}
+    for bad, match in (
+        ({"hard_starts": 0.5}, "hard_starts"),
+        ({"num_envs": 0}, "num_envs"),
+        ({"minibatches": 10_000}, "minibatches"),
+        ({"gamma": 1.5}, "gamma"),
+        ({"vec_backend": "gpu"}, "vec_backend"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            mappo.train(_args(tmp_path / "x", **bad), progress=False)
+    assert not (tmp_path / "x").exists()  # refused before anything was written
+    r = subprocess.run(
+        [sys.executable, "-m", "training.cli", "--algo", "mappo", "--help"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert r.returncode == 0 and "--num-envs" in r.stdout and "--gae-lambda" in r.stdout
+
+
+def test_registry_and_eval_find_mappo_checkpoints(tmp_path, monkeypatch):
+    eps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["entry-points"]
+    assert eps["pursuit_env.policies"]["mappo"] == "agents.mappo_policy:MAPPOPursuer"
+    assert CHECKPOINT_FILES["mappo"] == "mappo.pt"
+    monkeypatch.setenv("PURSUIT_CHECKPOINTS", str(tmp_path))
+    assert checkpoint_for("mappo", "gp") is None
+    mappo.train(_args(tmp_path, out=str(tmp_path / "mappo" / "table1-gp")), progress=False)
+    assert checkpoint_for("mappo", "gp") == tmp_path / "mappo" / "table1-gp" / "mappo.pt"
