@@ -26,15 +26,17 @@ objects in turn (the reference; also what ``"fast"`` uses for moving obstacles,
 * ``rewards``: agent -> ``(N,)`` float32; ``terminations`` / ``truncations``: agent ->
   ``(N,)`` bool;
 * ``infos``: info key (``pursuit_env.INFO_KEYS``) -> ``(N,)`` array (float64 or int64),
-  plus ``"final_observation"`` (below).
+  plus ``"final_observation"`` and ``"final_state"`` (below).
 
 ## Autoreset (stable-baselines3's same-step convention)
 A world whose episode ends in a ``step`` is reset inside that same call. Its row of
 ``obs`` is then the new episode's first observation; its rows of rewards, flags and infos
 are the final step's (so ``infos["outcome"][k]`` says how the episode ended), and the
 final observation is ``infos["final_observation"][agent][k]`` (rows of worlds that did
-not end are zeros; ``terminations | truncations`` says which rows are meaningful). The
-new episode's reset infos are ``venv.reset_infos``. The new episode's seed comes from the
+not end are zeros; ``terminations | truncations`` says which rows are meaningful), and
+its final ``state()`` is ``infos["final_state"][k]`` (``(N, state_dim)`` float32, zeros
+likewise; a centralised value bootstraps a truncation from it). The new episode's reset
+infos are ``venv.reset_infos``. The new episode's seed comes from the
 world's own random stream, so a run is reproducible from the seed given to ``reset``.
 
 With ``autoreset=False`` (what TorchRL expects: ``pursuit_env.wrappers.torchrl``) a
@@ -256,6 +258,7 @@ class PursuitVectorEnv:
         table = np.empty((n, 3, len(agents)))  # rewards, terminations, truncations
         block = self._obs_block  # each world's latest observations, rewritten in place
         final_block = np.zeros((len(agents), n, self._obs_dim), np.float32)
+        final_state = np.zeros((n, self.state_space.shape[0]), np.float32)
         info_rows: list[dict[str, float | int]] = []
         ended: list[int] = []
         for k, env in enumerate(self.envs):
@@ -264,8 +267,9 @@ class PursuitVectorEnv:
             table[k, 1] = te
             table[k, 2] = tr
             info_rows.append(inf)
-            if (te or tr) and self.autoreset:  # keep its last obs, start the next episode
+            if (te or tr) and self.autoreset:  # keep its last obs and state, start the next
                 final_block[:, k] = o
+                final_state[k] = env.state()
                 o_new, i_new = env.reset()
                 block[k] = [o_new[a] for a in agents]
                 self._info_rows[k] = i_new[first]
@@ -284,6 +288,7 @@ class PursuitVectorEnv:
                 self.reset_infos[key][ended] = col
         if self.autoreset:
             infos["final_observation"] = dict(zip(agents, final_block, strict=True))
+            infos["final_state"] = final_state
         else:
             self.done |= cols[1, 0] != 0.0
             self.done |= cols[2, 0] != 0.0
@@ -305,6 +310,7 @@ class PursuitVectorEnv:
         if te or tr:
             if self.autoreset:
                 infos["final_observation"] = dict(zip(agents, rows, strict=True))
+                infos["final_state"] = env.state()[None]
                 o_new, i_new = env.reset()
                 rows = np.array([o_new[x] for x in agents])[:, None]
                 self._info_rows[0] = i_new[agents[0]]
@@ -315,6 +321,7 @@ class PursuitVectorEnv:
         elif self.autoreset:
             zeros = np.zeros((a, 1, self._obs_dim), np.float32)
             infos["final_observation"] = dict(zip(agents, zeros, strict=True))
+            infos["final_state"] = np.zeros((1, self.state_space.shape[0]), np.float32)
         self._obs_block[0] = rows[:, 0]
         return dict(zip(agents, rows, strict=True)), rewards, terms, truncs, infos
 
@@ -333,10 +340,12 @@ class PursuitVectorEnv:
             return obs, rewards, terms, truncs, dict(infos)
         ended = np.flatnonzero(term | trunc)
         final_obs = {a: np.zeros((self.num_envs, self._obs_dim), np.float32) for a in agents}
+        final_state = np.zeros((self.num_envs, self.state_space.shape[0]), np.float32)
         out: dict[str, Any] = dict(infos)
         if len(ended):
             for a in agents:
                 final_obs[a][ended] = obs[a][ended]
+            final_state[ended] = eng.state()[ended]
             eng.reset_worlds(ended, None, None)
             fresh = eng.observations(ended)
             for a in agents:
@@ -345,6 +354,7 @@ class PursuitVectorEnv:
             for key, col in new.items():
                 self.reset_infos[key][ended] = col[ended]
         out["final_observation"] = final_obs
+        out["final_state"] = final_state
         return obs, rewards, terms, truncs, out
 
     def _check_actions(self, actions: dict[str, Any]) -> np.ndarray:
