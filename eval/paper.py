@@ -70,10 +70,20 @@ class Experiment:
     notes: list[str] = field(default_factory=list)
 
 
+LEARNED = {"maddpg": "MADDPG", "sb3": "parameter-sharing PPO (SB3)", "mappo": "MAPPO"}
+"""The learned baselines of Table I, as the discussion names them (each also runs inside
+the safety shield, as ``<method>-shield``)."""
+
+
+def _learned_name(method: str) -> str:
+    base = method.removesuffix("-shield")
+    return LEARNED[base] + (" with the shield" if method != base else "")
+
+
 def _table1(env: dict[str, Any]) -> Grid:
     """Table I's grid: 3 pursuers, two obstacles, 20 configurations, every evader."""
     return Grid(
-        ["becbvc", "maddpg", "sb3"],
+        ["becbvc", *(m + suffix for m in LEARNED for suffix in ("", "-shield"))],
         ["random", "gp", "mcp", "pfp"],
         ["two_obstacles"],
         [3],
@@ -577,13 +587,10 @@ def _fig10(rows: Rows) -> str | None:
     return text + "."
 
 
-LEARNED = {"maddpg": "MADDPG", "sb3": "parameter-sharing PPO (SB3)"}
-"""The learned baselines of Table I, as the discussion names them."""
-
-
 def _learned(rows: Rows) -> str | None:
     """Table I's learned baselines: rates over their seeds, captures with contacts."""
-    methods = [m for m in LEARNED if _pick(rows, method=m)]
+    names = [m + suffix for m in LEARNED for suffix in ("", "-shield")]
+    methods = [m for m in names if _pick(rows, method=m)]
     if not methods:
         return None
     seeds = {r["seed"] for r in rows if r["method"] in methods}
@@ -591,7 +598,7 @@ def _learned(rows: Rows) -> str | None:
     for m in methods:
         rr = _pick(rows, method=m)
         rates = {e: _pct(_wins(x), len(x)) for e in EVADERS if (x := _pick(rr, evader=e))}
-        text = f"our {LEARNED[m]} succeeds in {_rates(rates)} %"
+        text = f"our {_learned_name(m)} succeeds in {_rates(rates)} %"
         if m in PAPER_TABLE1:
             paper = PAPER_TABLE1[m]
             text += (
@@ -623,11 +630,18 @@ def _learned(rows: Rows) -> str | None:
         text += " Pursuer contacts over these trials: " + ", ".join(
             f"{'B-ECBVC' if m == 'becbvc' else m.upper()} {c}" for m, c in contacts.items()
         )
-        if contacts["becbvc"] == 0 and any(contacts[m] > 0 for m in methods):
+        bare = [m for m in methods if not m.endswith("-shield")]
+        shielded = [m for m in methods if m.endswith("-shield")]
+        if contacts["becbvc"] == 0 and any(contacts[m] > 0 for m in bare):
             text += (
                 ": B-ECBVC's guarantee (every step inside the buffered cell) is what the "
                 "learned pursuers lack"
             )
+            if shielded and all(contacts[m] == 0 for m in shielded):
+                text += (
+                    "; inside the shield (B-ECBVC's own safety cell round the actor's step) "
+                    "they have none"
+                )
         text += "."
     return text
 

@@ -289,3 +289,21 @@ def test_run_paper_writes_the_discussion_of_its_own_rows(tmp_path, monkeypatch):
     assert "B-ECBVC 5/6 vs SH 2/6" in text and "fails in 3 of 10 runs" in text
     assert "* **Table I" not in text and "* **Fig. 5" not in text
     assert not list((tmp_path / "run").glob(".*.tmp"))  # written whole
+
+
+def test_shielded_learned_rows_are_named_and_their_zero_contacts_said():
+    res = fake_run()
+    shielded = [
+        {**r, "method": "maddpg-shield", "collisions": "0", "success": r["success"]}
+        for r in res["table1"]
+        if r["method"] == "maddpg"
+    ]
+    res["table1"] = res["table1"] + shielded
+    learned = _bullet(_text(res), "Learned baselines")
+    assert "our MADDPG with the shield succeeds in" in learned
+    assert "MADDPG-SHIELD 0" in learned and "inside the shield" in learned
+    res["table1"][-1] = {**res["table1"][-1], "collisions": "2"}  # a shielded contact: no claim
+    assert "inside the shield" not in _bullet(_text(res), "Learned baselines")
+    assert any(m.endswith("-shield") for m in paper.experiments()[0].grid.methods) is False
+    table1 = next(e for e in paper.experiments() if e.key == "table1")
+    assert {"maddpg-shield", "sb3-shield", "mappo", "mappo-shield"} <= set(table1.grid.methods)
