@@ -25,14 +25,10 @@ torch = pytest.importorskip("torch")
 cloudpickle = pytest.importorskip("cloudpickle")
 
 from agents import make_policy
-from agents.learned import (
-    CheckpointError,
-    LearnedPursuer,
-    SB3Pursuer,
-    observation_scale,
-    read_maddpg,
-    torch_bytes,
-)
+from agents.checkpoints import CheckpointError, torch_bytes
+from agents.learned import LearnedPursuer, read_maddpg
+from agents.networks import observation_scale
+from agents.sb3_policy import SB3Pursuer
 from pursuit_env.files import write_atomic
 from training import maddpg, sb3
 from training.common import evaluate

@@ -81,7 +81,7 @@ def test_stacked_networks_are_separate_per_pursuer():
     obs = torch.randn(5, 3, 7)
     out = model.actors(obs)
     # the exported actor i (what execution loads) is member i of the stacked actors
-    from agents.learned import make_actor
+    from agents.networks import make_actor
 
     for i in range(3):
         net = make_actor(7, 64, np.full(7, 0.5, np.float32))
@@ -250,7 +250,7 @@ def test_cli_dispatches_on_algo(tmp_path):
 
 
 def test_shared_actor_exports_exact_per_pursuer_actors():
-    from agents.learned import make_actor
+    from agents.networks import make_actor
 
     torch.manual_seed(0)
     n, d = 3, 30
@@ -343,7 +343,7 @@ def test_hard_starts_validate_the_gap_and_leave_plain_runs_alone(tmp_path):
 
 def test_range_features_are_the_ranges_and_closing_speeds():
     """On real observations: the features equal ranges and approach speeds from the state."""
-    from agents.learned import n_range_features, range_features
+    from agents.networks import n_range_features, range_features
 
     env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, evader_policy="random")
     obs, _ = env.reset(seed=2)
@@ -380,7 +380,7 @@ def test_range_features_are_the_ranges_and_closing_speeds():
 
 @pytest.mark.parametrize("share", [False, True])
 def test_range_feature_actors_export_exactly_and_train(tmp_path, share):
-    from agents.learned import make_actor
+    from agents.networks import make_actor
 
     torch.manual_seed(0)
     n, k = 3, 4

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 import pursuit_env
-from agents.learned import observation_scale
+from agents.networks import observation_scale
 from pursuit_env.outcome import Outcome, is_success
 
 

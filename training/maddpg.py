@@ -4,7 +4,7 @@ Reads top to bottom: arguments, the update, the loop (the networks are
 ``training.maddpg_nets``, the replay buffer ``training.replay``). MATD3 is this update
 with three options (``twin_critics``, ``target_noise``, ``policy_delay``); parameter
 sharing is ``share`` (the shared networks of ``maddpg_nets``). Decentralised actors
-(``agents.learned.make_actor``: tanh-bounded), one centralised critic per pursuer over
+(``agents.networks.make_actor``: tanh-bounded), one centralised critic per pursuer over
 all observations and all actions, target networks with polyak averaging
 (stable-baselines3's ``polyak_update``), the critic's target masked by
 ``1 - terminated`` only (a truncated episode bootstraps), Gaussian exploration noise
@@ -31,15 +31,8 @@ import torch
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.utils import polyak_update
 
-from agents.learned import (
-    FORMAT,
-    CheckpointError,
-    LearnedPursuer,
-    check_finite,
-    check_state_dict,
-    load_checkpoint,
-    torch_bytes,
-)
+from agents.checkpoints import CheckpointError, check_finite, check_state_dict, torch_bytes
+from agents.learned import FORMAT, LearnedPursuer, load_checkpoint
 from pursuit_env.files import write_atomic
 from training.common import (
     EnvArgs,
@@ -64,7 +57,7 @@ class Args(EnvArgs):
     eval_every: int = 10_000
     obs_scale: bool = True
     """Scale observations to order one inside the actor and critic
-    (``agents.learned.observation_scale``; 10 m, v_max, a_max)."""
+    (``agents.networks.observation_scale``; 10 m, v_max, a_max)."""
     lr_actor: float = 1e-4
     lr_critic: float = 1e-3
     gamma: float = 0.95
@@ -82,7 +75,7 @@ class Args(EnvArgs):
     grad_clip: float = 0.5
     range_features: bool = False
     """Hand the actors and critics each offset's range and closing speed
-    (``agents.learned.range_features``) beside the observation."""
+    (``agents.networks.range_features``) beside the observation."""
     twin_critics: bool = False
     """TD3's clipped double-Q (Fujimoto et al. 2018; MATD3, Ackermann et al. 2019): two
     critics per pursuer, the target takes their minimum. Pessimism at the edge of a

@@ -4,7 +4,7 @@
 so one batched call serves all n and Adam and the gradient clipping act on each member
 as on a separate network; ``Critic`` optionally holds MATD3's twin critics.
 ``SharedActors`` / ``SharedCritic``: parameter sharing, one network for all pursuers fed
-each pursuer's one-hot index. Every actor exports per-pursuer ``agents.learned.make_actor``
+each pursuer's one-hot index. Every actor exports per-pursuer ``agents.networks.make_actor``
 state dicts (what execution loads).
 """
 
@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.learned import n_range_features, range_features
+from agents.networks import n_range_features, range_features
 
 
 class StackedMLP(nn.Module):
@@ -77,7 +77,7 @@ class StackedMLP(nn.Module):
 class _Pre(nn.Module):
     """The fixed input stage: the observation scale, then (optionally) range features.
 
-    Mirrors the modules ``agents.learned.make_actor`` puts in front of its first Linear.
+    Mirrors the modules ``agents.networks.make_actor`` puts in front of its first Linear.
     """
 
     def __init__(self, obs_dim: int, scale: Any = None, features: Any = None) -> None:
@@ -169,7 +169,7 @@ class Actors(nn.Module):
         return self.net(self.pre(obs).transpose(0, 1)).transpose(0, 1)
 
     def export(self, i: int) -> dict[str, torch.Tensor]:
-        """Actor i as the state dict of ``agents.learned.make_actor`` (for execution)."""
+        """Actor i as the state dict of ``agents.networks.make_actor`` (for execution)."""
         return {**self.pre.export(), **self.net.member_state_dict(i, self.pre.n_modules)}
 
 
@@ -207,7 +207,7 @@ class SharedActors(nn.Module):
     """One actor for every pursuer: (observation, one-hot index) -> action.
 
     The same interface as ``Actors``; ``export(i)`` folds index i into the first layer's
-    bias, so execution loads a plain per-pursuer actor (``agents.learned.make_actor``).
+    bias, so execution loads a plain per-pursuer actor (``agents.networks.make_actor``).
     """
 
     def __init__(
@@ -227,7 +227,7 @@ class SharedActors(nn.Module):
         return self.net(x.reshape(1, b * n, -1)).reshape(b, n, 2)
 
     def export(self, i: int) -> dict[str, torch.Tensor]:
-        """Pursuer i's actor as the state dict of ``agents.learned.make_actor``."""
+        """Pursuer i's actor as the state dict of ``agents.networks.make_actor``."""
         off, width = self.pre.n_modules, self.pre.width
         sd = self.net.member_state_dict(0, prefix_offset=off)
         w = sd[f"{off}.weight"]  # (hidden, width + n): the index columns fold into b

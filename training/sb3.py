@@ -7,7 +7,7 @@ pursuer's transitions being separate samples of the same single-agent problem
 ``evader_policy=`` set, so every agent has the same spaces) into an SB3 VecEnv with one
 slot per pursuer of each world, passing time-limit truncations on so that PPO bootstraps
 at ``max_time`` (``--vec-env supersuit`` builds the same slots through SuperSuit). Observations
-are scaled to order one by the fixed ``agents.learned.observation_scale`` (stored in the
+are scaled to order one by the fixed ``agents.networks.observation_scale`` (stored in the
 checkpoint, so execution applies the same factors), not by running statistics.
 
 ``steps`` counts joint env steps, as for MADDPG: SB3 sees ``steps * n_pursuers``
@@ -31,13 +31,11 @@ import numpy as np
 import torch
 
 import pursuit_env
-from agents.learned import (
+from agents.checkpoints import CheckpointError, check_finite, check_state_dict
+from agents.sb3_policy import (
     SB3_FORMAT,
     SB3_WEIGHTS,
-    CheckpointError,
     SB3Pursuer,
-    check_finite,
-    check_state_dict,
     read_sb3_config,
     read_sb3_weights,
 )
@@ -163,7 +161,7 @@ def load_weights(model: Any, zip_path: Path, cfg_path: Path, obs_dim: int, n: in
     """Resume ``model`` (a PPO built from the same settings) from a checkpoint, as data only.
 
     Reads ``config.json`` and the zip's ``policy.pth`` and ``policy.optimizer.pth``
-    (``agents.learned.read_sb3_weights``), checks them against ``model``, loads them with
+    (``agents.sb3_policy.read_sb3_weights``), checks them against ``model``, loads them with
     SB3's ``set_parameters`` and restores the step count. SB3's ``PPO.load`` is not used:
     it unpickles the zip's ``data`` entry. Raises CheckpointError naming the file.
     """

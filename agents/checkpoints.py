@@ -1,0 +1,249 @@
+"""Reading checkpoints as data only: the rules every learned policy shares.
+
+A checkpoint file is decoded by ``read_tensor_data`` (zip CRCs, ``torch.load(weights_only=
+True)``, a plain-data walk) and its contents are checked against the networks they must
+fill (``check_state_dict``, ``check_finite``, ``config_int``, ``config_scale``,
+``check_layout``, ``config_features``) before a policy is made; the first ``act`` checks the
+view against the config (``checked_observation``). Every failure is a ``CheckpointError``
+naming the file. See docs/checkpoints.md.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pursuit_env import AgentView, encode
+from pursuit_env.view import obs_size, obstacle_slots
+
+
+def checked_observation(view: AgentView, path: str, config: dict[str, Any]) -> np.ndarray:
+    """``encode(view)``, after checking the view against a checkpoint's config.
+
+    Raises ValueError naming ``path`` when the team size or observation size differs.
+    """
+    n = int(config["n_pursuers"])
+    if view.n_pursuers != n:
+        raise ValueError(
+            f"checkpoint {path} was trained with n_pursuers={n}, the env has {view.n_pursuers}"
+        )
+    obs = encode(view)
+    if obs.shape[0] != int(config["obs_dim"]):
+        raise ValueError(
+            f"checkpoint {path} expects observations of size {config['obs_dim']}, "
+            f"the env gives {obs.shape[0]}"
+        )
+    return obs
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used: missing, damaged, foreign or mismatched.
+
+    The message names the file and what is wrong. A ValueError, so callers that catch
+    ValueError for bad input catch it too.
+    """
+
+
+MAX_SIZE = 4096
+"""Upper bound on ``obs_dim``, ``hidden`` and ``n_pursuers`` read from a checkpoint (a
+damaged size must not allocate gigabytes before the weights are compared with it)."""
+
+
+def torch_bytes(obj: Any) -> bytes:
+    """``torch.save(obj)`` into memory (for ``write_atomic``)."""
+    import io
+
+    import torch
+
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    return buf.getvalue()
+
+
+_PLAIN = (str, int, float, bool, type(None))
+
+
+def check_plain(obj: Any, path: str | Path, where: str = "") -> None:
+    """Raise CheckpointError unless ``obj`` is tensors in dicts, lists, tuples and scalars.
+
+    ``torch.load(weights_only=True)`` already refuses every class outside its small
+    allow-list; this also refuses the allowed non-data ones (dtypes, devices, sizes) and
+    tensors that are not dense CPU tensors.
+    """
+    import torch
+
+    if isinstance(obj, _PLAIN):
+        return
+    if isinstance(obj, torch.Tensor):
+        if obj.layout != torch.strided or obj.device.type != "cpu" or obj.is_quantized:
+            raise CheckpointError(f"checkpoint {path}: {where or 'a tensor'} is not a dense tensor")
+        return
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            if not isinstance(k, (str, int)):
+                raise CheckpointError(f"checkpoint {path}: {where or 'a dict'} has a key {k!r}")
+            check_plain(v, path, f"{where}.{k}" if where else str(k))
+        return
+    if isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            check_plain(v, path, f"{where}[{i}]")
+        return
+    raise CheckpointError(
+        f"checkpoint {path}: {where or 'the file'} holds a {type(obj).__name__}, not plain data"
+    )
+
+
+def read_tensor_data(data: bytes, path: str | Path) -> Any:
+    """Decode ``torch.save`` bytes as data only; every failure is a CheckpointError naming ``path``.
+
+    First every member of the torch file (a zip archive) is read and its CRC-32 checked
+    (torch itself does not check them, so a flipped byte in a weight would load
+    silently); then ``torch.load(weights_only=True)``, which builds only tensors and
+    plain containers and refuses any other class without running it; then
+    ``check_plain``.
+    """
+    import io
+    import pickle
+
+    import torch
+
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as z:
+            bad = z.testzip()
+    except Exception as exc:  # any damage to the archive structure
+        raise CheckpointError(
+            f"checkpoint {path} is not a readable torch file (damaged or not a zip archive: "
+            f"{type(exc).__name__}: {exc})"
+        ) from exc
+    if bad is not None:
+        raise CheckpointError(
+            f"checkpoint {path} is not a readable torch file: {bad} fails its CRC check (damaged)"
+        )
+    try:
+        obj = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        first = str(exc).strip().splitlines()
+        raise CheckpointError(
+            f"checkpoint {path} holds something other than tensors and plain data; refused "
+            f"without running it ({first[0] if first else 'unpickling error'})"
+        ) from exc
+    except Exception as exc:  # torch's reader on a file that passed the zip checks
+        raise CheckpointError(
+            f"checkpoint {path} is not a readable torch file: {type(exc).__name__}: {exc}"
+        ) from exc
+    try:
+        check_plain(obj, path)
+    except RecursionError:
+        raise CheckpointError(
+            f"checkpoint {path} is nested too deeply to be a checkpoint"
+        ) from None
+    return obj
+
+
+def check_state_dict(state: Any, expected: dict[str, Any], path: str | Path, what: str) -> None:
+    """Compare a loaded state dict with a module's: keys, shapes, float32, finite values.
+
+    ``expected`` maps key -> tensor (a freshly built module's ``state_dict()``). Raises
+    CheckpointError naming ``path`` and ``what`` (e.g. "actor 1") and the first mismatch.
+    """
+    import torch
+
+    if not isinstance(state, dict):
+        raise CheckpointError(f"checkpoint {path}: {what} is a {type(state).__name__}, not a dict")
+    missing = sorted(set(expected) - set(state))
+    extra = sorted(set(state) - set(expected))
+    if missing or extra:
+        raise CheckpointError(
+            f"checkpoint {path}: {what} does not fit the network: missing keys {missing}, "
+            f"unexpected keys {extra}"
+        )
+    for k, ref in expected.items():
+        t = state[k]
+        if not isinstance(t, torch.Tensor):
+            raise CheckpointError(f"checkpoint {path}: {what} {k} is not a tensor")
+        if t.dtype != ref.dtype:
+            raise CheckpointError(
+                f"checkpoint {path}: {what} {k} has dtype {t.dtype}, expected {ref.dtype}"
+            )
+        if tuple(t.shape) != tuple(ref.shape):
+            raise CheckpointError(
+                f"checkpoint {path}: {what} {k} has shape {tuple(t.shape)}, "
+                f"expected {tuple(ref.shape)}"
+            )
+        if t.is_floating_point() and not bool(torch.isfinite(t).all()):
+            raise CheckpointError(f"checkpoint {path}: {what} {k} holds NaN or infinite values")
+
+
+def check_finite(obj: Any, path: str | Path, what: str) -> None:
+    """Raise CheckpointError if any floating tensor inside ``obj`` holds NaN or inf."""
+    import torch
+
+    if isinstance(obj, torch.Tensor):
+        if obj.is_floating_point() and not bool(torch.isfinite(obj).all()):
+            raise CheckpointError(f"checkpoint {path}: {what} holds NaN or infinite values")
+    elif isinstance(obj, dict):
+        for k, v in obj.items():
+            check_finite(v, path, f"{what}.{k}")
+    elif isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            check_finite(v, path, f"{what}[{i}]")
+
+
+def config_int(config: dict[str, Any], key: str, path: str | Path, low: int = 1) -> int:
+    """``config[key]`` as an int in ``[low, MAX_SIZE]``, else CheckpointError naming it."""
+    v = config.get(key)
+    if isinstance(v, bool) or not isinstance(v, int) or not low <= v <= MAX_SIZE:
+        raise CheckpointError(
+            f"checkpoint {path}: config {key}={v!r} is not an integer in [{low}, {MAX_SIZE}]"
+        )
+    return v
+
+
+def config_scale(config: dict[str, Any], path: str | Path, obs_dim: int) -> list[float] | None:
+    """``config["obs_scale"]``: None or ``obs_dim`` finite numbers, else CheckpointError."""
+    s = config.get("obs_scale")
+    if s is None:
+        return None
+    ok = isinstance(s, list) and len(s) == obs_dim
+    ok = ok and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in s)
+    if not ok or not np.all(np.isfinite(np.asarray(s, np.float64))):
+        raise CheckpointError(
+            f"checkpoint {path}: config obs_scale is not a list of {obs_dim} finite numbers"
+        )
+    return [float(x) for x in s]
+
+
+def check_layout(config: dict[str, Any], path: str | Path) -> tuple[int, int]:
+    """``(obs_dim, n_pursuers)`` after checking that they fit ``pursuit_env.view``'s layout."""
+    obs_dim = config_int(config, "obs_dim", path)
+    n = config_int(config, "n_pursuers", path)
+    if obstacle_slots(obs_dim, n) is None:
+        raise CheckpointError(
+            f"checkpoint {path}: config obs_dim={obs_dim} does not fit n_pursuers={n} "
+            "(expected 6 + 4 n_pursuers + 3 n_obstacle_obs)"
+        )
+    return obs_dim, n
+
+
+def config_features(config: dict[str, Any], path: str | Path) -> tuple[int, int] | None:
+    """``config["features"]``: None or ``(n_pursuers, n_obstacle_obs)`` of the layout.
+
+    The range features (``agents.networks.range_features``) a MADDPG actor was trained
+    with. Raises CheckpointError naming ``path`` when they do not fit ``obs_dim`` and
+    ``n_pursuers``.
+    """
+    features = config.get("features")
+    if features is None:
+        return None
+    ok = isinstance(features, list) and len(features) == 2
+    ok = ok and all(isinstance(x, int) and not isinstance(x, bool) for x in features)
+    n, obs_dim = config.get("n_pursuers"), config.get("obs_dim")
+    if not ok or features[0] != n or obs_size(features[0], features[1]) != obs_dim:
+        raise CheckpointError(
+            f"checkpoint {path}: config features={features!r} is not "
+            f"[n_pursuers, n_obstacle_obs] of this observation layout"
+        )
+    return int(features[0]), int(features[1])
