@@ -49,6 +49,13 @@ def make_policy(name: str, shield: bool = False, **params: Any) -> Policy:
     with the B-spline MPC (``"becbvc-mpc"``). ``shield=True`` wraps a learned pursuer
     (``is_learned``) in ``agents.shield.ShieldedPolicy``, which keeps each of its steps
     inside B-ECBVC's safety cell; for any other policy it raises ValueError.
+
+    A learned pursuer made without ``checkpoint=`` loads the one trained against
+    ``evader`` (a keyword of ``make_policy`` only; default ``"gp"``,
+    ``agents.shipped.DEFAULT_EVADER``), found by ``agents.shipped.default_checkpoint``:
+    in ``$PURSUIT_CHECKPOINTS``, else the repository's ``checkpoints/``, else the shipped
+    actors. ``make_policy("maddpg", evader="mcp")``; ``evader=`` with ``checkpoint=``
+    raises ValueError.
     """
     if not POLICIES:
         raise ImportError("no policies are registered: install the package (pip install -e .)")
@@ -66,8 +73,27 @@ def make_policy(name: str, shield: bool = False, **params: Any) -> Policy:
         from agents.shield import ShieldedPolicy
 
         return ShieldedPolicy(make_policy(name, **params))
+    if "evader" in params or params.get("checkpoint") is None:
+        params = _with_default_checkpoint(name, params)
     if name == "becbvc" and params.get("dynamics", "single") in ("double", "triple"):
         name = "becbvc-mpc"  # higher-order dynamics: the B-spline MPC (Section V)
     elif name == "becbvc":
         params.pop("dynamics", None)
     return _policy_class(name)(**params)
+
+
+def _with_default_checkpoint(name: str, params: dict[str, Any]) -> dict[str, Any]:
+    """``params`` with a learned policy's ``checkpoint`` filled in from ``evader``."""
+    if not is_learned(name):
+        return params
+    from agents.shipped import DEFAULT_EVADER, default_checkpoint
+
+    params = dict(params)
+    evader = params.pop("evader", DEFAULT_EVADER)
+    if params.get("checkpoint") is not None:
+        raise ValueError(
+            f"{name}: give checkpoint= or evader= (the checkpoint trained against it), "
+            f"not both (checkpoint={params['checkpoint']!r}, evader={evader!r})"
+        )
+    params["checkpoint"] = str(default_checkpoint(name, evader))
+    return params

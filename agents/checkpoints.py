@@ -247,3 +247,68 @@ def config_features(config: dict[str, Any], path: str | Path) -> tuple[int, int]
             f"[n_pursuers, n_obstacle_obs] of this observation layout"
         )
     return int(features[0]), int(features[1])
+
+
+ACTOR_FORMAT = "pursuit-actor-1"
+"""The format tag of a shipped actor file (``agents/shipped/<method>/table1-<evader>.pt``):
+the evaluation weights of a learned policy without its training state."""
+
+
+def read_file_bytes(path: str | Path) -> bytes:
+    """The bytes of the checkpoint file ``path``; CheckpointError naming it when missing."""
+    p = Path(path)
+    if not p.is_file():
+        raise CheckpointError(f"checkpoint {p} does not exist")
+    try:
+        return p.read_bytes()
+    except OSError as exc:
+        raise CheckpointError(f"checkpoint {p} cannot be read: {exc}") from exc
+
+
+def check_actor_header(ck: Any, path: str | Path, method: str) -> dict[str, Any]:
+    """Check a decoded ``pursuit-actor-1`` file up to its state dicts; returns its config.
+
+    The file must be a dict with ``format`` = ``ACTOR_FORMAT``, ``method`` = ``method``,
+    an ``evader`` name, a ``config`` dict whose sizes fit the observation layout
+    (``check_layout``, ``hidden``, ``obs_scale``, ``features``), a non-empty list of
+    ``actors`` and a ``source`` dict. The state dicts themselves are checked by the
+    policy that knows its network (``check_state_dict``). Raises CheckpointError naming
+    ``path`` and what is wrong.
+    """
+    if not isinstance(ck, dict) or ck.get("format") != ACTOR_FORMAT:
+        found = ck.get("format") if isinstance(ck, dict) else None
+        raise CheckpointError(
+            f"checkpoint {path} is not a {ACTOR_FORMAT} actor file (format {found!r})"
+        )
+    if ck.get("method") != method:
+        raise CheckpointError(
+            f"checkpoint {path} holds a {ck.get('method')!r} actor, not a {method!r} one"
+        )
+    if not isinstance(ck.get("evader"), str):
+        raise CheckpointError(f"checkpoint {path} names no evader")
+    config = ck.get("config")
+    if not isinstance(config, dict):
+        raise CheckpointError(f"checkpoint {path} has no config dict")
+    obs_dim, _ = check_layout(config, path)
+    config_int(config, "hidden", path)
+    config_scale(config, path, obs_dim)
+    config_features(config, path)
+    actors = ck.get("actors")
+    if not isinstance(actors, list) or not actors:
+        raise CheckpointError(f"checkpoint {path} has no list of actors")
+    if not isinstance(ck.get("source"), dict):
+        raise CheckpointError(f"checkpoint {path} has no source dict")
+    return config
+
+
+def read_actor_file(path: str | Path, method: str) -> dict[str, Any]:
+    """Read a ``pursuit-actor-1`` file as data only and check it (``check_actor_header``).
+
+    Returns the decoded dict with ``path`` (the file read) added. Raises CheckpointError
+    naming the file when it is missing, damaged, foreign or of another method.
+    """
+    p = Path(path)
+    ck = read_tensor_data(read_file_bytes(p), p)
+    check_actor_header(ck, p, method)
+    ck["path"] = str(p)
+    return ck

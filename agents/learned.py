@@ -16,13 +16,16 @@ from typing import Any
 import numpy as np
 
 from agents.checkpoints import (
+    ACTOR_FORMAT,
     CheckpointError,
+    check_actor_header,
     check_layout,
     check_state_dict,
     checked_observation,
     config_features,
     config_int,
     config_scale,
+    read_file_bytes,
     read_tensor_data,
 )
 from agents.networks import make_actor
@@ -32,30 +35,30 @@ FORMAT = "pursuit-maddpg-1"
 """The format tag of a MADDPG training checkpoint."""
 
 
-def read_maddpg(path: str | Path) -> dict[str, Any]:
+def read_maddpg(path: str | Path, shipped: bool = False) -> dict[str, Any]:
     """Read and check a ``pursuit-maddpg-1`` file (data only; see ``read_tensor_data``).
 
-    ``path`` is the file or a folder holding ``maddpg.pt``. Checks the format tag, the
-    config's sizes, that there is one actor per pursuer, and each actor's keys, shapes,
-    dtype and finiteness. Returns the dict with ``path`` (the file read) and
-    ``actor_args`` (``make_actor``'s arguments: obs_dim, hidden, obs_scale, features)
-    added. Raises CheckpointError naming the file and what is wrong.
+    ``path`` is the file or a folder holding ``maddpg.pt``. With ``shipped=True`` a
+    ``pursuit-actor-1`` file of method ``maddpg`` (``agents/shipped``, no training state)
+    is accepted too. Checks the format tag, the config's sizes, that there is one actor
+    per pursuer, and each actor's keys, shapes, dtype and finiteness. Returns the dict
+    with ``path`` (the file read) and ``actor_args`` (``make_actor``'s arguments:
+    obs_dim, hidden, obs_scale, features) added. Raises CheckpointError naming the file
+    and what is wrong.
     """
     p = Path(path)
     if p.is_dir():
         p = p / "maddpg.pt"
-    if not p.is_file():
-        raise CheckpointError(f"checkpoint {p} does not exist")
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise CheckpointError(f"checkpoint {p} cannot be read: {exc}") from exc
-    ck = read_tensor_data(data, p)
-    if not isinstance(ck, dict) or ck.get("format") != FORMAT:
-        raise CheckpointError(f"checkpoint {p} is not a {FORMAT} checkpoint")
-    config = ck.get("config")
-    if not isinstance(config, dict):
-        raise CheckpointError(f"checkpoint {p} has no config dict")
+    ck = read_tensor_data(read_file_bytes(p), p)
+    if shipped and isinstance(ck, dict) and ck.get("format") == ACTOR_FORMAT:
+        config = check_actor_header(ck, p, "maddpg")
+    else:
+        if not isinstance(ck, dict) or ck.get("format") != FORMAT:
+            also = f" nor a {ACTOR_FORMAT} actor file" if shipped else ""
+            raise CheckpointError(f"checkpoint {p} is not a {FORMAT} checkpoint{also}")
+        config = ck.get("config")
+        if not isinstance(config, dict):
+            raise CheckpointError(f"checkpoint {p} has no config dict")
     obs_dim, n = check_layout(config, p)
     hidden = config_int(config, "hidden", p)
     scale = config_scale(config, p, obs_dim)
@@ -82,20 +85,24 @@ class LearnedPursuer:
     """A trained MADDPG actor as a per-robot Policy (``make_policy("maddpg", checkpoint=)``).
 
     Each pursuer runs the actor trained for its index on ``encode(view)``. The
-    checkpoint is read as data only and checked when the policy is made (see
+    checkpoint (a training one or a shipped actor file: the same actors, the same
+    actions) is read as data only and checked when the policy is made (see
     ``read_maddpg``); the first ``act`` checks the view against it (observation size,
     number of pursuers) and raises ValueError naming the file and what does not match.
     """
 
     def __init__(self, checkpoint: str | Path | None = None) -> None:
-        """Load ``checkpoint`` (a file, or a folder holding ``maddpg.pt``)."""
+        """Load ``checkpoint`` (``maddpg.pt``, its folder, or a shipped actor file)."""
         if checkpoint is None:
-            raise ValueError("maddpg needs checkpoint=PATH (e.g. checkpoints/maddpg/table1-gp)")
+            raise ValueError(
+                "maddpg needs checkpoint=PATH (e.g. checkpoints/maddpg/table1-gp); "
+                "make_policy('maddpg') finds one (docs/checkpoints.md)"
+            )
         import torch
 
         self._torch = torch
         with torch.random.fork_rng(devices=[]):  # building the nets leaves torch's RNG alone
-            ck = read_maddpg(checkpoint)
+            ck = read_maddpg(checkpoint, shipped=True)
             self.path = ck["path"]
             self.config = ck["config"]
             self.actors = []

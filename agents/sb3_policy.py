@@ -21,6 +21,7 @@ from agents.checkpoints import (
     checked_observation,
     config_int,
     config_scale,
+    read_actor_file,
     read_tensor_data,
 )
 from pursuit_env import AgentView
@@ -119,6 +120,42 @@ def sb3_policy(config: dict[str, Any]) -> Any:
     return ActorCriticPolicy(obs_space, act_space, lambda _: 0.0, net_arch=[hidden, hidden])
 
 
+SB3_ACTOR_KEYS = {
+    "0.weight": "mlp_extractor.policy_net.0.weight",
+    "0.bias": "mlp_extractor.policy_net.0.bias",
+    "2.weight": "mlp_extractor.policy_net.2.weight",
+    "2.bias": "mlp_extractor.policy_net.2.bias",
+    "4.weight": "action_net.weight",
+    "4.bias": "action_net.bias",
+}
+"""``sb3_actor``'s state dict keys -> the ``policy.pth`` keys they are taken from."""
+
+
+def sb3_actor(obs_dim: int, hidden: int) -> Any:
+    """The deterministic part of ``sb3_policy`` as plain torch modules (no SB3 needed).
+
+    obs -> Linear -> tanh -> Linear -> tanh -> Linear -> 2: SB3's ``policy_net`` followed
+    by its ``action_net``, whose output is the Gaussian's mean, the action SB3 takes
+    with ``deterministic=True``. Filled from a ``policy.pth`` state dict by
+    ``sb3_actor_state``, it computes the same operations on the same weights as the full
+    policy, so the same action bit for bit.
+    """
+    from torch import nn
+
+    return nn.Sequential(
+        nn.Linear(obs_dim, hidden),
+        nn.Tanh(),
+        nn.Linear(hidden, hidden),
+        nn.Tanh(),
+        nn.Linear(hidden, 2),
+    )
+
+
+def sb3_actor_state(policy_state: dict[str, Any]) -> dict[str, Any]:
+    """``sb3_actor``'s state dict taken from SB3's ``policy.pth`` state dict (no copy)."""
+    return {k: policy_state[v] for k, v in SB3_ACTOR_KEYS.items()}
+
+
 class SB3Pursuer:
     """A trained PS-PPO policy (stable-baselines3) as a per-robot Policy.
 
@@ -126,28 +163,61 @@ class SB3Pursuer:
     ``config.json`` (written by ``pursuit-train --algo sb3``). The policy network is
     rebuilt from ``config.json`` (``sb3_policy``) and given the weights of the zip's
     ``policy.pth``, read as data only; SB3's ``PPO.load`` is not used (it unpickles the
-    zip's ``data`` entry with cloudpickle). Every pursuer runs the one shared network on
-    its own scaled ``encode(view)``, deterministically. A missing, damaged or mismatched
-    checkpoint raises CheckpointError (a ValueError) naming the file and the mismatch.
+    zip's ``data`` entry with cloudpickle). ``checkpoint`` may instead be a shipped
+    actor file (``agents/shipped/sb3/table1-<evader>.pt``, ``pursuit-actor-1``): its
+    weights fill ``sb3_actor``, which gives the same actions without stable-baselines3.
+    Every pursuer runs the one shared network on its own scaled ``encode(view)``,
+    deterministically. A missing, damaged or mismatched checkpoint raises
+    CheckpointError (a ValueError) naming the file and the mismatch.
     """
 
     def __init__(self, checkpoint: str | Path | None = None) -> None:
-        """Load ``checkpoint`` (a folder, or its ``sb3.zip``)."""
+        """Load ``checkpoint`` (a folder, its ``sb3.zip``, or a shipped actor file)."""
         if checkpoint is None:
-            raise ValueError("sb3 needs checkpoint=PATH (e.g. checkpoints/sb3/table1-gp)")
+            raise ValueError(
+                "sb3 needs checkpoint=PATH (e.g. checkpoints/sb3/table1-gp); "
+                "make_policy('sb3') finds one (docs/checkpoints.md)"
+            )
         import torch
 
         self._torch = torch
+        p = Path(checkpoint)
+        if p.is_file() and p.suffix != ".zip":
+            self._load_actor_file(p)
+        else:
+            self._load_training(p)
+        self.scale = np.asarray(self.config["obs_scale"], np.float32)
+
+    def _load_training(self, checkpoint: Path) -> None:
+        """The full SB3 policy from a training folder or its ``sb3.zip``."""
         zip_path, cfg_path = sb3_paths(checkpoint)
         self.config = read_sb3_config(cfg_path)
         state = read_sb3_weights(zip_path)["policy"]
-        with torch.random.fork_rng(devices=[]):  # building the net leaves torch's RNG alone
+        with self._torch.random.fork_rng(devices=[]):  # leaves torch's RNG alone
             self.model = sb3_policy(self.config)
         check_state_dict(state, self.model.state_dict(), zip_path, "policy.pth")
         self.model.load_state_dict(state)
         self.model.set_training_mode(False)
         self.path = str(zip_path)
-        self.scale = np.asarray(self.config["obs_scale"], np.float32)
+        self._mean = lambda x: self.model.get_distribution(x).get_actions(deterministic=True)
+
+    def _load_actor_file(self, path: Path) -> None:
+        """``sb3_actor`` from a shipped ``pursuit-actor-1`` file."""
+        ck = read_actor_file(path, "sb3")
+        config = ck["config"]
+        obs_dim, hidden = int(config["obs_dim"]), int(config["hidden"])
+        if config.get("obs_scale") is None:
+            raise CheckpointError(f"checkpoint {path}: config obs_scale is missing")
+        if len(ck["actors"]) != 1:
+            raise CheckpointError(f"checkpoint {path} holds {len(ck['actors'])} actors, not 1")
+        with self._torch.random.fork_rng(devices=[]):  # leaves torch's RNG alone
+            self.model = sb3_actor(obs_dim, hidden)
+        check_state_dict(ck["actors"][0], self.model.state_dict(), path, "actor 0")
+        self.model.load_state_dict(ck["actors"][0])
+        self.model.eval()
+        self.config = config
+        self.path = str(path)
+        self._mean = self.model
 
     def reset(self, seed: int | None = None) -> None:
         """Nothing to forget (the policy is deterministic)."""
@@ -157,5 +227,5 @@ class SB3Pursuer:
         obs = checked_observation(view, self.path, self.config)
         with self._torch.no_grad():  # the policy's mean action, as predict() gives it
             x = self._torch.as_tensor((obs * self.scale)[None], dtype=self._torch.float32)
-            a = self.model.get_distribution(x).get_actions(deterministic=True)[0].numpy()
+            a = self._mean(x)[0].numpy()
         return np.clip(np.asarray(a, np.float32), -1.0, 1.0)

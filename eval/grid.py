@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from agents import POLICIES
+from agents.shipped import REPO_CHECKPOINTS, find_checkpoint
 from pursuit_env.files import write_atomic
 
 COLUMNS = [
@@ -52,9 +53,9 @@ KEY = ("method", "evader", "scenario", "n_pursuers", "init", "seed")
 EVADERS = ("random", "gp", "mcp", "pfp")
 """Evader policies of the paper."""
 
-CHECKPOINTS = Path(__file__).resolve().parents[1] / "checkpoints"
-"""Where learned methods find their shipped checkpoints (``<method>/table1-<evader>``);
-the environment variable ``PURSUIT_CHECKPOINTS`` points elsewhere."""
+CHECKPOINTS = REPO_CHECKPOINTS
+"""The repository's training folders (``<method>/table1-<evader>``), used when present and
+``PURSUIT_CHECKPOINTS`` is not set; otherwise the shipped actors (``agents.shipped``)."""
 
 CHECKPOINT_FILES = {"maddpg": "maddpg.pt", "sb3": "sb3.zip"}
 """The file a learned method's checkpoint folder must hold."""
@@ -93,35 +94,44 @@ def learned_base(method: str) -> str | None:
 
 
 def checkpoint_for(method: str, evader: str) -> Path | None:
-    """The shipped checkpoint of a learned method (or its variant) against ``evader``, if any."""
+    """The checkpoint of a learned method (or its variant) against ``evader``, if any.
+
+    Looked for by ``agents.shipped.find_checkpoint``: in ``$PURSUIT_CHECKPOINTS`` if set,
+    else in the repository's ``checkpoints/`` if present (the training file,
+    ``CHECKPOINT_FILES``), else among the shipped actor files.
+    """
     method = learned_base(method)
     if method is None:
         return None
-    root = Path(os.environ.get("PURSUIT_CHECKPOINTS", CHECKPOINTS))
-    path = root / method / f"table1-{evader}" / CHECKPOINT_FILES[method]
+    found = find_checkpoint(method, evader)
+    if found is None or not found.is_dir():
+        return found
+    path = found / CHECKPOINT_FILES[method]
     return path if path.exists() else None
 
 
 def available(method: str, evader: str | None = None) -> bool:
     """Whether ``method`` can run here.
 
-    Its policy must exist in this checkout and, for a learned method, a trained
-    checkpoint against ``evader`` (with no evader: against any).
+    Its policy must exist in this checkout and, for a learned method, torch and a trained
+    checkpoint against ``evader`` (with no evader: against any; ``checkpoint_for``), and
+    stable-baselines3 for an SB3 training zip (a shipped actor file does not need it).
 
     A method that does not is reported as unavailable, never faked.
     """
     if METHODS[method][0] not in POLICIES:
         return False
     if learned_base(method) is not None:
+        evaders = [evader] if evader else list(EVADERS)
+        found = [c for e in evaders if (c := checkpoint_for(method, e)) is not None]
         try:
             import torch  # noqa: F401
 
-            if learned_base(method) == "sb3":
+            if any(c.suffix == ".zip" for c in found):  # SB3's own zip: read with SB3's net
                 import stable_baselines3  # noqa: F401
         except ImportError:
             return False
-        evaders = [evader] if evader else list(EVADERS)
-        return any(checkpoint_for(method, e) is not None for e in evaders)
+        return bool(found)
     return True
 
 
