@@ -284,6 +284,9 @@ def test_outside_a_clone_the_shipped_actors_are_found(no_repo, tmp_path):
         make_policy("maddpg", evader="nobody")
     with pytest.raises(TypeError, match="evader"):
         make_policy("sb3", evader=3)
+    for cls in CLASSES.values():  # the classes themselves never guess a checkpoint
+        with pytest.raises(ValueError, match="checkpoint=PATH"):
+            cls()
     with pytest.raises(ValueError, match="not both"):
         make_policy("maddpg", checkpoint=str(shipped.shipped_file("maddpg", "gp")), evader="gp")
     spec = Grid(

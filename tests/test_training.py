@@ -137,7 +137,7 @@ def test_smoke_training_gives_a_loadable_policy(tmp_path):
     assert ep.steps > 0
 
 
-def test_bad_checkpoints_name_the_file(tmp_path):
+def test_bad_checkpoints_name_the_file(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match=r"checkpoint .*nothing\.pt does not exist"):
         make_policy("maddpg", checkpoint=tmp_path / "nothing.pt")
     junk = tmp_path / "junk.pt"
@@ -148,8 +148,10 @@ def test_bad_checkpoints_name_the_file(tmp_path):
     torch.save({"hello": 1}, other)
     with pytest.raises(ValueError, match=r"other\.pt is not a pursuit-maddpg-1 checkpoint"):
         make_policy("maddpg", checkpoint=other)
-    with pytest.raises(ValueError, match="checkpoint=PATH"):
+    monkeypatch.setenv("PURSUIT_CHECKPOINTS", str(tmp_path / "none"))  # no default to find
+    with pytest.raises(ValueError, match=r"no checkpoint trained against evader 'gp'.*PATH"):
         make_policy("maddpg")
+    monkeypatch.delenv("PURSUIT_CHECKPOINTS")
     out = maddpg.train(_args(tmp_path, steps=50, learning_starts=50), progress=False)
     pol = make_policy("maddpg", checkpoint=out)
     env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=4)
@@ -206,11 +208,13 @@ def test_sb3_smoke_training_gives_a_loadable_shared_policy(tmp_path):
     assert json.loads((out2 / "config.json").read_text())["step"] >= 900
 
 
-def test_sb3_bad_checkpoints_name_the_file(tmp_path):
+def test_sb3_bad_checkpoints_name_the_file(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match=r"checkpoint .*sb3\.zip does not exist"):
         make_policy("sb3", checkpoint=tmp_path)
-    with pytest.raises(ValueError, match="checkpoint=PATH"):
+    monkeypatch.setenv("PURSUIT_CHECKPOINTS", str(tmp_path / "none"))  # no default to find
+    with pytest.raises(ValueError, match=r"no checkpoint trained against evader 'gp'.*PATH"):
         make_policy("sb3")
+    monkeypatch.delenv("PURSUIT_CHECKPOINTS")
     out = sb3.train(_sb3_args(tmp_path, steps=200, eval_every=0), progress=False)
     pol = make_policy("sb3", checkpoint=out / "sb3.zip")
     env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=4)
