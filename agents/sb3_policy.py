@@ -199,7 +199,7 @@ class SB3Pursuer:
         self.model.load_state_dict(state)
         self.model.set_training_mode(False)
         self.path = str(zip_path)
-        self._mean = lambda x: self.model.get_distribution(x).get_actions(deterministic=True)
+        self.shipped = False
 
     def _load_actor_file(self, path: Path) -> None:
         """``sb3_actor`` from a shipped ``pursuit-actor-1`` file."""
@@ -217,7 +217,7 @@ class SB3Pursuer:
         self.model.eval()
         self.config = config
         self.path = str(path)
-        self._mean = self.model
+        self.shipped = True
 
     def reset(self, seed: int | None = None) -> None:
         """Nothing to forget (the policy is deterministic)."""
@@ -227,5 +227,8 @@ class SB3Pursuer:
         obs = checked_observation(view, self.path, self.config)
         with self._torch.no_grad():  # the policy's mean action, as predict() gives it
             x = self._torch.as_tensor((obs * self.scale)[None], dtype=self._torch.float32)
-            a = self._mean(x)[0].numpy()
+            if self.shipped:  # sb3_actor: the mean itself
+                a = self.model(x)[0].numpy()
+            else:
+                a = self.model.get_distribution(x).get_actions(deterministic=True)[0].numpy()
         return np.clip(np.asarray(a, np.float32), -1.0, 1.0)

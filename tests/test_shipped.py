@@ -102,6 +102,8 @@ def _views_and_actions(method, evader, steps=100):
     folder = _training(method, evader)
     full = CLASSES[method](folder)
     ship = CLASSES[method](shipped.shipped_file(method, evader))
+    if method == "sb3":  # plain torch modules against SB3's own policy
+        assert ship.shipped and not full.shipped
     env = pursuit_env.parallel_env(scenario="two_obstacles", max_time=60.0)
     ev = make_policy(evader)
     ev.reset(seed=3)
@@ -359,7 +361,6 @@ def _rows(path):
         return [{k: v for k, v in r.items() if k != "wall_time"} for r in csv.DictReader(f)]
 
 
-@pytest.mark.full
 def test_the_installed_wheel_runs_the_learned_methods_from_another_folder(
     wheel, tmp_path, monkeypatch
 ):
