@@ -17,15 +17,15 @@ from typing import Any
 
 import numpy as np
 
-from agents.learned import (
+from agents.checkpoints import (
     CheckpointError,
     check_state_dict,
     checked_observation,
     config_int,
     config_scale,
-    make_actor,
     read_tensor_data,
 )
+from agents.networks import make_actor
 from pursuit_env import AgentView
 from pursuit_env.view import obs_size, obstacle_slots
 

@@ -13,7 +13,7 @@ torch = pytest.importorskip("torch")
 import agents
 import pursuit_env
 from agents import make_policy
-from agents.learned import CheckpointError, torch_bytes
+from agents.checkpoints import CheckpointError, torch_bytes
 from agents.mappo_policy import MAPPOPursuer, read_mappo
 from eval import rollout
 from eval.grid import CHECKPOINT_FILES, checkpoint_for
@@ -200,7 +200,8 @@ def test_resume_continues_the_run(tmp_path):
         mappo.train(_args(tmp_path, steps=384, hidden=32), resume=True, progress=False)
 
 
-def test_bad_checkpoints_are_refused_naming_the_file(tmp_path, registered):
+def test_bad_checkpoints_are_refused_naming_the_file(tmp_path, registered, monkeypatch):
+    monkeypatch.setenv("PURSUIT_CHECKPOINTS", str(tmp_path / "none"))  # no default to load
     with pytest.raises(ValueError, match="checkpoint=PATH"):
         make_policy("mappo")
     with pytest.raises(CheckpointError, match=r"nothing\.pt does not exist"):

@@ -81,7 +81,7 @@ def test_stacked_networks_are_separate_per_pursuer():
     obs = torch.randn(5, 3, 7)
     out = model.actors(obs)
     # the exported actor i (what execution loads) is member i of the stacked actors
-    from agents.learned import make_actor
+    from agents.networks import make_actor
 
     for i in range(3):
         net = make_actor(7, 64, np.full(7, 0.5, np.float32))
@@ -137,7 +137,7 @@ def test_smoke_training_gives_a_loadable_policy(tmp_path):
     assert ep.steps > 0
 
 
-def test_bad_checkpoints_name_the_file(tmp_path):
+def test_bad_checkpoints_name_the_file(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match=r"checkpoint .*nothing\.pt does not exist"):
         make_policy("maddpg", checkpoint=tmp_path / "nothing.pt")
     junk = tmp_path / "junk.pt"
@@ -148,8 +148,10 @@ def test_bad_checkpoints_name_the_file(tmp_path):
     torch.save({"hello": 1}, other)
     with pytest.raises(ValueError, match=r"other\.pt is not a pursuit-maddpg-1 checkpoint"):
         make_policy("maddpg", checkpoint=other)
-    with pytest.raises(ValueError, match="checkpoint=PATH"):
+    monkeypatch.setenv("PURSUIT_CHECKPOINTS", str(tmp_path / "none"))  # no default to find
+    with pytest.raises(ValueError, match=r"no checkpoint trained against evader 'gp'.*PATH"):
         make_policy("maddpg")
+    monkeypatch.delenv("PURSUIT_CHECKPOINTS")
     out = maddpg.train(_args(tmp_path, steps=50, learning_starts=50), progress=False)
     pol = make_policy("maddpg", checkpoint=out)
     env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=4)
@@ -206,11 +208,13 @@ def test_sb3_smoke_training_gives_a_loadable_shared_policy(tmp_path):
     assert json.loads((out2 / "config.json").read_text())["step"] >= 900
 
 
-def test_sb3_bad_checkpoints_name_the_file(tmp_path):
+def test_sb3_bad_checkpoints_name_the_file(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match=r"checkpoint .*sb3\.zip does not exist"):
         make_policy("sb3", checkpoint=tmp_path)
-    with pytest.raises(ValueError, match="checkpoint=PATH"):
+    monkeypatch.setenv("PURSUIT_CHECKPOINTS", str(tmp_path / "none"))  # no default to find
+    with pytest.raises(ValueError, match=r"no checkpoint trained against evader 'gp'.*PATH"):
         make_policy("sb3")
+    monkeypatch.delenv("PURSUIT_CHECKPOINTS")
     out = sb3.train(_sb3_args(tmp_path, steps=200, eval_every=0), progress=False)
     pol = make_policy("sb3", checkpoint=out / "sb3.zip")
     env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=4)
@@ -250,7 +254,7 @@ def test_cli_dispatches_on_algo(tmp_path):
 
 
 def test_shared_actor_exports_exact_per_pursuer_actors():
-    from agents.learned import make_actor
+    from agents.networks import make_actor
 
     torch.manual_seed(0)
     n, d = 3, 30
@@ -343,7 +347,7 @@ def test_hard_starts_validate_the_gap_and_leave_plain_runs_alone(tmp_path):
 
 def test_range_features_are_the_ranges_and_closing_speeds():
     """On real observations: the features equal ranges and approach speeds from the state."""
-    from agents.learned import n_range_features, range_features
+    from agents.networks import n_range_features, range_features
 
     env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, evader_policy="random")
     obs, _ = env.reset(seed=2)
@@ -380,7 +384,7 @@ def test_range_features_are_the_ranges_and_closing_speeds():
 
 @pytest.mark.parametrize("share", [False, True])
 def test_range_feature_actors_export_exactly_and_train(tmp_path, share):
-    from agents.learned import make_actor
+    from agents.networks import make_actor
 
     torch.manual_seed(0)
     n, k = 3, 4

@@ -6,7 +6,7 @@ inside, the "fast" backend) are stepped ``n_steps`` times per rollout; every pur
 transitions are samples of one shared policy and one shared value.
 
 * **Actor** (decentralised execution): one network shared by every pursuer, on its own
-  observation only: ``agents.learned.make_actor`` (the fixed observation scale, optional
+  observation only: ``agents.networks.make_actor`` (the fixed observation scale, optional
   range features, 64-64 ReLU, tanh) gives the *mean* of a Gaussian with a
   state-independent log-std. Samples are clipped to [-1, 1] for the env and the
   log-probability is the unclipped sample's (as in MAPPO's and CleanRL's continuous
@@ -64,16 +64,9 @@ import torch
 from torch import nn
 
 import pursuit_env
-from agents.learned import (
-    CheckpointError,
-    check_finite,
-    check_state_dict,
-    make_actor,
-    n_range_features,
-    range_features,
-    torch_bytes,
-)
+from agents.checkpoints import CheckpointError, check_finite, check_state_dict, torch_bytes
 from agents.mappo_policy import MAPPO_FILE, MAPPO_FORMAT, MAPPOPursuer, read_mappo
+from agents.networks import make_actor, n_range_features, range_features
 from pursuit_env.files import write_atomic
 from training.common import (
     MADDPG_ENV_FIELDS,
