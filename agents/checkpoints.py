@@ -265,6 +265,37 @@ def read_file_bytes(path: str | Path) -> bytes:
         raise CheckpointError(f"checkpoint {p} cannot be read: {exc}") from exc
 
 
+def read_checkpoint(path: str | Path, name: str, fmt: str) -> tuple[Path, dict[str, Any]]:
+    """``(file, decoded dict)`` of a training checkpoint tagged ``fmt``, as data only.
+
+    ``path`` is the file or a folder holding ``name``. The file is decoded by
+    ``read_tensor_data`` and must be a dict with ``format`` = ``fmt`` and a ``config``
+    dict; CheckpointError names the file otherwise.
+    """
+    p = Path(path)
+    if p.is_dir():
+        p = p / name
+    ck = read_tensor_data(read_file_bytes(p), p)
+    if not isinstance(ck, dict) or ck.get("format") != fmt:
+        raise CheckpointError(f"checkpoint {p} is not a {fmt} checkpoint")
+    if not isinstance(ck.get("config"), dict):
+        raise CheckpointError(f"checkpoint {p} has no config dict")
+    return p, ck
+
+
+def actor_args(
+    config: dict[str, Any], path: str | Path
+) -> tuple[int, int, list[float] | None, tuple[int, int] | None]:
+    """``make_actor``'s arguments from a checkpoint's config, each checked.
+
+    ``(obs_dim, hidden, obs_scale, features)``: the layout (``check_layout``), the hidden
+    width, the observation scale and the range-feature setting.
+    """
+    obs_dim, _ = check_layout(config, path)
+    hidden = config_int(config, "hidden", path)
+    return obs_dim, hidden, config_scale(config, path, obs_dim), config_features(config, path)
+
+
 def check_actor_header(ck: Any, path: str | Path, method: str) -> dict[str, Any]:
     """Check a decoded ``pursuit-actor-1`` file up to its state dicts; returns its config.
 

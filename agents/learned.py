@@ -18,13 +18,10 @@ import numpy as np
 from agents.checkpoints import (
     ACTOR_FORMAT,
     CheckpointError,
+    actor_args,
     check_actor_header,
-    check_layout,
     check_state_dict,
     checked_observation,
-    config_features,
-    config_int,
-    config_scale,
     read_file_bytes,
     read_tensor_data,
 )
@@ -59,10 +56,8 @@ def read_maddpg(path: str | Path, shipped: bool = False) -> dict[str, Any]:
         config = ck.get("config")
         if not isinstance(config, dict):
             raise CheckpointError(f"checkpoint {p} has no config dict")
-    obs_dim, n = check_layout(config, p)
-    hidden = config_int(config, "hidden", p)
-    scale = config_scale(config, p, obs_dim)
-    feats = config_features(config, p)
+    obs_dim, hidden, scale, feats = actor_args(config, p)
+    n = config["n_pursuers"]
     actors = ck.get("actors")
     if not isinstance(actors, list):
         raise CheckpointError(f"checkpoint {p} has no list of actors")

@@ -18,42 +18,19 @@ from typing import Any
 import numpy as np
 
 from agents.checkpoints import (
-    CheckpointError,
+    actor_args,
     check_state_dict,
     checked_observation,
-    config_int,
-    config_scale,
-    read_tensor_data,
+    read_checkpoint,
 )
 from agents.networks import make_actor
 from pursuit_env import AgentView
-from pursuit_env.view import obs_size, obstacle_slots
 
 MAPPO_FORMAT = "pursuit-mappo-1"
 """The format tag of a MAPPO checkpoint."""
 
 MAPPO_FILE = "mappo.pt"
 """The checkpoint's file name inside a run folder."""
-
-
-def mappo_features(config: dict[str, Any], path: str | Path) -> tuple[int, int] | None:
-    """``config["features"]``: None or ``(n_pursuers, n_obstacle_obs)`` of the layout.
-
-    Raises CheckpointError naming ``path`` when it does not fit ``obs_dim`` and
-    ``n_pursuers``.
-    """
-    features = config.get("features")
-    if features is None:
-        return None
-    ok = isinstance(features, list) and len(features) == 2
-    ok = ok and all(isinstance(x, int) and not isinstance(x, bool) for x in features)
-    n, obs_dim = config.get("n_pursuers"), config.get("obs_dim")
-    if not ok or features[0] != n or obs_size(features[0], features[1]) != obs_dim:
-        raise CheckpointError(
-            f"checkpoint {path}: config features={features!r} is not "
-            "[n_pursuers, n_obstacle_obs] of this observation layout"
-        )
-    return int(features[0]), int(features[1])
 
 
 def read_mappo(path: str | Path) -> dict[str, Any]:
@@ -65,31 +42,8 @@ def read_mappo(path: str | Path) -> dict[str, Any]:
     Returns the dict with ``path`` (the file read) and ``actor_args`` (``make_actor``'s
     arguments) added. Raises CheckpointError naming the file and what is wrong.
     """
-    p = Path(path)
-    if p.is_dir():
-        p = p / MAPPO_FILE
-    if not p.is_file():
-        raise CheckpointError(f"checkpoint {p} does not exist")
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise CheckpointError(f"checkpoint {p} cannot be read: {exc}") from exc
-    ck = read_tensor_data(data, p)
-    if not isinstance(ck, dict) or ck.get("format") != MAPPO_FORMAT:
-        raise CheckpointError(f"checkpoint {p} is not a {MAPPO_FORMAT} checkpoint")
-    config = ck.get("config")
-    if not isinstance(config, dict):
-        raise CheckpointError(f"checkpoint {p} has no config dict")
-    obs_dim = config_int(config, "obs_dim", p)
-    n = config_int(config, "n_pursuers", p)
-    if obstacle_slots(obs_dim, n) is None:
-        raise CheckpointError(
-            f"checkpoint {p}: config obs_dim={obs_dim} does not fit n_pursuers={n} "
-            "(expected 6 + 4 n_pursuers + 3 n_obstacle_obs)"
-        )
-    hidden = config_int(config, "hidden", p)
-    scale = config_scale(config, p, obs_dim)
-    feats = mappo_features(config, p)
+    p, ck = read_checkpoint(path, MAPPO_FILE, MAPPO_FORMAT)
+    obs_dim, hidden, scale, feats = actor_args(ck["config"], p)
     expected = make_actor(obs_dim, hidden, scale, feats).state_dict()
     check_state_dict(ck.get("actor"), expected, p, "actor")
     ck["path"] = str(p)
@@ -133,4 +87,4 @@ class MAPPOPursuer:
         return a.astype(np.float32)
 
 
-__all__ = ["MAPPO_FILE", "MAPPO_FORMAT", "MAPPOPursuer", "mappo_features", "read_mappo"]
+__all__ = ["MAPPO_FILE", "MAPPO_FORMAT", "MAPPOPursuer", "read_mappo"]
