@@ -549,6 +549,120 @@ def _stack(per_agent: dict[str, np.ndarray], names: list[str]) -> np.ndarray:
     return np.stack([per_agent[a] for a in names], axis=1)
 
 
+def resume_from(model: MAPPO, ck_path: Path, config: dict[str, Any], args: MAPPOArgs) -> tuple:
+    """Load ``ck_path`` into ``model`` after checking it fits ``config``.
+
+    Returns ``(step, wall_time [s])`` the checkpoint had reached.
+    """
+    ck = read_mappo(ck_path)
+    cfg = ck["config"]
+    for key in ("obs_dim", "state_dim", "n_pursuers", "hidden", "critic_hidden"):
+        if cfg.get(key) != config[key]:
+            raise ValueError(
+                f"checkpoint {ck['path']} has {key}={cfg.get(key)!r}, this run "
+                f"{config[key]!r}; resume it with the same settings"
+            )
+    if cfg.get("features") != config["features"]:
+        raise ValueError(
+            f"checkpoint {ck['path']} was trained with range_features="
+            f"{not args.range_features}; resume it with the same setting"
+        )
+    model.load(ck)
+    start, wall0 = ck.get("step"), ck.get("wall_time", 0.0)
+    if isinstance(start, bool) or not isinstance(start, int) or start < 0:
+        raise CheckpointError(f"checkpoint {ck['path']}: step={start!r} is not a count")
+    if not isinstance(wall0, float) or not math.isfinite(wall0):
+        raise CheckpointError(f"checkpoint {ck['path']}: wall_time={wall0!r} is not a time")
+    return start, wall0
+
+
+class Rollout:
+    """``n_steps`` steps of ``num_envs`` worlds: the arrays one update learns from."""
+
+    def __init__(self, horizon: int, big_n: int, n: int, obs_dim: int, state_dim: int) -> None:
+        """Allocate the buffers (time, world, pursuer, ...)."""
+        self.obs = np.zeros((horizon, big_n, n, obs_dim), np.float32)
+        self.state = np.zeros((horizon, big_n, state_dim), np.float32)
+        self.act = np.zeros((horizon, big_n, n, 2), np.float32)
+        self.logp = np.zeros((horizon, big_n, n), np.float32)
+        self.val = np.zeros((horizon, big_n, n), np.float32)
+        self.rew = np.zeros((horizon, big_n, n), np.float32)
+        self.term = np.zeros((horizon, big_n, 1), np.float32)
+        self.end = np.zeros((horizon, big_n, 1), np.float32)
+        self.final = np.zeros((horizon, big_n, n), np.float32)  # V(final) of truncated rows
+        self.episodes = self.wins = 0
+
+    def collect(
+        self, model: MAPPO, venv: Any, names: list[str], obs: dict, state: np.ndarray
+    ) -> tuple[dict, np.ndarray]:
+        """Step ``venv`` with the policy's samples; returns the last observations, state."""
+        horizon, big_n, n, obs_dim = self.obs.shape
+        state_dim = self.state.shape[-1]
+        for t in range(horizon):
+            o = _stack(obs, names)
+            s = np.repeat(state[:, None, :], n, axis=1)
+            a, logp, v = model.act(o.reshape(-1, obs_dim), s.reshape(-1, state_dim))
+            self.obs[t], self.state[t] = o, state
+            self.act[t] = a.reshape(big_n, n, 2)
+            self.logp[t], self.val[t] = logp.reshape(big_n, n), v.reshape(big_n, n)
+            env_a = np.clip(a, -1.0, 1.0).reshape(big_n, n, 2)
+            obs, rew, term, trunc, infos = venv.step({x: env_a[:, i] for i, x in enumerate(names)})
+            te, tr = term[names[0]], trunc[names[0]]
+            self.rew[t] = _stack(rew, names)
+            self.term[t, :, 0], self.end[t, :, 0] = te, te | tr
+            self.final[t] = 0.0
+            cut = np.flatnonzero(tr & ~te)
+            if len(cut):  # the time limit: bootstrap from the final observation and state
+                fo = _stack(infos["final_observation"], names)[cut]
+                fs = np.repeat(infos["final_state"][cut][:, None, :], n, axis=1)
+                vf = model.value(fo.reshape(-1, obs_dim), fs.reshape(-1, state_dim))
+                self.final[t, cut] = vf.reshape(len(cut), n)
+            for k in np.flatnonzero(te | tr).tolist():
+                self.episodes += 1
+                self.wins += pursuit_env.is_success(
+                    {key: infos[key][k] for key in pursuit_env.INFO_KEYS}
+                )
+            state = venv.state()
+        return obs, state
+
+    def batch(
+        self, model: MAPPO, names: list[str], obs: dict, state: np.ndarray, args: MAPPOArgs
+    ) -> dict[str, torch.Tensor]:
+        """The update's flat batch with GAE advantages and returns.
+
+        Targets bootstrap from V(s_{t+1}) within an episode, V(final) where it was
+        truncated, and V(last) at the rollout's end; terminations bootstrap nothing.
+        """
+        _, _, n, obs_dim = self.obs.shape
+        big_n = self.obs.shape[1]
+        state_dim = self.state.shape[-1]
+        last_o = _stack(obs, names).reshape(-1, obs_dim)
+        last_s = np.repeat(state[:, None, :], n, axis=1).reshape(-1, state_dim)
+        last_v = model.value(last_o, last_s).reshape(big_n, n)
+        values = model.value_norm.denormalize(torch.as_tensor(self.val)).numpy()
+        nxt = bootstrap_values(values, last_v, self.final, self.end)
+        adv, ret = gae(
+            torch.as_tensor(self.rew),
+            torch.as_tensor(values),
+            torch.as_tensor(nxt),
+            torch.as_tensor(self.term),
+            torch.as_tensor(self.end),
+            args.gamma,
+            args.gae_lambda,
+        )
+        return {
+            "obs": torch.as_tensor(self.obs.reshape(-1, obs_dim)),
+            "state": torch.as_tensor(
+                np.repeat(self.state[:, :, None, :], n, axis=2).reshape(-1, state_dim)
+            ),
+            "act": torch.as_tensor(self.act.reshape(-1, 2)),
+            "logp": torch.as_tensor(self.logp.reshape(-1)),
+            "value": torch.as_tensor(self.val.reshape(-1)),
+            "adv": adv.reshape(-1),
+            "ret": ret.reshape(-1),
+        }
+
+
 def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
     """Train; returns the output folder (``mappo.pt``, ``config.json``, ``curve.csv``)."""
     from stable_baselines3.common.logger import configure
@@ -562,7 +676,7 @@ def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
     names = list(venv.possible_agents)
     if any(not a.startswith("pursuer_") for a in names):
         raise ValueError("MAPPO trains the pursuers against a scripted evader (--evader)")
-    n, big_n, horizon = len(names), args.num_envs, args.n_steps
+    n = len(names)
     obs_dim = int(venv.observation_space(names[0]).shape[0])
     state_dim = int(venv.state_space.shape[0])
     scale = scale_of(make_env(args), args)
@@ -582,27 +696,8 @@ def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
         "features": None if features is None else list(features),
     }
     start, wall0 = 0, 0.0
-    ck_path = out / MAPPO_FILE
-    if resume and ck_path.exists():
-        ck = read_mappo(ck_path)
-        cfg = ck["config"]
-        for key in ("obs_dim", "state_dim", "n_pursuers", "hidden", "critic_hidden"):
-            if cfg.get(key) != config[key]:
-                raise ValueError(
-                    f"checkpoint {ck['path']} has {key}={cfg.get(key)!r}, this run "
-                    f"{config[key]!r}; resume it with the same settings"
-                )
-        if cfg.get("features") != config["features"]:
-            raise ValueError(
-                f"checkpoint {ck['path']} was trained with range_features="
-                f"{not args.range_features}; resume it with the same setting"
-            )
-        model.load(ck)
-        start, wall0 = ck.get("step"), ck.get("wall_time", 0.0)
-        if isinstance(start, bool) or not isinstance(start, int) or start < 0:
-            raise CheckpointError(f"checkpoint {ck['path']}: step={start!r} is not a count")
-        if not isinstance(wall0, float) or not math.isfinite(wall0):
-            raise CheckpointError(f"checkpoint {ck['path']}: wall_time={wall0!r} is not a time")
+    if resume and (out / MAPPO_FILE).exists():
+        start, wall0 = resume_from(model, out / MAPPO_FILE, config, args)
     else:
         resume = False
     out.mkdir(parents=True, exist_ok=True)
@@ -618,83 +713,23 @@ def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
     if not resume or not curve_path.exists():
         curve_path.write_text("step,success_rate,capture_time,wall_time\n")
     t0 = time.perf_counter() - wall0
-    per_rollout = big_n * horizon
-    b_obs = np.zeros((horizon, big_n, n, obs_dim), np.float32)
-    b_state = np.zeros((horizon, big_n, state_dim), np.float32)
-    b_act = np.zeros((horizon, big_n, n, 2), np.float32)
-    b_logp = np.zeros((horizon, big_n, n), np.float32)
-    b_val = np.zeros((horizon, big_n, n), np.float32)
-    b_rew = np.zeros((horizon, big_n, n), np.float32)
-    b_term = np.zeros((horizon, big_n, 1), np.float32)
-    b_end = np.zeros((horizon, big_n, 1), np.float32)
-    b_final = np.zeros((horizon, big_n, n), np.float32)  # V(final) of truncated rows
+    roll = Rollout(args.n_steps, args.num_envs, n, obs_dim, state_dim)
     step = start
-    episodes = wins = 0
     bar = tqdm(
         total=args.steps, initial=min(start, args.steps), desc="mappo", unit="step",
         disable=not progress,
     )  # fmt: skip
     while step < args.steps:
-        for t in range(horizon):
-            o = _stack(obs, names)
-            s = np.repeat(state[:, None, :], n, axis=1)
-            a, logp, v = model.act(o.reshape(-1, obs_dim), s.reshape(-1, state_dim))
-            b_obs[t], b_state[t] = o, state
-            b_act[t] = a.reshape(big_n, n, 2)
-            b_logp[t], b_val[t] = logp.reshape(big_n, n), v.reshape(big_n, n)
-            env_a = np.clip(a, -1.0, 1.0).reshape(big_n, n, 2)
-            obs, rew, term, trunc, infos = venv.step({x: env_a[:, i] for i, x in enumerate(names)})
-            te, tr = term[names[0]], trunc[names[0]]
-            b_rew[t] = _stack(rew, names)
-            b_term[t, :, 0], b_end[t, :, 0] = te, te | tr
-            b_final[t] = 0.0
-            cut = np.flatnonzero(tr & ~te)
-            if len(cut):  # the time limit: bootstrap from the final observation and state
-                fo = _stack(infos["final_observation"], names)[cut]
-                fs = np.repeat(infos["final_state"][cut][:, None, :], n, axis=1)
-                vf = model.value(fo.reshape(-1, obs_dim), fs.reshape(-1, state_dim))
-                b_final[t, cut] = vf.reshape(len(cut), n)
-            for k in np.flatnonzero(te | tr).tolist():
-                episodes += 1
-                wins += pursuit_env.is_success(
-                    {key: infos[key][k] for key in pursuit_env.INFO_KEYS}
-                )
-            state = venv.state()
-        # targets: V(s_{t+1}) within an episode, V(final) where it ended, V(last) at the end
-        last_o = _stack(obs, names).reshape(-1, obs_dim)
-        last_s = np.repeat(state[:, None, :], n, axis=1).reshape(-1, state_dim)
-        last_v = model.value(last_o, last_s).reshape(big_n, n)
-        values = model.value_norm.denormalize(torch.as_tensor(b_val)).numpy()
-        nxt = bootstrap_values(values, last_v, b_final, b_end)
-        adv, ret = gae(
-            torch.as_tensor(b_rew),
-            torch.as_tensor(values),
-            torch.as_tensor(nxt),
-            torch.as_tensor(b_term),
-            torch.as_tensor(b_end),
-            args.gamma,
-            args.gae_lambda,
-        )
-        batch = {
-            "obs": torch.as_tensor(b_obs.reshape(-1, obs_dim)),
-            "state": torch.as_tensor(
-                np.repeat(b_state[:, :, None, :], n, axis=2).reshape(-1, state_dim)
-            ),
-            "act": torch.as_tensor(b_act.reshape(-1, 2)),
-            "logp": torch.as_tensor(b_logp.reshape(-1)),
-            "value": torch.as_tensor(b_val.reshape(-1)),
-            "adv": adv.reshape(-1),
-            "ret": ret.reshape(-1),
-        }
-        stats = model.update(batch, rng)
-        before, step = step, step + per_rollout
+        obs, state = roll.collect(model, venv, names, obs, state)
+        stats = model.update(roll.batch(model, names, obs, state, args), rng)
+        before, step = step, step + args.num_envs * args.n_steps
         bar.update(min(step, args.steps) - min(before, args.steps))
         for k, v in stats.items():
             logger.record(f"train/{k}", v)
-        logger.record("train/reward_per_step", float(b_rew.mean()))
-        if episodes:
-            logger.record("train/episode_success", wins / episodes)
-            episodes = wins = 0
+        logger.record("train/reward_per_step", float(roll.rew.mean()))
+        if roll.episodes:
+            logger.record("train/episode_success", roll.wins / roll.episodes)
+            roll.episodes = roll.wins = 0
         logger.record("time/wall", time.perf_counter() - t0)
         logger.dump(step)
         if args.eval_every and step // args.eval_every > before // args.eval_every:
