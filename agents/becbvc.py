@@ -36,6 +36,12 @@ Each step, pursuer i, from its own view and memory:
    cut off the way round (in the ``corridor``, pursuers mirrored the evader along the
    walls until timeout in 6 of 20 runs; with the window on the robot, 20 of 20 captures).
    ``blocked="paper"`` keeps E on the evader.
+   ``intercept=T`` (> 0 s, off by default) centres the density on the evader's
+   *predicted* position p̂_e = p_e + v_e τ instead (``aim_point``): v_e its observed
+   velocity, τ the Apollonius interception time (when a pursuer running straight at
+   v_p,max meets a constant-velocity evader within the capture reach), at most T. Only
+   the target inside the cell moves: E (still centred on the real evader), the
+   bisectors and the separators are unchanged, so every guarantee below holds as is.
 4. The step (eq. 13): v_p,max toward the target, shortened to land on it when it is
    nearer than v_p,max dt (no chattering). Target and robot lie in the convex cell,
    so the whole step does: this is the collision-free guarantee. A double or triple
@@ -74,6 +80,8 @@ DENSITIES = ("navigation", "grid", "uniform")
 """Densities of the centroid: see ``BECBVC``'s ``density`` argument."""
 SAFETY_BOX = 1e3
 """Half-size [m] of the box that stands in for 'unbounded' in the safety cell."""
+MAX_HORIZON = 1e6
+"""Largest finite interception horizon accepted [s]."""
 OUTSIDE_TOL = 1e-6
 """How far [m] outside its safety cell a robot must be before it heads back into it
 first (round-off alone leaves a robot up to ~1e-12 m outside)."""
@@ -122,6 +130,39 @@ def team_geometry(positions: np.ndarray, n: int) -> TeamGeometry:
     )
     _TEAM[:] = [(positions, team)]
     return team
+
+
+def intercept_time(
+    rel: tuple[float, float],
+    velocity: tuple[float, float],
+    speed: float,
+    reach: float,
+    cap: float,
+) -> float:
+    """Apollonius interception time [s] of a constant-velocity evader, at most ``cap``.
+
+    The smallest τ >= 0 with ||rel + velocity τ|| <= speed τ + reach: when a pursuer
+    that runs straight at ``speed`` [m/s] can first be within ``reach`` [m] of an
+    evader at ``rel`` [m] (relative to the pursuer) moving at ``velocity`` [m/s]
+    (squaring gives A τ^2 − b τ − c = 0, A = speed^2 − |velocity|^2, b = 2 (rel ·
+    velocity − speed reach), c = |rel|^2 − reach^2). 0 when it is already within reach;
+    ``cap`` [s] when the evader is at least as fast and runs away (no interception).
+    """
+    rx, ry = rel
+    vx, vy = velocity
+    c = rx * rx + ry * ry - reach * reach
+    if c <= 0.0:
+        return 0.0
+    a = speed * speed - (vx * vx + vy * vy)
+    b = 2.0 * (rx * vx + ry * vy - speed * reach)
+    if a > 0.0:  # the pursuer is faster: exactly one positive root (c > 0)
+        tau = (b + math.sqrt(b * b + 4.0 * a * c)) / (2.0 * a)
+    elif a == 0.0:  # equal speeds: b tau + c = 0
+        tau = -c / b if b < 0.0 else math.inf
+    else:  # a faster evader: the smaller positive root, if it comes closer at all
+        disc = b * b + 4.0 * a * c
+        tau = (b + math.sqrt(disc)) / (2.0 * a) if b < 0.0 and disc >= 0.0 else math.inf
+    return min(max(tau, 0.0), cap)
 
 
 def stopping_time(view: AgentView) -> float:
@@ -206,6 +247,9 @@ class BECBVC:
         blocked_window: half-size of that window [m], at most E's (default: E's). 4 m
             cuts the decision cost at n = 4 in ``dense`` by ~40 % (fewer obstacles
             to separate) but lost 1 of 38 GP and 1 of 19 PFP Table I runs.
+        intercept: the largest prediction horizon T [s] of the interception aim
+            (``aim_point``); 0 (default) aims at the evader itself, the paper's law,
+            bitwise; ``inf``: no cap. Needs a non-uniform density (φ = C has no centre).
     """
 
     def __init__(
@@ -220,6 +264,7 @@ class BECBVC:
         record_trace: bool = True,
         blocked: str = "navigate",
         blocked_window: float = math.inf,
+        intercept: float = 0.0,
     ) -> None:
         """See the class docstring."""
         choice("shrink", shrink, ("min", "paper"))
@@ -233,6 +278,12 @@ class BECBVC:
         number("margin", margin, 0.0, MAX_MARGIN, unit="m")
         flag("record_trace", record_trace)
         choice("blocked", blocked, ("navigate", "paper"))
+        number("intercept", intercept, 0.0, MAX_HORIZON, unit="s", allow_inf=True)
+        if intercept > 0.0 and density == "uniform":
+            raise ValueError(
+                f"intercept={intercept!r} needs a non-uniform density (it moves the density's "
+                "centre), got density='uniform'"
+            )
         number(
             "blocked_window",
             blocked_window,
@@ -252,6 +303,7 @@ class BECBVC:
         self.record_trace = record_trace
         self.blocked = blocked
         self.blocked_window = float(blocked_window)
+        self.intercept = float(intercept)
         self.reset()
 
     sweep_horizon: float | None = None
@@ -386,14 +438,64 @@ class BECBVC:
         reach = view.capture_radius + view.radius + float(view.radii[view.evader_index])
         return max(reach, 1e-3) / 3.0
 
+    def aim_point(self, view: AgentView) -> tuple[float, float]:
+        """Where [m] the density is centred: the evader, or its predicted position.
+
+        With ``intercept`` = T > 0: p̂_e = p_e + v_e τ, v_e the evader's observed
+        velocity and τ = ``intercept_time`` (the Apollonius interception time of this
+        pursuer at v_p,max against a constant-velocity evader, within the capture reach
+        r_c + r_i + r_e), at most T: the pursuer leads the evader by the time it needs
+        to reach it, as SH's Apollonius interception does, and stops leading once
+        within reach (τ = 0). It falls back to p_e (the paper's law) when the evader's
+        velocity is zero; when p̂_e lies outside the space limit (the prediction is an
+        escape, and aiming at the limit drives the evader into it: clamping p̂_e onto
+        the limit lost 2 more of 20 held-out MCP runs than falling back); and when an
+        obstacle lies on the evader's straight run to p̂_e (within r_e) or on this
+        robot's line to it (within r_i): a straight-line prediction and the
+        straight-line density mean nothing there. Callers use it
+        only while the robot sees the evader (``decide``).
+        """
+        pos = self._positions(view)
+        ex, ey = pos[view.n_pursuers]
+        if self.intercept <= 0.0:
+            return ex, ey
+        ve = view.velocities[view.evader_index]
+        vx, vy = float(ve[0]), float(ve[1])
+        if vx == 0.0 and vy == 0.0:
+            return ex, ey
+        px, py = pos[view.index]
+        re = float(view.radii[view.evader_index])
+        reach = view.capture_radius + view.radius + re
+        tau = intercept_time((ex - px, ey - py), (vx, vy), view.speed_limit, reach, self.intercept)
+        if tau <= 0.0:
+            return ex, ey
+        ax, ay = ex + vx * tau, ey + vy * tau
+        lim = view.space_limit
+        if lim is not None and not (lim[0] <= ax <= lim[2] and lim[1] <= ay <= lim[3]):
+            return ex, ey  # a predicted escape: aiming at the limit only drives it there
+        parts = view.obstacles
+        if parts and (
+            segment_blocked((ex, ey), (ax, ay), parts, re)
+            or segment_blocked((px, py), (ax, ay), parts, view.radius)
+        ):
+            return ex, ey
+        return ax, ay
+
     def _target(
-        self, view: AgentView, poly: list[tuple[float, float]], blocked: bool
+        self,
+        view: AgentView,
+        poly: list[tuple[float, float]],
+        blocked: bool,
+        aim: tuple[float, float] | None = None,
     ) -> tuple[float, float]:
-        """The cell's centroid under the density in force (module docstring, item 3)."""
+        """The cell's centroid under the density in force (module docstring, item 3).
+
+        The density is centred on ``aim`` [m] (default: the evader's position).
+        """
         c = None
         if self.density != "uniform":
-            ex, ey = self._positions(view)[view.n_pursuers]
-            pe = (ex, ey)
+            pe = self._positions(view)[view.n_pursuers] if aim is None else aim
+            pe = (pe[0], pe[1])
             parts = view.obstacles
             if self.density == "navigation" and not blocked:  # the line is free
                 if self._ws is not None and poly is self._ws_cell:
@@ -419,7 +521,8 @@ class BECBVC:
     def decide(self, view: AgentView) -> dict[str, Any]:
         """Items 1-3 of the module docstring: E, the cell and the target this step.
 
-        Returns ``cell`` (CCW vertex list, [] if empty), ``target`` (m), ``delta`` (E's
+        Returns ``cell`` (CCW vertex list, [] if empty), ``target`` (m), ``aim`` (the
+        density's centre, m: the evader unless ``intercept``), ``delta`` (E's
         half-sizes, m), ``encircled`` and ``empty``.
         """
         self._positions(view)
@@ -436,14 +539,18 @@ class BECBVC:
         else:
             poly = self.cell(view, delta)
         empty = not poly
+        # the interception aim only while the robot sees the evader: a blocked robot
+        # follows the geodesic to where the evader is (a straight-line τ means nothing)
+        aim = (pe[0], pe[1]) if blocked else self.aim_point(view)
         if not empty:
-            target = self._target(view, poly, blocked)
+            target = self._target(view, poly, blocked, aim)
         else:
             safe = self.safety_cell(view)
             target = nearest_point_in_convex(view.evader_position, safe) if safe else (p[0], p[1])
         return {
             "cell": poly,
             "target": target,
+            "aim": aim,
             "delta": delta,
             "encircled": encircled,
             "empty": empty,

@@ -65,10 +65,12 @@ SHIELD_SUFFIX = "-shield"
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "becbvc-paper": ("becbvc", {"shrink": "paper"}),
     "becbvc-uniform": ("becbvc", {"density": "uniform"}),
+    "becbvc-intercept": ("becbvc", {"intercept": math.inf}),
     **{f"{m}{SHIELD_SUFFIX}": (m, {"shield": True}) for m in CHECKPOINT_FILES},
 }
 """Variants: ``becbvc-paper`` uses eq. (15) as printed, ``becbvc-uniform`` Section III's
-uniform density; ``<m>-shield`` for every learned method ``m`` (each of
+uniform density, ``becbvc-intercept`` centres the density on the evader's predicted
+position at the Apollonius interception time, uncapped (docs/controllers.md); ``<m>-shield`` for every learned method ``m`` (each of
 ``CHECKPOINT_FILES``) runs ``m``'s checkpoint inside the safety shield."""
 
 METHODS: dict[str, tuple[str, dict[str, Any]]] = {
