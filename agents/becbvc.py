@@ -445,8 +445,8 @@ class BECBVC:
         velocity and τ = ``intercept_time`` (the Apollonius interception time of this
         pursuer at v_p,max against a constant-velocity evader, within the capture reach
         r_c + r_i + r_e), at most T: the pursuer leads the evader by the time it needs
-        to reach it, as SH's Apollonius interception does, and stops leading once
-        within reach (τ = 0). It falls back to p_e (the paper's law) when the evader's
+        to reach it (the interception point on the Apollonius circle), and stops
+        leading once within reach (τ = 0). It falls back to p_e (the paper's law) when the evader's
         velocity is zero; when p̂_e lies outside the space limit (the prediction is an
         escape, and aiming at the limit drives the evader into it: clamping p̂_e onto
         the limit lost 2 more of 20 held-out MCP runs than falling back); and when an

@@ -67,6 +67,24 @@ def test_intercept_off_or_still_evader_is_bitwise_the_default(
     assert np.array_equal(d0, d1)
 
 
+@pytest.mark.skipif(not kernel.AVAILABLE, reason="the compiled kernel is not built")
+@pytest.mark.parametrize(("scenario", "evader"), [("open", "pfp"), ("dense", "mcp")])
+def test_compiled_and_python_paths_take_the_same_aim(scenario, evader, monkeypatch):
+    env_kw = dict(COMPARISON) if scenario == "open" else {}
+
+    def run(fast, kw):
+        monkeypatch.setattr(kernel, "AVAILABLE", fast)
+        acts, _ = _episode(kw, make_policy(evader), 4, scenario, 60, **env_kw)
+        return acts
+
+    fast, slow = run(True, {"intercept": math.inf}), run(False, {"intercept": math.inf})
+    assert len(fast) == len(slow) > 20
+    np.testing.assert_allclose(fast, slow, atol=1e-7)
+    default = run(True, {})
+    k = min(len(default), len(fast))
+    assert not np.allclose(default[:k], fast[:k], atol=1e-6)  # the aim did move
+
+
 @pytest.mark.parametrize("fast", [True, False])
 def test_target_stays_in_the_cell_over_random_views(fast, monkeypatch):
     monkeypatch.setattr(kernel, "AVAILABLE", fast and kernel.AVAILABLE)
