@@ -446,14 +446,17 @@ class BECBVC:
         pursuer at v_p,max against a constant-velocity evader, within the capture reach
         r_c + r_i + r_e), at most T: the pursuer leads the evader by the time it needs
         to reach it (the interception point on the Apollonius circle), and stops
-        leading once within reach (τ = 0). It falls back to p_e (the paper's law) when the evader's
-        velocity is zero; when p̂_e lies outside the space limit (the prediction is an
-        escape, and aiming at the limit drives the evader into it: clamping p̂_e onto
-        the limit lost 2 more of 20 held-out MCP runs than falling back); and when an
-        obstacle lies on the evader's straight run to p̂_e (within r_e) or on this
-        robot's line to it (within r_i): a straight-line prediction and the
-        straight-line density mean nothing there. Callers use it
-        only while the robot sees the evader (``decide``).
+        leading once within reach (τ = 0).
+
+        It falls back to p_e (the paper's law) when the evader's velocity is zero or
+        no interception exists (a faster evader running away, T = inf); when p̂_e lies
+        outside the space limit (the prediction is an escape, and aiming at the limit
+        drives the evader into it: clamping p̂_e onto the limit lost 2 more of 20
+        held-out MCP runs than falling back); and when an obstacle lies on the
+        evader's straight run to p̂_e (within r_e) or on this robot's line to it
+        (within r_i): a straight-line prediction and the straight-line density mean
+        nothing there. Callers use it only while the robot sees the evader
+        (``decide``).
         """
         pos = self._positions(view)
         ex, ey = pos[view.n_pursuers]
@@ -467,7 +470,7 @@ class BECBVC:
         re = float(view.radii[view.evader_index])
         reach = view.capture_radius + view.radius + re
         tau = intercept_time((ex - px, ey - py), (vx, vy), view.speed_limit, reach, self.intercept)
-        if tau <= 0.0:
+        if not 0.0 < tau < math.inf:
             return ex, ey
         ax, ay = ex + vx * tau, ey + vy * tau
         lim = view.space_limit

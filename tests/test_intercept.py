@@ -92,7 +92,9 @@ def test_target_stays_in_the_cell_over_random_views(fast, monkeypatch):
     checked = moved = 0
     for seed in range(12):
         env = pursuit_env.parallel_env(
-            scenario=("dense", "open", "two_obstacles")[seed % 3], n_pursuers=4
+            scenario=("dense", "open", "two_obstacles")[seed % 3],
+            n_pursuers=4,
+            **({"space_limit": None} if seed % 4 == 0 else {}),
         )
         env.reset(seed=seed)
         for _ in range(3):
@@ -107,13 +109,14 @@ def test_target_stays_in_the_cell_over_random_views(fast, monkeypatch):
                     continue
                 view = env.view(a)
                 vel = np.array(view.velocities)
-                vel[-1] = rng.normal(0.0, 0.3, 2)  # any observed evader velocity
+                vel[-1] = rng.normal(0.0, 0.3, 2)  # any, also faster than the pursuer
                 view = dataclasses.replace(view, velocities=vel)
                 pol = BECBVC(intercept=float(rng.choice([1.0, 10.0, math.inf])), record_trace=False)
                 d = pol.decide(view)
                 if d["empty"]:
                     continue
                 tx, ty = d["target"]
+                assert math.isfinite(d["aim"][0]) and math.isfinite(d["aim"][1])
                 assert point_in_convex(tx, ty, d["cell"], 1e-7), (seed, a, d["target"])
                 checked += 1
                 moved += d["aim"] != tuple(view.evader_position.tolist())
