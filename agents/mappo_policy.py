@@ -18,10 +18,15 @@ from typing import Any
 import numpy as np
 
 from agents.checkpoints import (
+    ACTOR_FORMAT,
+    CheckpointError,
     actor_args,
+    check_actor_header,
     check_state_dict,
     checked_observation,
     read_checkpoint,
+    read_file_bytes,
+    read_tensor_data,
 )
 from agents.networks import make_actor
 from pursuit_env import AgentView
@@ -33,17 +38,32 @@ MAPPO_FILE = "mappo.pt"
 """The checkpoint's file name inside a run folder."""
 
 
-def read_mappo(path: str | Path) -> dict[str, Any]:
+def read_mappo(path: str | Path, shipped: bool = False) -> dict[str, Any]:
     """Read and check a ``pursuit-mappo-1`` file as data only.
 
-    ``path`` is the file or a folder holding ``mappo.pt``. Checks the format tag, the
+    ``path`` is the file or a folder holding ``mappo.pt``. With ``shipped=True`` a
+    ``pursuit-actor-1`` file of method ``mappo`` (``agents/shipped``: the actor without
+    its training state) is accepted too; its one actor is returned as ``actor``. Checks the format tag, the
     config's sizes (obs_dim fits n_pursuers' observation layout, hidden), the observation
     scale, the range-feature setting and the actor's keys, shapes, dtype and finiteness.
     Returns the dict with ``path`` (the file read) and ``actor_args`` (``make_actor``'s
     arguments) added. Raises CheckpointError naming the file and what is wrong.
     """
+    p = Path(path)
+    if shipped and p.is_file():
+        ck = read_tensor_data(read_file_bytes(p), p)
+        if isinstance(ck, dict) and ck.get("format") == ACTOR_FORMAT:
+            config = check_actor_header(ck, p, "mappo")
+            if len(ck["actors"]) != 1:
+                raise CheckpointError(f"checkpoint {p} holds {len(ck['actors'])} actors, not 1")
+            ck["actor"] = ck["actors"][0]
+            return _checked_actor(ck, config, p)
     p, ck = read_checkpoint(path, MAPPO_FILE, MAPPO_FORMAT)
-    obs_dim, hidden, scale, feats = actor_args(ck["config"], p)
+    return _checked_actor(ck, ck["config"], p)
+
+
+def _checked_actor(ck: dict[str, Any], config: dict[str, Any], p: Path) -> dict[str, Any]:
+    obs_dim, hidden, scale, feats = actor_args(config, p)
     expected = make_actor(obs_dim, hidden, scale, feats).state_dict()
     check_state_dict(ck.get("actor"), expected, p, "actor")
     ck["path"] = str(p)
@@ -69,7 +89,7 @@ class MAPPOPursuer:
 
         self._torch = torch
         with torch.random.fork_rng(devices=[]):  # building the net leaves torch's RNG alone
-            ck = read_mappo(checkpoint)
+            ck = read_mappo(checkpoint, shipped=True)
             self.path = ck["path"]
             self.config = ck["config"]
             self.actor = make_actor(*ck["actor_args"])

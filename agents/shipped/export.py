@@ -24,6 +24,7 @@ from typing import Any
 
 from agents.checkpoints import ACTOR_FORMAT, CheckpointError, torch_bytes
 from agents.learned import FORMAT, LearnedPursuer, read_maddpg
+from agents.mappo_policy import MAPPO_FORMAT, MAPPOPursuer, read_mappo
 from agents.sb3_policy import (
     SB3_FORMAT,
     SB3Pursuer,
@@ -91,9 +92,25 @@ def sb3_payload(folder: str | Path) -> dict[str, Any]:
     }
 
 
+def mappo_payload(folder: str | Path) -> dict[str, Any]:
+    """The shipped actor file of a MAPPO training folder (or its ``mappo.pt``)."""
+    ck = read_mappo(folder)
+    path = Path(ck["path"])
+    config = ck["config"]
+    return {
+        "format": ACTOR_FORMAT,
+        "method": "mappo",
+        "evader": _evader(config, path),
+        "config": {k: config[k] for k in LOADER_KEYS if config.get(k) is not None},
+        "actors": [{k: t.clone() for k, t in ck["actor"].items()}],
+        "source": _source(path, MAPPO_FORMAT, config),
+    }
+
+
 EXPORTERS: dict[str, tuple[str, Callable[[str | Path], dict[str, Any]], Callable[..., Any]]] = {
     "maddpg": ("maddpg.pt", maddpg_payload, LearnedPursuer),
     "sb3": ("sb3.zip", sb3_payload, SB3Pursuer),
+    "mappo": ("mappo.pt", mappo_payload, MAPPOPursuer),
 }
 """Per learned method: its training file, its payload builder, its policy class."""
 
