@@ -493,3 +493,16 @@ def test_deeply_nested_data_is_a_clear_error(tmp_path):
             nested = b"\x80\x02" + b"]" * 100_000 + b"a" * 99_999 + b"."
             w.writestr(name, nested if name.endswith("data.pkl") else z.read(name))
     assert "nested too deeply" in _refused(deep, lambda: LearnedPursuer(deep))
+
+
+def test_written_files_get_a_plain_open_s_mode(tmp_path):
+    """Not the temporary's private 0o600: results and shipped files are readable."""
+    old = os.umask(0o022)
+    try:
+        write_atomic(tmp_path / "a.csv", "x")
+        os.umask(0o077)
+        write_atomic(tmp_path / "b.csv", "x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.csv").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "b.csv").stat().st_mode & 0o777 == 0o600
