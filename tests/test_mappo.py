@@ -269,3 +269,17 @@ def test_registry_and_eval_find_mappo_checkpoints(tmp_path, monkeypatch):
     assert checkpoint_for("mappo", "gp") is None
     mappo.train(_args(tmp_path, out=str(tmp_path / "mappo" / "table1-gp")), progress=False)
     assert checkpoint_for("mappo", "gp") == tmp_path / "mappo" / "table1-gp" / "mappo.pt"
+
+
+def test_shipped_checkpoints_load_as_data_and_act():
+    folders = sorted((ROOT / "checkpoints" / "mappo").glob("table1-*"))
+    assert {f.name for f in folders} >= {"table1-gp"}
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3)
+    env.reset(seed=0)
+    for folder in folders:
+        pol = MAPPOPursuer(folder)
+        acts = np.stack([pol.act(env.view(f"pursuer_{i}")) for i in range(3)])
+        assert np.isfinite(acts).all() and (np.abs(acts) <= 1).all()
+        last = (folder / "curve.csv").read_text().strip().splitlines()[-1].split(",")
+        assert int(last[0]) == read_mappo(folder)["step"]
+        assert (folder / "COMMAND").read_text().startswith("pursuit-train --algo mappo")
