@@ -28,14 +28,15 @@ import pursuit_env
 from agents import POLICIES, make_policy, shipped
 from agents.checkpoints import ACTOR_FORMAT, CheckpointError, read_actor_file, torch_bytes
 from agents.learned import LearnedPursuer, read_maddpg
+from agents.mappo_policy import MAPPOPursuer
 from agents.sb3_policy import SB3Pursuer
 from agents.shield import ShieldedPolicy
 from agents.shipped import export as exporter
 from eval.grid import EVADERS, Grid, available, checkpoint_for, run_trial
 
 ROOT = Path(__file__).resolve().parents[1]
-CLASSES = {"maddpg": LearnedPursuer, "sb3": SB3Pursuer}
-TRAINING = {"maddpg": "maddpg.pt", "sb3": "sb3.zip"}
+CLASSES = {"maddpg": LearnedPursuer, "sb3": SB3Pursuer, "mappo": MAPPOPursuer}
+TRAINING = {"maddpg": "maddpg.pt", "sb3": "sb3.zip", "mappo": "mappo.pt"}
 CASES = [(m, e) for m in CLASSES for e in EVADERS]
 
 
