@@ -300,7 +300,11 @@ def run_trainer(
 
 
 def plot_curve(csv_path: Path, png: Path) -> None:
-    """Plot a run's ``curve.csv`` (periodic success rate against env steps) to ``png``."""
+    """Plot a run's ``curve.csv`` (the periodic success rate) to ``png``.
+
+    Against env steps and, when the file has a ``wall_time`` column, against wall time [s]
+    beside it.
+    """
     rows = list(csv.DictReader(csv_path.open()))
     if not rows:
         return
@@ -309,13 +313,17 @@ def plot_curve(csv_path: Path, png: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    s = [int(r["step"]) for r in rows]
-    fig, ax = plt.subplots(figsize=(5, 3))
-    ax.plot(s, [float(r["success_rate"]) for r in rows], "o-")
-    ax.set_xlabel("env steps")
-    ax.set_ylabel("success rate (eval)")
-    ax.set_ylim(-0.05, 1.05)
-    ax.grid(alpha=0.3)
+    rate = [float(r["success_rate"]) for r in rows]
+    axes_of = [("step", "env steps")]
+    if "wall_time" in rows[0]:
+        axes_of.append(("wall_time", "wall time [s]"))
+    fig, axes = plt.subplots(1, len(axes_of), figsize=(4 * len(axes_of) + 1, 3), squeeze=False)
+    for ax, (key, label) in zip(axes[0], axes_of, strict=True):
+        ax.plot([float(r[key]) for r in rows], rate, "o-")
+        ax.set_xlabel(label)
+        ax.set_ylim(-0.05, 1.05)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("success rate (eval)")
     fig.tight_layout()
     fig.savefig(png, dpi=80)
     plt.close(fig)

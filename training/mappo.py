@@ -51,7 +51,6 @@ resume state, written atomically), ``config.json``, ``curve.csv`` / ``curve.png`
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import time
@@ -75,6 +74,7 @@ from training.common import (
     cli_fields,
     env_kwargs,
     make_env,
+    plot_curve,
     run_trainer,
     scale_of,
 )
@@ -518,31 +518,6 @@ def save(path: Path, model: MAPPO, config: dict[str, Any], step: int, wall: floa
     ck["wall_time"] = float(wall)
     write_atomic(path / MAPPO_FILE, torch_bytes(ck))
     write_atomic(path / "config.json", json.dumps(config, indent=2).encode())
-
-
-def plot_curve(csv_path: Path, png: Path) -> None:
-    """The learning curve: success rate against env steps and against wall time [s]."""
-    rows = list(csv.DictReader(csv_path.open()))
-    if not rows:
-        return
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rate = [float(r["success_rate"]) for r in rows]
-    fig, axes = plt.subplots(1, 2, figsize=(8, 3), sharey=True)
-    for ax, key, label in zip(
-        axes, ("step", "wall_time"), ("env steps", "wall time [s]"), strict=True
-    ):
-        ax.plot([float(r[key]) for r in rows], rate, "o-")
-        ax.set_xlabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("success rate (eval)")
-    axes[0].set_ylim(-0.05, 1.05)
-    fig.tight_layout()
-    fig.savefig(png, dpi=80)
-    plt.close(fig)
 
 
 def _stack(per_agent: dict[str, np.ndarray], names: list[str]) -> np.ndarray:
