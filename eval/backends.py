@@ -12,6 +12,7 @@ import logging
 import multiprocessing
 import signal
 import socket
+import sys
 from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -31,6 +32,19 @@ raises is not retried, its error stops the grid as with the process pool."""
 def _ignore_sigint() -> None:
     """Pool initializer: workers ignore Ctrl-C, the driver alone handles it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def pool_context() -> multiprocessing.context.BaseContext:
+    """How the local pool starts its workers: fork, unless Ray runs in this process.
+
+    A live Ray driver holds gRPC threads, and a forked child inherits their locks
+    mid-use (it crashed with SIGSEGV in gRPC's thread pool); then the workers are
+    spawned instead (a fresh interpreter each, ~1 s to start).
+    """
+    ray = sys.modules.get("ray")
+    if ray is not None and getattr(ray, "is_initialized", lambda: False)():
+        return multiprocessing.get_context("spawn")
+    return multiprocessing.get_context("fork")
 
 
 def run_process(
@@ -53,7 +67,9 @@ def run_process(
     before = {p.pid for p in multiprocessing.active_children()}
     pending: set[Future] = set()
     queue = deque(specs)
-    ex = ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+    ex = ProcessPoolExecutor(
+        max_workers=workers, initializer=_ignore_sigint, mp_context=pool_context()
+    )
     try:
         while queue or pending:
             while queue and len(pending) < 2 * workers:

@@ -208,3 +208,18 @@ def test_paper_experiments_on_ray_give_the_process_pool_summary(tmp_path):
     a = (tmp_path / "process" / "fig13" / "summary.csv").read_text()
     b = (tmp_path / "ray" / "fig13" / "summary.csv").read_text()
     assert a == b and a.count("\n") == 5  # header + one row per evader
+
+
+def test_the_local_pool_spawns_its_workers_while_ray_runs_here(monkeypatch):
+    """Forking a process with live gRPC threads (a Ray driver) crashed the child."""
+    import sys
+    import types
+
+    fake = types.ModuleType("ray")
+    fake.is_initialized = lambda: True
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    assert backends.pool_context().get_start_method() == "spawn"
+    fake.is_initialized = lambda: False
+    assert backends.pool_context().get_start_method() == "fork"
+    monkeypatch.delitem(sys.modules, "ray")
+    assert backends.pool_context().get_start_method() == "fork"
