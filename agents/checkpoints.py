@@ -265,22 +265,28 @@ def read_file_bytes(path: str | Path) -> bytes:
         raise CheckpointError(f"checkpoint {p} cannot be read: {exc}") from exc
 
 
-def read_checkpoint(path: str | Path, name: str, fmt: str) -> tuple[Path, dict[str, Any]]:
-    """``(file, decoded dict)`` of a training checkpoint tagged ``fmt``, as data only.
+def read_checkpoint(
+    path: str | Path, name: str, fmt: str, method: str | None = None
+) -> tuple[Path, dict[str, Any], dict[str, Any]]:
+    """``(file, decoded dict, its config)`` of a checkpoint tagged ``fmt``, as data only.
 
-    ``path`` is the file or a folder holding ``name``. The file is decoded by
+    ``path`` is the file or a folder holding ``name``. The file is decoded once by
     ``read_tensor_data`` and must be a dict with ``format`` = ``fmt`` and a ``config``
-    dict; CheckpointError names the file otherwise.
+    dict; with ``method``, a shipped ``pursuit-actor-1`` file of that method is accepted
+    too (``check_actor_header``). CheckpointError names the file otherwise.
     """
     p = Path(path)
     if p.is_dir():
         p = p / name
     ck = read_tensor_data(read_file_bytes(p), p)
+    if method is not None and isinstance(ck, dict) and ck.get("format") == ACTOR_FORMAT:
+        return p, ck, check_actor_header(ck, p, method)
     if not isinstance(ck, dict) or ck.get("format") != fmt:
-        raise CheckpointError(f"checkpoint {p} is not a {fmt} checkpoint")
+        also = f" nor a {ACTOR_FORMAT} actor file" if method is not None else ""
+        raise CheckpointError(f"checkpoint {p} is not a {fmt} checkpoint{also}")
     if not isinstance(ck.get("config"), dict):
         raise CheckpointError(f"checkpoint {p} has no config dict")
-    return p, ck
+    return p, ck, ck["config"]
 
 
 def actor_args(

@@ -16,14 +16,11 @@ from typing import Any
 import numpy as np
 
 from agents.checkpoints import (
-    ACTOR_FORMAT,
     CheckpointError,
     actor_args,
-    check_actor_header,
     check_state_dict,
     checked_observation,
-    read_file_bytes,
-    read_tensor_data,
+    read_checkpoint,
 )
 from agents.networks import make_actor
 from pursuit_env import AgentView
@@ -43,19 +40,7 @@ def read_maddpg(path: str | Path, shipped: bool = False) -> dict[str, Any]:
     obs_dim, hidden, obs_scale, features) added. Raises CheckpointError naming the file
     and what is wrong.
     """
-    p = Path(path)
-    if p.is_dir():
-        p = p / "maddpg.pt"
-    ck = read_tensor_data(read_file_bytes(p), p)
-    if shipped and isinstance(ck, dict) and ck.get("format") == ACTOR_FORMAT:
-        config = check_actor_header(ck, p, "maddpg")
-    else:
-        if not isinstance(ck, dict) or ck.get("format") != FORMAT:
-            also = f" nor a {ACTOR_FORMAT} actor file" if shipped else ""
-            raise CheckpointError(f"checkpoint {p} is not a {FORMAT} checkpoint{also}")
-        config = ck.get("config")
-        if not isinstance(config, dict):
-            raise CheckpointError(f"checkpoint {p} has no config dict")
+    p, ck, config = read_checkpoint(path, "maddpg.pt", FORMAT, "maddpg" if shipped else None)
     obs_dim, hidden, scale, feats = actor_args(config, p)
     n = config["n_pursuers"]
     actors = ck.get("actors")

@@ -21,12 +21,9 @@ from agents.checkpoints import (
     ACTOR_FORMAT,
     CheckpointError,
     actor_args,
-    check_actor_header,
     check_state_dict,
     checked_observation,
     read_checkpoint,
-    read_file_bytes,
-    read_tensor_data,
 )
 from agents.networks import make_actor
 from pursuit_env import AgentView
@@ -49,17 +46,12 @@ def read_mappo(path: str | Path, shipped: bool = False) -> dict[str, Any]:
     Returns the dict with ``path`` (the file read) and ``actor_args`` (``make_actor``'s
     arguments) added. Raises CheckpointError naming the file and what is wrong.
     """
-    p = Path(path)
-    if shipped and p.is_file():
-        ck = read_tensor_data(read_file_bytes(p), p)
-        if isinstance(ck, dict) and ck.get("format") == ACTOR_FORMAT:
-            config = check_actor_header(ck, p, "mappo")
-            if len(ck["actors"]) != 1:
-                raise CheckpointError(f"checkpoint {p} holds {len(ck['actors'])} actors, not 1")
-            ck["actor"] = ck["actors"][0]
-            return _checked_actor(ck, config, p)
-    p, ck = read_checkpoint(path, MAPPO_FILE, MAPPO_FORMAT)
-    return _checked_actor(ck, ck["config"], p)
+    p, ck, config = read_checkpoint(path, MAPPO_FILE, MAPPO_FORMAT, "mappo" if shipped else None)
+    if ck.get("format") == ACTOR_FORMAT:  # a shipped file: its one actor
+        if len(ck["actors"]) != 1:
+            raise CheckpointError(f"checkpoint {p} holds {len(ck['actors'])} actors, not 1")
+        ck["actor"] = ck["actors"][0]
+    return _checked_actor(ck, config, p)
 
 
 def _checked_actor(ck: dict[str, Any], config: dict[str, Any], p: Path) -> dict[str, Any]:

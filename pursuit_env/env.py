@@ -494,8 +494,12 @@ class PursuitEvasionEnv(ParallelEnv):
             self._diagnose(actions)  # not numbers (strings and bools included), or misshapen
         return self._commands(u, actions)
 
-    def _commands(self, u: np.ndarray, actions: dict[str, Any]) -> np.ndarray:
-        """``u`` (live agents, 2) numbers as unit-disk commands, the evader's appended."""
+    def _commands(self, u: np.ndarray, actions: dict[str, Any] | None) -> np.ndarray:
+        """``u`` (live agents, 2) numbers as unit-disk commands, the evader's appended.
+
+        ``actions`` (the caller's dict, for naming a bad one) is None from
+        ``step_arrays``: the rows of ``u`` are then the agents' actions.
+        """
         u = u.astype(np.float64, copy=False)
         long = False  # one plain-Python pass: finite, and inside the unit disk?
         for x, y in u.tolist():
@@ -503,7 +507,7 @@ class PursuitEvasionEnv(ParallelEnv):
                 long = True
                 break
         if long and not np.isfinite(u).all():
-            self._diagnose(actions)
+            self._diagnose(dict(zip(self.agents, u, strict=True)) if actions is None else actions)
         if self._evader_policy is not None:
             a = np.asarray(self._evader_policy.act(self.view("evader_0")), dtype=np.float64)
             if a.shape != (2,) or not np.isfinite(a).all():
@@ -582,7 +586,7 @@ class PursuitEvasionEnv(ParallelEnv):
                 f"actions must be a ({len(live)}, 2) array of numbers (one row per agent "
                 f"in {live}), got {u.dtype} of shape {u.shape}"
             )
-        u = self._commands(u, dict(zip(live, u, strict=True)))
+        u = self._commands(u, None)
         obs, rewards, terminated, truncated = self._advance(u)
         info = self._info()
         self._end_step(terminated or truncated)
