@@ -35,7 +35,7 @@ def _ignore_sigint() -> None:
 
 
 def pool_context() -> multiprocessing.context.BaseContext:
-    """How the local pool starts its workers: fork, unless Ray runs in this process.
+    """How the local pool starts its workers: the platform's default, unless Ray runs here.
 
     A live Ray driver holds gRPC threads, and a forked child inherits their locks
     mid-use (it crashed with SIGSEGV in gRPC's thread pool); then the workers are
@@ -44,7 +44,7 @@ def pool_context() -> multiprocessing.context.BaseContext:
     ray = sys.modules.get("ray")
     if ray is not None and getattr(ray, "is_initialized", lambda: False)():
         return multiprocessing.get_context("spawn")
-    return multiprocessing.get_context("fork")
+    return multiprocessing.get_context()
 
 
 def run_process(

@@ -39,13 +39,10 @@ def success_by_deadline(
     groups: dict[tuple[str, str], list[dict[str, str]]] = {}
     for r in rows:
         groups.setdefault((r["method"], r["evader"]), []).append(r)
-    out = {}
-    for key, rs in sorted(groups.items()):
-        times = np.array(
-            [float(r["capture_time"]) if r["success"] == "1" else math.inf for r in rs]
-        )
-        out[key] = np.array([float(np.mean(times <= d)) for d in deadlines])
-    return out
+    return {
+        key: np.array([float(np.mean([meets(r, d) for r in rs])) for d in deadlines])
+        for key, rs in sorted(groups.items())
+    }
 
 
 def deadline_grid(rows: Rows, points: int = 61) -> np.ndarray:

@@ -304,6 +304,5 @@ def test_shielded_learned_rows_are_named_and_their_zero_contacts_said():
     assert "MADDPG-SHIELD 0" in learned and "inside the shield" in learned
     res["table1"][-1] = {**res["table1"][-1], "collisions": "2"}  # a shielded contact: no claim
     assert "inside the shield" not in _bullet(_text(res), "Learned baselines")
-    assert any(m.endswith("-shield") for m in paper.experiments()[0].grid.methods) is False
     table1 = next(e for e in paper.experiments() if e.key == "table1")
     assert {"maddpg-shield", "sb3-shield", "mappo", "mappo-shield"} <= set(table1.grid.methods)

@@ -212,6 +212,7 @@ def test_paper_experiments_on_ray_give_the_process_pool_summary(tmp_path):
 
 def test_the_local_pool_spawns_its_workers_while_ray_runs_here(monkeypatch):
     """Forking a process with live gRPC threads (a Ray driver) crashed the child."""
+    import multiprocessing
     import sys
     import types
 
@@ -219,7 +220,8 @@ def test_the_local_pool_spawns_its_workers_while_ray_runs_here(monkeypatch):
     fake.is_initialized = lambda: True
     monkeypatch.setitem(sys.modules, "ray", fake)
     assert backends.pool_context().get_start_method() == "spawn"
+    default = multiprocessing.get_context().get_start_method()
     fake.is_initialized = lambda: False
-    assert backends.pool_context().get_start_method() == "fork"
+    assert backends.pool_context().get_start_method() == default
     monkeypatch.delitem(sys.modules, "ray")
-    assert backends.pool_context().get_start_method() == "fork"
+    assert backends.pool_context().get_start_method() == default
