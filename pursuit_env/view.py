@@ -44,8 +44,9 @@ def read_only(a: np.ndarray) -> np.ndarray:
 class AgentView:
     """Everything one robot knows at one step (arrays are read-only; m, m/s, s).
 
-    Index ``evader_index`` (= ``n_pursuers``, the last) of the per-agent arrays is the
-    evader; the others are the pursuers in order.
+    The per-agent arrays hold the robots this robot knows of: the pursuers in order
+    (rows ``0 .. n_pursuers - 1``), then the evaders (rows ``evader_indices``); with one
+    evader and full knowledge, row ``evader_index`` (= ``n_pursuers``, the last) is it.
     """
 
     agent: str
@@ -57,7 +58,7 @@ class AgentView:
     dynamics: str
     """This robot's dynamics: ``"single"``, ``"double"`` or ``"triple"``."""
     agent_names: tuple[str, ...]
-    """Names of every robot, pursuers first, the evader last."""
+    """Names of the robots in the arrays' rows: pursuers first, then evaders."""
     positions: np.ndarray
     """``(N, 2)`` positions [m]."""
     velocities: np.ndarray
@@ -97,13 +98,23 @@ class AgentView:
 
     @functools.cached_property  # a view is frozen: computed once
     def n_pursuers(self) -> int:
-        """Number of pursuers n."""
-        return len(self.agent_names) - 1
+        """Number of pursuers in this view (rows ``0 .. n_pursuers - 1``)."""
+        return roles(self.agent_names)[0]
+
+    @functools.cached_property  # a view is frozen: computed once
+    def evader_indices(self) -> tuple[int, ...]:
+        """Rows of the evaders in this view, by evader index (after the pursuers)."""
+        return roles(self.agent_names)[1]
+
+    @functools.cached_property  # a view is frozen: computed once
+    def n_evaders(self) -> int:
+        """Number of evaders in this view."""
+        return len(self.evader_indices)
 
     @functools.cached_property  # a view is frozen: computed once
     def evader_index(self) -> int:
-        """Index of the evader in the per-agent arrays."""
-        return len(self.agent_names) - 1
+        """Row of the first evader in this view (the evader when there is one)."""
+        return self.evader_indices[0] if self.evader_indices else len(self.agent_names)
 
     @property
     def position(self) -> np.ndarray:
@@ -136,6 +147,11 @@ class AgentView:
         return self.positions[self.evader_index]
 
     @property
+    def evader_positions(self) -> np.ndarray:
+        """``(n_evaders, 2)`` evader positions [m], by evader index."""
+        return self.positions[self.n_pursuers : self.n_pursuers + self.n_evaders]
+
+    @property
     def pursuer_positions(self) -> np.ndarray:
         """``(n, 2)`` pursuer positions [m]."""
         return self.positions[: self.n_pursuers]
@@ -143,6 +159,17 @@ class AgentView:
     def all_obstacle_parts(self) -> tuple[np.ndarray, ...]:
         """Static parts followed by the current moving polygons [m]."""
         return self.obstacles + self.moving_obstacles
+
+
+@functools.lru_cache(maxsize=256)
+def roles(agent_names: tuple[str, ...]) -> tuple[int, tuple[int, ...]]:
+    """``(number of pursuers, rows of the evaders)`` of a view's ``agent_names``.
+
+    A view lists the robots its robot knows of: pursuers first, then evaders.
+    """
+    n = sum(1 for a in agent_names if a.startswith("pursuer_"))
+    ev = tuple(i for i, a in enumerate(agent_names) if a.startswith("evader_"))
+    return n, ev
 
 
 _FIELDS = tuple(f.name for f in fields(AgentView))
@@ -377,4 +404,5 @@ __all__ = [
     "other_order",
     "read_only",
     "robot_entry",
+    "roles",
 ]
