@@ -39,8 +39,10 @@ Each step, pursuer i, from its own view and memory:
    ``intercept=T`` (> 0 s, off by default) centres the density on the evader's
    *predicted* position p̂_e = p_e + v_e τ instead (``aim_point``): v_e its observed
    velocity, τ the Apollonius interception time (when a pursuer running straight at
-   v_p,max meets a constant-velocity evader within the capture reach), at most T. Only
-   the target inside the cell moves: E (still centred on the real evader), the
+   v_p,max meets a constant-velocity evader within the capture reach), at most T, and
+   the target is where the segment to p̂_e leaves the cell (``geometry.segment_exit``:
+   a straight interception run), or the centroid when that point is under one step
+   away. Only the target inside the cell moves: E (still centred on the real evader), the
    bisectors and the separators are unchanged, so every guarantee below holds as is.
 4. The step (eq. 13): v_p,max toward the target, shortened to land on it when it is
    nearer than v_p,max dt (no chattering). Target and robot lie in the convex cell,
@@ -70,6 +72,7 @@ from agents.geometry import (
     nearest_point_in_convex,
     point_in_convex,
     polygon_centroid,
+    segment_exit,
 )
 from agents.navigation import euclidean_centroid, geodesic_field, weighted_centroid
 from agents.params import MAX_LENGTH, MAX_MARGIN, choice, flag, number
@@ -545,7 +548,18 @@ class BECBVC:
         # the interception aim only while the robot sees the evader: a blocked robot
         # follows the geodesic to where the evader is (a straight-line τ means nothing)
         aim = (pe[0], pe[1]) if blocked else self.aim_point(view)
-        if not empty:
+        if (
+            aim != (pe[0], pe[1])  # an interception aim (intercept > 0, not a fallback)
+            and not empty
+            and point_in_convex(p[0], p[1], poly, OUTSIDE_TOL)
+        ):
+            # head straight for it, as far as the cell goes: the predicted point lies
+            # past the bisector with the evader, where the cell's mass nearest to it
+            # is off to one side along that bisector (a centroid there slides sideways)
+            target = segment_exit(p, aim, poly)
+            if math.hypot(target[0] - p[0], target[1] - p[1]) < view.speed_limit * view.dt:
+                target = self._target(view, poly, blocked, aim)
+        elif not empty:
             target = self._target(view, poly, blocked, aim)
         else:
             safe = self.safety_cell(view)

@@ -241,3 +241,25 @@ def nearest_point_in_convex(p: Sequence[float], poly: list[Point]) -> Point:
     """The point of a convex polygon (CCW list) nearest to p [m] (p itself if inside)."""
     arr = np.asarray(poly, dtype=float)
     return point_polygon_distance(p, arr)[1]
+
+
+def segment_exit(p: Sequence[float], a: Sequence[float], poly: list[Point]) -> Point:
+    """The last point [m] of the segment p -> a inside a convex CCW polygon holding p.
+
+    ``a`` itself when it lies inside; ``p`` when the polygon is degenerate. Each edge
+    (u, w) bounds the half-plane left of it, cross(w - u, x - u) >= 0; along
+    x = p + s (a - p) the largest s in [0, 1] keeping every one of them is taken.
+    """
+    px, py = float(p[0]), float(p[1])
+    dx, dy = float(a[0]) - px, float(a[1]) - py
+    s = 1.0
+    k = len(poly)
+    for i in range(k):
+        ux, uy = poly[i]
+        wx, wy = poly[(i + 1) % k]
+        ex, ey = wx - ux, wy - uy
+        slack = ex * (py - uy) - ey * (px - ux)  # >= 0: p inside this edge's half-plane
+        rate = ex * dy - ey * dx  # d(slack)/ds
+        if rate < 0.0:
+            s = min(s, max(slack, 0.0) / -rate)
+    return px + s * dx, py + s * dy

@@ -5,12 +5,14 @@ import math
 
 import numpy as np
 import pytest
+import shapely
+import shapely.geometry
 
 import pursuit_env
 from agents import kernel, make_policy
 from agents.base import velocity_action
 from agents.becbvc import BECBVC, intercept_time
-from agents.geometry import point_in_convex
+from agents.geometry import point_in_convex, segment_exit
 from eval.grid import METHODS
 from eval.paper import COMPARISON
 
@@ -198,3 +200,23 @@ def test_becbvc_intercept_has_zero_contacts(scenario, evader):
     assert len(rows) == 100
     assert sum(int(r["collisions"]) for r in rows) == 0
     assert min(float(r["min_obstacle_distance"]) for r in rows) > 0.3  # r_i
+
+
+def test_segment_exit_is_the_last_point_of_the_segment_inside_the_cell():
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        pts = rng.uniform(-3, 3, (8, 2))
+        hull = shapely.MultiPoint([tuple(q) for q in pts]).convex_hull
+        poly = list(shapely.geometry.polygon.orient(hull, 1.0).exterior.coords)[:-1]
+        p = np.asarray(hull.representative_point().coords[0])
+        a = rng.uniform(-8, 8, 2)
+        x, y = segment_exit(p, a, poly)
+        assert point_in_convex(x, y, poly, 1e-9)
+        s = np.linspace(0.0, 1.0, 2001)  # brute force: the last sample inside
+        inside = [point_in_convex(*(p + t * (a - p)), poly, 1e-9) for t in s]
+        last = s[max(i for i, ok in enumerate(inside) if ok)]
+        got = np.hypot(x - p[0], y - p[1]) / max(np.hypot(*(a - p)), 1e-12)
+        assert abs(got - last) <= 1e-3 + 1e-9, (got, last)
+    square = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+    assert segment_exit((0.5, 0.5), (0.7, 0.6), square) == (0.7, 0.6)  # inside: itself
+    assert segment_exit((0.5, 0.5), (3.5, 0.5), square) == pytest.approx((1.0, 0.5))
