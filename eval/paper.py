@@ -131,7 +131,7 @@ def experiments() -> list[Experiment]:
             "fig9",
             "Fig. 9: ours vs SH against PFP (open, v_e/v_p = 0.9, r_c = 0.5 m, r_i = 0)",
             Grid(
-                ["becbvc", "sh"],
+                ["becbvc", "sh", "becbvc-intercept"],
                 ["pfp"],
                 ["open"],
                 [4],
@@ -146,7 +146,7 @@ def experiments() -> list[Experiment]:
             "fig10",
             "Fig. 10: ours vs AM against MCP (open, v_e/v_p = 0.9, r_c = 0.5 m, r_i = 0)",
             Grid(
-                ["becbvc", "am"],
+                ["becbvc", "am", "becbvc-intercept"],
                 ["mcp"],
                 ["open"],
                 [4],
@@ -519,6 +519,22 @@ def _head_to_head(rows: Rows, other: str, init: str) -> tuple[str, int, int]:
     return text, _wins(a), _wins(b)
 
 
+def _intercept(rows: Rows) -> str:
+    """The interception option's rates by start, against the default's ('' if not run)."""
+    if not _pick(rows, method="becbvc-intercept"):
+        return ""
+    parts = []
+    for init in ("encircled", "not_encircled"):
+        a = _pick(rows, method="becbvc", init=init)
+        b = _pick(rows, method="becbvc-intercept", init=init)
+        if a and b:
+            parts.append(
+                f"{init.replace('not_', 'non-')} {_wins(b)}/{len(b)} (median t_c "
+                f"{_sec(_median_tc(b))}; the default {_wins(a)}/{len(a)})"
+            )
+    return " With interception (`becbvc-intercept`): " + "; ".join(parts) + "."
+
+
 def _speed_ratio() -> float:
     """v_e/v_p of the comparisons (Figs. 9, 10)."""
     return float(COMPARISON["evader_speed"] / COMPARISON["pursuer_speed"])
@@ -558,7 +574,7 @@ def _fig9(rows: Rows) -> str | None:
             f"on a {_speed_ratio():.2g}-speed evader and a move-to-centroid pursuer closes at "
             "only v_p - v_e."
         )
-    return text
+    return text + _intercept(rows)
 
 
 def _fig10(rows: Rows) -> str | None:
@@ -584,7 +600,7 @@ def _fig10(rows: Rows) -> str | None:
             f". From non-encircled starts AM encircles the evader in {enc['am']} of "
             f"{len(late['am'])} runs, B-ECBVC in {enc['becbvc']} of {len(late['becbvc'])}"
         )
-    return text + "."
+    return text + "." + _intercept(rows)
 
 
 def _learned(rows: Rows) -> str | None:

@@ -306,3 +306,23 @@ def test_shielded_learned_rows_are_named_and_their_zero_contacts_said():
     assert "inside the shield" not in _bullet(_text(res), "Learned baselines")
     table1 = next(e for e in paper.experiments() if e.key == "table1")
     assert {"maddpg-shield", "sb3-shield", "mappo", "mappo-shield"} <= set(table1.grid.methods)
+
+
+def test_the_interception_option_is_reported_beside_the_default_when_run():
+    res = fake_run()
+    assert "With interception" not in _text(res)  # not run: not mentioned
+    res["fig9"] = res["fig9"] + [
+        _row(
+            "becbvc-intercept",
+            "pfp",
+            k,
+            init=_mixed(k, 12),
+            tc=5.0 + k,
+            outcome="escaped" if k in (2, 10) else "captured",
+        )
+        for k in range(12)
+    ]
+    fig9 = _bullet(_text(res), "Fig. 9")
+    assert "With interception (`becbvc-intercept`): encircled 5/6" in fig9
+    assert "the default 6/6" in fig9 and "non-encircled 5/6" in fig9
+    assert "median t_c 13.0 s" in fig9  # non-encircled captures 6..9, 11: 11, 12, 13, 14, 16
