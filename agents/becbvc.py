@@ -62,6 +62,7 @@ from typing import Any
 import numpy as np
 
 from agents import kernel
+from agents.assignment import TeamAssignment
 from agents.base import velocity_action
 from agents.cells import clip_robots, obstacle_halfplanes, segment_blocked, swept_regions
 from agents.geometry import (
@@ -319,6 +320,19 @@ class BECBVC:
         self._pos: list[list[float]] = []
         self._ws = kernel.Workspace() if kernel.AVAILABLE else None
         self._ws_cell: list[tuple[float, float]] | None = None  # the cell held in _ws
+        self._assignment = TeamAssignment()
+        self._chasing: str | None = None  # the evader E's recursion belongs to (by name)
+
+    def team(self, view: AgentView) -> AgentView:
+        """The view E, the density and the capture logic read (``view`` itself for one evader).
+
+        With several evaders: ``view`` cut to this robot's sub-team and its assigned
+        evader (``agents.assignment``), the evader last. The cells always use the whole
+        ``view``: every robot and obstacle cuts them.
+        """
+        if view.n_evaders <= 1:
+            return view
+        return self._assignment.team_of(view)
 
     def _positions(self, view: AgentView) -> list[list[float]]:
         """The view's positions as Python floats (numpy scalars are slow in loops)."""
@@ -337,6 +351,9 @@ class BECBVC:
         floor = self.delta_floor
         if floor is None:
             floor = 0.5 * (view.capture_radius + view.radius + float(view.radii[-1]))
+        chasing = view.agent_names[view.evader_index]
+        if chasing != self._chasing:  # a new evader (re-assignment): a new recursion
+            self._delta, self._capturing, self._chasing = None, False, chasing
         if not encircled or self._delta is None or not self._capturing:
             dx, dy = dx10, dy10
         else:
@@ -389,9 +406,14 @@ class BECBVC:
     ) -> list[tuple[float, float]]:
         """The B-ECBVC (eq. 17) of this robot for E's half-sizes ``delta`` [m].
 
-        E is centred on the evader; ``centre`` moves it (a blocked robot's window).
+        E is centred on the (assigned) evader; ``centre`` moves it (a blocked robot's
+        window).
         """
-        cx, cy = self._positions(view)[view.n_pursuers] if centre is None else centre
+        if centre is None:
+            team = self.team(view)
+            cx, cy = self._positions(team)[team.n_pursuers]
+        else:
+            cx, cy = centre
         r = view.radius
         dx, dy = delta
         return self._clip(view, box_polygon(cx - dx - r, cy - dy - r, cx + dx + r, cy + dy + r))
@@ -403,9 +425,26 @@ class BECBVC:
         return self._clip(view, box_polygon(px - b, py - b, px + b, py + b))
 
     def _clip(self, view: AgentView, box: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        """``box`` cut by every bisector (buffered but the evader's) and separator."""
+        """``box`` cut by every bisector (buffered but the evaders') and separator."""
         i = view.index
         n = view.n_pursuers
+        if view.n_evaders > 1:  # every robot cuts it: the plain-Python path
+            self._ws_cell = None
+            pos = view.positions.tolist()
+            poly = clip_robots(
+                box,
+                i,
+                pos,
+                view.radii,
+                [j for j in range(len(pos)) if j != i],
+                margin=self.margin,
+                unbuffered=view.evader_indices,
+            )
+            if not poly:
+                return []
+            px, py = pos[i]
+            reach = max(math.hypot(x - px, y - py) for x, y in poly)
+            return clip_halfplanes(poly, self._obstacle_planes(view, reach))
         if self._ws is not None and self.separator == "closed":  # the compiled path
             swept = swept_regions(*self._movers(view))
             poly = kernel.robot_cell(
@@ -528,12 +567,13 @@ class BECBVC:
         density's centre, m: the evader unless ``intercept``), ``delta`` (E's
         half-sizes, m), ``encircled`` and ``empty``.
         """
-        self._positions(view)
+        team = self.team(view)  # E, the density, capture: the sub-team and its evader
+        self._positions(team)
         encircled = self._team.d_e <= 0.0
-        delta = self._box(view, encircled)
-        pos = self._positions(view)  # Python floats: numpy scalars are slow in arithmetic
-        p = pos[view.index]
-        pe = pos[view.n_pursuers]
+        delta = self._box(team, encircled)
+        pos = self._positions(team)  # Python floats: numpy scalars are slow in arithmetic
+        p = pos[team.index]
+        pe = pos[team.n_pursuers]
         blocked = bool(view.obstacles) and segment_blocked(p, pe, view.obstacles, view.radius)
         if blocked and self.blocked == "navigate":
             half = min(max(delta), self.blocked_window)  # around the robot: the way round
@@ -544,12 +584,12 @@ class BECBVC:
         empty = not poly
         # the interception aim only while the robot sees the evader: a blocked robot
         # follows the geodesic to where the evader is (a straight-line τ means nothing)
-        aim = (pe[0], pe[1]) if blocked else self.aim_point(view)
+        aim = (pe[0], pe[1]) if blocked else self.aim_point(team)
         if not empty:
-            target = self._target(view, poly, blocked, aim)
+            target = self._target(team, poly, blocked, aim)
         else:
             safe = self.safety_cell(view)
-            target = nearest_point_in_convex(view.evader_position, safe) if safe else (p[0], p[1])
+            target = nearest_point_in_convex(team.evader_position, safe) if safe else (p[0], p[1])
         return {
             "cell": poly,
             "target": target,
@@ -562,7 +602,7 @@ class BECBVC:
     def _record(self, view: AgentView, d: dict[str, Any], **extra: Any) -> None:
         if not self.record_trace:
             return
-        pe = view.evader_position
+        pe = self.team(view).evader_position
         p = view.position
         dx, dy = d["delta"]
         poly = d["cell"]
@@ -581,8 +621,11 @@ class BECBVC:
 
     def act(self, view: AgentView) -> np.ndarray:
         """The pursuer's action this step (see the module docstring)."""
+        if view.n_evaders == 0:  # no evader in the view: hold (brake) in place
+            return velocity_action(view, (0.0, 0.0))
         d = self.decide(view)
-        p = self._positions(view)[view.index]
+        team = self.team(view)
+        p = self._positions(team)[team.index]
         target = d["target"]
         poly = d["cell"]
         recover = False

@@ -1,0 +1,289 @@
+"""Pursuers to evaders: balanced, obstacle-aware, and the same from every pursuer's view.
+
+With several evaders each pursuer chases one of them with the pursuers assigned to the
+same evader (its sub-team). The assignment is a pure function of what a view holds in
+common for every robot (positions, radii, static obstacles, in the contract's row order:
+pursuers by index, then evaders by index), so every pursuer computes the same one
+without exchanging a message:
+
+1. The cost of pursuer i for evader k is the length [m] of the shortest path from p_i to
+   p_k around the static obstacles (``path_lengths``): the straight line when it clears
+   every obstacle by the inflation radius ρ (the smallest robot radius in the view),
+   else the shortest path in the visibility graph of the obstacles' vertices inflated
+   by ρ. Moving obstacles are ignored (they move on).
+2. ``balanced_assignment``: every evader gets q = floor(n / m) pursuers, the remaining
+   n - m q (< m) go one to an evader, at the least total cost (the Hungarian method,
+   ``scipy.optimize.linear_sum_assignment``, on each evader's column repeated q times
+   plus one penalised copy). So every evader has at least three pursuers while
+   n >= 3 m, and sub-teams differ in size by at most one. With m = 1 every pursuer
+   goes to the one evader. Ties are broken by the solver's fixed order on the fixed
+   row order (a pure function of the matrix).
+3. ``TeamAssignment`` is a robot's memory of the assignment, by agent NAME; it is
+   recomputed when the names in the view change (a captured evader leaves every view
+   at the same step, so every pursuer re-assigns at the same step from the same view).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.sparse.csgraph import dijkstra
+
+from agents.cells import segment_blocked
+from pursuit_env import AgentView
+from pursuit_env.geometry import EdgeSet
+from pursuit_env.memo import PartsMemo
+from pursuit_env.view import read_only
+
+CLEARANCE_TOL = 1e-6
+"""Relative slack of the clearance tests: a path along an inflated edge lies exactly ρ
+from the obstacle, and must count as clear."""
+UNREACHABLE = 1e6
+"""Cost [m] added to the straight-line distance when no path exists (a robot walled in)."""
+PER_ROBOT = (
+    "positions",
+    "velocities",
+    "accelerations",
+    "radii",
+    "speed_limits",
+    "accel_limits",
+    "jerk_limits",
+)
+"""AgentView fields with one row per robot."""
+
+
+def inflated_vertices(parts: Sequence[np.ndarray], rho: float) -> np.ndarray:
+    """``(V, 2)`` vertices [m] of the convex parts grown by ``rho`` [m], in free space.
+
+    Each vertex moves out to where its two edges, shifted out by ρ, meet; vertices
+    closer than ρ to any part (a vertex shared with a neighbouring part of one obstacle)
+    are dropped.
+    """
+    out = []
+    for part in parts:
+        p = np.asarray(part, dtype=float)
+        k = len(p)
+        for j in range(k):
+            a, v, b = p[j - 1], p[j], p[(j + 1) % k]
+            e1, e2 = v - a, b - v
+            l1, l2 = math.hypot(*e1), math.hypot(*e2)
+            if l1 <= 0.0 or l2 <= 0.0:
+                continue
+            n1 = np.array([e1[1], -e1[0]]) / l1  # outward normals of a CCW polygon
+            n2 = np.array([e2[1], -e2[0]]) / l2
+            den = 1.0 + float(n1 @ n2)
+            if den <= 1e-9:
+                continue
+            out.append(v + rho * (n1 + n2) / den)
+    if not out:
+        return np.zeros((0, 2))
+    pts = np.array(out)
+    d, _ = EdgeSet(list(parts)).distances(pts)
+    return pts[d.min(axis=1) >= rho * (1.0 - CLEARANCE_TOL)]
+
+
+def _static_graph(parts: Sequence[np.ndarray], rho: float) -> tuple[np.ndarray, np.ndarray]:
+    """(inflated vertices ``(V, 2)``, ``(V, V)`` visible edge lengths, 0 = none) [m]."""
+    verts = inflated_vertices(parts, rho)
+    v = len(verts)
+    adj = np.zeros((v, v))
+    clear = rho * (1.0 - CLEARANCE_TOL)
+    for a in range(v):
+        for b in range(a + 1, v):
+            if not segment_blocked(verts[a], verts[b], parts, clear):
+                adj[a, b] = adj[b, a] = max(math.dist(verts[a], verts[b]), 1e-12)
+    return verts, adj
+
+
+_GRAPHS: PartsMemo[dict[float, tuple[np.ndarray, np.ndarray]]] = PartsMemo(lambda _: {}, 8)
+"""The static visibility graph of each obstacle set, per inflation radius."""
+
+
+def path_lengths(
+    pursuers: np.ndarray, evaders: np.ndarray, parts: Sequence[np.ndarray], rho: float
+) -> np.ndarray:
+    """``(n, m)`` shortest-path lengths [m] from each pursuer to each evader.
+
+    Args:
+        pursuers: ``(n, 2)`` positions [m].
+        evaders: ``(m, 2)`` positions [m].
+        parts: static convex obstacle parts (CCW, m).
+        rho: inflation radius [m]: paths keep this far from every part (a robot
+            nearer than ρ to a part has its own distance as its clearance).
+
+    The straight line when it is clear, else the visibility-graph path; ``UNREACHABLE``
+    plus the straight-line distance where no path exists.
+    """
+    pp = np.asarray(pursuers, dtype=float).reshape(-1, 2)
+    ee = np.asarray(evaders, dtype=float).reshape(-1, 2)
+    n, m = len(pp), len(ee)
+    straight = np.hypot(pp[:, None, 0] - ee[None, :, 0], pp[:, None, 1] - ee[None, :, 1])
+    if not parts or n == 0 or m == 0:
+        return straight
+    robots = np.vstack([pp, ee])
+    dist, _ = EdgeSet(list(parts)).distances(robots)
+    own = np.minimum(rho, dist.min(axis=1)) * (1.0 - CLEARANCE_TOL)  # each robot's clearance
+    free = np.array(
+        [
+            [not segment_blocked(pp[i], ee[k], parts, min(own[i], own[n + k])) for k in range(m)]
+            for i in range(n)
+        ]
+    )
+    if free.all():
+        return straight
+    graphs = _GRAPHS(parts)
+    key = round(float(rho), 12)
+    if key not in graphs:
+        graphs[key] = _static_graph(parts, float(rho))
+    verts, adj = graphs[key]
+    v, r = len(verts), n + m
+    full = np.zeros((v + r, v + r))
+    full[:v, :v] = adj
+    for a in range(r):
+        ra = robots[a]
+        for b in range(v):
+            if not segment_blocked(ra, verts[b], parts, min(own[a], rho * (1.0 - CLEARANCE_TOL))):
+                full[v + a, b] = full[b, v + a] = max(math.dist(ra, verts[b]), 1e-12)
+    for i in range(n):
+        for k in range(m):
+            if free[i, k]:
+                full[v + i, v + n + k] = full[v + n + k, v + i] = max(straight[i, k], 1e-12)
+    g = dijkstra(full, directed=False, indices=np.arange(v + n, v + r))  # (m, v + r)
+    out = g[:, v : v + n].T.copy()
+    out[free] = straight[free]  # the straight line is the shortest path: exact
+    lost = ~np.isfinite(out)
+    out[lost] = UNREACHABLE + straight[lost]
+    return out
+
+
+def balanced_assignment(cost: np.ndarray) -> np.ndarray:
+    """Each pursuer's evader (column) for the ``(n, m)`` cost matrix [m].
+
+    Every evader gets floor(n / m) pursuers and n mod m evaders one more, at the least
+    total cost. Returns an int array ``(n,)``.
+    """
+    c = np.asarray(cost, dtype=float)
+    if c.ndim != 2 or c.shape[1] < 1:
+        raise ValueError(f"cost must be (n_pursuers, n_evaders >= 1), got shape {c.shape}")
+    if not np.isfinite(c).all():
+        raise ValueError("cost must be finite")
+    n, m = c.shape
+    if n == 0:
+        return np.zeros(0, dtype=int)
+    if m == 1:
+        return np.zeros(n, dtype=int)
+    q, extra = divmod(n, m)
+    cols = [np.repeat(np.arange(m), q)]
+    blocks = [np.repeat(c, q, axis=1)]
+    if extra:  # one more seat per evader, priced so that the q seats fill first
+        big = 1.0 + float(np.abs(c).sum())
+        cols.append(np.arange(m))
+        blocks.append(c + big)
+    col_of = np.concatenate(cols)
+    rows, chosen = linear_sum_assignment(np.hstack(blocks))
+    out = np.empty(n, dtype=int)
+    out[rows] = col_of[chosen]
+    return out
+
+
+def assignment_costs(view: AgentView) -> np.ndarray:
+    """``path_lengths`` of a view's pursuers to its evaders [m], ρ = the smallest radius."""
+    rho = float(np.min(view.radii)) if len(view.radii) else 0.0
+    return path_lengths(view.pursuer_positions, view.evader_positions, view.obstacles, rho)
+
+
+def assign(view: AgentView) -> dict[str, str]:
+    """Pursuer name -> evader name, from ``view`` (module docstring; ``{}``: no evader)."""
+    names = view.agent_names
+    n = view.n_pursuers
+    ev = [names[k] for k in view.evader_indices]
+    if not ev:
+        return {}
+    if len(ev) == 1:
+        return {names[i]: ev[0] for i in range(n)}
+    cols = balanced_assignment(assignment_costs(view))
+    return {names[i]: ev[int(cols[i])] for i in range(n)}
+
+
+def team_view(view: AgentView, evader: str, team: Sequence[str]) -> AgentView:
+    """``view`` cut to the pursuers ``team`` (by name, in view order) and ``evader``.
+
+    The rows are the team's pursuers in their view order, then the evader (the last
+    row): what a one-evader controller reads. ``view``'s own robot must be in ``team``.
+    """
+    names = view.agent_names
+    members = set(team)
+    rows = [j for j in range(view.n_pursuers) if names[j] in members]
+    if view.agent not in members or evader not in names:
+        raise ValueError(
+            f"team_view: {view.agent!r} must be in team {sorted(members)!r} and evader "
+            f"{evader!r} in the view's agents {names!r}"
+        )
+    rows.append(names.index(evader))
+    idx = np.asarray(rows, dtype=np.intp)
+    fields = {f: read_only(getattr(view, f)[idx]) for f in PER_ROBOT}
+    return dataclasses.replace(
+        view,
+        agent_names=tuple(names[j] for j in rows),
+        index=rows.index(view.index),
+        **fields,
+    )
+
+
+class TeamAssignment:
+    """A robot's memory of the assignment (by agent name) and its sub-team view.
+
+    ``update(view)`` recomputes the assignment when the names in the view differ from
+    the last computation's (a capture), else keeps it. ``changes`` counts
+    recomputations this episode.
+    """
+
+    def __init__(self) -> None:
+        """Empty memory."""
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the assignment."""
+        self.mapping: dict[str, str] = {}
+        self.changes = 0
+        self._names: tuple[str, ...] | None = None
+        self._src: AgentView | None = None
+        self._team: AgentView | None = None
+
+    def update(self, view: AgentView) -> dict[str, str]:
+        """The assignment for ``view`` (pursuer name -> evader name)."""
+        if view.agent_names != self._names:
+            self.mapping = assign(view)
+            self._names = view.agent_names
+            self.changes += 1
+        return self.mapping
+
+    def evader_of(self, view: AgentView) -> str:
+        """The evader name ``view``'s robot is assigned to."""
+        return self.update(view)[view.agent]
+
+    def team_of(self, view: AgentView) -> AgentView:
+        """``team_view`` of ``view``'s robot: its sub-team and its evader (memoised)."""
+        if view is self._src and self._team is not None:
+            return self._team
+        mapping = self.update(view)
+        ev = mapping[view.agent]
+        team = [a for a in view.agent_names[: view.n_pursuers] if mapping.get(a) == ev]
+        self._team = team_view(view, ev, team)
+        self._src = view
+        return self._team
+
+
+__all__ = [
+    "TeamAssignment",
+    "assign",
+    "assignment_costs",
+    "balanced_assignment",
+    "inflated_vertices",
+    "path_lengths",
+    "team_view",
+]
