@@ -264,14 +264,20 @@ class TeamAssignment:
 
     def evader_of(self, view: AgentView) -> str:
         """The evader name ``view``'s robot is assigned to."""
-        return self.update(view)[view.agent]
+        mapping = self.update(view)
+        if view.agent not in mapping:
+            raise ValueError(
+                f"no evader assigned to {view.agent!r}: assignments cover the pursuers "
+                f"{sorted(mapping)!r} (a view with no evader, or not a pursuer's view)"
+            )
+        return mapping[view.agent]
 
     def team_of(self, view: AgentView) -> AgentView:
         """``team_view`` of ``view``'s robot: its sub-team and its evader (memoised)."""
         if view is self._src and self._team is not None:
             return self._team
         mapping = self.update(view)
-        ev = mapping[view.agent]
+        ev = self.evader_of(view)
         team = [a for a in view.agent_names[: view.n_pursuers] if mapping.get(a) == ev]
         self._team = team_view(view, ev, team)
         self._src = view

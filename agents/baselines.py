@@ -7,6 +7,13 @@ the paper); OAVC is a reconstruction of Pierson & Rus 2017 from its title and th
 standard obstacle-aware buffered Voronoi construction. Free parameters are exposed with
 documented defaults. Like the paper, AM and SH ignore obstacles (compare them in
 ``open``); OAVC avoids them.
+
+Several evaders: every method assigns the pursuers to the evaders as B-ECBVC does
+(``agents.assignment``: balanced, by obstacle-aware path length, recomputed at a
+capture). AM shrinks its assigned evader's cell in the Voronoi diagram of all robots
+(Pierson, Wang & Schwager's multi-evader AM); SH runs its law on the sub-team around its
+assigned evader; OAVC keeps its cell among all pursuers and centres the density on its
+assigned evader. With one evader all three are unchanged.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ import math
 import numpy as np
 
 from agents import kernel
+from agents.assignment import TeamAssignment
 from agents.base import velocity_action
 from agents.cells import clip_robots, obstacle_halfplanes, swept_regions
 from agents.geometry import bisector_halfplane, box_polygon, clip_halfplanes, polygon_centroid
@@ -51,7 +59,9 @@ class AreaMinimisation:
     The Voronoi diagram of all robots is cut to Q (the space limit; an unbounded world
     has no bounded cell otherwise). A pursuer whose cell shares an edge with the
     evader's moves at full speed to that edge's midpoint (normalised gradient descent
-    on the evader cell's area); otherwise straight at the evader.
+    on the evader cell's area); otherwise straight at the evader. With several
+    evaders, "the evader" is the one the pursuer is assigned to (``agents.assignment``)
+    and the diagram holds every robot.
 
     Args:
         edge_tol: smallest shared-edge length that counts as an edge [m] (a shared
@@ -62,22 +72,38 @@ class AreaMinimisation:
         """See the class docstring."""
         number("edge_tol", edge_tol, 0.0, 1.0, unit="m")
         self.edge_tol = float(edge_tol)
+        self.assignment = TeamAssignment()
 
     def reset(self, seed: int | None = None) -> None:
-        """Nothing to forget."""
+        """Forget the assignment (kept only with several evaders)."""
+        self.assignment.reset()
+
+    def target_row(self, view: AgentView) -> int:
+        """The view row of the evader this pursuer chases (its assigned one)."""
+        if view.n_evaders <= 1:
+            return view.evader_index
+        return view.agent_names.index(self.assignment.evader_of(view))
 
     def shared_edge(
         self, view: AgentView
     ) -> tuple[tuple[float, float], tuple[float, float]] | None:
-        """The edge of the evader's cell on this pursuer's bisector, if any [m]."""
+        """The edge of the (assigned) evader's cell on this pursuer's bisector, if any [m]."""
         n = view.n_pursuers
         pos = view.positions.tolist()
-        cell = clip_robots(
-            box_polygon(*_bounding_box(view)), n, pos, [0.0] * (n + 1), range(n), buffer=False
-        )
+        if view.n_evaders <= 1:
+            e = n
+            cell = clip_robots(
+                box_polygon(*_bounding_box(view)), n, pos, [0.0] * (n + 1), range(n), buffer=False
+            )
+        else:  # the assigned evader's cell among every robot
+            e = self.target_row(view)
+            others = [j for j in range(len(pos)) if j != e]
+            cell = clip_robots(
+                box_polygon(*_bounding_box(view)), e, pos, [0.0] * len(pos), others, buffer=False
+            )
         if not cell:
             return None
-        nx, ny, c = bisector_halfplane(pos[n], pos[view.index])
+        nx, ny, c = bisector_halfplane(pos[e], pos[view.index])
         on = [v for v in cell if abs(nx * v[0] + ny * v[1] - c) < 1e-7 * max(1.0, abs(c))]
         if len(on) < 2:
             return None
@@ -90,7 +116,7 @@ class AreaMinimisation:
         """To the shared edge's midpoint, else at the evader."""
         edge = self.shared_edge(view)
         if edge is None:
-            pe = view.evader_position
+            pe = view.positions[self.target_row(view)]
             d = pe - view.position
             n = float(np.hypot(d[0], d[1]))
             return velocity_action(view, d * (view.speed_limit / n) if n > 0 else np.zeros(2))
@@ -118,15 +144,20 @@ class SurroundHunt:
     no longer subtends an angle at the evader: a faster pursuer's region always holds
     the half-plane of directions toward it, so phi_i = pi / 2 there (``slow_evader=
     "half_plane"``, default); ``"clip"`` clips lambda to 1 - 1e-4 as the reference code.
+
+    With several evaders the law runs on the pursuer's sub-team and its assigned evader
+    (``agents.assignment.TeamAssignment.team_of``): the others are not in its ring.
     """
 
     def __init__(self, slow_evader: str = "half_plane") -> None:
         """See the class docstring."""
         choice("slow_evader", slow_evader, ("half_plane", "clip"))
         self.slow_evader = slow_evader
+        self.assignment = TeamAssignment()
 
     def reset(self, seed: int | None = None) -> None:
-        """Nothing to forget."""
+        """Forget the assignment (kept only with several evaders)."""
+        self.assignment.reset()
 
     def _phi(self, lam: float) -> float:
         if lam >= 1.0:
@@ -135,6 +166,8 @@ class SurroundHunt:
 
     def act(self, view: AgentView) -> np.ndarray:
         """The SH command of this pursuer."""
+        if view.n_evaders > 1:
+            view = self.assignment.team_of(view)
         n = view.n_pursuers
         pe = view.evader_position
         rel = view.positions[:n] - pe
@@ -174,7 +207,8 @@ class ObstacleAwareVoronoi:
     half-plane to every nearby obstacle (its collision-free guarantee, as in the
     B-ECBVC). The density is a Gaussian belief about the evader, N(p_e, sigma^2 I);
     the pursuer moves with ``sat(k (C - p))`` toward the weighted centroid C, at most at
-    its speed limit.
+    its speed limit. With several evaders the density is centred on the pursuer's
+    assigned evader (``agents.assignment``); the cell is unchanged.
 
     Args:
         sigma: width of the Gaussian at the evader [m].
@@ -189,9 +223,11 @@ class ObstacleAwareVoronoi:
         number("margin", margin, 0.0, MAX_MARGIN, unit="m")
         self.sigma, self.gain, self.margin = float(sigma), float(gain), float(margin)
         self._ws: kernel.Workspace | None = None
+        self.assignment = TeamAssignment()
 
     def reset(self, seed: int | None = None) -> None:
-        """Nothing to forget."""
+        """Forget the assignment (kept only with several evaders)."""
+        self.assignment.reset()
 
     def cell(self, view: AgentView) -> list[tuple[float, float]]:
         """The obstacle-aware buffered Voronoi cell [m]."""
@@ -226,7 +262,10 @@ class ObstacleAwareVoronoi:
         poly = self.cell(view)
         if not poly:
             return velocity_action(view, np.zeros(2))
-        pe = (float(view.evader_position[0]), float(view.evader_position[1]))
+        q = view.evader_position
+        if view.n_evaders > 1:
+            q = view.positions[view.agent_names.index(self.assignment.evader_of(view))]
+        pe = (float(q[0]), float(q[1]))
         c = gaussian_centroid(poly, pe, self.sigma)
         if c is None:
             _, cx, cy = polygon_centroid(poly)
