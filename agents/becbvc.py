@@ -48,6 +48,14 @@ Each step, pursuer i, from its own view and memory:
    integrator (without the MPC: ``agents.mpc``) tracks that velocity, and also no faster
    than it can stop at the target (``stopping_speed``); it has no such guarantee.
 
+Several evaders (beyond the paper; docs/controllers.md "Several evaders"): each pursuer
+is assigned one (``agents.assignment``: balanced, by obstacle-aware path length, the same
+from every pursuer's view, recomputed when the robots in view change) and items 1 and 3
+read only its sub-team (the pursuers assigned to that evader) and that evader
+(``BECBVC.team``). Item 2's cell is still cut by every robot (buffered bisectors to all
+pursuers, unbuffered to all evaders) and every obstacle, so item 4's guarantee holds
+as is. With one evader nothing changes, bit for bit.
+
 ``policy.trace`` keeps, per step, the cell polygon, the target, E's bounds and the
 phase ("encircling" or "capturing") for plotting, and (the plain law) ``recover``:
 whether the robot headed back into its safety cell instead.
