@@ -59,44 +59,43 @@ class AreaMinimisation:
     The Voronoi diagram of all robots is cut to Q (the space limit; an unbounded world
     has no bounded cell otherwise). A pursuer whose cell shares an edge with the
     evader's moves at full speed to that edge's midpoint (normalised gradient descent
-    on the evader cell's area); otherwise straight at the evader. With several
-    evaders, "the evader" is the one the pursuer is assigned to (``agents.assignment``)
-    and the diagram holds every robot.
+    on the evader cell's area); otherwise straight at the evader.
+
+    Several evaders (the diagram holds every robot): ``assignment="balanced"`` (default)
+    chases the evader ``agents.assignment`` gives it, as B-ECBVC does;
+    ``assignment="nearest"`` is Pierson et al.'s rule as the public implementation reads
+    it: the nearest evader whose cell shares an edge with the pursuer's, else the
+    nearest evader. Both are the one-evader law with one evader.
 
     Args:
         edge_tol: smallest shared-edge length that counts as an edge [m] (a shared
             vertex does not).
+        assignment: ``"balanced"`` or ``"nearest"`` (above).
     """
 
-    def __init__(self, edge_tol: float = 1e-6) -> None:
+    def __init__(self, edge_tol: float = 1e-6, assignment: str = "balanced") -> None:
         """See the class docstring."""
         number("edge_tol", edge_tol, 0.0, 1.0, unit="m")
+        choice("assignment", assignment, ("balanced", "nearest"))
         self.edge_tol = float(edge_tol)
+        self.rule = assignment
         self.assignment = TeamAssignment()
 
     def reset(self, seed: int | None = None) -> None:
         """Forget the assignment (kept only with several evaders)."""
         self.assignment.reset()
 
-    def target_row(self, view: AgentView) -> int:
-        """The view row of the evader this pursuer chases (its assigned one)."""
-        if view.n_evaders <= 1:
-            return view.evader_index
-        return view.agent_names.index(self.assignment.evader_of(view))
-
-    def shared_edge(
-        self, view: AgentView
+    def edge_with(
+        self, view: AgentView, e: int
     ) -> tuple[tuple[float, float], tuple[float, float]] | None:
-        """The edge of the (assigned) evader's cell on this pursuer's bisector, if any [m]."""
+        """The edge [m] of evader row ``e``'s cell on this pursuer's bisector, if any."""
         n = view.n_pursuers
         pos = view.positions.tolist()
         if view.n_evaders <= 1:
-            e = n
             cell = clip_robots(
                 box_polygon(*_bounding_box(view)), n, pos, [0.0] * (n + 1), range(n), buffer=False
             )
-        else:  # the assigned evader's cell among every robot
-            e = self.target_row(view)
+        else:  # the evader's cell among every robot
             others = [j for j in range(len(pos)) if j != e]
             cell = clip_robots(
                 box_polygon(*_bounding_box(view)), e, pos, [0.0] * len(pos), others, buffer=False
@@ -112,11 +111,37 @@ class AreaMinimisation:
             return None
         return (a[0], a[1]), (b[0], b[1])
 
+    def chase(
+        self, view: AgentView
+    ) -> tuple[int, tuple[tuple[float, float], tuple[float, float]] | None]:
+        """(view row of the evader this pursuer chases, the shared edge or None) [m]."""
+        if view.n_evaders <= 1:
+            return view.evader_index, self.edge_with(view, view.evader_index)
+        if self.rule == "balanced":
+            e = view.agent_names.index(self.assignment.evader_of(view))
+            return e, self.edge_with(view, e)
+        p = view.position
+        rows = sorted(
+            view.evader_indices,
+            key=lambda k: (float(np.hypot(*(view.positions[k] - p))), k),
+        )
+        for k in rows:
+            edge = self.edge_with(view, k)
+            if edge is not None:
+                return k, edge
+        return rows[0], None
+
+    def shared_edge(
+        self, view: AgentView
+    ) -> tuple[tuple[float, float], tuple[float, float]] | None:
+        """The edge [m] of the chased evader's cell on this pursuer's bisector, if any."""
+        return self.chase(view)[1]
+
     def act(self, view: AgentView) -> np.ndarray:
         """To the shared edge's midpoint, else at the evader."""
-        edge = self.shared_edge(view)
+        e, edge = self.chase(view)
         if edge is None:
-            pe = view.positions[self.target_row(view)]
+            pe = view.positions[e]
             d = pe - view.position
             n = float(np.hypot(d[0], d[1]))
             return velocity_action(view, d * (view.speed_limit / n) if n > 0 else np.zeros(2))

@@ -154,6 +154,25 @@ def test_am_moves_toward_its_evaders_voronoi_edge_among_every_robot():
     assert edges > 10
 
 
+def test_am_nearest_rule_chases_the_nearest_neighbouring_evader():
+    chose_farther = 0
+    for views in _random_views(10, seed=8):
+        for v in views:
+            pol = AreaMinimisation(assignment="nearest")
+            e, edge = pol.chase(v)
+            dist = {k: float(np.linalg.norm(v.positions[k] - v.position)) for k in v.evader_indices}
+            nearer = [k for k in v.evader_indices if dist[k] < dist[e]]
+            if edge is None:  # no evader's cell touches this pursuer's: the nearest
+                assert not nearer and all(pol.edge_with(v, k) is None for k in v.evader_indices)
+                continue
+            assert all(pol.edge_with(v, k) is None for k in nearer)
+            chose_farther += bool(nearer)
+            mid = (np.asarray(edge[0]) + np.asarray(edge[1])) / 2
+            d = np.linalg.norm(v.positions - mid, axis=1)
+            assert d[v.index] == pytest.approx(d[e], abs=1e-7) and d.min() >= d[e] - 1e-7
+    assert chose_farther > 0  # some nearer evader was hidden behind other robots' cells
+
+
 def test_sh_runs_its_law_on_the_sub_team_alone():
     for views in _random_views(6, seed=9):
         mapping = assign(views[0])
