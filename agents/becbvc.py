@@ -74,8 +74,10 @@ from agents.assignment import TeamAssignment
 from agents.base import velocity_action
 from agents.cells import clip_robots, obstacle_halfplanes, segment_blocked, swept_regions
 from agents.geometry import (
+    bisector_halfplane,
     box_polygon,
     clip_halfplanes,
+    clip_polygon,
     nearest_point_in_convex,
     point_in_convex,
     polygon_centroid,
@@ -436,23 +438,8 @@ class BECBVC:
         """``box`` cut by every bisector (buffered but the evaders') and separator."""
         i = view.index
         n = view.n_pursuers
-        if view.n_evaders > 1:  # every robot cuts it: the plain-Python path
-            self._ws_cell = None
-            pos = view.positions.tolist()
-            poly = clip_robots(
-                box,
-                i,
-                pos,
-                view.radii,
-                [j for j in range(len(pos)) if j != i],
-                margin=self.margin,
-                unbuffered=view.evader_indices,
-            )
-            if not poly:
-                return []
-            px, py = pos[i]
-            reach = max(math.hypot(x - px, y - py) for x, y in poly)
-            return clip_halfplanes(poly, self._obstacle_planes(view, reach))
+        if view.n_evaders > 1:
+            return self._clip_multi(view, box)
         if self._ws is not None and self.separator == "closed":  # the compiled path
             swept = swept_regions(*self._movers(view))
             poly = kernel.robot_cell(
@@ -470,6 +457,56 @@ class BECBVC:
             [j for j in range(n + 1) if j != i],
             margin=self.margin,
             unbuffered=(n,),
+        )
+        if not poly:
+            return []
+        px, py = pos[i]
+        reach = max(math.hypot(x - px, y - py) for x, y in poly)
+        return clip_halfplanes(poly, self._obstacle_planes(view, reach))
+
+    def _clip_multi(
+        self, view: AgentView, box: list[tuple[float, float]]
+    ) -> list[tuple[float, float]]:
+        """``_clip`` with several evaders: every evader's bisector (unbuffered) cuts too.
+
+        Compiled: ``box`` is first cut by the bisectors to the evaders other than this
+        robot's (unbuffered), then the kernel cuts it by the pursuers, the assigned
+        evader and the obstacles (the same half-planes as the reference below, so the
+        same cell to round-off). The reference: ``clip_robots`` over every robot.
+        """
+        i = view.index
+        n = view.n_pursuers
+        chased = view.agent_names.index(self.team(view).agent_names[-1])
+        if self._ws is not None and self.separator == "closed":
+            px, py = float(view.position[0]), float(view.position[1])
+            for k in view.evader_indices:
+                if k == chased:
+                    continue
+                qx, qy = float(view.positions[k, 0]), float(view.positions[k, 1])
+                box = clip_polygon(
+                    box, *bisector_halfplane((px, py), (qx, qy), 0.0, 1 if i < k else -1)
+                )
+                if len(box) < 3:
+                    self._ws_cell = None
+                    return []
+            rows = [*range(n), chased]
+            swept = swept_regions(*self._movers(view))
+            poly = kernel.robot_cell(
+                self._ws, box, i, view.positions[rows], view.radii[rows], n + 1, True, n,
+                self.margin, view.obstacles, view.radius + self.margin, swept,
+            )  # fmt: skip
+            self._ws_cell = poly
+            return poly
+        self._ws_cell = None
+        pos = view.positions.tolist()
+        poly = clip_robots(
+            box,
+            i,
+            pos,
+            view.radii,
+            [j for j in range(len(pos)) if j != i],
+            margin=self.margin,
+            unbuffered=view.evader_indices,
         )
         if not poly:
             return []

@@ -10,7 +10,9 @@ from agents import make_policy
 from agents.assignment import assign
 from agents.baselines import AreaMinimisation, ObstacleAwareVoronoi, SurroundHunt
 from agents.becbvc import BECBVC
+from agents.cells import clip_robots, obstacle_halfplanes
 from agents.direct import DirectPursuer
+from agents.geometry import box_polygon, clip_halfplanes
 from agents.mpc import BECBVCMPC
 from agents.shield import ShieldedPolicy
 from pursuit_env.geometry import EdgeSet
@@ -80,6 +82,39 @@ def test_the_step_keeps_to_the_cell_cut_by_every_robot_and_obstacle():
                     assert shapely.Polygon(cell).distance(shapely.Polygon(part)) >= v.radius - 1e-7
                 checked += 1
     assert checked > 150
+
+
+def _reference_cell(view, box):
+    """The cell by the reference functions: every robot's bisector, then the separators."""
+    pos = view.positions.tolist()
+    others = [j for j in range(len(pos)) if j != view.index]
+    poly = clip_robots(
+        box, view.index, pos, view.radii, others, margin=1e-3, unbuffered=view.evader_indices
+    )
+    if not poly:
+        return []
+    reach = max(math.dist(q, view.position) for q in poly)
+    planes = obstacle_halfplanes(view.position, view.radius, view.obstacles, reach, margin=1e-3)
+    return clip_halfplanes(poly, planes)
+
+
+def test_the_compiled_cell_is_the_reference_cell_with_several_evaders():
+    compared = 0
+    for views in _random_views(8, seed=21):
+        for v in views:
+            for half in (1.5, 30.0):
+                x, y = float(v.position[0]), float(v.position[1])
+                got = BECBVC().cell(v, (half, half), centre=(x, y))
+                qp = BECBVC(separator="qp").cell(v, (half, half), centre=(x, y))  # plain Python
+                h = half + v.radius  # the box cell() cuts: E grown by r_i
+                ref = _reference_cell(v, box_polygon(x - h, y - h, x + h, y + h))
+                assert bool(got) == bool(ref) == bool(qp)
+                if got:
+                    a, b, c = shapely.Polygon(got), shapely.Polygon(ref), shapely.Polygon(qp)
+                    assert a.hausdorff_distance(b) < 1e-9
+                    assert a.hausdorff_distance(c) < 1e-6
+                    compared += 1
+    assert compared > 100
 
 
 def test_e_and_the_phase_come_from_the_sub_team_and_its_evader():
