@@ -330,7 +330,7 @@ class BECBVC:
         self._pos: list[list[float]] = []
         self._ws = kernel.Workspace() if kernel.AVAILABLE else None
         self._ws_cell: list[tuple[float, float]] | None = None  # the cell held in _ws
-        self._assignment = TeamAssignment()
+        self.assignment = TeamAssignment()  # several evaders: which one, by name
         self._chasing: str | None = None  # the evader E's recursion belongs to (by name)
 
     def team(self, view: AgentView) -> AgentView:
@@ -342,7 +342,7 @@ class BECBVC:
         """
         if view.n_evaders <= 1:
             return view
-        return self._assignment.team_of(view)
+        return self.assignment.team_of(view)
 
     def _positions(self, view: AgentView) -> list[list[float]]:
         """The view's positions as Python floats (numpy scalars are slow in loops)."""

@@ -144,24 +144,40 @@ def test_e_and_the_phase_come_from_the_sub_team_and_its_evader():
     assert seen_phases == {"capturing", "encircling"}
 
 
+def _ring(centre, radius, k=3):
+    a = np.pi / 2 + 2 * np.pi * np.arange(k) / k
+    return np.column_stack([centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a)])
+
+
 def test_a_capture_reassigns_and_restarts_e_on_the_new_evader():
-    views = multi_views(9, 3, "open", seed=4)
+    # evader_0 encircled tightly by three pursuers; evader_1 and evader_2 by three more
+    # each, 25 m away
+    ev = np.array([[0.0, 0.0], [25.0, 0.0], [0.0, 25.0]])
+    pos = np.vstack([_ring(ev[0], 2.5), _ring(ev[1], 5.0), _ring(ev[2], 5.0), ev])
+    views = multi_views(9, 3, "open", positions=pos)
     pols = [BECBVC() for _ in views]
     for _ in range(3):
         for pol, v in zip(pols, views, strict=True):
             pol.act(v)
     lost = assign(views[0])
-    after = [drop(v, ["evader_0"]) for v in views]
+    assert [lost[f"pursuer_{i}"] for i in range(9)] == [f"evader_{k // 3}" for k in range(9)]
+    assert all(pol.trace[-1]["phase"] == "capturing" for pol in pols)
+    after = [drop(v, ["evader_0"]) for v in views]  # evader_0 captured
     mapping = assign(after[0])
     for pol, v in zip(pols, after, strict=True):
         pol.act(v)
-        assert pol._assignment.mapping == mapping and pol._assignment.changes == 2
-        pe = v.positions[v.agent_names.index(mapping[v.agent])]
+        assert pol.assignment.changes == 2 and pol.assignment.mapping == mapping
+        e = int(mapping[v.agent][-1])
         x0, y0, x1, y1 = pol.trace[-1]["box"]
-        assert ((x0 + x1) / 2, (y0 + y1) / 2) == pytest.approx(tuple(pe), abs=1e-9)
-        if lost[v.agent] == "evader_0":  # its team is new: E from eq. (10), no recursion
-            assert pol.trace[-1]["phase"] in ("encircling", "capturing")
-    assert any(lost[a] == "evader_0" for a in lost)
+        assert ((x0 + x1) / 2, (y0 + y1) / 2) == pytest.approx(tuple(ev[e]), abs=1e-9)
+        if lost[v.agent] == "evader_0":
+            # E restarts from eq. (10) over the new team (the new team encircles its
+            # evader too) instead of going on shrinking the old 2.5 m box
+            team = [i for i in range(9) if mapping[f"pursuer_{i}"] == f"evader_{e}"]
+            dx, dy = np.abs(pos[team] - ev[e]).max(axis=0)
+            assert pol.trace[-1]["phase"] == "capturing"
+            assert (x1 - x0) / 2 == pytest.approx(dx, abs=1e-9)
+            assert (y1 - y0) / 2 == pytest.approx(dy, abs=1e-9)
 
 
 def test_am_moves_toward_its_evaders_voronoi_edge_among_every_robot():
