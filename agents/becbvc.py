@@ -362,8 +362,10 @@ class BECBVC:
         if floor is None:
             floor = 0.5 * (view.capture_radius + view.radius + float(view.radii[-1]))
         chasing = view.agent_names[view.evader_index]
-        if chasing != self._chasing:  # a new evader (re-assignment): a new recursion
-            self._delta, self._capturing, self._chasing = None, False, chasing
+        if chasing != self._chasing:
+            if self._chasing is not None:  # another evader (re-assignment): a new recursion
+                self._delta, self._capturing = None, False
+            self._chasing = chasing
         if not encircled or self._delta is None or not self._capturing:
             dx, dy = dx10, dy10
         else:
