@@ -64,10 +64,11 @@ def _check_points(view, pts, tol=1e-7):
         assert d.min() >= r - tol, view.agent
 
 
-def test_the_step_keeps_to_the_cell_cut_by_every_robot_and_obstacle():
+def _keeps_to_its_cell(count, seed, params):
+    """Run BECBVC(**params) two steps on ``count`` random view sets; check every step."""
     checked = 0
-    for views in _random_views(24, seed=11):
-        pols = [BECBVC() for _ in views]
+    for views in _random_views(count, seed=seed):
+        pols = [BECBVC(**params) for _ in views]
         for _ in range(2):  # the second step runs E's recursion on the velocities
             for pol, v in zip(pols, views, strict=True):
                 a = np.asarray(pol.act(v), dtype=float)
@@ -81,7 +82,20 @@ def test_the_step_keeps_to_the_cell_cut_by_every_robot_and_obstacle():
                 for part in v.obstacles:  # and no obstacle reaches into the cell
                     assert shapely.Polygon(cell).distance(shapely.Polygon(part)) >= v.radius - 1e-7
                 checked += 1
-    assert checked > 150
+    return checked
+
+
+def test_the_step_keeps_to_the_cell_cut_by_every_robot_and_obstacle():
+    assert _keeps_to_its_cell(24, 11, {}) > 150
+
+
+@pytest.mark.full
+@pytest.mark.parametrize(
+    "params",
+    [{}, {"intercept": 3.0}, {"density": "grid"}, {"blocked": "paper", "shrink": "paper"}],
+)
+def test_the_step_keeps_to_its_cell_over_many_views(params):
+    assert _keeps_to_its_cell(300, 1234, params) > 2000
 
 
 def _reference_cell(view, box):
