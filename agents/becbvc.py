@@ -471,19 +471,18 @@ class BECBVC:
     ) -> list[tuple[float, float]]:
         """``_clip`` with several evaders: every evader's bisector (unbuffered) cuts too.
 
-        Compiled: ``box`` is first cut by the bisectors to the evaders other than this
-        robot's (unbuffered), then the kernel cuts it by the pursuers, the assigned
-        evader and the obstacles (the same half-planes as the reference below, so the
-        same cell to round-off). The reference: ``clip_robots`` over every robot.
+        Compiled: ``box`` is first cut by the bisectors to every evader but the first
+        (unbuffered), then the kernel cuts it by the pursuers, the first evader and the
+        obstacles (the same half-planes as the reference below, so the same cell to
+        round-off). The reference: ``clip_robots`` over every robot. Neither depends on
+        which evader this robot chases.
         """
         i = view.index
         n = view.n_pursuers
-        chased = view.agent_names.index(self.team(view).agent_names[-1])
+        first, *rest = view.evader_indices
         if self._ws is not None and self.separator == "closed":
             px, py = float(view.position[0]), float(view.position[1])
-            for k in view.evader_indices:
-                if k == chased:
-                    continue
+            for k in rest:
                 qx, qy = float(view.positions[k, 0]), float(view.positions[k, 1])
                 box = clip_polygon(
                     box, *bisector_halfplane((px, py), (qx, qy), 0.0, 1 if i < k else -1)
@@ -491,7 +490,7 @@ class BECBVC:
                 if len(box) < 3:
                     self._ws_cell = None
                     return []
-            rows = [*range(n), chased]
+            rows = [*range(n), first]
             swept = swept_regions(*self._movers(view))
             poly = kernel.robot_cell(
                 self._ws, box, i, view.positions[rows], view.radii[rows], n + 1, True, n,
