@@ -7,6 +7,13 @@ the paper); OAVC is a reconstruction of Pierson & Rus 2017 from its title and th
 standard obstacle-aware buffered Voronoi construction. Free parameters are exposed with
 documented defaults. Like the paper, AM and SH ignore obstacles (compare them in
 ``open``); OAVC avoids them.
+
+Several evaders: every method assigns the pursuers to the evaders as B-ECBVC does
+(``agents.assignment``: balanced, by obstacle-aware path length, recomputed at a
+capture). AM shrinks its assigned evader's cell in the Voronoi diagram of all robots
+(Pierson, Wang & Schwager's multi-evader AM); SH runs its law on the sub-team around its
+assigned evader; OAVC keeps its cell among all pursuers and centres the density on its
+assigned evader. With one evader all three are unchanged.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ import math
 import numpy as np
 
 from agents import kernel
+from agents.assignment import TeamAssignment
 from agents.base import velocity_action
 from agents.cells import clip_robots, obstacle_halfplanes, swept_regions
 from agents.geometry import bisector_halfplane, box_polygon, clip_halfplanes, polygon_centroid
@@ -53,31 +61,48 @@ class AreaMinimisation:
     evader's moves at full speed to that edge's midpoint (normalised gradient descent
     on the evader cell's area); otherwise straight at the evader.
 
+    Several evaders (the diagram holds every robot): ``assignment="balanced"`` (default)
+    chases the evader ``agents.assignment`` gives it, as B-ECBVC does;
+    ``assignment="nearest"`` is Pierson et al.'s rule as the public implementation reads
+    it: the nearest evader whose cell shares an edge with the pursuer's, else the
+    nearest evader. Both are the one-evader law with one evader.
+
     Args:
         edge_tol: smallest shared-edge length that counts as an edge [m] (a shared
             vertex does not).
+        assignment: ``"balanced"`` or ``"nearest"`` (above).
     """
 
-    def __init__(self, edge_tol: float = 1e-6) -> None:
+    def __init__(self, edge_tol: float = 1e-6, assignment: str = "balanced") -> None:
         """See the class docstring."""
         number("edge_tol", edge_tol, 0.0, 1.0, unit="m")
+        choice("assignment", assignment, ("balanced", "nearest"))
         self.edge_tol = float(edge_tol)
+        self.rule = assignment
+        self.assignment = TeamAssignment()
 
     def reset(self, seed: int | None = None) -> None:
-        """Nothing to forget."""
+        """Forget the assignment (kept only with several evaders)."""
+        self.assignment.reset()
 
-    def shared_edge(
-        self, view: AgentView
+    def edge_with(
+        self, view: AgentView, e: int
     ) -> tuple[tuple[float, float], tuple[float, float]] | None:
-        """The edge of the evader's cell on this pursuer's bisector, if any [m]."""
+        """The edge [m] of evader row ``e``'s cell on this pursuer's bisector, if any."""
         n = view.n_pursuers
         pos = view.positions.tolist()
-        cell = clip_robots(
-            box_polygon(*_bounding_box(view)), n, pos, [0.0] * (n + 1), range(n), buffer=False
-        )
+        if view.n_evaders <= 1:
+            cell = clip_robots(
+                box_polygon(*_bounding_box(view)), n, pos, [0.0] * (n + 1), range(n), buffer=False
+            )
+        else:  # the evader's cell among every robot
+            others = [j for j in range(len(pos)) if j != e]
+            cell = clip_robots(
+                box_polygon(*_bounding_box(view)), e, pos, [0.0] * len(pos), others, buffer=False
+            )
         if not cell:
             return None
-        nx, ny, c = bisector_halfplane(pos[n], pos[view.index])
+        nx, ny, c = bisector_halfplane(pos[e], pos[view.index])
         on = [v for v in cell if abs(nx * v[0] + ny * v[1] - c) < 1e-7 * max(1.0, abs(c))]
         if len(on) < 2:
             return None
@@ -86,11 +111,37 @@ class AreaMinimisation:
             return None
         return (a[0], a[1]), (b[0], b[1])
 
+    def chase(
+        self, view: AgentView
+    ) -> tuple[int, tuple[tuple[float, float], tuple[float, float]] | None]:
+        """(view row of the evader this pursuer chases, the shared edge or None) [m]."""
+        if view.n_evaders <= 1:
+            return view.evader_index, self.edge_with(view, view.evader_index)
+        if self.rule == "balanced":
+            e = view.agent_names.index(self.assignment.evader_of(view))
+            return e, self.edge_with(view, e)
+        p = view.position
+        rows = sorted(
+            view.evader_indices,
+            key=lambda k: (float(np.hypot(*(view.positions[k] - p))), k),
+        )
+        for k in rows:
+            edge = self.edge_with(view, k)
+            if edge is not None:
+                return k, edge
+        return rows[0], None
+
+    def shared_edge(
+        self, view: AgentView
+    ) -> tuple[tuple[float, float], tuple[float, float]] | None:
+        """The edge [m] of the chased evader's cell on this pursuer's bisector, if any."""
+        return self.chase(view)[1]
+
     def act(self, view: AgentView) -> np.ndarray:
         """To the shared edge's midpoint, else at the evader."""
-        edge = self.shared_edge(view)
+        e, edge = self.chase(view)
         if edge is None:
-            pe = view.evader_position
+            pe = view.positions[e]
             d = pe - view.position
             n = float(np.hypot(d[0], d[1]))
             return velocity_action(view, d * (view.speed_limit / n) if n > 0 else np.zeros(2))
@@ -118,15 +169,20 @@ class SurroundHunt:
     no longer subtends an angle at the evader: a faster pursuer's region always holds
     the half-plane of directions toward it, so phi_i = pi / 2 there (``slow_evader=
     "half_plane"``, default); ``"clip"`` clips lambda to 1 - 1e-4 as the reference code.
+
+    With several evaders the law runs on the pursuer's sub-team and its assigned evader
+    (``agents.assignment.TeamAssignment.team_of``): the others are not in its ring.
     """
 
     def __init__(self, slow_evader: str = "half_plane") -> None:
         """See the class docstring."""
         choice("slow_evader", slow_evader, ("half_plane", "clip"))
         self.slow_evader = slow_evader
+        self.assignment = TeamAssignment()
 
     def reset(self, seed: int | None = None) -> None:
-        """Nothing to forget."""
+        """Forget the assignment (kept only with several evaders)."""
+        self.assignment.reset()
 
     def _phi(self, lam: float) -> float:
         if lam >= 1.0:
@@ -135,6 +191,8 @@ class SurroundHunt:
 
     def act(self, view: AgentView) -> np.ndarray:
         """The SH command of this pursuer."""
+        if view.n_evaders > 1:
+            view = self.assignment.team_of(view)
         n = view.n_pursuers
         pe = view.evader_position
         rel = view.positions[:n] - pe
@@ -174,7 +232,8 @@ class ObstacleAwareVoronoi:
     half-plane to every nearby obstacle (its collision-free guarantee, as in the
     B-ECBVC). The density is a Gaussian belief about the evader, N(p_e, sigma^2 I);
     the pursuer moves with ``sat(k (C - p))`` toward the weighted centroid C, at most at
-    its speed limit.
+    its speed limit. With several evaders the density is centred on the pursuer's
+    assigned evader (``agents.assignment``); the cell is unchanged.
 
     Args:
         sigma: width of the Gaussian at the evader [m].
@@ -189,9 +248,11 @@ class ObstacleAwareVoronoi:
         number("margin", margin, 0.0, MAX_MARGIN, unit="m")
         self.sigma, self.gain, self.margin = float(sigma), float(gain), float(margin)
         self._ws: kernel.Workspace | None = None
+        self.assignment = TeamAssignment()
 
     def reset(self, seed: int | None = None) -> None:
-        """Nothing to forget."""
+        """Forget the assignment (kept only with several evaders)."""
+        self.assignment.reset()
 
     def cell(self, view: AgentView) -> list[tuple[float, float]]:
         """The obstacle-aware buffered Voronoi cell [m]."""
@@ -226,7 +287,10 @@ class ObstacleAwareVoronoi:
         poly = self.cell(view)
         if not poly:
             return velocity_action(view, np.zeros(2))
-        pe = (float(view.evader_position[0]), float(view.evader_position[1]))
+        q = view.evader_position
+        if view.n_evaders > 1:
+            q = view.positions[view.agent_names.index(self.assignment.evader_of(view))]
+        pe = (float(q[0]), float(q[1]))
         c = gaussian_centroid(poly, pe, self.sigma)
         if c is None:
             _, cx, cy = polygon_centroid(poly)

@@ -50,6 +50,14 @@ Each step, pursuer i, from its own view and memory:
    integrator (without the MPC: ``agents.mpc``) tracks that velocity, and also no faster
    than it can stop at the target (``stopping_speed``); it has no such guarantee.
 
+Several evaders (beyond the paper; docs/controllers.md "Several evaders"): each pursuer
+is assigned one (``agents.assignment``: balanced, by obstacle-aware path length, the same
+from every pursuer's view, recomputed when the robots in view change) and items 1 and 3
+read only its sub-team (the pursuers assigned to that evader) and that evader
+(``BECBVC.team``). Item 2's cell is still cut by every robot (buffered bisectors to all
+pursuers, unbuffered to all evaders) and every obstacle, so item 4's guarantee holds
+as is. With one evader nothing changes, bit for bit.
+
 ``policy.trace`` keeps, per step, the cell polygon, the target, E's bounds and the
 phase ("encircling" or "capturing") for plotting, and (the plain law) ``recover``:
 whether the robot headed back into its safety cell instead.
@@ -64,11 +72,14 @@ from typing import Any
 import numpy as np
 
 from agents import kernel
+from agents.assignment import TeamAssignment
 from agents.base import velocity_action
 from agents.cells import clip_robots, obstacle_halfplanes, segment_blocked, swept_regions
 from agents.geometry import (
+    bisector_halfplane,
     box_polygon,
     clip_halfplanes,
+    clip_polygon,
     nearest_point_in_convex,
     point_in_convex,
     polygon_centroid,
@@ -322,6 +333,19 @@ class BECBVC:
         self._pos: list[list[float]] = []
         self._ws = kernel.Workspace() if kernel.AVAILABLE else None
         self._ws_cell: list[tuple[float, float]] | None = None  # the cell held in _ws
+        self.assignment = TeamAssignment()  # several evaders: which one, by name
+        self._chasing: str | None = None  # the evader E's recursion belongs to (by name)
+
+    def team(self, view: AgentView) -> AgentView:
+        """The view E, the density and the capture logic read (``view`` itself for one evader).
+
+        With several evaders: ``view`` cut to this robot's sub-team and its assigned
+        evader (``agents.assignment``), the evader last. The cells always use the whole
+        ``view``: every robot and obstacle cuts them.
+        """
+        if view.n_evaders <= 1:
+            return view
+        return self.assignment.team_of(view)
 
     def _positions(self, view: AgentView) -> list[list[float]]:
         """The view's positions as Python floats (numpy scalars are slow in loops)."""
@@ -340,6 +364,11 @@ class BECBVC:
         floor = self.delta_floor
         if floor is None:
             floor = 0.5 * (view.capture_radius + view.radius + float(view.radii[-1]))
+        chasing = view.agent_names[view.evader_index]
+        if chasing != self._chasing:
+            if self._chasing is not None:  # another evader (re-assignment): a new recursion
+                self._delta, self._capturing = None, False
+            self._chasing = chasing
         if not encircled or self._delta is None or not self._capturing:
             dx, dy = dx10, dy10
         else:
@@ -392,9 +421,14 @@ class BECBVC:
     ) -> list[tuple[float, float]]:
         """The B-ECBVC (eq. 17) of this robot for E's half-sizes ``delta`` [m].
 
-        E is centred on the evader; ``centre`` moves it (a blocked robot's window).
+        E is centred on the (assigned) evader; ``centre`` moves it (a blocked robot's
+        window).
         """
-        cx, cy = self._positions(view)[view.n_pursuers] if centre is None else centre
+        if centre is None:
+            team = self.team(view)
+            cx, cy = self._positions(team)[team.n_pursuers]
+        else:
+            cx, cy = centre
         r = view.radius
         dx, dy = delta
         return self._clip(view, box_polygon(cx - dx - r, cy - dy - r, cx + dx + r, cy + dy + r))
@@ -406,9 +440,11 @@ class BECBVC:
         return self._clip(view, box_polygon(px - b, py - b, px + b, py + b))
 
     def _clip(self, view: AgentView, box: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        """``box`` cut by every bisector (buffered but the evader's) and separator."""
+        """``box`` cut by every bisector (buffered but the evaders') and separator."""
         i = view.index
         n = view.n_pursuers
+        if view.n_evaders > 1:
+            return self._clip_multi(view, box)
         if self._ws is not None and self.separator == "closed":  # the compiled path
             swept = swept_regions(*self._movers(view))
             poly = kernel.robot_cell(
@@ -426,6 +462,55 @@ class BECBVC:
             [j for j in range(n + 1) if j != i],
             margin=self.margin,
             unbuffered=(n,),
+        )
+        if not poly:
+            return []
+        px, py = pos[i]
+        reach = max(math.hypot(x - px, y - py) for x, y in poly)
+        return clip_halfplanes(poly, self._obstacle_planes(view, reach))
+
+    def _clip_multi(
+        self, view: AgentView, box: list[tuple[float, float]]
+    ) -> list[tuple[float, float]]:
+        """``_clip`` with several evaders: every evader's bisector (unbuffered) cuts too.
+
+        Compiled: ``box`` is first cut by the bisectors to every evader but the first
+        (unbuffered), then the kernel cuts it by the pursuers, the first evader and the
+        obstacles (the same half-planes as the reference below, so the same cell to
+        round-off). The reference: ``clip_robots`` over every robot. Neither depends on
+        which evader this robot chases.
+        """
+        i = view.index
+        n = view.n_pursuers
+        first, *rest = view.evader_indices
+        if self._ws is not None and self.separator == "closed":
+            px, py = float(view.position[0]), float(view.position[1])
+            for k in rest:
+                qx, qy = float(view.positions[k, 0]), float(view.positions[k, 1])
+                box = clip_polygon(
+                    box, *bisector_halfplane((px, py), (qx, qy), 0.0, 1 if i < k else -1)
+                )
+                if len(box) < 3:
+                    self._ws_cell = None
+                    return []
+            rows = [*range(n), first]
+            swept = swept_regions(*self._movers(view))
+            poly = kernel.robot_cell(
+                self._ws, box, i, view.positions[rows], view.radii[rows], n + 1, True, n,
+                self.margin, view.obstacles, view.radius + self.margin, swept,
+            )  # fmt: skip
+            self._ws_cell = poly
+            return poly
+        self._ws_cell = None
+        pos = view.positions.tolist()
+        poly = clip_robots(
+            box,
+            i,
+            pos,
+            view.radii,
+            [j for j in range(len(pos)) if j != i],
+            margin=self.margin,
+            unbuffered=view.evader_indices,
         )
         if not poly:
             return []
@@ -531,12 +616,13 @@ class BECBVC:
         density's centre, m: the evader unless ``intercept``), ``delta`` (E's
         half-sizes, m), ``encircled`` and ``empty``.
         """
-        self._positions(view)
+        team = self.team(view)  # E, the density, capture: the sub-team and its evader
+        self._positions(team)
         encircled = self._team.d_e <= 0.0
-        delta = self._box(view, encircled)
-        pos = self._positions(view)  # Python floats: numpy scalars are slow in arithmetic
-        p = pos[view.index]
-        pe = pos[view.n_pursuers]
+        delta = self._box(team, encircled)
+        pos = self._positions(team)  # Python floats: numpy scalars are slow in arithmetic
+        p = pos[team.index]
+        pe = pos[team.n_pursuers]
         blocked = bool(view.obstacles) and segment_blocked(p, pe, view.obstacles, view.radius)
         if blocked and self.blocked == "navigate":
             half = min(max(delta), self.blocked_window)  # around the robot: the way round
@@ -547,7 +633,7 @@ class BECBVC:
         empty = not poly
         # the interception aim only while the robot sees the evader: a blocked robot
         # follows the geodesic to where the evader is (a straight-line τ means nothing)
-        aim = (pe[0], pe[1]) if blocked else self.aim_point(view)
+        aim = (pe[0], pe[1]) if blocked else self.aim_point(team)
         if (
             aim != (pe[0], pe[1])  # an interception aim (intercept > 0, not a fallback)
             and not empty
@@ -558,12 +644,12 @@ class BECBVC:
             # is off to one side along that bisector (a centroid there slides sideways)
             target = segment_exit(p, aim, poly)
             if math.hypot(target[0] - p[0], target[1] - p[1]) < view.speed_limit * view.dt:
-                target = self._target(view, poly, blocked, aim)
+                target = self._target(team, poly, blocked, aim)
         elif not empty:
-            target = self._target(view, poly, blocked, aim)
+            target = self._target(team, poly, blocked, aim)
         else:
             safe = self.safety_cell(view)
-            target = nearest_point_in_convex(view.evader_position, safe) if safe else (p[0], p[1])
+            target = nearest_point_in_convex(team.evader_position, safe) if safe else (p[0], p[1])
         return {
             "cell": poly,
             "target": target,
@@ -576,7 +662,7 @@ class BECBVC:
     def _record(self, view: AgentView, d: dict[str, Any], **extra: Any) -> None:
         if not self.record_trace:
             return
-        pe = view.evader_position
+        pe = self.team(view).evader_position
         p = view.position
         dx, dy = d["delta"]
         poly = d["cell"]
@@ -595,8 +681,11 @@ class BECBVC:
 
     def act(self, view: AgentView) -> np.ndarray:
         """The pursuer's action this step (see the module docstring)."""
+        if view.n_evaders == 0:  # no evader in the view: hold (brake) in place
+            return velocity_action(view, (0.0, 0.0))
         d = self.decide(view)
-        p = self._positions(view)[view.index]
+        team = self.team(view)
+        p = self._positions(team)[team.index]
         target = d["target"]
         poly = d["cell"]
         recover = False
