@@ -659,3 +659,137 @@ int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int
     return 0;
 }
 
+
+/* ------------------------------------------------------------------ evaders
+ * The escape policies of agents/evaders.py: the same formulas and order of operations
+ * as their numpy reference (the env's arrays are float64; numpy's hypot is libm's). */
+
+/* geometry.polygon_centroid of cell (k vertices): 1 and the area centroid in c[0..1],
+ * or 0 when twice the area is below 2e-12 m^2 (the caller takes the vertex mean). */
+int pe_area_centroid(const double *cell, int k, double *c)
+{
+    double a2 = 0.0, cx = 0.0, cy = 0.0;
+    for (int i = 0; i < k; i++) {
+        int j = (i + 1) % k;
+        double x0 = cell[2 * i], y0 = cell[2 * i + 1];
+        double x1 = cell[2 * j], y1 = cell[2 * j + 1];
+        double cr = x0 * y1 - x1 * y0;
+        a2 += cr;
+        cx += (x0 + x1) * cr;
+        cy += (y0 + y1) * cr;
+    }
+    if (fabs(a2) < 2e-12)
+        return 0;
+    c[0] = cx / (3.0 * a2);
+    c[1] = cy / (3.0 * a2);
+    return 1;
+}
+
+/* v_max d / ||d|| (zero when ||d|| <= 1e-12): evaders._unit(d) * v_max. */
+static void unit_times(double dx, double dy, double vmax, double *v)
+{
+    double n = hypot(dx, dy);
+    if (n > 1e-12) {
+        v[0] = dx / n * vmax;
+        v[1] = dy / n * vmax;
+    } else {
+        v[0] = 0.0 * vmax;
+        v[1] = 0.0 * vmax;
+    }
+}
+
+/* GP: v_max away from the nearest of the n pursuers (pos rows 0..n-1, the first of
+ * equally near ones), from the evader at (ex, ey). */
+void pe_gp_velocity(const double *pos, int n, double ex, double ey, double vmax, double *v)
+{
+    int g = 0;
+    double best = 0.0;
+    for (int j = 0; j < n; j++) {
+        double dx = pos[2 * j] - ex, dy = pos[2 * j + 1] - ey;
+        double d2 = dx * dx + dy * dy;
+        if (j == 0 || d2 < best || (d2 != d2 && best == best)) {
+            best = d2;
+            g = j;
+        }
+    }
+    unit_times(ex - pos[2 * g], ey - pos[2 * g + 1], vmax, v);
+}
+
+/* x ** kappa as numpy's array ** python-float takes it (its fast exponents exactly). */
+static double npy_scalar_power(double x, double kappa)
+{
+    if (kappa == 1.0)
+        return x;
+    if (kappa == 2.0)
+        return x * x;
+    if (kappa == 0.5)
+        return sqrt(x);
+    if (kappa == 0.0)
+        return 1.0;
+    if (kappa == -1.0)
+        return 1.0 / x;
+    return pow(x, kappa);
+}
+
+/* PFP: v_max along sum_j k_e (p_e - p_j) / max(||p_e - p_j||, 1e-9)^kappa
+ * + c (p_e - o), over the n pursuers (pos rows 0..n-1, summed in row order). */
+void pe_pfp_velocity(const double *pos, int n, double ex, double ey, double k_e, double kappa,
+                     double c, double ox, double oy, double vmax, double *v)
+{
+    double sx = 0.0, sy = 0.0;
+    for (int j = 0; j < n; j++) {
+        double rx = ex - pos[2 * j], ry = ey - pos[2 * j + 1];
+        double d = hypot(rx, ry);
+        d = d > 1e-9 || d != d ? d : 1e-9; /* np.maximum: NaN propagates */
+        double p = npy_scalar_power(d, kappa);
+        double tx = k_e * rx / p, ty = k_e * ry / p;
+        if (j == 0) {
+            sx = tx;
+            sy = ty;
+        } else {
+            sx += tx;
+            sy += ty;
+        }
+    }
+    sx = sx + c * (ex - ox);
+    sy = sy + c * (ey - oy);
+    unit_times(sx, sy, vmax, v);
+}
+
+/* MCP: the velocity [m/s] from (px, py) toward (cx, cy) at v_max, landing on it when it
+ * is nearer than a step dt. */
+void pe_toward(double px, double py, double cx, double cy, double vmax, double dt, double *v)
+{
+    double dx = cx - px, dy = cy - py;
+    double dist = hypot(dx, dy);
+    double s = vmax * dt;
+    double step = dist < s ? dist : s;
+    if (dist > 1e-12) {
+        double k = step / (dist * dt);
+        v[0] = dx * k;
+        v[1] = dy * k;
+    } else {
+        v[0] = 0.0;
+        v[1] = 0.0;
+    }
+}
+
+/* evaders.safe_velocity's region: the box p_i +- step cut by robot i's Voronoi
+ * half-planes against robots 0..m-1 buffered by radii[i] + margin (the other evaders)
+ * and by the separators (buf) to the parts; q = its point nearest (tx, ty). Returns the
+ * region's vertex count (0: empty, q untouched) or PE_OVERFLOW. */
+int pe_safe_point(double step, double tx, double ty, const double *pos, const double *radii,
+                  int m, int i, double margin, const double *verts, const int *offs,
+                  const double *circ, int n_parts, const double *xverts, const int *xoffs,
+                  int n_xparts, double buf, void *order_, double *work, double *planes,
+                  int cap_planes, double *out, int cap, int *n_sep, double *q)
+{
+    double px = pos[2 * i], py = pos[2 * i + 1];
+    double box[8] = {px - step, py - step, px + step, py - step,
+                     px + step, py + step, px - step, py + step};
+    int k = pe_cell(box, 4, pos, radii, m, i, 1, -1, margin, verts, offs, circ, n_parts, xverts,
+                    xoffs, n_xparts, buf, order_, work, planes, cap_planes, out, cap, n_sep);
+    if (k > 0)
+        pe_point_polygon(tx, ty, out, k, q, q + 1);
+    return k;
+}

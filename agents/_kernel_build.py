@@ -29,6 +29,16 @@ void pe_grid_mask(const double *verts, const int *offs, int n_parts, double radi
                   double y0, double h, int nx, int ny, unsigned char *blocked);
 int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int source,
                      double *g, double *hkey, int *hnode, long cap);
+int pe_area_centroid(const double *cell, int k, double *c);
+void pe_gp_velocity(const double *pos, int n, double ex, double ey, double vmax, double *v);
+void pe_pfp_velocity(const double *pos, int n, double ex, double ey, double k_e, double kappa,
+                     double c, double ox, double oy, double vmax, double *v);
+void pe_toward(double px, double py, double cx, double cy, double vmax, double dt, double *v);
+int pe_safe_point(double step, double tx, double ty, const double *pos, const double *radii,
+                  int m, int i, double margin, const double *verts, const int *offs,
+                  const double *circ, int n_parts, const double *xverts, const int *xoffs,
+                  int n_xparts, double buf, void *order_, double *work, double *planes,
+                  int cap_planes, double *out, int cap, int *n_sep, double *q);
 """
 
 ffi = FFI()

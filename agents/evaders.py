@@ -19,6 +19,7 @@ from agents.cells import clip_robots, obstacle_halfplanes, swept_regions
 from agents.geometry import box_polygon, clip_halfplanes, nearest_point_in_convex, polygon_centroid
 from agents.params import MAX_WEIGHT, choice, number
 from pursuit_env import AgentView
+from pursuit_env.view import roles
 
 _WS: list[kernel.Workspace] = []
 
@@ -30,26 +31,71 @@ def _workspace() -> kernel.Workspace:
     return _WS[0]
 
 
+def _peers(view: AgentView) -> tuple[int, int, int]:
+    """``(first, m, i)``: the view's evader rows and this robot's place among them.
+
+    The evaders are rows ``first .. first + m - 1`` (they follow the pursuers) and this
+    robot is the ``i``-th of them; ``(index, 1, 0)`` when it is the only one (or not
+    an evader).
+    """
+    rows = roles(view.agent_names)[1]
+    m = len(rows)
+    if m > 1 and view.index in rows and rows[-1] - rows[0] == m - 1:
+        return rows[0], m, view.index - rows[0]
+    return view.index, 1, 0
+
+
 def safe_velocity(view: AgentView, v: np.ndarray, margin: float = 1e-3) -> np.ndarray:
-    """``v`` [m/s] shortened so the evader's step stays clear of every obstacle."""
+    """``v`` [m/s] shortened so the evader's step stays clear of every obstacle.
+
+    And of the other evaders in the view: the step also stays on this evader's side of
+    the bisector to each, moved toward it by its radius + ``margin`` [m] (their
+    buffered Voronoi cells are disjoint, so evaders that all keep to theirs never meet).
+    """
+    if kernel.AVAILABLE:
+        out = _safe(view, float(v[0]), float(v[1]), margin)
+        return v if out is None else np.array(out)
+    return _safe_py(view, v, margin)
+
+
+def _safe(
+    view: AgentView, vx: float, vy: float, margin: float = 1e-3
+) -> tuple[float, float] | None:
+    """``safe_velocity`` on the compiled path (None: ``v`` unchanged, nothing to avoid)."""
+    first, m, i = _peers(view)
+    if m == 1 and not view.obstacles and not view.moving_obstacles:
+        return None
+    pos = view.positions
+    own = pos[view.index]
+    px, py = float(own[0]), float(own[1])
+    dt = view.dt
+    step = float(view.speed_limits[view.index]) * dt + 1e-6
+    ws = _workspace()
+    swept = swept_regions(view.moving_obstacles, view.moving_velocities, dt)
+    buf = float(view.radii[view.index]) + margin
+    q = kernel.safe_point(
+        ws, step, (px + vx * dt, py + vy * dt), pos, view.radii, first, m, i, margin,
+        view.obstacles, buf, swept,
+    )  # fmt: skip
+    if q is None:
+        return 0.0, 0.0
+    return (q[0] - px) / dt, (q[1] - py) / dt
+
+
+def _safe_py(view: AgentView, v: np.ndarray, margin: float = 1e-3) -> np.ndarray:
+    """``safe_velocity`` in plain Python (the reference of the compiled path)."""
+    first, m, i = _peers(view)
+    if m == 1 and not view.obstacles and not view.moving_obstacles:
+        return v
     px, py = float(view.position[0]), float(view.position[1])
     step = view.speed_limit * view.dt + 1e-6
-    if not view.obstacles and not view.moving_obstacles:
-        return v
     box = box_polygon(px - step, py - step, px + step, py + step)
     tx, ty = px + float(v[0]) * view.dt, py + float(v[1]) * view.dt
-    if kernel.AVAILABLE:  # the compiled path: the same region (reach: the box's corner)
-        ws = _workspace()
-        swept = swept_regions(view.moving_obstacles, view.moving_velocities, view.dt)
-        pos = view.positions[view.index : view.index + 1]
-        rad = view.radii[view.index : view.index + 1]
-        safe = kernel.robot_cell(
-            ws, box, 0, pos, rad, 1, False, -1, 0.0, view.obstacles, view.radius + margin, swept
-        )
-        if not safe:
+    if m > 1:  # the other evaders' buffered bisectors
+        others = [first + j for j in range(m) if j != i]
+        box = clip_robots(box, view.index, view.positions, view.radii, others, True, margin)
+        if not box:
             return np.zeros(2)
-        qx, qy = kernel.nearest_in_cell(ws, tx, ty)
-        return np.array([(qx - px) / view.dt, (qy - py) / view.dt])
     planes = obstacle_halfplanes(
         (px, py),
         view.radius,
@@ -65,6 +111,12 @@ def safe_velocity(view: AgentView, v: np.ndarray, margin: float = 1e-3) -> np.nd
         return np.zeros(2)
     qx, qy = nearest_point_in_convex((tx, ty), safe)
     return np.array([(qx - px) / view.dt, (qy - py) / view.dt])
+
+
+def _step_action(view: AgentView, vx: float, vy: float) -> np.ndarray:
+    """The action of desired velocity (vx, vy) [m/s] made safe (compiled path)."""
+    out = _safe(view, vx, vy)
+    return velocity_action(view, (vx, vy) if out is None else out)
 
 
 def _unit(d: np.ndarray) -> np.ndarray:
@@ -97,19 +149,27 @@ class RandomEvader:
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
-        """Reseed and forget the current heading."""
+        """Reseed and forget every evader's heading."""
         self.rng = np.random.default_rng(seed)
-        self._until = -math.inf
-        self._heading = 0.0
+        self._headings: dict[str, tuple[float, float]] = {}
+        """Per evader (by agent name): (time until which it holds [s], heading [rad])."""
 
     def act(self, view: AgentView) -> np.ndarray:
-        """Keep the heading until ``hold`` elapses, then draw a new one."""
-        if view.time >= self._until:
-            self._heading = float(self.rng.uniform(0.0, 2.0 * math.pi))
-            self._until = view.time + self.hold - 1e-9
-        v = self.speed_fraction * view.speed_limit
-        d = np.array([v * math.cos(self._heading), v * math.sin(self._heading)])
-        return velocity_action(view, safe_velocity(view, d))
+        """Keep the heading until ``hold`` elapses, then draw a new one.
+
+        One generator serves every evader this policy drives, drawing in the order they
+        ask; each keeps its own heading and clock.
+        """
+        until, heading = self._headings.get(view.agent, (-math.inf, 0.0))
+        if view.time >= until:
+            heading = float(self.rng.uniform(0.0, 2.0 * math.pi))
+            until = view.time + self.hold - 1e-9
+            self._headings[view.agent] = (until, heading)
+        v = self.speed_fraction * float(view.speed_limits[view.index])
+        d = (v * math.cos(heading), v * math.sin(heading))
+        if kernel.AVAILABLE:
+            return _step_action(view, d[0], d[1])
+        return velocity_action(view, _safe_py(view, np.array(d)))
 
 
 class GreedyEvader:
@@ -128,12 +188,24 @@ class GreedyEvader:
         """Nothing to forget."""
 
     def act(self, view: AgentView) -> np.ndarray:
-        """Full speed away from the nearest pursuer."""
-        pe = view.evader_position
+        """Full speed away from the nearest pursuer (standing still when it knows none)."""
+        n = roles(view.agent_names)[0]
+        if kernel.AVAILABLE:
+            if n == 0:
+                return _step_action(view, 0.0, 0.0)
+            own = view.positions[view.index]
+            vmax = float(view.speed_limits[view.index])
+            vx, vy = kernel.gp_velocity(
+                _workspace(), view.positions, n, (float(own[0]), float(own[1])), vmax
+            )
+            return _step_action(view, vx, vy)
+        pe = view.position
         pp = view.pursuer_positions
+        if n == 0:
+            return velocity_action(view, _safe_py(view, np.zeros(2)))
         g = int(np.argmin(((pp - pe) ** 2).sum(axis=1)))
         d = _unit(pe - pp[g]) * view.speed_limit
-        return velocity_action(view, safe_velocity(view, d))
+        return velocity_action(view, _safe_py(view, d))
 
 
 class CentroidEvader:
@@ -155,24 +227,42 @@ class CentroidEvader:
             b = view.spawn_box
             w, h = b[2] - b[0], b[3] - b[1]
             lim = (b[0] - w, b[1] - h, b[2] + w, b[3] + h)
-        pe = view.evader_position
+        own = view.positions[view.index]
+        px, py = float(own[0]), float(own[1])
         box = box_polygon(
-            min(lim[0], pe[0] - 1.0),
-            min(lim[1], pe[1] - 1.0),
-            max(lim[2], pe[0] + 1.0),
-            max(lim[3], pe[1] + 1.0),
+            min(lim[0], px - 1.0),
+            min(lim[1], py - 1.0),
+            max(lim[2], px + 1.0),
+            max(lim[3], py + 1.0),
         )
-        n = view.n_pursuers
-        if kernel.AVAILABLE:  # the compiled path: the same cell
-            ws = _workspace()
-            swept = swept_regions(view.moving_obstacles, view.moving_velocities, view.dt)
-            args = (ws, box, n, view.positions, view.radii, n + 1, False, -1, 0.0)
-            cell = kernel.robot_cell(*args, view.obstacles, view.radius + 1e-3, swept)
-            if not cell:  # obstacles may have cut it away: then the robots' cell alone
-                cell = kernel.robot_cell(*args, (), 0.0)
-        else:
-            cell = clip_robots(box, n, view.positions, view.radii, range(n), buffer=False)
-        if cell and not kernel.AVAILABLE:
+        i = view.index
+        m = len(view.agent_names)  # every robot it knows of: pursuers and other evaders
+        if not kernel.AVAILABLE:
+            return self._act_py(view, box, i, m)
+        ws = _workspace()
+        swept = swept_regions(view.moving_obstacles, view.moving_velocities, view.dt)
+        args = (ws, box, i, view.positions, view.radii, m, False, -1, 0.0)
+        k = kernel.robot_cell_in(*args, view.obstacles, float(view.radii[i]) + 1e-3, swept)
+        if not k:  # obstacles may have cut it away: then the robots' cell alone
+            k = kernel.robot_cell_in(*args, (), 0.0)
+        if not k:
+            return velocity_action(view, (0.0, 0.0))
+        c = kernel.area_centroid(ws)
+        if c is None:  # degenerate: the reference's vertex mean
+            _, cx, cy = polygon_centroid(kernel.last_cell(ws))
+            c = (cx, cy)
+        vmax = float(view.speed_limits[i])
+        vx, vy = kernel.toward(ws, (px, py), c, vmax, view.dt)
+        return _step_action(view, vx, vy)
+
+    def _act_py(
+        self, view: AgentView, box: list[tuple[float, float]], i: int, m: int
+    ) -> np.ndarray:
+        """``act`` in plain Python (the reference of the compiled path)."""
+        pe = view.position
+        others = [j for j in range(m) if j != i]
+        cell = clip_robots(box, i, view.positions, view.radii, others, buffer=False)
+        if cell:
             reach = max(math.hypot(x - pe[0], y - pe[1]) for x, y in cell)
             planes = obstacle_halfplanes(
                 pe, view.radius, view.obstacles, reach, view.moving_obstacles,
@@ -186,7 +276,7 @@ class CentroidEvader:
         dist = float(np.hypot(d[0], d[1]))
         step = min(view.speed_limit * view.dt, dist)
         v = d * (step / (dist * view.dt)) if dist > 1e-12 else np.zeros(2)
-        return velocity_action(view, safe_velocity(view, v))
+        return velocity_action(view, _safe_py(view, v))
 
 
 class PotentialFieldEvader:
@@ -227,15 +317,23 @@ class PotentialFieldEvader:
 
     def act(self, view: AgentView) -> np.ndarray:
         """Full speed along the potential's direction."""
-        pe = view.evader_position
+        if self.origin == "world":
+            ox, oy = 0.0, 0.0
+        else:
+            b = view.spawn_box
+            ox, oy = (b[0] + b[2]) / 2, (b[1] + b[3]) / 2
+        n = roles(view.agent_names)[0]
+        if kernel.AVAILABLE:
+            own = view.positions[view.index]
+            vx, vy = kernel.pfp_velocity(
+                _workspace(), view.positions, n, (float(own[0]), float(own[1])),
+                self.k_e, self.kappa, self.c, (ox, oy), float(view.speed_limits[view.index]),
+            )  # fmt: skip
+            return _step_action(view, vx, vy)
+        pe = view.position
         rel = pe - view.pursuer_positions
         dist = np.maximum(np.hypot(rel[:, 0], rel[:, 1]), 1e-9)
         d = (self.k_e * rel / dist[:, None] ** self.kappa).sum(axis=0)
-        if self.origin == "world":
-            o = np.zeros(2)
-        else:
-            b = view.spawn_box
-            o = np.array([(b[0] + b[2]) / 2, (b[1] + b[3]) / 2])
-        d = d + self.c * (pe - o)
+        d = d + self.c * (pe - np.array([ox, oy]))
         v = _unit(d) * view.speed_limit
-        return velocity_action(view, safe_velocity(view, v))
+        return velocity_action(view, _safe_py(view, v))

@@ -109,6 +109,23 @@ class Workspace:
         self.rad_src: Any = None
         self.parts_src: Any = None
         self.c_pos = self.c_rad = self.pk = None
+        self.vec = ffi.new("double[2]")
+        """A velocity or point [m/s, m] the evaders' functions return."""
+
+    def bind_positions(self, positions: np.ndarray) -> None:
+        """Point the C view ``c_pos`` at ``positions`` (reused while the same array)."""
+        if positions is not self.pos_src:  # one step's arrays serve all its decisions
+            self.c_pos, self.pos_src = _buffer(positions)
+
+    def bind(self, positions: np.ndarray, radii: np.ndarray, parts: Sequence[np.ndarray]) -> None:
+        """Point the C views at ``positions``, ``radii`` and ``parts`` (reused while the same)."""
+        if positions is not self.pos_src:
+            self.c_pos, self.pos_src = _buffer(positions)
+        if radii is not self.rad_src:
+            self.c_rad, self.rad_src = _buffer(radii)
+        if parts is not self.parts_src:
+            self.pk = packed(parts)
+            self.parts_src = parts
 
     def order_for(self, m: int) -> Any:
         """Scratch for ``m`` robots' sort order."""
@@ -116,6 +133,66 @@ class Workspace:
             self.order_cap = 2 * m
             self.order = ffi.new("char[]", 16 * self.order_cap)
         return self.order
+
+
+def _extra(extra: Sequence[np.ndarray]) -> PackedParts:
+    """``extra`` packed (not kept: moving obstacles move), or the shared empty set."""
+    if extra:
+        return PackedParts(extra)
+    global _EMPTY
+    if _EMPTY is None:
+        _EMPTY = PackedParts(())
+    return _EMPTY
+
+
+def robot_cell_in(
+    ws: Workspace,
+    box: Sequence[Point],
+    i: int,
+    positions: np.ndarray,
+    radii: np.ndarray,
+    m: int,
+    buffered: bool,
+    unbuffered: int,
+    margin: float,
+    parts: Sequence[np.ndarray],
+    buf: float,
+    extra: Sequence[np.ndarray] = (),
+) -> int:
+    """``robot_cell`` left in ``ws.out`` only: its vertex count (0: empty).
+
+    For callers that read the cell through ``area_centroid``, ``centroid`` or
+    ``nearest_in_cell`` and need no vertex list.
+    """
+    ws.bind(positions, radii, parts)
+    pk = ws.pk
+    k_box = len(box)
+    cb = ws.box
+    q = 0
+    for x, y in box:
+        cb[q] = x
+        cb[q + 1] = y
+        q += 2
+    xp = _extra(extra)
+    k = lib.pe_cell(
+        cb, k_box, ws.c_pos, ws.c_rad, m, i, int(buffered), unbuffered, margin,
+        pk.c_verts, pk.c_offs, pk.c_circ, pk.n,
+        xp.c_verts, xp.c_offs, xp.n,
+        buf, ws.order if m <= ws.order_cap else ws.order_for(m),
+        ws.work, ws.planes, _CAP, ws.out, _CAP, ws.n_sep,
+    )  # fmt: skip
+    if k < 0:
+        raise RuntimeError(f"cell of robot {i} outgrew {_CAP} vertices")
+    ws.k = k
+    return k
+
+
+def last_cell(ws: Workspace) -> list[Point]:
+    """The last cell in ``ws`` as a CCW vertex list [m] (``[]`` when empty)."""
+    if ws.k == 0:
+        return []
+    flat = ffi.unpack(ws.out, 2 * ws.k)
+    return list(zip(flat[0::2], flat[1::2], strict=True))
 
 
 def robot_cell(
@@ -142,40 +219,105 @@ def robot_cell(
     swept regions) is not culled by bounding circle. ``[]`` when empty. The cell also
     stays in ``ws.out`` (``ws.k`` vertices) for ``centroid``.
     """
-    if positions is not ws.pos_src:  # one step's arrays serve all its decisions
-        ws.c_pos, ws.pos_src = _buffer(positions)
-    if radii is not ws.rad_src:
-        ws.c_rad, ws.rad_src = _buffer(radii)
-    if parts is not ws.parts_src:
-        ws.pk = packed(parts)
-        ws.parts_src = parts
-    pk = ws.pk
-    k_box = len(box)
-    cb = ws.box
-    for q, (x, y) in enumerate(box):
-        cb[2 * q] = x
-        cb[2 * q + 1] = y
-    if extra:
-        xp = PackedParts(extra)
-    else:
-        global _EMPTY
-        if _EMPTY is None:
-            _EMPTY = PackedParts(())
-        xp = _EMPTY
-    k = lib.pe_cell(
-        cb, k_box, ws.c_pos, ws.c_rad, m, i, int(buffered), unbuffered, margin,
-        pk.c_verts, pk.c_offs, pk.c_circ, pk.n,
-        xp.c_verts, xp.c_offs, xp.n,
-        buf, ws.order if m <= ws.order_cap else ws.order_for(m),
-        ws.work, ws.planes, _CAP, ws.out, _CAP, ws.n_sep,
-    )  # fmt: skip
-    if k < 0:
-        raise RuntimeError(f"cell of robot {i} outgrew {_CAP} vertices")
-    ws.k = k
+    k = robot_cell_in(
+        ws, box, i, positions, radii, m, buffered, unbuffered, margin, parts, buf, extra
+    )
     if k == 0:
         return []
     flat = ffi.unpack(ws.out, 2 * k)
     return list(zip(flat[0::2], flat[1::2], strict=True))
+
+
+def area_centroid(ws: Workspace) -> Point | None:
+    """``geometry.polygon_centroid``'s centroid [m] of the last cell in ``ws``.
+
+    None when its area is below 1e-12 m^2 (the reference then takes the vertex mean).
+    """
+    if not lib.pe_area_centroid(ws.out, ws.k, ws.vec):
+        return None
+    return ws.vec[0], ws.vec[1]
+
+
+def safe_point(
+    ws: Workspace,
+    step: float,
+    target: Point,
+    positions: np.ndarray,
+    radii: np.ndarray,
+    first: int,
+    m: int,
+    i: int,
+    margin: float,
+    parts: Sequence[np.ndarray],
+    buf: float,
+    extra: Sequence[np.ndarray] = (),
+) -> Point | None:
+    """The point nearest ``target`` [m] of a robot's one-step safe region (None: empty).
+
+    The region is the box p +- ``step`` [m] around robot ``first + i`` cut by its
+    Voronoi half-planes against robots ``first .. first + m - 1`` moved toward it by its
+    radius + ``margin`` [m], and by the separators (buffer ``buf``, m) to ``parts`` and
+    ``extra``: ``robot_cell`` on that box and rows, then ``nearest_in_cell``.
+    """
+    ws.bind(positions, radii, parts)
+    pk = ws.pk
+    xp = _extra(extra)
+    pos = ws.c_pos + 2 * first if first else ws.c_pos
+    rad = ws.c_rad + first if first else ws.c_rad
+    k = lib.pe_safe_point(
+        step, target[0], target[1], pos, rad, m, i, margin,
+        pk.c_verts, pk.c_offs, pk.c_circ, pk.n, xp.c_verts, xp.c_offs, xp.n,
+        buf, ws.order if m <= ws.order_cap else ws.order_for(m),
+        ws.work, ws.planes, _CAP, ws.out, _CAP, ws.n_sep, ws.vec,
+    )  # fmt: skip
+    if k < 0:
+        raise RuntimeError(f"safe region of robot {first + i} outgrew {_CAP} vertices")
+    ws.k = k
+    return (ws.vec[0], ws.vec[1]) if k else None
+
+
+def gp_velocity(ws: Workspace, positions: np.ndarray, n: int, own: Point, vmax: float) -> Point:
+    """GP's desired velocity [m/s]: ``vmax`` away from the nearest of pursuers 0..n-1.
+
+    As ``evaders.GreedyEvader``'s numpy reference (the first of equally near ones;
+    zero when on top of it). ``own`` is the evader's position [m].
+    """
+    ws.bind_positions(positions)
+    lib.pe_gp_velocity(ws.c_pos, n, own[0], own[1], vmax, ws.vec)
+    return ws.vec[0], ws.vec[1]
+
+
+def pfp_velocity(
+    ws: Workspace,
+    positions: np.ndarray,
+    n: int,
+    own: Point,
+    k_e: float,
+    kappa: float,
+    c: float,
+    origin: Point,
+    vmax: float,
+) -> Point:
+    """PFP's desired velocity [m/s] (eq. 22) from pursuers 0..n-1 of ``positions``.
+
+    As ``evaders.PotentialFieldEvader``'s numpy reference: ``vmax`` along
+    ``sum k_e (p_e - p_j) / max(||p_e - p_j||, 1e-9) ** kappa + c (p_e - origin)``.
+    """
+    ws.bind_positions(positions)
+    lib.pe_pfp_velocity(
+        ws.c_pos, n, own[0], own[1], k_e, kappa, c, origin[0], origin[1], vmax, ws.vec
+    )
+    return ws.vec[0], ws.vec[1]
+
+
+def toward(ws: Workspace, own: Point, target: Point, vmax: float, dt: float) -> Point:
+    """The velocity [m/s] from ``own`` toward ``target`` [m] at ``vmax`` [m/s].
+
+    It lands on ``target`` when that is nearer than one step ``dt`` [s] (zero when
+    already there), as ``evaders.CentroidEvader``'s reference.
+    """
+    lib.pe_toward(own[0], own[1], target[0], target[1], vmax, dt, ws.vec)
+    return ws.vec[0], ws.vec[1]
 
 
 def segment_blocked(
