@@ -1,6 +1,7 @@
 """Cost of one B-ECBVC decision for all pursuers, beside the env step and simple_tag.
 
-Usage: ``python benchmarks/controller_step.py [--steps 150] [--sizes 4,10,50,100]``
+Usage: ``python benchmarks/controller_step.py [--steps 150] [--sizes 4,10,50,100]
+[--evaders random,gp,mcp,pfp] [--against DIR --rounds 3]``
 
 For each team size n it runs closed-loop episodes in ``dense`` (n pursuers against a
 random evader; seeds 0, 1, ... until 3 x ``--steps`` steps are timed) and times, per step: every pursuer's ``act`` (with the navigation
@@ -11,13 +12,29 @@ same n (package mpe2) and the ratios the issue asks for: closed loop / simple_ta
 n = 4, and cost(n) / cost(4). At n = 4 it also runs the loop on the plain-Python
 reference of the compiled geometry (``agents/kernel.py``) and prints the speed-up.
 A warm-up loop runs first (the first episodes of a process build caches).
+
+Then, at n = 4, the closed loop against each of ``--evaders`` driven by the env
+(``evader_policy=``, as ``pursuit-eval`` runs it): the pursuers' ``act``, the evader's
+``act`` (timed inside the env's step), the rest of ``env.step`` and the loop [us], and
+its speed-up over real time. ``--against DIR`` times that same loop, in fresh
+processes taking turns round by round, on this checkout and on the one at ``DIR`` (a
+checkout of another commit, its kernels built): the ratio of the two within each
+round is what a busy machine leaves comparable.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 import pursuit_env
 from agents import make_policy
@@ -76,6 +93,104 @@ def _closed_loop(n: int, density: str, steps: int, seeds: int = 3) -> dict[str, 
     }
 
 
+class _Timed:
+    """A policy that times its inner policy's ``act`` (the env calls it inside step)."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.last = 0.0
+
+    def reset(self, seed: int | None = None) -> None:
+        self.inner.reset(seed=seed)
+
+    def act(self, view: Any) -> np.ndarray:
+        t0 = time.perf_counter()
+        a = self.inner.act(view)
+        self.last = time.perf_counter() - t0
+        return a
+
+
+def _evader_loop(evader: str, steps: int, seeds: int = 3, n: int = 4) -> dict[str, float]:
+    """Medians [us] of the closed loop with the env driving ``evader`` (seeds 0, 1, ...)."""
+    pursue, evade, env_t, loop = [], [], [], []
+    for seed in range(seeds):
+        timed = _Timed(make_policy(evader))
+        env = pursuit_env.parallel_env(
+            scenario="dense", n_pursuers=n, max_time=1e9, evader_policy=timed
+        )
+        pursuers = [a for a in env.possible_agents if a.startswith("pursuer_")]
+        pol = {a: make_policy("becbvc", record_trace=False) for a in pursuers}
+        env.reset(seed=seed)
+        for k, p in enumerate(pol.values()):
+            p.reset(seed=seed * 100 + k)
+        for _ in range(steps):
+            if not env.agents:
+                break
+            t0 = time.perf_counter()
+            acts = {a: pol[a].act(env.view(a)) for a in env.agents if a in pol}
+            t1 = time.perf_counter()
+            env.step(acts)
+            t2 = time.perf_counter()
+            pursue.append(t1 - t0)
+            evade.append(timed.last)
+            env_t.append(t2 - t1 - timed.last)
+            loop.append(t2 - t0)
+    med = statistics.median
+    return {
+        "pursuers_us": med(pursue) * 1e6,
+        "evader_us": med(evade) * 1e6,
+        "env_us": med(env_t) * 1e6,
+        "loop_us": med(loop) * 1e6,
+        "steps": len(loop),
+    }
+
+
+def _evader_rows(evaders: list[str], steps: int) -> dict[str, dict[str, float]]:
+    """``_evader_loop`` of each evader, after a warm-up loop."""
+    _evader_loop(evaders[0], min(steps, 100), seeds=1)
+    return {e: _evader_loop(e, steps) for e in evaders}
+
+
+def _child(tree: Path, evaders: list[str], steps: int) -> dict[str, dict[str, float]]:
+    """``_evader_rows`` in a fresh process importing the checkout at ``tree``."""
+    env = {**os.environ, "PYTHONPATH": str(tree), "PYTHONDONTWRITEBYTECODE": "1"}
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--child", ",".join(evaders)]
+    out = subprocess.run(
+        [*cmd, "--steps", str(steps)], env=env, cwd=tree, check=True, capture_output=True, text=True
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _print_evaders(title: str, rows: dict[str, dict[str, float]], dt: float) -> None:
+    print(title)
+    print(f"{'evader':>7} {'pursuers':>9} {'evader':>7} {'env':>7} {'loop':>7} {'x real':>7}")
+    for e, r in rows.items():
+        print(
+            f"{e:>7} {r['pursuers_us']:>7.0f}us {r['evader_us']:>5.1f}us {r['env_us']:>5.0f}us "
+            f"{r['loop_us']:>5.0f}us {1e6 / r['loop_us'] * dt:>7.0f}",
+            flush=True,
+        )
+
+
+def _compare(other: Path, evaders: list[str], steps: int, rounds: int, dt: float) -> None:
+    """The per-evader loop on this checkout and on ``other``, in turns, round by round."""
+    here = Path(__file__).resolve().parents[1]
+    ratios: dict[str, list[float]] = {e: [] for e in evaders}
+    for r in range(rounds):
+        before = _child(other, evaders, steps)
+        after = _child(here, evaders, steps)
+        _print_evaders(f"round {r + 1}: {other}", before, dt)
+        _print_evaders(f"round {r + 1}: {here}", after, dt)
+        for e in evaders:
+            ratios[e].append(before[e]["loop_us"] / after[e]["loop_us"])
+    for e in evaders:
+        rs = ratios[e]
+        print(
+            f"{e}: loop at {other.name} / here = {statistics.median(rs):.2f}x "
+            f"(rounds: {', '.join(f'{x:.2f}' for x in rs)})"
+        )
+
+
 def _kernel(on: bool) -> None:
     """Switch the compiled geometry on or off (off: the plain-Python reference)."""
     import agents.kernel as ak
@@ -93,11 +208,26 @@ def main() -> None:
     ap.add_argument("--sizes", default="4,10,50,100")
     ap.add_argument("--no-reference", action="store_true", help="skip the plain-Python run at n=4")
     ap.add_argument("--quick", action="store_true", help="a few steps at n=4 (CI smoke run)")
+    ap.add_argument(
+        "--evaders", default="random,gp,mcp,pfp", help="env-driven evaders at n=4 ('' for none)"
+    )
+    ap.add_argument("--against", type=Path, help="also time them on the checkout at this path")
+    ap.add_argument("--rounds", type=int, default=3, help="turns of --against")
+    ap.add_argument("--child", help=argparse.SUPPRESS)  # one --against process: JSON out
     args = ap.parse_args()
     if args.quick:
         args.steps, args.sizes = 5, "4"
-    sizes = [int(s) for s in args.sizes.split(",")]
+    evaders = [e for e in args.evaders.split(",") if e]
     dt = 0.24
+    if args.child:
+        print(json.dumps(_evader_rows(args.child.split(","), args.steps)))
+        return
+    if args.against is not None:
+        if not (args.against / "agents").is_dir():
+            raise SystemExit(f"--against {args.against}: not a checkout (no agents/ in it)")
+        _compare(args.against.resolve(), evaders, args.steps, args.rounds, dt)
+        return
+    sizes = [int(s) for s in args.sizes.split(",") if s]
     rows = {}
     print(
         f"{'n':>4} {'pursuers(density)':>18} {'pursuers(uniform)':>18} {'evader':>7} "
@@ -141,6 +271,14 @@ def main() -> None:
                     f"pursuers' decision cost n={n} / n=4: density {w['pursuers_us'] / w4['pursuers_us']:.1f}x, "
                     f"uniform {u['pursuers_us'] / u4['pursuers_us']:.1f}x (goal at n=100: <= 40x)"
                 )
+    if evaders:
+        rows_e = _evader_rows(evaders, args.steps)
+        _print_evaders("n=4, the env driving each evader (evader_policy=):", rows_e, dt)
+        slowest = max(rows_e.values(), key=lambda r: r["loop_us"])
+        print(
+            f"closed loop at n=4 against the slowest evader runs "
+            f"{1e6 / slowest['loop_us'] * dt:.0f}x real time (goal >= 1000)"
+        )
     print("medians over steps; each decision is all pursuers' act() calls of one step")
 
 
