@@ -1,0 +1,69 @@
+"""The evaders' compiled path (agents/_kernel.c through agents/kernel.py) against their
+numpy reference: the same actions, bit for bit, so seeded episodes are unchanged."""
+
+import numpy as np
+import pytest
+
+import pursuit_env
+from agents import kernel, make_policy
+from agents.geometry import polygon_centroid
+from pursuit_env.geometry import convex_hull
+
+pytestmark = pytest.mark.skipif(kernel.lib is None, reason="extension not built")
+
+POLICIES = [
+    ("random", {}),
+    ("gp", {}),
+    ("mcp", {}),
+    ("pfp", {}),
+    ("pfp", {"kappa": 2.0, "origin": "spawn"}),
+    ("pfp", {"kappa": 0.5, "k_e": 3.0, "c": 0.2}),
+    ("pfp", {"kappa": 1.7, "c": 0.0}),
+    ("pfp", {"kappa": 0.0, "k_e": -1.0}),
+    ("pfp", {"kappa": 3.0}),
+]
+
+
+def _views(scenario, n, seed, steps=25):
+    env = pursuit_env.parallel_env(scenario=scenario, n_pursuers=n)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(steps):
+        if not env.agents:
+            break
+        out.append(env.view("evader_0"))
+        env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+    return out
+
+
+@pytest.mark.parametrize(("name", "kw"), POLICIES, ids=[f"{n}{kw}" for n, kw in POLICIES])
+@pytest.mark.parametrize(
+    ("scenario", "n"), [("dense", 4), ("dynamic", 3), ("open", 2), ("dense", 20)]
+)
+def test_same_bits_as_the_reference(name, kw, scenario, n, monkeypatch):
+    views = _views(scenario, n, seed=n)
+    acts = {}
+    for on in (True, False):
+        monkeypatch.setattr(kernel, "AVAILABLE", on)
+        pol = make_policy(name, **kw)
+        pol.reset(seed=7)
+        acts[on] = np.array([pol.act(v) for v in views])
+    assert acts[True].dtype == acts[False].dtype == np.float32
+    assert np.array_equal(acts[True], acts[False])
+    assert len(views) > 5 and np.abs(acts[True]).sum() > 0
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_area_centroid_same_bits(seed):
+    rng = np.random.default_rng(seed)
+    ws = kernel.Workspace()
+    for _ in range(20):
+        pts = convex_hull(rng.normal(rng.uniform(-50, 50, 2), rng.uniform(0.1, 20), (9, 2)))
+        cell = [tuple(p) for p in np.asarray(pts).tolist()]
+        kernel.euclidean_centroid(ws, cell, (0.0, 0.0), 1.0)  # loads the cell into ws
+        _, cx, cy = polygon_centroid(cell)
+        assert kernel.area_centroid(ws) == (cx, cy)
+    # a degenerate cell: None (the caller takes the reference's vertex mean)
+    kernel.euclidean_centroid(ws, [(0.0, 0.0), (1.0, 1.0), (2.0, 2.0)], (0.0, 0.0), 1.0)
+    assert kernel.area_centroid(ws) is None
