@@ -69,6 +69,14 @@ static int cut(double **cur, double **nxt, int k, double nx, double ny, double c
     return k;
 }
 
+/* Whether ||(dx, dy)|| > lim + 1e-6 for sure (lim >= 0), without the cost of hypot: a
+ * cull that skips only what the exact test (hypot) it precedes would skip too. */
+static int surely_beyond(double dx, double dy, double lim)
+{
+    double s = lim + 1e-6;
+    return dx * dx + dy * dy > s * s * (1.0 + 1e-9);
+}
+
 static double reach_of(const double *poly, int k, double px, double py)
 {
     double r = 0.0;
@@ -198,31 +206,58 @@ static void sift_down(order_t *h, int size, int pos)
     h[pos] = item;
 }
 
-/* Separating half-planes (eq. 16, 17) of p to the parts that can reach a cell of
- * radius `reach` about p, appended to planes (3 doubles each, room for cap_planes).
- * circ may be NULL (no culling: moving obstacles' swept regions). Returns the new
- * plane count, or PE_OVERFLOW. */
-static int add_separators(double px, double py, double reach, double buf, const double *verts,
-                          const int *offs, const double *circ, int n_parts, double *planes,
-                          int n_planes, int cap_planes)
+/* Farthest distance of the polygon's vertices from p, from above: a bound for culling
+ * (one sqrt; relative error far below the 1e-12 added). */
+static double reach_bound(const double *poly, int k, double px, double py)
 {
-    for (int k = 0; k < n_parts; k++) {
-        if (circ != NULL && !(hypot(circ[3 * k] - px, circ[3 * k + 1] - py) - circ[3 * k + 2]
-                              <= reach + buf))
-            continue;
-        const double *pts = verts + 2 * offs[k];
-        int nv = offs[k + 1] - offs[k];
+    double r2 = 0.0;
+    for (int q = 0; q < k; q++) {
+        double dx = poly[2 * q] - px, dy = poly[2 * q + 1] - py;
+        double d2 = dx * dx + dy * dy;
+        if (d2 > r2)
+            r2 = d2;
+    }
+    return sqrt(r2) * (1.0 + 1e-12) + 1e-12;
+}
+
+/* The cell *cur cut, in part order, by the buffered separating half-planes (eq. 16, 17)
+ * of p to the parts that can reach a cell of radius `reach` about p (as
+ * cells.obstacle_halfplanes culls them: bounding circle, then nearest point; circ may
+ * be NULL, no circle: moving obstacles' swept regions). Each cuts as soon as it is
+ * built; a part whose separator lies beyond the cell cut so far (*shrunk, its reach, +
+ * 1e-9 m) would leave every vertex in place (the clip copies a polygon no plane of it
+ * crosses), so it is skipped, and the cell comes out the same as cutting by all of
+ * them. The planes used are appended to planes (room for cap_planes).
+ * Returns the vertex count (< 3: PE_EMPTY or PE_OVERFLOW). */
+static int clip_separators(double **cur, double **nxt, int k, double px, double py, double reach,
+                           double *shrunk, double buf, const double *verts, const int *offs,
+                           const double *circ, int n_parts, double *planes, int *n_planes,
+                           int cap_planes, int cap)
+{
+    for (int j = 0; j < n_parts; j++) {
+        if (circ != NULL) {
+            double dx = circ[3 * j] - px, dy = circ[3 * j + 1] - py, rr = circ[3 * j + 2];
+            if (surely_beyond(dx, dy, reach + buf + rr) || !(hypot(dx, dy) - rr <= reach + buf))
+                continue; /* the reference's cull */
+            if (surely_beyond(dx, dy, *shrunk + 1e-9 + buf + rr))
+                continue;
+        }
+        const double *pts = verts + 2 * offs[j];
+        int nv = offs[j + 1] - offs[j];
         double qx, qy;
         double d = pe_point_polygon(px, py, pts, nv, &qx, &qy);
-        if (d - buf > reach)
+        if (d - buf > reach || d - buf > *shrunk + 1e-9)
             continue;
-        if (n_planes >= cap_planes)
+        if (*n_planes >= cap_planes)
             return PE_OVERFLOW;
-        separator(px, py, pts, nv, d, qx, qy, buf, planes + 3 * n_planes,
-                  planes + 3 * n_planes + 1, planes + 3 * n_planes + 2);
-        n_planes++;
+        double *pl = planes + 3 * (*n_planes)++;
+        separator(px, py, pts, nv, d, qx, qy, buf, pl, pl + 1, pl + 2);
+        k = cut(cur, nxt, k, pl[0], pl[1], pl[2], cap);
+        if (k < 3)
+            return k < 0 ? PE_OVERFLOW : PE_EMPTY;
+        *shrunk = reach_bound(*cur, k, px, py);
     }
-    return n_planes;
+    return k;
 }
 
 /* Robot i's safe convex cell: `box` (k_box vertices) cut by its Voronoi half-planes
@@ -290,21 +325,16 @@ int pe_cell(const double *box, int k_box, const double *pos, const double *radii
         reach = reach_of(cur, k, px, py);
     }
     int n_planes = 0;
-    if (n_parts > 0 || n_xparts > 0) {
-        n_planes = add_separators(px, py, reach, buf, verts, offs, circ, n_parts, planes, 0,
-                                  cap_planes);
-        if (n_planes >= 0)
-            n_planes = add_separators(px, py, reach, buf, xverts, xoffs, NULL, n_xparts, planes,
-                                      n_planes, cap_planes);
-        if (n_planes < 0)
-            return PE_OVERFLOW;
-    }
+    double shrunk = reach; /* the cell's reach as the separators cut it */
+    if (n_parts > 0)
+        k = clip_separators(&cur, &nxt, k, px, py, reach, &shrunk, buf, verts, offs, circ,
+                            n_parts, planes, &n_planes, cap_planes, cap);
+    if (k >= 3 && n_xparts > 0)
+        k = clip_separators(&cur, &nxt, k, px, py, reach, &shrunk, buf, xverts, xoffs, NULL,
+                            n_xparts, planes, &n_planes, cap_planes, cap);
     *n_sep = n_planes;
-    for (int s = 0; s < n_planes; s++) {
-        k = cut(&cur, &nxt, k, planes[3 * s], planes[3 * s + 1], planes[3 * s + 2], cap);
-        if (k < 3)
-            return k < 0 ? PE_OVERFLOW : PE_EMPTY;
-    }
+    if (k < 3)
+        return k;
     if (cur != out)
         for (int q = 0; q < 2 * k; q++)
             out[q] = cur[q];
@@ -357,7 +387,8 @@ int pe_segment_blocked(double ax, double ay, double bx, double by, const double 
     double half = 0.5 * hypot(bx - ax, by - ay);
     for (int k = 0; k < n_parts; k++) {
         double cx = circ[3 * k], cy = circ[3 * k + 1], rr = circ[3 * k + 2];
-        if (!(hypot(cx - mx, cy - my) - rr <= half + clearance))
+        if (surely_beyond(cx - mx, cy - my, half + clearance + rr) ||
+            !(hypot(cx - mx, cy - my) - rr <= half + clearance))
             continue;
         if (point_segment(cx, cy, ax, ay, bx, by) > rr + clearance)
             continue;

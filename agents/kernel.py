@@ -164,15 +164,25 @@ def robot_cell_in(
     For callers that read the cell through ``area_centroid``, ``centroid`` or
     ``nearest_in_cell`` and need no vertex list.
     """
-    ws.bind(positions, radii, parts)
+    if positions is not ws.pos_src:  # ws.bind, inline: a decision's inner loop
+        ws.c_pos, ws.pos_src = _buffer(positions)
+    if radii is not ws.rad_src:
+        ws.c_rad, ws.rad_src = _buffer(radii)
+    if parts is not ws.parts_src:
+        ws.pk = packed(parts)
+        ws.parts_src = parts
     pk = ws.pk
     k_box = len(box)
     cb = ws.box
-    q = 0
-    for x, y in box:
-        cb[q] = x
-        cb[q + 1] = y
-        q += 2
+    if k_box == 4:  # a box: one slice assignment
+        (x0, y0), (x1, y1), (x2, y2), (x3, y3) = box
+        cb[0:8] = (x0, y0, x1, y1, x2, y2, x3, y3)
+    else:
+        q = 0
+        for x, y in box:
+            cb[q] = x
+            cb[q + 1] = y
+            q += 2
     xp = _extra(extra)
     k = lib.pe_cell(
         cb, k_box, ws.c_pos, ws.c_rad, m, i, int(buffered), unbuffered, margin,
@@ -191,8 +201,8 @@ def last_cell(ws: Workspace) -> list[Point]:
     """The last cell in ``ws`` as a CCW vertex list [m] (``[]`` when empty)."""
     if ws.k == 0:
         return []
-    flat = ffi.unpack(ws.out, 2 * ws.k)
-    return list(zip(flat[0::2], flat[1::2], strict=True))
+    xy = iter(ffi.unpack(ws.out, 2 * ws.k))
+    return list(zip(xy, xy, strict=True))  # (x, y) pairs: one iterator, read twice
 
 
 def robot_cell(
@@ -224,8 +234,8 @@ def robot_cell(
     )
     if k == 0:
         return []
-    flat = ffi.unpack(ws.out, 2 * k)
-    return list(zip(flat[0::2], flat[1::2], strict=True))
+    xy = iter(ffi.unpack(ws.out, 2 * k))
+    return list(zip(xy, xy, strict=True))  # (x, y) pairs: one iterator, read twice
 
 
 def area_centroid(ws: Workspace) -> Point | None:
