@@ -824,3 +824,31 @@ int pe_safe_point(double step, double tx, double ty, const double *pos, const do
         pe_point_polygon(tx, ty, out, k, q, q + 1);
     return k;
 }
+
+/* MCP (eq. 20): the velocity [m/s] toward the area centroid of robot i's Voronoi cell
+ * among robots 0..m-1 (unbuffered) in `box` (4 vertices), cut by the separators (buf)
+ * to the parts; the robots' cell alone when they cut it away. As
+ * evaders.CentroidEvader's reference: v_max toward it, landing on it within a step dt.
+ * The cell goes to out, its vertex count to *k_out. Returns 1 (v set), PE_EMPTY (no
+ * cell), PE_OVERFLOW, or PE_DEGENERATE (no area: the caller takes its vertex mean). */
+#define PE_DEGENERATE (-2)
+int pe_mcp_velocity(const double *box, const double *pos, const double *radii, int m, int i,
+                    const double *verts, const int *offs, const double *circ, int n_parts,
+                    const double *xverts, const int *xoffs, int n_xparts, double buf,
+                    double vmax, double dt, void *order_, double *work, double *planes,
+                    int cap_planes, double *out, int cap, int *n_sep, int *k_out, double *v)
+{
+    int k = pe_cell(box, 4, pos, radii, m, i, 0, -1, 0.0, verts, offs, circ, n_parts, xverts,
+                    xoffs, n_xparts, buf, order_, work, planes, cap_planes, out, cap, n_sep);
+    if (k == PE_EMPTY) /* obstacles may have cut it away: then the robots' cell alone */
+        k = pe_cell(box, 4, pos, radii, m, i, 0, -1, 0.0, verts, offs, circ, 0, xverts, xoffs,
+                    0, 0.0, order_, work, planes, cap_planes, out, cap, n_sep);
+    *k_out = k > 0 ? k : 0;
+    if (k <= 0)
+        return k;
+    double c[2];
+    if (!pe_area_centroid(out, k, c))
+        return PE_DEGENERATE;
+    pe_toward(pos[2 * i], pos[2 * i + 1], c[0], c[1], vmax, dt, v);
+    return 1;
+}

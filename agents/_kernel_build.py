@@ -39,6 +39,11 @@ int pe_safe_point(double step, double tx, double ty, const double *pos, const do
                   const double *circ, int n_parts, const double *xverts, const int *xoffs,
                   int n_xparts, double buf, void *order_, double *work, double *planes,
                   int cap_planes, double *out, int cap, int *n_sep, double *q);
+int pe_mcp_velocity(const double *box, const double *pos, const double *radii, int m, int i,
+                    const double *verts, const int *offs, const double *circ, int n_parts,
+                    const double *xverts, const int *xoffs, int n_xparts, double buf,
+                    double vmax, double dt, void *order_, double *work, double *planes,
+                    int cap_planes, double *out, int cap, int *n_sep, int *k_out, double *v);
 """
 
 ffi = FFI()

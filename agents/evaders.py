@@ -239,21 +239,16 @@ class CentroidEvader:
         m = len(view.agent_names)  # every robot it knows of: pursuers and other evaders
         if not kernel.AVAILABLE:
             return self._act_py(view, box, i, m)
-        ws = _workspace()
         swept = swept_regions(view.moving_obstacles, view.moving_velocities, view.dt)
-        args = (ws, box, i, view.positions, view.radii, m, False, -1, 0.0)
-        k = kernel.robot_cell_in(*args, view.obstacles, float(view.radii[i]) + 1e-3, swept)
-        if not k:  # obstacles may have cut it away: then the robots' cell alone
-            k = kernel.robot_cell_in(*args, (), 0.0)
-        if not k:
-            return velocity_action(view, (0.0, 0.0))
-        c = kernel.area_centroid(ws)
-        if c is None:  # degenerate: the reference's vertex mean
-            _, cx, cy = polygon_centroid(kernel.last_cell(ws))
-            c = (cx, cy)
+        buf = float(view.radii[i]) + 1e-3
         vmax = float(view.speed_limits[i])
-        vx, vy = kernel.toward(ws, (px, py), c, vmax, view.dt)
-        return _step_action(view, vx, vy)
+        v = kernel.mcp_velocity(
+            _workspace(), box, i, view.positions, view.radii, m, view.obstacles, buf, swept,
+            vmax, view.dt,
+        )  # fmt: skip
+        if v is None:
+            return velocity_action(view, (0.0, 0.0))
+        return _step_action(view, v[0], v[1])
 
     def _act_py(
         self, view: AgentView, box: list[tuple[float, float]], i: int, m: int

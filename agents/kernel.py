@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.geometry import polygon_centroid
 from agents.partindex import index_for
 from agents.quadrature import SUB_TRIANGLE_BARYCENTRES
 
@@ -101,6 +102,7 @@ class Workspace:
         self.box = ffi.new("double[]", 2 * _CAP)
         self.centroid = ffi.new("double[2]")
         self.n_sep = ffi.new("int *")
+        self.k_out = ffi.new("int *")
         self.order = ffi.new("char[]", 16 * 8)
         self.order_cap = 8
         self.k = 0
@@ -317,6 +319,54 @@ def pfp_velocity(
     lib.pe_pfp_velocity(
         ws.c_pos, n, own[0], own[1], k_e, kappa, c, origin[0], origin[1], vmax, ws.vec
     )
+    return ws.vec[0], ws.vec[1]
+
+
+def mcp_velocity(
+    ws: Workspace,
+    box: Sequence[Point],
+    i: int,
+    positions: np.ndarray,
+    radii: np.ndarray,
+    m: int,
+    parts: Sequence[np.ndarray],
+    buf: float,
+    extra: Sequence[np.ndarray],
+    vmax: float,
+    dt: float,
+) -> Point | None:
+    """MCP's desired velocity [m/s]: toward its cell's area centroid (None: no cell).
+
+    The cell: ``robot_cell(ws, box, i, positions, radii, m, False, -1, 0.0, parts, buf,
+    extra)``, or without the obstacles when they cut it away; then ``toward`` its
+    ``geometry.polygon_centroid`` at ``vmax`` [m/s] over a step ``dt`` [s]. ``box``
+    has 4 vertices [m]. The cell stays in ``ws``.
+    """
+    if positions is not ws.pos_src:
+        ws.c_pos, ws.pos_src = _buffer(positions)
+    if radii is not ws.rad_src:
+        ws.c_rad, ws.rad_src = _buffer(radii)
+    if parts is not ws.parts_src:
+        ws.pk = packed(parts)
+        ws.parts_src = parts
+    pk = ws.pk
+    (x0, y0), (x1, y1), (x2, y2), (x3, y3) = box
+    ws.box[0:8] = (x0, y0, x1, y1, x2, y2, x3, y3)
+    xp = _extra(extra)
+    rc = lib.pe_mcp_velocity(
+        ws.box, ws.c_pos, ws.c_rad, m, i, pk.c_verts, pk.c_offs, pk.c_circ, pk.n,
+        xp.c_verts, xp.c_offs, xp.n, buf, vmax, dt,
+        ws.order if m <= ws.order_cap else ws.order_for(m),
+        ws.work, ws.planes, _CAP, ws.out, _CAP, ws.n_sep, ws.k_out, ws.vec,
+    )  # fmt: skip
+    if rc == -1:
+        raise RuntimeError(f"cell of robot {i} outgrew {_CAP} vertices")
+    ws.k = ws.k_out[0]
+    if rc == 0:
+        return None
+    if rc == -2:  # no area: the reference's vertex mean
+        _, cx, cy = polygon_centroid(last_cell(ws))
+        return toward(ws, (float(positions[i][0]), float(positions[i][1])), (cx, cy), vmax, dt)
     return ws.vec[0], ws.vec[1]
 
 

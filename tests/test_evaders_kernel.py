@@ -67,3 +67,16 @@ def test_area_centroid_same_bits(seed):
     # a degenerate cell: None (the caller takes the reference's vertex mean)
     kernel.euclidean_centroid(ws, [(0.0, 0.0), (1.0, 1.0), (2.0, 2.0)], (0.0, 0.0), 1.0)
     assert kernel.area_centroid(ws) is None
+
+
+def test_mcp_velocity_of_a_cell_without_area():
+    # a box 1e-13 m high: no area, so the reference's vertex mean is the centroid
+    ws = kernel.Workspace()
+    box = [(0.0, 0.0), (1.0, 0.0), (1.0, 1e-13), (0.0, 1e-13)]
+    pos = np.array([[0.2, 0.0]])
+    rad = np.array([0.3])
+    v = kernel.mcp_velocity(ws, box, 0, pos, rad, 1, (), 0.0, (), 0.2, 0.24)
+    _, cx, cy = polygon_centroid(box)
+    assert (cx, cy) == pytest.approx((0.5, 0.5e-13))
+    assert v == kernel.toward(ws, (0.2, 0.0), (cx, cy), 0.2, 0.24)
+    assert v[0] == pytest.approx(0.2) and abs(v[1]) < 1e-9
