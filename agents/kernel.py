@@ -85,9 +85,17 @@ def _buffer(arr: np.ndarray) -> tuple[Any, Any]:
     Over ``arr`` itself when it is C-contiguous float64 (then later calls with the same
     array reuse it: it sees the same memory); else over a copy, reused for nothing.
     """
+    if arr is _LAST[0]:  # the step's positions, as another policy's workspace saw them
+        return _LAST[1], arr
     if arr.flags.c_contiguous and arr.dtype == np.float64:
-        return ffi.from_buffer("double[]", arr), arr
+        c = ffi.from_buffer("double[]", arr)
+        _LAST[0], _LAST[1] = arr, c  # held: its id cannot be reused while it is here
+        return c, arr
     return ffi.from_buffer("double[]", np.ascontiguousarray(arr, dtype=np.float64)), None
+
+
+_LAST: list[Any] = [None, None]
+"""The array ``_buffer`` last viewed in place and its C view (shared by workspaces)."""
 
 
 class Workspace:
