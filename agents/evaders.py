@@ -5,6 +5,20 @@ is confined to the convex region the buffered (r_e) separators of nearby obstacl
 leave around it (moving obstacles by the region they sweep over the step), so a
 desired velocity into an obstacle slides along it. The space limit is not an
 obstacle: leaving it is how the evader escapes.
+
+With several evaders, a view holds the pursuers, then the evaders in play (this one at
+``view.index``). The pursuers are the threat (GP runs from the nearest, PFP sums over
+them); the other evaders are robots to keep clear of: they cut MCP's Voronoi cell like
+any robot, and every evader's step also stays on its side of the bisector to each,
+moved toward it by its radius (buffered Voronoi cells are disjoint, so evaders that
+all keep to theirs never meet). One policy object may drive several evaders: what it
+remembers (Random's heading) is kept by agent name. With one evader the actions are
+those of the one-evader code, bit for bit.
+
+Every policy runs on the compiled kernel (``agents.kernel``: the cell, its centroid,
+GP's and PFP's velocity and the safe step, each in one call) and falls back to the
+numpy reference here when it is not built; the two give the same bits
+(``tests/test_evaders_kernel.py``).
 """
 
 from __future__ import annotations

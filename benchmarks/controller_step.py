@@ -173,22 +173,30 @@ def _print_evaders(title: str, rows: dict[str, dict[str, float]], dt: float) -> 
 
 
 def _compare(other: Path, evaders: list[str], steps: int, rounds: int, dt: float) -> None:
-    """The per-evader loop on this checkout and on ``other``, in turns, round by round."""
+    """The per-evader loop on this checkout and on ``other``, in turns, round by round.
+
+    Prints each round, then per evader the fastest round of each checkout (the one
+    least disturbed by other load) and the median over rounds of the within-round ratio.
+    """
     here = Path(__file__).resolve().parents[1]
-    ratios: dict[str, list[float]] = {e: [] for e in evaders}
+    runs: dict[str, list[tuple[dict, dict]]] = {e: [] for e in evaders}
     for r in range(rounds):
         before = _child(other, evaders, steps)
         after = _child(here, evaders, steps)
         _print_evaders(f"round {r + 1}: {other}", before, dt)
         _print_evaders(f"round {r + 1}: {here}", after, dt)
         for e in evaders:
-            ratios[e].append(before[e]["loop_us"] / after[e]["loop_us"])
+            runs[e].append((before[e], after[e]))
+    print(f"{'evader':>7} {'loop ' + other.name:>16} {'loop here':>16} {'ratio':>6}  rounds")
     for e in evaders:
-        rs = ratios[e]
+        b = min(x["loop_us"] for x, _ in runs[e])
+        a = min(y["loop_us"] for _, y in runs[e])
+        rs = [x["loop_us"] / y["loop_us"] for x, y in runs[e]]
         print(
-            f"{e}: loop at {other.name} / here = {statistics.median(rs):.2f}x "
-            f"(rounds: {', '.join(f'{x:.2f}' for x in rs)})"
+            f"{e:>7} {b:>6.0f}us {1e6 / b * dt:>5.0f}x {a:>6.0f}us {1e6 / a * dt:>5.0f}x "
+            f"{statistics.median(rs):>5.2f}x  {', '.join(f'{x:.2f}' for x in rs)}"
         )
+    print("loop: the fastest round's median [us] and its x real time; ratio: median over rounds")
 
 
 def _kernel(on: bool) -> None:
