@@ -233,6 +233,8 @@ def main() -> None:
     if args.against is not None:
         if not (args.against / "agents").is_dir():
             raise SystemExit(f"--against {args.against}: not a checkout (no agents/ in it)")
+        if not evaders:
+            raise SystemExit("--against times the per-evader loop: --evaders names none")
         _compare(args.against.resolve(), evaders, args.steps, args.rounds, dt)
         return
     sizes = [int(s) for s in args.sizes.split(",") if s]
