@@ -1,6 +1,8 @@
 """The evaders' compiled path (agents/_kernel.c through agents/kernel.py) against their
 numpy reference: the same actions, bit for bit, so seeded episodes are unchanged."""
 
+import hashlib
+
 import numpy as np
 import pytest
 
@@ -80,3 +82,51 @@ def test_mcp_velocity_of_a_cell_without_area():
     assert (cx, cy) == pytest.approx((0.5, 0.5e-13))
     assert v == kernel.toward(ws, (0.2, 0.0), (cx, cy), 0.2, 0.24)
     assert v[0] == pytest.approx(0.2) and abs(v[1]) < 1e-9
+
+
+# Closed loops (B-ECBVC pursuers, the env driving the evader) hashed on commit 8a911f8,
+# before the evaders' compiled path: every action of 60 steps, as float32 bytes.
+RECORDED = {
+    ("random", "dense", 0): "c861a4ce0caffdef",
+    ("random", "dynamic", 1): "1214fd49718ef243",
+    ("gp", "dense", 0): "fb2afa1bed36dc81",
+    ("gp", "dynamic", 1): "4b205e47337f9094",
+    ("mcp", "dense", 0): "de9f7e67bed2a125",
+    ("mcp", "dynamic", 1): "89fbd36d02374988",
+    ("pfp", "dense", 0): "466a20be0db9c89e",
+    ("pfp", "dynamic", 1): "4ed84d0675b82946",
+}
+
+
+def _loop_hash(evader: str, scenario: str, seed: int, steps: int = 60) -> str:
+    h = hashlib.sha256()
+    pol = make_policy(evader)
+
+    class Recorded:  # the env's evader, its actions hashed as the env takes them
+        def reset(self, seed=None):
+            pol.reset(seed=seed)
+
+        def act(self, view):
+            a = pol.act(view)
+            h.update(np.asarray(a, np.float32).tobytes())
+            return a
+
+    env = pursuit_env.parallel_env(scenario=scenario, n_pursuers=4, evader_policy=Recorded())
+    names = [a for a in env.possible_agents if a.startswith("pursuer_")]
+    pursuers = {a: make_policy("becbvc", record_trace=False) for a in names}
+    env.reset(seed=seed)
+    for k, p in enumerate(pursuers.values()):
+        p.reset(seed=k)
+    for _ in range(steps):
+        if not env.agents:
+            break
+        acts = {a: pursuers[a].act(env.view(a)) for a in env.agents}
+        for a in sorted(acts):
+            h.update(np.asarray(acts[a], np.float32).tobytes())
+        env.step(acts)
+    return h.hexdigest()[:16]
+
+
+@pytest.mark.parametrize(("evader", "scenario", "seed"), sorted(RECORDED))
+def test_closed_loop_actions_as_recorded(evader, scenario, seed):
+    assert _loop_hash(evader, scenario, seed) == RECORDED[evader, scenario, seed]
