@@ -19,6 +19,7 @@ then take the Python path. Units: metres.
 from __future__ import annotations
 
 import os
+import struct
 from collections.abc import Sequence
 from typing import Any
 
@@ -213,8 +214,7 @@ def last_cell(ws: Workspace) -> list[Point]:
     """The last cell in ``ws`` as a CCW vertex list [m] (``[]`` when empty)."""
     if ws.k == 0:
         return []
-    xy = iter(ffi.unpack(ws.out, 2 * ws.k))
-    return list(zip(xy, xy, strict=True))  # (x, y) pairs: one iterator, read twice
+    return list(struct.iter_unpack("dd", ffi.buffer(ws.out, 16 * ws.k)))  # (x, y) tuples
 
 
 def robot_cell(
@@ -246,8 +246,7 @@ def robot_cell(
     )
     if k == 0:
         return []
-    xy = iter(ffi.unpack(ws.out, 2 * k))
-    return list(zip(xy, xy, strict=True))  # (x, y) pairs: one iterator, read twice
+    return list(struct.iter_unpack("dd", ffi.buffer(ws.out, 16 * k)))  # (x, y) tuples
 
 
 def area_centroid(ws: Workspace) -> Point | None:
