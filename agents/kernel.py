@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 import struct
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -32,6 +33,18 @@ from agents.quadrature import SUB_TRIANGLE_BARYCENTRES
 try:  # the compiled extension, built by setup.py's cffi_modules
     from agents._ckernel import ffi, lib
 except ImportError:  # pragma: no cover - exercised only without a compiler
+    ffi = lib = None
+
+_NEWEST = "pe_mcp_velocity"
+"""The last function added to ``_kernel.c``: a build without it predates the source."""
+if lib is not None and not hasattr(lib, _NEWEST):  # pragma: no cover - a stale build
+    warnings.warn(
+        f"agents._ckernel ({getattr(lib, '__file__', 'the built module')}) is older than "
+        f"agents/_kernel.c (it has no {_NEWEST}): rebuild it with "
+        "`python setup.py build_ext --inplace`; using the plain-Python path meanwhile",
+        RuntimeWarning,
+        stacklevel=1,
+    )
     ffi = lib = None
 
 AVAILABLE = lib is not None and os.environ.get("PURSUIT_PURE_PYTHON", "") != "1"
