@@ -11,7 +11,7 @@ from agents import kernel, make_policy
 from agents.geometry import polygon_centroid
 from pursuit_env.geometry import convex_hull
 
-pytestmark = pytest.mark.skipif(kernel.lib is None, reason="extension not built")
+built = pytest.mark.skipif(kernel.lib is None, reason="extension not built")
 
 POLICIES = [
     ("random", {}),
@@ -39,6 +39,7 @@ def _views(scenario, n, seed, steps=25):
     return out
 
 
+@built
 @pytest.mark.parametrize(("name", "kw"), POLICIES, ids=[f"{n}{kw}" for n, kw in POLICIES])
 @pytest.mark.parametrize(
     ("scenario", "n"), [("dense", 4), ("dynamic", 3), ("open", 2), ("dense", 20)]
@@ -56,6 +57,7 @@ def test_same_bits_as_the_reference(name, kw, scenario, n, monkeypatch):
     assert len(views) > 5 and np.abs(acts[True]).sum() > 0
 
 
+@built
 @pytest.mark.parametrize("seed", range(10))
 def test_area_centroid_same_bits(seed):
     rng = np.random.default_rng(seed)
@@ -71,6 +73,7 @@ def test_area_centroid_same_bits(seed):
     assert kernel.area_centroid(ws) is None
 
 
+@built
 def test_mcp_velocity_of_a_cell_without_area():
     # a box 1e-13 m high: no area, so the reference's vertex mean is the centroid
     ws = kernel.Workspace()
@@ -85,7 +88,8 @@ def test_mcp_velocity_of_a_cell_without_area():
 
 
 # Closed loops (B-ECBVC pursuers, the env driving the evader) hashed on commit 8a911f8,
-# before the evaders' compiled path: every action of 60 steps, as float32 bytes.
+# before the evaders' compiled path: every action of 60 steps, as float32 bytes (on the
+# compiled path and on the plain-Python one alike).
 RECORDED = {
     ("random", "dense", 0): "c861a4ce0caffdef",
     ("random", "dynamic", 1): "1214fd49718ef243",
