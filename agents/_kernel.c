@@ -69,6 +69,14 @@ static int cut(double **cur, double **nxt, int k, double nx, double ny, double c
     return k;
 }
 
+/* Whether ||(dx, dy)|| > lim + 1e-6 for sure (lim >= 0), without the cost of hypot: a
+ * cull that skips only what the exact test (hypot) it precedes would skip too. */
+static int surely_beyond(double dx, double dy, double lim)
+{
+    double s = lim + 1e-6;
+    return dx * dx + dy * dy > s * s * (1.0 + 1e-9);
+}
+
 static double reach_of(const double *poly, int k, double px, double py)
 {
     double r = 0.0;
@@ -198,31 +206,58 @@ static void sift_down(order_t *h, int size, int pos)
     h[pos] = item;
 }
 
-/* Separating half-planes (eq. 16, 17) of p to the parts that can reach a cell of
- * radius `reach` about p, appended to planes (3 doubles each, room for cap_planes).
- * circ may be NULL (no culling: moving obstacles' swept regions). Returns the new
- * plane count, or PE_OVERFLOW. */
-static int add_separators(double px, double py, double reach, double buf, const double *verts,
-                          const int *offs, const double *circ, int n_parts, double *planes,
-                          int n_planes, int cap_planes)
+/* Farthest distance of the polygon's vertices from p, from above: a bound for culling
+ * (one sqrt; relative error far below the 1e-12 added). */
+static double reach_bound(const double *poly, int k, double px, double py)
 {
-    for (int k = 0; k < n_parts; k++) {
-        if (circ != NULL && !(hypot(circ[3 * k] - px, circ[3 * k + 1] - py) - circ[3 * k + 2]
-                              <= reach + buf))
-            continue;
-        const double *pts = verts + 2 * offs[k];
-        int nv = offs[k + 1] - offs[k];
+    double r2 = 0.0;
+    for (int q = 0; q < k; q++) {
+        double dx = poly[2 * q] - px, dy = poly[2 * q + 1] - py;
+        double d2 = dx * dx + dy * dy;
+        if (d2 > r2)
+            r2 = d2;
+    }
+    return sqrt(r2) * (1.0 + 1e-12) + 1e-12;
+}
+
+/* The cell *cur cut, in part order, by the buffered separating half-planes (eq. 16, 17)
+ * of p to the parts that can reach a cell of radius `reach` about p (as
+ * cells.obstacle_halfplanes culls them: bounding circle, then nearest point; circ may
+ * be NULL, no circle: moving obstacles' swept regions). Each cuts as soon as it is
+ * built; a part whose separator lies beyond the cell cut so far (*shrunk, its reach, +
+ * 1e-9 m) would leave every vertex in place (the clip copies a polygon no plane of it
+ * crosses), so it is skipped, and the cell comes out the same as cutting by all of
+ * them. The planes used are appended to planes (room for cap_planes).
+ * Returns the vertex count (< 3: PE_EMPTY or PE_OVERFLOW). */
+static int clip_separators(double **cur, double **nxt, int k, double px, double py, double reach,
+                           double *shrunk, double buf, const double *verts, const int *offs,
+                           const double *circ, int n_parts, double *planes, int *n_planes,
+                           int cap_planes, int cap)
+{
+    for (int j = 0; j < n_parts; j++) {
+        if (circ != NULL) {
+            double dx = circ[3 * j] - px, dy = circ[3 * j + 1] - py, rr = circ[3 * j + 2];
+            if (surely_beyond(dx, dy, reach + buf + rr) || !(hypot(dx, dy) - rr <= reach + buf))
+                continue; /* the reference's cull */
+            if (surely_beyond(dx, dy, *shrunk + 1e-9 + buf + rr))
+                continue;
+        }
+        const double *pts = verts + 2 * offs[j];
+        int nv = offs[j + 1] - offs[j];
         double qx, qy;
         double d = pe_point_polygon(px, py, pts, nv, &qx, &qy);
-        if (d - buf > reach)
+        if (d - buf > reach || d - buf > *shrunk + 1e-9)
             continue;
-        if (n_planes >= cap_planes)
+        if (*n_planes >= cap_planes)
             return PE_OVERFLOW;
-        separator(px, py, pts, nv, d, qx, qy, buf, planes + 3 * n_planes,
-                  planes + 3 * n_planes + 1, planes + 3 * n_planes + 2);
-        n_planes++;
+        double *pl = planes + 3 * (*n_planes)++;
+        separator(px, py, pts, nv, d, qx, qy, buf, pl, pl + 1, pl + 2);
+        k = cut(cur, nxt, k, pl[0], pl[1], pl[2], cap);
+        if (k < 3)
+            return k < 0 ? PE_OVERFLOW : PE_EMPTY;
+        *shrunk = reach_bound(*cur, k, px, py);
     }
-    return n_planes;
+    return k;
 }
 
 /* Robot i's safe convex cell: `box` (k_box vertices) cut by its Voronoi half-planes
@@ -290,21 +325,16 @@ int pe_cell(const double *box, int k_box, const double *pos, const double *radii
         reach = reach_of(cur, k, px, py);
     }
     int n_planes = 0;
-    if (n_parts > 0 || n_xparts > 0) {
-        n_planes = add_separators(px, py, reach, buf, verts, offs, circ, n_parts, planes, 0,
-                                  cap_planes);
-        if (n_planes >= 0)
-            n_planes = add_separators(px, py, reach, buf, xverts, xoffs, NULL, n_xparts, planes,
-                                      n_planes, cap_planes);
-        if (n_planes < 0)
-            return PE_OVERFLOW;
-    }
+    double shrunk = reach; /* the cell's reach as the separators cut it */
+    if (n_parts > 0)
+        k = clip_separators(&cur, &nxt, k, px, py, reach, &shrunk, buf, verts, offs, circ,
+                            n_parts, planes, &n_planes, cap_planes, cap);
+    if (k >= 3 && n_xparts > 0)
+        k = clip_separators(&cur, &nxt, k, px, py, reach, &shrunk, buf, xverts, xoffs, NULL,
+                            n_xparts, planes, &n_planes, cap_planes, cap);
     *n_sep = n_planes;
-    for (int s = 0; s < n_planes; s++) {
-        k = cut(&cur, &nxt, k, planes[3 * s], planes[3 * s + 1], planes[3 * s + 2], cap);
-        if (k < 3)
-            return k < 0 ? PE_OVERFLOW : PE_EMPTY;
-    }
+    if (k < 3)
+        return k;
     if (cur != out)
         for (int q = 0; q < 2 * k; q++)
             out[q] = cur[q];
@@ -357,7 +387,8 @@ int pe_segment_blocked(double ax, double ay, double bx, double by, const double 
     double half = 0.5 * hypot(bx - ax, by - ay);
     for (int k = 0; k < n_parts; k++) {
         double cx = circ[3 * k], cy = circ[3 * k + 1], rr = circ[3 * k + 2];
-        if (!(hypot(cx - mx, cy - my) - rr <= half + clearance))
+        if (surely_beyond(cx - mx, cy - my, half + clearance + rr) ||
+            !(hypot(cx - mx, cy - my) - rr <= half + clearance))
             continue;
         if (point_segment(cx, cy, ax, ay, bx, by) > rr + clearance)
             continue;
@@ -659,3 +690,165 @@ int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int
     return 0;
 }
 
+
+/* ------------------------------------------------------------------ evaders
+ * The escape policies of agents/evaders.py: the same formulas and order of operations
+ * as their numpy reference (the env's arrays are float64; numpy's hypot is libm's). */
+
+/* geometry.polygon_centroid of cell (k vertices): 1 and the area centroid in c[0..1],
+ * or 0 when twice the area is below 2e-12 m^2 (the caller takes the vertex mean). */
+int pe_area_centroid(const double *cell, int k, double *c)
+{
+    double a2 = 0.0, cx = 0.0, cy = 0.0;
+    for (int i = 0; i < k; i++) {
+        int j = (i + 1) % k;
+        double x0 = cell[2 * i], y0 = cell[2 * i + 1];
+        double x1 = cell[2 * j], y1 = cell[2 * j + 1];
+        double cr = x0 * y1 - x1 * y0;
+        a2 += cr;
+        cx += (x0 + x1) * cr;
+        cy += (y0 + y1) * cr;
+    }
+    if (fabs(a2) < 2e-12)
+        return 0;
+    c[0] = cx / (3.0 * a2);
+    c[1] = cy / (3.0 * a2);
+    return 1;
+}
+
+/* v_max d / ||d|| (zero when ||d|| <= 1e-12): evaders._unit(d) * v_max. */
+static void unit_times(double dx, double dy, double vmax, double *v)
+{
+    double n = hypot(dx, dy);
+    if (n > 1e-12) {
+        v[0] = dx / n * vmax;
+        v[1] = dy / n * vmax;
+    } else {
+        v[0] = 0.0 * vmax;
+        v[1] = 0.0 * vmax;
+    }
+}
+
+/* GP: v_max away from the nearest of the n pursuers (pos rows 0..n-1, the first of
+ * equally near ones), from the evader at (ex, ey). */
+void pe_gp_velocity(const double *pos, int n, double ex, double ey, double vmax, double *v)
+{
+    int g = 0;
+    double best = 0.0;
+    for (int j = 0; j < n; j++) {
+        double dx = pos[2 * j] - ex, dy = pos[2 * j + 1] - ey;
+        double d2 = dx * dx + dy * dy;
+        if (j == 0 || d2 < best || (d2 != d2 && best == best)) {
+            best = d2;
+            g = j;
+        }
+    }
+    unit_times(ex - pos[2 * g], ey - pos[2 * g + 1], vmax, v);
+}
+
+/* x ** kappa as numpy's array ** python-float takes it (its fast exponents exactly). */
+static double npy_scalar_power(double x, double kappa)
+{
+    if (kappa == 1.0)
+        return x;
+    if (kappa == 2.0)
+        return x * x;
+    if (kappa == 0.5)
+        return sqrt(x);
+    if (kappa == 0.0)
+        return 1.0;
+    if (kappa == -1.0)
+        return 1.0 / x;
+    return pow(x, kappa);
+}
+
+/* PFP: v_max along sum_j k_e (p_e - p_j) / max(||p_e - p_j||, 1e-9)^kappa
+ * + c (p_e - o), over the n pursuers (pos rows 0..n-1, summed in row order). */
+void pe_pfp_velocity(const double *pos, int n, double ex, double ey, double k_e, double kappa,
+                     double c, double ox, double oy, double vmax, double *v)
+{
+    double sx = 0.0, sy = 0.0;
+    for (int j = 0; j < n; j++) {
+        double rx = ex - pos[2 * j], ry = ey - pos[2 * j + 1];
+        double d = hypot(rx, ry);
+        d = d > 1e-9 || d != d ? d : 1e-9; /* np.maximum: NaN propagates */
+        double p = npy_scalar_power(d, kappa);
+        double tx = k_e * rx / p, ty = k_e * ry / p;
+        if (j == 0) {
+            sx = tx;
+            sy = ty;
+        } else {
+            sx += tx;
+            sy += ty;
+        }
+    }
+    sx = sx + c * (ex - ox);
+    sy = sy + c * (ey - oy);
+    unit_times(sx, sy, vmax, v);
+}
+
+/* MCP: the velocity [m/s] from (px, py) toward (cx, cy) at v_max, landing on it when it
+ * is nearer than a step dt. */
+void pe_toward(double px, double py, double cx, double cy, double vmax, double dt, double *v)
+{
+    double dx = cx - px, dy = cy - py;
+    double dist = hypot(dx, dy);
+    double s = vmax * dt;
+    double step = dist < s ? dist : s;
+    if (dist > 1e-12) {
+        double k = step / (dist * dt);
+        v[0] = dx * k;
+        v[1] = dy * k;
+    } else {
+        v[0] = 0.0;
+        v[1] = 0.0;
+    }
+}
+
+/* evaders.safe_velocity's region: the box p_i +- step cut by robot i's Voronoi
+ * half-planes against robots 0..m-1 buffered by radii[i] + margin (the other evaders)
+ * and by the separators (buf) to the parts; q = its point nearest (tx, ty). Returns the
+ * region's vertex count (0: empty, q untouched) or PE_OVERFLOW. */
+int pe_safe_point(double step, double tx, double ty, const double *pos, const double *radii,
+                  int m, int i, double margin, const double *verts, const int *offs,
+                  const double *circ, int n_parts, const double *xverts, const int *xoffs,
+                  int n_xparts, double buf, void *order_, double *work, double *planes,
+                  int cap_planes, double *out, int cap, int *n_sep, double *q)
+{
+    double px = pos[2 * i], py = pos[2 * i + 1];
+    double box[8] = {px - step, py - step, px + step, py - step,
+                     px + step, py + step, px - step, py + step};
+    int k = pe_cell(box, 4, pos, radii, m, i, 1, -1, margin, verts, offs, circ, n_parts, xverts,
+                    xoffs, n_xparts, buf, order_, work, planes, cap_planes, out, cap, n_sep);
+    if (k > 0)
+        pe_point_polygon(tx, ty, out, k, q, q + 1);
+    return k;
+}
+
+/* MCP (eq. 20): the velocity [m/s] toward the area centroid of robot i's Voronoi cell
+ * among robots 0..m-1 (unbuffered) in `box` (4 vertices), cut by the separators (buf)
+ * to the parts; the robots' cell alone when they cut it away. As
+ * evaders.CentroidEvader's reference: v_max toward it, landing on it within a step dt.
+ * The cell goes to out, its vertex count to *k_out. Returns 1 (v set), PE_EMPTY (no
+ * cell), PE_OVERFLOW, or PE_DEGENERATE (no area: the caller takes its vertex mean). */
+#define PE_DEGENERATE (-2)
+int pe_mcp_velocity(const double *box, const double *pos, const double *radii, int m, int i,
+                    const double *verts, const int *offs, const double *circ, int n_parts,
+                    const double *xverts, const int *xoffs, int n_xparts, double buf,
+                    double vmax, double dt, void *order_, double *work, double *planes,
+                    int cap_planes, double *out, int cap, int *n_sep, int *k_out, double *v)
+{
+    int k = pe_cell(box, 4, pos, radii, m, i, 0, -1, 0.0, verts, offs, circ, n_parts, xverts,
+                    xoffs, n_xparts, buf, order_, work, planes, cap_planes, out, cap, n_sep);
+    if (k == PE_EMPTY) /* obstacles may have cut it away: then the robots' cell alone */
+        k = pe_cell(box, 4, pos, radii, m, i, 0, -1, 0.0, verts, offs, circ, 0, xverts, xoffs,
+                    0, 0.0, order_, work, planes, cap_planes, out, cap, n_sep);
+    *k_out = k > 0 ? k : 0;
+    if (k <= 0)
+        return k;
+    double c[2];
+    if (!pe_area_centroid(out, k, c))
+        return PE_DEGENERATE;
+    pe_toward(pos[2 * i], pos[2 * i + 1], c[0], c[1], vmax, dt, v);
+    return 1;
+}
