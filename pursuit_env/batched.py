@@ -49,6 +49,7 @@ from pursuit_env.metrics import step_metrics_batch
 from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS, World
 from pursuit_env.rewards import outcome_codes, pursuer_terms, shared_rewards
+from pursuit_env.sensing import active as sensing_active
 from pursuit_env.view import AgentView, encode_rows, other_order, read_only
 
 MARGIN = 0.01
@@ -142,6 +143,11 @@ class BatchedWorlds:
         sc = p.scenario
         if sc.moving_obstacles:
             raise ValueError("the batched engine takes static scenarios only")
+        if sensing_active(p.config):  # limited sensing (pursuit_env.sensing): the loop only
+            raise ValueError(
+                "the batched engine does not model limited_views or position_noise "
+                "(pursuit_env.sensing); use vector_env(..., backend='loop')"
+            )
         self.static_parts = tuple(sc.static_parts())
         self.static_ids = tuple(k for k, o in enumerate(sc.obstacles) for _ in range(len(o.parts)))
         self._ro_radius, self._ro_speed = read_only(p.radius), read_only(p.speed)

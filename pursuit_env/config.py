@@ -132,6 +132,19 @@ class EnvConfig:
     """Pursuers' penalty when the evader escapes (evader: the bonus)."""
     reward_collision: float = 1.0
     """Penalty for each new contact a robot's body makes."""
+    # --- limited sensing and communication (pursuit_env.sensing, docs/sensing.md) ---
+    limited_views: bool = False
+    """True: a pursuer's AgentView holds only the robots (centre distance minus their
+    radius) and obstacle parts within ``sensing_range``, what its teammates relay, and
+    the evader's last known position. False: full knowledge (the paper's setting)."""
+    comm_range: float = 0.0
+    """Pursuers within this centre distance [m] relay what they sense (0: none); needs
+    ``limited_views``."""
+    comm_hops: int = 1
+    """How many hops a relayed reading travels through pursuers within ``comm_range``."""
+    position_noise: float = 0.0
+    """Std [m] of the Gaussian noise on each position a pursuer measures of another
+    robot (per axis, fresh each step, seeded by the env's seed); 0: exact."""
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> EnvConfig:
@@ -300,6 +313,7 @@ def _check_options(config: EnvConfig) -> int:
     _positive("sensing_range", config.sensing_range)
     _integer("n_obstacle_obs", config.n_obstacle_obs, 0, MAX_COUNT)
     _positive("spawn_clearance", config.spawn_clearance, allow_zero=True)
+    _check_sensing(config)  # limited sensing (pursuit_env.sensing)
     _positive("clearance_margin", config.clearance_margin)
     if not isinstance(config.end_on_contact, (bool, np.bool_)):
         raise ValueError(f"end_on_contact must be True or False, got {config.end_on_contact!r}")
@@ -311,6 +325,20 @@ def _check_options(config: EnvConfig) -> int:
             f"evader_policy_kwargs must be None or a dict of keyword arguments, got {kw!r}"
         )
     return sub
+
+
+def _check_sensing(config: EnvConfig) -> None:
+    """Check the limited-sensing keywords (``pursuit_env.sensing``)."""
+    if not isinstance(config.limited_views, (bool, np.bool_)):
+        raise ValueError(f"limited_views must be True or False, got {config.limited_views!r}")
+    comm = _positive("comm_range", config.comm_range, allow_zero=True)
+    _integer("comm_hops", config.comm_hops, 0, MAX_COUNT)
+    _positive("position_noise", config.position_noise, allow_zero=True)
+    if comm > 0 and not config.limited_views:
+        raise ValueError(
+            f"comm_range={config.comm_range!r} needs limited_views=True (with full views "
+            "there is nothing to relay)"
+        )
 
 
 def _check_spawn_boxes(scenario: Scenario, radius: np.ndarray, n: int) -> None:
@@ -390,6 +418,11 @@ def _plain(config: EnvConfig, substeps: int) -> EnvConfig:
         physics_substeps=substeps,
         max_cycles=None if config.max_cycles is None else int(config.max_cycles),
         end_on_contact=bool(config.end_on_contact),
+        # limited sensing (pursuit_env.sensing)
+        limited_views=bool(config.limited_views),
+        comm_range=float(config.comm_range),
+        comm_hops=int(config.comm_hops),
+        position_noise=float(config.position_noise),
     )
 
 

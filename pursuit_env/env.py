@@ -70,6 +70,8 @@ from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS, SAFE_FRACTION, World
 from pursuit_env.rewards import inside, outcome_of, pursuer_terms, shared_reward
 from pursuit_env.scenarios.base import MAX_LENGTH
+from pursuit_env.sensing import SensingState
+from pursuit_env.sensing import active as sensing_active
 from pursuit_env.spawn import SpawnGrid, mover_track
 from pursuit_env.view import AgentView, assemble_view, encode_rows, obs_size, other_order, read_only
 
@@ -185,6 +187,7 @@ class PursuitEvasionEnv(ParallelEnv):
         }
         self._np_random, self._seed_value = seeding.np_random(None)
         self._world: World | None = None
+        self._sensing: SensingState | None = None  # limited sensing (pursuit_env.sensing)
         self._renderer: Any = None
         self._done = True
 
@@ -253,6 +256,8 @@ class PursuitEvasionEnv(ParallelEnv):
         self._live_set = set(self.agents)
         self._view_cache: dict[str, Any] = {}
         self._trail: list[np.ndarray] = [pos.copy()] if self.render_mode else []
+        # limited sensing (pursuit_env.sensing): None with the default full views
+        self._sensing = SensingState.start(p, self._np_random) if sensing_active(p.config) else None
         self._update_geometry()
         self._last_dc = self._metrics["capture_distance"]
         self._last_de = max(self._metrics["encirclement_distance"], 0.0)
@@ -693,6 +698,8 @@ class PursuitEvasionEnv(ParallelEnv):
     def _update_geometry(self) -> None:
         self._odist, self._onear = self._obstacle_distances()
         self._metrics = step_metrics(self._pos, self.params.radius, self._odist[:-1])
+        if self._sensing is not None:  # limited sensing: what each pursuer knows now
+            self._sensing.observe(self._pos, self._odist)
 
     def _observations(self) -> dict[str, np.ndarray]:
         return dict(zip(self.agents, self._observation_rows(), strict=True)) if self.agents else {}
@@ -763,6 +770,8 @@ class PursuitEvasionEnv(ParallelEnv):
             shared["time"] = self._time
             self._view_cache[""] = shared  # type: ignore[assignment]
         v = assemble_view(self._view_own[agent], shared)
+        if self._sensing is not None:  # limited sensing: cut to what the robot knows
+            v = self._sensing.limit(v)
         self._view_cache[agent] = v
         return v
 

@@ -62,6 +62,7 @@ from pursuit_env.batched import BatchedWorlds
 from pursuit_env.config import EnvConfig
 from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
 from pursuit_env.physics import CONTACT_KINDS
+from pursuit_env.sensing import active as sensing_active
 
 INT_INFO_KEYS = (
     "encircled",
@@ -117,6 +118,7 @@ class PursuitVectorEnv:
             and not first.params.scenario.moving_obstacles
             and config.render_mode is None
             and (config.evader_policy is None or isinstance(config.evader_policy, str))
+            and not sensing_active(first.params.config)  # limited sensing: the loop only
         )
         self.backend = "fast" if fast else "loop"
         """The backend that steps the worlds: ``"fast"`` or ``"loop"``."""
