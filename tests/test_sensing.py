@@ -342,3 +342,15 @@ def test_limited_view_is_a_view():
             assert not a.flags.writeable, f
             if a.ndim and f in ("positions", "velocities", "radii", "speed_limits"):
                 assert len(a) == len(v.agent_names), f
+
+
+def test_relayed_readings_carry_the_sensor_noise():
+    """Relayed pursuers are exact (their own broadcast); the evader is pursuer_3's reading."""
+    pos = [[2, 10], [5, 10], [8, 10], [11, 10], [12.2, 10]]
+    env = _env(pos, limited_views=True, sensing_range=1.0, comm_range=3.5, comm_hops=3,
+               capture_radius=0.2, position_noise=0.05)  # fmt: skip
+    env.step({a: np.zeros(2) for a in env.agents})
+    v0, v3 = env.view("pursuer_0"), env.view("pursuer_3")
+    np.testing.assert_array_equal(v0.pursuer_positions, _truth(env)[:4])
+    np.testing.assert_array_equal(v0.evader_position, v3.evader_position)
+    assert not np.array_equal(v0.evader_position, _truth(env)[4])
