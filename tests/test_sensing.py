@@ -354,3 +354,18 @@ def test_relayed_readings_carry_the_sensor_noise():
     np.testing.assert_array_equal(v0.pursuer_positions, _truth(env)[:4])
     np.testing.assert_array_equal(v0.evader_position, v3.evader_position)
     assert not np.array_equal(v0.evader_position, _truth(env)[4])
+
+
+def test_sweep_cli_writes_its_csv_figure_and_tables(tmp_path, capsys):
+    from eval import sensing_sweep
+
+    args = ["--scenarios", "dense", "--methods", "becbvc", "--seeds", "1", "--ranges", "6,inf",
+            "--noises", "0.05", "--bound-ranges", "bound", "--comm", "", "--quiet",
+            "--out", str(tmp_path), "--figure", str(tmp_path / "fig.png")]  # fmt: skip
+    assert sensing_sweep.main(args) == 0
+    rows = (tmp_path / "sensing_trials.csv").read_text().splitlines()
+    assert rows[0].split(",") == list(sensing_sweep.FIELDS) and len(rows) == 1 + 4
+    assert (tmp_path / "fig.png").read_bytes()[:4] == b"\x89PNG"
+    out = capsys.readouterr().out
+    assert "safety bound R* [m]: dense 0.446" in out
+    assert "| dense | becbvc | full |" in out and "| dense | becbvc | 0.446 |" in out
