@@ -148,26 +148,60 @@ def _stats(rs: list[dict[str, Any]]) -> tuple[float, float, int, int]:
     )
 
 
+def _label(x: float) -> str:
+    return "full" if math.isinf(x) else f"{x:g}"
+
+
 def tables(rows: list[dict[str, Any]]) -> str:
-    """The Markdown tables of docs/sensing.md from the episodes ``rows``."""
+    """The Markdown tables of docs/sensing.md from the episodes ``rows``.
+
+    One row per sensing range (or noise level), one column per scenario and method:
+    ``success % / mean capture time of the captured [s]``; then the pursuer contacts
+    over all of that row's episodes (and, for the bound table, how many had any).
+    """
     out = io.StringIO()
     for part, key, unit in (
-        ("range", "sensing_range", "sensing range [m]"),
-        ("noise", "position_noise", "position noise [m]"),
-        ("bound", "sensing_range", "sensing range [m]"),
+        ("range", "sensing_range", "R [m]"),
+        ("noise", "position_noise", "sigma [m]"),
+        ("bound", "sensing_range", "R [m]"),
     ):
         g = _group(rows, part, key)
         if not g:
             continue
-        out.write(f"\n| scenario | method | {unit} | success % | mean t_c [s] | contacts "
-                  "| episodes with contacts | episodes |\n|---|---|---|---|---|---|---|---|\n")  # fmt: skip
-        for (sc, m, x), rs in sorted(g.items(), key=lambda kv: kv[0]):
-            s, tc, c, n = _stats(rs)
-            hit = sum(1 for r in rs if int(r["contacts"]) > 0)
-            xs = "full" if math.isinf(x) else f"{x:g}"
-            tcs = "-" if math.isnan(tc) else f"{tc:.1f}"
-            out.write(f"| {sc} | {m} | {xs} | {s:.0f} | {tcs} | {c} | {hit} | {n} |\n")
+        cols = sorted({(sc, m) for sc, m, _ in g})
+        xs = sorted({x for _, _, x in g})
+        n = len(next(iter(g.values())))
+        head = " | ".join(f"{sc} {m}" for sc, m in cols)
+        out.write(f"\n{part}: success % / mean t_c [s] of the captured, {n} starts each\n\n")
+        out.write(f"| {unit} | {head} | contacts (episodes with any) |\n")
+        out.write("|---" * (len(cols) + 2) + "|\n")
+        for x in xs:
+            cells, contacts, hit = [], 0, 0
+            for sc, m in cols:
+                rs = g.get((sc, m, x), [])
+                if not rs:
+                    cells.append("")
+                    continue
+                ok, tc, c, _ = _stats(rs)
+                contacts += c
+                hit += sum(1 for r in rs if int(r["contacts"]) > 0)
+                cells.append(f"{ok:.0f} / " + ("-" if math.isnan(tc) else f"{tc:.1f}"))
+            out.write(f"| {_label(x)} | {' | '.join(cells)} | {contacts} ({hit}) |\n")
     return out.getvalue()
+
+
+def read_csv(path: Path) -> list[dict[str, Any]]:
+    """The episodes of a ``sensing_trials.csv`` (numbers parsed; data only)."""
+    rows = []
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            for k in ("sensing_range", "comm_range", "position_noise", "capture_time"):
+                r[k] = float(r[k])
+            for k in ("seed", "comm_hops", "contacts", "steps", "n_pursuers"):
+                r[k] = int(r[k])
+            r["success"] = r["success"] == "True"
+            rows.append(r)
+    return rows
 
 
 def figure(rows: list[dict[str, Any]], path: Path) -> None:
@@ -252,6 +286,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", default="results/sensing", help="folder of the CSV")
     ap.add_argument("--figure", default="docs/img/sensing_sweep.png")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument("--replot", metavar="CSV", help="tables and figure from a CSV, no runs")
     a = ap.parse_args(argv)
     import pursuit_env
     from pursuit_env.sensing import safe_sensing_range
@@ -275,10 +310,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     if extra:  # each scenario's own bound
         for sc in scenarios:
             todo += specs([sc], [], range(a.seeds), [], [], [bound[sc]], None, a.evader)
-    rows = [_run(s) for s in tqdm(todo, desc="episodes", unit="ep", disable=a.quiet)]
-    write_csv(rows, Path(a.out) / "sensing_trials.csv")
+    if a.replot:
+        rows = read_csv(Path(a.replot))
+    else:
+        rows = [_run(s) for s in tqdm(todo, desc="episodes", unit="ep", disable=a.quiet)]
+        write_csv(rows, Path(a.out) / "sensing_trials.csv")
     figure([r for r in rows if r["part"] == "range"], Path(a.figure))
-    print("safety bound R* [m]: " + ", ".join(f"{sc} {b:.4g}" for sc, b in bound.items()))
+    shown = dict.fromkeys(r["scenario"] for r in rows)  # the scenarios run, in order
+    for sc in shown:
+        shown[sc] = bound.get(sc) or safe_sensing_range(
+            pursuit_env.parallel_env(scenario=sc).params
+        )
+    print("safety bound R* [m]: " + ", ".join(f"{sc} {b:.4g}" for sc, b in shown.items()))
     sys.stdout.write(tables(rows))
     return 0
 
