@@ -85,13 +85,15 @@ def specs(
     comm: tuple[float, int] | None,
     evader: str = "mcp",
     n_pursuers: int = 4,
+    bound_noises: Sequence[float] = (),
 ) -> list[dict[str, Any]]:
     """The episodes of the sweep: one dict of keywords and labels each.
 
     ``part`` is ``"range"`` (``limited_views`` at each of ``ranges`` [m], ``inf`` for
     full views; with ``comm`` = (C [m], k) also B-ECBVC with that relay, method
     ``"becbvc+comm"``), ``"noise"`` (full views, ``position_noise`` in ``noises`` [m])
-    or ``"bound"`` (B-ECBVC at each of ``bound_ranges`` [m], at or below the bound).
+    or ``"bound"`` (B-ECBVC at each of ``bound_ranges`` [m], at or below the bound;
+    ``"bound_noise"``: at each of them with each ``position_noise`` in ``bound_noises``).
     """
     out = []
 
@@ -119,6 +121,8 @@ def specs(
                     add("noise", sc, m, seed, math.inf, 0.0, 1, s)
             for r in bound_ranges:
                 add("bound", sc, "becbvc", seed, r, 0.0, 1, 0.0)
+                for s in bound_noises:
+                    add("bound_noise", sc, "becbvc", seed, r, 0.0, 1, s)
     return out
 
 
@@ -164,6 +168,7 @@ def tables(rows: list[dict[str, Any]]) -> str:
         ("range", "sensing_range", "R [m]"),
         ("noise", "position_noise", "sigma [m]"),
         ("bound", "sensing_range", "R [m]"),
+        ("bound_noise", "position_noise", "sigma [m] at R*"),
     ):
         g = _group(rows, part, key)
         if not g:
@@ -282,6 +287,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--ranges", default="0.5,1,1.5,2,3,4,6,inf", help="sensing ranges [m]")
     ap.add_argument("--noises", default="0,0.02,0.05,0.1,0.2", help="position noise std [m]")
     ap.add_argument("--bound-ranges", default="0.05,0.15,0.3,bound", help="'bound': R*")
+    ap.add_argument("--bound-noises", default="0.02,0.05,0.1", help="noise std at R* [m]")
     ap.add_argument("--comm", default="6,2", help="'C,k' relay for becbvc+comm; '' for none")
     ap.add_argument("--out", default="results/sensing", help="folder of the CSV")
     ap.add_argument("--figure", default="docs/img/sensing_sweep.png")
@@ -309,7 +315,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     )  # fmt: skip
     if extra:  # each scenario's own bound
         for sc in scenarios:
-            todo += specs([sc], [], range(a.seeds), [], [], [bound[sc]], None, a.evader)
+            todo += specs(
+                [sc], [], range(a.seeds), [], [], [bound[sc]], None, a.evader,
+                bound_noises=_floats(a.bound_noises, "--bound-noises"),
+            )  # fmt: skip
     if a.replot:
         rows = read_csv(Path(a.replot))
     else:

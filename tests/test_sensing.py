@@ -360,11 +360,12 @@ def test_sweep_cli_writes_its_csv_figure_and_tables(tmp_path, capsys):
     from eval import sensing_sweep
 
     args = ["--scenarios", "dense", "--methods", "becbvc", "--seeds", "1", "--ranges", "6,inf",
-            "--noises", "0.05", "--bound-ranges", "0.05,bound", "--comm", "", "--quiet",
+            "--noises", "0.05", "--bound-ranges", "0.05,bound", "--bound-noises", "0.05", "--comm", "",
+            "--quiet",
             "--out", str(tmp_path), "--figure", str(tmp_path / "fig.png")]  # fmt: skip
     assert sensing_sweep.main(args) == 0
     rows = (tmp_path / "sensing_trials.csv").read_text().splitlines()
-    assert rows[0].split(",") == list(sensing_sweep.FIELDS) and len(rows) == 1 + 5
+    assert rows[0].split(",") == list(sensing_sweep.FIELDS) and len(rows) == 1 + 6
     assert (tmp_path / "fig.png").read_bytes()[:4] == b"\x89PNG"
     out = capsys.readouterr().out
     assert "safety bound R* [m]: dense 0.446" in out
