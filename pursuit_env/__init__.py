@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from pursuit_env.config import EnvConfig
-from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
+from pursuit_env.env import EVADER_INFO_KEYS, INFO_KEYS, PursuitEvasionEnv
 from pursuit_env.env_ids import env_ids, register_env_ids
 from pursuit_env.outcome import Outcome, is_success, pursuer_contacts
 from pursuit_env.registry import make_registered_policy, policy_names, register_policy
@@ -19,6 +19,7 @@ from pursuit_env.vector import PursuitVectorEnv, vector_env
 from pursuit_env.view import AgentView, encode
 
 __all__ = [
+    "EVADER_INFO_KEYS",
     "INFO_KEYS",
     "AgentView",
     "EnvConfig",

@@ -130,6 +130,11 @@ class BatchedWorlds:
         """Build the per-world generators and policies, and the arrays."""
         self.config = config
         p: Params = resolve(config)
+        if p.n_evaders != 1:
+            raise ValueError(
+                f"the batched engine (backend='fast') takes one evader, got "
+                f"n_evaders={p.n_evaders}; use vector_env(..., backend='loop') for several"
+            )
         self.rules = PursuitEvasionEnv(config)
         """A world never stepped: the single env's own start rules (``check_positions``,
         ``sample_configuration``), so both draw the same starts from the same seeds."""
@@ -750,6 +755,21 @@ class BatchedWorlds:
         out["time"] = self.time.astype(np.float64)
         out["outcome"] = self.outcome.copy()
         out["encirclement_time"] = self.first_enc.copy()
+        p = self.params
+        captured = m["capture_distance"] <= p.capture_radius
+        escaped = np.zeros(self.N, bool)
+        if p.space_limit is not None:
+            x0, y0, x1, y1 = p.space_limit
+            e = self.pos[:, -1]
+            inside = (x0 <= e[:, 0]) & (e[:, 0] <= x1) & (y0 <= e[:, 1]) & (e[:, 1] <= y1)
+            escaped = ~captured & ~inside
+        out["evaders_captured"] = captured.astype(np.int64)
+        out["evaders_escaped"] = escaped.astype(np.int64)
+        out["captured_fraction"] = captured.astype(np.float64)
+        out["evader_capture_distance"] = m["capture_distance"][:, None].copy()
+        out["evader_encirclement_distance"] = m["encirclement_distance"][:, None].copy()
+        out["evader_capture_time"] = np.where(captured, self.time, np.inf)[:, None]
+        out["evader_encirclement_time"] = self.first_enc[:, None].copy()
         assert tuple(out) == INFO_KEYS
         return out
 

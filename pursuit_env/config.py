@@ -28,6 +28,7 @@ INITS = ("any", "encircled", "not_encircled")
 
 PAPER_DEFAULTS: dict[str, Any] = {
     "n_pursuers": 4,
+    "n_evaders": 1,
     "dynamics": "single",
     "evader_dynamics": None,  # same as dynamics
     "pursuer_radius": 0.3,
@@ -58,6 +59,9 @@ class EnvConfig:
     a .toml/.json scenario file, or a Scenario object."""
     n_pursuers: int | None = None
     """Number of pursuers n (>= 1); default the scenario's, else 4."""
+    n_evaders: int | None = None
+    """Number of evaders m (>= 1; agents ``evader_0 .. evader_{m-1}``); default the
+    scenario's, else 1. Each is captured, or escapes, on its own (docs/multi_evader.md)."""
     dynamics: str | None = None
     """Pursuers' dynamics: "single" (velocity), "double" (accel.), "triple" (jerk)."""
     evader_dynamics: str | None = None
@@ -65,7 +69,7 @@ class EnvConfig:
     pursuer_radius: float | Sequence[float] | None = None
     """Body and safety radius r_i [m], one value or one per pursuer (default 0.3)."""
     evader_radius: float | None = None
-    """Body radius r_e [m] (default 0.3)."""
+    """Body radius r_e [m] of every evader (default 0.3)."""
     capture_radius: float | None = None
     """Capture when the distance between bodies d_c <= r_c [m] (default 1.0)."""
     pursuer_speed: float | Sequence[float] | None = None
@@ -92,8 +96,10 @@ class EnvConfig:
     """Box (x_min, y_min, x_max, y_max) [m] the evader escapes by leaving, None for no
     limit, or "scenario" for the scenario's (default: spawn box grown by its size)."""
     evader_policy: Any = None
-    """None: the evader is an agent. A registered policy name or a Policy object: the
-    env drives the evader and only pursuers are agents."""
+    """None: the evaders are agents. A registered policy name or a Policy object: the
+    env drives every evader (one policy instance per evader: a name is made once per
+    evader, an object drives ``evader_0`` and deep copies of it the others) and only
+    pursuers are agents."""
     evader_policy_kwargs: dict[str, Any] | None = None
     """Keyword arguments for a named ``evader_policy``."""
     render_mode: str | None = None
@@ -149,7 +155,8 @@ class EnvConfig:
 class Params:
     """A configuration resolved against its scenario: concrete values, per-agent arrays.
 
-    Index ``n`` (the last) of every per-agent array is the evader.
+    Every per-agent array holds the pursuers ``0 .. n-1``, then the evaders
+    ``n .. n+m-1``; with one evader, index ``n`` (the last) is it.
     """
 
     config: EnvConfig
@@ -174,11 +181,13 @@ class Params:
     substeps: int = 4
     """pymunk sub-steps per env step: ``physics_substeps``, raised where a body could
     pass through an obstacle or another body (``physics.substeps_needed``)."""
+    n_evaders: int = 1
+    """Number of evaders m."""
 
     @property
     def n_agents(self) -> int:
-        """Pursuers plus the evader."""
-        return self.n_pursuers + 1
+        """Pursuers plus evaders: n + m."""
+        return self.n_pursuers + self.n_evaders
 
 
 MAX_ACCEL = 1e6
@@ -192,7 +201,7 @@ MAX_TIME = 1e9
 MAX_WEIGHT = 1e6
 """Largest reward weight accepted (in absolute value)."""
 MAX_COUNT = 1000
-"""Most pursuers, and most obstacle slots in an observation, accepted."""
+"""Most pursuers, evaders, and obstacle slots in an observation, accepted."""
 REWARD_KEYS = (
     "reward_progress",
     "reward_own_progress",
@@ -282,13 +291,20 @@ class _Picker:
         return PAPER_DEFAULTS[key], key
 
     def per_robot(
-        self, key: str, ekey: str, n: int, allow_zero: bool = False, limit: float = MAX_LENGTH
+        self,
+        key: str,
+        ekey: str,
+        n: int,
+        allow_zero: bool = False,
+        limit: float = MAX_LENGTH,
+        m: int = 1,
     ) -> np.ndarray:
-        """``(n + 1,)``: the pursuers' ``key`` (one value or one each), the evader's ``ekey``."""
+        """``(n + m,)``: the pursuers' ``key`` (one value or one each), the evaders' ``ekey``."""
         v, name = self(key)
         ev, ename = self(ekey)
         return np.append(
-            _per_pursuer(name, v, n, allow_zero, limit), _positive(ename, ev, allow_zero, limit)
+            _per_pursuer(name, v, n, allow_zero, limit),
+            [_positive(ename, ev, allow_zero, limit)] * m,
         )
 
 
@@ -378,10 +394,14 @@ def _space_limit(
     return limit
 
 
-def _plain(config: EnvConfig, substeps: int) -> EnvConfig:
-    """``config`` with its numbers as plain Python values (np.float32(1.0) acts as 1.0)."""
+def _plain(config: EnvConfig, substeps: int, n_evaders: int) -> EnvConfig:
+    """``config`` with its numbers as plain Python values (np.float32(1.0) acts as 1.0).
+
+    ``n_evaders`` is the resolved count (the scenario's or 1 when the field was None).
+    """
     return dataclasses.replace(
         config,
+        n_evaders=n_evaders,
         **{key: float(getattr(config, key)) for key in REWARD_KEYS},
         sensing_range=float(config.sensing_range),
         spawn_clearance=float(config.spawn_clearance),
@@ -403,6 +423,7 @@ def resolve(config: EnvConfig) -> Params:
     pick = _Picker(config, scenario)
     n = _integer(*reversed(pick("n_pursuers")), 1)  # bounded by spawn.check_team_size
     check_team_size(n, scenario.pursuer_spawn or scenario.spawn_box, scenario.name)
+    m = _integer(*reversed(pick("n_evaders")), 1, MAX_COUNT)
     dyn = _choice(*reversed(pick("dynamics")), DYNAMICS)
     edyn_v, edyn_name = pick("evader_dynamics")
     edyn = dyn if edyn_v is None else _choice(edyn_name, edyn_v, DYNAMICS)
@@ -412,10 +433,10 @@ def resolve(config: EnvConfig) -> Params:
             f"init={config.init!r} needs n_pursuers >= 3 (a hull with an interior), got {n}"
         )
     _choice("render_mode", config.render_mode, (None, "rgb_array", "human"))
-    radius = pick.per_robot("pursuer_radius", "evader_radius", n, allow_zero=True)
-    speed = pick.per_robot("pursuer_speed", "evader_speed", n, limit=MAX_SPEED)
-    accel = pick.per_robot("pursuer_accel", "evader_accel", n, limit=MAX_ACCEL)
-    jerk = pick.per_robot("pursuer_jerk", "evader_jerk", n, limit=MAX_JERK)
+    radius = pick.per_robot("pursuer_radius", "evader_radius", n, allow_zero=True, m=m)
+    speed = pick.per_robot("pursuer_speed", "evader_speed", n, limit=MAX_SPEED, m=m)
+    accel = pick.per_robot("pursuer_accel", "evader_accel", n, limit=MAX_ACCEL, m=m)
+    jerk = pick.per_robot("pursuer_jerk", "evader_jerk", n, limit=MAX_JERK, m=m)
     rc = _positive(*reversed(pick("capture_radius")), allow_zero=True)
     dt = _positive(*reversed(pick("dt")), limit=MAX_DT)
     max_time = _positive(*reversed(pick("max_time")), limit=MAX_TIME)
@@ -424,7 +445,7 @@ def resolve(config: EnvConfig) -> Params:
     pursuer_spawn = scenario.pursuer_spawn or scenario.spawn_box
     evader_spawn = scenario.evader_spawn or scenario.spawn_box
     limit = _space_limit(config, scenario, evader_spawn, float(radius[n]))
-    single = np.array([d == "single" for d in (dyn,) * n + (edyn,)])
+    single = np.array([d == "single" for d in (dyn,) * n + (edyn,) * m])
     parts = [*scenario.static_parts(), *(mo.vertices for mo in scenario.moving_obstacles)]
     mover_speed = max((mo.speed for mo in scenario.moving_obstacles), default=0.0)
     substeps = substeps_needed(radius, speed, accel, single, parts, mover_speed, dt, sub)
@@ -434,13 +455,13 @@ def resolve(config: EnvConfig) -> Params:
             "Theorem 1's encirclement and capture guarantee assumes v_e,max < v_p,max",
             stacklevel=3,
         )
-    config = _plain(config, sub)
+    config = _plain(config, sub, m)
     check_team_fits(n, radius[:n], config.spawn_clearance, pursuer_spawn, scenario.name)
     return Params(
         config=config,
         scenario=scenario,
         n_pursuers=n,
-        dynamics=(dyn,) * n + (edyn,),
+        dynamics=(dyn,) * n + (edyn,) * m,
         radius=radius,
         speed=speed,
         accel=accel,
@@ -452,4 +473,5 @@ def resolve(config: EnvConfig) -> Params:
         pursuer_spawn=pursuer_spawn,
         evader_spawn=evader_spawn,
         substeps=substeps,
+        n_evaders=m,
     )

@@ -2,16 +2,19 @@
 
 | | |
 |---|---|
-| Agents | ``pursuer_0 ... pursuer_{n-1}``, ``evader_0`` (or pursuers only when
-  ``evader_policy`` is set) |
+| Agents | ``pursuer_0 ... pursuer_{n-1}``, ``evader_0 ... evader_{m-1}`` (or pursuers
+  only when ``evader_policy`` is set) |
 | Action shape | ``(2,)``, ``Box(-1, 1, float32)``: command / limit (see dynamics) |
-| Observation shape | ``(6 + 4 n + 3 K,)`` float32, see ``pursuit_env.view`` |
+| Observation shape | ``(6 + 4 n + 3 K,)`` float32 with one evader (m = 1), see
+  ``pursuit_env.view`` for m > 1 |
 | World | unbounded plane, convex (and composed non-convex) obstacles, static and
   moving; pymunk resolves every body |
 
-n pursuers and one evader, circles of radius r_i, r_e, move in the plane among the
-scenario's obstacles. The env steps the replanning period ``dt`` with fixed pymunk
-sub-steps.
+n pursuers and m evaders (``n_evaders``, default 1), circles of radius r_i, r_e, move
+in the plane among the scenario's obstacles. The env steps the replanning period ``dt``
+with fixed pymunk sub-steps. The rules below are those of one evader; with several,
+each evader is captured or escapes on its own and leaves the world, and the episode ends
+when none is left (docs/multi_evader.md).
 
 ## Infos
 At reset and at every step, every ``infos[agent]`` holds the same numeric keys
@@ -23,7 +26,11 @@ the contacts begun so far by pair kind, ``contacts_pursuer_obstacle``,
 and their total ``contacts`` (ints), ``time`` [s], ``outcome`` (an int, see
 ``pursuit_env.Outcome``) and ``encirclement_time`` t_e [s] (``inf`` until the evader is
 first encircled: not NaN, which compares unequal to itself and so fails PettingZoo's
-seed test and any replay check).
+seed test and any replay check); ``evaders_captured``, ``evaders_escaped`` (counts),
+``captured_fraction``, and per evader (``EVADER_INFO_KEYS``: ``(m,)`` float64 arrays)
+``evader_capture_distance``, ``evader_encirclement_distance``, ``evader_capture_time``
+(``inf`` until captured) and ``evader_encirclement_time``. Two evaders touching count in
+``contacts_evader_evader`` (not a pursuer contact).
 
 ## Episode end
 * captured: d_c <= r_c -> every agent terminated, ``outcome=Outcome.CAPTURED``;
@@ -53,6 +60,7 @@ See ``pursuit_env.config.EnvConfig``: one documented field per keyword.
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 from typing import Any, ClassVar
@@ -65,15 +73,31 @@ from pettingzoo import ParallelEnv
 from pursuit_env import dynamics as dyn
 from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.geometry import EdgeSet, signed_distance_to_hull
-from pursuit_env.metrics import step_metrics
+from pursuit_env.metrics import evader_step_metrics, step_metrics
 from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS, SAFE_FRACTION, World
 from pursuit_env.rewards import inside, outcome_of, pursuer_terms, shared_reward
 from pursuit_env.scenarios.base import MAX_LENGTH
 from pursuit_env.spawn import SpawnGrid, mover_track
-from pursuit_env.view import AgentView, assemble_view, encode_rows, obs_size, other_order, read_only
+from pursuit_env.view import (
+    AgentView,
+    assemble_view,
+    encode_rows,
+    mask_absent,
+    obs_size,
+    other_order,
+    read_only,
+)
 
 FPS = 15
+
+EVADER_INFO_KEYS: tuple[str, ...] = (
+    "evader_capture_distance",
+    "evader_encirclement_distance",
+    "evader_capture_time",
+    "evader_encirclement_time",
+)
+"""The info keys holding one float64 per evader: ``(m,)`` arrays, by evader index."""
 
 INFO_KEYS: tuple[str, ...] = (
     "capture_distance",
@@ -86,8 +110,13 @@ INFO_KEYS: tuple[str, ...] = (
     "time",
     "outcome",
     "encirclement_time",
+    "evaders_captured",
+    "evaders_escaped",
+    "captured_fraction",
+    *EVADER_INFO_KEYS,
 )
-"""The keys of every ``infos[agent]``, at reset and at every step (all numeric)."""
+"""The keys of every ``infos[agent]``, at reset and at every step (all numeric: numbers,
+and the ``(m,)`` float64 arrays of ``EVADER_INFO_KEYS``)."""
 
 _FLOAT_METRICS = (
     "capture_distance",
@@ -120,23 +149,29 @@ class PursuitEvasionEnv(ParallelEnv):
         self.config = config
         self.render_mode = config.render_mode
         n = p.n_pursuers
+        ne = p.n_evaders
         self.n_pursuers = n
-        self.possible_agents = [f"pursuer_{i}" for i in range(n)] + ["evader_0"]
+        self.n_evaders = ne
+        self._multi = ne > 1
+        self._evader_names = [f"evader_{j}" for j in range(ne)]
+        self.possible_agents = [f"pursuer_{i}" for i in range(n)] + self._evader_names
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
-        self._evader_policy = self._make_evader_policy(config)
+        self._evader_policies = self._make_evader_policies(config, ne)
+        self._evader_policy = self._evader_policies[0] if self._evader_policies else None
         if self._evader_policy is not None:
             self.possible_agents = self.possible_agents[:n]
         self.agents: list[str] = []
-        self._order = other_order(n)
+        self._order = other_order(n, ne)
         self._agent_rows = np.array([self._index[a] for a in self.possible_agents])
-        self._obs_dim = obs_size(n, config.n_obstacle_obs)
+        self._obs_dim = obs_size(n, config.n_obstacle_obs, ne)
         self._obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (self._obs_dim,), np.float32)
         self._act_space = gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_spaces = dict.fromkeys(self.possible_agents, self._obs_space)
         self.action_spaces = dict.fromkeys(self.possible_agents, self._act_space)
         m = len(p.scenario.moving_obstacles)
+        flags = ne if self._multi else 0  # m > 1: one presence flag per evader
         self.state_space = gymnasium.spaces.Box(
-            -np.inf, np.inf, (6 * (n + 1) + 2 * m + 1,), np.float32
+            -np.inf, np.inf, (6 * (n + ne) + 2 * m + 1 + flags,), np.float32
         )
         sc = p.scenario
         self._static_parts = sc.static_parts()
@@ -147,7 +182,7 @@ class PursuitEvasionEnv(ParallelEnv):
             [mover_track(mo.vertices, mo.path) for mo in sc.moving_obstacles]
         )
         n_parts = self._static_edges.n_polygons + self._moving_edges.n_polygons
-        self._no_parts = (np.zeros((n + 1, 0)), np.zeros((n + 1, 0, 2))) if n_parts == 0 else None
+        self._no_parts = (np.zeros((n + ne, 0)), np.zeros((n + ne, 0, 2))) if n_parts == 0 else None
         box = sc.spawn_box
         self._centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
         self._orders = np.array([dyn.ORDER[d] for d in p.dynamics])
@@ -157,13 +192,13 @@ class PursuitEvasionEnv(ParallelEnv):
             a: {
                 "agent": a,
                 "index": i,
-                "role": "evader" if i == n else "pursuer",
+                "role": "evader" if i >= n else "pursuer",
                 "dynamics": p.dynamics[i],
             }
             for a, i in self._index.items()
         }
         self._view_template: dict[str, Any] = {
-            "agent_names": (*(f"pursuer_{j}" for j in range(n)), "evader_0"),
+            "agent_names": (*(f"pursuer_{j}" for j in range(n)), *self._evader_names),
             "positions": None,
             "velocities": None,
             "accelerations": None,
@@ -201,20 +236,22 @@ class PursuitEvasionEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ policy
     @staticmethod
-    def _make_evader_policy(config: EnvConfig) -> Any:
+    def _make_evader_policies(config: EnvConfig, m: int) -> list[Any]:
+        """One policy per evader (none when the evaders are agents)."""
         pol = config.evader_policy
         if pol is None:
-            return None
+            return []
         if isinstance(pol, str):
             from pursuit_env.registry import make_registered_policy
 
-            return make_registered_policy(pol, **(config.evader_policy_kwargs or {}))
+            kw = config.evader_policy_kwargs or {}
+            return [make_registered_policy(pol, **kw) for _ in range(m)]
         if not (hasattr(pol, "act") and hasattr(pol, "reset")):
             raise ValueError(
                 f"evader_policy must be None, a registered name or a Policy with "
                 f"reset() and act(view), got {pol!r}"
             )
-        return pol
+        return [pol] + [copy.deepcopy(pol) for _ in range(m - 1)]
 
     # ------------------------------------------------------------------ reset
     def reset(
@@ -222,8 +259,8 @@ class PursuitEvasionEnv(ParallelEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         """Start an episode from a random collision-free configuration.
 
-        ``options`` may hold ``positions`` (an ``(n + 1, 2)`` array [m], evader last)
-        to start from a given configuration instead.
+        ``options`` may hold ``positions`` (an ``(n + m, 2)`` array [m]: the pursuers,
+        then the evaders) to start from a given configuration instead.
         """
         saved = (self._np_random, self._seed_value, self._np_random.bit_generator.state)
         try:  # a refused start leaves the episode and the random generator as they were
@@ -239,7 +276,10 @@ class PursuitEvasionEnv(ParallelEnv):
             self._np_random.bit_generator.state = saved[2]
             raise
         p = self.params
-        self._world = World(p.radius, self._static_parts, p.scenario.moving_obstacles, p.substeps)
+        n, ne = p.n_pursuers, p.n_evaders
+        self._world = World(
+            p.radius, self._static_parts, p.scenario.moving_obstacles, p.substeps, n
+        )
         self._world.place(pos, 0.0)
         n_all = p.n_agents
         self._pos = _frozen(pos)
@@ -251,17 +291,33 @@ class PursuitEvasionEnv(ParallelEnv):
         self._done = False
         self.agents = list(self.possible_agents)
         self._live_set = set(self.agents)
+        self._live_rows = self._agent_rows
         self._view_cache: dict[str, Any] = {}
         self._trail: list[np.ndarray] = [pos.copy()] if self.render_mode else []
+        # evaders in play (rows n .. n+m-1 of _present) and each one's end so far
+        self._present = np.ones(n_all, bool)
+        self._captured = np.zeros(ne, bool)
+        self._escaped = np.zeros(ne, bool)
+        self._t_capture = np.full(ne, math.inf)
+        self._t_encircle = np.full(ne, math.inf)
+        self.last_terminations: list[bool] = []
+        self.last_truncations: list[bool] = []
+        self._ev_dc = np.full(ne, math.inf)  # per evader d_c, d_e [m] (several evaders)
+        self._ev_de = np.full(ne, math.inf)
         self._update_geometry()
         self._last_dc = self._metrics["capture_distance"]
         self._last_de = max(self._metrics["encirclement_distance"], 0.0)
         self._last_own = self._own_distances()
+        if self._multi:
+            self._last_dcs = self._ev_dc.copy()
+            self._last_des = np.maximum(self._ev_de, 0.0)
+            self._t_encircle[self._ev_de <= 0.0] = 0.0
+            self._last_pair = self._pair_distances()
         self._prev_agent_contacts = np.zeros(n_all, dtype=np.int64)
         self._prev_n_contacts = 0
         self._first_encircled = 0.0 if self._metrics["encircled"] else None
-        if self._evader_policy is not None:
-            self._evader_policy.reset(seed=int(self._np_random.integers(2**31)))
+        for policy in self._evader_policies:  # one seed each, in evader order
+            policy.reset(seed=int(self._np_random.integers(2**31)))
         obs = self._observations()
         infos = self._infos()
         if self.render_mode == "human":
@@ -269,13 +325,13 @@ class PursuitEvasionEnv(ParallelEnv):
         return obs, infos
 
     def check_positions(self, positions: Any) -> np.ndarray:
-        """``options['positions']`` as a checked ``(n + 1, 2)`` array [m].
+        """``options['positions']`` as a checked ``(n + m, 2)`` array [m].
 
         Refused (ValueError naming the robot): not numbers, the wrong shape, beyond
         ``MAX_LENGTH``, a body inside an obstacle (static, or moving at t = 0: its centre
         inside, or more than ``SAFE_FRACTION`` of its radius deep) or on top of another
         body (overlapping by more than ``SAFE_FRACTION`` of the radii's sum), or the
-        evader outside the space limit. Shallower overlaps are kept: pymunk pushes the
+        evaders outside the space limit. Shallower overlaps are kept: pymunk pushes the
         bodies apart at the first step and counts a contact.
         """
         p = self.params
@@ -288,9 +344,10 @@ class PursuitEvasionEnv(ParallelEnv):
         if pos.shape != (p.n_agents, 2) or not np.all(np.isfinite(pos)):
             raise ValueError(
                 f"options['positions'] must be a finite ({p.n_agents}, 2) array "
-                f"(pursuers, then the evader) [m], got shape {pos.shape}"
+                f"(n_pursuers={p.n_pursuers} pursuers, then n_evaders={p.n_evaders} "
+                f"evaders) [m], got shape {pos.shape}"
             )
-        names = [f"pursuer_{i}" for i in range(p.n_pursuers)] + ["evader_0"]
+        names = [f"pursuer_{i}" for i in range(p.n_pursuers)] + self._evader_names
         far = np.abs(pos).max(axis=1) > MAX_LENGTH
         if far.any():
             i = int(np.argmax(far))
@@ -337,11 +394,13 @@ class PursuitEvasionEnv(ParallelEnv):
                 f"{pos[j].tolist()} are on top of each other (centres {centres[i, j]:.3g} m "
                 f"apart, radii {r[i]} + {r[j]} m)"
             )
-        if p.space_limit is not None and not inside(pos[-1], p.space_limit):
-            raise ValueError(
-                f"options['positions']: evader_0 at {pos[-1].tolist()} starts outside the "
-                f"space_limit {p.space_limit}"
-            )
+        for j, name in enumerate(self._evader_names):
+            e = pos[p.n_pursuers + j]
+            if p.space_limit is not None and not inside(e, p.space_limit):
+                raise ValueError(
+                    f"options['positions']: {name} at {e.tolist()} starts outside the "
+                    f"space_limit {p.space_limit}"
+                )
         return pos
 
     def _check_random_start(self, pos: np.ndarray) -> None:
@@ -353,14 +412,18 @@ class PursuitEvasionEnv(ParallelEnv):
         """
         p = self.params
         lim = p.space_limit
-        if lim is not None and not inside(pos[-1], lim):
-            own = isinstance(p.config.space_limit, str)  # the scenario's limit
-            name = f"{p.scenario.label}: space_limit" if own else "space_limit"
-            raise ValueError(
-                f"reset: the random start puts evader_0 at {pos[-1].tolist()}, outside "
-                f"{name}={lim}; make the space limit contain the evader's spawn box "
-                f"{p.evader_spawn}, or pass options['positions']"
-            )
+        if lim is None:
+            return
+        for j, who in enumerate(self._evader_names):
+            e = pos[p.n_pursuers + j]
+            if not inside(e, lim):
+                own = isinstance(p.config.space_limit, str)  # the scenario's limit
+                name = f"{p.scenario.label}: space_limit" if own else "space_limit"
+                raise ValueError(
+                    f"reset: the random start puts {who} at {e.tolist()}, outside "
+                    f"{name}={lim}; make the space limit contain the evader's spawn box "
+                    f"{p.evader_spawn}, or pass options['positions']"
+                )
 
     def clear_of_obstacles(self, q: np.ndarray, i: int) -> bool:
         """Whether robot ``i`` centred at ``q`` [m] may start there as far as obstacles go.
@@ -377,13 +440,13 @@ class PursuitEvasionEnv(ParallelEnv):
     def spawn_gap(self, i: int, j: int) -> float:
         """The least centre distance [m] robots ``i`` and ``j`` may start at.
 
-        ``r_i + r_j + spawn_clearance``, plus the capture radius r_c when one of them is
-        the evader (a start is never already a capture).
+        ``r_i + r_j + spawn_clearance``, plus the capture radius r_c when one is a
+        pursuer and the other an evader (a start is never already a capture).
         """
         p = self.params
         gap = float(p.radius[i] + p.radius[j]) + p.config.spawn_clearance
         n = p.n_pursuers
-        return gap + p.capture_radius if n in (i, j) else gap + 0.0
+        return gap + p.capture_radius if (i >= n) != (j >= n) else gap + 0.0
 
     def sample_configuration(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """Collision-free random positions in the spawn boxes, by rejection [m].
@@ -391,29 +454,33 @@ class PursuitEvasionEnv(ParallelEnv):
         Draws from ``rng`` (default: the env's own generator; the batched env passes
         each world's).
 
-        The evader first, then pursuers 0..n-1: each candidate is drawn uniformly in its
-        box (x, then y) and kept when it is ``r_i + spawn_clearance`` clear of every
-        static part and of every moving obstacle's whole track (``spawn.mover_track``),
-        and ``r_i + r_j + spawn_clearance`` (plus r_c to the evader) clear of the robots
-        placed before it, found through a ``spawn.SpawnGrid`` (O(1) per candidate). Up
-        to 200 candidates per robot, 200 attempts at the whole configuration.
+        The evaders first (by index), then pursuers 0..n-1: each candidate is drawn
+        uniformly in its box (x, then y) and kept when it is ``r_i + spawn_clearance``
+        clear of every static part and of every moving obstacle's whole track
+        (``spawn.mover_track``), and ``r_i + r_j + spawn_clearance`` (plus r_c between
+        a pursuer and an evader) clear of the robots placed before it: the evaders one by
+        one, the pursuers through a ``spawn.SpawnGrid`` (O(1) per candidate). Up to 200
+        candidates per robot, 200 attempts at the whole configuration. With ``init``
+        "encircled" ("not_encircled") every evader must start inside (outside) the
+        pursuers' hull.
         """
         p = self.params
         rng = self._np_random if rng is None else rng
-        n = p.n_pursuers
+        n, ne = p.n_pursuers, p.n_evaders
+        evs = list(range(n, n + ne))
         r = p.radius
         clear = p.config.spawn_clearance
-        boxes = [p.pursuer_spawn] * n + [p.evader_spawn]
+        boxes = [p.pursuer_spawn] * n + [p.evader_spawn] * ne
         # a grid cell a hair wider than the largest pursuer-pursuer distance tested, so
         # round-off in the cell index never hides a robot that is too close
         cell = (2.0 * float(r[:n].max()) + clear) * (1.0 + 1e-9) + 1e-9
         free = self.clear_of_obstacles
 
         for _ in range(200):
-            pos = np.zeros((n + 1, 2))
+            pos = np.zeros((n + ne, 2))
             grid = SpawnGrid(cell)
             ok = True
-            for i in [n, *range(n)]:
+            for i in [*evs, *range(n)]:
                 b = boxes[i]
                 for _ in range(200):
                     q = np.array(
@@ -424,13 +491,15 @@ class PursuitEvasionEnv(ParallelEnv):
                     )
                     if not free(q, i):
                         continue
-                    if i == n:  # the evader: nothing placed yet
-                        pos[i] = q
-                        break
-                    # the same test as against every placed robot: only the evader and
+                    if i >= n:  # an evader: only the evaders before it are placed
+                        if all(math.dist(q, pos[k]) >= self.spawn_gap(i, k) for k in range(n, i)):
+                            pos[i] = q
+                            break
+                        continue
+                    # the same test as against every placed robot: only the evaders and
                     # the pursuers in the grid's neighbourhood can be closer than
                     # r_i + r_j + clear <= cell
-                    if math.dist(q, pos[n]) < self.spawn_gap(i, n):
+                    if any(math.dist(q, pos[k]) < self.spawn_gap(i, k) for k in evs):
                         continue
                     x, y = q.tolist()
                     if all(math.dist(q, pos[j]) >= self.spawn_gap(i, j) for j in grid.near(x, y)):
@@ -443,14 +512,15 @@ class PursuitEvasionEnv(ParallelEnv):
             if not ok:
                 continue
             if p.config.init != "any":
-                inside = signed_distance_to_hull(pos[n], pos[:n]) <= 0.0
-                if inside != (p.config.init == "encircled"):
+                want = p.config.init == "encircled"
+                if any((signed_distance_to_hull(pos[e], pos[:n]) <= 0.0) != want for e in evs):
                     continue
             return pos
+        who = "an evader" if ne == 1 else f"n_evaders={ne} evaders"
         raise ValueError(
             f"spawn box pursuer_spawn={p.pursuer_spawn}, evader_spawn={p.evader_spawn} of "
             f"scenario {p.scenario.name!r}: found no collision-free configuration of "
-            f"{n} pursuers (r_i={r[:n].max()} m) and an evader (r_e={r[n]} m) with "
+            f"{n} pursuers (r_i={r[:n].max()} m) and {who} (r_e={r[n]} m) with "
             f"init={p.config.init!r} in 200 attempts; use a larger box or fewer robots"
         )
 
@@ -495,10 +565,12 @@ class PursuitEvasionEnv(ParallelEnv):
         return self._commands(u, actions)
 
     def _commands(self, u: np.ndarray, actions: dict[str, Any] | None) -> np.ndarray:
-        """``u`` (live agents, 2) numbers as unit-disk commands, the evader's appended.
+        """``u`` (live agents, 2) numbers as ``(n + m, 2)`` unit-disk commands.
 
-        ``actions`` (the caller's dict, for naming a bad one) is None from
-        ``step_arrays``: the rows of ``u`` are then the agents' actions.
+        The env-driven evaders' commands are appended; with several evaders, the rows of
+        robots no longer in play are zero. ``actions`` (the caller's dict, for naming a
+        bad one) is None from ``step_arrays``: the rows of ``u`` are then the agents'
+        actions.
         """
         u = u.astype(np.float64, copy=False)
         long = False  # one plain-Python pass: finite, and inside the unit disk?
@@ -508,7 +580,9 @@ class PursuitEvasionEnv(ParallelEnv):
                 break
         if long and not np.isfinite(u).all():
             self._diagnose(dict(zip(self.agents, u, strict=True)) if actions is None else actions)
-        if self._evader_policy is not None:
+        if self._multi:
+            u, long = self._multi_commands(u, long)
+        elif self._evader_policy is not None:
             a = np.asarray(self._evader_policy.act(self.view("evader_0")), dtype=np.float64)
             if a.shape != (2,) or not np.isfinite(a).all():
                 raise ValueError(
@@ -527,6 +601,30 @@ class PursuitEvasionEnv(ParallelEnv):
                 norm[huge] = np.hypot(u[huge, 0], u[huge, 1])
             u = u / np.maximum(norm, 1.0)[:, None]
         return u
+
+    def _multi_commands(self, u: np.ndarray, long: bool) -> tuple[np.ndarray, bool]:
+        """Several evaders: the live agents' rows ``u`` spread to all ``n + m`` rows."""
+        n = self.n_pursuers
+        if self._evader_policies:
+            full = np.zeros((self.params.n_agents, 2))
+            full[:n] = u
+            for j, policy in enumerate(self._evader_policies):
+                if not self._present[n + j]:
+                    continue
+                a = np.asarray(policy.act(self.view(self._evader_names[j])), dtype=np.float64)
+                if a.shape != (2,) or not np.isfinite(a).all():
+                    raise ValueError(
+                        f"evader_policy {policy!r} of evader_{j} returned {a!r}; "
+                        "expected 2 finite numbers"
+                    )
+                full[n + j] = a
+                long = long or not float(a[0]) ** 2 + float(a[1]) ** 2 <= 1.0
+            return full, long
+        if len(u) == self.params.n_agents:
+            return u, long
+        full = np.zeros((self.params.n_agents, 2))
+        full[self._live_rows] = u
+        return full, long
 
     def check_action(self, agent: str, action: Any) -> None:
         """Raise a ValueError naming ``agent`` unless ``action`` is 2 finite numbers.
@@ -559,11 +657,16 @@ class PursuitEvasionEnv(ParallelEnv):
         live = self.agents
         obs, rewards, terminated, truncated = self._advance(u)
         info = self._info()
+        if self._multi:
+            terms = dict(zip(live, self.last_terminations, strict=True))
+            truncs = dict(zip(live, self.last_truncations, strict=True))
+        else:
+            terms, truncs = dict.fromkeys(live, terminated), dict.fromkeys(live, truncated)
         out = (
             dict(zip(live, obs, strict=True)),
             dict(zip(live, rewards, strict=True)),
-            dict.fromkeys(live, terminated),
-            dict.fromkeys(live, truncated),
+            terms,
+            truncs,
             {a: dict(info) for a in live},
         )
         self._end_step(terminated or truncated)
@@ -575,8 +678,10 @@ class PursuitEvasionEnv(ParallelEnv):
         ``actions``: ``(len(agents), 2)`` numbers, one row per live agent in ``agents``
         order (bad input raises as in ``step``). Returns the observations
         ``(len(agents), obs_dim)`` float32 (rows in the same order), the rewards (a list,
-        same order), terminated, truncated, and the infos (one dict: every agent's infos
-        are this dict).
+        same order), terminated, truncated (the episode's), and the infos (one dict: every
+        agent's infos are this dict). With several evaders an evader's agent can end
+        before the episode does: ``last_terminations`` and ``last_truncations`` then hold
+        each agent's flags (same order).
         """
         self._check_running()
         live = self.agents
@@ -594,6 +699,8 @@ class PursuitEvasionEnv(ParallelEnv):
 
     def _advance(self, u: np.ndarray) -> tuple[np.ndarray, list[float], bool, bool]:
         """Step the world with commands ``u``: observation rows, rewards, flags."""
+        if self._multi:
+            return self._advance_multi(u)
         p = self.params
         w = self._world
         assert w is not None
@@ -624,12 +731,134 @@ class PursuitEvasionEnv(ParallelEnv):
         truncated = outcome == "timeout"
         return self._observation_rows(), rewards, terminated, truncated
 
+    def _advance_multi(self, u: np.ndarray) -> tuple[np.ndarray, list[float], bool, bool]:
+        """``_advance`` with several evaders (docs/multi_evader.md).
+
+        Each evader in play at the step's start is captured (its d_c <= r_c) or escapes
+        (its centre leaves the space limit) on its own. The episode ends when none is
+        left in play (captured when every one was captured, else escaped), else at the
+        time limit; evaders that ended leave the world when the episode goes on.
+        """
+        p = self.params
+        w = self._world
+        assert w is not None
+        n, dt = p.n_pursuers, p.dt
+        pos, vel, acc = w.advance(
+            u, self._pos, self._vel, self._acc, self._orders, p.speed, p.accel, p.jerk, dt
+        )
+        gone = ~self._present
+        if gone.any():  # out of the world: their bodies stay where they left
+            vel, acc = vel.copy(), acc.copy()
+            pos[gone], vel[gone], acc[gone] = self._pos[gone], 0.0, 0.0
+        self._pos, self._vel, self._acc = _frozen(pos), _frozen(vel), _frozen(acc)
+        self._steps += 1
+        self._time = self._steps * dt
+        self._view_cache = {}
+        if self.render_mode:
+            self._trail.append(pos.copy())
+        counted = self._present[n:].copy()  # the evaders in play during this step
+        self._update_geometry()
+        m = self._metrics
+        if m["encircled"] and self._first_encircled is None:
+            self._first_encircled = self._time
+        self._t_encircle[counted & (self._ev_de <= 0.0) & np.isinf(self._t_encircle)] = self._time
+        new_contacts = None
+        if w.n_contacts != self._prev_n_contacts:
+            self._prev_n_contacts = w.n_contacts
+            new_contacts = w.agent_contacts - self._prev_agent_contacts
+            self._prev_agent_contacts = w.agent_contacts.copy()
+        began = new_contacts is not None and bool(new_contacts[:n].any())
+        captured = counted & (self._ev_dc <= p.capture_radius)
+        escaped = np.zeros_like(captured)
+        if p.space_limit is not None:
+            for j in np.flatnonzero(counted & ~captured).tolist():
+                escaped[j] = not inside(pos[n + j], p.space_limit)
+        self._t_capture[captured] = self._time
+        self._captured |= captured
+        self._escaped |= escaped
+        ended_now = captured | escaped
+        left = counted & ~ended_now
+        outcome = "running"
+        if not left.any():
+            outcome = "captured" if self._captured.all() else "escaped"
+        elif self._time >= p.max_time - 1e-9 or (
+            p.config.max_cycles is not None and self._steps >= p.config.max_cycles
+        ):
+            outcome = "timeout"
+        if p.config.end_on_contact and began:
+            outcome = "collided"
+        self._outcome = outcome
+        rewards = self._rewards_multi(new_contacts, counted, captured, escaped)
+        terminated = outcome in ("captured", "escaped", "collided")
+        truncated = outcome == "timeout"
+        own_end = [self._index[a] >= n and bool(ended_now[self._index[a] - n]) for a in self.agents]
+        self.last_terminations = [terminated or e for e in own_end]
+        self.last_truncations = [truncated and not e for e in own_end]
+        if not (terminated or truncated) and ended_now.any():
+            for j in np.flatnonzero(ended_now).tolist():
+                self._present[n + j] = False
+                w.remove(n + j)
+            self._view_cache = {}
+        return self._observation_rows(), rewards, terminated, truncated
+
     def _end_step(self, ended: bool) -> None:
         if ended:
             self._done = True
             self.agents = []
+        elif self._multi and not self._present.all():  # evaders whose agent ended
+            self.agents = [a for a in self.agents if self._present[self._index[a]]]
+            self._live_set = set(self.agents)
+            self._live_rows = np.array([self._index[a] for a in self.agents])
         if self.render_mode == "human":
             self.render()
+
+    def _rewards_multi(
+        self,
+        new_contacts: np.ndarray | None,
+        counted: np.ndarray,
+        captured: np.ndarray,
+        escaped: np.ndarray,
+    ) -> list[float]:
+        """Several evaders: this step's reward per live agent (docs/multi_evader.md).
+
+        Evader j in play this step contributes ``shared_reward``'s term of its own d_c,
+        d_e and end (captured: +reward_capture, escaped: -reward_escape); the pursuers
+        share the sum over those evaders, evader j's agent gets minus its own term.
+        """
+        cfg = self.params.config
+        n = self.n_pursuers
+        terms = np.zeros(self.n_evaders)
+        shared = 0.0
+        for j in np.flatnonzero(counted).tolist():
+            end = "captured" if captured[j] else "escaped" if escaped[j] else "running"
+            t, self._last_des[j] = shared_reward(
+                cfg, float(self._last_dcs[j]), float(self._ev_dc[j]), float(self._last_des[j]),
+                float(self._ev_de[j]), end,
+            )  # fmt: skip
+            terms[j] = t
+            shared += t
+        self._last_dcs[counted] = self._ev_dc[counted]
+        live = self.agents
+        rows = [self._index[a] for a in live]
+        rewards = [shared if i < n else -float(terms[i - n]) for i in rows]
+        if cfg.reward_own_progress or cfg.reward_clearance:
+            d = self._pair_distances()
+            now = d[:, counted].min(axis=1)
+            last = self._last_pair[:, counted].min(axis=1)
+            per = pursuer_terms(cfg, last, now, self._gaps)
+            self._last_pair = d
+            for i, extra in enumerate(per.tolist()):
+                rewards[i] += extra
+        if new_contacts is not None:
+            for k, i in enumerate(rows):
+                rewards[k] -= cfg.reward_collision * float(new_contacts[i])
+        return rewards
+
+    def _pair_distances(self) -> np.ndarray:
+        """``(n, m)`` centre distances [m] from each pursuer to each evader."""
+        n = self.n_pursuers
+        d = self._pos[:n, None, :] - self._pos[None, n:, :]
+        return np.hypot(d[..., 0], d[..., 1])
 
     def _rewards(self, outcome: str, new_contacts: np.ndarray | None) -> list[float]:
         """This step's reward per live agent, in ``agents`` order (module docstring)."""
@@ -661,10 +890,11 @@ class PursuitEvasionEnv(ParallelEnv):
 
         Obstacles and the other pursuers count; ``inf`` when there is neither.
         """
-        q, r = self._pos[:-1], self.params.radius[:-1]
+        n = self.n_pursuers
+        q, r = self._pos[:n], self.params.radius[:n]
         gap = np.full(len(q), np.inf)
         if self._odist.shape[1]:
-            gap = self._odist[:-1].min(axis=1) - r
+            gap = self._odist[:n].min(axis=1) - r
         if len(q) > 1:
             d = q[:, None] - q[None]
             pair = np.hypot(d[..., 0], d[..., 1]) - r - r[:, None]
@@ -692,13 +922,32 @@ class PursuitEvasionEnv(ParallelEnv):
 
     def _update_geometry(self) -> None:
         self._odist, self._onear = self._obstacle_distances()
-        self._metrics = step_metrics(self._pos, self.params.radius, self._odist[:-1])
+        if not self._multi:
+            self._metrics = step_metrics(self._pos, self.params.radius, self._odist[:-1])
+            return
+        # several evaders: each one in play measured against the pursuers; the others
+        # keep the values they left with
+        n = self.n_pursuers
+        rows = (n + np.flatnonzero(self._present[n:])).tolist()
+        self._metrics, dc, de = evader_step_metrics(
+            self._pos, self.params.radius, n, rows, self._odist[:n]
+        )
+        idx = np.array(rows) - n
+        self._ev_dc[idx] = dc
+        self._ev_de[idx] = de
 
     def _observations(self) -> dict[str, np.ndarray]:
         return dict(zip(self.agents, self._observation_rows(), strict=True)) if self.agents else {}
 
     def _observation_rows(self) -> np.ndarray:
         cfg = self.params.config
+        if self._multi:
+            rows = self._live_rows
+            obs = encode_rows(
+                rows, self._pos, self._vel, self._acc, self._order, self._centre,
+                self._odist[rows], self._onear[rows], cfg.sensing_range, cfg.n_obstacle_obs,
+            )  # fmt: skip
+            return mask_absent(obs, rows, self._order, self._present)
         rows = self._agent_rows
         everyone = self._evader_policy is None
         obs = encode_rows(
@@ -732,6 +981,28 @@ class PursuitEvasionEnv(ParallelEnv):
         info["outcome"] = _OUTCOME_CODE[self._outcome]
         t_e = self._first_encircled
         info["encirclement_time"] = math.inf if t_e is None else t_e
+        if self._multi:
+            k = int(self._captured.sum())
+            info["evaders_captured"] = k
+            info["evaders_escaped"] = int(self._escaped.sum())
+            info["captured_fraction"] = k / self.n_evaders
+            info["evader_capture_distance"] = self._ev_dc.copy()
+            info["evader_encirclement_distance"] = self._ev_de.copy()
+            info["evader_capture_time"] = self._t_capture.copy()
+            info["evader_encirclement_time"] = self._t_encircle.copy()
+            return info
+        # one evader: the same rules, from the scalars
+        p = self.params
+        captured = m["capture_distance"] <= p.capture_radius
+        lim = p.space_limit
+        escaped = not captured and lim is not None and not inside(self._pos[-1], lim)
+        info["evaders_captured"] = int(captured)
+        info["evaders_escaped"] = int(escaped)
+        info["captured_fraction"] = float(captured)
+        info["evader_capture_distance"] = _one(m["capture_distance"])
+        info["evader_encirclement_distance"] = _one(m["encirclement_distance"])
+        info["evader_capture_time"] = _one(self._time if captured else math.inf)
+        info["evader_encirclement_time"] = _one(info["encirclement_time"])
         return info
 
     # ------------------------------------------------------------------ views
@@ -744,6 +1015,8 @@ class PursuitEvasionEnv(ParallelEnv):
         cached = self._view_cache.get(agent)
         if cached is not None:
             return cached
+        if self._multi and not self._present.all():
+            return self._partial_view(agent)
         shared = self._view_cache.get("")
         if shared is None:  # the step's arrays, built once and shared by every view
             shared = self._view_template.copy()
@@ -766,14 +1039,76 @@ class PursuitEvasionEnv(ParallelEnv):
         self._view_cache[agent] = v
         return v
 
+    def _partial_view(self, agent: str) -> AgentView:
+        """The view of ``agent`` while some evaders are out of play (they are absent).
+
+        A robot out of play itself (an evader whose agent ended) sees the robots in play
+        and itself.
+        """
+        full = self._shared_fields()
+        i = self._index[agent]
+        keep = self._present.copy()
+        keep[i] = True
+        rows = np.flatnonzero(keep)
+        shared = full.copy()
+        for key in ("positions", "velocities", "accelerations", "radii", "speed_limits",
+                    "accel_limits", "jerk_limits"):  # fmt: skip
+            shared[key] = read_only(full[key][rows])
+        shared["agent_names"] = tuple(full["agent_names"][r] for r in rows.tolist())
+        own = dict(self._view_own[agent])
+        own["index"] = int(np.searchsorted(rows, i))
+        v = assemble_view(own, shared)
+        self._view_cache[agent] = v
+        return v
+
+    def _shared_fields(self) -> dict[str, Any]:
+        """The step's view fields shared by every robot, over all ``n + m`` rows."""
+        shared = self._view_cache.get("")
+        if shared is None:
+            assert self._world is not None
+            shared = self._view_template.copy()
+            shared["positions"] = _shareable(self._pos)
+            shared["velocities"] = _shareable(self._vel)
+            shared["accelerations"] = _shareable(self._acc)
+            movers = self.params.scenario.moving_obstacles
+            if movers:
+                offs = self._world.mover_offsets()
+                shared["moving_obstacles"] = tuple(
+                    read_only(mo.vertices + off) for mo, off in zip(movers, offs, strict=True)
+                )
+                shared["moving_velocities"] = read_only(
+                    np.array([mo.velocity(self._world.time) for mo in movers]).reshape(-1, 2)
+                )
+            shared["time"] = self._time
+            self._view_cache[""] = shared
+        return shared
+
     def state(self) -> np.ndarray:
         """Global state for centralised critics (float32 vector).
 
         Every robot's position relative to the spawn box centre [m], velocity [m/s] and
         acceleration [m/s^2], the moving obstacles' offsets [m] and time / max_time.
+        With several evaders, the rows of robots out of play are zeros and one presence
+        flag per evader (1.0 in play) follows.
         """
         if self._world is None:
             raise RuntimeError("call reset() before state()")
+        if self._multi:
+            gone = ~self._present
+            rel = self._pos - self._centre
+            vel, acc = self._vel, self._acc
+            if gone.any():
+                rel, vel, acc = rel.copy(), vel.copy(), acc.copy()
+                rel[gone] = vel[gone] = acc[gone] = 0.0
+            parts = [
+                rel.ravel(),
+                vel.ravel(),
+                acc.ravel(),
+                self._world.mover_offsets().ravel(),
+                [self._time / self.params.max_time],
+                self._present[self.n_pursuers :].astype(float),
+            ]
+            return np.concatenate(parts).astype(np.float32)
         parts = [
             (self._pos - self._centre).ravel(),
             self._vel.ravel(),
@@ -824,6 +1159,7 @@ class PursuitEvasionEnv(ParallelEnv):
             self._time,
             self._metrics,
             self._outcome,
+            self._present,
         )
         return frame if self.render_mode == "rgb_array" else None
 
@@ -832,6 +1168,11 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def _one(x: float) -> np.ndarray:
+    """A ``(1,)`` float64 array holding ``x`` (a per-evader info of one evader)."""
+    return np.array([x], dtype=np.float64)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

@@ -337,3 +337,44 @@ def straight_escape_exists(
             pe, u[free], exit_t[free], ve, float(radius[-1]), obstacles, moving_obstacles
         )
     return bool(free.any())
+
+
+def evader_step_metrics(
+    positions: np.ndarray,
+    radius: np.ndarray,
+    n_pursuers: int,
+    evader_rows: Sequence[int],
+    pursuer_obstacle_dist: np.ndarray,
+) -> tuple[dict[str, float | bool], np.ndarray, np.ndarray]:
+    """``step_metrics`` over several evaders: the scalar metrics and d_c, d_e per evader.
+
+    Each evader's d_c and d_e are ``step_metrics`` of the pursuers and that evader alone
+    (the same numbers as with one evader). The scalars over the evaders ``evader_rows``
+    (rows of ``positions``; at least one): ``capture_distance`` the largest d_c (every
+    evader in play is within it), ``encirclement_distance`` the largest d_e,
+    ``encircled`` every one of them inside the hull; D_o and D_p are the pursuers'.
+
+    Returns:
+        the scalar dict (``step_metrics``'s keys) and ``(len(evader_rows),)`` arrays of
+        d_c and d_e [m].
+    """
+    n = n_pursuers
+    pp, rp = positions[:n], radius[:n]
+    dc = np.empty(len(evader_rows))
+    de = np.empty(len(evader_rows))
+    one: dict[str, float | bool] = {}
+    for k, e in enumerate(evader_rows):
+        one = step_metrics(
+            np.vstack([pp, positions[e : e + 1]]), np.append(rp, radius[e]), pursuer_obstacle_dist
+        )
+        dc[k] = one["capture_distance"]
+        de[k] = one["encirclement_distance"]
+    worst_de = float(de.max())
+    out = {
+        "capture_distance": float(dc.max()),
+        "encirclement_distance": worst_de,
+        "encircled": bool(worst_de <= 0.0),
+        "min_obstacle_distance": one["min_obstacle_distance"],
+        "min_pursuer_distance": one["min_pursuer_distance"],
+    }
+    return out, dc, de

@@ -32,8 +32,10 @@ CONTACT_KINDS = (
     "pursuer_pursuer",
     "evader_obstacle",
     "pursuer_evader",
+    "evader_evader",
 )
-"""Pair kinds of counted contacts (moving obstacles count as obstacles)."""
+"""Pair kinds of counted contacts (moving obstacles count as obstacles; two evaders touch
+only with several evaders)."""
 
 _PAIRS = {
     (PURSUER, STATIC): "pursuer_obstacle",
@@ -42,6 +44,7 @@ _PAIRS = {
     (EVADER, STATIC): "evader_obstacle",
     (EVADER, MOVING): "evader_obstacle",
     (PURSUER, EVADER): "pursuer_evader",
+    (EVADER, EVADER): "evader_evader",
 }
 
 
@@ -174,13 +177,14 @@ def substeps_needed(
 
 
 class World:
-    """A pymunk Space holding n pursuers, one evader and the obstacles.
+    """A pymunk Space holding n pursuers, m evaders and the obstacles.
 
     Args:
-        radius: body radius per agent [m]; the last agent is the evader.
+        radius: body radius per agent [m]: the pursuers, then the evaders.
         static_parts: convex CCW polygons [m] of the static obstacles.
         moving: shuttling obstacles.
         substeps: fixed physics sub-steps per env step.
+        n_pursuers: the number of pursuers n (default: every agent but the last).
     """
 
     def __init__(
@@ -189,9 +193,11 @@ class World:
         static_parts: Sequence[np.ndarray],
         moving: Sequence[MovingObstacle],
         substeps: int,
+        n_pursuers: int | None = None,
     ) -> None:
         """Build the space (see the class docstring for the arguments)."""
         self.n_agents = len(radius)
+        n = self.n_agents - 1 if n_pursuers is None else int(n_pursuers)
         self.substeps = int(substeps)
         self.moving = tuple(moving)
         self.space = pymunk.Space(threaded=False)
@@ -202,7 +208,7 @@ class World:
         for i, r in enumerate(radius):
             body = pymunk.Body(1.0, float("inf"))
             shape = pymunk.Circle(body, float(r))
-            shape.collision_type = EVADER if i == self.n_agents - 1 else PURSUER
+            shape.collision_type = EVADER if i >= n else PURSUER
             shape.friction = 0.0
             shape.elasticity = 0.0
             self.space.add(body, shape)
@@ -238,6 +244,16 @@ class World:
             i = self._owner.get(shape)
             if i is not None:
                 self.agent_contacts[i] += 1
+
+    def remove(self, i: int) -> None:
+        """Take robot ``i``'s body out of the space (a captured or escaped evader).
+
+        The body object stays in ``bodies``: its position no longer changes, velocities
+        set on it move nothing, and it touches nothing.
+        """
+        body = self.bodies[i]
+        if body.space is not None:
+            self.space.remove(body, *body.shapes)
 
     def place(self, positions: np.ndarray, t: float = 0.0) -> None:
         """Put the robots at ``positions`` [m] at rest and the movers at time ``t`` [s]."""

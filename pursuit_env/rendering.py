@@ -70,8 +70,13 @@ class Renderer:
         time: float,
         metrics: dict[str, Any],
         outcome: str,
+        present: np.ndarray | None = None,
     ) -> np.ndarray | None:
-        """Draw one frame; return it as an HxWx3 uint8 array in rgb_array mode."""
+        """Draw one frame; return it as an HxWx3 uint8 array in rgb_array mode.
+
+        ``present`` ``(N,)`` bool: the robots in play (default all); the others (evaders
+        captured or escaped earlier) are left out.
+        """
         pg = self.pg
         s = self.surface
         s.fill((255, 255, 255))
@@ -94,9 +99,10 @@ class Renderer:
         for poly in moving:
             pg.draw.polygon(s, (60, 170, 60), [px(v) for v in poly])
         n = p.n_pursuers
+        robots = range(len(pos)) if present is None else np.flatnonzero(present).tolist()
         if len(trail) > 1:
-            for i in range(n + 1):
-                color = (255, 150, 150) if i == n else (150, 170, 255)
+            for i in robots:
+                color = (255, 150, 150) if i >= n else (150, 170, 255)
                 pg.draw.lines(s, color, False, [px(q) for q in trail[:, i]], 1)
         hull = convex_hull(pos[:n])
         if len(hull) >= 2:
@@ -108,11 +114,12 @@ class Renderer:
                 closed = [*pts, pts[0]] if len(hull) > 2 else pts
                 for a, b in itertools.pairwise(closed):
                     self._dashed(a, b)
-        ev = pos[n]
         rc = p.radius[n] + p.capture_radius
-        pg.draw.circle(s, (230, 80, 80), px(ev), max(1, int(rc * scale)), 1)
-        for i in range(n + 1):
-            color = (220, 30, 30) if i == n else (30, 70, 220)
+        for i in robots:
+            if i >= n:
+                pg.draw.circle(s, (230, 80, 80), px(pos[i]), max(1, int(rc * scale)), 1)
+        for i in robots:
+            color = (220, 30, 30) if i >= n else (30, 70, 220)
             pg.draw.circle(s, color, px(pos[i]), max(2, int(p.radius[i] * scale)))
         if self.font is not None:
             text = (

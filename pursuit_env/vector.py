@@ -46,8 +46,13 @@ the ended worlds again (``venv.done`` says which). ``reset(mask=m)`` resets only
 worlds where ``m`` is True (seeded ``seed + k``, or from their own stream) and returns
 every world's current rows, the others' unchanged.
 
-Agents never die mid-episode (an episode ends for every agent at once), so every
-agent's arrays have all N rows at every step.
+With one evader, agents never die mid-episode (an episode ends for every agent at once),
+so every agent's arrays have all N rows at every step. With several evaders
+(``n_evaders`` > 1, loop backend only) an evader's agent ends when that evader is
+captured or escapes: from the next step until its world's episode ends, its rows of
+``obs`` are zeros, of rewards 0, of ``terminations`` True (of ``truncations`` False), and
+its actions are ignored (any finite numbers will do); ``venv.active`` (agent -> ``(N,)``
+bool) says which agents are still in their world's episode.
 """
 
 from __future__ import annotations
@@ -60,7 +65,7 @@ import numpy as np
 
 from pursuit_env.batched import BatchedWorlds
 from pursuit_env.config import EnvConfig
-from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
+from pursuit_env.env import EVADER_INFO_KEYS, INFO_KEYS, PursuitEvasionEnv
 from pursuit_env.physics import CONTACT_KINDS
 
 INT_INFO_KEYS = (
@@ -68,11 +73,15 @@ INT_INFO_KEYS = (
     *(f"contacts_{kind}" for kind in CONTACT_KINDS),
     "contacts",
     "outcome",
+    "evaders_captured",
+    "evaders_escaped",
 )
 """The info keys whose ``(N,)`` arrays are int64 (flags, counts, the ``Outcome`` code); the
-others are float64."""
-_INT_COLUMNS = [INFO_KEYS.index(key) for key in INT_INFO_KEYS]
-_INFO_VALUES = operator.itemgetter(*INFO_KEYS)
+others are float64 (``EVADER_INFO_KEYS``: ``(N, m)``)."""
+SCALAR_INFO_KEYS = tuple(k for k in INFO_KEYS if k not in EVADER_INFO_KEYS)
+"""The info keys holding one number per world."""
+_INT_COLUMNS = [SCALAR_INFO_KEYS.index(key) for key in INT_INFO_KEYS]
+_INFO_VALUES = operator.itemgetter(*SCALAR_INFO_KEYS)
 
 BACKENDS = ("auto", "fast", "loop")
 """``vector_env`` backends: by size, the batched engine, or the per-world reference loop."""
@@ -112,8 +121,15 @@ class PursuitVectorEnv:
         config = EnvConfig.from_kwargs(**kwargs)
         self.num_envs = int(num_envs)
         first = PursuitEvasionEnv(config)
+        several = first.params.n_evaders > 1
+        if backend == "fast" and several:
+            raise ValueError(
+                f"backend='fast' takes one evader, got n_evaders={first.params.n_evaders}; "
+                "use backend='loop' (or 'auto') for several evaders"
+            )
         fast = (
             (backend == "fast" or (backend == "auto" and self.num_envs >= AUTO_FAST_MIN))
+            and not several
             and not first.params.scenario.moving_obstacles
             and config.render_mode is None
             and (config.evader_policy is None or isinstance(config.evader_policy, str))
@@ -136,6 +152,10 @@ class PursuitVectorEnv:
         self.state_space = first.state_space
         self.render_mode = config.render_mode
         self._obs_dim = int(first.observation_space(self.possible_agents[0]).shape[0])
+        self._several = several
+        self.active = {a: np.ones(self.num_envs, bool) for a in self.possible_agents}
+        """Agent -> ``(N,)`` bool: whether the agent is still in its world's episode (with
+        one evader always all True; module docstring)."""
         self.autoreset = autoreset
         """Whether a world that ends is reset inside the same ``step`` (module docstring)."""
         self.done = np.zeros(self.num_envs, bool)
@@ -201,6 +221,8 @@ class PursuitVectorEnv:
                 )
                 self._obs_block[k] = [o[a] for a in agents]
                 self._info_rows[k] = inf[first]
+                for a in agents:
+                    self.active[a][k] = True
             obs = self._obs_dict(self._obs_block)
             infos = self._stack_infos(self._info_rows)
             if len(ks) == self.num_envs:
@@ -252,6 +274,8 @@ class PursuitVectorEnv:
         if self._engine is not None:
             return self._fast_step(u)
         n, agents = self.num_envs, self.possible_agents
+        if self._several:
+            return self._several_step(u)
         if n == 1:
             return self._single_step(u[:, 0])
         first = agents[0]
@@ -292,6 +316,64 @@ class PursuitVectorEnv:
         else:
             self.done |= cols[1, 0] != 0.0
             self.done |= cols[2, 0] != 0.0
+        return self._obs_dict(block), rewards, terms, truncs, infos
+
+    def _several_step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
+        """The loop backend's step with several evaders: agents may end mid-episode.
+
+        ``u``: ``(agents, N, 2)``. An agent that ended earlier in its world's episode gets
+        zeros, reward 0 and terminated True (module docstring).
+        """
+        n, agents = self.num_envs, self.possible_agents
+        col = {a: i for i, a in enumerate(agents)}
+        first = agents[0]  # a pursuer, or a robot in every world's episode to its end
+        table = np.zeros((n, 3, len(agents)))  # rewards, terminations, truncations
+        block = self._obs_block
+        final_block = np.zeros((len(agents), n, self._obs_dim), np.float32)
+        final_state = np.zeros((n, self.state_space.shape[0]), np.float32)
+        info_rows: list[dict[str, Any]] = []
+        ended: list[int] = []
+        over = np.zeros(n, bool)
+        for k, env in enumerate(self.envs):
+            live = [col[a] for a in env.agents]
+            o, r, te, tr, inf = env.step_arrays(u[live, k])
+            table[k, 1] = [not self.active[a][k] for a in agents]  # ended before: stay so
+            table[k, 0, live] = r
+            table[k, 1, live] = env.last_terminations
+            table[k, 2, live] = env.last_truncations
+            info_rows.append(inf)
+            over[k] = te or tr
+            rows = np.zeros((len(agents), self._obs_dim), np.float32)
+            rows[live] = o
+            if (te or tr) and self.autoreset:
+                final_block[:, k] = rows
+                final_state[k] = env.state()
+                o_new, i_new = env.reset()
+                block[k] = [o_new[a] for a in agents]
+                self._info_rows[k] = i_new[first]
+                ended.append(k)
+                for a in agents:
+                    self.active[a][k] = True
+            else:
+                block[k] = rows
+                self._info_rows[k] = inf
+                still = set(env.agents)
+                for a in agents:
+                    self.active[a][k] = a in still
+        cols = table.transpose(1, 2, 0)  # (3, agents, N)
+        rewards = dict(zip(agents, np.ascontiguousarray(cols[0], np.float32), strict=True))
+        terms = dict(zip(agents, np.ascontiguousarray(cols[1] != 0.0), strict=True))
+        truncs = dict(zip(agents, np.ascontiguousarray(cols[2] != 0.0), strict=True))
+        infos: dict[str, Any] = self._stack_infos(info_rows)
+        if ended:
+            fresh = self._stack_infos([self._info_rows[k] for k in ended])
+            for key, c in fresh.items():
+                self.reset_infos[key][ended] = c
+        if self.autoreset:
+            infos["final_observation"] = dict(zip(agents, final_block, strict=True))
+            infos["final_state"] = final_state
+        else:
+            self.done |= over
         return self._obs_dict(block), rewards, terms, truncs, infos
 
     def _single_step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
@@ -404,13 +486,18 @@ class PursuitVectorEnv:
         """``(N, agents, obs_dim)`` -> agent -> ``(N, obs_dim)`` (contiguous copies)."""
         return {a: np.ascontiguousarray(block[:, i]) for i, a in enumerate(self.possible_agents)}
 
-    def _stack_infos(self, rows: list[dict[str, float | int]]) -> dict[str, np.ndarray]:
-        """One info dict per world -> key -> ``(N,)`` array (int64 for ``INT_INFO_KEYS``)."""
+    def _stack_infos(self, rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
+        """One info dict per world -> key -> ``(N,)`` array (int64 for ``INT_INFO_KEYS``).
+
+        The per-evader keys (``EVADER_INFO_KEYS``) give ``(N, m)`` float64 arrays.
+        """
         table = np.array([_INFO_VALUES(r) for r in rows], dtype=np.float64).T  # (keys, N)
-        out = dict(zip(INFO_KEYS, table, strict=True))  # rows: float64 views
+        out = dict(zip(SCALAR_INFO_KEYS, table, strict=True))  # rows: float64 views
         ints = table[_INT_COLUMNS].astype(np.int64)  # counts and codes: exact below 2**53
         out.update(zip(INT_INFO_KEYS, ints, strict=True))
-        return out
+        for key in EVADER_INFO_KEYS:
+            out[key] = np.array([r[key] for r in rows], dtype=np.float64)
+        return {key: out[key] for key in INFO_KEYS}
 
     # ------------------------------------------------------------------ extras
     def state(self) -> np.ndarray:

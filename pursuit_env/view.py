@@ -1,7 +1,8 @@
 """What one robot knows (AgentView) and its observation vector (encode).
 
-Observation vector of agent i (float32, length ``6 + 4 n + 3 K`` for n pursuers and
-K = ``n_obstacle_obs``; the same length for pursuers and the evader):
+Observation vector of agent i (float32) for n pursuers, m evaders and
+K = ``n_obstacle_obs``; the same length for pursuers and evaders. With one evader
+(m = 1) its length is ``6 + 4 n + 3 K``:
 
 =================  =====================================================  ==========
 slice              content                                                unit
@@ -18,6 +19,24 @@ slice              content                                                unit
                    for the part's point q nearest to p_i, then 1.0;
                    zeros where fewer than K are in range
 =================  =====================================================  ==========
+
+With m > 1 evaders every robot has R = n + m - 1 other-robot slots and a presence
+flag for each, appended at the end; length ``6 + 4 R + 3 K + R``:
+
+=====================  =================================================  ==========
+slice                  content                                            unit
+=====================  =================================================  ==========
+``[0:6]``              own velocity, acceleration, position (as above)    m/s, m/s^2, m
+``[6:6+4R]``           each other robot j in a fixed order (a pursuer:    m, m/s
+                       the evaders by index, then the other pursuers by
+                       index; an evader: the pursuers by index, then the
+                       other evaders by index): p_j - p_i (2), v_j - v_i
+                       (2); zeros for a robot no longer in play (a
+                       captured or escaped evader)
+``[6+4R:6+4R+3K]``     the K nearest obstacle parts (as above)            m, flag
+``[6+4R+3K:]``         one flag per other-robot slot, in slot order: 1.0  flag
+                       while that robot is in play, else 0.0
+=====================  =================================================  ==========
 """
 
 from __future__ import annotations
@@ -200,9 +219,16 @@ OBSTACLE_SIZE = 3
 """Entries per obstacle slot: offset q - p_i (2), presence flag (1)."""
 
 
-def obs_size(n_pursuers: int, n_obstacle_obs: int) -> int:
-    """Length of the observation vector for n pursuers and K obstacle entries."""
-    return OWN_SIZE + ROBOT_SIZE * n_pursuers + OBSTACLE_SIZE * n_obstacle_obs
+def other_slots(n_pursuers: int, n_evaders: int = 1) -> int:
+    """Other-robot slots R = n + m - 1 of an observation vector."""
+    return n_pursuers + n_evaders - 1
+
+
+def obs_size(n_pursuers: int, n_obstacle_obs: int, n_evaders: int = 1) -> int:
+    """Length of the observation vector for n pursuers, K obstacle entries, m evaders."""
+    r = other_slots(n_pursuers, n_evaders)
+    flags = r if n_evaders > 1 else 0
+    return OWN_SIZE + ROBOT_SIZE * r + OBSTACLE_SIZE * n_obstacle_obs + flags
 
 
 def robot_entry(j: int) -> int:
@@ -210,23 +236,60 @@ def robot_entry(j: int) -> int:
     return OWN_SIZE + ROBOT_SIZE * j
 
 
-def obstacle_entry(n_pursuers: int, j: int) -> int:
+def obstacle_entry(n_pursuers: int, j: int, n_evaders: int = 1) -> int:
     """Index of obstacle slot j's offset x [m]; its flag is at +2."""
-    return OWN_SIZE + ROBOT_SIZE * n_pursuers + OBSTACLE_SIZE * j
+    return OWN_SIZE + ROBOT_SIZE * other_slots(n_pursuers, n_evaders) + OBSTACLE_SIZE * j
 
 
-def obstacle_slots(obs_dim: int, n_pursuers: int) -> int | None:
-    """K such that ``obs_size(n_pursuers, K) == obs_dim``; None if there is no such K."""
-    rest = obs_dim - OWN_SIZE - ROBOT_SIZE * n_pursuers
+def presence_entry(n_pursuers: int, n_obstacle_obs: int, n_evaders: int, j: int) -> int:
+    """Index of the j-th other robot's presence flag (m > 1 only: m = 1 has none)."""
+    if n_evaders < 2:
+        raise ValueError(f"with n_evaders={n_evaders} the observation has no presence flags")
+    return obstacle_entry(n_pursuers, n_obstacle_obs, n_evaders) + j
+
+
+def obstacle_slots(obs_dim: int, n_pursuers: int, n_evaders: int = 1) -> int | None:
+    """K such that ``obs_size(n_pursuers, K, n_evaders) == obs_dim``; None if none."""
+    r = other_slots(n_pursuers, n_evaders)
+    rest = obs_dim - OWN_SIZE - ROBOT_SIZE * r - (r if n_evaders > 1 else 0)
     return rest // OBSTACLE_SIZE if rest >= 0 and rest % OBSTACLE_SIZE == 0 else None
 
 
-def other_order(n_pursuers: int) -> np.ndarray:
-    """``(N, n)`` indices: row i lists the robots agent i observes, in obs order."""
-    n = n_pursuers
-    rows = [[n] + [j for j in range(n) if j != i] for i in range(n)]
-    rows.append(list(range(n)))
-    return np.array(rows, dtype=np.intp).reshape(n + 1, n)
+def other_order(n_pursuers: int, n_evaders: int = 1) -> np.ndarray:
+    """``(n + m, n + m - 1)`` indices: row i lists the robots agent i observes, in obs order.
+
+    A pursuer: the evaders by index, then the other pursuers; an evader: the pursuers,
+    then the other evaders (rows ``0 .. n-1`` are pursuers, ``n .. n+m-1`` evaders).
+    """
+    n, m = n_pursuers, n_evaders
+    ev = list(range(n, n + m))
+    rows = [ev + [j for j in range(n) if j != i] for i in range(n)]
+    rows += [list(range(n)) + [k for k in ev if k != e] for e in ev]
+    return np.array(rows, dtype=np.intp).reshape(n + m, n + m - 1)
+
+
+def mask_absent(
+    obs: np.ndarray, rows: np.ndarray, order: np.ndarray, present: np.ndarray
+) -> np.ndarray:
+    """``encode_rows``'s vectors with absent robots zeroed and presence flags appended.
+
+    The layout for m > 1 evaders (module docstring): each other-robot slot of a robot not
+    in play (``present`` False, ``(N,)`` bool) becomes zeros, and one flag per slot
+    (1.0 in play, 0.0 not) follows the obstacle entries.
+
+    Args:
+        obs: ``(A, 6 + 4 R + 3 K)`` float32 vectors from ``encode_rows``.
+        rows: ``(A,)`` robot rows the vectors belong to.
+        order: ``(N, R)`` the slot order (``other_order``).
+        present: ``(N,)`` bool, which robots are in play.
+    """
+    seen = present[order[rows]]  # (A, R)
+    r = order.shape[1]
+    if not seen.all():
+        obs = obs.copy()
+        block = obs[:, OWN_SIZE : OWN_SIZE + ROBOT_SIZE * r]  # a view: written through
+        block[np.repeat(~seen, ROBOT_SIZE, axis=1)] = 0.0
+    return np.concatenate([obs, seen.astype(np.float32)], axis=1)
 
 
 _ZERO = np.zeros(1)
@@ -367,8 +430,47 @@ _static_edges: PartsMemo[EdgeSet] = PartsMemo(EdgeSet, maxsize=32)
 """The packed edges of a view's static parts (every view of one env shares them)."""
 
 
-def encode(view: AgentView) -> np.ndarray:
-    """The observation vector of ``view``'s robot (see the module docstring table)."""
+def encode(
+    view: AgentView, n_pursuers: int | None = None, n_evaders: int | None = None
+) -> np.ndarray:
+    """The observation vector of ``view``'s robot (see the module docstring table).
+
+    ``n_pursuers`` and ``n_evaders`` fix the layout: the env's n and m. By default they
+    are read from the view's ``agent_names`` (one more than the largest index of each
+    role), which is the env's n and m while its highest-numbered robots are in play.
+    Robots missing from the view are encoded as absent (zeros, flag 0; m > 1 only).
+    """
+    names = view.agent_names
+    n_view, ev_rows = view.n_pursuers, view.evader_indices
+    ids = [int(a.rsplit("_", 1)[1]) for a in names]
+    n = max((ids[i] for i in range(n_view)), default=-1) + 1 if n_pursuers is None else n_pursuers
+    m = max((ids[i] for i in ev_rows), default=0) + 1 if n_evaders is None else n_evaders
+    full = len(names) == n + m
+    if m == 1 and full:
+        return _encode_view(view, np.array([view.index]), view.positions, view.velocities,
+                            view.accelerations, other_order(view.n_pursuers))  # fmt: skip
+    # scatter the view's rows into the env's n + m rows; absent ones stay zero
+    slot = [ids[i] if i < n_view else n + ids[i] for i in range(len(names))]
+    big = n + m
+    pos, vel, acc = np.zeros((big, 2)), np.zeros((big, 2)), np.zeros((big, 2))
+    pos[slot], vel[slot], acc[slot] = view.positions, view.velocities, view.accelerations
+    present = np.zeros(big, bool)
+    present[slot] = True
+    rows = np.array([slot[view.index]])
+    order = other_order(n, m)
+    out = mask_absent(_encode_view(view, rows, pos, vel, acc, order)[None], rows, order, present)
+    return out[0, : -order.shape[1]] if m == 1 else out[0]  # m = 1: no flags
+
+
+def _encode_view(
+    view: AgentView,
+    rows: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    accelerations: np.ndarray,
+    order: np.ndarray,
+) -> np.ndarray:
+    """``encode_rows`` of one view's robot (``rows`` its row in ``positions``)."""
     point = view.position[None, :]
     dist, near = _static_edges(view.obstacles).distances(point)
     if view.moving_obstacles:  # they move: packed afresh, after the static parts
@@ -377,11 +479,11 @@ def encode(view: AgentView) -> np.ndarray:
     box = view.spawn_box
     centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
     return encode_rows(
-        np.array([view.index]),
-        view.positions,
-        view.velocities,
-        view.accelerations,
-        other_order(view.n_pursuers),
+        rows,
+        positions,
+        velocities,
+        accelerations,
+        order,
         centre,
         dist,
         near,
@@ -398,10 +500,13 @@ __all__ = [
     "assemble_view",
     "encode",
     "encode_rows",
+    "mask_absent",
     "obs_size",
     "obstacle_entry",
     "obstacle_slots",
     "other_order",
+    "other_slots",
+    "presence_entry",
     "read_only",
     "robot_entry",
     "roles",

@@ -8,12 +8,15 @@ import numpy as np
 import pytest
 
 import pursuit_env
-from pursuit_env import INFO_KEYS, Outcome
+from pursuit_env import EVADER_INFO_KEYS, INFO_KEYS, Outcome
 from pursuit_env.scenarios import BUILTIN
 
 
-def _numeric(value: object) -> bool:
+def _numeric(value: object, key: str = "", m: int = 1) -> bool:
+    """A number; the per-evader keys: a float64 array with one entry per evader."""
     arr = np.asarray(value)
+    if key in EVADER_INFO_KEYS:
+        return arr.dtype == np.float64 and arr.shape == (m,)
     return arr.dtype.kind in "iuf" and arr.shape == ()
 
 
@@ -35,7 +38,7 @@ def test_reset_and_step_infos_have_the_same_numeric_keys(scenario, scripted):
         for infos in steps:
             for info in infos.values():
                 assert tuple(info) == INFO_KEYS
-                bad = {k: v for k, v in info.items() if not _numeric(v)}
+                bad = {k: v for k, v in info.items() if not _numeric(v, k)}
                 assert not bad, f"non-numeric infos {bad}"
                 seen_outcomes.add(info["outcome"])
     assert Outcome.RUNNING in seen_outcomes and len(seen_outcomes) >= 2  # an end was seen

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from pursuit_env.env import INFO_KEYS
+from pursuit_env.env import EVADER_INFO_KEYS, INFO_KEYS
 from pursuit_env.vector import PursuitVectorEnv
 
 
@@ -102,7 +102,7 @@ class SB3VecEnv(VecEnv):
         return x
 
     def _slot_infos(self, infos: dict[str, Any]) -> list[dict]:
-        cols = [infos[k].tolist() for k in INFO_KEYS]
+        cols = [list(infos[k]) if k in EVADER_INFO_KEYS else infos[k].tolist() for k in INFO_KEYS]
         rows = [dict(zip(INFO_KEYS, vals, strict=True)) for vals in zip(*cols, strict=True)]
         return [dict(rows[k]) for k in range(self.venv.num_envs) for _ in range(self.n_agents)]
 

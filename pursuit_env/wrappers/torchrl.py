@@ -35,7 +35,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from pursuit_env.env import INFO_KEYS
+from pursuit_env.env import EVADER_INFO_KEYS, INFO_KEYS
 from pursuit_env.vector import INT_INFO_KEYS, PursuitVectorEnv
 
 
@@ -82,8 +82,12 @@ class PursuitTorchRLEnv(EnvBase):
         self._info_dtypes = {
             key: torch.int64 if key in INT_INFO_KEYS else torch.float64 for key in INFO_KEYS
         }
+        per = (n_w, self.venv.params.n_evaders)  # the per-evader keys: one column each
         info = Composite(
-            {key: Unbounded((n_w,), dtype=dt) for key, dt in self._info_dtypes.items()},
+            {
+                key: Unbounded(per if key in EVADER_INFO_KEYS else (n_w,), dtype=dt)
+                for key, dt in self._info_dtypes.items()
+            },
             shape=(n_w,),
         )
         state_dim = int(self.venv.state_space.shape[0])
