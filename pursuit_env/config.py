@@ -19,7 +19,7 @@ import numpy as np
 from pursuit_env.physics import MAX_SUBSTEPS, substeps_needed
 from pursuit_env.scenarios import Box, Scenario, check_box, load_scenario
 from pursuit_env.scenarios.base import MAX_LENGTH, MAX_SPEED, is_real, real
-from pursuit_env.spawn import check_team_fits, check_team_size
+from pursuit_env.spawn import MAX_PURSUERS, check_team_fits, check_team_size, packing_bound
 
 DYNAMICS = ("single", "double", "triple")
 """Dynamics: velocity, acceleration or jerk command (the action's meaning)."""
@@ -352,6 +352,28 @@ def _check_spawn_boxes(scenario: Scenario, radius: np.ndarray, n: int) -> None:
             )
 
 
+def _check_evaders_fit(
+    m: int, n: int, radius: float, clearance: float, box: Box, scenario: Scenario
+) -> None:
+    """Raise ValueError naming ``n_evaders`` when m evaders cannot start.
+
+    Too many robots to observe, or more evaders than fit their spawn box ``box`` [m]
+    by the packing bound.
+    """
+    if n + m - 1 > MAX_PURSUERS:
+        raise ValueError(
+            f"n_pursuers={n} and n_evaders={m}: every robot observes the n + m - 1 others, "
+            f"at most {MAX_PURSUERS} of them; use fewer robots"
+        )
+    bound = packing_bound(box, radius, clearance)
+    if m > bound:
+        raise ValueError(
+            f"n_evaders={m} cannot fit the evader spawn box {tuple(box)} of scenario "
+            f"{scenario.name!r}: at most {int(bound)} evaders of radius {radius} m with "
+            f"spawn_clearance={clearance} m fit there (packing bound); use fewer evaders"
+        )
+
+
 def _space_limit(
     config: EnvConfig, scenario: Scenario, evader_spawn: Box, evader_radius: float
 ) -> Box | None:
@@ -457,6 +479,7 @@ def resolve(config: EnvConfig) -> Params:
         )
     config = _plain(config, sub, m)
     check_team_fits(n, radius[:n], config.spawn_clearance, pursuer_spawn, scenario.name)
+    _check_evaders_fit(m, n, float(radius[n]), config.spawn_clearance, evader_spawn, scenario)
     return Params(
         config=config,
         scenario=scenario,

@@ -413,6 +413,21 @@ def test_bad_n_evaders_names_the_field(bad):
         _env(n_evaders=bad)
 
 
+def test_too_many_evaders_for_their_spawn_box_is_refused():
+    with pytest.raises(ValueError, match=r"n_evaders=1000 cannot fit"):
+        _env(n_evaders=1000)
+
+
+def test_aec_form_ends_one_evader_and_goes_on():
+    aec = pursuit_env.env(scenario="open", n_pursuers=3, n_evaders=2, max_time=60)
+    aec.reset(seed=0, options={"positions": _CLOSE})
+    for _ in range(len(aec.agents)):
+        aec.step(np.zeros(2))
+    assert aec.terminations["evader_0"] and not aec.terminations["evader_1"]
+    aec.step(None)  # the ended agent's last turn
+    assert "evader_0" not in aec.agents and "evader_1" in aec.agents
+
+
 def test_bad_positions_name_the_shape_and_leave_the_episode_alone():
     env = _env()
     env.reset(seed=0, options={"positions": _CLOSE})

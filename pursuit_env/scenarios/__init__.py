@@ -12,6 +12,7 @@ File format (TOML shown; JSON has the same keys)::
 
     [defaults]                           # optional env settings this scene suggests
     n_pursuers = 4
+    n_evaders = 1                        # evaders m (docs/multi_evader.md)
     pursuer_radius = 0.3
     pursuer_speed = 0.3
     evader_speed = 0.2
