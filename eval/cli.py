@@ -50,6 +50,14 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--evaders", default=",".join(EVADERS), help=f"comma-separated, of {list(EVADERS)}"
     )
+    ap.add_argument(
+        "--evaders-count",
+        type=int,
+        default=1,
+        metavar="M",
+        help="evaders per episode (every configuration runs with M evaders of the "
+        "--evaders policy; success: all captured, no contact; docs/multi_evader.md)",
+    )
     ap.add_argument("--trials", type=int, default=10, help="seeds per cell")
     ap.add_argument("--seed", type=int, default=0, help="first seed")
     ap.add_argument("--init", default="any", choices=INITS, help="initial configurations")
@@ -130,6 +138,8 @@ def main(argv: list[str] | None = None) -> int:
             require_ray()
         except ImportError as exc:
             return _fail(str(exc))
+    if args.paper and args.evaders_count != 1:
+        ap.error("--evaders-count does not apply to --paper (the paper's runs have one evader)")
     if args.paper:
         from eval.paper import run_paper
 
@@ -147,6 +157,10 @@ def main(argv: list[str] | None = None) -> int:
         env["max_time"] = args.max_time
     if args.no_space_limit:
         env["space_limit"] = None
+    if args.evaders_count < 1:
+        ap.error(f"--evaders-count must be an integer >= 1, got {args.evaders_count}")
+    if args.evaders_count != 1:  # one evader: the grid (and its grid.json) as before
+        env["n_evaders"] = args.evaders_count
     try:
         pursuers = [int(p) for p in _csv(args.pursuers)] if args.pursuers else [None]
     except ValueError:

@@ -44,8 +44,15 @@ COLUMNS = [
     "steps",
     "escapable",
     "wall_time",
+    "n_evaders",
+    "evaders_captured",
+    "captured_fraction",
 ]
-"""``trials.csv`` columns (README, "Results files")."""
+"""``trials.csv`` columns (README, "Results files"; the last three: docs/multi_evader.md)."""
+
+LEGACY_COLUMNS = COLUMNS[: COLUMNS.index("n_evaders")]
+"""The columns of a ``trials.csv`` written before several evaders: read as one evader,
+and rewritten with every column when a run resumes it."""
 
 KEY = ("method", "evader", "scenario", "n_pursuers", "init", "seed")
 """Columns that identify a trial."""
@@ -150,7 +157,8 @@ class Grid:
     seed: int = 0
     init: str = "any"
     env: dict[str, Any] = field(default_factory=dict)
-    """Extra keyword arguments of ``pursuit_env.parallel_env`` for every trial."""
+    """Extra keyword arguments of ``pursuit_env.parallel_env`` for every trial (e.g.
+    ``n_evaders``: ``pursuit-eval --evaders-count``)."""
     method_kwargs: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Extra policy parameters per method name."""
     evader_kwargs: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -175,6 +183,9 @@ class Grid:
             raise ValueError(f"unknown init {self.init!r}; valid: {list(INITS)}")
         if self.trials < 1:
             raise ValueError(f"trials must be >= 1, got {self.trials}")
+        m = self.env.get("n_evaders", 1)
+        if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+            raise ValueError(f"n_evaders (--evaders-count) must be an integer >= 1, got {m!r}")
 
     def specs(self) -> list[dict[str, Any]]:
         """One dict per trial, in a fixed order."""
@@ -214,7 +225,10 @@ def make_env(spec: dict[str, Any], **extra: Any) -> Any:
 
 
 def make_policies(spec: dict[str, Any], env: Any) -> dict[str, Any]:
-    """One Policy per agent of ``env`` for one trial spec."""
+    """One Policy per agent of ``env`` for one trial spec.
+
+    The evader policy for each evader agent, the method for each pursuer.
+    """
     from agents import make_policy
 
     name, params = METHODS[spec["method"]]
@@ -224,7 +238,7 @@ def make_policies(spec: dict[str, Any], env: Any) -> dict[str, Any]:
         params["checkpoint"] = str(ckpt)
     return {
         a: make_policy(spec["evader"], **spec["evader_kwargs"])
-        if a == "evader_0"
+        if a.startswith("evader_")
         else make_policy(name, **params)
         for a in env.possible_agents
     }
@@ -250,10 +264,14 @@ def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
     ep, env = run_episode(spec)
     p = env.params
     start = ep.trajectory["positions"][0]
-    escapable = straight_escape_exists(
-        start, p.speed, p.radius, p.capture_radius, p.space_limit,
-        obstacles=p.scenario.static_parts(), moving_obstacles=p.scenario.moving_obstacles,
-    )  # fmt: skip
+    n = p.n_pursuers
+    escapable = False  # some evader can run straight out: not every capture is certain
+    for e in range(n, p.n_agents):
+        keep = [*range(n), e]
+        escapable = escapable or straight_escape_exists(
+            start[keep], p.speed[keep], p.radius[keep], p.capture_radius, p.space_limit,
+            obstacles=p.scenario.static_parts(), moving_obstacles=p.scenario.moving_obstacles,
+        )  # fmt: skip
     row = {k: spec[k] for k in KEY}
     row["n_pursuers"] = p.n_pursuers
     row.update(
@@ -267,6 +285,9 @@ def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
         steps=ep.steps,
         escapable=int(escapable),
         wall_time=ep.wall_time,
+        n_evaders=ep.n_evaders,
+        evaders_captured=ep.evaders_captured,
+        captured_fraction=ep.captured_fraction,
     )
     return row
 
@@ -289,24 +310,42 @@ class TrialsFileError(ValueError):
     """A ``trials.csv`` that cannot be continued; the message names the file and line."""
 
 
-_INT_COLUMNS = ("n_pursuers", "seed", "success", "collisions", "steps", "escapable")
+_INT_COLUMNS = (
+    "n_pursuers",
+    "seed",
+    "success",
+    "collisions",
+    "steps",
+    "escapable",
+    "n_evaders",
+    "evaders_captured",
+)
 _FLOAT_COLUMNS = (
     "capture_time",
     "encirclement_time",
     "min_obstacle_distance",
     "min_pursuer_distance",
     "wall_time",
+    "captured_fraction",
 )
 _FLAG_COLUMNS = ("success", "escapable")
 
 
-def _check_row(values: list[str], where: str) -> dict[str, str]:
-    """The row of ``values`` as a dict, or TrialsFileError naming ``where`` and the field."""
-    if len(values) != len(COLUMNS):
+def _check_row(values: list[str], where: str, columns: list[str] = COLUMNS) -> dict[str, str]:
+    """The row of ``values`` as a dict, or TrialsFileError naming ``where`` and the field.
+
+    A row of a legacy file (``columns`` = ``LEGACY_COLUMNS``) is completed as one evader.
+    """
+    if len(values) != len(columns):
         raise TrialsFileError(
-            f"{where}: {len(values)} fields, expected {len(COLUMNS)} ({','.join(COLUMNS)})"
+            f"{where}: {len(values)} fields, expected {len(columns)} ({','.join(columns)})"
         )
-    row = dict(zip(COLUMNS, values, strict=True))
+    row = dict(zip(columns, values, strict=True))
+    if columns is LEGACY_COLUMNS:
+        caught = int(row["outcome"] == "captured")
+        row.update(
+            n_evaders="1", evaders_captured=str(caught), captured_fraction=_fmt(float(caught))
+        )
     for k in _INT_COLUMNS:
         try:
             int(row[k])
@@ -344,14 +383,15 @@ def read_trials(path: Path, grid_keys: set[tuple[str, ...]] | None = None) -> li
         header = next(reader, None)
         if header is None:
             return []
-        if header != COLUMNS:
+        columns = LEGACY_COLUMNS if header == LEGACY_COLUMNS else COLUMNS
+        if header != columns:
             raise TrialsFileError(
                 f"{path}:1: header {','.join(header)!r} is not {','.join(COLUMNS)!r}; "
                 "this file was not written by this version of pursuit-eval"
             )
         for values in reader:
             where = f"{path}:{reader.line_num}"
-            row = _check_row(values, where)
+            row = _check_row(values, where, columns)
             key = row_key(row)
             if key in seen:
                 raise TrialsFileError(
@@ -451,6 +491,12 @@ def _check_out(out: Path) -> None:
         raise OutputError(f"cannot write into the output folder {out}: {exc.strerror}") from None
 
 
+def _header(path: Path) -> list[str] | None:
+    """The first row of a CSV file (None when empty)."""
+    with path.open(newline="") as f:
+        return next(csv.reader(f), None)
+
+
 def _has_rows(path: Path) -> bool:
     """Whether ``path`` holds anything past its header line."""
     if not path.is_file():
@@ -503,7 +549,14 @@ def prepare_out(out: Path, grid: Grid, resume: bool, overwrite: bool) -> set[tup
     if resume:
         drop_partial_line(trials)
         keys = {_spec_key(s) for s in grid.specs()}
-        done = {row_key(r) for r in read_trials(trials, keys)}
+        rows = read_trials(trials, keys)
+        done = {row_key(r) for r in rows}
+        if rows and _header(trials) == LEGACY_COLUMNS:  # every column from now on
+            buf = io.StringIO()
+            w = csv.writer(buf, lineterminator="\n")
+            w.writerow(COLUMNS)
+            w.writerows([r[k] for k in COLUMNS] for r in rows)
+            write_atomic(trials, buf.getvalue())
     write_atomic(meta, json.dumps(asdict(grid), indent=2, sort_keys=True))
     return done
 

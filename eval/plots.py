@@ -37,7 +37,7 @@ def plot_trajectory(
     traj = episode.trajectory
     pos = traj["positions"]
     k = len(pos) - 1 if step is None else step
-    n = pos.shape[1] - 1
+    n = pos.shape[1] - episode.n_evaders  # the pursuers; the evaders follow
     if ax is None:
         fig, ax = plt.subplots(figsize=(6, 6))
     else:
@@ -51,8 +51,8 @@ def plot_trajectory(
         ax.plot(path[:, 0], path[:, 1], "-", color="tab:green", lw=0.8, alpha=0.7)
         now = mo.vertices + np.array(mo.offset(float(times[-1])))
         ax.add_patch(MplPolygon(now, closed=True, color="tab:green", alpha=0.8))
-    for i in range(n + 1):
-        color = "tab:red" if i == n else PURSUER_COLORS[i % len(PURSUER_COLORS)]
+    for i in range(pos.shape[1]):
+        color = "tab:red" if i >= n else PURSUER_COLORS[i % len(PURSUER_COLORS)]
         ax.plot(pos[: k + 1, i, 0], pos[: k + 1, i, 1], "-", lw=1.0, color=color, alpha=0.8)
         ax.plot(*pos[0, i], "o", ms=4, mfc="none", color=color)
         ax.add_patch(plt.Circle(pos[k, i], radius, color=color, alpha=0.9))

@@ -39,6 +39,12 @@ class Episode:
     trajectory: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     traces: dict[str, list[dict[str, Any]]] = field(default_factory=dict, repr=False)
     """Per-agent controller traces (cells, targets, E, phase) where a policy keeps one."""
+    n_evaders: int = 1
+    """Evaders m of the env."""
+    evaders_captured: int = 0
+    """Evaders captured by the end of the episode."""
+    captured_fraction: float = 0.0
+    """``evaders_captured / n_evaders``."""
 
 
 _METRICS = (
@@ -54,7 +60,12 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
 
     ``policies`` maps every agent the env exposes to a Policy; each is reset with a
     seed derived from ``seed`` and acts on its own ``env.view(agent)``. Success means
-    captured, within the space limit and max_time, with no pursuer contact.
+    captured (with several evaders: every one), within the space limit and max_time,
+    with no pursuer contact; ``capture_time`` is then the last capture's t_c.
+
+    The trajectory's ``positions`` (and velocities, accelerations) hold every robot of
+    the env at every step, pursuers then evaders; an evader out of play keeps the
+    position it left at (velocity and acceleration zero).
     """
     missing = sorted(set(env.possible_agents) - set(policies))
     extra = sorted(set(policies) - set(env.possible_agents))
@@ -69,6 +80,9 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
     first = env.agents[0]
     info = infos[first]
     v0 = env.view(first)
+    names = v0.agent_names  # every robot: all are in play at reset
+    row_of = {a: i for i, a in enumerate(names)}
+    last = v0.positions.copy()
     times, pos, vel, acc = (
         [0.0],
         [v0.positions.copy()],
@@ -84,9 +98,20 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
         steps += 1
         v = env.view(first)
         times.append(info["time"])
-        pos.append(v.positions.copy())
-        vel.append(v.velocities.copy())
-        acc.append(v.accelerations.copy())
+        if v.agent_names == names:
+            last = v.positions.copy()
+            pos.append(last)
+            vel.append(v.velocities.copy())
+            acc.append(v.accelerations.copy())
+        else:  # robots out of play: their last position, at rest
+            rows = [row_of[a] for a in v.agent_names]
+            last = last.copy()
+            last[rows] = v.positions
+            pos.append(last)
+            for out, x in ((vel, v.velocities), (acc, v.accelerations)):
+                full = np.zeros_like(last)
+                full[rows] = x
+                out.append(full)
         for m in _METRICS:
             series[m].append(info[m])
     n_touch = pursuer_contacts(info)
@@ -112,4 +137,7 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
         wall_time=time.perf_counter() - t0,
         trajectory=traj,
         traces=traces,
+        n_evaders=int(env.params.n_evaders),
+        evaders_captured=int(info["evaders_captured"]),
+        captured_fraction=float(info["captured_fraction"]),
     )

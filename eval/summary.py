@@ -31,8 +31,10 @@ SUMMARY_COLUMNS = [
     "min_obstacle_distance",
     "min_pursuer_distance",
     "collisions",
+    "n_evaders",
+    "captured_fraction_mean",
 ]
-"""``summary.csv`` columns (README, "Results files")."""
+"""``summary.csv`` columns (README, "Results files"; the last two: docs/multi_evader.md)."""
 
 
 def wilson_interval(
@@ -98,9 +100,18 @@ def summarise(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
                 "min_obstacle_distance": min(_f(r["min_obstacle_distance"]) for r in rs),
                 "min_pursuer_distance": min(_f(r["min_pursuer_distance"]) for r in rs),
                 "collisions": sum(int(r["collisions"]) for r in rs),
+                "n_evaders": max(int(r.get("n_evaders", "1")) for r in rs),
+                "captured_fraction_mean": statistics.fmean(_fraction(r) for r in rs),
             }
         )
     return out
+
+
+def _fraction(row: dict[str, str]) -> float:
+    """A trial's fraction of evaders captured (a row without the column: one evader)."""
+    if "captured_fraction" in row:
+        return _f(row["captured_fraction"])
+    return float(row["outcome"] == "captured")
 
 
 def write_summary(rows: list[dict[str, Any]], path: Path) -> None:
@@ -125,7 +136,9 @@ def success_table(summary: list[dict[str, Any]]) -> str:
     for (scenario, n), rs in by_setting.items():
         evaders = sorted({r["evader"] for r in rs})
         methods = sorted({r["method"] for r in rs})
-        lines.append(f"{scenario}, {n} pursuers: success rate [95% Wilson CI] (trials)")
+        n_ev = max(int(r.get("n_evaders", 1)) for r in rs)
+        several = f", {n_ev} evaders (success: all captured)" if n_ev > 1 else ""
+        lines.append(f"{scenario}, {n} pursuers{several}: success rate [95% Wilson CI] (trials)")
         lines.append(f"{'method':16s}" + "".join(f"{e:>24s}" for e in evaders))
         for m in methods:
             cells = []
@@ -140,5 +153,13 @@ def success_table(summary: list[dict[str, Any]]) -> str:
                 else:
                     cells.append("-")
             lines.append(f"{m:16s}" + "".join(f"{c:>24s}" for c in cells))
+        if several:  # the mean fraction of evaders captured per trial
+            lines.append(f"{'(mean captured)':16s}")
+            for m in methods:
+                fr = []
+                for e in evaders:
+                    hit = [r for r in rs if r["method"] == m and r["evader"] == e]
+                    fr.append(f"{100 * hit[0]['captured_fraction_mean']:5.1f}%" if hit else "-")
+                lines.append(f"{m:16s}" + "".join(f"{c:>24s}" for c in fr))
         lines.append("")
     return "\n".join(lines)
