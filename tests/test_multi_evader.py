@@ -492,3 +492,113 @@ def test_vector_env_with_two_evaders_loop_backend():
             for a in venv.possible_agents:
                 assert venv.active[a][k] == (a in ref.agents or not ref.agents)
     assert ended_alone >= 1 and ends >= 1
+
+
+# ---------------------------------------------------------------- eval
+class NearestChaser:
+    """A pursuer policy for these tests: full speed at the nearest evader in its view."""
+
+    trace = None
+
+    def reset(self, seed=None):
+        del seed
+
+    def act(self, view):
+        d = view.evader_positions - view.position
+        k = int(np.argmin(np.hypot(d[:, 0], d[:, 1])))
+        return d[k] / max(float(np.hypot(*d[k])), 1e-9)
+
+
+@pytest.fixture
+def chaser_method(monkeypatch):
+    """``test_chaser``: NearestChaser as a pursuit method of pursuit-eval (this process)."""
+    import agents
+    from eval import grid
+
+    monkeypatch.setitem(agents.POLICIES, "test_chaser", "tests.test_multi_evader:NearestChaser")
+    monkeypatch.setitem(grid.METHODS, "test_chaser", ("test_chaser", {}))
+    return "test_chaser"
+
+
+def _csv_rows(path):
+    import csv
+
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_rollout_capture_time_is_the_last_capture(chaser_method):
+    from eval.grid import make_env, make_policies
+    from eval.rollout import rollout
+
+    spec = {"method": chaser_method, "evader": "random", "scenario": "open", "n_pursuers": 4,
+            "init": "any", "seed": 3, "env": {"n_evaders": 3, "max_time": 200},
+            "method_kwargs": {}, "evader_kwargs": {}}  # fmt: skip
+    env = make_env(spec)
+    ep = rollout(env, make_policies(spec, env), seed=3)
+    assert ep.trajectory["positions"].shape == (ep.steps + 1, 7, 2)
+    assert ep.n_evaders == 3 and ep.captured_fraction == ep.evaders_captured / 3
+    ref = make_env(spec)  # the same episode, stepped by hand
+    pols = make_policies(spec, ref)
+    ref.reset(seed=3)
+    for k, a in enumerate(ref.possible_agents):
+        pols[a].reset(seed=3 * 1009 + k)
+    while ref.agents:
+        *_, infos = ref.step({a: pols[a].act(ref.view(a)) for a in ref.agents})
+    info = infos["pursuer_0"]
+    assert ep.outcome == "captured" and info["evaders_captured"] == 3
+    assert ep.capture_time == info["evader_capture_time"].max() == info["time"]
+    assert sorted(set(info["evader_capture_time"].tolist())) != [ep.capture_time]  # distinct
+
+
+def test_eval_cli_evaders_count(tmp_path, capsys, chaser_method):
+    from eval.cli import main
+    from eval.grid import COLUMNS
+    from eval.summary import SUMMARY_COLUMNS
+
+    out = tmp_path / "run"
+    args = ["--scenario", "open", "--pursuers", "3", "--methods", chaser_method, "--evaders",
+            "random", "--evaders-count", "2", "--trials", "4", "--max-time", "60",
+            "--capture-deadline", "30", "--no-figures", "--quiet", "--workers", "1"]  # fmt: skip
+    assert main([*args, "--out", str(out)]) == 0
+    assert "2 evaders (success: all captured)" in capsys.readouterr().out
+    rows = _csv_rows(out / "trials.csv")
+    assert list(rows[0]) == COLUMNS and len(rows) == 4
+    for r in rows:
+        assert r["n_evaders"] == "2"
+        assert float(r["captured_fraction"]) == int(r["evaders_captured"]) / 2
+        assert r["success"] == str(int(r["outcome"] == "captured" and r["collisions"] == "0"))
+        assert (r["outcome"] == "captured") == (r["evaders_captured"] == "2")
+    fracs = {r["captured_fraction"] for r in rows}
+    assert len(fracs) >= 2  # some trials catch one of the two within 60 s
+    (s,) = _csv_rows(out / "summary.csv")
+    assert list(s) == SUMMARY_COLUMNS and s["n_evaders"] == "2"
+    mean = np.mean([float(r["captured_fraction"]) for r in rows])
+    assert float(s["captured_fraction_mean"]) == pytest.approx(mean, rel=1e-5)
+    assert int(s["successes"]) == sum(r["success"] == "1" for r in rows)
+    (d,) = _csv_rows(out / "deadline.csv")
+    met = sum(r["success"] == "1" and float(r["capture_time"]) <= 30 for r in rows)
+    assert int(d["met"]) == met
+    with pytest.raises(SystemExit):
+        main([*args, "--evaders-count", "0", "--out", str(tmp_path / "bad")])
+
+
+def test_a_legacy_trials_file_is_read_as_one_evader_and_upgraded_on_resume(tmp_path):
+    from eval.grid import COLUMNS, LEGACY_COLUMNS, Grid, read_trials, run_grid
+
+    grid = Grid(methods=["direct"], evaders=["random"], trials=2, env={"max_time": 20})
+    out = tmp_path / "run"
+    rows = run_grid(grid, out, workers=1, progress=False)
+    path = out / "trials.csv"
+    lines = path.read_text().splitlines()
+    k = len(LEGACY_COLUMNS)  # the file as the previous version wrote it, one trial done
+    path.write_text("\n".join(",".join(x.split(",")[:k]) for x in lines[:2]) + "\n")
+    (old,) = read_trials(path)
+    assert old["n_evaders"] == "1"
+    assert old["evaders_captured"] == str(int(old["outcome"] == "captured"))
+    again = run_grid(grid, out, workers=1, progress=False, resume=True)
+    assert path.read_text().splitlines()[0] == ",".join(COLUMNS)
+    drop = ("wall_time",)
+    assert [{c: r[c] for c in COLUMNS if c not in drop} for r in again] == [
+        {c: r[c] for c in COLUMNS if c not in drop} for r in rows
+    ]
