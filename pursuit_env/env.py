@@ -292,7 +292,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._live_set = set(self.agents)
         self._live_rows = self._agent_rows
-        self._view_cache: dict[str, Any] = {}
+        self._view_cache: dict[Any, Any] = {}
         self._trail: list[np.ndarray] = [pos.copy()] if self.render_mode else []
         # evaders in play (rows n .. n+m-1 of _present) and each one's end so far
         self._present = np.ones(n_all, bool)
@@ -994,8 +994,12 @@ class PursuitEvasionEnv(ParallelEnv):
         # one evader: the same rules, from the scalars
         p = self.params
         captured = m["capture_distance"] <= p.capture_radius
-        lim = p.space_limit
-        escaped = not captured and lim is not None and not inside(self._pos[-1], lim)
+        escaped = self._outcome == "escaped" or (  # collided out there: escaped too
+            self._outcome == "collided"
+            and not captured
+            and p.space_limit is not None
+            and not inside(self._pos[-1], p.space_limit)
+        )
         info["evaders_captured"] = int(captured)
         info["evaders_escaped"] = int(escaped)
         info["captured_fraction"] = float(captured)
@@ -1043,18 +1047,24 @@ class PursuitEvasionEnv(ParallelEnv):
         """The view of ``agent`` while some evaders are out of play (they are absent).
 
         A robot out of play itself (an evader whose agent ended) sees the robots in play
-        and itself.
+        and itself. The robots in play share one set of arrays per step.
         """
-        full = self._shared_fields()
         i = self._index[agent]
-        keep = self._present.copy()
-        keep[i] = True
+        keep = self._present
+        if not keep[i]:
+            keep = keep.copy()
+            keep[i] = True
         rows = np.flatnonzero(keep)
-        shared = full.copy()
-        for key in ("positions", "velocities", "accelerations", "radii", "speed_limits",
-                    "accel_limits", "jerk_limits"):  # fmt: skip
-            shared[key] = read_only(full[key][rows])
-        shared["agent_names"] = tuple(full["agent_names"][r] for r in rows.tolist())
+        key = ("rows", *rows.tolist())
+        shared = self._view_cache.get(key)
+        if shared is None:
+            full = self._shared_fields()
+            shared = full.copy()
+            for field in ("positions", "velocities", "accelerations", "radii", "speed_limits",
+                          "accel_limits", "jerk_limits"):  # fmt: skip
+                shared[field] = read_only(full[field][rows])
+            shared["agent_names"] = tuple(full["agent_names"][r] for r in rows.tolist())
+            self._view_cache[key] = shared
         own = dict(self._view_own[agent])
         own["index"] = int(np.searchsorted(rows, i))
         v = assemble_view(own, shared)
