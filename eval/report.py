@@ -132,6 +132,15 @@ def write_report(
         "straight run that no pursuer can intercept (no strategy wins those).",
         "",
     ]
+    m = grid.env.get("n_evaders", 1)
+    if m > 1:
+        lines += [
+            f"{m} evaders per episode: success = every evader captured with no pursuer contact, "
+            "t_c = the last capture, escapable = some evader has such a run; "
+            "*(mean captured)*: the mean fraction of evaders captured per trial "
+            "(docs/multi_evader.md).",
+            "",
+        ]
     if unavailable or partial:
         lines += [
             f"**Unavailable** in this checkout: {', '.join(unavailable + partial)}.",

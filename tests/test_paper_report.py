@@ -19,7 +19,9 @@ def _row(method, evader, seed, *, scenario="open", n=4, init="any", outcome="cap
         "init": init, "seed": seed, "outcome": outcome, "success": int(success),
         "capture_time": tc if outcome == "captured" else math.nan, "encirclement_time": te,
         "min_obstacle_distance": do, "min_pursuer_distance": dp, "collisions": collisions,
-        "steps": 100, "escapable": escapable, "wall_time": 0.1,
+        "steps": 100, "escapable": escapable, "wall_time": 0.1, "n_evaders": 1,
+        "evaders_captured": int(outcome == "captured"),
+        "captured_fraction": float(outcome == "captured"),
     }  # fmt: skip
     assert list(values) == COLUMNS
     return {
