@@ -119,7 +119,7 @@ def _mutate(lines, how):
     ("how", "match"),
     [
         ("header", "header .* is not"),
-        ("fields", "15 fields, expected 16"),
+        ("fields", f"{len(COLUMNS) - 1} fields, expected {len(COLUMNS)}"),
         ("int", "steps must be an integer, got 'many'"),
         ("flag", "success must be 0 or 1, got '2'"),
         ("float", "capture_time must be a number, got 'soon'"),

@@ -602,3 +602,83 @@ def test_a_legacy_trials_file_is_read_as_one_evader_and_upgraded_on_resume(tmp_p
     assert [{c: r[c] for c in COLUMNS if c not in drop} for r in again] == [
         {c: r[c] for c in COLUMNS if c not in drop} for r in rows
     ]
+
+
+# ---------------------------------------------------------------- invariants, many episodes
+def _check_episode(kw, seed):
+    """Play one episode (nearest-evader chasers, drifting evaders); check the rules each step.
+
+    Returns the outcome.
+    """
+    env = pursuit_env.parallel_env(**kw)
+    n, m = env.n_pursuers, env.n_evaders
+    rc = env.params.capture_radius
+    obs, infos = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    drift = {a: rng.uniform(-1, 1, 2) for a in env.agents}  # evaders: a heading, noise
+    ended: set[str] = set()
+    counts = (0, 0)  # evaders captured, escaped so far
+    while env.agents:
+        live = list(env.agents)
+        acts = _chaser(env)
+        for a in acts:
+            if a.startswith("evader_"):
+                acts[a] = drift[a] + rng.uniform(-0.5, 0.5, 2)
+        obs, rew, term, trunc, infos = env.step(acts)
+        info = infos[live[0]]
+        assert set(obs) == set(rew) == set(term) == set(trunc) == set(live)
+        assert tuple(info) == INFO_KEYS
+        tc, dc = info["evader_capture_time"], info["evader_capture_distance"]
+        caught = np.isfinite(tc)
+        assert info["evaders_captured"] == caught.sum()
+        assert info["captured_fraction"] == caught.sum() / m
+        assert (dc[caught] <= rc).all()  # a capture is d_c <= r_c at its step
+        now = [a for a in live if a.startswith("evader_") and term[a]]
+        by_capture = [a for a in now if tc[int(a.split("_")[1])] == info["time"]]
+        assert info["evaders_captured"] - counts[0] == len(by_capture)
+        assert info["evaders_escaped"] - counts[1] == len(now) - len(by_capture)
+        counts = (info["evaders_captured"], info["evaders_escaped"])
+        assert not set(now) & ended
+        ended |= set(now)
+        if env.agents:  # the episode goes on: exactly the ended evaders left
+            assert set(live) - set(env.agents) == set(now)
+            assert not any(trunc.values()) and info["outcome"] == Outcome.RUNNING
+            for a in env.agents:
+                v = env.view(a)
+                assert not set(v.agent_names) & ended
+                np.testing.assert_allclose(obs[a], encode(v, n, m), atol=1e-5)
+                flags = obs[a][presence_entry(n, env.config.n_obstacle_obs, m, 0) :]
+                assert flags.sum() == len(env.agents) - 1  # every other robot in play
+            s = env.state()
+            assert s[-m:].tolist() == [float(f"evader_{j}" in env.agents) for j in range(m)]
+        elif env.outcome == "timeout":
+            assert all(trunc[a] != term[a] for a in live) and not is_success(info)
+            assert {a for a in live if term[a]} == set(now)
+        else:
+            assert all(term.values()) and not any(trunc.values())
+            assert info["evaders_captured"] + info["evaders_escaped"] == m
+            if env.outcome == "captured":
+                assert caught.all() and info["time"] == tc.max()
+                assert is_success(info) == (pursuit_env.pursuer_contacts(info) == 0)
+            else:
+                assert env.outcome == "escaped" and info["evaders_escaped"] >= 1
+                assert not is_success(info)
+    return env.outcome
+
+
+_INVARIANT_KW = {"scenario": "open", "n_pursuers": 4, "space_limit": (-2.0, -2.0, 22.0, 22.0),
+                 "evader_speed": 0.25, "max_time": 90}  # fmt: skip
+
+
+def test_rules_hold_over_seeded_episodes():
+    outcomes = [_check_episode({**_INVARIANT_KW, "n_evaders": 3}, seed) for seed in range(4)]
+    assert {"captured", "escaped"} <= set(outcomes), outcomes
+
+
+@pytest.mark.full
+@pytest.mark.parametrize("m", [2, 3, 5])
+@pytest.mark.parametrize("scenario", ["open", "dense", "two_obstacles"])
+def test_rules_hold_over_many_episodes_full(m, scenario):
+    kw = {**_INVARIANT_KW, "scenario": scenario, "n_evaders": m, "space_limit": "scenario"}
+    outcomes = [_check_episode(kw, seed) for seed in range(30)]
+    assert "captured" in outcomes, outcomes
