@@ -251,7 +251,13 @@ class PursuitEvasionEnv(ParallelEnv):
                 f"evader_policy must be None, a registered name or a Policy with "
                 f"reset() and act(view), got {pol!r}"
             )
-        return [pol] + [copy.deepcopy(pol) for _ in range(m - 1)]
+        try:
+            return [pol] + [copy.deepcopy(pol) for _ in range(m - 1)]
+        except Exception as exc:  # noqa: BLE001 - any failure to copy: say what to do
+            raise ValueError(
+                f"evader_policy {pol!r} cannot be deep-copied for n_evaders={m} evaders "
+                f"({type(exc).__name__}: {exc}); pass a registered policy name instead"
+            ) from None
 
     # ------------------------------------------------------------------ reset
     def reset(

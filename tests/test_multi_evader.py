@@ -413,6 +413,34 @@ def test_bad_n_evaders_names_the_field(bad):
         _env(n_evaders=bad)
 
 
+def test_an_evader_policy_object_is_copied_per_evader_or_refused():
+    import threading
+
+    class Still:
+        def __init__(self):
+            self.seeds = []
+
+        def reset(self, seed=None):
+            self.seeds.append(seed)
+
+        def act(self, view):
+            return np.zeros(2)
+
+    pol = Still()
+    env = _env(n_evaders=3, evader_policy=pol)
+    env.reset(seed=0)
+    assert len(pol.seeds) == 1  # evader_0's; the copies got their own seeds
+
+    class Locked(Still):
+        def __init__(self):
+            super().__init__()
+            self.lock = threading.Lock()
+
+    with pytest.raises(ValueError, match=r"cannot be deep-copied for n_evaders=2"):
+        _env(evader_policy=Locked())
+    assert pursuit_env.parallel_env(scenario="open", evader_policy=Locked()).n_evaders == 1
+
+
 def test_too_many_evaders_for_their_spawn_box_is_refused():
     with pytest.raises(ValueError, match=r"n_evaders=1000 cannot fit"):
         _env(n_evaders=1000)
