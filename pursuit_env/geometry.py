@@ -143,7 +143,14 @@ def signed_distance_to_hull_list(px: float, py: float, raw: list[list[float]]) -
 
     The same computation, for callers that already hold the points as Python floats.
     """
-    hull = hull_list(raw)
+    return signed_distance_to_hull_of(px, py, hull_list(raw))
+
+
+def signed_distance_to_hull_of(px: float, py: float, hull: list[tuple[float, float]]) -> float:
+    """``signed_distance_to_hull_list`` [m] given the hull itself (``hull_list``'s result).
+
+    For several points against one hull (several evaders): the hull is built once.
+    """
     k = len(hull)
     if k == 1:
         return math.hypot(px - hull[0][0], py - hull[0][1])

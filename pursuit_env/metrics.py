@@ -30,11 +30,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pursuit_env.geometry import (
+    hull_list,
     py_hypot,
     py_square,
     signed_distance_to_hull,
     signed_distance_to_hull_batch,
     signed_distance_to_hull_list,
+    signed_distance_to_hull_of,
 )
 
 if TYPE_CHECKING:
@@ -359,22 +361,42 @@ def evader_step_metrics(
         d_c and d_e [m].
     """
     n = n_pursuers
-    pp, rp = positions[:n], radius[:n]
     dc = np.empty(len(evader_rows))
     de = np.empty(len(evader_rows))
-    one: dict[str, float | bool] = {}
-    for k, e in enumerate(evader_rows):
-        one = step_metrics(
-            np.vstack([pp, positions[e : e + 1]]), np.append(rp, radius[e]), pursuer_obstacle_dist
-        )
-        dc[k] = one["capture_distance"]
-        de[k] = one["encirclement_distance"]
+    if n > _SMALL:  # many pursuers: step_metrics' numpy path, once per evader
+        pp, rp = positions[:n], radius[:n]
+        one: dict[str, float | bool] = {}
+        for k, e in enumerate(evader_rows):
+            one = step_metrics(
+                np.vstack([pp, positions[e : e + 1]]), np.append(rp, radius[e]),
+                pursuer_obstacle_dist,
+            )  # fmt: skip
+            dc[k] = one["capture_distance"]
+            de[k] = one["encirclement_distance"]
+        d_o, d_p = one["min_obstacle_distance"], one["min_pursuer_distance"]
+    else:  # step_metrics' plain-Python path, the pursuers' hull and D_p computed once
+        pts = positions.tolist()
+        rad = radius.tolist()
+        others = pts[:n]
+        hull = hull_list(others)
+        for k, e in enumerate(evader_rows):
+            ex, ey = pts[e]
+            best = math.inf
+            for (x, y), r in zip(others, rad, strict=False):
+                d = math.hypot(x - ex, y - ey) - r
+                if d < best:
+                    best = d
+            dc[k] = max(0.0, best - rad[e])
+            de[k] = signed_distance_to_hull_of(ex, ey, hull)
+        pod = pursuer_obstacle_dist
+        d_o = float(pod.min()) if pod.size else math.inf
+        d_p = math.sqrt(_min_pair_d2(others))
     worst_de = float(de.max())
     out = {
         "capture_distance": float(dc.max()),
         "encirclement_distance": worst_de,
         "encircled": bool(worst_de <= 0.0),
-        "min_obstacle_distance": one["min_obstacle_distance"],
-        "min_pursuer_distance": one["min_pursuer_distance"],
+        "min_obstacle_distance": d_o,
+        "min_pursuer_distance": d_p,
     }
     return out, dc, de

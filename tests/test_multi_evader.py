@@ -346,6 +346,29 @@ def test_observations_are_encode_of_views_with_absent_robots_masked():
     assert order[0].tolist() == [3, 4, 5, 1, 2] and order[4].tolist() == [0, 1, 2, 3, 5]
 
 
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 12, 13, 20])
+def test_per_evader_metrics_are_each_evaders_own_bit_for_bit(n):
+    from pursuit_env.metrics import evader_step_metrics, step_metrics
+
+    rng = np.random.default_rng(n)
+    for t in range(60):
+        m = int(rng.integers(1, 5))
+        pos, rad = rng.uniform(0, 10, (n + m, 2)), rng.uniform(0.1, 0.5, n + m)
+        pod = rng.uniform(0, 5, (n, 3)) if t % 2 else np.zeros((n, 0))
+        k = int(rng.integers(1, m + 1))
+        rows = sorted(rng.choice(np.arange(n, n + m), size=k, replace=False).tolist())
+        out, dc, de = evader_step_metrics(pos, rad, n, rows, pod)
+        refs = [
+            step_metrics(np.vstack([pos[:n], pos[e : e + 1]]), np.append(rad[:n], rad[e]), pod)
+            for e in rows
+        ]
+        assert dc.tolist() == [r["capture_distance"] for r in refs]
+        assert de.tolist() == [r["encirclement_distance"] for r in refs]
+        assert out["capture_distance"] == max(dc) and out["encircled"] == (max(de) <= 0)
+        for key in ("min_obstacle_distance", "min_pursuer_distance"):
+            assert out[key] == refs[0][key]
+
+
 def test_state_masks_absent_evaders():
     env = _env()
     env.reset(seed=0, options={"positions": _CLOSE})
