@@ -118,12 +118,7 @@ INFO_KEYS: tuple[str, ...] = (
 """The keys of every ``infos[agent]``, at reset and at every step (all numeric: numbers,
 and the ``(m,)`` float64 arrays of ``EVADER_INFO_KEYS``)."""
 
-_FLOAT_METRICS = (
-    "capture_distance",
-    "encirclement_distance",
-    "min_obstacle_distance",
-    "min_pursuer_distance",
-)
+_CONTACT_KEYS = tuple(f"contacts_{kind}" for kind in CONTACT_KINDS)
 _OUTCOME_CODE = {o.label: int(o) for o in Outcome}
 
 
@@ -974,19 +969,24 @@ class PursuitEvasionEnv(ParallelEnv):
         info = self._info()
         return {a: dict(info) for a in self.agents}
 
-    def _info(self) -> dict[str, float | int]:
-        assert self._world is not None
+    def _info(self) -> dict[str, Any]:
+        w = self._world
+        assert w is not None
         m = self._metrics
-        contacts = self._world.contacts
-        info: dict[str, float | int] = {key: m[key] for key in _FLOAT_METRICS}
-        info["encircled"] = int(m["encircled"])
-        for kind in CONTACT_KINDS:
-            info[f"contacts_{kind}"] = contacts[kind]
-        info["contacts"] = self._world.n_contacts
-        info["time"] = self._time
-        info["outcome"] = _OUTCOME_CODE[self._outcome]
         t_e = self._first_encircled
-        info["encirclement_time"] = math.inf if t_e is None else t_e
+        # one dict display in INFO_KEYS order (the world's counts are in CONTACT_KINDS order)
+        info: dict[str, Any] = {
+            "capture_distance": m["capture_distance"],
+            "encirclement_distance": m["encirclement_distance"],
+            "min_obstacle_distance": m["min_obstacle_distance"],
+            "min_pursuer_distance": m["min_pursuer_distance"],
+            "encircled": int(m["encircled"]),
+            **dict(zip(_CONTACT_KEYS, w.contacts.values(), strict=True)),
+            "contacts": w.n_contacts,
+            "time": self._time,
+            "outcome": _OUTCOME_CODE[self._outcome],
+            "encirclement_time": math.inf if t_e is None else t_e,
+        }
         if self._multi:
             k = int(self._captured.sum())
             info["evaders_captured"] = k
@@ -1009,10 +1009,14 @@ class PursuitEvasionEnv(ParallelEnv):
         info["evaders_captured"] = int(captured)
         info["evaders_escaped"] = int(escaped)
         info["captured_fraction"] = float(captured)
-        info["evader_capture_distance"] = _one(m["capture_distance"])
-        info["evader_encirclement_distance"] = _one(m["encirclement_distance"])
-        info["evader_capture_time"] = _one(self._time if captured else math.inf)
-        info["evader_encirclement_time"] = _one(info["encirclement_time"])
+        per = np.array(  # one array, four (1,) views of it: one allocation per step
+            [m["capture_distance"], m["encirclement_distance"],
+             self._time if captured else math.inf, info["encirclement_time"]]
+        )  # fmt: skip
+        info["evader_capture_distance"] = per[0:1]
+        info["evader_encirclement_distance"] = per[1:2]
+        info["evader_capture_time"] = per[2:3]
+        info["evader_encirclement_time"] = per[3:4]
         return info
 
     # ------------------------------------------------------------------ views
@@ -1184,11 +1188,6 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-def _one(x: float) -> np.ndarray:
-    """A ``(1,)`` float64 array holding ``x`` (a per-evader info of one evader)."""
-    return np.array([x], dtype=np.float64)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
