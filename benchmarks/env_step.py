@@ -1,8 +1,8 @@
 """Env steps per second with random actions, beside MPE simple_tag, in one run.
 
-Usage: ``python benchmarks/env_step.py [--repeats 5] [--seconds 1.0]``
+Usage: ``python benchmarks/env_step.py [--repeats 5] [--seconds 1.0] [--evaders 1]``
 
-For n in {4, 10, 50} pursuers (+ 1 evader) it times ``env.step`` with uniformly random
+For n in {4, 10, 50} pursuers (+ 1 evader, or ``--evaders`` m) it times ``env.step`` with uniformly random
 actions in our ``open``, ``two_obstacles`` and ``dense`` scenarios and in PettingZoo's
 MPE ``simple_tag`` (package ``mpe2``: n adversaries, 1 good agent, 2 landmarks,
 continuous actions), episodes restarted when they end (reset time excluded). Each
@@ -66,6 +66,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=1.0)
     ap.add_argument("--sizes", default="4,10,50")
     ap.add_argument("--quick", action="store_true", help="one short round at n=4 (CI smoke run)")
+    ap.add_argument("--evaders", type=int, default=1, help="evaders m in our envs (n_evaders)")
     args = ap.parse_args()
     if args.quick:
         args.repeats, args.seconds, args.sizes = 1, 0.05, "4"
@@ -90,7 +91,9 @@ def main() -> None:
             )
         ] + [
             _Runner(
-                lambda sc=sc, n=n: pursuit_env.parallel_env(scenario=sc, n_pursuers=n, max_time=1e9)
+                lambda sc=sc, n=n: pursuit_env.parallel_env(
+                    scenario=sc, n_pursuers=n, max_time=1e9, n_evaders=args.evaders
+                )
             )
             for sc in scenarios
         ]
