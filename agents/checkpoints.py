@@ -23,12 +23,19 @@ from pursuit_env.view import obs_size, obstacle_slots
 def checked_observation(view: AgentView, path: str, config: dict[str, Any]) -> np.ndarray:
     """``encode(view)``, after checking the view against a checkpoint's config.
 
-    Raises ValueError naming ``path`` when the team size or observation size differs.
+    Raises ValueError naming ``path`` when the team size, the number of evaders or the
+    observation size differs.
     """
     n = int(config["n_pursuers"])
     if view.n_pursuers != n:
         raise ValueError(
             f"checkpoint {path} was trained with n_pursuers={n}, the env has {view.n_pursuers}"
+        )
+    m = int(config.get("n_evaders", 1))
+    if view.n_evaders > m:
+        raise ValueError(
+            f"checkpoint {path} was trained with n_evaders={m}, the view holds "
+            f"{view.n_evaders} evaders: learned pursuers take one evader"
         )
     obs = encode(view)
     if obs.shape[0] != int(config["obs_dim"]):

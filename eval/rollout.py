@@ -39,6 +39,12 @@ class Episode:
     trajectory: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     traces: dict[str, list[dict[str, Any]]] = field(default_factory=dict, repr=False)
     """Per-agent controller traces (cells, targets, E, phase) where a policy keeps one."""
+    n_evaders: int = 1
+    """Evaders m of the env."""
+    evaders_captured: int = 0
+    """Evaders captured by the end of the episode."""
+    captured_fraction: float = 0.0
+    """``evaders_captured / n_evaders``."""
 
 
 _METRICS = (
@@ -54,7 +60,12 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
 
     ``policies`` maps every agent the env exposes to a Policy; each is reset with a
     seed derived from ``seed`` and acts on its own ``env.view(agent)``. Success means
-    captured, within the space limit and max_time, with no pursuer contact.
+    captured (with several evaders: every one), within the space limit and max_time,
+    with no pursuer contact; ``capture_time`` is then the last capture's t_c.
+
+    The trajectory's ``positions`` (and velocities, accelerations) hold every robot of
+    the env at every step, pursuers then evaders; an evader out of play keeps the
+    position it left at (velocity and acceleration zero).
     """
     missing = sorted(set(env.possible_agents) - set(policies))
     extra = sorted(set(policies) - set(env.possible_agents))
@@ -68,13 +79,8 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
         policies[a].reset(seed=None if seed is None else seed * 1009 + k)
     first = env.agents[0]
     info = infos[first]
-    v0 = env.view(first)
-    times, pos, vel, acc = (
-        [0.0],
-        [v0.positions.copy()],
-        [v0.velocities.copy()],
-        [v0.accelerations.copy()],
-    )
+    p0, v0, a0 = env.robot_state()  # the true state (views may be limited)
+    times, pos, vel, acc = [0.0], [p0], [v0], [a0]
     series = {m: [info[m]] for m in _METRICS}
     steps = 0
     while env.agents:
@@ -82,11 +88,11 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
         _, _, _, _, infos = env.step(actions)
         info = infos[first]
         steps += 1
-        v = env.view(first)
         times.append(info["time"])
-        pos.append(v.positions.copy())
-        vel.append(v.velocities.copy())
-        acc.append(v.accelerations.copy())
+        p1, v1, a1 = env.robot_state()
+        pos.append(p1)
+        vel.append(v1)
+        acc.append(a1)
         for m in _METRICS:
             series[m].append(info[m])
     n_touch = pursuer_contacts(info)
@@ -112,4 +118,7 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
         wall_time=time.perf_counter() - t0,
         trajectory=traj,
         traces=traces,
+        n_evaders=int(env.params.n_evaders),
+        evaders_captured=int(info["evaders_captured"]),
+        captured_fraction=float(info["captured_fraction"]),
     )

@@ -32,7 +32,7 @@ def drive(env, commands, steps):
         if not env.agents:
             break
         env.step({a: np.asarray(commands[a], dtype=np.float32) for a in env.agents})
-        out.append(env.view(env.possible_agents[0]).positions.copy())
+        out.append(env.robot_state()[0])
     return np.array(out)
 
 

@@ -280,3 +280,18 @@ def test_no_evader_in_view_holds_still():
     v = drop(multi_views(3, 1, "open", seed=0)[0], ["evader_0"])
     assert np.asarray(BECBVC().act(v)).tolist() == [0.0, 0.0]
     assert math.isfinite(v.dt)
+
+
+@pytest.mark.parametrize("method", ["mappo", "maddpg", "sb3"])
+def test_learned_pursuers_refuse_several_evaders_naming_the_checkpoint(method):
+    import pursuit_env
+
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, n_evaders=2)
+    env.reset(seed=0)
+    pol = make_policy(method)
+    with pytest.raises(ValueError, match=r"n_evaders=1.*2 evaders") as err:
+        pol.act(env.view("pursuer_0"))
+    assert ".pt" in str(err.value) or ".zip" in str(err.value) or "checkpoint" in str(err.value)
+    one = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3)
+    one.reset(seed=0)
+    assert np.isfinite(pol.act(one.view("pursuer_0"))).all()  # one evader: it acts

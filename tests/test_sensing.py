@@ -376,3 +376,44 @@ def test_sweep_cli_writes_its_csv_figure_and_tables(tmp_path, capsys):
     assert sensing_sweep.main(args2) == 0
     assert capsys.readouterr().out == out
     assert again.read_bytes() == (tmp_path / "fig.png").read_bytes()
+
+
+def test_rollout_records_the_true_state_under_limited_views():
+    """A pursuer's limited view is its knowledge; the episode's trajectory is the truth."""
+    from agents import make_policy
+    from eval.rollout import rollout
+
+    env = pursuit_env.parallel_env(scenario="open", limited_views=True, sensing_range=1.0)
+    pols = {
+        a: make_policy("becbvc" if a.startswith("pursuer") else "gp") for a in env.possible_agents
+    }
+    ep = rollout(env, pols, seed=3)
+    full = pursuit_env.parallel_env(scenario="open")
+    full.reset(seed=3)
+    start = full.robot_state()[0]
+    assert ep.trajectory["positions"].shape[1:] == (env.params.n_agents, 2)
+    assert np.array_equal(ep.trajectory["positions"][0], start)  # same seed: same start
+    env.reset(seed=3)
+    cut = env.view("pursuer_0")
+    assert len(cut.agent_names) < env.params.n_agents  # the view does not hold everyone
+
+
+def test_robot_state_keeps_an_evader_out_of_play_where_it_left_at_rest():
+    with pytest.raises(RuntimeError, match="reset"):
+        pursuit_env.parallel_env(scenario="open").robot_state()
+    env = pursuit_env.parallel_env(scenario="open", n_evaders=2, evader_policy="random")
+    env.reset(seed=0)
+    n = env.n_pursuers
+    for _ in range(4000):  # every pursuer runs at evader_0 until it leaves play
+        env.step({a: env.view(a).evader_positions[0] - env.view(a).position for a in env.agents})
+        names = env.view("pursuer_0").agent_names
+        if not env.agents or "evader_0" not in names or "evader_1" not in names:
+            break
+    gone = [j for j in range(2) if f"evader_{j}" not in env.view("pursuer_0").agent_names]
+    assert gone and env.agents, "one evader should have left play, the episode going on"
+    row = n + gone[0]
+    pos, vel, acc = env.robot_state()
+    assert np.all(vel[row] == 0.0) and np.all(acc[row] == 0.0)
+    env.step({a: np.zeros(2, np.float32) for a in env.agents})
+    if env.agents:
+        assert np.array_equal(env.robot_state()[0][row], pos[row])  # it stays where it left
