@@ -13,7 +13,8 @@ n = 4, and cost(n) / cost(4). At n = 4 it also runs the loop on the plain-Python
 reference of the compiled geometry (``agents/kernel.py``) and prints the speed-up.
 A warm-up loop runs first (the first episodes of a process build caches).
 
-Then, at n = 4, the closed loop against each of ``--evaders`` driven by the env
+Then, at n = 4 (and at n = 8 with m = 2 evaders), the closed loop against each of
+``--evaders`` driven by the env
 (``evader_policy=``, as ``pursuit-eval`` runs it): the pursuers' ``act``, the evader's
 ``act`` (timed inside the env's step), the rest of ``env.step`` and the loop [us], and
 its speed-up over real time. ``--against DIR`` times that same loop, in fresh
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -110,14 +112,21 @@ class _Timed:
         return a
 
 
-def _evader_loop(evader: str, steps: int, seeds: int = 3, n: int = 4) -> dict[str, float]:
-    """Medians [us] of the closed loop with the env driving ``evader`` (seeds 0, 1, ...)."""
+def _evader_loop(
+    evader: str, steps: int, seeds: int = 3, n: int = 4, m: int = 1
+) -> dict[str, float]:
+    """Medians [us] of the closed loop with the env driving ``evader`` (seeds 0, 1, ...).
+
+    With m > 1 evaders the env drives one policy per evader (by name: copies of one
+    timed object would time only the first), and ``evader_us`` is inside ``env_us``.
+    """
     pursue, evade, env_t, loop = [], [], [], []
     for seed in range(seeds):
         timed = _Timed(make_policy(evader))
-        env = pursuit_env.parallel_env(
-            scenario="dense", n_pursuers=n, max_time=1e9, evader_policy=timed
-        )
+        extra: dict[str, Any] = {"evader_policy": timed}
+        if m > 1:
+            extra = {"evader_policy": evader, "n_evaders": m}
+        env = pursuit_env.parallel_env(scenario="dense", n_pursuers=n, max_time=1e9, **extra)
         pursuers = [a for a in env.possible_agents if a.startswith("pursuer_")]
         pol = {a: make_policy("becbvc", record_trace=False) for a in pursuers}
         env.reset(seed=seed)
@@ -132,13 +141,13 @@ def _evader_loop(evader: str, steps: int, seeds: int = 3, n: int = 4) -> dict[st
             env.step(acts)
             t2 = time.perf_counter()
             pursue.append(t1 - t0)
-            evade.append(timed.last)
-            env_t.append(t2 - t1 - timed.last)
+            evade.append(timed.last if m == 1 else math.nan)
+            env_t.append(t2 - t1 - (timed.last if m == 1 else 0.0))
             loop.append(t2 - t0)
     med = statistics.median
     return {
         "pursuers_us": med(pursue) * 1e6,
-        "evader_us": med(evade) * 1e6,
+        "evader_us": med(evade) * 1e6 if m == 1 else math.nan,
         "env_us": med(env_t) * 1e6,
         "loop_us": med(loop) * 1e6,
         "steps": len(loop),
@@ -288,6 +297,13 @@ def main() -> None:
         print(
             f"closed loop at n=4 against the slowest evader runs "
             f"{1e6 / slowest['loop_us'] * dt:.0f}x real time (goal >= 1000)"
+        )
+        rows_m = {e: _evader_loop(e, args.steps, n=8, m=2) for e in evaders}
+        _print_evaders("n=8, m=2 evaders driven by the env (evader time inside env):", rows_m, dt)
+        slowest = max(rows_m.values(), key=lambda r: r["loop_us"])
+        print(
+            f"closed loop at n=8, m=2 against the slowest evader runs "
+            f"{1e6 / slowest['loop_us'] * dt:.0f}x real time (goal >= 500)"
         )
     print("medians over steps; each decision is all pursuers' act() calls of one step")
 

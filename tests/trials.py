@@ -15,7 +15,7 @@ def run(scenario, evader, seed, pursuer="becbvc", pursuer_kw=None, evader_kw=Non
     env = pursuit_env.parallel_env(scenario=scenario, **env_kw)
     policies = {
         a: make_policy(evader, **(evader_kw or {}))
-        if a == "evader_0"
+        if a.startswith("evader_")
         else make_policy(pursuer, **(pursuer_kw or {}))
         for a in env.possible_agents
     }
