@@ -62,6 +62,7 @@ from pursuit_env.batched import BatchedWorlds
 from pursuit_env.config import EnvConfig
 from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
 from pursuit_env.physics import CONTACT_KINDS
+from pursuit_env.view import AgentView
 
 INT_INFO_KEYS = (
     "encircled",
@@ -413,6 +414,24 @@ class PursuitVectorEnv:
         return out
 
     # ------------------------------------------------------------------ extras
+    def view(self, k: int, agent: str) -> AgentView:
+        """World ``k``'s AgentView of robot ``agent`` now (the single env's ``view``).
+
+        ``agent`` is a pursuer or ``"evader_0"`` (also when the evader is scripted). After an autoreset it is the new episode's first view, as ``obs`` is.
+        """
+        if not self._reset_done:
+            raise RuntimeError("call reset() before view()")
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+            raise ValueError(f"k must be an integer in [0, {self.num_envs}), got {k!r}")
+        if not 0 <= k < self.num_envs:
+            raise ValueError(f"k must be in [0, {self.num_envs}), got {k}")
+        robots = (*(f"pursuer_{j}" for j in range(self.n_pursuers)), "evader_0")
+        if agent not in robots:  # a scripted evader is no agent but has a view
+            raise ValueError(f"unknown robot {agent!r}; robots are {list(robots)}")
+        if self._engine is not None:
+            return self._engine.view(int(k), agent)
+        return self.envs[int(k)].view(agent)
+
     def state(self) -> np.ndarray:
         """``(N, state_dim)`` float32: every world's ``state()``."""
         if not self._reset_done:

@@ -284,3 +284,176 @@ def test_shipped_checkpoints_load_as_data_and_act():
         last = (folder / "curve.csv").read_text().strip().splitlines()[-1].split(",")
         assert int(last[0]) == read_mappo(folder)["step"]
         assert (folder / "COMMAND").read_text().startswith("pursuit-train --algo mappo")
+
+
+# ------------------------------------------------------------------ the shield in the loop
+FAST = {"pursuer_speed": 3.0}
+"""Pursuers ten times as fast as Table I's, so that a short run meets the cells' walls."""
+
+
+class _Given:
+    """A Policy that returns the action it was handed (to shield it as ShieldedPolicy)."""
+
+    def __init__(self) -> None:
+        self.action = np.zeros(2, np.float32)
+
+    def reset(self, seed=None) -> None:
+        pass
+
+    def act(self, view):
+        return self.action
+
+
+@pytest.mark.parametrize("backend", ["fast", "loop"])
+def test_vector_env_view_is_the_single_envs_view(backend):
+    kw = {"scenario": "two_obstacles", "n_pursuers": 3, "evader_policy": "gp", "max_time": 1.0}
+    venv = pursuit_env.vector_env(num_envs=4, backend=backend, **kw)
+    env = pursuit_env.parallel_env(**kw).unwrapped
+    with pytest.raises(RuntimeError, match="reset"):
+        venv.view(0, "pursuer_0")
+    venv.reset(seed=5)
+    env.reset(seed=7)  # world 2
+    rng = np.random.default_rng(0)
+    for _ in range(12):  # past the 1 s time limit: world 2's second episode is not env's
+        u = rng.uniform(-1, 1, (3, 4, 2)).astype(np.float32)
+        for name in ("pursuer_1", "evader_0"):
+            if env.agents:
+                a, b = venv.view(2, name), env.view(name)
+                assert a.index == b.index and a.time == b.time
+                assert np.array_equal(a.positions, b.positions)
+                assert np.array_equal(a.velocities, b.velocities)
+        venv.step({f"pursuer_{i}": u[i] for i in range(3)})
+        if env.agents:
+            env.step({f"pursuer_{i}": u[i, 2] for i in range(3)})
+    assert venv.view(2, "pursuer_0").time < 1.0  # the autoreset's new episode
+    for bad, match in ((4, "k must be in"), (True, "k must be an integer")):
+        with pytest.raises(ValueError, match=match):
+            venv.view(bad, "pursuer_0")
+    with pytest.raises(ValueError, match="unknown robot"):
+        venv.view(0, "pursuer_9")
+
+
+def test_training_shield_is_shieldedpolicy_and_keeps_targets_in_the_cells():
+    from agents.geometry import point_in_convex
+    from agents.shield import ShieldedPolicy, action_target
+
+    venv = pursuit_env.vector_env(
+        num_envs=6, backend="fast", scenario="two_obstacles", n_pursuers=3,
+        evader_policy="gp", max_time=20.0,
+    )  # fmt: skip
+    names = list(venv.possible_agents)
+    venv.reset(seed=11)
+    shield, given = mappo.TrainingShield(), _Given()
+    ref = ShieldedPolicy(given)
+    changed = 0
+    for _ in range(60):  # every pursuer heads full speed for its nearest teammate
+        want = np.zeros((6, 3, 2), np.float32)
+        for k in range(6):
+            pos = venv.view(k, "pursuer_0").positions[:3]
+            for i in range(3):
+                d = pos - pos[i]
+                dist = np.hypot(d[:, 0], d[:, 1])
+                dist[i] = np.inf
+                j = int(np.argmin(dist))
+                want[k, i] = d[j] / dist[j]
+        out, corr = shield(venv, names, want)
+        assert out.dtype == np.float32 and corr.shape == (6, 3)
+        for k in range(6):
+            for i, name in enumerate(names):
+                view = venv.view(k, name)
+                given.action = want[k, i]
+                assert np.array_equal(out[k, i], ref.act(view))  # the shield's own code
+                cell = ref.cells.safety_cell(view)
+                assert point_in_convex(*action_target(view, out[k, i]), cell, 1e-9)
+                assert corr[k, i] == pytest.approx(np.hypot(*(out[k, i] - want[k, i])), abs=1e-6)
+                changed += not np.array_equal(out[k, i], want[k, i])
+        _, _, _, _, infos = venv.step({x: out[:, i] for i, x in enumerate(names)})
+        assert (infos["contacts"] == 0).all()
+    assert changed > 50 and shield.changed == changed and shield.decisions == 60 * 18
+
+
+def _spied_run(tmp_path, monkeypatch, **kw):
+    """Train with a spy on the vector env: (the actions stepped, the views before each)."""
+    seen = []
+    real = mappo.make_vec_env
+
+    def spy(args):
+        venv = real(args)
+        step = venv.step
+
+        def spied(actions):
+            views = [[venv.view(k, a) for a in actions] for k in range(venv.num_envs)]
+            seen.append(({a: np.array(u) for a, u in actions.items()}, views))
+            return step(actions)
+
+        venv.step = spied
+        return venv
+
+    monkeypatch.setattr(mappo, "make_vec_env", spy)
+    out = mappo.train(_args(tmp_path, **kw), progress=False)
+    return out, seen
+
+
+def test_shield_in_loop_steps_shielded_actions_and_gives_a_loadable_checkpoint(
+    tmp_path, monkeypatch, registered
+):
+    from agents.geometry import point_in_convex
+    from agents.shield import action_target
+
+    # fast, wide exploration: the shield changes about 5 % of the first rollout's actions
+    kw = {"shield_in_loop": True, "shield_penalty": 1.0, "log_std_init": 1.0, "extra": FAST}
+    out, seen = _spied_run(tmp_path, monkeypatch, steps=256, eval_every=256, eval_episodes=1, **kw)
+    cells = mappo.TrainingShield().cells
+    for actions, views in seen:
+        for k, row in enumerate(views):
+            for view in row:
+                u = actions[view.agent][k]
+                assert point_in_convex(*action_target(view, u), cells.safety_cell(view), 1e-9)
+    ck = read_mappo(out)
+    assert ck["config"]["shield_in_loop"] is True and ck["config"]["shield_penalty"] == 1.0
+    pol = make_policy("mappo", checkpoint=out)
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3)
+    env.reset(seed=0)
+    assert np.isfinite(pol.act(env.view("pursuer_0"))).all()
+    shielded = make_policy("mappo", checkpoint=out, shield=True)
+    assert np.isfinite(shielded.act(env.view("pursuer_0"))).all()
+    import csv
+
+    rows = list(csv.DictReader((out / "logs" / "progress.csv").open()))
+    changed = [float(r["train/shield_changed"]) for r in rows if r["train/shield_changed"]]
+    assert len(changed) == 2 and min(changed) > 0.01  # the shield did change actions
+
+
+def test_shield_in_loop_same_seed_same_first_update_and_it_differs_from_bare(tmp_path):
+    # fast, wide exploration: the shield changes about 5 % of the first rollout's actions
+    kw = {"shield_in_loop": True, "shield_penalty": 1.0, "log_std_init": 1.0, "extra": FAST}
+    ca = read_mappo(mappo.train(_args(tmp_path / "a", **kw), progress=False))
+    cb = read_mappo(mappo.train(_args(tmp_path / "b", **kw), progress=False))
+    bare = mappo.train(_args(tmp_path / "c", log_std_init=1.0, extra=FAST), progress=False)
+    bare = read_mappo(bare)
+    assert ca["updates"] == 1 == cb["updates"]
+    for k in ca["actor"]:
+        assert torch.equal(ca["actor"][k], cb["actor"][k]), k
+    for k in ca["networks"]["critic"]:
+        assert torch.equal(ca["networks"]["critic"][k], cb["networks"]["critic"][k]), k
+    # the shield changed some executed actions, so the rewards and the update differ
+    assert not torch.equal(
+        ca["networks"]["critic"]["net.0.weight"], bare["networks"]["critic"]["net.0.weight"]
+    )
+
+
+def test_shield_penalty_needs_the_shield_and_a_valid_value(tmp_path):
+    for bad, match in (
+        ({"shield_penalty": 1.0}, "needs shield_in_loop"),
+        ({"shield_in_loop": True, "shield_penalty": -1.0}, "shield_penalty must be"),
+        ({"shield_in_loop": True, "shield_penalty": float("nan")}, "shield_penalty must be"),
+        ({"shield_in_loop": 1}, "shield_in_loop must be True or False"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            mappo.train(_args(tmp_path / "x", **bad), progress=False)
+    assert not (tmp_path / "x").exists()
+    r = subprocess.run(
+        [sys.executable, "-m", "training.cli", "--algo", "mappo", "--help"],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert "--shield-in-loop" in r.stdout and "--shield-penalty" in r.stdout

@@ -32,6 +32,14 @@ transitions are samples of one shared policy and one shared value.
   separate Adam optimisers for actor and critic, ``epochs`` passes of ``minibatches``
   minibatches over each rollout.
 
+* **Shield in the loop** (``--shield-in-loop``, off by default): the env steps the
+  sampled actions after ``agents.shield`` has kept each one's target in the pursuer's
+  safety cell (``TrainingShield``: the shield's own ``shield_action`` on
+  ``BECBVC.safety_cell`` of ``venv.view(k, agent)``, as ``ShieldedPolicy`` at
+  evaluation). The shield counts as part of the env: PPO's ratio and log-probability
+  are the sampled action's; ``--shield-penalty`` charges each pursuer per step for the
+  size of the correction. The checkpoint's actor is the bare policy either way.
+
 Which of the paper's implementation details are followed (docs/learned.md, "MAPPO"):
 value normalisation (yes), agent-specific global state (yes: state + own observation),
 few epochs and 1-2 minibatches (yes: 5 and 2 by default), PPO clip 0.2 (yes), large
@@ -63,9 +71,11 @@ import torch
 from torch import nn
 
 import pursuit_env
+from agents.becbvc import BECBVC
 from agents.checkpoints import CheckpointError, check_finite, check_state_dict, torch_bytes
 from agents.mappo_policy import MAPPO_FILE, MAPPO_FORMAT, MAPPOPursuer, read_mappo
 from agents.networks import make_actor, n_range_features, range_features
+from agents.shield import shield_action
 from pursuit_env.files import write_atomic
 from training.common import (
     MADDPG_ENV_FIELDS,
@@ -123,6 +133,13 @@ class MAPPOArgs(EnvArgs):
     range_features: bool = False
     """Hand actor and critic each offset's range and closing speed
     (``agents.learned.range_features``) beside the observation."""
+    shield_in_loop: bool = False
+    """Step the training env with the shielded actions (``agents.shield``, as
+    ``ShieldedPolicy``); the PPO ratio keeps the sampled ones (``TrainingShield``)."""
+    shield_penalty: float = 0.0
+    """With ``shield_in_loop``: each pursuer's penalty per step per unit of the shield's
+    correction (the distance between the sampled and the executed action on the unit
+    disk, 0..2), so that the bare policy learns to need no correction."""
 
 
 # ------------------------------------------------------------------ networks
@@ -480,10 +497,16 @@ def check_args(args: MAPPOArgs) -> None:
         v = getattr(args, name)
         if not (isinstance(v, (int, float)) and 0 <= v <= 1):
             raise ValueError(f"{name} must be in [0, 1], got {v!r}")
-    for name in ("value_clip", "ent_coef", "vf_coef"):
+    for name in ("value_clip", "ent_coef", "vf_coef", "shield_penalty"):
         v = getattr(args, name)
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
             raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+    if not isinstance(args.shield_in_loop, bool):
+        raise ValueError(f"shield_in_loop must be True or False, got {args.shield_in_loop!r}")
+    if args.shield_penalty and not args.shield_in_loop:
+        raise ValueError(
+            f"shield_penalty={args.shield_penalty!r} needs shield_in_loop (no shield, no correction)"
+        )
     if not math.isfinite(args.log_std_init):
         raise ValueError(f"log_std_init must be finite, got {args.log_std_init!r}")
     if args.vec_backend not in pursuit_env.vector.BACKENDS:
@@ -551,6 +574,61 @@ def resume_from(model: MAPPO, ck_path: Path, config: dict[str, Any], args: MAPPO
     return start, wall0
 
 
+SHIELD_MARGIN = 1e-3
+"""The buffer [m] of the training shield's cells: ``ShieldedPolicy``'s default margin, so
+training steps as the shielded pursuer acts at evaluation (``make_policy(shield=True)``)."""
+
+
+class TrainingShield:
+    """``agents.shield`` inside the training loop: every world's pursuers stay in their cells.
+
+    Each step, for world k and pursuer i, the action the env would get (the clipped
+    sample, float32) goes through the shield's own code on ``venv.view(k, agent)``:
+    ``shield_action(view, a, BECBVC.safety_cell(view))``, exactly what
+    ``ShieldedPolicy.act`` does to a learned pursuer's action at evaluation.
+
+    Which action PPO learns from: the *sampled* one. The shield is a deterministic
+    function of the state and the sampled action, so it is part of the environment's
+    transition; the ratio pi_new(a) / pi_old(a) of the sampled ``a`` stays an unbiased
+    importance weight. The executed action is no sample of the policy (it piles up on
+    the cell's boundary), so its log-probability would not be. ``shield_penalty``
+    charges each pursuer for the size of the correction, which the bare policy can
+    learn to avoid.
+    """
+
+    def __init__(self) -> None:
+        """One cell builder for every world (it keeps no state between calls)."""
+        self.cells = BECBVC(margin=SHIELD_MARGIN, record_trace=False)
+        self.changed = 0
+        self.decisions = 0
+
+    def __call__(
+        self, venv: Any, names: list[str], actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The executed actions ``(N, n, 2)`` float32 and each correction's size ``(N, n)``.
+
+        ``actions``: ``(N, n, 2)``, the commands the env would get, for the worlds' current
+        views (before the step). The size is ``|unit_disk(out) - unit_disk(actions)|``.
+        """
+        a = np.asarray(actions, dtype=np.float32)
+        out = a.copy()
+        for k in range(a.shape[0]):
+            for i, name in enumerate(names):
+                view = venv.view(k, name)
+                out[k, i] = shield_action(view, a[k, i], self.cells.safety_cell(view))
+        corr = np.hypot(*(_on_disk(out) - _on_disk(a)).transpose(2, 0, 1))
+        self.changed += int(np.count_nonzero((out != a).any(axis=-1)))
+        self.decisions += a.shape[0] * a.shape[1]
+        return out, corr
+
+
+def _on_disk(u: np.ndarray) -> np.ndarray:
+    """``(..., 2)`` commands scaled onto the unit disk where longer (as the env does)."""
+    u = u.astype(np.float64)
+    nrm = np.hypot(u[..., 0], u[..., 1])[..., None]
+    return np.where(nrm > 1.0, u / np.maximum(nrm, 1.0), u)
+
+
 class Rollout:
     """``n_steps`` steps of ``num_envs`` worlds: the arrays one update learns from."""
 
@@ -566,11 +644,19 @@ class Rollout:
         self.end = np.zeros((horizon, big_n, 1), np.float32)
         self.final = np.zeros((horizon, big_n, n), np.float32)  # V(final) of truncated rows
         self.episodes = self.wins = 0
+        self.shield: TrainingShield | None = None
+        """Set by ``train`` with ``shield_in_loop``: the env then steps the shielded actions."""
+        self.penalty = 0.0
+        """Reward per unit of the shield's correction (``shield_penalty``)."""
 
     def collect(
         self, model: MAPPO, venv: Any, names: list[str], obs: dict, state: np.ndarray
     ) -> tuple[dict, np.ndarray]:
-        """Step ``venv`` with the policy's samples; returns the last observations, state."""
+        """Step ``venv`` with the policy's samples; returns the last observations, state.
+
+        With ``self.shield`` the env gets the shielded samples and each pursuer's reward
+        is reduced by ``penalty`` times its correction's size; ``act`` keeps the samples.
+        """
         horizon, big_n, n, obs_dim = self.obs.shape
         state_dim = self.state.shape[-1]
         for t in range(horizon):
@@ -581,9 +667,14 @@ class Rollout:
             self.act[t] = a.reshape(big_n, n, 2)
             self.logp[t], self.val[t] = logp.reshape(big_n, n), v.reshape(big_n, n)
             env_a = np.clip(a, -1.0, 1.0).reshape(big_n, n, 2)
+            corr = None
+            if self.shield is not None:
+                env_a, corr = self.shield(venv, names, env_a)
             obs, rew, term, trunc, infos = venv.step({x: env_a[:, i] for i, x in enumerate(names)})
             te, tr = term[names[0]], trunc[names[0]]
             self.rew[t] = _stack(rew, names)
+            if corr is not None and self.penalty:
+                self.rew[t] -= np.float32(self.penalty) * corr.astype(np.float32)
             self.term[t, :, 0], self.end[t, :, 0] = te, te | tr
             self.final[t] = 0.0
             cut = np.flatnonzero(tr & ~te)
@@ -689,6 +780,8 @@ def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
         curve_path.write_text("step,success_rate,capture_time,wall_time\n")
     t0 = time.perf_counter() - wall0
     roll = Rollout(args.n_steps, args.num_envs, n, obs_dim, state_dim)
+    if args.shield_in_loop:
+        roll.shield, roll.penalty = TrainingShield(), float(args.shield_penalty)
     step = start
     bar = tqdm(
         total=args.steps, initial=min(start, args.steps), desc="mappo", unit="step",
@@ -705,6 +798,9 @@ def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
         if roll.episodes:
             logger.record("train/episode_success", roll.wins / roll.episodes)
             roll.episodes = roll.wins = 0
+        if roll.shield is not None and roll.shield.decisions:
+            logger.record("train/shield_changed", roll.shield.changed / roll.shield.decisions)
+            roll.shield.changed = roll.shield.decisions = 0
         logger.record("time/wall", time.perf_counter() - t0)
         logger.dump(step)
         if args.eval_every and step // args.eval_every > before // args.eval_every:
@@ -742,6 +838,7 @@ __all__ = [
     "Critic",
     "MAPPOArgs",
     "MAPPOPursuer",
+    "TrainingShield",
     "ValueNorm",
     "bootstrap_values",
     "gae",
