@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import OrderedDict
 from collections.abc import Sequence
 
 import numpy as np
@@ -37,7 +38,7 @@ from agents.cells import segment_blocked
 from pursuit_env import AgentView
 from pursuit_env.geometry import EdgeSet
 from pursuit_env.memo import PartsMemo
-from pursuit_env.view import read_only
+from pursuit_env.view import assemble_view, read_only
 
 CLEARANCE_TOL = 1e-6
 """Relative slack of the clearance tests: a path along an inflated edge lies exactly ρ
@@ -101,6 +102,54 @@ def _static_graph(parts: Sequence[np.ndarray], rho: float) -> tuple[np.ndarray, 
 
 _GRAPHS: PartsMemo[dict[float, tuple[np.ndarray, np.ndarray]]] = PartsMemo(lambda _: {}, 8)
 """The static visibility graph of each obstacle set, per inflation radius."""
+
+
+class CostMemo:
+    """``memo(pursuers, evaders, parts, rho)``: ``path_lengths``, computed once per input.
+
+    Every pursuer computes the assignment from the same positions at the same step (the
+    start, a capture), so all but the first find it here: a computational shortcut, each
+    would compute the same matrix. Keyed on the content (the bytes) of the positions and
+    of ρ, and on the identity of the obstacle parts (like ``pursuit_env.memo.PartsMemo``:
+    the env hands every view of one world the same arrays; an entry holds them alive, so
+    an id cannot be reused under it). Bounded: ``maxsize`` matrices, the least recently
+    used dropped first. Returns a fresh copy of the matrix on every call.
+    """
+
+    def __init__(self, maxsize: int = 32) -> None:
+        """See the class docstring."""
+        if maxsize < 1:
+            raise ValueError(f"maxsize must be >= 1, got {maxsize!r}")
+        self.maxsize = maxsize
+        self._entries: OrderedDict[tuple, tuple[tuple, np.ndarray]] = OrderedDict()
+        self.misses = 0
+        """Matrices computed (calls that found no entry)."""
+
+    def __call__(
+        self, pursuers: np.ndarray, evaders: np.ndarray, parts: Sequence[np.ndarray], rho: float
+    ) -> np.ndarray:
+        """``path_lengths(pursuers, evaders, parts, rho)`` [m] (a copy)."""
+        pp = np.ascontiguousarray(pursuers, dtype=float).reshape(-1, 2)
+        ee = np.ascontiguousarray(evaders, dtype=float).reshape(-1, 2)
+        key = (len(pp), pp.tobytes(), ee.tobytes(), float(rho).hex(), *map(id, parts))
+        hit = self._entries.get(key)
+        if hit is None:
+            self.misses += 1
+            hit = (tuple(parts), path_lengths(pp, ee, parts, rho))
+            self._entries[key] = hit
+            if len(self._entries) > self.maxsize:
+                self._entries.popitem(last=False)
+        else:
+            self._entries.move_to_end(key)
+        return hit[1].copy()
+
+    def __len__(self) -> int:
+        """The number of cached matrices."""
+        return len(self._entries)
+
+    def clear(self) -> None:
+        """Drop every cached matrix."""
+        self._entries.clear()
 
 
 def path_lengths(
@@ -190,10 +239,14 @@ def balanced_assignment(cost: np.ndarray) -> np.ndarray:
     return out
 
 
+COSTS = CostMemo()
+"""The cost matrices of the assignments computed lately (``CostMemo``)."""
+
+
 def assignment_costs(view: AgentView) -> np.ndarray:
     """``path_lengths`` of a view's pursuers to its evaders [m], ρ = the smallest radius."""
     rho = float(np.min(view.radii)) if len(view.radii) else 0.0
-    return path_lengths(view.pursuer_positions, view.evader_positions, view.obstacles, rho)
+    return COSTS(view.pursuer_positions, view.evader_positions, view.obstacles, rho)
 
 
 def assign(view: AgentView) -> dict[str, str]:
@@ -209,29 +262,56 @@ def assign(view: AgentView) -> dict[str, str]:
     return {names[i]: ev[int(cols[i])] for i in range(n)}
 
 
+_VIEW_FIELDS = tuple(f.name for f in dataclasses.fields(AgentView))
+_TEAM_ROWS: OrderedDict[tuple, tuple[tuple, dict]] = OrderedDict()
+"""The team views' shared rows (``team_view``), by the identity of the source arrays."""
+TEAM_ROWS_MAXSIZE = 8
+"""Entries of ``_TEAM_ROWS`` kept (one per sub-team of the latest step or two)."""
+
+
 def team_view(view: AgentView, evader: str, team: Sequence[str]) -> AgentView:
     """``view`` cut to the pursuers ``team`` (by name, in view order) and ``evader``.
 
     The rows are the team's pursuers in their view order, then the evader (the last
     row): what a one-evader controller reads. ``view``'s own robot must be in ``team``.
+
+    The views of one step share their arrays, so the cut rows of a sub-team are memoised
+    on the identity of the source arrays (held alive while cached) and shared by the
+    sub-team's views (a computational shortcut: read-only, each would cut the same).
     """
     names = view.agent_names
     members = set(team)
-    rows = [j for j in range(view.n_pursuers) if names[j] in members]
     if view.agent not in members or evader not in names:
         raise ValueError(
             f"team_view: {view.agent!r} must be in team {sorted(members)!r} and evader "
             f"{evader!r} in the view's agents {names!r}"
         )
-    rows.append(names.index(evader))
-    idx = np.asarray(rows, dtype=np.intp)
-    fields = {f: read_only(getattr(view, f)[idx]) for f in PER_ROBOT}
-    return dataclasses.replace(
-        view,
-        agent_names=tuple(names[j] for j in rows),
-        index=rows.index(view.index),
-        **fields,
-    )
+    src = tuple(getattr(view, f) for f in PER_ROBOT)
+    key = (*map(id, src), names, evader, tuple(team))
+    hit = _TEAM_ROWS.get(key)
+    if hit is None:
+        rows = [j for j in range(view.n_pursuers) if names[j] in members]
+        rows.append(names.index(evader))
+        idx = np.asarray(rows, dtype=np.intp)
+        cut: dict = {f: read_only(a[idx]) for f, a in zip(PER_ROBOT, src, strict=True)}
+        cut["agent_names"] = tuple(names[j] for j in rows)
+        hit = (src, cut)
+        _TEAM_ROWS[key] = hit
+        if len(_TEAM_ROWS) > TEAM_ROWS_MAXSIZE:
+            _TEAM_ROWS.popitem(last=False)
+    else:
+        _TEAM_ROWS.move_to_end(key)
+    cut = hit[1]
+    own = view.__dict__
+    fields = {f: own[f] for f in _VIEW_FIELDS}
+    fields.update(cut)
+    k = len(cut["agent_names"]) - 1  # the evader's row
+    fields["index"] = cut["agent_names"].index(view.agent)
+    out = assemble_view(fields, {})
+    # the roles of the rows, as AgentView's cached properties would compute them (a
+    # functools.cached_property reads its value from the instance dict once stored)
+    out.__dict__.update(n_pursuers=k, evader_indices=(k,), n_evaders=1, evader_index=k)
+    return out
 
 
 class TeamAssignment:

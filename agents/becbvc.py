@@ -118,17 +118,21 @@ class TeamGeometry:
 
 
 _TEAM: list[tuple[np.ndarray, TeamGeometry]] = []
+TEAM_MEMO_SIZE = 4
+"""Positions arrays whose ``team_geometry`` is kept (one per sub-team of a step)."""
 
 
 def team_geometry(positions: np.ndarray, n: int) -> TeamGeometry:
     """d_e and E's extents for one step's positions ``(n + 1, 2)`` [m].
 
     A pure function of the positions: the views of one step share their positions
-    array, so the result is memoised on it and pursuers after the first reuse it (a
-    computational shortcut; each would compute the same numbers).
+    array (and a sub-team's views theirs, ``agents.assignment.team_view``), so the result
+    is memoised on it (the last ``TEAM_MEMO_SIZE`` arrays, held alive) and pursuers after
+    the first reuse it (a computational shortcut; each would compute the same numbers).
     """
-    if _TEAM and _TEAM[0][0] is positions:
-        return _TEAM[0][1]
+    for held, team in _TEAM:
+        if held is positions:
+            return team
     pos = positions.tolist()  # Python floats: a handful of numpy calls on 5 rows cost more
     xe, ye = pos[n]
     rx = [abs(q[0] - xe) for q in pos[:n]]
@@ -142,8 +146,33 @@ def team_geometry(positions: np.ndarray, n: int) -> TeamGeometry:
         farthest=far,
         bounds=(min(xs), min(ys), max(xs), max(ys)),
     )
-    _TEAM[:] = [(positions, team)]
+    _TEAM.insert(0, (positions, team))
+    del _TEAM[TEAM_MEMO_SIZE:]
     return team
+
+
+_ROWS: list[tuple[np.ndarray, np.ndarray, int, int, tuple[np.ndarray, np.ndarray]]] = []
+
+
+def _first_evader_rows(
+    positions: np.ndarray, radii: np.ndarray, n: int, first: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``positions`` and ``radii`` [m] cut to the rows of the n pursuers and row ``first``.
+
+    The views of one step share their arrays, so the cut is memoised on them (the last
+    ``TEAM_MEMO_SIZE``, held alive) and every pursuer's kernel call reads the same
+    arrays (a computational shortcut: each would cut the same rows).
+    """
+    for pos, rad, nn, ff, cut in _ROWS:
+        if pos is positions and rad is radii and nn == n and ff == first:
+            return cut
+    rows = [*range(n), first]
+    cut = (positions[rows], radii[rows])
+    for a in cut:  # shared by the step's pursuers: nobody may write it
+        a.setflags(write=False)
+    _ROWS.insert(0, (positions, radii, n, first, cut))
+    del _ROWS[TEAM_MEMO_SIZE:]
+    return cut
 
 
 def intercept_time(
@@ -493,10 +522,10 @@ class BECBVC:
                 if len(box) < 3:
                     self._ws_cell = None
                     return []
-            rows = [*range(n), first]
+            pos_rows, rad_rows = _first_evader_rows(view.positions, view.radii, n, first)
             swept = swept_regions(*self._movers(view))
             poly = kernel.robot_cell(
-                self._ws, box, i, view.positions[rows], view.radii[rows], n + 1, True, n,
+                self._ws, box, i, pos_rows, rad_rows, n + 1, True, n,
                 self.margin, view.obstacles, view.radius + self.margin, swept,
             )  # fmt: skip
             self._ws_cell = poly

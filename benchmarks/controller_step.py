@@ -1,7 +1,7 @@
 """Cost of one B-ECBVC decision for all pursuers, beside the env step and simple_tag.
 
 Usage: ``python benchmarks/controller_step.py [--steps 150] [--sizes 4,10,50,100]
-[--evaders random,gp,mcp,pfp] [--against DIR --rounds 3]``
+[--evaders random,gp,mcp,pfp] [--against DIR --rounds 3 --team 4,1]``
 
 For each team size n it runs closed-loop episodes in ``dense`` (n pursuers against a
 random evader; seeds 0, 1, ... until 3 x ``--steps`` steps are timed) and times, per step: every pursuer's ``act`` (with the navigation
@@ -20,7 +20,8 @@ Then, at n = 4 (and at n = 8 with m = 2 evaders), the closed loop against each o
 its speed-up over real time. ``--against DIR`` times that same loop, in fresh
 processes taking turns round by round, on this checkout and on the one at ``DIR`` (a
 checkout of another commit, its kernels built): the ratio of the two within each
-round is what a busy machine leaves comparable.
+round is what a busy machine leaves comparable; ``--team N,M`` runs that comparison at
+N pursuers against M evaders (default 4,1; ``--team 8,2`` is the several-evader goal).
 """
 
 from __future__ import annotations
@@ -154,19 +155,22 @@ def _evader_loop(
     }
 
 
-def _evader_rows(evaders: list[str], steps: int) -> dict[str, dict[str, float]]:
-    """``_evader_loop`` of each evader, after a warm-up loop."""
-    _evader_loop(evaders[0], min(steps, 100), seeds=1)
-    return {e: _evader_loop(e, steps) for e in evaders}
+def _evader_rows(
+    evaders: list[str], steps: int, n: int = 4, m: int = 1
+) -> dict[str, dict[str, float]]:
+    """``_evader_loop`` of each evader at n pursuers, m evaders, after a warm-up loop."""
+    _evader_loop(evaders[0], min(steps, 100), seeds=1, n=n, m=m)
+    return {e: _evader_loop(e, steps, n=n, m=m) for e in evaders}
 
 
-def _child(tree: Path, evaders: list[str], steps: int) -> dict[str, dict[str, float]]:
+def _child(
+    tree: Path, evaders: list[str], steps: int, n: int = 4, m: int = 1
+) -> dict[str, dict[str, float]]:
     """``_evader_rows`` in a fresh process importing the checkout at ``tree``."""
     env = {**os.environ, "PYTHONPATH": str(tree), "PYTHONDONTWRITEBYTECODE": "1"}
     cmd = [sys.executable, str(Path(__file__).resolve()), "--child", ",".join(evaders)]
-    out = subprocess.run(
-        [*cmd, "--steps", str(steps)], env=env, cwd=tree, check=True, capture_output=True, text=True
-    )
+    cmd += ["--steps", str(steps), "--team", f"{n},{m}"]
+    out = subprocess.run(cmd, env=env, cwd=tree, check=True, capture_output=True, text=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -181,7 +185,9 @@ def _print_evaders(title: str, rows: dict[str, dict[str, float]], dt: float) -> 
         )
 
 
-def _compare(other: Path, evaders: list[str], steps: int, rounds: int, dt: float) -> None:
+def _compare(
+    other: Path, evaders: list[str], steps: int, rounds: int, dt: float, n: int = 4, m: int = 1
+) -> None:
     """The per-evader loop on this checkout and on ``other``, in turns, round by round.
 
     Prints each round, then per evader the fastest round of each checkout (the one
@@ -190,10 +196,10 @@ def _compare(other: Path, evaders: list[str], steps: int, rounds: int, dt: float
     here = Path(__file__).resolve().parents[1]
     runs: dict[str, list[tuple[dict, dict]]] = {e: [] for e in evaders}
     for r in range(rounds):
-        before = _child(other, evaders, steps)
-        after = _child(here, evaders, steps)
-        _print_evaders(f"round {r + 1}: {other}", before, dt)
-        _print_evaders(f"round {r + 1}: {here}", after, dt)
+        before = _child(other, evaders, steps, n, m)
+        after = _child(here, evaders, steps, n, m)
+        _print_evaders(f"round {r + 1} (n={n}, m={m}): {other}", before, dt)
+        _print_evaders(f"round {r + 1} (n={n}, m={m}): {here}", after, dt)
         for e in evaders:
             runs[e].append((before[e], after[e]))
     print(f"{'evader':>7} {'loop ' + other.name:>16} {'loop here':>16} {'ratio':>6}  rounds")
@@ -230,21 +236,30 @@ def main() -> None:
     )
     ap.add_argument("--against", type=Path, help="also time them on the checkout at this path")
     ap.add_argument("--rounds", type=int, default=3, help="turns of --against")
+    ap.add_argument(
+        "--team", default="4,1", help="N,M: pursuers and evaders of --against (default 4,1)"
+    )
     ap.add_argument("--child", help=argparse.SUPPRESS)  # one --against process: JSON out
     args = ap.parse_args()
+    try:
+        team_n, team_m = (int(x) for x in args.team.split(","))
+    except ValueError:
+        raise SystemExit(f"--team {args.team!r}: expected N,M (two integers)") from None
+    if team_n < 1 or team_m < 1:
+        raise SystemExit(f"--team {args.team!r}: N and M must be >= 1")
     if args.quick:
         args.steps, args.sizes = 5, "4"
     evaders = [e for e in args.evaders.split(",") if e]
     dt = 0.24
     if args.child:
-        print(json.dumps(_evader_rows(args.child.split(","), args.steps)))
+        print(json.dumps(_evader_rows(args.child.split(","), args.steps, team_n, team_m)))
         return
     if args.against is not None:
         if not (args.against / "agents").is_dir():
             raise SystemExit(f"--against {args.against}: not a checkout (no agents/ in it)")
         if not evaders:
             raise SystemExit("--against times the per-evader loop: --evaders names none")
-        _compare(args.against.resolve(), evaders, args.steps, args.rounds, dt)
+        _compare(args.against.resolve(), evaders, args.steps, args.rounds, dt, team_n, team_m)
         return
     sizes = [int(s) for s in args.sizes.split(",") if s]
     rows = {}
