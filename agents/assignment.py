@@ -280,16 +280,18 @@ def team_view(view: AgentView, evader: str, team: Sequence[str]) -> AgentView:
     sub-team's views (a computational shortcut: read-only, each would cut the same).
     """
     names = view.agent_names
-    members = set(team)
-    if view.agent not in members or evader not in names:
+    team = tuple(team)
+    if view.agent not in team or evader not in names:
         raise ValueError(
-            f"team_view: {view.agent!r} must be in team {sorted(members)!r} and evader "
+            f"team_view: {view.agent!r} must be in team {sorted(team)!r} and evader "
             f"{evader!r} in the view's agents {names!r}"
         )
-    src = tuple(getattr(view, f) for f in PER_ROBOT)
-    key = (*map(id, src), names, evader, tuple(team))
+    own = view.__dict__
+    src = tuple([own[f] for f in PER_ROBOT])
+    key = (*map(id, src), names, evader, team)
     hit = _TEAM_ROWS.get(key)
     if hit is None:
+        members = set(team)
         rows = [j for j in range(view.n_pursuers) if names[j] in members]
         rows.append(names.index(evader))
         idx = np.asarray(rows, dtype=np.intp)
@@ -302,7 +304,6 @@ def team_view(view: AgentView, evader: str, team: Sequence[str]) -> AgentView:
     else:
         _TEAM_ROWS.move_to_end(key)
     cut = hit[1]
-    own = view.__dict__
     fields = {f: own[f] for f in _VIEW_FIELDS}
     fields.update(cut)
     k = len(cut["agent_names"]) - 1  # the evader's row
@@ -333,6 +334,7 @@ class TeamAssignment:
         self._names: tuple[str, ...] | None = None
         self._src: AgentView | None = None
         self._team: AgentView | None = None
+        self._teams: dict[str, tuple[str, ...]] = {}  # evader -> its sub-team
 
     def update(self, view: AgentView) -> dict[str, str]:
         """The assignment for ``view`` (pursuer name -> evader name)."""
@@ -340,6 +342,7 @@ class TeamAssignment:
             self.mapping = assign(view)
             self._names = view.agent_names
             self.changes += 1
+            self._teams = {}
         return self.mapping
 
     def evader_of(self, view: AgentView) -> str:
@@ -358,7 +361,10 @@ class TeamAssignment:
             return self._team
         mapping = self.update(view)
         ev = self.evader_of(view)
-        team = [a for a in view.agent_names[: view.n_pursuers] if mapping.get(a) == ev]
+        team = self._teams.get(ev)
+        if team is None:  # the sub-team, once per assignment
+            names = view.agent_names[: view.n_pursuers]
+            team = self._teams[ev] = tuple(a for a in names if mapping.get(a) == ev)
         self._team = team_view(view, ev, team)
         self._src = view
         return self._team

@@ -89,6 +89,7 @@ from pursuit_env.view import (
     obs_size,
     other_order,
     read_only,
+    roles,
 )
 
 FPS = 15
@@ -215,6 +216,15 @@ class PursuitEvasionEnv(ParallelEnv):
             "sensing_range": p.config.sensing_range,
             "n_obstacle_obs": p.config.n_obstacle_obs,
         }
+        n_p, ev_rows = roles(self._view_template["agent_names"])
+        # a full view's roles, as AgentView's cached properties compute them, stored in
+        # each full view's dict (where a functools.cached_property keeps its value)
+        self._view_roles = {
+            "n_pursuers": n_p,
+            "evader_indices": ev_rows,
+            "n_evaders": len(ev_rows),
+            "evader_index": ev_rows[0] if ev_rows else len(self._view_template["agent_names"]),
+        }
         self._np_random, self._seed_value = seeding.np_random(None)
         self._world: World | None = None
         self._sensing: SensingState | None = None  # limited sensing (pursuit_env.sensing)
@@ -300,6 +310,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self._trail: list[np.ndarray] = [pos.copy()] if self.render_mode else []
         # evaders in play (rows n .. n+m-1 of _present) and each one's end so far
         self._present = np.ones(n_all, bool)
+        self._all_in_play = True  # _present.all(), kept in step with it
         self._captured = np.zeros(ne, bool)
         self._escaped = np.zeros(ne, bool)
         self._t_capture = np.full(ne, math.inf)
@@ -752,8 +763,8 @@ class PursuitEvasionEnv(ParallelEnv):
         pos, vel, acc = w.advance(
             u, self._pos, self._vel, self._acc, self._orders, p.speed, p.accel, p.jerk, dt
         )
-        gone = ~self._present
-        if gone.any():  # out of the world: their bodies stay where they left
+        if not self._all_in_play:  # out of the world: their bodies stay where they left
+            gone = ~self._present
             vel, acc = vel.copy(), acc.copy()
             pos[gone], vel[gone], acc[gone] = self._pos[gone], 0.0, 0.0
         self._pos, self._vel, self._acc = _frozen(pos), _frozen(vel), _frozen(acc)
@@ -803,6 +814,7 @@ class PursuitEvasionEnv(ParallelEnv):
         if not (terminated or truncated) and ended_now.any():
             for j in np.flatnonzero(ended_now).tolist():
                 self._present[n + j] = False
+                self._all_in_play = False
                 w.remove(n + j)
             self._view_cache = {}
         return self._observation_rows(), rewards, terminated, truncated
@@ -811,7 +823,7 @@ class PursuitEvasionEnv(ParallelEnv):
         if ended:
             self._done = True
             self.agents = []
-        elif self._multi and not self._present.all():  # evaders whose agent ended
+        elif self._multi and not self._all_in_play:  # evaders whose agent ended
             self.agents = [a for a in self.agents if self._present[self._index[a]]]
             self._live_set = set(self.agents)
             self._live_rows = np.array([self._index[a] for a in self.agents])
@@ -1052,7 +1064,7 @@ class PursuitEvasionEnv(ParallelEnv):
         cached = self._view_cache.get(agent)
         if cached is not None:
             return cached
-        if self._multi and not self._present.all():
+        if self._multi and not self._all_in_play:
             return self._partial_view(agent)
         shared = self._view_cache.get("")
         if shared is None:  # the step's arrays, built once and shared by every view
@@ -1073,6 +1085,7 @@ class PursuitEvasionEnv(ParallelEnv):
             shared["time"] = self._time
             self._view_cache[""] = shared  # type: ignore[assignment]
         v = assemble_view(self._view_own[agent], shared)
+        v.__dict__.update(self._view_roles)
         if self._sensing is not None:  # limited sensing: cut to what the robot knows
             v = self._sensing.limit(v)
         self._view_cache[agent] = v
