@@ -311,7 +311,15 @@ def team_view(view: AgentView, evader: str, team: Sequence[str]) -> AgentView:
     out = assemble_view(fields, {})
     # the roles of the rows, as AgentView's cached properties would compute them (a
     # functools.cached_property reads its value from the instance dict once stored)
-    out.__dict__.update(n_pursuers=k, evader_indices=(k,), n_evaders=1, evader_index=k)
+    # (and the robot's own radius and speed limit: the same robot's row, the same value)
+    out.__dict__.update(
+        n_pursuers=k,
+        evader_indices=(k,),
+        n_evaders=1,
+        evader_index=k,
+        radius=view.radius,
+        speed_limit=view.speed_limit,
+    )
     return out
 
 
