@@ -89,7 +89,6 @@ from pursuit_env.view import (
     obs_size,
     other_order,
     read_only,
-    roles,
 )
 
 FPS = 15
@@ -215,15 +214,6 @@ class PursuitEvasionEnv(ParallelEnv):
             "spawn_box": sc.spawn_box,
             "sensing_range": p.config.sensing_range,
             "n_obstacle_obs": p.config.n_obstacle_obs,
-        }
-        n_p, ev_rows = roles(self._view_template["agent_names"])
-        # a full view's roles, as AgentView's cached properties compute them, stored in
-        # each full view's dict (where a functools.cached_property keeps its value)
-        self._view_roles = {
-            "n_pursuers": n_p,
-            "evader_indices": ev_rows,
-            "n_evaders": len(ev_rows),
-            "evader_index": ev_rows[0] if ev_rows else len(self._view_template["agent_names"]),
         }
         self._np_random, self._seed_value = seeding.np_random(None)
         self._world: World | None = None
@@ -1085,7 +1075,6 @@ class PursuitEvasionEnv(ParallelEnv):
             shared["time"] = self._time
             self._view_cache[""] = shared  # type: ignore[assignment]
         v = assemble_view(self._view_own[agent], shared)
-        v.__dict__.update(self._view_roles)
         if self._sensing is not None:  # limited sensing: cut to what the robot knows
             v = self._sensing.limit(v)
         self._view_cache[agent] = v
