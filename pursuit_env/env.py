@@ -92,6 +92,8 @@ from pursuit_env.view import (
 )
 
 FPS = 15
+_STATIC_ROWS = ("radii", "speed_limits", "accel_limits", "jerk_limits")
+"""The per-robot view fields that are constant through an episode."""
 
 EVADER_INFO_KEYS: tuple[str, ...] = (
     "evader_capture_distance",
@@ -301,6 +303,7 @@ class PursuitEvasionEnv(ParallelEnv):
         # evaders in play (rows n .. n+m-1 of _present) and each one's end so far
         self._present = np.ones(n_all, bool)
         self._all_in_play = True  # _present.all(), kept in step with it
+        self._partial_rows: dict[int, tuple] = {}  # _partial_view's rows while _present holds
         self._captured = np.zeros(ne, bool)
         self._escaped = np.zeros(ne, bool)
         self._t_capture = np.full(ne, math.inf)
@@ -768,25 +771,36 @@ class PursuitEvasionEnv(ParallelEnv):
         m = self._metrics
         if m["encircled"] and self._first_encircled is None:
             self._first_encircled = self._time
-        self._t_encircle[counted & (self._ev_de <= 0.0) & np.isinf(self._t_encircle)] = self._time
+        # the evaders' bookkeeping on Python lists (a handful of entries: numpy calls on
+        # them cost more than the arithmetic)
+        in_play = counted.tolist()
+        dc, de = self._ev_dc.tolist(), self._ev_de.tolist()
+        t_enc = self._t_encircle
+        for j in range(len(in_play)):
+            if in_play[j] and de[j] <= 0.0 and math.isinf(t_enc[j]):
+                t_enc[j] = self._time
         new_contacts = None
         if w.n_contacts != self._prev_n_contacts:
             self._prev_n_contacts = w.n_contacts
             new_contacts = w.agent_contacts - self._prev_agent_contacts
             self._prev_agent_contacts = w.agent_contacts.copy()
         began = new_contacts is not None and bool(new_contacts[:n].any())
-        captured = counted & (self._ev_dc <= p.capture_radius)
-        escaped = np.zeros_like(captured)
+        cap = p.capture_radius
+        captured = [c and d <= cap for c, d in zip(in_play, dc, strict=True)]
+        escaped = [False] * len(in_play)
         if p.space_limit is not None:
-            for j in np.flatnonzero(counted & ~captured).tolist():
-                escaped[j] = not inside(pos[n + j], p.space_limit)
-        self._t_capture[captured] = self._time
-        self._captured |= captured
-        self._escaped |= escaped
-        ended_now = captured | escaped
-        left = counted & ~ended_now
+            for j in range(len(in_play)):
+                if in_play[j] and not captured[j]:
+                    escaped[j] = not inside(pos[n + j], p.space_limit)
+        ended_now = [a or b for a, b in zip(captured, escaped, strict=True)]
+        for j in range(len(in_play)):
+            if captured[j]:
+                self._t_capture[j] = self._time
+                self._captured[j] = True
+            if escaped[j]:
+                self._escaped[j] = True
         outcome = "running"
-        if not left.any():
+        if not any(c and not e for c, e in zip(in_play, ended_now, strict=True)):
             outcome = "captured" if self._captured.all() else "escaped"
         elif self._time >= p.max_time - 1e-9 or (
             p.config.max_cycles is not None and self._steps >= p.config.max_cycles
@@ -798,13 +812,14 @@ class PursuitEvasionEnv(ParallelEnv):
         rewards = self._rewards_multi(new_contacts, counted, captured, escaped)
         terminated = outcome in ("captured", "escaped", "collided")
         truncated = outcome == "timeout"
-        own_end = [self._index[a] >= n and bool(ended_now[self._index[a] - n]) for a in self.agents]
+        own_end = [self._index[a] >= n and ended_now[self._index[a] - n] for a in self.agents]
         self.last_terminations = [terminated or e for e in own_end]
         self.last_truncations = [truncated and not e for e in own_end]
-        if not (terminated or truncated) and ended_now.any():
-            for j in np.flatnonzero(ended_now).tolist():
+        if not (terminated or truncated) and any(ended_now):
+            for j in [j for j, e in enumerate(ended_now) if e]:
                 self._present[n + j] = False
                 self._all_in_play = False
+                self._partial_rows = {}
                 w.remove(n + j)
             self._view_cache = {}
         return self._observation_rows(), rewards, terminated, truncated
@@ -824,8 +839,8 @@ class PursuitEvasionEnv(ParallelEnv):
         self,
         new_contacts: np.ndarray | None,
         counted: np.ndarray,
-        captured: np.ndarray,
-        escaped: np.ndarray,
+        captured: list[bool],
+        escaped: list[bool],
     ) -> list[float]:
         """Several evaders: this step's reward per live agent (docs/multi_evader.md).
 
@@ -1087,23 +1102,31 @@ class PursuitEvasionEnv(ParallelEnv):
         and itself. The robots in play share one set of arrays per step.
         """
         i = self._index[agent]
-        keep = self._present
-        if not keep[i]:
-            keep = keep.copy()
-            keep[i] = True
-        rows = np.flatnonzero(keep)
-        key = ("rows", *rows.tolist())
+        cut = self._partial_rows.get(i)
+        if cut is None:  # the rows of this robot's views, until the next robot leaves
+            keep = self._present
+            if not keep[i]:
+                keep = keep.copy()
+                keep[i] = True
+            rows = np.flatnonzero(keep)
+            key = ("rows", *rows.tolist())
+            full = self._view_template  # the per-robot limits do not change in an episode
+            static = {f: read_only(full[f][rows]) for f in _STATIC_ROWS}
+            names = tuple(full["agent_names"][r] for r in rows.tolist())
+            cut = (rows, key, static, names, int(np.searchsorted(rows, i)))
+            self._partial_rows[i] = cut
+        rows, key, static, names, index = cut
         shared = self._view_cache.get(key)
         if shared is None:
             full = self._shared_fields()
             shared = full.copy()
-            for field in ("positions", "velocities", "accelerations", "radii", "speed_limits",
-                          "accel_limits", "jerk_limits"):  # fmt: skip
+            for field in ("positions", "velocities", "accelerations"):
                 shared[field] = read_only(full[field][rows])
-            shared["agent_names"] = tuple(full["agent_names"][r] for r in rows.tolist())
+            shared.update(static)
+            shared["agent_names"] = names
             self._view_cache[key] = shared
         own = dict(self._view_own[agent])
-        own["index"] = int(np.searchsorted(rows, i))
+        own["index"] = index
         v = assemble_view(own, shared)
         if self._sensing is not None:  # limited sensing: cut to what the robot knows
             v = self._sensing.limit(v)
