@@ -953,13 +953,20 @@ class PursuitEvasionEnv(ParallelEnv):
         # several evaders: each one in play measured against the pursuers; the others
         # keep the values they left with
         n = self.n_pursuers
-        rows = (n + np.flatnonzero(self._present[n:])).tolist()
+        if self._all_in_play:
+            rows = list(range(n, len(self._present)))
+        else:
+            rows = (n + np.flatnonzero(self._present[n:])).tolist()
         self._metrics, dc, de = evader_step_metrics(
             self._pos, self.params.radius, n, rows, self._odist[:n]
         )
-        idx = np.array(rows) - n
-        self._ev_dc[idx] = dc
-        self._ev_de[idx] = de
+        if self._all_in_play:
+            self._ev_dc[:] = dc
+            self._ev_de[:] = de
+        else:
+            idx = np.array(rows) - n
+            self._ev_dc[idx] = dc
+            self._ev_de[idx] = de
 
     def _observations(self) -> dict[str, np.ndarray]:
         return dict(zip(self.agents, self._observation_rows(), strict=True)) if self.agents else {}
