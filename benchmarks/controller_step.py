@@ -198,8 +198,8 @@ def _compare(
     for r in range(rounds):
         before = _child(other, evaders, steps, n, m)
         after = _child(here, evaders, steps, n, m)
-        _print_evaders(f"round {r + 1} (n={n}, m={m}): {other}", before, dt)
-        _print_evaders(f"round {r + 1} (n={n}, m={m}): {here}", after, dt)
+        _print_evaders(f"round {r + 1}: {other} (n={n}, m={m})", before, dt)
+        _print_evaders(f"round {r + 1}: {here} (n={n}, m={m})", after, dt)
         for e in evaders:
             runs[e].append((before[e], after[e]))
     print(f"{'evader':>7} {'loop ' + other.name:>16} {'loop here':>16} {'ratio':>6}  rounds")

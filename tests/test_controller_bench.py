@@ -46,3 +46,24 @@ def test_against_a_path_that_is_no_checkout_is_refused(tmp_path):
     proc = _run("--quick", "--against", str(tmp_path / "nowhere"), cwd=tmp_path)
     assert proc.returncode != 0
     assert "nowhere" in proc.stderr and "not a checkout" in proc.stderr
+
+
+def test_against_another_checkout_at_eight_pursuers_and_two_evaders(tmp_path):
+    proc = _run(
+        "--quick", "--against", str(ROOT), "--rounds", "1", "--evaders", "gp", "--team", "8,2",
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = proc.stdout
+    assert out.count("round 1:") == 2 and out.count("(n=8, m=2)") == 2
+    rows = [line.split() for line in out.splitlines()]
+    per_round = [r for r in rows if r and r[0] == "gp" and r[2] == "nanus"]  # env-timed evaders
+    summary = [r for r in rows if r and r[0] == "gp" and r[2].endswith("x")]
+    assert len(per_round) == 2 and len(summary) == 1
+    assert float(summary[0][1][:-2]) > 0 and float(summary[0][3][:-2]) > 0
+
+
+def test_a_bad_team_is_refused(tmp_path):
+    for bad in ("8", "8,x", "0,2"):
+        proc = _run("--quick", "--against", str(ROOT), "--team", bad, cwd=tmp_path)
+        assert proc.returncode != 0 and "--team" in proc.stderr, bad
