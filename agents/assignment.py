@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import OrderedDict
 from collections.abc import Sequence
 
 import numpy as np
@@ -37,7 +38,7 @@ from agents.cells import segment_blocked
 from pursuit_env import AgentView
 from pursuit_env.geometry import EdgeSet
 from pursuit_env.memo import PartsMemo
-from pursuit_env.view import read_only
+from pursuit_env.view import assemble_view, read_only
 
 CLEARANCE_TOL = 1e-6
 """Relative slack of the clearance tests: a path along an inflated edge lies exactly ρ
@@ -101,6 +102,54 @@ def _static_graph(parts: Sequence[np.ndarray], rho: float) -> tuple[np.ndarray, 
 
 _GRAPHS: PartsMemo[dict[float, tuple[np.ndarray, np.ndarray]]] = PartsMemo(lambda _: {}, 8)
 """The static visibility graph of each obstacle set, per inflation radius."""
+
+
+class CostMemo:
+    """``memo(pursuers, evaders, parts, rho)``: ``path_lengths``, computed once per input.
+
+    Every pursuer computes the assignment from the same positions at the same step (the
+    start, a capture), so all but the first find it here: a computational shortcut, each
+    would compute the same matrix. Keyed on the content (the bytes) of the positions and
+    of ρ, and on the identity of the obstacle parts (like ``pursuit_env.memo.PartsMemo``:
+    the env hands every view of one world the same arrays; an entry holds them alive, so
+    an id cannot be reused under it). Bounded: ``maxsize`` matrices, the least recently
+    used dropped first. Returns a fresh copy of the matrix on every call.
+    """
+
+    def __init__(self, maxsize: int = 32) -> None:
+        """See the class docstring."""
+        if maxsize < 1:
+            raise ValueError(f"maxsize must be >= 1, got {maxsize!r}")
+        self.maxsize = maxsize
+        self._entries: OrderedDict[tuple, tuple[tuple, np.ndarray]] = OrderedDict()
+        self.misses = 0
+        """Matrices computed (calls that found no entry)."""
+
+    def __call__(
+        self, pursuers: np.ndarray, evaders: np.ndarray, parts: Sequence[np.ndarray], rho: float
+    ) -> np.ndarray:
+        """``path_lengths(pursuers, evaders, parts, rho)`` [m] (a copy)."""
+        pp = np.ascontiguousarray(pursuers, dtype=float).reshape(-1, 2)
+        ee = np.ascontiguousarray(evaders, dtype=float).reshape(-1, 2)
+        key = (len(pp), pp.tobytes(), ee.tobytes(), float(rho).hex(), *map(id, parts))
+        hit = self._entries.get(key)
+        if hit is None:
+            self.misses += 1
+            hit = (tuple(parts), path_lengths(pp, ee, parts, rho))
+            self._entries[key] = hit
+            if len(self._entries) > self.maxsize:
+                self._entries.popitem(last=False)
+        else:
+            self._entries.move_to_end(key)
+        return hit[1].copy()
+
+    def __len__(self) -> int:
+        """The number of cached matrices."""
+        return len(self._entries)
+
+    def clear(self) -> None:
+        """Drop every cached matrix."""
+        self._entries.clear()
 
 
 def path_lengths(
@@ -190,10 +239,14 @@ def balanced_assignment(cost: np.ndarray) -> np.ndarray:
     return out
 
 
+COSTS = CostMemo()
+"""The cost matrices of the assignments computed lately (``CostMemo``)."""
+
+
 def assignment_costs(view: AgentView) -> np.ndarray:
     """``path_lengths`` of a view's pursuers to its evaders [m], ρ = the smallest radius."""
     rho = float(np.min(view.radii)) if len(view.radii) else 0.0
-    return path_lengths(view.pursuer_positions, view.evader_positions, view.obstacles, rho)
+    return COSTS(view.pursuer_positions, view.evader_positions, view.obstacles, rho)
 
 
 def assign(view: AgentView) -> dict[str, str]:
@@ -209,29 +262,65 @@ def assign(view: AgentView) -> dict[str, str]:
     return {names[i]: ev[int(cols[i])] for i in range(n)}
 
 
+_VIEW_FIELDS = tuple(f.name for f in dataclasses.fields(AgentView))
+_TEAM_ROWS: OrderedDict[tuple, tuple[tuple, dict]] = OrderedDict()
+"""The team views' shared rows (``team_view``), by the identity of the source arrays."""
+TEAM_ROWS_MAXSIZE = 8
+"""Entries of ``_TEAM_ROWS`` kept (one per sub-team of the latest step or two)."""
+
+
 def team_view(view: AgentView, evader: str, team: Sequence[str]) -> AgentView:
     """``view`` cut to the pursuers ``team`` (by name, in view order) and ``evader``.
 
     The rows are the team's pursuers in their view order, then the evader (the last
     row): what a one-evader controller reads. ``view``'s own robot must be in ``team``.
+
+    The views of one step share their arrays, so the cut rows of a sub-team are memoised
+    on the identity of the source arrays (held alive while cached) and shared by the
+    sub-team's views (a computational shortcut: read-only, each would cut the same).
     """
     names = view.agent_names
-    members = set(team)
-    rows = [j for j in range(view.n_pursuers) if names[j] in members]
-    if view.agent not in members or evader not in names:
+    team = tuple(team)
+    if view.agent not in team or evader not in names:
         raise ValueError(
-            f"team_view: {view.agent!r} must be in team {sorted(members)!r} and evader "
+            f"team_view: {view.agent!r} must be in team {sorted(team)!r} and evader "
             f"{evader!r} in the view's agents {names!r}"
         )
-    rows.append(names.index(evader))
-    idx = np.asarray(rows, dtype=np.intp)
-    fields = {f: read_only(getattr(view, f)[idx]) for f in PER_ROBOT}
-    return dataclasses.replace(
-        view,
-        agent_names=tuple(names[j] for j in rows),
-        index=rows.index(view.index),
-        **fields,
+    own = view.__dict__
+    src = tuple([own[f] for f in PER_ROBOT])
+    key = (*map(id, src), names, evader, team)
+    hit = _TEAM_ROWS.get(key)
+    if hit is None:
+        members = set(team)
+        rows = [j for j in range(view.n_pursuers) if names[j] in members]
+        rows.append(names.index(evader))
+        idx = np.asarray(rows, dtype=np.intp)
+        cut: dict = {f: read_only(a[idx]) for f, a in zip(PER_ROBOT, src, strict=True)}
+        cut["agent_names"] = tuple(names[j] for j in rows)
+        hit = (src, cut)
+        _TEAM_ROWS[key] = hit
+        if len(_TEAM_ROWS) > TEAM_ROWS_MAXSIZE:
+            _TEAM_ROWS.popitem(last=False)
+    else:
+        _TEAM_ROWS.move_to_end(key)
+    cut = hit[1]
+    fields = {f: own[f] for f in _VIEW_FIELDS}
+    fields.update(cut)
+    k = len(cut["agent_names"]) - 1  # the evader's row
+    fields["index"] = cut["agent_names"].index(view.agent)
+    out = assemble_view(fields, {})
+    # the roles of the rows, as AgentView's cached properties would compute them (a
+    # functools.cached_property reads its value from the instance dict once stored)
+    # (and the robot's own radius and speed limit: the same robot's row, the same value)
+    out.__dict__.update(
+        n_pursuers=k,
+        evader_indices=(k,),
+        n_evaders=1,
+        evader_index=k,
+        radius=view.radius,
+        speed_limit=view.speed_limit,
     )
+    return out
 
 
 class TeamAssignment:
@@ -253,6 +342,7 @@ class TeamAssignment:
         self._names: tuple[str, ...] | None = None
         self._src: AgentView | None = None
         self._team: AgentView | None = None
+        self._teams: dict[str, tuple[str, ...]] = {}  # evader -> its sub-team
 
     def update(self, view: AgentView) -> dict[str, str]:
         """The assignment for ``view`` (pursuer name -> evader name)."""
@@ -260,6 +350,7 @@ class TeamAssignment:
             self.mapping = assign(view)
             self._names = view.agent_names
             self.changes += 1
+            self._teams = {}
         return self.mapping
 
     def evader_of(self, view: AgentView) -> str:
@@ -278,7 +369,10 @@ class TeamAssignment:
             return self._team
         mapping = self.update(view)
         ev = self.evader_of(view)
-        team = [a for a in view.agent_names[: view.n_pursuers] if mapping.get(a) == ev]
+        team = self._teams.get(ev)
+        if team is None:  # the sub-team, once per assignment
+            names = view.agent_names[: view.n_pursuers]
+            team = self._teams[ev] = tuple(a for a in names if mapping.get(a) == ev)
         self._team = team_view(view, ev, team)
         self._src = view
         return self._team
