@@ -1078,24 +1078,7 @@ class PursuitEvasionEnv(ParallelEnv):
             return cached
         if self._multi and not self._all_in_play:
             return self._partial_view(agent)
-        shared = self._view_cache.get("")
-        if shared is None:  # the step's arrays, built once and shared by every view
-            shared = self._view_template.copy()
-            # the env's own state arrays: read-only, and replaced (never written) by step()
-            shared["positions"] = _shareable(self._pos)
-            shared["velocities"] = _shareable(self._vel)
-            shared["accelerations"] = _shareable(self._acc)
-            movers = self.params.scenario.moving_obstacles
-            if movers:
-                offs = self._world.mover_offsets()
-                shared["moving_obstacles"] = tuple(
-                    read_only(mo.vertices + off) for mo, off in zip(movers, offs, strict=True)
-                )
-                shared["moving_velocities"] = read_only(
-                    np.array([mo.velocity(self._world.time) for mo in movers]).reshape(-1, 2)
-                )
-            shared["time"] = self._time
-            self._view_cache[""] = shared  # type: ignore[assignment]
+        shared = self._shared_fields()  # the step's arrays, built once, shared by every view
         v = assemble_view(self._view_own[agent], shared)
         if self._sensing is not None:  # limited sensing: cut to what the robot knows
             v = self._sensing.limit(v)
@@ -1146,6 +1129,7 @@ class PursuitEvasionEnv(ParallelEnv):
         if shared is None:
             assert self._world is not None
             shared = self._view_template.copy()
+            # the env's own state arrays: read-only, and replaced (never written) by step()
             shared["positions"] = _shareable(self._pos)
             shared["velocities"] = _shareable(self._vel)
             shared["accelerations"] = _shareable(self._acc)

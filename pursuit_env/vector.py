@@ -304,22 +304,8 @@ class PursuitVectorEnv:
             else:
                 block[k] = o
                 self._info_rows[k] = inf
-        cols = table.transpose(1, 2, 0)  # (3, agents, N)
-        rewards = dict(zip(agents, np.ascontiguousarray(cols[0], np.float32), strict=True))
-        terms = dict(zip(agents, np.ascontiguousarray(cols[1] != 0.0), strict=True))
-        truncs = dict(zip(agents, np.ascontiguousarray(cols[2] != 0.0), strict=True))
-        infos: dict[str, Any] = self._stack_infos(info_rows)
-        if ended:
-            fresh = self._stack_infos([self._info_rows[k] for k in ended])
-            for key, col in fresh.items():
-                self.reset_infos[key][ended] = col
-        if self.autoreset:
-            infos["final_observation"] = dict(zip(agents, final_block, strict=True))
-            infos["final_state"] = final_state
-        else:
-            self.done |= cols[1, 0] != 0.0
-            self.done |= cols[2, 0] != 0.0
-        return self._obs_dict(block), rewards, terms, truncs, infos
+        over = (table[:, 1, 0] != 0.0) | (table[:, 2, 0] != 0.0)
+        return self._finish(table, info_rows, ended, final_block, final_state, over)
 
     def _several_step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
         """The loop backend's step with several evaders: agents may end mid-episode.
@@ -363,6 +349,23 @@ class PursuitVectorEnv:
                 still = set(env.agents)
                 for a in agents:
                     self.active[a][k] = a in still
+        return self._finish(table, info_rows, ended, final_block, final_state, over)
+
+    def _finish(
+        self,
+        table: np.ndarray,
+        info_rows: list[dict[str, Any]],
+        ended: list[int],
+        final_block: np.ndarray,
+        final_state: np.ndarray,
+        over: np.ndarray,
+    ) -> tuple[Any, ...]:
+        """A loop step's return from its ``(N, 3, agents)`` rewards/terminations/truncations.
+
+        Stacks the infos, refreshes ``reset_infos`` of the ``ended`` (autoreset) worlds, adds
+        the final observations and states, or marks the ``over`` worlds done (manual reset).
+        """
+        agents = self.possible_agents
         cols = table.transpose(1, 2, 0)  # (3, agents, N)
         rewards = dict(zip(agents, np.ascontiguousarray(cols[0], np.float32), strict=True))
         terms = dict(zip(agents, np.ascontiguousarray(cols[1] != 0.0), strict=True))
@@ -370,14 +373,14 @@ class PursuitVectorEnv:
         infos: dict[str, Any] = self._stack_infos(info_rows)
         if ended:
             fresh = self._stack_infos([self._info_rows[k] for k in ended])
-            for key, c in fresh.items():
-                self.reset_infos[key][ended] = c
+            for key, col in fresh.items():
+                self.reset_infos[key][ended] = col
         if self.autoreset:
             infos["final_observation"] = dict(zip(agents, final_block, strict=True))
             infos["final_state"] = final_state
         else:
             self.done |= over
-        return self._obs_dict(block), rewards, terms, truncs, infos
+        return self._obs_dict(self._obs_block), rewards, terms, truncs, infos
 
     def _single_step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
         """The loop backend's step of one world: the same results with fewer arrays."""
