@@ -310,7 +310,7 @@ def team_view(view: AgentView, evader: str, team: Sequence[str]) -> AgentView:
     fields["index"] = cut["agent_names"].index(view.agent)
     out = assemble_view(fields, {})
     # the roles of the rows, as AgentView's cached properties would compute them (a
-    # functools.cached_property reads its value from the instance dict once stored)
+    # computed_once property reads its value from the instance dict once stored)
     # (and the robot's own radius and speed limit: the same robot's row, the same value)
     out.__dict__.update(
         n_pursuers=k,

@@ -59,6 +59,31 @@ def read_only(a: np.ndarray) -> np.ndarray:
     return a
 
 
+class computed_once:
+    """``functools.cached_property`` without its lock, for frozen views.
+
+    The first access computes the value and stores it in the instance dict, where every
+    later access finds it (a non-data descriptor). Python 3.11's cached_property takes a
+    class-wide lock on every first access, which costs about a tenth of a step's view
+    handling at 8 pursuers and 2 evaders; a view is read by one thread.
+    """
+
+    def __init__(self, func: Any) -> None:
+        self.func = func
+        self.attrname = func.__name__
+        self.__doc__ = func.__doc__
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.attrname = name
+
+    def __get__(self, obj: Any, objtype: type | None = None) -> Any:
+        if obj is None:
+            return self
+        value = self.func(obj)
+        obj.__dict__[self.attrname] = value
+        return value
+
+
 @dataclass(frozen=True)
 class AgentView:
     """Everything one robot knows at one step (arrays are read-only; m, m/s, s).
@@ -115,22 +140,22 @@ class AgentView:
     n_obstacle_obs: int
     """Number K of obstacle entries in the observation vector."""
 
-    @functools.cached_property  # a view is frozen: computed once
+    @computed_once  # a view is frozen: computed once
     def n_pursuers(self) -> int:
         """Number of pursuers in this view (rows ``0 .. n_pursuers - 1``)."""
         return roles(self.agent_names)[0]
 
-    @functools.cached_property  # a view is frozen: computed once
+    @computed_once  # a view is frozen: computed once
     def evader_indices(self) -> tuple[int, ...]:
         """Rows of the evaders in this view, by evader index (after the pursuers)."""
         return roles(self.agent_names)[1]
 
-    @functools.cached_property  # a view is frozen: computed once
+    @computed_once  # a view is frozen: computed once
     def n_evaders(self) -> int:
         """Number of evaders in this view."""
         return len(self.evader_indices)
 
-    @functools.cached_property  # a view is frozen: computed once
+    @computed_once  # a view is frozen: computed once
     def evader_index(self) -> int:
         """Row of the first evader in this view (the evader when there is one)."""
         return self.evader_indices[0] if self.evader_indices else len(self.agent_names)
@@ -150,12 +175,12 @@ class AgentView:
         """This robot's acceleration [m/s^2]."""
         return self.accelerations[self.index]
 
-    @functools.cached_property  # a view is frozen: computed once
+    @computed_once  # a view is frozen: computed once
     def radius(self) -> float:
         """This robot's body radius [m]."""
         return float(self.radii[self.index])
 
-    @functools.cached_property  # a view is frozen: computed once
+    @computed_once  # a view is frozen: computed once
     def speed_limit(self) -> float:
         """This robot's speed limit [m/s]."""
         return float(self.speed_limits[self.index])
