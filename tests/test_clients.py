@@ -115,3 +115,18 @@ def test_rllib_ppo_trains_two_iterations():
     assert len(results) == 2
     assert all(r["env_runners"]["num_env_steps_sampled"] > 0 for r in results)
     assert "pursuer" in results[-1]["learners"]
+
+
+def test_torchrl_batched_env_with_two_evaders():
+    """Several evaders (loop backend): the specs hold and a rollout crosses autoresets."""
+    pytest.importorskip("torchrl")
+    from torchrl.envs.utils import check_env_specs
+
+    from pursuit_env.wrappers.torchrl import PursuitTorchRLEnv
+
+    env = PursuitTorchRLEnv(3, scenario="open", n_evaders=2, max_time=30.0)
+    check_env_specs(env)
+    td = env.rollout(200, break_when_any_done=False)
+    assert td.batch_size == (3, 200)
+    assert td["next", "evader", "reward"].shape[2] == 2  # evader_0 and evader_1
+    assert td["next", "done"].any()  # 30 s = 125 steps: every world ended and went on

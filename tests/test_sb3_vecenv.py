@@ -62,3 +62,17 @@ def test_native_and_supersuit_give_the_same_steps():
                 assert np.array_equal(x["terminal_observation"], y["terminal_observation"])
         ends += int(da.sum())
     assert ends > 0
+
+
+def test_two_scripted_evaders_step_and_end():
+    kw = {"scenario": "open", "evader_policy": "gp", "n_evaders": 2, "max_cycles": 20}
+    venv = SB3VecEnv(pursuit_env.vector_env(num_envs=2, **kw))
+    assert venv.num_envs == 8  # the pursuers of both worlds
+    venv.reset()
+    for _ in range(20):
+        obs, rew, done, infos = venv.step(np.zeros((8, 2), np.float32))
+        assert np.isfinite(obs).all() and np.isfinite(rew).all()
+    assert done.all()  # the 20-step limit
+    for info in infos:
+        assert info["TimeLimit.truncated"] is True
+        assert info["evader_capture_distance"].shape == (2,)  # both evaders' d_c
