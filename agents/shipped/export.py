@@ -61,19 +61,31 @@ def _evader(config: dict[str, Any], path: Path) -> str:
     return evader
 
 
+def _payload(
+    method: str,
+    config: dict[str, Any],
+    config_path: Path,
+    source: Path,
+    fmt: str,
+    actors: list[dict[str, Any]],
+) -> dict[str, Any]:
+    """A shipped actor file: ``actors``' tensors (copied), the loader's config, the source."""
+    return {
+        "format": ACTOR_FORMAT,
+        "method": method,
+        "evader": _evader(config, config_path),
+        "config": {k: config[k] for k in LOADER_KEYS if config.get(k) is not None},
+        "actors": [{k: t.clone() for k, t in a.items()} for a in actors],
+        "source": _source(source, fmt, config),
+    }
+
+
 def maddpg_payload(folder: str | Path) -> dict[str, Any]:
     """The shipped actor file of a MADDPG training folder (or its ``maddpg.pt``)."""
     ck = read_maddpg(folder)
     path = Path(ck["path"])
     config = ck["config"]
-    return {
-        "format": ACTOR_FORMAT,
-        "method": "maddpg",
-        "evader": _evader(config, path),
-        "config": {k: config[k] for k in LOADER_KEYS if config.get(k) is not None},
-        "actors": [{k: t.clone() for k, t in a.items()} for a in ck["actors"]],
-        "source": _source(path, FORMAT, config),
-    }
+    return _payload("maddpg", config, path, path, FORMAT, ck["actors"])
 
 
 def sb3_payload(folder: str | Path) -> dict[str, Any]:
@@ -82,14 +94,7 @@ def sb3_payload(folder: str | Path) -> dict[str, Any]:
     config = read_sb3_config(cfg_path)
     SB3Pursuer(zip_path)  # the full check of policy.pth against the network
     state = sb3_actor_state(read_sb3_weights(zip_path)["policy"])
-    return {
-        "format": ACTOR_FORMAT,
-        "method": "sb3",
-        "evader": _evader(config, cfg_path),
-        "config": {k: config[k] for k in LOADER_KEYS if config.get(k) is not None},
-        "actors": [{k: t.clone() for k, t in state.items()}],
-        "source": _source(zip_path, SB3_FORMAT, config),
-    }
+    return _payload("sb3", config, cfg_path, zip_path, SB3_FORMAT, [state])
 
 
 def mappo_payload(folder: str | Path) -> dict[str, Any]:
@@ -97,14 +102,7 @@ def mappo_payload(folder: str | Path) -> dict[str, Any]:
     ck = read_mappo(folder)
     path = Path(ck["path"])
     config = ck["config"]
-    return {
-        "format": ACTOR_FORMAT,
-        "method": "mappo",
-        "evader": _evader(config, path),
-        "config": {k: config[k] for k in LOADER_KEYS if config.get(k) is not None},
-        "actors": [{k: t.clone() for k, t in ck["actor"].items()}],
-        "source": _source(path, MAPPO_FORMAT, config),
-    }
+    return _payload("mappo", config, path, path, MAPPO_FORMAT, [ck["actor"]])
 
 
 EXPORTERS: dict[str, tuple[str, Callable[[str | Path], dict[str, Any]], Callable[..., Any]]] = {
