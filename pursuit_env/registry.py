@@ -14,6 +14,9 @@ from typing import Any
 
 GROUP = "pursuit_env.policies"
 _RUNTIME: dict[str, Callable[..., Any]] = {}
+_LOADED: dict[str, Callable[..., Any]] = {}
+"""Factories already loaded from entry points, by name: scanning every installed
+distribution's metadata costs ~5 ms, once per env before (each trial builds one)."""
 
 
 def register_policy(name: str, factory: Callable[..., Any]) -> None:
@@ -35,7 +38,12 @@ def make_registered_policy(name: str, **kwargs: Any) -> Any:
     """Build the policy registered as ``name``; unknown names list the valid ones."""
     if name in _RUNTIME:
         return _RUNTIME[name](**kwargs)
-    for ep in entry_points(group=GROUP):
-        if ep.name == name:
-            return ep.load()(**kwargs)
+    factory = _LOADED.get(name)
+    if factory is None:
+        for ep in entry_points(group=GROUP):
+            if ep.name == name:
+                factory = _LOADED[name] = ep.load()
+                break
+    if factory is not None:
+        return factory(**kwargs)
     raise ValueError(f"unknown policy {name!r}; registered policies: {policy_names()}")

@@ -204,3 +204,23 @@ def test_registry_lists_policies():
     assert "still" in pursuit_env.policy_names()
     with pytest.raises(ValueError, match="unknown policy 'nope'; registered policies"):
         pursuit_env.make_registered_policy("nope")
+
+
+def test_registry_scans_entry_points_once_per_name(monkeypatch):
+    from pursuit_env import registry
+
+    calls = []
+    real = registry.entry_points
+
+    def counting(**kw):
+        calls.append(kw)
+        return real(**kw)
+
+    monkeypatch.setattr(registry, "entry_points", counting)
+    made = [pursuit_env.make_registered_policy("gp") for _ in range(3)]
+    assert len({type(p) for p in made}) == 1 and len({id(p) for p in made}) == 3
+    assert len(calls) <= 1  # one scan of the installed metadata, then the loaded factory
+    pursuit_env.register_policy("gp-run-time", lambda: "run-time")
+    assert pursuit_env.make_registered_policy("gp-run-time") == "run-time"
+    with pytest.raises(ValueError, match="unknown policy 'nope'"):
+        pursuit_env.make_registered_policy("nope")
