@@ -15,6 +15,28 @@
 #include <math.h>
 #include <stdint.h>
 
+/* The state of a resumable grid Dijkstra (pe_dijk_*, pe_grid_centroid_search): the
+ * grid (nx x ny nodes, spacing h [m]; its blocked mask, allowed steps and component
+ * labels from pe_grid_prepare), the source node, the distances g [m] (final where
+ * settled), the settled flags, the bucket queue (PE_NB circular lists through
+ * next / prev, the lowest bucket cur, count nodes waiting; inv = 2 / h [1/m]). The
+ * caller owns every array (nx * ny entries each). */
+#define PE_NB 8
+typedef struct {
+    const unsigned char *blocked;
+    const unsigned char *moves;
+    const int *comp;
+    int nx, ny;
+    double h;
+    int source;
+    double *g;
+    unsigned char *done;
+    int *next, *prev;
+    int head[8];
+    long cur, count;
+    double inv;
+} pe_dijk;
+
 #define PE_EMPTY 0
 #define PE_OVERFLOW (-1)
 
@@ -688,6 +710,254 @@ int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int
         }
     }
     return 0;
+}
+
+
+/* ---------------------------------------------------------- resumable Dijkstra
+ * pe_grid_dijkstra's field by a search that stops once the nodes asked for are
+ * final and resumes from where it stopped.
+ *
+ * Every value is the same bits as pe_grid_dijkstra's: there, and here, a node's g is
+ * fl(g[u] + w) for the neighbour u that minimises it among those settled before it,
+ * i.e. the least left-to-right floating-point sum over all paths to it (fl(x + w) is
+ * nondecreasing in x and > x), which does not depend on the order in which nodes of
+ * equal or near-equal distance are settled, nor on when the search pauses.
+ *
+ * The queue is a bucket queue (Dial's): node v waits in bucket floor(g[v] / (h / 2)).
+ * A relaxation from bucket b adds at least h, so lands in bucket b + 2 or later, never
+ * in b: every node of the lowest bucket is final and may be settled in any order; the
+ * live buckets span at most four, kept in PE_NB circular lists. `moves` holds each
+ * node's allowed steps (pe_grid_prepare); `comp` labels the free nodes' connected
+ * components: a free node outside the source's component never gets a value (inf, as
+ * a blocked one), so asking for it needs no search. */
+
+/* The 8 steps (di, dj) of the search; steps 4..7 are the diagonals. */
+static const int PE_DI[8] = {1, -1, 0, 0, 1, -1, 1, -1};
+static const int PE_DJ[8] = {0, 0, 1, -1, 1, 1, -1, -1};
+
+/* The lowest set bit of m != 0 (its index 0..7). */
+static int low_bit(unsigned m)
+{
+#if defined(__GNUC__)
+    return __builtin_ctz(m);
+#else
+    int e = 0;
+    while (!(m >> e & 1u))
+        e++;
+    return e;
+#endif
+}
+
+/* The grid's allowed steps and components. moves[q]: bit e set when step e from free
+ * node q stays in the grid and reaches a free node (a diagonal only where both
+ * orthogonal neighbours are free: no corner cutting); 0 for a blocked node. comp[q]:
+ * label >= 0 of a free node's connected component under those steps, -1 for a blocked
+ * one. pad: scratch of (nx + 2) * (ny + 2) bytes; queue: of nx * ny ints. Returns the
+ * number of components. */
+int pe_grid_prepare(const unsigned char *blocked, int nx, int ny, unsigned char *moves, int *comp,
+                    unsigned char *pad, int *queue)
+{
+    long w = nx + 2; /* pad: the free flags with a blocked border, row j at (j + 1) * w */
+    for (long q = 0; q < w * (ny + 2); q++)
+        pad[q] = 0;
+    for (int j = 0; j < ny; j++)
+        for (int i = 0; i < nx; i++)
+            pad[(j + 1) * w + i + 1] = !blocked[(long)j * nx + i];
+    for (int j = 0; j < ny; j++) {
+        const unsigned char *f = pad + (j + 1) * w + 1;
+        for (int i = 0; i < nx; i++, f++) {
+            unsigned e = f[1], wst = f[-1], n = f[w], s = f[-w];
+            unsigned m = e | wst << 1 | n << 2 | s << 3 | (f[w + 1] & e & n) << 4 |
+                         (f[w - 1] & wst & n) << 5 | (f[-w + 1] & e & s) << 6 |
+                         (f[-w - 1] & wst & s) << 7;
+            moves[(long)j * nx + i] = (unsigned char)(f[0] ? m : 0u);
+        }
+    }
+    long off[8];
+    for (int e = 0; e < 8; e++)
+        off[e] = (long)PE_DJ[e] * nx + PE_DI[e];
+    long n = (long)nx * ny;
+    for (long q = 0; q < n; q++)
+        comp[q] = -1;
+    int label = 0;
+    for (long s = 0; s < n; s++) {
+        if (blocked[s] || comp[s] >= 0)
+            continue;
+        long head = 0, tail = 0;
+        comp[s] = label;
+        queue[tail++] = (int)s;
+        while (head < tail) {
+            long u = queue[head++];
+            for (unsigned m = moves[u]; m; m &= m - 1) {
+                long v = u + off[low_bit(m)];
+                if (comp[v] < 0) {
+                    comp[v] = label;
+                    queue[tail++] = (int)v;
+                }
+            }
+        }
+        label++;
+    }
+    return label;
+}
+
+static long dijk_bucket(const pe_dijk *s, double x)
+{
+    return (long)(x * s->inv);
+}
+
+/* Link node v (g[v] set) into its bucket's list (at the head). */
+static void dijk_link(pe_dijk *s, int v)
+{
+    int b = (int)(dijk_bucket(s, s->g[v]) % PE_NB);
+    int first = s->head[b];
+    s->next[v] = first;
+    s->prev[v] = -1;
+    if (first >= 0)
+        s->prev[first] = v;
+    s->head[b] = v;
+    s->count++;
+}
+
+/* Unlink node v from its bucket's list (g[v] still the value it was linked under). */
+static void dijk_unlink(pe_dijk *s, int v)
+{
+    int p = s->prev[v], nx = s->next[v];
+    if (p >= 0)
+        s->next[p] = nx;
+    else
+        s->head[dijk_bucket(s, s->g[v]) % PE_NB] = nx;
+    if (nx >= 0)
+        s->prev[nx] = p;
+    s->count--;
+}
+
+/* Start the search from `source` (as pe_grid_dijkstra: nothing to search when it is
+ * outside the grid or blocked). The caller sets the struct's arrays, sizes, h and
+ * source. */
+void pe_dijk_start(pe_dijk *s)
+{
+    long n = (long)s->nx * s->ny;
+    for (long q = 0; q < n; q++) {
+        s->g[q] = INFINITY;
+        s->done[q] = 0;
+    }
+    for (int b = 0; b < PE_NB; b++)
+        s->head[b] = -1;
+    s->inv = 2.0 / s->h;
+    s->count = 0;
+    s->cur = 0;
+    if (s->source < 0 || s->source >= n || s->blocked[s->source])
+        return;
+    s->g[s->source] = 0.0;
+    dijk_link(s, s->source);
+}
+
+/* Continue until node `target` is settled (-1: until no node waits). */
+static void dijk_run(pe_dijk *s, long target)
+{
+    double *g = s->g;
+    unsigned char *done = s->done;
+    const unsigned char *moves = s->moves;
+    double h = s->h, diag = h * sqrt(2.0);
+    long off[8];
+    for (int e = 0; e < 8; e++)
+        off[e] = (long)PE_DJ[e] * s->nx + PE_DI[e];
+    while (s->count > 0 && !(target >= 0 && done[target])) {
+        int b = (int)(s->cur % PE_NB);
+        int u = s->head[b];
+        if (u < 0) { /* the lowest bucket is empty: the next one */
+            s->cur++;
+            continue;
+        }
+        dijk_unlink(s, u);
+        done[u] = 1;
+        double d = g[u];
+        for (unsigned m = moves[u]; m; m &= m - 1) {
+            int e = low_bit(m);
+            long v = u + off[e];
+            double nd = d + (e >= 4 ? diag : h);
+            if (nd < g[v]) {
+                if (g[v] < INFINITY)
+                    dijk_unlink(s, (int)v);
+                g[v] = nd;
+                dijk_link(s, (int)v);
+            }
+        }
+    }
+}
+
+/* Whether node q's g is final: settled, blocked, outside the source's component, or
+ * the search has ended. */
+static int dijk_final(const pe_dijk *s, long q)
+{
+    return s->done[q] || s->count == 0 || s->blocked[q] || s->comp[q] != s->comp[s->source];
+}
+
+/* Settle every node of the index box i0..i1 x j0..j1 (inclusive, clipped to the
+ * grid). */
+void pe_dijk_settle_box(pe_dijk *s, int i0, int j0, int i1, int j1)
+{
+    if (i0 < 0)
+        i0 = 0;
+    if (j0 < 0)
+        j0 = 0;
+    if (i1 > s->nx - 1)
+        i1 = s->nx - 1;
+    if (j1 > s->ny - 1)
+        j1 = s->ny - 1;
+    for (int j = j0; j <= j1; j++)
+        for (int i = i0; i <= i1; i++) {
+            long q = (long)j * s->nx + i;
+            if (!dijk_final(s, q))
+                dijk_run(s, q);
+        }
+}
+
+/* Settle the `k` nodes idx[0..k-1] (row-major; negative: skipped). */
+void pe_dijk_settle_nodes(pe_dijk *s, const int *idx, int k)
+{
+    for (int t = 0; t < k; t++) {
+        long q = idx[t];
+        if (q >= 0 && !dijk_final(s, q))
+            dijk_run(s, q);
+    }
+}
+
+/* Run the search to its end: g is then pe_grid_dijkstra's field. */
+void pe_dijk_finish(pe_dijk *s)
+{
+    dijk_run(s, -1);
+}
+
+/* pe_grid_centroid over a search in progress: the nodes the rule reads are settled
+ * first (their g final: the same sums as on the full field). Returns 1 and c[0..1],
+ * or 0 (None). */
+int pe_grid_centroid_search(const double *cell, int k, pe_dijk *s, double x0, double y0,
+                            double scale, const double *bary, double *c)
+{
+    if (k < 3)
+        return 0;
+    int nx = s->nx, ny = s->ny;
+    double h = s->h;
+    double cx0 = cell[0], cy0 = cell[1];
+    /* the nodes the rule reads, as pe_grid_centroid rounds them */
+    for (int t = 1; t < k - 1 && s->count > 0; t++) {
+        double x1 = cell[2 * t], y1 = cell[2 * t + 1];
+        double x2 = cell[2 * t + 2], y2 = cell[2 * t + 3];
+        for (int b = 0; b < 9; b++) {
+            const double *w = bary + 3 * b;
+            double x = w[0] * cx0 + w[1] * x1 + w[2] * x2;
+            double y = w[0] * cy0 + w[1] * y1 + w[2] * y2;
+            double fx = nearbyint((x - x0) / h), fy = nearbyint((y - y0) / h);
+            if (fx >= 0.0 && fx < nx && fy >= 0.0 && fy < ny) {
+                long q = (long)fy * nx + (long)fx;
+                if (!dijk_final(s, q))
+                    dijk_run(s, q);
+            }
+        }
+    }
+    return pe_grid_centroid(cell, k, s->g, nx, ny, x0, y0, h, scale, bary, c);
 }
 
 

@@ -29,6 +29,28 @@ void pe_grid_mask(const double *verts, const int *offs, int n_parts, double radi
                   double y0, double h, int nx, int ny, unsigned char *blocked);
 int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int source,
                      double *g, double *hkey, int *hnode, long cap);
+typedef struct {
+    const unsigned char *blocked;
+    const unsigned char *moves;
+    const int *comp;
+    int nx, ny;
+    double h;
+    int source;
+    double *g;
+    unsigned char *done;
+    int *next, *prev;
+    int head[8];
+    long cur, count;
+    double inv;
+} pe_dijk;
+int pe_grid_prepare(const unsigned char *blocked, int nx, int ny, unsigned char *moves, int *comp,
+                    unsigned char *pad, int *queue);
+void pe_dijk_start(pe_dijk *s);
+void pe_dijk_settle_box(pe_dijk *s, int i0, int j0, int i1, int j1);
+void pe_dijk_settle_nodes(pe_dijk *s, const int *idx, int k);
+void pe_dijk_finish(pe_dijk *s);
+int pe_grid_centroid_search(const double *cell, int k, pe_dijk *s, double x0, double y0,
+                            double scale, const double *bary, double *c);
 int pe_area_centroid(const double *cell, int k, double *c);
 void pe_gp_velocity(const double *pos, int n, double ex, double ey, double vmax, double *v);
 void pe_pfp_velocity(const double *pos, int n, double ex, double ey, double k_e, double kappa,

@@ -35,7 +35,7 @@ try:  # the compiled extension, built by setup.py's cffi_modules
 except ImportError:  # pragma: no cover - exercised only without a compiler
     ffi = lib = None
 
-_NEWEST = "pe_mcp_velocity"
+_NEWEST = "pe_grid_centroid_search"
 """The last function added to ``_kernel.c``: a build without it predates the source."""
 if lib is not None and not hasattr(lib, _NEWEST):  # pragma: no cover - a stale build
     warnings.warn(
@@ -442,10 +442,21 @@ _BARY_C: Any = None
 
 
 def grid_centroid(ws: Workspace, field: Any, scale: float) -> Point | None:
-    """``navigation.weighted_centroid`` of the last cell in ``ws`` under ``field`` [m]."""
+    """``navigation.weighted_centroid`` of the last cell in ``ws`` under ``field`` [m].
+
+    When ``field.search`` (a ``GridSearch``) has not ended, the search first settles
+    the nodes the rule reads (their g is then final: the same sums as on the full
+    field).
+    """
     global _BARY_C
     if _BARY_C is None:
         _BARY_C = ffi.new("double[]", [w for b in SUB_TRIANGLE_BARYCENTRES for w in b])
+    search = getattr(field, "search", None)
+    if search is not None and not search.complete:
+        ok = lib.pe_grid_centroid_search(
+            ws.out, ws.k, search.c, field.x0, field.y0, scale, _BARY_C, ws.centroid
+        )
+        return (ws.centroid[0], ws.centroid[1]) if ok else None
     g = field.g if field.g.flags.c_contiguous else np.ascontiguousarray(field.g)
     ny, nx = g.shape
     ok = lib.pe_grid_centroid(
@@ -497,3 +508,105 @@ def grid_dijkstra(blocked: np.ndarray, h: float, source: int) -> np.ndarray:
     if rc != 0:
         raise RuntimeError("grid Dijkstra: heap overflow")
     return g
+
+
+def _bytes(blocked: np.ndarray) -> np.ndarray:
+    """``blocked`` as C-contiguous bytes (a view of a contiguous bool mask, no copy)."""
+    if blocked.dtype == np.bool_ and blocked.flags.c_contiguous:
+        return blocked.view(np.uint8)
+    return np.ascontiguousarray(blocked, dtype=np.uint8)
+
+
+class GridGraph:
+    """The 8-connected graph of a blocked mask, as ``GridSearch`` walks it.
+
+    ``moves`` ``(ny, nx)`` (bytes): bit e set when step e (``_kernel.c``'s PE_DI,
+    PE_DJ) from a free node reaches a free node in the grid, a diagonal only where both
+    orthogonal neighbours are free (``grid_dijkstra``'s edges). ``comp`` ``(ny, nx)``
+    (int): the label of a free node's connected component, -1 where blocked; two free
+    nodes share a label exactly when a path joins them. Built once per mask.
+    """
+
+    def __init__(self, blocked: np.ndarray) -> None:
+        """The graph of ``blocked`` (bool ``(ny, nx)``, True: blocked)."""
+        ny, nx = blocked.shape
+        self.shape = (ny, nx)
+        self.mask = _bytes(blocked)
+        self.moves = np.empty((ny, nx), dtype=np.uint8)
+        self.comp = np.empty((ny, nx), dtype=np.intc)
+        pad = np.empty((nx + 2) * (ny + 2), dtype=np.uint8)
+        queue = np.empty(nx * ny, dtype=np.intc)
+        self.c_mask = ffi.from_buffer("unsigned char[]", self.mask)
+        self.c_moves = ffi.from_buffer("unsigned char[]", self.moves)
+        self.c_comp = ffi.from_buffer("int[]", self.comp)
+        self.n_components = lib.pe_grid_prepare(
+            self.c_mask, nx, ny, self.c_moves, self.c_comp,
+            ffi.from_buffer("unsigned char[]", pad), ffi.from_buffer("int[]", queue),
+        )  # fmt: skip
+        """How many components the free nodes form."""
+
+
+class GridSearch:
+    """``grid_dijkstra`` from ``source`` as a search that runs only as far as asked.
+
+    The compiled search keeps its distances, settled flags and bucket queue here and
+    resumes where it stopped. A settled node's distance is final, as is that of a
+    blocked node or of one outside the source's component (inf), and it is the bits of
+    ``grid_dijkstra``'s field (the least left-to-right sum over paths, whatever order
+    nodes of equal distance settle in; ``_kernel.c``). ``settle_box`` and
+    ``settle_nodes`` run the search until the nodes asked for are final, ``finish`` to
+    its end. ``g`` ``(ny, nx)`` [m] holds final values only at those nodes until
+    ``complete``.
+    """
+
+    def __init__(self, graph: GridGraph, h: float, source: int) -> None:
+        """Start at node ``source`` (row-major) of ``graph``; ``h``: grid spacing [m]."""
+        ny, nx = graph.shape
+        n = nx * ny
+        self.graph = graph
+        self.g = np.empty((ny, nx))
+        self.done = np.empty(n, dtype=np.uint8)
+        links = np.empty(2 * n, dtype=np.intc)
+        c = ffi.new("pe_dijk *")
+        self._views = (
+            ffi.from_buffer("double[]", self.g),
+            ffi.from_buffer("unsigned char[]", self.done),
+            ffi.from_buffer("int[]", links),
+        )  # held: the struct points into them
+        c.blocked, c.moves, c.comp = graph.c_mask, graph.c_moves, graph.c_comp
+        c.g, c.done, c.next = self._views
+        c.prev = c.next + n
+        c.nx, c.ny, c.h, c.source = nx, ny, float(h), int(source)
+        lib.pe_dijk_start(c)
+        self.c = c
+        """The C state (``pe_dijk *``)."""
+
+    @property
+    def complete(self) -> bool:
+        """Whether the search has ended (every value of ``g`` final)."""
+        return self.c.count == 0
+
+    @property
+    def source(self) -> int:
+        """The source node (row-major index)."""
+        return self.c.source
+
+    def settle_box(self, i0: int, j0: int, i1: int, j1: int) -> None:
+        """Make final every node of columns ``i0..i1`` and rows ``j0..j1`` (inclusive).
+
+        The box is clipped to the grid.
+        """
+        if not self.complete:
+            lib.pe_dijk_settle_box(self.c, i0, j0, i1, j1)
+
+    def settle_nodes(self, idx: np.ndarray) -> None:
+        """Make final the nodes ``idx`` (row-major indices; negative ones skipped)."""
+        if not self.complete and len(idx):
+            arr = np.ascontiguousarray(idx, dtype=np.intc)
+            lib.pe_dijk_settle_nodes(self.c, ffi.from_buffer("int[]", arr), len(arr))
+
+    def finish(self) -> np.ndarray:
+        """Run the search to its end; ``g``, then ``grid_dijkstra``'s field [m]."""
+        if not self.complete:
+            lib.pe_dijk_finish(self.c)
+        return self.g

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from collections.abc import Sequence
-from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -33,22 +33,44 @@ WINDOW_STEP = 4.0
 """Windows are snapped outward to multiples of this [m], so they change rarely."""
 
 
-@dataclass(frozen=True)
 class Field:
-    """Geodesic distances [m] to the evader on a grid window (inf where blocked)."""
+    """Geodesic distances [m] to the evader on a grid window (inf where blocked).
 
-    x0: float
-    """x of node (0, 0) [m]."""
-    y0: float
-    """y of node (0, 0) [m]."""
-    h: float
-    """Grid spacing [m]."""
-    g: np.ndarray
-    """``(ny, nx)`` distances [m]."""
+    With ``search`` (the compiled path's ``kernel.GridSearch``) the Dijkstra runs only
+    as far as readers need: ``lookup`` and ``settle`` first make the nodes they cover
+    final, ``g`` runs it to its end. No reader sees a tentative value, and every value
+    read is the one the full field holds (the same bits: see ``GridSearch``).
+    """
+
+    __slots__ = ("_g", "h", "search", "shape", "x0", "y0")
+
+    def __init__(self, x0: float, y0: float, h: float, g: np.ndarray, search: Any = None) -> None:
+        """Node (0, 0) at (``x0``, ``y0``) [m], spacing ``h`` [m], distances ``g``.
+
+        ``g`` ``(ny, nx)`` [m]: the full field, or ``search.g`` while ``search`` runs.
+        """
+        self.x0 = x0
+        """x of node (0, 0) [m]."""
+        self.y0 = y0
+        """y of node (0, 0) [m]."""
+        self.h = h
+        """Grid spacing [m]."""
+        self._g = g
+        self.search = search
+        """The search still filling ``g`` (None: ``g`` is complete)."""
+        self.shape: tuple[int, int] = g.shape
+        """``(ny, nx)``: the window's node counts."""
+
+    @property
+    def g(self) -> np.ndarray:
+        """``(ny, nx)`` distances [m], the complete field (the search run to its end)."""
+        if self.search is not None and not self.search.complete:
+            self.search.finish()
+        return self._g
 
     def covers(self, lo: Sequence[float], hi: Sequence[float]) -> bool:
         """Whether the window contains the box ``lo``-``hi`` [m]."""
-        ny, nx = self.g.shape
+        ny, nx = self.shape
         return (
             self.x0 <= lo[0]
             and self.y0 <= lo[1]
@@ -56,14 +78,32 @@ class Field:
             and self.y0 + (ny - 1) * self.h >= hi[1]
         )
 
+    def settle(self, lo: Sequence[float], hi: Sequence[float]) -> None:
+        """Make final every node of the box ``lo``-``hi`` [m] (one node of margin).
+
+        Its index range is rounded outward (floor, ceil) and grown by one node, so
+        every node nearest to a point of the box is in it; clipped to the window.
+        """
+        if self.search is None or self.search.complete:
+            return
+        h = self.h
+        self.search.settle_box(
+            math.floor((lo[0] - self.x0) / h) - 1,
+            math.floor((lo[1] - self.y0) / h) - 1,
+            math.ceil((hi[0] - self.x0) / h) + 1,
+            math.ceil((hi[1] - self.y0) / h) + 1,
+        )
+
     def lookup(self, pts: np.ndarray) -> np.ndarray:
         """G at points ``(k, 2)`` [m] (nearest node; inf outside the window)."""
-        ny, nx = self.g.shape
+        ny, nx = self.shape
         ix = np.rint((pts[:, 0] - self.x0) / self.h).astype(np.intp)
         iy = np.rint((pts[:, 1] - self.y0) / self.h).astype(np.intp)
         ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+        if self.search is not None and not self.search.complete:
+            self.search.settle_nodes(iy[ok] * nx + ix[ok])
         out = np.full(len(pts), np.inf)
-        out[ok] = self.g[iy[ok], ix[ok]]
+        out[ok] = self._g[iy[ok], ix[ok]]
         return out
 
 
@@ -91,7 +131,8 @@ def geodesic_field(
     Nodes within ``radius`` [m] of a part of ``parts`` (convex CCW polygons) are blocked.
     Returns a cached field when one for the same evader node covers the box; the
     blocked mask and the grid graph of a window are cached too, so a new evader node
-    costs one Dijkstra.
+    costs one Dijkstra; on the compiled path it runs only as far as readers of the
+    field need (``Field``).
     """
     base = _key(parts, radius, h)
     ex, ey = round(evader[0] / h), round(evader[1] / h)
@@ -109,14 +150,15 @@ def geodesic_field(
     gkey = (base, window, fast)
     graph = _GRAPHS.get(gkey)
     if graph is None:
-        if fast:
-            graph = (kernel.grid_mask(parts, radius, window, h), None)
+        if fast:  # the mask and the search's graph of it
+            mask = kernel.grid_mask(parts, radius, window, h)
+            graph = (mask, kernel.GridGraph(mask))
         else:
             graph = _grid_graph(parts, radius, h, window)
         _GRAPHS[gkey] = graph
         while len(_GRAPHS) > _CACHE_SIZE:
             _GRAPHS.popitem(last=False)
-    blocked, adjacency = graph
+    blocked, adjacency = graph  # compiled path: a kernel.GridGraph
     ny, nx = blocked.shape
     sj = int(np.clip(ey - round(wy0 / h), 0, ny - 1))
     si = int(np.clip(ex - round(wx0 / h), 0, nx - 1))
@@ -125,11 +167,12 @@ def geodesic_field(
         if len(fj):
             k = int(np.argmin((fj - sj) ** 2 + (fi - si) ** 2))
             sj, si = int(fj[k]), int(fi[k])
-    if adjacency is None:
-        g = kernel.grid_dijkstra(blocked, h, sj * nx + si)
+    if fast:  # run only as far as the readers need (Field.search)
+        search = kernel.GridSearch(adjacency, h, sj * nx + si)
+        field = Field(float(wx0), float(wy0), float(h), search.g, search)
     else:
         g = dijkstra(adjacency, directed=False, indices=sj * nx + si).reshape(ny, nx)
-    field = Field(float(wx0), float(wy0), float(h), g)
+        field = Field(float(wx0), float(wy0), float(h), g)
     _CACHE[(base, (ex, ey), window, fast)] = field
     while len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)
