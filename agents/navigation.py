@@ -160,8 +160,8 @@ def geodesic_field(
             _GRAPHS.popitem(last=False)
     blocked, adjacency = graph  # compiled path: a kernel.GridGraph
     ny, nx = blocked.shape
-    sj = int(np.clip(ey - round(wy0 / h), 0, ny - 1))
-    si = int(np.clip(ex - round(wx0 / h), 0, nx - 1))
+    sj = int(min(max(ey - round(wy0 / h), 0), ny - 1))  # not np.clip: 10 us a call
+    si = int(min(max(ex - round(wx0 / h), 0), nx - 1))
     if blocked[sj, si]:  # evader hugging an obstacle: start from the nearest free node
         fj, fi = np.nonzero(~blocked)
         if len(fj):
