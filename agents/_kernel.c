@@ -16,11 +16,12 @@
 #include <stdint.h>
 
 /* The state of a resumable grid Dijkstra (pe_dijk_*, pe_grid_centroid_search): the
- * grid (nx x ny nodes, spacing h [m]; its blocked mask, allowed steps and component
- * labels from pe_grid_prepare), the source node, the distances g [m] (final where
- * settled), the settled flags, the bucket queue (PE_NB circular lists through
- * next / prev, the lowest bucket cur, count nodes waiting; inv = 2 / h [1/m]). The
- * caller owns every array (nx * ny entries each). */
+ * grid (nx x ny nodes, spacing h [m]; its blocked mask, allowed steps from
+ * pe_grid_moves, component labels from pe_grid_components or NULL), the source node,
+ * the distances g [m] (final where settled), the settled flags, the bucket queue (PE_NB
+ * circular lists through next / prev, the lowest bucket cur, count nodes waiting;
+ * inv = 2 / h [1/m]), and missed: a target was asked for that the search ended without
+ * reaching. The caller owns every array (nx * ny entries each). */
 #define PE_NB 8
 typedef struct {
     const unsigned char *blocked;
@@ -35,6 +36,7 @@ typedef struct {
     int head[8];
     long cur, count;
     double inv;
+    int missed;
 } pe_dijk;
 
 #define PE_EMPTY 0
@@ -727,9 +729,11 @@ int pe_grid_dijkstra(const unsigned char *blocked, int nx, int ny, double h, int
  * A relaxation from bucket b adds at least h, so lands in bucket b + 2 or later, never
  * in b: every node of the lowest bucket is final and may be settled in any order; the
  * live buckets span at most four, kept in PE_NB circular lists. `moves` holds each
- * node's allowed steps (pe_grid_prepare); `comp` labels the free nodes' connected
- * components: a free node outside the source's component never gets a value (inf, as
- * a blocked one), so asking for it needs no search. */
+ * node's allowed steps (pe_grid_moves). `comp`, when not NULL, labels the free nodes'
+ * connected components (pe_grid_components): a free node outside the source's
+ * component never gets a value (inf, as a blocked one), so asking for it needs no
+ * search; without labels, asking for one runs the search to its end and sets
+ * `missed` (the caller may then label the grid for its next searches). */
 
 /* The 8 steps (di, dj) of the search; steps 4..7 are the diagonals. */
 static const int PE_DI[8] = {1, -1, 0, 0, 1, -1, 1, -1};
@@ -748,14 +752,12 @@ static int low_bit(unsigned m)
 #endif
 }
 
-/* The grid's allowed steps and components. moves[q]: bit e set when step e from free
- * node q stays in the grid and reaches a free node (a diagonal only where both
- * orthogonal neighbours are free: no corner cutting); 0 for a blocked node. comp[q]:
- * label >= 0 of a free node's connected component under those steps, -1 for a blocked
- * one. pad: scratch of (nx + 2) * (ny + 2) bytes; queue: of nx * ny ints. Returns the
- * number of components. */
-int pe_grid_prepare(const unsigned char *blocked, int nx, int ny, unsigned char *moves, int *comp,
-                    unsigned char *pad, int *queue)
+/* The grid's allowed steps: moves[q] has bit e set when step e from free node q stays
+ * in the grid and reaches a free node (a diagonal only where both orthogonal
+ * neighbours are free: no corner cutting); 0 for a blocked node. pad: scratch of
+ * (nx + 2) * (ny + 2) bytes. */
+void pe_grid_moves(const unsigned char *blocked, int nx, int ny, unsigned char *moves,
+                   unsigned char *pad)
 {
     long w = nx + 2; /* pad: the free flags with a blocked border, row j at (j + 1) * w */
     for (long q = 0; q < w * (ny + 2); q++)
@@ -773,6 +775,14 @@ int pe_grid_prepare(const unsigned char *blocked, int nx, int ny, unsigned char 
             moves[(long)j * nx + i] = (unsigned char)(f[0] ? m : 0u);
         }
     }
+}
+
+/* The connected components of the free nodes under `moves` (pe_grid_moves): comp[q] =
+ * label >= 0 of a free node, -1 for a blocked one. queue: scratch of nx * ny ints.
+ * Returns the number of components. */
+int pe_grid_components(const unsigned char *blocked, const unsigned char *moves, int nx, int ny,
+                       int *comp, int *queue)
+{
     long off[8];
     for (int e = 0; e < 8; e++)
         off[e] = (long)PE_DJ[e] * nx + PE_DI[e];
@@ -847,13 +857,16 @@ void pe_dijk_start(pe_dijk *s)
     s->inv = 2.0 / s->h;
     s->count = 0;
     s->cur = 0;
+    s->missed = 0;
     if (s->source < 0 || s->source >= n || s->blocked[s->source])
         return;
     s->g[s->source] = 0.0;
     dijk_link(s, s->source);
 }
 
-/* Continue until node `target` is settled (-1: until no node waits). */
+/* Continue until node `target` is settled (-1: until no node waits). A target the
+ * search ends without reaching (outside the source's component, no labels to tell)
+ * sets `missed`. */
 static void dijk_run(pe_dijk *s, long target)
 {
     double *g = s->g;
@@ -885,13 +898,16 @@ static void dijk_run(pe_dijk *s, long target)
             }
         }
     }
+    if (target >= 0 && !done[target])
+        s->missed = 1;
 }
 
-/* Whether node q's g is final: settled, blocked, outside the source's component, or
- * the search has ended. */
+/* Whether node q's g is final: settled, blocked, outside the source's component (when
+ * the labels are known), or the search has ended. */
 static int dijk_final(const pe_dijk *s, long q)
 {
-    return s->done[q] || s->count == 0 || s->blocked[q] || s->comp[q] != s->comp[s->source];
+    return s->done[q] || s->count == 0 || s->blocked[q] ||
+           (s->comp != NULL && s->comp[q] != s->comp[s->source]);
 }
 
 /* Settle every node of the index box i0..i1 x j0..j1 (inclusive, clipped to the

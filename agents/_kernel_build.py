@@ -42,9 +42,12 @@ typedef struct {
     int head[8];
     long cur, count;
     double inv;
+    int missed;
 } pe_dijk;
-int pe_grid_prepare(const unsigned char *blocked, int nx, int ny, unsigned char *moves, int *comp,
-                    unsigned char *pad, int *queue);
+void pe_grid_moves(const unsigned char *blocked, int nx, int ny, unsigned char *moves,
+                   unsigned char *pad);
+int pe_grid_components(const unsigned char *blocked, const unsigned char *moves, int nx, int ny,
+                       int *comp, int *queue);
 void pe_dijk_start(pe_dijk *s);
 void pe_dijk_settle_box(pe_dijk *s, int i0, int j0, int i1, int j1);
 void pe_dijk_settle_nodes(pe_dijk *s, const int *idx, int k);

@@ -456,6 +456,7 @@ def grid_centroid(ws: Workspace, field: Any, scale: float) -> Point | None:
         ok = lib.pe_grid_centroid_search(
             ws.out, ws.k, search.c, field.x0, field.y0, scale, _BARY_C, ws.centroid
         )
+        search._after()
         return (ws.centroid[0], ws.centroid[1]) if ok else None
     g = field.g if field.g.flags.c_contiguous else np.ascontiguousarray(field.g)
     ny, nx = g.shape
@@ -522,9 +523,11 @@ class GridGraph:
 
     ``moves`` ``(ny, nx)`` (bytes): bit e set when step e (``_kernel.c``'s PE_DI,
     PE_DJ) from a free node reaches a free node in the grid, a diagonal only where both
-    orthogonal neighbours are free (``grid_dijkstra``'s edges). ``comp`` ``(ny, nx)``
-    (int): the label of a free node's connected component, -1 where blocked; two free
-    nodes share a label exactly when a path joins them. Built once per mask.
+    orthogonal neighbours are free (``grid_dijkstra``'s edges). ``comp``: None, or
+    after ``label`` the ``(ny, nx)`` (int) labels of the free nodes' connected
+    components (-1 where blocked); two free nodes share a label exactly when a path
+    joins them. Built once per mask; labelled once a search was asked for a node it
+    could not reach (rare: most masks are never labelled).
     """
 
     def __init__(self, blocked: np.ndarray) -> None:
@@ -533,17 +536,29 @@ class GridGraph:
         self.shape = (ny, nx)
         self.mask = _bytes(blocked)
         self.moves = np.empty((ny, nx), dtype=np.uint8)
-        self.comp = np.empty((ny, nx), dtype=np.intc)
         pad = np.empty((nx + 2) * (ny + 2), dtype=np.uint8)
-        queue = np.empty(nx * ny, dtype=np.intc)
         self.c_mask = ffi.from_buffer("unsigned char[]", self.mask)
         self.c_moves = ffi.from_buffer("unsigned char[]", self.moves)
-        self.c_comp = ffi.from_buffer("int[]", self.comp)
-        self.n_components = lib.pe_grid_prepare(
-            self.c_mask, nx, ny, self.c_moves, self.c_comp,
-            ffi.from_buffer("unsigned char[]", pad), ffi.from_buffer("int[]", queue),
-        )  # fmt: skip
-        """How many components the free nodes form."""
+        lib.pe_grid_moves(
+            self.c_mask, nx, ny, self.c_moves, ffi.from_buffer("unsigned char[]", pad)
+        )
+        self.comp: np.ndarray | None = None
+        self.c_comp: Any = ffi.NULL
+        self.n_components = -1
+        """How many components the free nodes form (-1 until ``label``)."""
+
+    def label(self) -> np.ndarray:
+        """``comp``, computed on the first call; searches started later use it."""
+        if self.comp is None:
+            ny, nx = self.shape
+            comp = np.empty((ny, nx), dtype=np.intc)
+            queue = np.empty(nx * ny, dtype=np.intc)
+            c_comp = ffi.from_buffer("int[]", comp)
+            self.n_components = lib.pe_grid_components(
+                self.c_mask, self.c_moves, nx, ny, c_comp, ffi.from_buffer("int[]", queue)
+            )
+            self.comp, self.c_comp = comp, c_comp
+        return self.comp
 
 
 class GridSearch:
@@ -551,7 +566,9 @@ class GridSearch:
 
     The compiled search keeps its distances, settled flags and bucket queue here and
     resumes where it stopped. A settled node's distance is final, as is that of a
-    blocked node or of one outside the source's component (inf), and it is the bits of
+    blocked node or, when ``graph`` is labelled, of one outside the source's component
+    (inf); asking for an unreachable node of an unlabelled graph runs the search to its
+    end and labels the graph for later searches. Each final value is the bits of
     ``grid_dijkstra``'s field (the least left-to-right sum over paths, whatever order
     nodes of equal distance settle in; ``_kernel.c``). ``settle_box`` and
     ``settle_nodes`` run the search until the nodes asked for are final, ``finish`` to
@@ -581,6 +598,11 @@ class GridSearch:
         self.c = c
         """The C state (``pe_dijk *``)."""
 
+    def _after(self) -> None:
+        """Label the graph once a search missed a node (for the searches after it)."""
+        if self.c.missed and self.graph.comp is None:
+            self.graph.label()
+
     @property
     def complete(self) -> bool:
         """Whether the search has ended (every value of ``g`` final)."""
@@ -598,12 +620,14 @@ class GridSearch:
         """
         if not self.complete:
             lib.pe_dijk_settle_box(self.c, i0, j0, i1, j1)
+            self._after()
 
     def settle_nodes(self, idx: np.ndarray) -> None:
         """Make final the nodes ``idx`` (row-major indices; negative ones skipped)."""
         if not self.complete and len(idx):
             arr = np.ascontiguousarray(idx, dtype=np.intc)
             lib.pe_dijk_settle_nodes(self.c, ffi.from_buffer("int[]", arr), len(arr))
+            self._after()
 
     def finish(self) -> np.ndarray:
         """Run the search to its end; ``g``, then ``grid_dijkstra``'s field [m]."""

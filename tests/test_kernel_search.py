@@ -55,7 +55,8 @@ def test_components_are_the_graphs(seed):
     ref_blocked, adjacency = navigation._grid_graph(parts, radius, h, window)
     assert (ref_blocked == blocked).all()
     graph = kernel.GridGraph(blocked)
-    comp = graph.comp
+    assert graph.comp is None  # labelled only when a search needs it
+    comp = graph.label()
     free = ~blocked.ravel()
     assert (comp.ravel()[~free] == -1).all()
     _, labels = connected_components(adjacency, directed=False)
@@ -72,11 +73,13 @@ def test_resumed_search_is_the_full_fields_bits(seed):
     rng, _, _, h, _, blocked = _grid(seed)
     ny, nx = blocked.shape
     graph = kernel.GridGraph(blocked)
-    comp = graph.comp
+    if seed % 2:  # labelled from the start; else once a search misses a node
+        graph.label()
     free = np.flatnonzero(~blocked.ravel())
     stopped_early = tentative_differs = False
     for src in rng.choice(free, 3):
         full = kernel.grid_dijkstra(blocked, h, int(src))
+        reach = np.isfinite(full)
         s = kernel.GridSearch(graph, h, int(src))
         asked = np.zeros((ny, nx), dtype=bool)
         for _ in range(int(rng.integers(2, 9))):  # boxes of every size, in random order
@@ -88,7 +91,6 @@ def test_resumed_search_is_the_full_fields_bits(seed):
             asked[max(j0, 0) : j1 + 1, max(i0, 0) : i1 + 1] = True
             assert _same(s.g[asked], full[asked])
             done = s.done.reshape(ny, nx).astype(bool)
-            reach = comp == comp.ravel()[src]
             assert s.complete or done[asked & reach].all()  # settled, not just reached
             assert _same(s.g[done], full[done])  # every settled node is final
             if not s.complete:
@@ -113,9 +115,15 @@ def test_search_from_a_blocked_or_lone_source():
     src = 4 * 7 + 1
     full = kernel.grid_dijkstra(blocked, 0.4, src)
     s = kernel.GridSearch(graph, 0.4, src)
-    s.settle_box(0, 0, 6, 1)  # only the unreachable side: nothing to search
+    s.settle_box(0, 0, 6, 1)  # only the unreachable side: the search cannot tell, ends
+    assert s.complete and _same(s.g, full)
+    assert graph.comp is not None and graph.n_components == 2  # so the graph is labelled
+    s = kernel.GridSearch(graph, 0.4, src)
+    s.settle_box(0, 0, 6, 1)  # now known to be out of reach: nothing to search
     assert not s.complete
     assert np.isinf(s.g[:3]).all() and s.done.sum() == 0
+    s.settle_nodes(np.array([3 * 7 + 6], dtype=np.intc))  # the far corner of its side
+    assert not s.complete and s.g[3, 6] == full[3, 6]
     assert _same(s.finish(), full)
 
 
@@ -139,13 +147,14 @@ def test_lazy_field_reads_the_full_fields_bits(seed):
         assert field.search is not None and not field.search.complete
         s = field.search
         full_g = kernel.grid_dijkstra(s.graph.mask.view(bool), h, s.source)
+        reach = np.isfinite(full_g).ravel()
         full = navigation.Field(field.x0, field.y0, field.h, full_g)
         assert full.search is None
         lam = float(rng.uniform(0.5, 5.0))
         for cell in _cells(rng, 6):  # the centroid path: the kernel and the reference
             kernel.euclidean_centroid(ws, cell, (0.0, 0.0), 1.0)  # leaves the cell in ws
             got = kernel.grid_centroid(ws, field, lam)
-            _assert_final(s, field, np.asarray(navigation.cell_quadrature(cell)[0]))
+            _assert_final(s, field, np.asarray(navigation.cell_quadrature(cell)[0]), reach)
             assert got == kernel.grid_centroid(ws, full, lam)
             assert navigation.weighted_centroid(cell, field, lam) == (
                 navigation.weighted_centroid(cell, full, lam)
@@ -157,7 +166,7 @@ def test_lazy_field_reads_the_full_fields_bits(seed):
         bhi = blo + rng.uniform(0.0, 3.0, 2)
         field.settle(blo, bhi)
         box = rng.uniform(blo, bhi, (40, 2))
-        _assert_final(s, field, box)
+        _assert_final(s, field, box, reach)
         assert _same(field.lookup(box), full.lookup(box))
         pts = rng.uniform(-14, 18, (40, 2))
         assert _same(field.lookup(pts), full.lookup(pts))
@@ -168,13 +177,15 @@ def test_lazy_field_reads_the_full_fields_bits(seed):
     assert stopped_early
 
 
-def _assert_final(s, field, pts):
-    """Each node nearest to a point of ``pts`` in the window is final in search ``s``."""
+def _assert_final(s, field, pts, reach):
+    """Each node nearest to a point of ``pts`` in the window is final in search ``s``.
+
+    ``reach``: the nodes with a finite distance in the full field (row-major).
+    """
     ny, nx = field.shape
     ix = np.rint((pts[:, 0] - field.x0) / field.h).astype(int)
     iy = np.rint((pts[:, 1] - field.y0) / field.h).astype(int)
     ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
     q = iy[ok] * nx + ix[ok]
-    comp = s.graph.comp.ravel()
-    if not s.complete:  # settled, blocked or out of the source's reach
-        assert (s.done[q].astype(bool) | (comp[q] != comp[s.source])).all()
+    if not s.complete:  # settled, or blocked / out of the source's reach (inf)
+        assert (s.done[q].astype(bool) | ~reach[q]).all()
