@@ -8,7 +8,9 @@ window of it around the evader and the pursuers and reused until the evader move
 another lattice node or the window no longer covers what is needed. The field is a
 pure function of (obstacles, r_i, h, window, evader node), so robots that ask for the
 same one share it from a small cache: a computational shortcut, not communication;
-every robot would compute the same numbers.
+every robot would compute the same numbers. On the compiled path the field's Dijkstra
+runs only as far as its readers need and resumes for the next one (``Field``,
+``kernel.GridSearch``): the values read are the full field's, bit for bit.
 """
 
 from __future__ import annotations
@@ -39,7 +41,9 @@ class Field:
     With ``search`` (the compiled path's ``kernel.GridSearch``) the Dijkstra runs only
     as far as readers need: ``lookup`` and ``settle`` first make the nodes they cover
     final, ``g`` runs it to its end. No reader sees a tentative value, and every value
-    read is the one the full field holds (the same bits: see ``GridSearch``).
+    read is the one the full field holds (the same bits: see ``GridSearch``). A read may
+    advance the search, so one field is not to be read from several threads at once
+    (nor is the cache).
     """
 
     __slots__ = ("_g", "h", "search", "shape", "x0", "y0")
