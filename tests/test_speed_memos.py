@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import pursuit_env
-from agents import make_policy
+from agents import kernel, make_policy
 from agents.assignment import (
     COSTS,
     CostMemo,
@@ -202,8 +202,16 @@ SEVERAL_EVADERS_DIGESTS = {
 """``_digest`` (40 steps) of the closed loop as it was before these shortcuts (the
 several-evader B-ECBVC of commit 11c4efb), with its step count."""
 
+PURE_PYTHON_DIGESTS = {
+    ("dense", 8, 2, "gp", 3): ("86c604142f8a8048ab9db7b3f10a7ea9", 40),
+    ("open", 12, 3, "mcp", 1): ("fb2dd48c3304380c58bdafbe2cc41c7e", 40),
+}
+"""The same on the plain-Python reference (``PURSUIT_PURE_PYTHON=1``, commit 3628df7): in
+``dense`` its blocked mask and Dijkstra agree with the compiled ones only to round-off."""
+
 
 @pytest.mark.parametrize("case", sorted(SEVERAL_EVADERS_DIGESTS))
 def test_several_evader_episodes_are_bitwise_those_of_before(case):
     scenario, n, m, evader, seed = case
-    assert _digest(scenario, n, m, evader, 40, seed) == SEVERAL_EVADERS_DIGESTS[case]
+    want = SEVERAL_EVADERS_DIGESTS if kernel.AVAILABLE else PURE_PYTHON_DIGESTS
+    assert _digest(scenario, n, m, evader, 40, seed) == want[case]
