@@ -73,19 +73,19 @@ from pettingzoo import ParallelEnv
 from pursuit_env import dynamics as dyn
 from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.geometry import EdgeSet, signed_distance_to_hull
-from pursuit_env.metrics import evader_step_metrics, step_metrics
+from pursuit_env.metrics import evader_metric_lists, step_metrics
 from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS, SAFE_FRACTION, World
-from pursuit_env.rewards import inside, outcome_of, pursuer_terms, shared_reward
+from pursuit_env.rewards import inside, inside_xy, outcome_of, pursuer_terms, shared_reward
 from pursuit_env.scenarios.base import MAX_LENGTH
 from pursuit_env.sensing import SensingState
 from pursuit_env.sensing import active as sensing_active
 from pursuit_env.spawn import SpawnGrid, mover_track
 from pursuit_env.view import (
+    AbsentMask,
     AgentView,
     assemble_view,
     encode_rows,
-    mask_absent,
     obs_size,
     other_order,
     read_only,
@@ -296,22 +296,26 @@ class PursuitEvasionEnv(ParallelEnv):
         self._outcome = "running"
         self._done = False
         self.agents = list(self.possible_agents)
-        self._live_set = set(self.agents)
-        self._live_rows = self._agent_rows
         self._view_cache: dict[Any, Any] = {}
         self._trail: list[np.ndarray] = [pos.copy()] if self.render_mode else []
         # evaders in play (rows n .. n+m-1 of _present) and each one's end so far
         self._present = np.ones(n_all, bool)
         self._all_in_play = True  # _present.all(), kept in step with it
-        self._partial_rows: dict[int, tuple] = {}  # _partial_view's rows while _present holds
-        self._captured = np.zeros(ne, bool)
-        self._escaped = np.zeros(ne, bool)
-        self._t_capture = np.full(ne, math.inf)
-        self._t_encircle = np.full(ne, math.inf)
+        self._in_play = [True] * ne  # _present[n:] as a list (the per-step bookkeeping)
+        self._ev_rows = list(range(n, n_all))  # the rows of the evaders in play
+        self._roster()
+        # per evader, on Python lists (a handful of entries: numpy calls on them cost more
+        # than the arithmetic); _info hands them out as (m,) float64 arrays
+        self._captured = [False] * ne
+        self._escaped = [False] * ne
+        self._n_captured = 0  # sum(_captured), sum(_escaped)
+        self._n_escaped = 0
+        self._t_capture = [math.inf] * ne
+        self._t_encircle = [math.inf] * ne
         self.last_terminations: list[bool] = []
         self.last_truncations: list[bool] = []
-        self._ev_dc = np.full(ne, math.inf)  # per evader d_c, d_e [m] (several evaders)
-        self._ev_de = np.full(ne, math.inf)
+        self._ev_dc = [math.inf] * ne  # per evader d_c, d_e [m] (several evaders)
+        self._ev_de = [math.inf] * ne
         # limited sensing (pursuit_env.sensing): None with the default full views
         self._sensing = SensingState.start(p, self._np_random) if sensing_active(p.config) else None
         self._update_geometry()
@@ -319,9 +323,10 @@ class PursuitEvasionEnv(ParallelEnv):
         self._last_de = max(self._metrics["encirclement_distance"], 0.0)
         self._last_own = self._own_distances()
         if self._multi:
-            self._last_dcs = self._ev_dc.copy()
-            self._last_des = np.maximum(self._ev_de, 0.0)
-            self._t_encircle[self._ev_de <= 0.0] = 0.0
+            self._last_dcs = list(self._ev_dc)
+            de = np.array(self._ev_de)
+            self._last_des = np.maximum(de, 0.0).tolist()
+            self._t_encircle = np.where(de <= 0.0, 0.0, math.inf).tolist()
             self._last_pair = self._pair_distances()
         self._prev_agent_contacts = np.zeros(n_all, dtype=np.int64)
         self._prev_n_contacts = 0
@@ -619,16 +624,17 @@ class PursuitEvasionEnv(ParallelEnv):
             full = np.zeros((self.params.n_agents, 2))
             full[:n] = u
             for j, policy in enumerate(self._evader_policies):
-                if not self._present[n + j]:
+                if not self._in_play[j]:
                     continue
                 a = np.asarray(policy.act(self.view(self._evader_names[j])), dtype=np.float64)
-                if a.shape != (2,) or not np.isfinite(a).all():
+                xy = a.tolist() if a.shape == (2,) else None
+                if xy is None or not (math.isfinite(xy[0]) and math.isfinite(xy[1])):
                     raise ValueError(
                         f"evader_policy {policy!r} of evader_{j} returned {a!r}; "
                         "expected 2 finite numbers"
                     )
                 full[n + j] = a
-                long = long or not float(a[0]) ** 2 + float(a[1]) ** 2 <= 1.0
+                long = long or not xy[0] ** 2 + xy[1] ** 2 <= 1.0
             return full, long
         if len(u) == self.params.n_agents:
             return u, long
@@ -766,17 +772,17 @@ class PursuitEvasionEnv(ParallelEnv):
         self._view_cache = {}
         if self.render_mode:
             self._trail.append(pos.copy())
-        counted = self._present[n:].copy()  # the evaders in play during this step
+        in_play = list(self._in_play)  # the evaders in play during this step
         self._update_geometry()
         m = self._metrics
         if m["encircled"] and self._first_encircled is None:
             self._first_encircled = self._time
         # the evaders' bookkeeping on Python lists (a handful of entries: numpy calls on
         # them cost more than the arithmetic)
-        in_play = counted.tolist()
-        dc, de = self._ev_dc.tolist(), self._ev_de.tolist()
+        ne = len(in_play)
+        dc, de = self._ev_dc, self._ev_de
         t_enc = self._t_encircle
-        for j in range(len(in_play)):
+        for j in range(ne):
             if in_play[j] and de[j] <= 0.0 and math.isinf(t_enc[j]):
                 t_enc[j] = self._time
         new_contacts = None
@@ -787,21 +793,27 @@ class PursuitEvasionEnv(ParallelEnv):
         began = new_contacts is not None and bool(new_contacts[:n].any())
         cap = p.capture_radius
         captured = [c and d <= cap for c, d in zip(in_play, dc, strict=True)]
-        escaped = [False] * len(in_play)
-        if p.space_limit is not None:
-            for j in range(len(in_play)):
+        escaped = [False] * ne
+        lim = p.space_limit
+        if lim is not None:
+            evaders = pos[n:].tolist()  # Python floats, as rewards.inside compares them
+            for j in range(ne):
                 if in_play[j] and not captured[j]:
-                    escaped[j] = not inside(pos[n + j], p.space_limit)
+                    escaped[j] = not inside_xy(evaders[j], lim)
         ended_now = [a or b for a, b in zip(captured, escaped, strict=True)]
-        for j in range(len(in_play)):
-            if captured[j]:
-                self._t_capture[j] = self._time
-                self._captured[j] = True
-            if escaped[j]:
-                self._escaped[j] = True
+        any_ended = any(ended_now)
+        if any_ended:
+            for j in range(ne):
+                if captured[j]:
+                    self._t_capture[j] = self._time
+                    self._captured[j] = True
+                if escaped[j]:
+                    self._escaped[j] = True
+            self._n_captured = sum(self._captured)
+            self._n_escaped = sum(self._escaped)
         outcome = "running"
         if not any(c and not e for c, e in zip(in_play, ended_now, strict=True)):
-            outcome = "captured" if self._captured.all() else "escaped"
+            outcome = "captured" if self._n_captured == ne else "escaped"
         elif self._time >= p.max_time - 1e-9 or (
             p.config.max_cycles is not None and self._steps >= p.config.max_cycles
         ):
@@ -809,18 +821,27 @@ class PursuitEvasionEnv(ParallelEnv):
         if p.config.end_on_contact and began:
             outcome = "collided"
         self._outcome = outcome
-        rewards = self._rewards_multi(new_contacts, counted, captured, escaped)
+        rewards = self._rewards_multi(new_contacts, in_play, captured, escaped)
         terminated = outcome in ("captured", "escaped", "collided")
         truncated = outcome == "timeout"
-        own_end = [self._index[a] >= n and ended_now[self._index[a] - n] for a in self.agents]
-        self.last_terminations = [terminated or e for e in own_end]
-        self.last_truncations = [truncated and not e for e in own_end]
-        if not (terminated or truncated) and any(ended_now):
+        slots = self._agent_slots
+        if any_ended:
+            own_end = [j >= 0 and ended_now[j] for j in slots]
+            self.last_terminations = [terminated or e for e in own_end]
+            self.last_truncations = [truncated and not e for e in own_end]
+        else:  # no evader ended: every agent has the episode's flags
+            self.last_terminations = [terminated] * len(slots)
+            self.last_truncations = [truncated] * len(slots)
+        if not (terminated or truncated) and any_ended:
             for j in [j for j, e in enumerate(ended_now) if e]:
                 self._present[n + j] = False
+                self._in_play[j] = False
                 self._all_in_play = False
                 self._partial_rows = {}
                 w.remove(n + j)
+            self._ev_rows = [n + j for j in range(ne) if self._in_play[j]]
+            self._absent = None  # the observations' mask changes with _present
+            self._left = True  # _end_step updates the agents
             self._view_cache = {}
         return self._observation_rows(), rewards, terminated, truncated
 
@@ -828,17 +849,35 @@ class PursuitEvasionEnv(ParallelEnv):
         if ended:
             self._done = True
             self.agents = []
-        elif self._multi and not self._all_in_play:  # evaders whose agent ended
+        elif self._left:  # evaders whose agent ended this step
             self.agents = [a for a in self.agents if self._present[self._index[a]]]
-            self._live_set = set(self.agents)
-            self._live_rows = np.array([self._index[a] for a in self.agents])
+            self._roster()
         if self.render_mode == "human":
             self.render()
+
+    def _roster(self) -> None:
+        """The constants of the live agents' rows, until the next evader leaves.
+
+        ``_live_set``, ``_live_rows`` (their rows of the state arrays), ``_live_sel``
+        (the same rows as a slice when they are consecutive: indexing with it gives a
+        view, not a copy), ``_agent_slots`` (each agent's evader index, -1 for a
+        pursuer) and the observations' mask ``_absent`` (built when first needed).
+        """
+        n = self.n_pursuers
+        idx = [self._index[a] for a in self.agents]
+        self._live_set = set(self.agents)
+        self._live_rows = np.array(idx)
+        first = idx[0] if idx else 0
+        consecutive = idx == list(range(first, first + len(idx)))
+        self._live_sel = slice(first, first + len(idx)) if consecutive else self._live_rows
+        self._agent_slots = [i - n if i >= n else -1 for i in idx]
+        self._absent: AbsentMask | None = None
+        self._left = False
 
     def _rewards_multi(
         self,
         new_contacts: np.ndarray | None,
-        counted: np.ndarray,
+        in_play: list[bool],
         captured: list[bool],
         escaped: list[bool],
     ) -> list[float]:
@@ -849,22 +888,20 @@ class PursuitEvasionEnv(ParallelEnv):
         share the sum over those evaders, evader j's agent gets minus its own term.
         """
         cfg = self.params.config
-        n = self.n_pursuers
-        terms = np.zeros(self.n_evaders)
+        terms = [0.0] * self.n_evaders
         shared = 0.0
-        for j in np.flatnonzero(counted).tolist():
+        last_dcs, last_des, dc, de = self._last_dcs, self._last_des, self._ev_dc, self._ev_de
+        for j, c in enumerate(in_play):
+            if not c:
+                continue
             end = "captured" if captured[j] else "escaped" if escaped[j] else "running"
-            t, self._last_des[j] = shared_reward(
-                cfg, float(self._last_dcs[j]), float(self._ev_dc[j]), float(self._last_des[j]),
-                float(self._ev_de[j]), end,
-            )  # fmt: skip
+            t, last_des[j] = shared_reward(cfg, last_dcs[j], dc[j], last_des[j], de[j], end)
             terms[j] = t
             shared += t
-        self._last_dcs[counted] = self._ev_dc[counted]
-        live = self.agents
-        rows = [self._index[a] for a in live]
-        rewards = [shared if i < n else -float(terms[i - n]) for i in rows]
+            last_dcs[j] = dc[j]
+        rewards = [shared if j < 0 else -terms[j] for j in self._agent_slots]
         if cfg.reward_own_progress or cfg.reward_clearance:
+            counted = np.array(in_play)
             d = self._pair_distances()
             now = d[:, counted].min(axis=1)
             last = self._last_pair[:, counted].min(axis=1)
@@ -873,7 +910,7 @@ class PursuitEvasionEnv(ParallelEnv):
             for i, extra in enumerate(per.tolist()):
                 rewards[i] += extra
         if new_contacts is not None:
-            for k, i in enumerate(rows):
+            for k, i in enumerate(self._live_rows.tolist()):
                 rewards[k] -= cfg.reward_collision * float(new_contacts[i])
         return rewards
 
@@ -953,48 +990,32 @@ class PursuitEvasionEnv(ParallelEnv):
         # several evaders: each one in play measured against the pursuers; the others
         # keep the values they left with
         n = self.n_pursuers
-        if self._all_in_play:
-            rows = list(range(n, len(self._present)))
-        else:
-            rows = (n + np.flatnonzero(self._present[n:])).tolist()
-        self._metrics, dc, de = evader_step_metrics(
+        rows = self._ev_rows
+        self._metrics, dc, de = evader_metric_lists(
             self._pos, self.params.radius, n, rows, self._odist[:n]
         )
         if self._all_in_play:
-            self._ev_dc[:] = dc
-            self._ev_de[:] = de
+            self._ev_dc, self._ev_de = dc, de
         else:
-            idx = np.array(rows) - n
-            self._ev_dc[idx] = dc
-            self._ev_de[idx] = de
+            for k, e in enumerate(rows):
+                self._ev_dc[e - n] = dc[k]
+                self._ev_de[e - n] = de[k]
 
     def _observations(self) -> dict[str, np.ndarray]:
         return dict(zip(self.agents, self._observation_rows(), strict=True)) if self.agents else {}
 
     def _observation_rows(self) -> np.ndarray:
         cfg = self.params.config
-        if self._multi:
-            rows = self._live_rows
-            obs = encode_rows(
-                rows, self._pos, self._vel, self._acc, self._order, self._centre,
-                self._odist[rows], self._onear[rows], cfg.sensing_range, cfg.n_obstacle_obs,
-            )  # fmt: skip
-            return mask_absent(obs, rows, self._order, self._present)
-        rows = self._agent_rows
-        everyone = self._evader_policy is None
+        rows, sel = self._live_rows, self._live_sel  # sel: the same rows, a slice if it can be
         obs = encode_rows(
-            rows,
-            self._pos,
-            self._vel,
-            self._acc,
-            self._order,
-            self._centre,
-            self._odist if everyone else self._odist[rows],
-            self._onear if everyone else self._onear[rows],
-            cfg.sensing_range,
-            cfg.n_obstacle_obs,
-        )
-        return obs
+            rows, self._pos, self._vel, self._acc, self._order, self._centre,
+            self._odist[sel], self._onear[sel], cfg.sensing_range, cfg.n_obstacle_obs,
+        )  # fmt: skip
+        if not self._multi:
+            return obs
+        if self._absent is None:  # the rows' absent robots, until the next one leaves
+            self._absent = AbsentMask(rows, self._order, self._present)
+        return self._absent.apply(obs)
 
     def _infos(self) -> dict[str, dict]:
         info = self._info()
@@ -1019,14 +1040,17 @@ class PursuitEvasionEnv(ParallelEnv):
             "encirclement_time": math.inf if t_e is None else t_e,
         }
         if self._multi:
-            k = int(self._captured.sum())
+            k = self._n_captured
             info["evaders_captured"] = k
-            info["evaders_escaped"] = int(self._escaped.sum())
+            info["evaders_escaped"] = self._n_escaped
             info["captured_fraction"] = k / self.n_evaders
-            info["evader_capture_distance"] = self._ev_dc.copy()
-            info["evader_encirclement_distance"] = self._ev_de.copy()
-            info["evader_capture_time"] = self._t_capture.copy()
-            info["evader_encirclement_time"] = self._t_encircle.copy()
+            per = np.array(  # one array, four (m,) rows of it: one allocation per step
+                [self._ev_dc, self._ev_de, self._t_capture, self._t_encircle]
+            )
+            info["evader_capture_distance"] = per[0]
+            info["evader_encirclement_distance"] = per[1]
+            info["evader_capture_time"] = per[2]
+            info["evader_encirclement_time"] = per[3]
             return info
         # one evader: the same rules, from the scalars
         p = self.params

@@ -360,43 +360,74 @@ def evader_step_metrics(
         the scalar dict (``step_metrics``'s keys) and ``(len(evader_rows),)`` arrays of
         d_c and d_e [m].
     """
+    out, dc, de = evader_metric_lists(
+        positions, radius, n_pursuers, evader_rows, pursuer_obstacle_dist
+    )
+    return out, np.array(dc, dtype=float), np.array(de, dtype=float)
+
+
+def evader_metric_lists(
+    positions: np.ndarray,
+    radius: np.ndarray,
+    n_pursuers: int,
+    evader_rows: Sequence[int],
+    pursuer_obstacle_dist: np.ndarray,
+) -> tuple[dict[str, float | bool], list[float], list[float]]:
+    """``evader_step_metrics`` with d_c and d_e [m] as lists of Python floats (the env's).
+
+    The same numbers: the scalar dict is ``evader_step_metrics``'s, and the lists hold
+    the values of its arrays, by position in ``evader_rows``.
+    """
     n = n_pursuers
-    dc = np.empty(len(evader_rows))
-    de = np.empty(len(evader_rows))
+    dc: list[float] = []
+    de: list[float] = []
     if n > _SMALL:  # many pursuers: step_metrics' numpy path, once per evader
         pp, rp = positions[:n], radius[:n]
         one: dict[str, float | bool] = {}
-        for k, e in enumerate(evader_rows):
+        for e in evader_rows:
             one = step_metrics(
                 np.vstack([pp, positions[e : e + 1]]), np.append(rp, radius[e]),
                 pursuer_obstacle_dist,
             )  # fmt: skip
-            dc[k] = one["capture_distance"]
-            de[k] = one["encirclement_distance"]
+            dc.append(float(one["capture_distance"]))
+            de.append(float(one["encirclement_distance"]))
         d_o, d_p = one["min_obstacle_distance"], one["min_pursuer_distance"]
     else:  # step_metrics' plain-Python path, the pursuers' hull and D_p computed once
         pts = positions.tolist()
         rad = radius.tolist()
         others = pts[:n]
         hull = hull_list(others)
-        for k, e in enumerate(evader_rows):
+        for e in evader_rows:
             ex, ey = pts[e]
             best = math.inf
             for (x, y), r in zip(others, rad, strict=False):
                 d = math.hypot(x - ex, y - ey) - r
                 if d < best:
                     best = d
-            dc[k] = max(0.0, best - rad[e])
-            de[k] = signed_distance_to_hull_of(ex, ey, hull)
+            dc.append(max(0.0, best - rad[e]))
+            de.append(signed_distance_to_hull_of(ex, ey, hull))
         pod = pursuer_obstacle_dist
         d_o = float(pod.min()) if pod.size else math.inf
         d_p = math.sqrt(_min_pair_d2(others))
-    worst_de = float(de.max())
+    worst_de = _array_max(de)
     out = {
-        "capture_distance": float(dc.max()),
+        "capture_distance": _array_max(dc),
         "encirclement_distance": worst_de,
         "encircled": bool(worst_de <= 0.0),
         "min_obstacle_distance": d_o,
         "min_pursuer_distance": d_p,
     }
     return out, dc, de
+
+
+def _array_max(values: list[float]) -> float:
+    """``float(np.array(values).max())`` [m] of a non-empty list, in plain Python.
+
+    The same value: a maximum is one of the values. Where numpy's choice could differ
+    from Python's ``max`` (a NaN anywhere, or a largest value of 0, whose sign numpy's
+    vector loops may pick differently among 0.0 and -0.0), numpy decides.
+    """
+    best = max(values)
+    if best == 0.0 or math.isnan(sum(values)):
+        return float(np.array(values).max())
+    return best

@@ -10,6 +10,7 @@ bits (``tests/test_vector_fast.py`` compares the two envs step by step).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -141,5 +142,10 @@ def pursuer_terms(config: Any, last_own: np.ndarray, own: np.ndarray, gaps: Any)
 
 def inside(p: np.ndarray, box: tuple[float, float, float, float]) -> bool:
     """Whether point ``p`` [m] lies in the axis-aligned ``box`` (x0, y0, x1, y1)."""
-    x, y = p.tolist()  # Python floats: the same comparisons, without numpy scalars
+    return inside_xy(p.tolist(), box)  # Python floats: the comparisons without numpy scalars
+
+
+def inside_xy(p: Sequence[float], box: tuple[float, float, float, float]) -> bool:
+    """``inside`` of a point given as two Python floats ``(x, y)`` [m]."""
+    x, y = p
     return box[0] <= x <= box[2] and box[1] <= y <= box[3]

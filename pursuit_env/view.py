@@ -308,13 +308,33 @@ def mask_absent(
         order: ``(N, R)`` the slot order (``other_order``).
         present: ``(N,)`` bool, which robots are in play.
     """
-    seen = present[order[rows]]  # (A, R)
-    r = order.shape[1]
-    if not seen.all():
-        obs = obs.copy()
-        block = obs[:, OWN_SIZE : OWN_SIZE + ROBOT_SIZE * r]  # a view: written through
-        block[np.repeat(~seen, ROBOT_SIZE, axis=1)] = 0.0
-    return np.concatenate([obs, seen.astype(np.float32)], axis=1)
+    return AbsentMask(rows, order, present).apply(obs)
+
+
+class AbsentMask:
+    """``mask_absent`` of fixed ``rows``, ``order`` and ``present``: built once, applied often.
+
+    The env's rows and the robots in play change only when an evader leaves; until then
+    every step's vectors get the same mask and flags (the same operations as
+    ``mask_absent``, whose arguments are those of the constructor).
+    """
+
+    def __init__(self, rows: np.ndarray, order: np.ndarray, present: np.ndarray) -> None:
+        """Which slots of each row's vector are robots in play (see ``mask_absent``)."""
+        seen = present[order[rows]]  # (A, R)
+        self.width = order.shape[1]
+        self.flags = seen.astype(np.float32)
+        """``(A, R)`` float32 presence flags, appended to every vector."""
+        self.hidden = None if seen.all() else np.repeat(~seen, ROBOT_SIZE, axis=1)
+        """``(A, 4 R)`` bool: the other-robot entries to zero (None when none is absent)."""
+
+    def apply(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` (``(A, 6 + 4 R + 3 K)`` float32) masked, with the flags appended."""
+        if self.hidden is not None:
+            obs = obs.copy()
+            block = obs[:, OWN_SIZE : OWN_SIZE + ROBOT_SIZE * self.width]  # written through
+            block[self.hidden] = 0.0
+        return np.concatenate([obs, self.flags], axis=1)
 
 
 _ZERO = np.zeros(1)
@@ -521,6 +541,7 @@ __all__ = [
     "OBSTACLE_SIZE",
     "OWN_SIZE",
     "ROBOT_SIZE",
+    "AbsentMask",
     "AgentView",
     "assemble_view",
     "encode",
