@@ -588,32 +588,40 @@ class PursuitEvasionEnv(ParallelEnv):
         actions.
         """
         u = u.astype(np.float64, copy=False)
-        long = False  # one plain-Python pass: finite, and inside the unit disk?
+        # one plain-Python pass: inside the unit disk? And is every x^2 + y^2 finite (then
+        # every number is finite, and no |u| can overflow np.hypot)?
+        long = wide = False
         for x, y in u.tolist():
-            if not x * x + y * y <= 1.0:  # also true for NaN and inf
+            s = x * x + y * y
+            if not s <= 1.0:  # also true for NaN and inf
                 long = True
-                break
-        if long and not np.isfinite(u).all():
+                if not s < math.inf:
+                    wide = True
+        if wide and not np.isfinite(u).all():
             self._diagnose(dict(zip(self.agents, u, strict=True)) if actions is None else actions)
         if self._multi:
             u, long = self._multi_commands(u, long)
         elif self._evader_policy is not None:
             a = np.asarray(self._evader_policy.act(self.view("evader_0")), dtype=np.float64)
-            if a.shape != (2,) or not np.isfinite(a).all():
+            xy = a.tolist() if a.shape == (2,) else None
+            if xy is None or not (math.isfinite(xy[0]) and math.isfinite(xy[1])):
                 raise ValueError(
                     f"evader_policy {self._evader_policy!r} returned {a!r}; "
                     "expected 2 finite numbers"
                 )
             u = np.vstack([u, a])
-            long = long or not float(a[0]) ** 2 + float(a[1]) ** 2 <= 1.0
+            long = long or not xy[0] ** 2 + xy[1] ** 2 <= 1.0
         if long:  # commands longer than 1 go onto the unit disk
-            with np.errstate(over="ignore"):
+            if not wide:  # |u| < 1.4e154: np.hypot does not overflow
                 norm = np.hypot(u[:, 0], u[:, 1])
-            huge = ~np.isfinite(norm)  # finite but huge: hypot overflowed
-            if huge.any():  # those rows divided by their largest component first
-                u = u.copy()
-                u[huge] /= np.abs(u[huge]).max(axis=1)[:, None]
-                norm[huge] = np.hypot(u[huge, 0], u[huge, 1])
+            else:
+                with np.errstate(over="ignore"):
+                    norm = np.hypot(u[:, 0], u[:, 1])
+                huge = ~np.isfinite(norm)  # finite but huge: hypot overflowed
+                if huge.any():  # those rows divided by their largest component first
+                    u = u.copy()
+                    u[huge] /= np.abs(u[huge]).max(axis=1)[:, None]
+                    norm[huge] = np.hypot(u[huge, 0], u[huge, 1])
             u = u / np.maximum(norm, 1.0)[:, None]
         return u
 
@@ -763,9 +771,10 @@ class PursuitEvasionEnv(ParallelEnv):
             u, self._pos, self._vel, self._acc, self._orders, p.speed, p.accel, p.jerk, dt
         )
         if not self._all_in_play:  # out of the world: their bodies stay where they left
-            gone = ~self._present
             vel, acc = vel.copy(), acc.copy()
-            pos[gone], vel[gone], acc[gone] = self._pos[gone], 0.0, 0.0
+            for j, here in enumerate(self._in_play):
+                if not here:
+                    pos[n + j], vel[n + j], acc[n + j] = self._pos[n + j], 0.0, 0.0
         self._pos, self._vel, self._acc = _frozen(pos), _frozen(vel), _frozen(acc)
         self._steps += 1
         self._time = self._steps * dt
@@ -1127,20 +1136,20 @@ class PursuitEvasionEnv(ParallelEnv):
             full = self._view_template  # the per-robot limits do not change in an episode
             static = {f: read_only(full[f][rows]) for f in _STATIC_ROWS}
             names = tuple(full["agent_names"][r] for r in rows.tolist())
-            cut = (rows, key, static, names, int(np.searchsorted(rows, i)))
+            own = dict(self._view_own[agent])  # assemble_view copies it into each view
+            own["index"] = int(np.searchsorted(rows, i))
+            cut = (rows, key, static, names, own)
             self._partial_rows[i] = cut
-        rows, key, static, names, index = cut
+        rows, key, static, names, own = cut
         shared = self._view_cache.get(key)
         if shared is None:
             full = self._shared_fields()
             shared = full.copy()
             for field in ("positions", "velocities", "accelerations"):
-                shared[field] = read_only(full[field][rows])
+                shared[field] = _rows_read_only(full[field], rows)
             shared.update(static)
             shared["agent_names"] = names
             self._view_cache[key] = shared
-        own = dict(self._view_own[agent])
-        own["index"] = index
         v = assemble_view(own, shared)
         if self._sensing is not None:  # limited sensing: cut to what the robot knows
             v = self._sensing.limit(v)
@@ -1265,6 +1274,15 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     """
     a.setflags(write=False)
     return a
+
+
+def _rows_read_only(a: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``read_only(a[rows])`` of a float array, without its second copy."""
+    out = a[rows]  # a new array: integer indexing copies
+    if out.dtype != np.float64:
+        return read_only(out)
+    out.setflags(write=False)
+    return out
 
 
 def _shareable(a: np.ndarray) -> np.ndarray:
