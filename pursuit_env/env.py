@@ -84,8 +84,8 @@ from pursuit_env.spawn import SpawnGrid, mover_track
 from pursuit_env.view import (
     AbsentMask,
     AgentView,
+    RowEncoder,
     assemble_view,
-    encode_rows,
     obs_size,
     other_order,
     read_only,
@@ -870,7 +870,8 @@ class PursuitEvasionEnv(ParallelEnv):
         ``_live_set``, ``_live_rows`` (their rows of the state arrays), ``_live_sel``
         (the same rows as a slice when they are consecutive: indexing with it gives a
         view, not a copy), ``_agent_slots`` (each agent's evader index, -1 for a
-        pursuer) and the observations' mask ``_absent`` (built when first needed).
+        pursuer), their observations' ``_encoder`` and mask ``_absent`` (built when
+        first needed).
         """
         n = self.n_pursuers
         idx = [self._index[a] for a in self.agents]
@@ -880,6 +881,9 @@ class PursuitEvasionEnv(ParallelEnv):
         consecutive = idx == list(range(first, first + len(idx)))
         self._live_sel = slice(first, first + len(idx)) if consecutive else self._live_rows
         self._agent_slots = [i - n if i >= n else -1 for i in idx]
+        self._encoder = RowEncoder(
+            self._live_rows, self._order, self.params.n_agents, self.params.config.n_obstacle_obs
+        )
         self._absent: AbsentMask | None = None
         self._left = False
 
@@ -1015,15 +1019,15 @@ class PursuitEvasionEnv(ParallelEnv):
 
     def _observation_rows(self) -> np.ndarray:
         cfg = self.params.config
-        rows, sel = self._live_rows, self._live_sel  # sel: the same rows, a slice if it can be
-        obs = encode_rows(
-            rows, self._pos, self._vel, self._acc, self._order, self._centre,
-            self._odist[sel], self._onear[sel], cfg.sensing_range, cfg.n_obstacle_obs,
+        sel = self._live_sel  # the live rows, as a slice when it can be
+        obs = self._encoder(  # encode_rows of the live rows
+            self._pos, self._vel, self._acc, self._centre, self._odist[sel], self._onear[sel],
+            cfg.sensing_range,
         )  # fmt: skip
         if not self._multi:
             return obs
         if self._absent is None:  # the rows' absent robots, until the next one leaves
-            self._absent = AbsentMask(rows, self._order, self._present)
+            self._absent = AbsentMask(self._live_rows, self._order, self._present)
         return self._absent.apply(obs)
 
     def _infos(self) -> dict[str, dict]:

@@ -394,34 +394,79 @@ def encode_rows(
 
     ``obstacle_dist`` ``(len(rows), P)`` [m] and ``obstacle_near`` ``(len(rows), P, 2)``
     [m] are the distances to, and nearest points of, every obstacle part for each row.
-    This is the one implementation; ``encode`` and the env both call it.
+    This is the one implementation (``RowEncoder``); ``encode`` and the env both call it.
     """
-    a = len(rows)
-    n = order.shape[1]
-    big_n = len(positions)
-    rows_i = np.ascontiguousarray(rows, dtype=np.intp)
-    order_i = np.ascontiguousarray(order, dtype=np.intp)
-    rows_b = rows_i.tobytes()
-    gh = _gather_stacked(rows_b, order_i.tobytes(), big_n, n, k)
-    flat = np.concatenate((positions, velocities, accelerations, centre, _ZERO), axis=None)
-    n_parts = obstacle_dist.shape[1]
-    if geometry.KERNEL is not None and n_parts <= 512:  # compiled: the same operations and bits
-        ffi, lib = geometry.KERNEL
-        width = gh.shape[1]
-        out = np.empty((a, width), dtype=np.float32)
-        pos = np.ascontiguousarray(positions, dtype=np.float64)
-        dist = np.ascontiguousarray(obstacle_dist, dtype=np.float64)
-        near = np.ascontiguousarray(obstacle_near, dtype=np.float64)
-        take = min(k, n_parts) if k > 0 else 0
-        lib.pe_encode(
-            ffi.from_buffer("double[]", flat), ffi.from_buffer("intptr_t[]", gh), a, width,
-            ffi.from_buffer("intptr_t[]", rows_i), ffi.from_buffer("double[]", pos),
-            ffi.from_buffer("double[]", dist), ffi.from_buffer("double[]", near), n_parts,
-            take, float(sensing_range), 6 + 4 * n, ffi.from_buffer("float[]", out),
-        )  # fmt: skip
-        return out
-    return _encode_numpy(rows_i, rows_b, positions, flat, gh, n, obstacle_dist, obstacle_near,
-                         sensing_range, k)  # fmt: skip
+    return RowEncoder(rows, order, len(positions), k)(
+        positions, velocities, accelerations, centre, obstacle_dist, obstacle_near, sensing_range
+    )
+
+
+class RowEncoder:
+    """``encode_rows`` for fixed ``rows``, ``order``, robot count and K, built once.
+
+    The env's rows change only when an evader leaves: it keeps one encoder until then,
+    and each call does the per-step work of ``encode_rows`` (the same operations, the
+    same bits; ``encode_rows`` itself builds one and calls it).
+
+    Args:
+        rows: ``(A,)`` robot rows to encode.
+        order: ``(N, R)`` the slot order (``other_order``).
+        n_robots: N, the rows of the state arrays.
+        k: K, the obstacle entries per vector.
+    """
+
+    def __init__(self, rows: np.ndarray, order: np.ndarray, n_robots: int, k: int) -> None:
+        """Index the gathers of ``rows`` (see the class docstring)."""
+        self.rows_i = np.array(rows, dtype=np.intp)  # its own copy: the caller's may change
+        self.rows_i.setflags(write=False)
+        order_i = np.ascontiguousarray(order, dtype=np.intp)
+        self.rows_b = self.rows_i.tobytes()
+        self.n = order.shape[1]
+        self.k = k
+        self.gh = _gather_stacked(self.rows_b, order_i.tobytes(), n_robots, self.n, k)
+        self._c: tuple[Any, Any, Any] | None = None  # (ffi, gh, rows_i) as cffi pointers
+
+    def __call__(
+        self,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        accelerations: np.ndarray,
+        centre: np.ndarray,
+        obstacle_dist: np.ndarray,
+        obstacle_near: np.ndarray,
+        sensing_range: float,
+    ) -> np.ndarray:
+        """The ``(A, 6 + 4 R + 3 K)`` float32 vectors (``encode_rows``'s arguments) [m]."""
+        a = len(self.rows_i)
+        n, k, gh = self.n, self.k, self.gh
+        flat = np.concatenate((positions, velocities, accelerations, centre, _ZERO), axis=None)
+        n_parts = obstacle_dist.shape[1]
+        kernel = geometry.KERNEL
+        if kernel is not None and n_parts <= 512:  # compiled: the same operations and bits
+            ffi, lib = kernel
+            c = self._c
+            if c is None or c[0] is not ffi:
+                c = (
+                    ffi,
+                    ffi.from_buffer("intptr_t[]", gh),
+                    ffi.from_buffer("intptr_t[]", self.rows_i),
+                )
+                self._c = c
+            width = gh.shape[1]
+            out = np.empty((a, width), dtype=np.float32)
+            pos = np.ascontiguousarray(positions, dtype=np.float64)
+            dist = np.ascontiguousarray(obstacle_dist, dtype=np.float64)
+            near = np.ascontiguousarray(obstacle_near, dtype=np.float64)
+            take = min(k, n_parts) if k > 0 else 0
+            lib.pe_encode(
+                ffi.from_buffer("double[]", flat), c[1], a, width, c[2],
+                ffi.from_buffer("double[]", pos), ffi.from_buffer("double[]", dist),
+                ffi.from_buffer("double[]", near), n_parts, take, float(sensing_range),
+                6 + 4 * n, ffi.from_buffer("float[]", out),
+            )  # fmt: skip
+            return out
+        return _encode_numpy(self.rows_i, self.rows_b, positions, flat, gh, n, obstacle_dist,
+                             obstacle_near, sensing_range, k)  # fmt: skip
 
 
 def _encode_numpy(
@@ -543,6 +588,7 @@ __all__ = [
     "ROBOT_SIZE",
     "AbsentMask",
     "AgentView",
+    "RowEncoder",
     "assemble_view",
     "encode",
     "encode_rows",
