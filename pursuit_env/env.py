@@ -82,7 +82,6 @@ from pursuit_env.sensing import SensingState
 from pursuit_env.sensing import active as sensing_active
 from pursuit_env.spawn import SpawnGrid, mover_track
 from pursuit_env.view import (
-    AbsentMask,
     AgentView,
     RowEncoder,
     assemble_view,
@@ -849,7 +848,7 @@ class PursuitEvasionEnv(ParallelEnv):
                 self._partial_rows = {}
                 w.remove(n + j)
             self._ev_rows = [n + j for j in range(ne) if self._in_play[j]]
-            self._absent = None  # the observations' mask changes with _present
+            self._encoder = None  # the observations' absent robots change with _present
             self._left = True  # _end_step updates the agents
             self._view_cache = {}
         return self._observation_rows(), rewards, terminated, truncated
@@ -870,8 +869,7 @@ class PursuitEvasionEnv(ParallelEnv):
         ``_live_set``, ``_live_rows`` (their rows of the state arrays), ``_live_sel``
         (the same rows as a slice when they are consecutive: indexing with it gives a
         view, not a copy), ``_agent_slots`` (each agent's evader index, -1 for a
-        pursuer), their observations' ``_encoder`` and mask ``_absent`` (built when
-        first needed).
+        pursuer) and their observations' ``_encoder`` (built when first needed).
         """
         n = self.n_pursuers
         idx = [self._index[a] for a in self.agents]
@@ -881,10 +879,7 @@ class PursuitEvasionEnv(ParallelEnv):
         consecutive = idx == list(range(first, first + len(idx)))
         self._live_sel = slice(first, first + len(idx)) if consecutive else self._live_rows
         self._agent_slots = [i - n if i >= n else -1 for i in idx]
-        self._encoder = RowEncoder(
-            self._live_rows, self._order, self.params.n_agents, self.params.config.n_obstacle_obs
-        )
-        self._absent: AbsentMask | None = None
+        self._encoder: RowEncoder | None = None
         self._left = False
 
     def _rewards_multi(
@@ -1019,16 +1014,18 @@ class PursuitEvasionEnv(ParallelEnv):
 
     def _observation_rows(self) -> np.ndarray:
         cfg = self.params.config
+        encoder = self._encoder
+        if encoder is None:  # the live rows' (and m > 1: absent robots'), until one leaves
+            encoder = self._encoder = RowEncoder(
+                self._live_rows, self._order, self.params.n_agents, cfg.n_obstacle_obs,
+                self._present if self._multi else None,
+            )  # fmt: skip
         sel = self._live_sel  # the live rows, as a slice when it can be
-        obs = self._encoder(  # encode_rows of the live rows
+        # encode_rows of the live rows (m > 1: and mask_absent of them)
+        return encoder(
             self._pos, self._vel, self._acc, self._centre, self._odist[sel], self._onear[sel],
             cfg.sensing_range,
         )  # fmt: skip
-        if not self._multi:
-            return obs
-        if self._absent is None:  # the rows' absent robots, until the next one leaves
-            self._absent = AbsentMask(self._live_rows, self._order, self._present)
-        return self._absent.apply(obs)
 
     def _infos(self) -> dict[str, dict]:
         info = self._info()

@@ -308,36 +308,19 @@ def mask_absent(
         order: ``(N, R)`` the slot order (``other_order``).
         present: ``(N,)`` bool, which robots are in play.
     """
-    return AbsentMask(rows, order, present).apply(obs)
-
-
-class AbsentMask:
-    """``mask_absent`` of fixed ``rows``, ``order`` and ``present``: built once, applied often.
-
-    The env's rows and the robots in play change only when an evader leaves; until then
-    every step's vectors get the same mask and flags (the same operations as
-    ``mask_absent``, whose arguments are those of the constructor).
-    """
-
-    def __init__(self, rows: np.ndarray, order: np.ndarray, present: np.ndarray) -> None:
-        """Which slots of each row's vector are robots in play (see ``mask_absent``)."""
-        seen = present[order[rows]]  # (A, R)
-        self.width = order.shape[1]
-        self.flags = seen.astype(np.float32)
-        """``(A, R)`` float32 presence flags, appended to every vector."""
-        self.hidden = None if seen.all() else np.repeat(~seen, ROBOT_SIZE, axis=1)
-        """``(A, 4 R)`` bool: the other-robot entries to zero (None when none is absent)."""
-
-    def apply(self, obs: np.ndarray) -> np.ndarray:
-        """``obs`` (``(A, 6 + 4 R + 3 K)`` float32) masked, with the flags appended."""
-        if self.hidden is not None:
-            obs = obs.copy()
-            block = obs[:, OWN_SIZE : OWN_SIZE + ROBOT_SIZE * self.width]  # written through
-            block[self.hidden] = 0.0
-        return np.concatenate([obs, self.flags], axis=1)
+    seen = present[order[rows]]  # (A, R)
+    r = order.shape[1]
+    if not seen.all():
+        obs = obs.copy()
+        block = obs[:, OWN_SIZE : OWN_SIZE + ROBOT_SIZE * r]  # a view: written through
+        block[np.repeat(~seen, ROBOT_SIZE, axis=1)] = 0.0
+    return np.concatenate([obs, seen.astype(np.float32)], axis=1)
 
 
 _ZERO = np.zeros(1)
+_ZERO_ONE = np.array([0.0, 1.0])
+"""``flat``'s tail for ``RowEncoder``: the 0 of ``_gather_index`` (at 6 N + 2), then a 1
+(at 6 N + 3: presence flags are 1 - 0)."""
 
 
 @functools.lru_cache(maxsize=64)
@@ -408,22 +391,46 @@ class RowEncoder:
     and each call does the per-step work of ``encode_rows`` (the same operations, the
     same bits; ``encode_rows`` itself builds one and calls it).
 
+    With ``present`` (the m > 1 layout), a call returns ``mask_absent`` of those vectors
+    instead, in the same pass: the gather reads 0 - 0 for each entry of a robot not in
+    play and 1 - 0 or 0 - 0 for each presence flag (the same float32 values: +0.0, 1.0).
+
     Args:
         rows: ``(A,)`` robot rows to encode.
         order: ``(N, R)`` the slot order (``other_order``).
         n_robots: N, the rows of the state arrays.
         k: K, the obstacle entries per vector.
+        present: ``(N,)`` bool, which robots are in play (None: ``encode_rows``' layout).
     """
 
-    def __init__(self, rows: np.ndarray, order: np.ndarray, n_robots: int, k: int) -> None:
+    def __init__(
+        self,
+        rows: np.ndarray,
+        order: np.ndarray,
+        n_robots: int,
+        k: int,
+        present: np.ndarray | None = None,
+    ) -> None:
         """Index the gathers of ``rows`` (see the class docstring)."""
         self.rows_i = np.array(rows, dtype=np.intp)  # its own copy: the caller's may change
         self.rows_i.setflags(write=False)
         order_i = np.ascontiguousarray(order, dtype=np.intp)
         self.rows_b = self.rows_i.tobytes()
-        self.n = order.shape[1]
+        self.n = r = order.shape[1]
         self.k = k
-        self.gh = _gather_stacked(self.rows_b, order_i.tobytes(), n_robots, self.n, k)
+        gh = _gather_stacked(self.rows_b, order_i.tobytes(), n_robots, r, k)
+        if present is not None:  # mask_absent in the gather (see the class docstring)
+            a = len(self.rows_i)
+            zero, one = 6 * n_robots + 2, 6 * n_robots + 3
+            seen = np.asarray(present, dtype=bool)[order_i[self.rows_i]]  # (A, R)
+            gh = gh.copy()
+            block = gh[:, OWN_SIZE : OWN_SIZE + ROBOT_SIZE * r]  # a view: written through
+            block[np.tile(np.repeat(~seen, ROBOT_SIZE, axis=1), (2, 1))] = zero
+            flags = np.full((2 * a, r), zero, dtype=np.intp)
+            flags[:a][seen] = one
+            gh = np.concatenate([gh, flags], axis=1)
+            gh.setflags(write=False)
+        self.gh = gh
         self._c: tuple[Any, Any, Any] | None = None  # (ffi, gh, rows_i) as cffi pointers
 
     def __call__(
@@ -439,7 +446,7 @@ class RowEncoder:
         """The ``(A, 6 + 4 R + 3 K)`` float32 vectors (``encode_rows``'s arguments) [m]."""
         a = len(self.rows_i)
         n, k, gh = self.n, self.k, self.gh
-        flat = np.concatenate((positions, velocities, accelerations, centre, _ZERO), axis=None)
+        flat = np.concatenate((positions, velocities, accelerations, centre, _ZERO_ONE), axis=None)
         n_parts = obstacle_dist.shape[1]
         kernel = geometry.KERNEL
         if kernel is not None and n_parts <= 512:  # compiled: the same operations and bits
@@ -586,7 +593,6 @@ __all__ = [
     "OBSTACLE_SIZE",
     "OWN_SIZE",
     "ROBOT_SIZE",
-    "AbsentMask",
     "AgentView",
     "RowEncoder",
     "assemble_view",
