@@ -180,6 +180,11 @@ class PursuitEvasionEnv(ParallelEnv):
             [mover_track(mo.vertices, mo.path) for mo in sc.moving_obstacles]
         )
         n_parts = self._static_edges.n_polygons + self._moving_edges.n_polygons
+        # the rows of the obstacle distances anything reads: the pursuers' (metrics,
+        # rewards, their observations), the evaders' too when they observe or sense
+        self._odist_rows = (
+            n if self._evader_policy is not None and not sensing_active(config) else None
+        )
         self._no_parts = (np.zeros((n + ne, 0)), np.zeros((n + ne, 0, 2))) if n_parts == 0 else None
         box = sc.spawn_box
         self._centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
@@ -976,14 +981,20 @@ class PursuitEvasionEnv(ParallelEnv):
         return np.hypot(d[:, 0], d[:, 1])
 
     def _obstacle_distances(self) -> tuple[np.ndarray, np.ndarray]:
-        """Distances ``(N, P)`` [m] and nearest points ``(N, P, 2)`` to every part."""
+        """Distances ``(N, P)`` [m] and nearest points ``(N, P, 2)`` to every part.
+
+        Only the pursuers' ``n`` rows when nothing reads the evaders' (``_odist_rows``:
+        the evaders are driven by the env and views are not limited); each row is that
+        robot's alone (the same numbers either way).
+        """
         if self._no_parts is not None:
             return self._no_parts
-        d, q = self._static_edges.distances(self._pos)
+        pts = self._pos[: self._odist_rows]
+        d, q = self._static_edges.distances(pts)
         if self._moving_edges.n_polygons:
             assert self._world is not None
             offsets = self._world.mover_offsets()
-            md, mq = self._moving_edges.shifted(offsets).distances(self._pos)
+            md, mq = self._moving_edges.shifted(offsets).distances(pts)
             d = np.concatenate([d, md], axis=1)
             q = np.concatenate([q, mq], axis=1)
         return d, q
@@ -993,7 +1004,9 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._sensing is not None:  # limited sensing: what each pursuer knows now
             self._sensing.observe(self._pos, self._odist, np.flatnonzero(self._present))
         if not self._multi:
-            self._metrics = step_metrics(self._pos, self.params.radius, self._odist[:-1])
+            self._metrics = step_metrics(
+                self._pos, self.params.radius, self._odist[: self.n_pursuers]
+            )
             return
         # several evaders: each one in play measured against the pursuers; the others
         # keep the values they left with
