@@ -305,6 +305,7 @@ class PursuitEvasionEnv(ParallelEnv):
         # evaders in play (rows n .. n+m-1 of _present) and each one's end so far
         self._present = np.ones(n_all, bool)
         self._all_in_play = True  # _present.all(), kept in step with it
+        self._partial_rows: dict[int, tuple] = {}  # _partial_view's rows while _present holds
         self._in_play = [True] * ne  # _present[n:] as a list (the per-step bookkeeping)
         self._ev_rows = list(range(n, n_all))  # the rows of the evaders in play
         self._roster()
