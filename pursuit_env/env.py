@@ -73,19 +73,18 @@ from pettingzoo import ParallelEnv
 from pursuit_env import dynamics as dyn
 from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.geometry import EdgeSet, signed_distance_to_hull
-from pursuit_env.metrics import evader_step_metrics, step_metrics
+from pursuit_env.metrics import evader_metric_lists, step_metrics
 from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS, SAFE_FRACTION, World
-from pursuit_env.rewards import inside, outcome_of, pursuer_terms, shared_reward
+from pursuit_env.rewards import inside, inside_xy, outcome_of, pursuer_terms, shared_reward
 from pursuit_env.scenarios.base import MAX_LENGTH
 from pursuit_env.sensing import SensingState
 from pursuit_env.sensing import active as sensing_active
 from pursuit_env.spawn import SpawnGrid, mover_track
 from pursuit_env.view import (
     AgentView,
+    RowEncoder,
     assemble_view,
-    encode_rows,
-    mask_absent,
     obs_size,
     other_order,
     read_only,
@@ -181,6 +180,11 @@ class PursuitEvasionEnv(ParallelEnv):
             [mover_track(mo.vertices, mo.path) for mo in sc.moving_obstacles]
         )
         n_parts = self._static_edges.n_polygons + self._moving_edges.n_polygons
+        # the rows of the obstacle distances anything reads: the pursuers' (metrics,
+        # rewards, their observations), the evaders' too when they observe or sense
+        self._odist_rows = (
+            n if self._evader_policy is not None and not sensing_active(config) else None
+        )
         self._no_parts = (np.zeros((n + ne, 0)), np.zeros((n + ne, 0, 2))) if n_parts == 0 else None
         box = sc.spawn_box
         self._centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
@@ -296,22 +300,27 @@ class PursuitEvasionEnv(ParallelEnv):
         self._outcome = "running"
         self._done = False
         self.agents = list(self.possible_agents)
-        self._live_set = set(self.agents)
-        self._live_rows = self._agent_rows
         self._view_cache: dict[Any, Any] = {}
         self._trail: list[np.ndarray] = [pos.copy()] if self.render_mode else []
         # evaders in play (rows n .. n+m-1 of _present) and each one's end so far
         self._present = np.ones(n_all, bool)
         self._all_in_play = True  # _present.all(), kept in step with it
         self._partial_rows: dict[int, tuple] = {}  # _partial_view's rows while _present holds
-        self._captured = np.zeros(ne, bool)
-        self._escaped = np.zeros(ne, bool)
-        self._t_capture = np.full(ne, math.inf)
-        self._t_encircle = np.full(ne, math.inf)
+        self._in_play = [True] * ne  # _present[n:] as a list (the per-step bookkeeping)
+        self._ev_rows = list(range(n, n_all))  # the rows of the evaders in play
+        self._roster()
+        # per evader, on Python lists (a handful of entries: numpy calls on them cost more
+        # than the arithmetic); _info hands them out as (m,) float64 arrays
+        self._captured = [False] * ne
+        self._escaped = [False] * ne
+        self._n_captured = 0  # sum(_captured), sum(_escaped)
+        self._n_escaped = 0
+        self._t_capture = [math.inf] * ne
+        self._t_encircle = [math.inf] * ne
         self.last_terminations: list[bool] = []
         self.last_truncations: list[bool] = []
-        self._ev_dc = np.full(ne, math.inf)  # per evader d_c, d_e [m] (several evaders)
-        self._ev_de = np.full(ne, math.inf)
+        self._ev_dc = [math.inf] * ne  # per evader d_c, d_e [m] (several evaders)
+        self._ev_de = [math.inf] * ne
         # limited sensing (pursuit_env.sensing): None with the default full views
         self._sensing = SensingState.start(p, self._np_random) if sensing_active(p.config) else None
         self._update_geometry()
@@ -319,9 +328,10 @@ class PursuitEvasionEnv(ParallelEnv):
         self._last_de = max(self._metrics["encirclement_distance"], 0.0)
         self._last_own = self._own_distances()
         if self._multi:
-            self._last_dcs = self._ev_dc.copy()
-            self._last_des = np.maximum(self._ev_de, 0.0)
-            self._t_encircle[self._ev_de <= 0.0] = 0.0
+            self._last_dcs = list(self._ev_dc)
+            de = np.array(self._ev_de)
+            self._last_des = np.maximum(de, 0.0).tolist()
+            self._t_encircle = np.where(de <= 0.0, 0.0, math.inf).tolist()
             self._last_pair = self._pair_distances()
         self._prev_agent_contacts = np.zeros(n_all, dtype=np.int64)
         self._prev_n_contacts = 0
@@ -583,32 +593,40 @@ class PursuitEvasionEnv(ParallelEnv):
         actions.
         """
         u = u.astype(np.float64, copy=False)
-        long = False  # one plain-Python pass: finite, and inside the unit disk?
+        # one plain-Python pass: inside the unit disk? And is every x^2 + y^2 finite (then
+        # every number is finite, and no |u| can overflow np.hypot)?
+        long = wide = False
         for x, y in u.tolist():
-            if not x * x + y * y <= 1.0:  # also true for NaN and inf
+            s = x * x + y * y
+            if not s <= 1.0:  # also true for NaN and inf
                 long = True
-                break
-        if long and not np.isfinite(u).all():
+                if not s < math.inf:
+                    wide = True
+        if wide and not np.isfinite(u).all():
             self._diagnose(dict(zip(self.agents, u, strict=True)) if actions is None else actions)
         if self._multi:
             u, long = self._multi_commands(u, long)
         elif self._evader_policy is not None:
             a = np.asarray(self._evader_policy.act(self.view("evader_0")), dtype=np.float64)
-            if a.shape != (2,) or not np.isfinite(a).all():
+            xy = a.tolist() if a.shape == (2,) else None
+            if xy is None or not (math.isfinite(xy[0]) and math.isfinite(xy[1])):
                 raise ValueError(
                     f"evader_policy {self._evader_policy!r} returned {a!r}; "
                     "expected 2 finite numbers"
                 )
             u = np.vstack([u, a])
-            long = long or not float(a[0]) ** 2 + float(a[1]) ** 2 <= 1.0
+            long = long or not xy[0] ** 2 + xy[1] ** 2 <= 1.0
         if long:  # commands longer than 1 go onto the unit disk
-            with np.errstate(over="ignore"):
+            if not wide:  # |u| < 1.4e154: np.hypot does not overflow
                 norm = np.hypot(u[:, 0], u[:, 1])
-            huge = ~np.isfinite(norm)  # finite but huge: hypot overflowed
-            if huge.any():  # those rows divided by their largest component first
-                u = u.copy()
-                u[huge] /= np.abs(u[huge]).max(axis=1)[:, None]
-                norm[huge] = np.hypot(u[huge, 0], u[huge, 1])
+            else:
+                with np.errstate(over="ignore"):
+                    norm = np.hypot(u[:, 0], u[:, 1])
+                huge = ~np.isfinite(norm)  # finite but huge: hypot overflowed
+                if huge.any():  # those rows divided by their largest component first
+                    u = u.copy()
+                    u[huge] /= np.abs(u[huge]).max(axis=1)[:, None]
+                    norm[huge] = np.hypot(u[huge, 0], u[huge, 1])
             u = u / np.maximum(norm, 1.0)[:, None]
         return u
 
@@ -619,16 +637,17 @@ class PursuitEvasionEnv(ParallelEnv):
             full = np.zeros((self.params.n_agents, 2))
             full[:n] = u
             for j, policy in enumerate(self._evader_policies):
-                if not self._present[n + j]:
+                if not self._in_play[j]:
                     continue
                 a = np.asarray(policy.act(self.view(self._evader_names[j])), dtype=np.float64)
-                if a.shape != (2,) or not np.isfinite(a).all():
+                xy = a.tolist() if a.shape == (2,) else None
+                if xy is None or not (math.isfinite(xy[0]) and math.isfinite(xy[1])):
                     raise ValueError(
                         f"evader_policy {policy!r} of evader_{j} returned {a!r}; "
                         "expected 2 finite numbers"
                     )
                 full[n + j] = a
-                long = long or not float(a[0]) ** 2 + float(a[1]) ** 2 <= 1.0
+                long = long or not xy[0] ** 2 + xy[1] ** 2 <= 1.0
             return full, long
         if len(u) == self.params.n_agents:
             return u, long
@@ -757,26 +776,27 @@ class PursuitEvasionEnv(ParallelEnv):
             u, self._pos, self._vel, self._acc, self._orders, p.speed, p.accel, p.jerk, dt
         )
         if not self._all_in_play:  # out of the world: their bodies stay where they left
-            gone = ~self._present
             vel, acc = vel.copy(), acc.copy()
-            pos[gone], vel[gone], acc[gone] = self._pos[gone], 0.0, 0.0
+            for j, here in enumerate(self._in_play):
+                if not here:
+                    pos[n + j], vel[n + j], acc[n + j] = self._pos[n + j], 0.0, 0.0
         self._pos, self._vel, self._acc = _frozen(pos), _frozen(vel), _frozen(acc)
         self._steps += 1
         self._time = self._steps * dt
         self._view_cache = {}
         if self.render_mode:
             self._trail.append(pos.copy())
-        counted = self._present[n:].copy()  # the evaders in play during this step
+        in_play = list(self._in_play)  # the evaders in play during this step
         self._update_geometry()
         m = self._metrics
         if m["encircled"] and self._first_encircled is None:
             self._first_encircled = self._time
         # the evaders' bookkeeping on Python lists (a handful of entries: numpy calls on
         # them cost more than the arithmetic)
-        in_play = counted.tolist()
-        dc, de = self._ev_dc.tolist(), self._ev_de.tolist()
+        ne = len(in_play)
+        dc, de = self._ev_dc, self._ev_de
         t_enc = self._t_encircle
-        for j in range(len(in_play)):
+        for j in range(ne):
             if in_play[j] and de[j] <= 0.0 and math.isinf(t_enc[j]):
                 t_enc[j] = self._time
         new_contacts = None
@@ -787,21 +807,27 @@ class PursuitEvasionEnv(ParallelEnv):
         began = new_contacts is not None and bool(new_contacts[:n].any())
         cap = p.capture_radius
         captured = [c and d <= cap for c, d in zip(in_play, dc, strict=True)]
-        escaped = [False] * len(in_play)
-        if p.space_limit is not None:
-            for j in range(len(in_play)):
+        escaped = [False] * ne
+        lim = p.space_limit
+        if lim is not None:
+            evaders = pos[n:].tolist()  # Python floats, as rewards.inside compares them
+            for j in range(ne):
                 if in_play[j] and not captured[j]:
-                    escaped[j] = not inside(pos[n + j], p.space_limit)
+                    escaped[j] = not inside_xy(evaders[j], lim)
         ended_now = [a or b for a, b in zip(captured, escaped, strict=True)]
-        for j in range(len(in_play)):
-            if captured[j]:
-                self._t_capture[j] = self._time
-                self._captured[j] = True
-            if escaped[j]:
-                self._escaped[j] = True
+        any_ended = any(ended_now)
+        if any_ended:
+            for j in range(ne):
+                if captured[j]:
+                    self._t_capture[j] = self._time
+                    self._captured[j] = True
+                if escaped[j]:
+                    self._escaped[j] = True
+            self._n_captured = sum(self._captured)
+            self._n_escaped = sum(self._escaped)
         outcome = "running"
         if not any(c and not e for c, e in zip(in_play, ended_now, strict=True)):
-            outcome = "captured" if self._captured.all() else "escaped"
+            outcome = "captured" if self._n_captured == ne else "escaped"
         elif self._time >= p.max_time - 1e-9 or (
             p.config.max_cycles is not None and self._steps >= p.config.max_cycles
         ):
@@ -809,18 +835,27 @@ class PursuitEvasionEnv(ParallelEnv):
         if p.config.end_on_contact and began:
             outcome = "collided"
         self._outcome = outcome
-        rewards = self._rewards_multi(new_contacts, counted, captured, escaped)
+        rewards = self._rewards_multi(new_contacts, in_play, captured, escaped)
         terminated = outcome in ("captured", "escaped", "collided")
         truncated = outcome == "timeout"
-        own_end = [self._index[a] >= n and ended_now[self._index[a] - n] for a in self.agents]
-        self.last_terminations = [terminated or e for e in own_end]
-        self.last_truncations = [truncated and not e for e in own_end]
-        if not (terminated or truncated) and any(ended_now):
+        slots = self._agent_slots
+        if any_ended:
+            own_end = [j >= 0 and ended_now[j] for j in slots]
+            self.last_terminations = [terminated or e for e in own_end]
+            self.last_truncations = [truncated and not e for e in own_end]
+        else:  # no evader ended: every agent has the episode's flags
+            self.last_terminations = [terminated] * len(slots)
+            self.last_truncations = [truncated] * len(slots)
+        if not (terminated or truncated) and any_ended:
             for j in [j for j, e in enumerate(ended_now) if e]:
                 self._present[n + j] = False
+                self._in_play[j] = False
                 self._all_in_play = False
                 self._partial_rows = {}
                 w.remove(n + j)
+            self._ev_rows = [n + j for j in range(ne) if self._in_play[j]]
+            self._encoder = None  # the observations' absent robots change with _present
+            self._left = True  # _end_step updates the agents
             self._view_cache = {}
         return self._observation_rows(), rewards, terminated, truncated
 
@@ -828,17 +863,35 @@ class PursuitEvasionEnv(ParallelEnv):
         if ended:
             self._done = True
             self.agents = []
-        elif self._multi and not self._all_in_play:  # evaders whose agent ended
+        elif self._left:  # evaders whose agent ended this step
             self.agents = [a for a in self.agents if self._present[self._index[a]]]
-            self._live_set = set(self.agents)
-            self._live_rows = np.array([self._index[a] for a in self.agents])
+            self._roster()
         if self.render_mode == "human":
             self.render()
+
+    def _roster(self) -> None:
+        """The constants of the live agents' rows, until the next evader leaves.
+
+        ``_live_set``, ``_live_rows`` (their rows of the state arrays), ``_live_sel``
+        (the same rows as a slice when they are consecutive: indexing with it gives a
+        view, not a copy), ``_agent_slots`` (each agent's evader index, -1 for a
+        pursuer) and their observations' ``_encoder`` (built when first needed).
+        """
+        n = self.n_pursuers
+        idx = [self._index[a] for a in self.agents]
+        self._live_set = set(self.agents)
+        self._live_rows = np.array(idx)
+        first = idx[0] if idx else 0
+        consecutive = idx == list(range(first, first + len(idx)))
+        self._live_sel = slice(first, first + len(idx)) if consecutive else self._live_rows
+        self._agent_slots = [i - n if i >= n else -1 for i in idx]
+        self._encoder: RowEncoder | None = None
+        self._left = False
 
     def _rewards_multi(
         self,
         new_contacts: np.ndarray | None,
-        counted: np.ndarray,
+        in_play: list[bool],
         captured: list[bool],
         escaped: list[bool],
     ) -> list[float]:
@@ -849,22 +902,20 @@ class PursuitEvasionEnv(ParallelEnv):
         share the sum over those evaders, evader j's agent gets minus its own term.
         """
         cfg = self.params.config
-        n = self.n_pursuers
-        terms = np.zeros(self.n_evaders)
+        terms = [0.0] * self.n_evaders
         shared = 0.0
-        for j in np.flatnonzero(counted).tolist():
+        last_dcs, last_des, dc, de = self._last_dcs, self._last_des, self._ev_dc, self._ev_de
+        for j, c in enumerate(in_play):
+            if not c:
+                continue
             end = "captured" if captured[j] else "escaped" if escaped[j] else "running"
-            t, self._last_des[j] = shared_reward(
-                cfg, float(self._last_dcs[j]), float(self._ev_dc[j]), float(self._last_des[j]),
-                float(self._ev_de[j]), end,
-            )  # fmt: skip
+            t, last_des[j] = shared_reward(cfg, last_dcs[j], dc[j], last_des[j], de[j], end)
             terms[j] = t
             shared += t
-        self._last_dcs[counted] = self._ev_dc[counted]
-        live = self.agents
-        rows = [self._index[a] for a in live]
-        rewards = [shared if i < n else -float(terms[i - n]) for i in rows]
+            last_dcs[j] = dc[j]
+        rewards = [shared if j < 0 else -terms[j] for j in self._agent_slots]
         if cfg.reward_own_progress or cfg.reward_clearance:
+            counted = np.array(in_play)
             d = self._pair_distances()
             now = d[:, counted].min(axis=1)
             last = self._last_pair[:, counted].min(axis=1)
@@ -873,7 +924,7 @@ class PursuitEvasionEnv(ParallelEnv):
             for i, extra in enumerate(per.tolist()):
                 rewards[i] += extra
         if new_contacts is not None:
-            for k, i in enumerate(rows):
+            for k, i in enumerate(self._live_rows.tolist()):
                 rewards[k] -= cfg.reward_collision * float(new_contacts[i])
         return rewards
 
@@ -931,14 +982,20 @@ class PursuitEvasionEnv(ParallelEnv):
         return np.hypot(d[:, 0], d[:, 1])
 
     def _obstacle_distances(self) -> tuple[np.ndarray, np.ndarray]:
-        """Distances ``(N, P)`` [m] and nearest points ``(N, P, 2)`` to every part."""
+        """Distances ``(N, P)`` [m] and nearest points ``(N, P, 2)`` to every part.
+
+        Only the pursuers' ``n`` rows when nothing reads the evaders' (``_odist_rows``:
+        the evaders are driven by the env and views are not limited); each row is that
+        robot's alone (the same numbers either way).
+        """
         if self._no_parts is not None:
             return self._no_parts
-        d, q = self._static_edges.distances(self._pos)
+        pts = self._pos[: self._odist_rows]
+        d, q = self._static_edges.distances(pts)
         if self._moving_edges.n_polygons:
             assert self._world is not None
             offsets = self._world.mover_offsets()
-            md, mq = self._moving_edges.shifted(offsets).distances(self._pos)
+            md, mq = self._moving_edges.shifted(offsets).distances(pts)
             d = np.concatenate([d, md], axis=1)
             q = np.concatenate([q, mq], axis=1)
         return d, q
@@ -948,53 +1005,41 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._sensing is not None:  # limited sensing: what each pursuer knows now
             self._sensing.observe(self._pos, self._odist, np.flatnonzero(self._present))
         if not self._multi:
-            self._metrics = step_metrics(self._pos, self.params.radius, self._odist[:-1])
+            self._metrics = step_metrics(
+                self._pos, self.params.radius, self._odist[: self.n_pursuers]
+            )
             return
         # several evaders: each one in play measured against the pursuers; the others
         # keep the values they left with
         n = self.n_pursuers
-        if self._all_in_play:
-            rows = list(range(n, len(self._present)))
-        else:
-            rows = (n + np.flatnonzero(self._present[n:])).tolist()
-        self._metrics, dc, de = evader_step_metrics(
+        rows = self._ev_rows
+        self._metrics, dc, de = evader_metric_lists(
             self._pos, self.params.radius, n, rows, self._odist[:n]
         )
         if self._all_in_play:
-            self._ev_dc[:] = dc
-            self._ev_de[:] = de
+            self._ev_dc, self._ev_de = dc, de
         else:
-            idx = np.array(rows) - n
-            self._ev_dc[idx] = dc
-            self._ev_de[idx] = de
+            for k, e in enumerate(rows):
+                self._ev_dc[e - n] = dc[k]
+                self._ev_de[e - n] = de[k]
 
     def _observations(self) -> dict[str, np.ndarray]:
         return dict(zip(self.agents, self._observation_rows(), strict=True)) if self.agents else {}
 
     def _observation_rows(self) -> np.ndarray:
         cfg = self.params.config
-        if self._multi:
-            rows = self._live_rows
-            obs = encode_rows(
-                rows, self._pos, self._vel, self._acc, self._order, self._centre,
-                self._odist[rows], self._onear[rows], cfg.sensing_range, cfg.n_obstacle_obs,
+        encoder = self._encoder
+        if encoder is None:  # the live rows' (and m > 1: absent robots'), until one leaves
+            encoder = self._encoder = RowEncoder(
+                self._live_rows, self._order, self.params.n_agents, cfg.n_obstacle_obs,
+                self._present if self._multi else None,
             )  # fmt: skip
-            return mask_absent(obs, rows, self._order, self._present)
-        rows = self._agent_rows
-        everyone = self._evader_policy is None
-        obs = encode_rows(
-            rows,
-            self._pos,
-            self._vel,
-            self._acc,
-            self._order,
-            self._centre,
-            self._odist if everyone else self._odist[rows],
-            self._onear if everyone else self._onear[rows],
+        sel = self._live_sel  # the live rows, as a slice when it can be
+        # encode_rows of the live rows (m > 1: and mask_absent of them)
+        return encoder(
+            self._pos, self._vel, self._acc, self._centre, self._odist[sel], self._onear[sel],
             cfg.sensing_range,
-            cfg.n_obstacle_obs,
-        )
-        return obs
+        )  # fmt: skip
 
     def _infos(self) -> dict[str, dict]:
         info = self._info()
@@ -1019,14 +1064,17 @@ class PursuitEvasionEnv(ParallelEnv):
             "encirclement_time": math.inf if t_e is None else t_e,
         }
         if self._multi:
-            k = int(self._captured.sum())
+            k = self._n_captured
             info["evaders_captured"] = k
-            info["evaders_escaped"] = int(self._escaped.sum())
+            info["evaders_escaped"] = self._n_escaped
             info["captured_fraction"] = k / self.n_evaders
-            info["evader_capture_distance"] = self._ev_dc.copy()
-            info["evader_encirclement_distance"] = self._ev_de.copy()
-            info["evader_capture_time"] = self._t_capture.copy()
-            info["evader_encirclement_time"] = self._t_encircle.copy()
+            per = np.array(  # one array, four (m,) rows of it: one allocation per step
+                [self._ev_dc, self._ev_de, self._t_capture, self._t_encircle]
+            )
+            info["evader_capture_distance"] = per[0]
+            info["evader_encirclement_distance"] = per[1]
+            info["evader_capture_time"] = per[2]
+            info["evader_encirclement_time"] = per[3]
             return info
         # one evader: the same rules, from the scalars
         p = self.params
@@ -1103,20 +1151,20 @@ class PursuitEvasionEnv(ParallelEnv):
             full = self._view_template  # the per-robot limits do not change in an episode
             static = {f: read_only(full[f][rows]) for f in _STATIC_ROWS}
             names = tuple(full["agent_names"][r] for r in rows.tolist())
-            cut = (rows, key, static, names, int(np.searchsorted(rows, i)))
+            own = dict(self._view_own[agent])  # assemble_view copies it into each view
+            own["index"] = int(np.searchsorted(rows, i))
+            cut = (rows, key, static, names, own)
             self._partial_rows[i] = cut
-        rows, key, static, names, index = cut
+        rows, key, static, names, own = cut
         shared = self._view_cache.get(key)
         if shared is None:
             full = self._shared_fields()
             shared = full.copy()
             for field in ("positions", "velocities", "accelerations"):
-                shared[field] = read_only(full[field][rows])
+                shared[field] = _rows_read_only(full[field], rows)
             shared.update(static)
             shared["agent_names"] = names
             self._view_cache[key] = shared
-        own = dict(self._view_own[agent])
-        own["index"] = index
         v = assemble_view(own, shared)
         if self._sensing is not None:  # limited sensing: cut to what the robot knows
             v = self._sensing.limit(v)
@@ -1241,6 +1289,15 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     """
     a.setflags(write=False)
     return a
+
+
+def _rows_read_only(a: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``read_only(a[rows])`` of a float array, without its second copy."""
+    out = a[rows]  # a new array: integer indexing copies
+    if out.dtype != np.float64:
+        return read_only(out)
+    out.setflags(write=False)
+    return out
 
 
 def _shareable(a: np.ndarray) -> np.ndarray:
