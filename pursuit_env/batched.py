@@ -50,7 +50,15 @@ from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS, World
 from pursuit_env.rewards import outcome_codes, pursuer_terms, shared_rewards
 from pursuit_env.sensing import active as sensing_active
-from pursuit_env.view import AgentView, encode_rows, other_order, read_only
+from pursuit_env.view import (
+    OWN_SIZE,
+    ROBOT_SIZE,
+    AgentView,
+    encode_rows,
+    obs_size,
+    other_order,
+    read_only,
+)
 
 MARGIN = 0.01
 """Extra gap [m] a free world keeps beyond every body's reach (contacts start at 0)."""
@@ -95,9 +103,15 @@ class _Evaders:
     def __init__(self, name: str, kwargs: dict, n_worlds: int, params: Params) -> None:
         from pursuit_env.registry import make_registered_policy
 
-        self.policies = [make_registered_policy(name, **kwargs) for _ in range(n_worlds)]
+        m = params.n_evaders
+        self.table = [
+            [make_registered_policy(name, **kwargs) for _ in range(m)] for _ in range(n_worlds)
+        ]
+        """World k's policy of evader j: ``table[k][j]`` (one instance per evader)."""
+        self.policies = [row[0] for row in self.table]
+        """Each world's policy of ``evader_0``."""
         self.kind = "generic"
-        types = {type(p) for p in self.policies}
+        types = {type(p) for row in self.table for p in row}
         if params.dynamics[-1] == "single" and len(types) == 1:
             cls = types.pop()
             # only a class that declares the kind itself: a subclass may act otherwise
@@ -105,14 +119,15 @@ class _Evaders:
             if kind in ("random", "gp", "pfp"):
                 self.kind = kind
                 self._safe_velocity = cls.safe_velocity
-        self.heading = np.zeros(n_worlds)
-        self.until = np.full(n_worlds, -math.inf)
-        self.cos = np.ones(n_worlds)
-        self.sin = np.zeros(n_worlds)
+        self.heading = np.zeros((n_worlds, m))
+        self.until = np.full((n_worlds, m), -math.inf)
+        self.cos = np.ones((n_worlds, m))
+        self.sin = np.zeros((n_worlds, m))
 
-    def reset(self, k: int, seed: int) -> None:
-        """World ``k``'s evader starts an episode (as ``policy.reset(seed=seed)``)."""
-        self.policies[k].reset(seed=seed)
+    def reset(self, k: int, seeds: list[int]) -> None:
+        """World ``k``'s evaders start an episode (``policy.reset(seed=...)`` in evader order)."""
+        for pol, seed in zip(self.table[k], seeds, strict=True):
+            pol.reset(seed=seed)
         self.heading[k], self.until[k] = 0.0, -math.inf
         self.cos[k], self.sin[k] = 1.0, 0.0
 
@@ -131,11 +146,6 @@ class BatchedWorlds:
         """Build the per-world generators and policies, and the arrays."""
         self.config = config
         p: Params = resolve(config)
-        if p.n_evaders != 1:
-            raise ValueError(
-                f"the batched engine (backend='fast') takes one evader, got "
-                f"n_evaders={p.n_evaders}; use vector_env(..., backend='loop') for several"
-            )
         self.rules = PursuitEvasionEnv(config)
         """A world never stepped: the single env's own start rules (``check_positions``,
         ``sample_configuration``), so both draw the same starts from the same seeds."""
@@ -144,6 +154,9 @@ class BatchedWorlds:
         self.params = p
         self.N = num_envs
         self.n = p.n_pursuers
+        self.m = p.n_evaders
+        self.multi = self.m > 1
+        """Several evaders (docs/multi_evader.md): each ends on its own and leaves."""
         self.A = p.n_agents
         sc = p.scenario
         if sc.moving_obstacles:
@@ -171,16 +184,18 @@ class BatchedWorlds:
             if self.has_policy
             else None
         )
+        self.evader_names = [f"evader_{j}" for j in range(self.m)]
         self.agents = [f"pursuer_{i}" for i in range(self.n)]
         if not self.has_policy:
-            self.agents.append("evader_0")
+            self.agents += self.evader_names
         self.obs_rows = np.arange(len(self.agents))
-        order = other_order(self.n)
+        order = other_order(self.n, self.m)
+        self.order = order
         self.flat_order = (order[None] + (np.arange(num_envs) * self.A)[:, None, None]).reshape(
-            -1, self.n
+            -1, order.shape[1]
         )
         self.flat_rows = (self.obs_rows[None] + (np.arange(num_envs) * self.A)[:, None]).reshape(-1)
-        self.obs_dim = 6 + 4 * self.n + 3 * cfg.n_obstacle_obs
+        self.obs_dim = obs_size(self.n, cfg.n_obstacle_obs, self.m)
         self.worlds: list[World | None] = [None] * num_envs
         """Each world's pymunk World, built at its first pymunk step (None before)."""
         self.persistence = int(pymunk.Space().collision_persistence)
@@ -204,6 +219,20 @@ class BatchedWorlds:
         self.first_enc = np.full(N, math.inf)
         self.last_dc, self.last_de, self.last_own = z(N), z(N), z((N, self.n))
         self.odist, self.onear = z((N, n_all, self.P)), z((N, n_all, self.P, 2))
+        # several evaders (docs/multi_evader.md): who is in play and each evader's record
+        m = self.m
+        self.present = np.ones((N, n_all), bool)
+        """``(N, n + m)``: the robots in play (an evader that ended leaves)."""
+        self.left_at = np.full((N, n_all), -1, np.int64)
+        """The step count at whose end a robot left its world's pymunk space (-1: never)."""
+        self.captured, self.escaped = z((N, m), bool), z((N, m), bool)
+        self.t_capture, self.t_encircle = np.full((N, m), math.inf), np.full((N, m), math.inf)
+        self.ev_dc, self.ev_de = np.full((N, m), math.inf), np.full((N, m), math.inf)
+        self.last_dcs, self.last_des = z((N, m)), z((N, m))
+        self.last_pair = z((N, self.n, m))
+        self.obs_live = np.ones((N, len(self.agents)), bool)
+        """``(N, agents)``: the agents whose observation rows the last step returned (the
+        agents in play during it); the others' rows are zeros."""
         self.metrics: dict[str, np.ndarray] = {}
         self.free_count = 0
         """World-steps taken on the free path so far (for benchmarks and tests)."""
@@ -227,8 +256,8 @@ class BatchedWorlds:
                 self.rngs[k] = seeding.np_random(seed + k)[0]
             rng = self.rngs[k]
             pos = given.copy() if given is not None else self.rules.sample_configuration(rng)
-            if self.evaders is not None:
-                self.evaders.reset(k, int(rng.integers(2**31)))
+            if self.evaders is not None:  # one seed per evader, in evader order
+                self.evaders.reset(k, [int(rng.integers(2**31)) for _ in range(self.m)])
             self.worlds[k] = None
             self.pos[k] = pos
         self.vel[ks] = 0.0
@@ -244,12 +273,25 @@ class BatchedWorlds:
             arr[ks] = 0
         self.prev_agent_contacts[ks] = 0
         self.prev_n_contacts[ks] = 0
+        if self.multi:
+            self.present[ks] = True
+            self.obs_live[ks] = True
+            self.left_at[ks] = -1
+            self.captured[ks] = False
+            self.escaped[ks] = False
+            self.t_capture[ks] = math.inf
         self._geometry(ks)
         m = self.metrics
         self.last_dc[ks] = m["capture_distance"][ks]
         self.last_de[ks] = np.maximum(m["encirclement_distance"][ks], 0.0)
-        self.last_own[ks] = self._own_distances()[ks]
+        if not self.multi:
+            self.last_own[ks] = self._own_distances()[ks]
         self.first_enc[ks] = np.where(m["encircled"][ks], 0.0, math.inf)
+        if self.multi:
+            self.last_dcs[ks] = self.ev_dc[ks]
+            self.last_des[ks] = np.maximum(self.ev_de[ks], 0.0)
+            self.t_encircle[ks] = np.where(self.ev_de[ks] <= 0.0, 0.0, math.inf)
+            self.last_pair[ks] = self._pair_distances()[ks]
 
     # ------------------------------------------------------------------ geometry
     def _geometry(self, ks: np.ndarray | None = None) -> None:
@@ -261,7 +303,7 @@ class BatchedWorlds:
             d, q = self.edges.distances(pos.reshape(-1, 2))
             self.odist[sel] = d.reshape(m, self.A, self.P)
             self.onear[sel] = q.reshape(m, self.A, self.P, 2)
-        met = self._metrics(pos, self.odist[sel])
+        met = self._metrics(pos, self.odist[sel], sel)
         if ks is None or not self.metrics:
             if ks is None:
                 self.metrics = met
@@ -272,9 +314,50 @@ class BatchedWorlds:
         for key, v in met.items():
             self.metrics[key][sel] = v
 
-    def _metrics(self, pos: np.ndarray, odist: np.ndarray) -> dict[str, np.ndarray]:
-        """``metrics.step_metrics`` of every world in ``pos`` ``(M, A, 2)``, same bits."""
-        return step_metrics_batch(pos, self.radius, odist[:, : self.n])
+    def _metrics(
+        self, pos: np.ndarray, odist: np.ndarray, sel: Any = slice(None)
+    ) -> dict[str, np.ndarray]:
+        """``metrics.step_metrics`` of every world in ``pos`` ``(M, A, 2)``, same bits.
+
+        With several evaders, ``metrics.evader_step_metrics`` over the evaders in play
+        (``self.present[sel]``); each one's d_c and d_e go to ``ev_dc`` / ``ev_de``
+        (rows ``sel``), those out of play keeping theirs.
+        """
+        if not self.multi:
+            return step_metrics_batch(pos, self.radius, odist[:, : self.n])
+        n, m = self.n, self.m
+        big = len(pos)
+        pp = pos[:, :n]
+        # every (world, evader) pair as a one-evader world: the pursuers and that evader
+        pairs = np.concatenate(
+            [np.broadcast_to(pp[:, None], (big, m, n, 2)), pos[:, n:, None]], axis=2
+        ).reshape(big * m, n + 1, 2)
+        one = step_metrics_batch(pairs, self.radius[: n + 1], np.zeros((big * m, n, 0)))
+        dc = one["capture_distance"].reshape(big, m)
+        de = one["encirclement_distance"].reshape(big, m)
+        live = self.present[sel][:, n:]
+        self.ev_dc[sel] = np.where(live, dc, self.ev_dc[sel])
+        self.ev_de[sel] = np.where(live, de, self.ev_de[sel])
+        worst_dc = np.where(live, dc, -math.inf).max(axis=1)
+        worst_de = np.where(live, de, -math.inf).max(axis=1)
+        pod = odist[:, :n]
+        if pod.size:
+            d_o = pod.reshape(big, -1).min(axis=1)
+        else:
+            d_o = np.full(big, np.inf)
+        return {
+            "capture_distance": worst_dc,
+            "encirclement_distance": worst_de,
+            "encircled": worst_de <= 0.0,
+            "min_obstacle_distance": d_o,
+            "min_pursuer_distance": one["min_pursuer_distance"].reshape(big, m)[:, 0].copy(),
+        }
+
+    def _pair_distances(self) -> np.ndarray:
+        """``(N, n, m)`` centre distances [m] from each pursuer to each evader."""
+        n = self.n
+        d = self.pos[:, :n, None, :] - self.pos[:, None, n:, :]
+        return np.hypot(d[..., 0], d[..., 1])
 
     def _own_distances(self) -> np.ndarray:
         d = self.pos[:, :-1] - self.pos[:, -1:]
@@ -284,22 +367,36 @@ class BatchedWorlds:
     def view(self, k: int, agent: str = "evader_0") -> AgentView:
         """World ``k``'s AgentView of ``agent`` now (the single env's ``view``)."""
         p = self.params
-        i = self.A - 1 if agent == "evader_0" else int(agent.rsplit("_", 1)[1])
+        role, num = agent.rsplit("_", 1)
+        i = int(num) + (self.n if role == "evader" else 0)
         sc = p.scenario
         cfg = p.config
+        names = (*(f"pursuer_{j}" for j in range(self.n)), *self.evader_names)
+        rows: Any = slice(None)
+        index = i
+        radii, speed = self._ro_radius, self._ro_speed
+        accel, jerk = self._ro_accel, self._ro_jerk
+        if self.multi and not self.present[k].all():  # the env's _partial_view
+            keep = self.present[k].copy()
+            keep[i] = True
+            rows = np.flatnonzero(keep)
+            index = int(np.searchsorted(rows, i))
+            names = tuple(names[r] for r in rows.tolist())
+            radii, speed = read_only(p.radius[rows]), read_only(p.speed[rows])
+            accel, jerk = read_only(p.accel[rows]), read_only(p.jerk[rows])
         return AgentView(
             agent=agent,
-            index=i,
-            role="evader" if i == self.n else "pursuer",
+            index=index,
+            role="evader" if i >= self.n else "pursuer",
             dynamics=p.dynamics[i],
-            agent_names=(*(f"pursuer_{j}" for j in range(self.n)), "evader_0"),
-            positions=read_only(self.pos[k]),
-            velocities=read_only(self.vel[k]),
-            accelerations=read_only(self.acc[k]),
-            radii=self._ro_radius,
-            speed_limits=self._ro_speed,
-            accel_limits=self._ro_accel,
-            jerk_limits=self._ro_jerk,
+            agent_names=names,
+            positions=read_only(self.pos[k][rows]),
+            velocities=read_only(self.vel[k][rows]),
+            accelerations=read_only(self.acc[k][rows]),
+            radii=radii,
+            speed_limits=speed,
+            accel_limits=accel,
+            jerk_limits=jerk,
             obstacles=self.static_parts,
             obstacle_ids=self.static_ids,
             moving_obstacles=(),
@@ -334,15 +431,15 @@ class BatchedWorlds:
         pp = self.pos[:, : self.n]
         vmax = float(p.speed[-1])
         if ev.kind == "random":
-            due = np.flatnonzero(self.time >= ev.until).tolist()
+            due = np.flatnonzero(self.time >= ev.until[:, 0]).tolist()
             for k in due:
                 pol = ev.policies[k]
                 h = float(pol.rng.uniform(0.0, 2.0 * math.pi))
-                ev.heading[k] = h
-                ev.until[k] = float(self.time[k]) + pol.hold - 1e-9
-                ev.cos[k], ev.sin[k] = math.cos(h), math.sin(h)
+                ev.heading[k, 0] = h
+                ev.until[k, 0] = float(self.time[k]) + pol.hold - 1e-9
+                ev.cos[k, 0], ev.sin[k, 0] = math.cos(h), math.sin(h)
             v = ev.policies[0].speed_fraction * vmax
-            d = np.stack([v * ev.cos, v * ev.sin], axis=1)
+            d = np.stack([v * ev.cos[:, 0], v * ev.sin[:, 0]], axis=1)
         elif ev.kind == "gp":
             diff = pp - pe[:, None]
             g = np.argmin((diff**2).sum(axis=2), axis=1)
@@ -365,6 +462,102 @@ class BatchedWorlds:
         ux = np.divide(ux, nrm, out=ux.copy(), where=long)  # only where longer than 1
         uy = np.divide(uy, nrm, out=uy.copy(), where=long)
         return np.stack([ux, uy], axis=1).astype(np.float32).astype(np.float64)
+
+    def multi_evader_actions(self) -> np.ndarray:
+        """``(N, m, 2)`` float64: each world's evader commands (zeros for those out of play).
+
+        The single env's ``_multi_commands``: every evader in play asks its own policy,
+        with its own view (the robots in play); the paper's evaders vectorised.
+        """
+        ev = self.evaders
+        assert ev is not None
+        p, n, m = self.params, self.n, self.m
+        live = self.present[:, n:]
+        out = np.zeros((self.N, m, 2))
+        if ev.kind == "generic":
+            for k, row in enumerate(ev.table):
+                for j, pol in enumerate(row):
+                    if not live[k, j]:
+                        continue
+                    a = np.asarray(pol.act(self.view(k, self.evader_names[j])), dtype=np.float64)
+                    if a.shape != (2,) or not np.isfinite(a).all():
+                        raise ValueError(
+                            f"evader_policy {pol!r} of evader_{j} in world {k} returned "
+                            f"{a!r}; expected 2 finite numbers"
+                        )
+                    out[k, j] = a
+            return out
+        pp = self.pos[:, :n]
+        for j in range(m):
+            e = n + j
+            pe = self.pos[:, e]
+            vmax = float(p.speed[e])
+            if ev.kind == "random":
+                due = np.flatnonzero(live[:, j] & (self.time >= ev.until[:, j])).tolist()
+                for k in due:
+                    pol = ev.table[k][j]
+                    h = float(pol.rng.uniform(0.0, 2.0 * math.pi))
+                    ev.heading[k, j] = h
+                    ev.until[k, j] = float(self.time[k]) + pol.hold - 1e-9
+                    ev.cos[k, j], ev.sin[k, j] = math.cos(h), math.sin(h)
+                v = ev.table[0][j].speed_fraction * vmax
+                d = np.stack([v * ev.cos[:, j], v * ev.sin[:, j]], axis=1)
+            elif ev.kind == "gp":
+                diff = pp - pe[:, None]
+                g = np.argmin((diff**2).sum(axis=2), axis=1)
+                d = _unit(pe - pp[np.arange(self.N), g]) * vmax
+            else:  # pfp
+                pol = ev.table[0][j]
+                rel = pe[:, None] - pp
+                dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
+                dd = (pol.k_e * rel / dist[..., None] ** pol.kappa).sum(axis=1)
+                o = np.zeros(2) if pol.origin == "world" else self.centre
+                dd = dd + pol.c * (pe - o)
+                d = _unit(dd) * vmax
+            v = self._safe_multi(j, d)
+            ux, uy = v[:, 0] / vmax, v[:, 1] / vmax
+            nrm = py_hypot(ux, uy)
+            long = nrm > 1.0
+            ux = np.divide(ux, nrm, out=ux.copy(), where=long)
+            uy = np.divide(uy, nrm, out=uy.copy(), where=long)
+            a = np.stack([ux, uy], axis=1).astype(np.float32).astype(np.float64)
+            out[:, j] = np.where(live[:, j, None], a, 0.0)
+        return out
+
+    def _safe_multi(self, j: int, d: np.ndarray) -> np.ndarray:
+        """``safe_velocity`` of evader ``j`` of every world for ``d`` (N, 2) [m/s].
+
+        Its step is left as it is where no obstacle part and no other evader in play
+        (their buffered bisectors) is within reach of it; the others ask the policy's
+        own ``safe_velocity`` with the evader's view.
+        """
+        p, n = self.params, self.n
+        e = n + j
+        dt = p.dt
+        step = float(p.speed[e]) * dt + 1e-6
+        reach = math.sqrt(2.0) * step * (1.0 + 1e-9) + 1e-9
+        buf = float(p.radius[e]) + 1e-3
+        live = self.present[:, n:]
+        pe = self.pos[:, e]
+        far = np.ones(self.N, bool)
+        if self.P:
+            far &= (self.odist[:, e] - buf > reach + 1e-6).all(axis=1)
+        rel = self.pos[:, n:] - pe[:, None]
+        gap = np.hypot(rel[..., 0], rel[..., 1]) / 2.0 - buf
+        others = live.copy()
+        others[:, j] = False
+        far &= np.where(others, gap > reach + 1e-6, True).all(axis=1)
+        tx = pe[:, 0] + d[:, 0] * dt
+        ty = pe[:, 1] + d[:, 1] * dt
+        out = np.stack([(tx - pe[:, 0]) / dt, (ty - pe[:, 1]) / dt], axis=1)
+        if not self.P:  # the last evader in play, no obstacles: the step as it is
+            alone = ~others.any(axis=1)
+            out[alone] = d[alone]
+        ev = self.evaders
+        assert ev is not None
+        for k in np.flatnonzero(~far & live[:, j]).tolist():
+            out[k] = ev._safe_velocity(self.view(k, self.evader_names[j]), d[k])
+        return out
 
     def _safe(self, d: np.ndarray) -> np.ndarray:
         """``agents.evaders.safe_velocity`` of every world's evader for ``d`` (N, 2) [m/s]."""
@@ -395,7 +588,18 @@ class BatchedWorlds:
         """
         p, cfg = self.params, self.params.config
         N, n = self.N, self.n
-        if self.has_policy:
+        gone = None
+        if self.multi:
+            counted = self.present[:, n:].copy()  # the evaders in play during this step
+            if not counted.all():
+                gone = ~self.present
+            if self.has_policy:
+                u = np.concatenate([u_p, self.multi_evader_actions()], axis=1)
+            elif gone is not None:  # the rows of robots out of play are zero
+                u = np.where(gone[..., None], 0.0, u_p)
+            else:
+                u = u_p
+        elif self.has_policy:
             u = np.concatenate([u_p, self.evader_actions()[:, None]], axis=1)
         else:
             u = u_p
@@ -406,7 +610,7 @@ class BatchedWorlds:
             u = np.where(long[:, None, None], u / np.maximum(hyp, 1.0)[..., None], u)
         reach = self._reach(u)
         disp = u * (p.speed * p.dt)[None, :, None]  # a single integrator's travel [m]
-        passed = self._test(self.pos, self.odist, self.onear, reach, disp)
+        passed = self._test(self.pos, self.odist, self.onear, reach, disp, gone)
         free = passed & self.clean
         self.cool_count += int((passed & ~self.clean).sum())
         t_max = int(self.steps.max())
@@ -429,7 +633,10 @@ class BatchedWorlds:
         if len(fi):
             self._free_step(fi, u[fi], new_pos, new_vel, new_acc, h, k_sub, dt)
         slow = np.flatnonzero(~free)
-        risky = self._risky(slow, reach[slow])
+        if gone is None:
+            risky = self._risky(slow, reach[slow])
+        else:
+            risky = self._risky(slow, reach[slow], gone[slow])
         if self.all_single and len(slow):  # one loop over the worlds, arrays around it
             ws = [self._prepare(k, rk) for k, rk in zip(slow.tolist(), risky.tolist(), strict=True)]
             out = []
@@ -451,10 +658,16 @@ class BatchedWorlds:
         self.slow_count += len(slow)
         # a slow step that passed the test (a cool-down) had no contact: the cache expires
         self.clean[slow] = passed[slow] & (k_sub >= self.persistence)
+        if gone is not None:  # out of the world: their bodies stay where they left
+            new_pos[gone] = old[gone]
+            new_vel[gone] = 0.0
+            new_acc[gone] = 0.0
         self.pos, self.vel, self.acc = new_pos, new_vel, new_acc
         self.steps += 1
         self.time = self.steps * dt
         self._geometry()
+        if self.multi:
+            return self._multi_outcomes(counted)
         m = self.metrics
         newly = m["encircled"] & np.isinf(self.first_enc)
         self.first_enc = np.where(newly, self.time, self.first_enc)
@@ -491,6 +704,105 @@ class BatchedWorlds:
             "infos": self.infos(),
         }
 
+    def _multi_outcomes(self, counted: np.ndarray) -> dict[str, Any]:
+        """The end of a step with several evaders (the env's ``_advance_multi``).
+
+        ``counted`` ``(N, m)``: the evaders in play during the step. Each is captured or
+        escapes on its own; a world's episode ends when none is left in play. Evaders
+        that ended leave their world (``present``, its pymunk space) when its episode
+        goes on. Returns ``step``'s arrays with per-agent ``(N, agents)`` flags.
+        """
+        p, cfg = self.params, self.params.config
+        n, m = self.n, self.m
+        met = self.metrics
+        newly = met["encircled"] & np.isinf(self.first_enc)
+        self.first_enc = np.where(newly, self.time, self.first_enc)
+        enc_now = counted & (self.ev_de <= 0.0) & np.isinf(self.t_encircle)
+        self.t_encircle = np.where(enc_now, self.time[:, None], self.t_encircle)
+        changed = self.n_contacts != self.prev_n_contacts
+        new_contacts = np.where(changed[:, None], self.agent_contacts - self.prev_agent_contacts, 0)
+        self.prev_n_contacts = self.n_contacts.copy()
+        self.prev_agent_contacts = np.where(
+            changed[:, None], self.agent_contacts, self.prev_agent_contacts
+        )
+        began = changed & new_contacts[:, :n].any(axis=1)
+        captured = counted & (self.ev_dc <= p.capture_radius)
+        escaped = np.zeros_like(captured)
+        if p.space_limit is not None:
+            x0, y0, x1, y1 = p.space_limit
+            e = self.pos[:, n:]
+            inside = (x0 <= e[..., 0]) & (e[..., 0] <= x1) & (y0 <= e[..., 1]) & (e[..., 1] <= y1)
+            escaped = counted & ~captured & ~inside
+        ended_now = captured | escaped
+        self.t_capture = np.where(captured, self.time[:, None], self.t_capture)
+        self.captured |= captured
+        self.escaped |= escaped
+        over = ~(counted & ~ended_now).any(axis=1)
+        outcome = np.full(self.N, int(Outcome.RUNNING), np.int64)
+        timeout = self.time >= p.max_time - 1e-9
+        if cfg.max_cycles is not None:
+            timeout |= self.steps >= cfg.max_cycles
+        outcome[timeout] = Outcome.TIMEOUT
+        every = np.where(self.captured.all(axis=1), int(Outcome.CAPTURED), int(Outcome.ESCAPED))
+        outcome[over] = every[over]
+        if cfg.end_on_contact:
+            outcome[began] = Outcome.COLLIDED
+        self.outcome = outcome
+        # rewards: each evader in play its own one-evader term, the pursuers their sum
+        ends = np.where(
+            captured,
+            int(Outcome.CAPTURED),
+            np.where(escaped, int(Outcome.ESCAPED), int(Outcome.RUNNING)),
+        )
+        terms, new_des = shared_rewards(
+            cfg, self.last_dcs, self.ev_dc, self.last_des, self.ev_de, ends
+        )
+        terms = np.where(counted, terms, 0.0)
+        self.last_des = np.where(counted, new_des, self.last_des)
+        self.last_dcs = np.where(counted, self.ev_dc, self.last_dcs)
+        shared = np.zeros(self.N)
+        for j in range(m):  # in evader order, as the env adds them
+            shared = shared + terms[:, j]
+        a = len(self.agents)
+        rew = np.repeat(shared[:, None], a, axis=1)
+        if not self.has_policy:
+            rew[:, n:] = -terms
+        if cfg.reward_own_progress or cfg.reward_clearance:
+            d = self._pair_distances()
+            now = np.where(counted[:, None], d, np.inf).min(axis=2)
+            last = np.where(counted[:, None], self.last_pair, np.inf).min(axis=2)
+            rew[:, :n] = rew[:, :n] + pursuer_terms(cfg, last, now, self._gaps)
+            self.last_pair = d
+        coll = rew - cfg.reward_collision * new_contacts[:, :a].astype(float)
+        rew = np.where(changed[:, None], coll, rew)
+        live = self.present[:, :a].copy()  # the agents in play during the step
+        rew = np.where(live, rew, 0.0)
+        ep_term = (outcome != Outcome.RUNNING) & (outcome != Outcome.TIMEOUT)
+        ep_trunc = outcome == Outcome.TIMEOUT
+        own_end = np.zeros((self.N, a), bool)
+        if not self.has_policy:
+            own_end[:, n:] = ended_now
+        terms_a = (ep_term[:, None] | own_end) | ~live
+        truncs_a = ep_trunc[:, None] & ~own_end & live
+        leave = ended_now & ~(ep_term | ep_trunc)[:, None]
+        for k, j in zip(*np.nonzero(leave), strict=True):
+            k, i = int(k), n + int(j)
+            self.present[k, i] = False
+            self.left_at[k, i] = self.steps[k]
+            w = self.worlds[k]
+            if w is not None and self.pm_steps[k] == self.steps[k]:  # its space is now
+                w.remove(i)
+        self.obs_live = live
+        return {
+            "rewards": rew.astype(np.float32),
+            "terminated": ep_term,
+            "truncated": ep_trunc,
+            "agent_terminated": terms_a,
+            "agent_truncated": truncs_a,
+            "obs": self.observations(),
+            "infos": self.infos(),
+        }
+
     def _test(
         self,
         pos: np.ndarray,
@@ -498,8 +810,12 @@ class BatchedWorlds:
         onear: np.ndarray,
         reach: np.ndarray,
         disp: np.ndarray,
+        gone: np.ndarray | None = None,
     ) -> np.ndarray:
         """The conservative no-contact test of worlds at ``pos`` (M, A, 2) (see the module).
+
+        ``gone`` ``(M, A)`` bool (None: nobody): robots out of play (out of the space),
+        which touch nothing.
 
         ``reach`` ``(M, A)`` [m] bounds each body's travel this step. A single integrator
         travels the straight segment ``disp`` ``(M, A, 2)`` [m]; its distance to a convex
@@ -518,7 +834,10 @@ class BatchedWorlds:
                 dot = rel[..., 0] * disp[:, :, None, 0] + rel[..., 1] * disp[:, :, None, 1]
                 slope = np.minimum(dot, 0.0) / np.maximum(odist, 1e-300)
                 bound[:, straight] = (odist + slope)[:, straight]
-            ok &= (bound - r[:, None] > MARGIN).reshape(m, self.A * self.P).all(axis=1)
+            clear = bound - r[:, None] > MARGIN
+            if gone is not None:
+                clear |= gone[..., None]
+            ok &= clear.reshape(m, self.A * self.P).all(axis=1)
         i, j = _pairs(self.A)
         rx, ry = pos[:, i, 0] - pos[:, j, 0], pos[:, i, 1] - pos[:, j, 1]
         d = np.hypot(rx, ry)
@@ -529,7 +848,10 @@ class BatchedWorlds:
             dot = rx * dv[..., 0] + ry * dv[..., 1]
             lower = d + np.minimum(dot, 0.0) / np.maximum(d, 1e-300)
             bound[:, both] = lower[:, both]
-        ok &= (bound - (r[i] + r[j]) > MARGIN).all(axis=1)
+        clear = bound - (r[i] + r[j]) > MARGIN
+        if gone is not None:
+            clear |= gone[:, i] | gone[:, j]
+        ok &= clear.all(axis=1)
         return ok
 
     def _reach(self, u: np.ndarray) -> np.ndarray:
@@ -632,13 +954,16 @@ class BatchedWorlds:
         elif lag:
             for body, (x, y) in zip(w.bodies, self.pos[k].tolist(), strict=True):
                 body.position = (x, y)
+            if self.multi:  # robots that left meanwhile leave the space too
+                for i in np.flatnonzero(self.left_at[k] >= 0).tolist():
+                    w.remove(i)
             self.exact[k] = False
         return w
 
     def _new_world(self, k: int) -> World:
         """A fresh World for world ``k`` at its episode's start (as the env's reset)."""
         p = self.params
-        w = World(p.radius, self.static_parts, (), p.substeps)
+        w = World(p.radius, self.static_parts, (), p.substeps, self.n)
         w.place(self.start_pos[k], 0.0)
         self.worlds[k] = w
         return w
@@ -653,6 +978,9 @@ class BatchedWorlds:
             pv, pa = np.zeros((1, self.A, 2)), np.zeros((1, self.A, 2))
             self._pymunk_step(0, w, self.history[k, s], pos, pv, pa, p.dt, v, a, cur)
             v, a, cur = pv[0], pa[0], pos[0].copy()
+            if self.multi:  # the robots that left at the end of this step
+                for i in np.flatnonzero(self.left_at[k] == s + 1).tolist():
+                    w.remove(i)
         self.replayed += int(self.steps[k]) - start
         now = w.positions()
         if not np.array_equal(now, self.pos[k]):  # pragma: no cover - a bug: tested
@@ -660,8 +988,13 @@ class BatchedWorlds:
             self.pos[k] = now
         self.exact[k] = True
 
-    def _risky(self, ks: np.ndarray, reach: np.ndarray) -> np.ndarray:
-        """Worlds ``ks`` where a robot may touch two shapes (parts or robots) this step."""
+    def _risky(
+        self, ks: np.ndarray, reach: np.ndarray, gone: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Worlds ``ks`` where a robot may touch two shapes (parts or robots) this step.
+
+        ``gone`` ``(len(ks), A)`` bool: robots out of play (they touch nothing).
+        """
         if not len(ks):
             return np.zeros(0, bool)
         r = self.radius
@@ -669,13 +1002,18 @@ class BatchedWorlds:
         count = np.zeros((len(ks), self.A), np.int64)
         if self.P:
             gap = self.odist[ks] - (r + reach)[..., None]
-            count += (gap <= MARGIN).sum(axis=2)
+            hits = gap <= MARGIN
+            if gone is not None:
+                hits &= ~gone[..., None]
+            count += hits.sum(axis=2)
         d = pos[:, :, None] - pos[:, None]
         pair = (
             np.hypot(d[..., 0], d[..., 1]) - (r[:, None] + r) - (reach[..., None] + reach[:, None])
         )
         near = pair <= MARGIN
         near[:, np.arange(self.A), np.arange(self.A)] = False
+        if gone is not None:
+            near &= ~(gone[:, :, None] | gone[:, None])
         count += near.sum(axis=2)
         return (count >= 2).any(axis=1)
 
@@ -699,11 +1037,12 @@ class BatchedWorlds:
 
     def _gaps(self) -> np.ndarray:
         """``(N, n)``: the single env's ``_gaps`` of every world [m]."""
-        n, r = self.n, self.radius[:-1]
-        q = self.pos[:, :-1]
+        n = self.n
+        r = self.radius[:n]
+        q = self.pos[:, :n]
         gap = np.full((self.N, n), np.inf)
         if self.P:
-            gap = self.odist[:, :-1].min(axis=2) - r
+            gap = self.odist[:, :n].min(axis=2) - r
         if n > 1:
             d = q[:, :, None] - q[:, None]
             pair = np.hypot(d[..., 0], d[..., 1]) - r - r[:, None]
@@ -740,7 +1079,19 @@ class BatchedWorlds:
             flat_q,
             cfg.sensing_range,
             cfg.n_obstacle_obs,
-        ).reshape(m, a, self.obs_dim)
+        )
+        if self.multi:  # absent robots' slots zeroed, presence flags, ended agents' rows 0
+            present = self.present if ks is None else self.present[ks]
+            live = self.obs_live if ks is None else self.obs_live[ks]
+            w = np.repeat(np.arange(m), a)
+            seen = present[w[:, None], self.order[np.tile(self.obs_rows, m)]]
+            if not seen.all():
+                r = self.order.shape[1]
+                block = obs[:, OWN_SIZE : OWN_SIZE + ROBOT_SIZE * r]
+                block[np.repeat(~seen, ROBOT_SIZE, axis=1)] = 0.0
+            obs = np.concatenate([obs, seen.astype(np.float32)], axis=1)
+            obs[~live.reshape(-1)] = 0.0
+        obs = obs.reshape(m, a, self.obs_dim)
         return {name: obs[:, i] for i, name in enumerate(self.agents)}
 
     def infos(self) -> dict[str, np.ndarray]:
@@ -761,6 +1112,17 @@ class BatchedWorlds:
         out["time"] = self.time.astype(np.float64)
         out["outcome"] = self.outcome.copy()
         out["encirclement_time"] = self.first_enc.copy()
+        if self.multi:
+            k = self.captured.sum(axis=1)
+            out["evaders_captured"] = k
+            out["evaders_escaped"] = self.escaped.sum(axis=1)
+            out["captured_fraction"] = k / self.m
+            out["evader_capture_distance"] = self.ev_dc.copy()
+            out["evader_encirclement_distance"] = self.ev_de.copy()
+            out["evader_capture_time"] = self.t_capture.copy()
+            out["evader_encirclement_time"] = self.t_encircle.copy()
+            assert tuple(out) == INFO_KEYS
+            return out
         p = self.params
         captured = m["capture_distance"] <= p.capture_radius
         escaped = np.zeros(self.N, bool)
@@ -781,9 +1143,27 @@ class BatchedWorlds:
 
     def state(self) -> np.ndarray:
         """``(N, state_dim)`` float32: the single env's ``state()`` of every world."""
-        rel = (self.pos - self.centre).reshape(self.N, -1)
+        rel = self.pos - self.centre
+        vel, acc = self.vel, self.acc
         t = (self.time / self.params.max_time)[:, None]
-        parts = [rel, self.vel.reshape(self.N, -1), self.acc.reshape(self.N, -1), t]
+        if self.multi:  # robots out of play: zeros, then one presence flag per evader
+            gone = ~self.present[..., None]
+            rel, vel, acc = (
+                np.where(gone, 0.0, rel),
+                np.where(gone, 0.0, vel),
+                np.where(gone, 0.0, acc),
+            )
+            flags = self.present[:, self.n :].astype(float)
+            parts = [
+                rel.reshape(self.N, -1),
+                vel.reshape(self.N, -1),
+                acc.reshape(self.N, -1),
+                t,
+                flags,
+            ]
+            return np.concatenate(parts, axis=1).astype(np.float32)
+        rel = rel.reshape(self.N, -1)
+        parts = [rel, vel.reshape(self.N, -1), acc.reshape(self.N, -1), t]
         return np.concatenate(parts, axis=1).astype(np.float32)
 
 

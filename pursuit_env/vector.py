@@ -124,14 +124,8 @@ class PursuitVectorEnv:
         self.num_envs = int(num_envs)
         first = PursuitEvasionEnv(config)
         several = first.params.n_evaders > 1
-        if backend == "fast" and several:
-            raise ValueError(
-                f"backend='fast' takes one evader, got n_evaders={first.params.n_evaders}; "
-                "use backend='loop' (or 'auto') for several evaders"
-            )
         fast = (
             (backend == "fast" or (backend == "auto" and self.num_envs >= AUTO_FAST_MIN))
-            and not several
             and not first.params.scenario.moving_obstacles
             and config.render_mode is None
             and (config.evader_policy is None or isinstance(config.evader_policy, str))
@@ -207,6 +201,8 @@ class PursuitVectorEnv:
         if self._engine is not None:
             eng = self._engine
             eng.reset_worlds(ks, seed, options)
+            for a in self.possible_agents:
+                self.active[a][ks] = True
             infos = eng.infos()
             obs = eng.observations()
             if len(ks) == self.num_envs:
@@ -421,8 +417,16 @@ class PursuitVectorEnv:
         rew, term, trunc = res["rewards"], res["terminated"], res["truncated"]
         obs, infos = res["obs"], res["infos"]
         rewards = {a: rew[:, i].copy() for i, a in enumerate(agents)}
-        terms = {a: term.copy() for a in agents}
-        truncs = {a: trunc.copy() for a in agents}
+        if self._several:  # agents may end before their world's episode
+            term_a, trunc_a = res["agent_terminated"], res["agent_truncated"]
+            terms = {a: term_a[:, i].copy() for i, a in enumerate(agents)}
+            truncs = {a: trunc_a[:, i].copy() for i, a in enumerate(agents)}
+            still = eng.present[:, : len(agents)] & ~(term | trunc)[:, None]
+            for i, a in enumerate(agents):
+                self.active[a][:] = still[:, i] | ((term | trunc) & self.autoreset)
+        else:
+            terms = {a: term.copy() for a in agents}
+            truncs = {a: trunc.copy() for a in agents}
         if not self.autoreset:
             self.done |= term | trunc
             return obs, rewards, terms, truncs, dict(infos)
@@ -518,7 +522,7 @@ class PursuitVectorEnv:
             raise ValueError(f"k must be an integer in [0, {self.num_envs}), got {k!r}")
         if not 0 <= k < self.num_envs:
             raise ValueError(f"k must be in [0, {self.num_envs}), got {k}")
-        m = self.envs[0].params.n_evaders if self._engine is None else 1
+        m = self.params.n_evaders
         robots = (
             *(f"pursuer_{j}" for j in range(self.n_pursuers)),
             *(f"evader_{j}" for j in range(m)),

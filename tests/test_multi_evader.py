@@ -502,12 +502,12 @@ def test_scenario_file_sets_n_evaders(tmp_path):
         pursuit_env.parallel_env(scenario=str(f))
 
 
-def test_vector_env_with_two_evaders_loop_backend():
+@pytest.mark.parametrize("backend", ["loop", "fast"])
+def test_vector_env_with_two_evaders(backend):
     kw = {"scenario": "open", "n_pursuers": 3, "n_evaders": 2, "capture_radius": 4.0}
-    with pytest.raises(ValueError, match=r"n_evaders=2.*loop"):
-        pursuit_env.vector_env(4, backend="fast", **kw)
-    venv = pursuit_env.vector_env(4, max_time=30, **kw)
-    assert venv.backend == "loop"
+    assert pursuit_env.vector_env(4, **kw).backend == "fast"  # auto, from 4 worlds on
+    venv = pursuit_env.vector_env(4, backend=backend, max_time=30, **kw)
+    assert venv.backend == backend
     obs, infos = venv.reset(seed=0)
     assert infos["evader_capture_time"].shape == (4, 2)
     refs = [_env(**kw, max_time=30) for _ in range(4)]

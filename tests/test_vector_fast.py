@@ -6,6 +6,7 @@ infos, final observations, reset infos and ``state()``, through autoresets.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -250,3 +251,156 @@ def test_reset_with_given_positions_and_bad_positions():
         with pytest.raises(ValueError, match=r"options\['positions'\]"):
             venv.reset(options={"positions": [[0.0, 0.0]]})
     assert np.array_equal(fast.state(), before)  # a bad reset leaves the worlds as they were
+
+
+# ------------------------------------------------------------------ several evaders
+def _views_same(fast, loop, k, names, what):
+    """World k's AgentView of every robot, field by field (partial views included)."""
+    for a in names:
+        vf, vl = fast.view(k, a), loop.view(k, a)
+        for f in dataclasses.fields(vf):
+            x, y = getattr(vf, f.name), getattr(vl, f.name)
+            if isinstance(x, tuple) and x and isinstance(x[0], np.ndarray):
+                assert len(x) == len(y), f"{what} view {a} {f.name}"
+                for p, q in zip(x, y, strict=True):
+                    assert np.array_equal(p, q), f"{what} view {a} {f.name}"
+            elif isinstance(x, np.ndarray):
+                assert x.dtype == y.dtype and np.array_equal(x, y), f"{what} view {a} {f.name}"
+            else:
+                assert x == y, f"{what} view {a} {f.name}: {x} vs {y}"
+
+
+def _chase(state, n, m, rng, amp):
+    """Pursuer commands ``(n, N, 2)``: at the nearest evader in play, plus noise."""
+    big = len(state)
+    pos = state[:, : 2 * (n + m)].reshape(big, n + m, 2).astype(np.float64)
+    flags = state[:, -m:] > 0.5
+    d = pos[:, n:, None] - pos[:, None, :n]  # (N, m, n, 2)
+    dist = np.where(flags[:, :, None], np.hypot(d[..., 0], d[..., 1]), np.inf)
+    g = dist.argmin(axis=1)  # (N, n): each pursuer's nearest evader
+    to = np.take_along_axis(d, g[:, None, :, None], axis=1)[:, 0]
+    unit = to / np.maximum(np.hypot(to[..., 0], to[..., 1]), 1e-9)[..., None]
+    return (unit + rng.uniform(-amp, amp, unit.shape)).transpose(1, 0, 2)
+
+
+def _compare_several(steps, n=4, seed=3, amp=0.6, autoreset=True, **kw):
+    """fast and loop side by side with several evaders, pursuers chasing.
+
+    Every step: observations, rewards, flags, infos (final observations and states with
+    autoreset), reset infos, ``state()``, ``active``, ``done`` and every robot's view,
+    bit for bit; ended worlds are reset by mask without autoreset. Returns the
+    evaders that were captured and that escaped while their world went on.
+    """
+    fast, loop = _pair(n, autoreset=autoreset, **kw)
+    assert fast.backend == "fast" and loop.backend == "loop"
+    eng = fast._engine
+    m, np_ = fast.params.n_evaders, fast.n_pursuers
+    names = [f"pursuer_{i}" for i in range(np_)] + [f"evader_{j}" for j in range(m)]
+    _same(fast.reset(seed=seed), loop.reset(seed=seed), "reset")
+    rng = np.random.default_rng(seed)
+    left_captured = left_escaped = 0
+    for t in range(steps):
+        if not autoreset and fast.done.any():
+            mask = fast.done.copy()
+            _same(fast.reset(mask=mask), loop.reset(mask=mask), f"step {t} reset(mask)")
+        chase = _chase(fast.state(), np_, m, rng, amp)
+        acts = {a: chase[i].astype(np.float32) for i, a in enumerate(names[:np_])}
+        for a in fast.possible_agents[np_:]:  # evader agents: random, ended ones too
+            acts[a] = rng.uniform(-1.2, 1.2, (n, 2)).astype(np.float32)
+        before = eng.present[:, np_:].copy()
+        out_f, out_l = fast.step(acts), loop.step(acts)
+        for name, a, b in zip(("obs", "rew", "term", "trunc", "infos"), out_f, out_l, strict=True):
+            _same(a, b, f"step {t} {name}")
+        _same(fast.reset_infos, loop.reset_infos, f"step {t} reset_infos")
+        _same(fast.state(), loop.state(), f"step {t} state")
+        _same(fast.active, loop.active, f"step {t} active")
+        _same(fast.done, loop.done, f"step {t} done")
+        for k in range(n):
+            _views_same(fast, loop, k, names, f"step {t} world {k}")
+        left = before & ~eng.present[:, np_:]
+        left_captured += int((left & eng.captured).sum())
+        left_escaped += int((left & eng.escaped).sum())
+    assert eng.replay_mismatches == 0
+    return fast, left_captured, left_escaped
+
+
+SEVERAL = [  # scenario, dynamics (pursuers/evaders), evader policy, m, autoreset, evader
+    # speed, leaving seen; the scripted evaders with single-integrator dynamics vectorised
+    ("open", "single", "random", 2, True, 0.25, "c"),
+    ("two_obstacles", "single", None, 3, True, 0.4, "ce"),
+    ("dense", "double/single", "gp", 2, True, 0.25, "ce"),
+    ("corridor", "triple/single", "pfp", 3, True, 0.25, "c"),
+    ("open", "single", "mcp", 2, True, 0.25, "c"),
+    ("dense", "triple", "mcp", 3, False, 0.25, "c"),
+    ("two_obstacles", "double/single", "random", 3, False, 0.4, "ce"),
+    ("two_obstacles", "double", "gp", 2, True, 0.4, "e"),  # double evaders: per world
+    ("open", "triple", None, 2, False, 0.4, "ce"),
+    ("arena", "double/single", "gp", 3, True, 0.25, ""),  # contacts: pymunk steps, replays
+]
+
+
+@pytest.mark.parametrize(
+    ("scenario", "dynamics", "evader", "m", "autoreset", "speed", "seen"), SEVERAL
+)
+def test_fast_equals_loop_with_several_evaders(
+    scenario, dynamics, evader, m, autoreset, speed, seen
+):
+    """Evaders are captured ("c") and escape ("e") mid-episode, leaving; the bits stay the loop's."""
+    kw = {
+        "scenario": scenario,
+        "dynamics": dynamics.split("/")[0],
+        "evader_dynamics": dynamics.split("/")[-1],
+        "n_evaders": m,
+        "capture_radius": 2.5,
+        "space_limit": (0.0, 0.0, 20.0, 20.0),
+        "evader_speed": speed,
+        "max_cycles": 45,
+    }
+    if evader:
+        kw["evader_policy"] = evader
+    fast, captured, escaped = _compare_several(90, autoreset=autoreset, **kw)
+    assert captured >= ("c" in seen) and escaped >= ("e" in seen)
+    eng = fast._engine
+    if not seen:
+        assert eng.slow_count > 0 and eng.replayed > 0
+    kind = eng.evaders.kind if evader else None
+    per_world = evader == "mcp" or kw["evader_dynamics"] != "single"
+    assert kind == (None if not evader else "generic" if per_world else evader)
+
+
+def test_fast_equals_loop_with_several_evaders_every_reward_term():
+    kw = {
+        "scenario": "dense",
+        "n_evaders": 2,
+        "capture_radius": 2.0,
+        "space_limit": (0.0, 0.0, 20.0, 20.0),
+        "evader_speed": 0.6,
+        "reward_own_progress": 0.5,
+        "reward_clearance": 0.3,
+        "reward_encirclement": 0.7,
+        "end_on_contact": True,
+        "max_cycles": 40,
+    }
+    _, captured, escaped = _compare_several(80, amp=1.5, **kw)
+    assert captured + escaped >= 1
+
+
+def test_several_evaders_take_the_fast_backend():
+    kw = {"scenario": "open", "n_evaders": 2}
+    assert pursuit_env.vector_env(num_envs=4, **kw).backend == "fast"  # auto
+    assert pursuit_env.vector_env(num_envs=2, backend="fast", **kw).backend == "fast"
+    assert pursuit_env.vector_env(num_envs=4, backend="loop", **kw).backend == "loop"
+    assert pursuit_env.vector_env(num_envs=4, scenario="dynamic", n_evaders=2).backend == "loop"
+
+
+def test_several_evaders_reset_with_given_positions():
+    pos = [[2.0, 2.0], [6.0, 2.0], [2.0, 6.0], [5.0, 5.0], [16.0, 16.0]]
+    kw = {"scenario": "two_obstacles", "n_pursuers": 3, "n_evaders": 2, "capture_radius": 6.0}
+    fast, loop = _pair(2, evader_policy="gp", **kw)
+    opts = {"positions": pos}
+    _same(fast.reset(seed=1, options=opts), loop.reset(seed=1, options=opts), "reset")
+    acts = {a: np.full((2, 2), 0.5) for a in fast.possible_agents}
+    for t in range(3):  # evader_0 is captured at once, evader_1 stays
+        _same(fast.step(acts), loop.step(acts), f"step {t}")
+        _same(fast.state(), loop.state(), f"state {t}")
+    assert not fast._engine.present[:, 3].any() and fast._engine.present[:, 4].all()
