@@ -29,6 +29,14 @@ keeps drawing from its own generator). The results are the single env's bit for 
 (the same float operations: ``py_hypot`` is CPython's ``math.hypot``, the hull
 distance takes the same edges in the same direction); a world whose hull or evader
 cell is not the generic case takes the single env's own code for that item.
+
+With several evaders (``n_evaders`` > 1, docs/multi_evader.md) a ``(N, n + m)`` mask
+``present`` says who is in play: an evader captured or escaped leaves its world when the
+episode goes on (its pymunk body is removed at once when the world's space is current,
+else at the same point of the replay that brings the space up to date; ``left_at`` keeps
+the step), robots out of play are left out of the no-contact and risk tests, and the
+per-evader metrics, outcomes, rewards, infos, masked observations, state and partial
+views are the single env's, bit for bit.
 """
 
 from __future__ import annotations

@@ -18,7 +18,8 @@ no contact is possible this step is integrated in numpy, the others step through
 own pymunk space; observations, metrics, rewards, infos and the scripted evaders are
 computed for all worlds at once. ``backend="loop"`` steps N ``PursuitEvasionEnv``
 objects in turn (the reference; also what ``"fast"`` uses for moving obstacles,
-``render_mode`` or an ``evader_policy`` object). ``"auto"`` (default) is fast from
+``render_mode``, an ``evader_policy`` object or limited sensing). Both take several
+evaders (``n_evaders``). ``"auto"`` (default) is fast from
 ``AUTO_FAST_MIN`` worlds on. See docs/vector.md for the design and the speed.
 
 ## Returns
@@ -48,7 +49,7 @@ every world's current rows, the others' unchanged.
 
 With one evader, agents never die mid-episode (an episode ends for every agent at once),
 so every agent's arrays have all N rows at every step. With several evaders
-(``n_evaders`` > 1, loop backend only) an evader's agent ends when that evader is
+(``n_evaders`` > 1, either backend) an evader's agent ends when that evader is
 captured or escapes: from the next step until its world's episode ends, its rows of
 ``obs`` are zeros, of rewards 0, of ``terminations`` True (of ``truncations`` False), and
 its actions are ignored (any finite numbers will do); ``venv.active`` (agent -> ``(N,)``

@@ -7,7 +7,9 @@ infos, final observations, reset infos and ``state()``, through autoresets.
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import math
+from pathlib import Path
 
 import numpy as np
 import pymunk
@@ -404,3 +406,14 @@ def test_several_evaders_reset_with_given_positions():
         _same(fast.step(acts), loop.step(acts), f"step {t}")
         _same(fast.state(), loop.state(), f"state {t}")
     assert not fast._engine.present[:, 3].any() and fast._engine.present[:, 4].all()
+
+
+def test_vector_evaders_benchmark_runs():
+    """benchmarks/vector_evaders.py (loop vs fast, m = 1, 2) on a few steps."""
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "vector_evaders.py"
+    spec = importlib.util.spec_from_file_location("vector_evaders", script)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = mod.main(["--num-envs", "4", "--rounds", "2", "--block", "3"])
+    assert set(out) == {(m, b) for m in (1, 2) for b in ("loop", "fast")}
+    assert all(v > 0 for v in out.values())
