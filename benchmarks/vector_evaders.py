@@ -1,7 +1,7 @@
 """World-steps per second of ``vector_env``'s loop and fast backends, one and several evaders.
 
 Usage: ``python benchmarks/vector_evaders.py [--num-envs 64] [--evaders 1,2] [--rounds 7]
-[--block 150]``
+[--block 150]`` (``--quick``: a few steps at N = 4, for CI).
 
 For each evader count m it builds ``vector_env(num_envs=N, scenario="two_obstacles",
 n_evaders=m, evader_policy="random")`` on ``backend="loop"`` and on ``backend="fast"``, and
@@ -33,7 +33,10 @@ def main(argv: list[str] | None = None) -> dict[tuple[int, str], float]:
     ap.add_argument("--evaders", default="1,2", help="comma-separated evader counts m")
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--block", type=int, default=150, help="steps per timed block")
+    ap.add_argument("--quick", action="store_true", help="a few steps at N = 4 (CI)")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.num_envs, args.rounds, args.block = 4, 2, 3
     n_envs, block = args.num_envs, args.block
     counts = [int(x) for x in args.evaders.split(",")]
     warnings.simplefilter("ignore")  # e.g. the evader-speed note of the env

@@ -7,9 +7,7 @@ infos, final observations, reset infos and ``state()``, through autoresets.
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pymunk
@@ -341,6 +339,7 @@ SEVERAL = [  # scenario, dynamics (pursuers/evaders), evader policy, m, autorese
 ]
 
 
+@pytest.mark.filterwarnings("ignore:evader_speed=0.4")  # faster than the pursuers: on purpose
 @pytest.mark.parametrize(
     ("scenario", "dynamics", "evader", "m", "autoreset", "speed", "seen"), SEVERAL
 )
@@ -370,6 +369,7 @@ def test_fast_equals_loop_with_several_evaders(
     assert kind == (None if not evader else "generic" if per_world else evader)
 
 
+@pytest.mark.filterwarnings("ignore:evader_speed=0.6")  # faster than the pursuers: on purpose
 def test_fast_equals_loop_with_several_evaders_every_reward_term():
     kw = {
         "scenario": "dense",
@@ -406,14 +406,3 @@ def test_several_evaders_reset_with_given_positions():
         _same(fast.step(acts), loop.step(acts), f"step {t}")
         _same(fast.state(), loop.state(), f"state {t}")
     assert not fast._engine.present[:, 3].any() and fast._engine.present[:, 4].all()
-
-
-def test_vector_evaders_benchmark_runs():
-    """benchmarks/vector_evaders.py (loop vs fast, m = 1, 2) on a few steps."""
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "vector_evaders.py"
-    spec = importlib.util.spec_from_file_location("vector_evaders", script)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    out = mod.main(["--num-envs", "4", "--rounds", "2", "--block", "3"])
-    assert set(out) == {(m, b) for m in (1, 2) for b in ("loop", "fast")}
-    assert all(v > 0 for v in out.values())
