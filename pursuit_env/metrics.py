@@ -140,10 +140,18 @@ def step_metrics_batch(
     ``pursuer_obstacle_dist`` ``(M, n, P)``. The batched env (``pursuit_env.batched``)
     computes its worlds' metrics here; the same float operations as the plain-Python
     path above, over arrays (``py_hypot``, ``py_square`` round as ``math.hypot`` and
-    ``x * x`` do), and tested against it bit for bit.
+    ``x * x`` do), and tested against it bit for bit; with more than ``_SMALL`` pursuers
+    ``step_metrics`` itself (its numpy path), world by world.
     """
     n = positions.shape[1] - 1
     m = len(positions)
+    if n > _SMALL:  # many pursuers: step_metrics' numpy path, world by world (its bits)
+        one = [step_metrics(positions[k], radius, pursuer_obstacle_dist[k]) for k in range(m)]
+        return {
+            key: np.array([o[key] for o in one], dtype=bool if key == "encircled" else float)
+            for key in ("capture_distance", "encirclement_distance", "encircled",
+                        "min_obstacle_distance", "min_pursuer_distance")
+        }  # fmt: skip
     r = radius
     pe, pp = positions[:, -1], positions[:, :n]
     d = py_hypot(pp[..., 0] - pe[:, None, 0], pp[..., 1] - pe[:, None, 1]) - r[:n]

@@ -14,7 +14,7 @@ import pymunk
 import pytest
 
 import pursuit_env
-from pursuit_env import INFO_KEYS, batched, geometry
+from pursuit_env import INFO_KEYS, batched, geometry, metrics
 from pursuit_env.geometry import signed_distance_to_hull
 from tests import test_vector as suite
 from tests.conftest import DYNAMICS, SCENARIOS
@@ -406,3 +406,30 @@ def test_several_evaders_reset_with_given_positions():
         _same(fast.step(acts), loop.step(acts), f"step {t}")
         _same(fast.state(), loop.state(), f"state {t}")
     assert not fast._engine.present[:, 3].any() and fast._engine.present[:, 4].all()
+
+
+@pytest.mark.parametrize("n", [3, 12, 13, 16])
+def test_step_metrics_batch_is_step_metrics_bit_for_bit(n):
+    """Either path of step_metrics (plain Python up to 12 pursuers, numpy above)."""
+    rng = np.random.default_rng(n)
+    pos = rng.uniform(0, 20, (200, n + 1, 2))
+    radius = np.full(n + 1, 0.3)
+    pod = rng.uniform(0.5, 9.0, (200, n, 3))
+    got = metrics.step_metrics_batch(pos, radius, pod)
+    for k in range(200):
+        want = metrics.step_metrics(pos[k], radius, pod[k])
+        for key, v in want.items():
+            assert np.array(v).tobytes() == np.array(got[key][k]).tobytes(), (k, key)
+
+
+@pytest.mark.filterwarnings("ignore:evader_speed")
+@pytest.mark.parametrize("m", [1, 2])
+def test_fast_equals_loop_with_many_pursuers(m):
+    """13 pursuers: step_metrics takes its numpy path, and the batch with it."""
+    kw = {"scenario": "open", "n_pursuers": 13, "evader_policy": "random", "max_cycles": 30}
+    if m == 1:
+        _compare(35, **kw)
+        return
+    kw.update(n_evaders=m, capture_radius=2.5, space_limit=(0.0, 0.0, 20.0, 20.0))
+    _, captured, escaped = _compare_several(35, evader_speed=0.25, **kw)
+    assert captured + escaped >= 1
