@@ -7,6 +7,7 @@ infos, final observations, reset infos and ``state()``, through autoresets.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -433,3 +434,29 @@ def test_fast_equals_loop_with_many_pursuers(m):
     kw.update(n_evaders=m, capture_radius=2.5, space_limit=(0.0, 0.0, 20.0, 20.0))
     _, captured, escaped = _compare_several(35, evader_speed=0.25, **kw)
     assert captured + escaped >= 1
+
+
+@pytest.mark.full
+@pytest.mark.filterwarnings("ignore:evader_speed")
+@pytest.mark.parametrize("scenario", [s for s in SCENARIOS if s != "dynamic"])
+def test_fast_equals_loop_several_evaders_many_cases(scenario):
+    """Every dynamics (evaders alike or single), evader policy and m = 2, 3, seeded apart."""
+    cases = itertools.product(
+        ["single", "double", "triple", "double/single"],
+        [None, "random", "gp", "pfp", "mcp"],
+        [2, 3],
+    )
+    for seed, (dynamics, evader, m) in enumerate(cases):
+        kw = {
+            "scenario": scenario,
+            "dynamics": dynamics.split("/")[0],
+            "evader_dynamics": dynamics.split("/")[-1],
+            "n_evaders": m,
+            "capture_radius": 2.5,
+            "space_limit": (0.0, 0.0, 20.0, 20.0),
+            "evader_speed": (0.25, 0.4)[seed % 2],
+            "max_cycles": 40,
+        }
+        if evader:
+            kw["evader_policy"] = evader
+        _compare_several(50, seed=seed, autoreset=bool(seed % 2), **kw)
