@@ -259,13 +259,33 @@ class BatchedWorlds:
         given = None
         if options and "positions" in options:
             given = self.rules.check_positions(options["positions"])
-        for k in ks.tolist():
-            if seed is not None:
-                self.rngs[k] = seeding.np_random(seed + k)[0]
-            rng = self.rngs[k]
-            pos = given.copy() if given is not None else self.rules.sample_configuration(rng)
-            if self.evaders is not None:  # one seed per evader, in evader order
-                self.evaders.reset(k, [int(rng.integers(2**31)) for _ in range(self.m)])
+        saved = [(k, self.rngs[k], self.rngs[k].bit_generator.state) for k in ks.tolist()]
+        starts = []
+        try:  # a refused random start leaves every world and generator as it was
+            for k in ks.tolist():
+                if seed is not None:
+                    self.rngs[k] = seeding.np_random(seed + k)[0]
+                rng = self.rngs[k]
+                if given is not None:
+                    pos = given.copy()
+                else:
+                    pos = self.rules.sample_configuration(rng)
+                    self.rules.check_random_start(pos)
+                # one seed per evader, in evader order
+                seeds = (
+                    [int(rng.integers(2**31)) for _ in range(self.m)]
+                    if self.evaders is not None
+                    else []
+                )
+                starts.append((k, pos, seeds))
+        except ValueError:
+            for k, rng, state in saved:
+                self.rngs[k] = rng
+                rng.bit_generator.state = state
+            raise
+        for k, pos, seeds in starts:
+            if self.evaders is not None:
+                self.evaders.reset(k, seeds)
             self.worlds[k] = None
             self.pos[k] = pos
         self.vel[ks] = 0.0

@@ -280,7 +280,7 @@ class PursuitEvasionEnv(ParallelEnv):
                 pos = self.check_positions(options["positions"])
             else:
                 pos = self.sample_configuration()
-                self._check_random_start(pos)
+                self.check_random_start(pos)
         except ValueError:
             self._np_random, self._seed_value = saved[:2]
             self._np_random.bit_generator.state = saved[2]
@@ -423,8 +423,8 @@ class PursuitEvasionEnv(ParallelEnv):
                 )
         return pos
 
-    def _check_random_start(self, pos: np.ndarray) -> None:
-        """Refuse a random start that puts the evader outside the space limit.
+    def check_random_start(self, pos: np.ndarray) -> None:
+        """Raise a ValueError if random start ``pos`` [m] puts an evader outside the space limit.
 
         That episode would end at its first step (outcome escaped); it only happens
         when the space limit does not contain the evader's spawn box (warned when the

@@ -18,7 +18,7 @@ import pursuit_env
 from pursuit_env import INFO_KEYS, batched, geometry, metrics
 from pursuit_env.geometry import signed_distance_to_hull
 from tests import test_vector as suite
-from tests.conftest import DYNAMICS, SCENARIOS
+from tests.conftest import DYNAMICS, SCENARIOS, scene
 
 
 def _pair(n, **kw):
@@ -460,3 +460,35 @@ def test_fast_equals_loop_several_evaders_many_cases(scenario):
         if evader:
             kw["evader_policy"] = evader
         _compare_several(50, seed=seed, autoreset=bool(seed % 2), **kw)
+
+
+@pytest.mark.parametrize("m", [1, 2])
+def test_a_refused_random_start_is_refused_by_both_backends_leaving_the_worlds_alone(m):
+    """A space limit that misses the evaders' spawn box: random starts outside it are refused."""
+    sc = scene(spawn_box=[0, 0, 20, 20], space_limit=[0, 0, 3, 3])
+    given = {"positions": [[10.0, 10.0], [15.0, 15.0]] + [[1.0, 1.0 + j] for j in range(m)]}
+    runs = {}
+    for backend in ("loop", "fast"):
+        with pytest.warns(UserWarning, match="does not contain the evader's spawn box"):
+            venv = pursuit_env.vector_env(
+                num_envs=4, backend=backend, scenario=sc, n_pursuers=2, n_evaders=m,
+                evader_policy="random",
+            )  # fmt: skip
+        venv.reset(seed=0, options=given)
+        refused = 0
+        for _ in range(3):  # most random starts put an evader outside [0, 3]^2
+            with pytest.raises(ValueError, match="outside scenario test: space_limit"):
+                venv.reset()
+            refused += 1
+        obs, _ = venv.reset(options=given)  # the streams as if nothing had been refused
+        steps = [obs]
+        acts = {a: np.full((4, 2), 0.3, np.float32) for a in venv.possible_agents}
+        for _ in range(5):
+            if venv.done.any():
+                break
+            steps.append(venv.step({a: acts[a] for a in venv.agents})[0])
+        runs[backend] = (refused, steps)
+    (r_loop, loop), (r_fast, fast) = runs["loop"], runs["fast"]
+    assert r_loop == r_fast == 3 and len(loop) == len(fast) > 1
+    for a, b in zip(loop, fast, strict=True):
+        assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
