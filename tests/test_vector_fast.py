@@ -340,14 +340,8 @@ SEVERAL = [  # scenario, dynamics (pursuers/evaders), evader policy, m, autorese
 ]
 
 
-@pytest.mark.filterwarnings("ignore:evader_speed=0.4")  # faster than the pursuers: on purpose
-@pytest.mark.parametrize(
-    ("scenario", "dynamics", "evader", "m", "autoreset", "speed", "seen"), SEVERAL
-)
-def test_fast_equals_loop_with_several_evaders(
-    scenario, dynamics, evader, m, autoreset, speed, seen
-):
-    """Evaders are captured ("c") and escape ("e") mid-episode, leaving; the bits stay the loop's."""
+def _several_kw(scenario, dynamics, evader, m, speed, max_cycles):
+    """Env kwargs of a several-evader comparison; ``dynamics`` "pursuers/evaders" or one."""
     kw = {
         "scenario": scenario,
         "dynamics": dynamics.split("/")[0],
@@ -356,10 +350,22 @@ def test_fast_equals_loop_with_several_evaders(
         "capture_radius": 2.5,
         "space_limit": (0.0, 0.0, 20.0, 20.0),
         "evader_speed": speed,
-        "max_cycles": 45,
+        "max_cycles": max_cycles,
     }
     if evader:
         kw["evader_policy"] = evader
+    return kw
+
+
+@pytest.mark.filterwarnings("ignore:evader_speed=0.4")  # faster than the pursuers: on purpose
+@pytest.mark.parametrize(
+    ("scenario", "dynamics", "evader", "m", "autoreset", "speed", "seen"), SEVERAL
+)
+def test_fast_equals_loop_with_several_evaders(
+    scenario, dynamics, evader, m, autoreset, speed, seen
+):
+    """Evaders are captured ("c") and escape ("e") mid-episode, leaving; the bits stay the loop's."""
+    kw = _several_kw(scenario, dynamics, evader, m, speed, 45)
     fast, captured, escaped = _compare_several(90, autoreset=autoreset, **kw)
     assert captured >= ("c" in seen) and escaped >= ("e" in seen)
     eng = fast._engine
@@ -447,18 +453,7 @@ def test_fast_equals_loop_several_evaders_many_cases(scenario):
         [2, 3],
     )
     for seed, (dynamics, evader, m) in enumerate(cases):
-        kw = {
-            "scenario": scenario,
-            "dynamics": dynamics.split("/")[0],
-            "evader_dynamics": dynamics.split("/")[-1],
-            "n_evaders": m,
-            "capture_radius": 2.5,
-            "space_limit": (0.0, 0.0, 20.0, 20.0),
-            "evader_speed": (0.25, 0.4)[seed % 2],
-            "max_cycles": 40,
-        }
-        if evader:
-            kw["evader_policy"] = evader
+        kw = _several_kw(scenario, dynamics, evader, m, (0.25, 0.4)[seed % 2], 40)
         _compare_several(50, seed=seed, autoreset=bool(seed % 2), **kw)
 
 
