@@ -58,11 +58,13 @@ bool) says which agents are still in their world's episode.
 
 from __future__ import annotations
 
+import copy
 import operator
 from typing import Any
 
 import gymnasium
 import numpy as np
+from gymnasium.utils import seeding
 
 from pursuit_env.batched import BatchedWorlds
 from pursuit_env.config import EnvConfig
@@ -183,6 +185,20 @@ class PursuitVectorEnv:
         return agent
 
     # ------------------------------------------------------------------ episodes
+    def _check_starts(self, ks: np.ndarray, seed: int | None) -> None:
+        """Refuse, before any world resets, a random start one of worlds ``ks`` would refuse.
+
+        Each world's start is drawn from a copy of the generator its reset will use (the
+        same draws), so a refused reset leaves every world and generator as it was, as
+        the fast backend does.
+        """
+        for k in ks.tolist():
+            env = self.envs[k]
+            rng = (
+                seeding.np_random(seed + k)[0] if seed is not None else copy.deepcopy(env.np_random)
+            )
+            env.check_random_start(env.sample_configuration(rng))
+
     def reset(
         self, seed: int | None = None, options: dict | None = None, mask: Any = None
     ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
@@ -215,6 +231,8 @@ class PursuitVectorEnv:
             if not self._info_rows:
                 self._info_rows = [{}] * self.num_envs
             agents, first = self.possible_agents, self.possible_agents[0]
+            if not (options and "positions" in options):
+                self._check_starts(ks, seed)
             for k in ks.tolist():
                 o, inf = self.envs[k].reset(
                     seed=None if seed is None else seed + k, options=options

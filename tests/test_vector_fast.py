@@ -457,33 +457,47 @@ def test_fast_equals_loop_several_evaders_many_cases(scenario):
         _compare_several(50, seed=seed, autoreset=bool(seed % 2), **kw)
 
 
+@pytest.mark.filterwarnings("ignore:scenario test")  # its limit misses half the spawn box
 @pytest.mark.parametrize("m", [1, 2])
 def test_a_refused_random_start_is_refused_by_both_backends_leaving_the_worlds_alone(m):
-    """A space limit that misses the evaders' spawn box: random starts outside it are refused."""
-    sc = scene(spawn_box=[0, 0, 20, 20], space_limit=[0, 0, 3, 3])
-    given = {"positions": [[10.0, 10.0], [15.0, 15.0]] + [[1.0, 1.0 + j] for j in range(m)]}
-    runs = {}
-    for backend in ("loop", "fast"):
-        with pytest.warns(UserWarning, match="does not contain the evader's spawn box"):
-            venv = pursuit_env.vector_env(
-                num_envs=4, backend=backend, scenario=sc, n_pursuers=2, n_evaders=m,
-                evader_policy="random",
-            )  # fmt: skip
-        venv.reset(seed=0, options=given)
-        refused = 0
-        for _ in range(3):  # most random starts put an evader outside [0, 3]^2
+    """A space limit that misses half the evaders' spawn box: starts outside it are refused.
+
+    On either backend a refused reset changes no world, not even those before the one
+    refused: the next episodes are those of a vector env that never tried.
+    """
+    sc = scene(spawn_box=[0, 0, 20, 20], space_limit=[-1, -1, 21, 10])
+    kw = {"scenario": sc, "n_pursuers": 2, "n_evaders": m, "evader_policy": "random"}
+    given = {"positions": [[10.0, 2.0], [15.0, 2.0]] + [[1.0, 1.0 + j] for j in range(m)]}
+
+    def refused(seed):
+        try:
+            pursuit_env.parallel_env(**kw).reset(seed=seed)
+        except ValueError:
+            return True
+        return False
+
+    # a seed whose world 0 starts inside and world 1 outside: the loop reaches world 1
+    bad = next(s for s in range(500) if not refused(s) and refused(s + 1))
+
+    def run(backend, attempt):
+        venv = pursuit_env.vector_env(num_envs=3, backend=backend, **kw)
+        venv.reset(seed=1000, options=given)
+        venv.step({a: np.full((3, 2), 0.3, np.float32) for a in venv.agents})
+        if attempt:
             with pytest.raises(ValueError, match="outside scenario test: space_limit"):
-                venv.reset()
-            refused += 1
-        obs, _ = venv.reset(options=given)  # the streams as if nothing had been refused
-        steps = [obs]
-        acts = {a: np.full((4, 2), 0.3, np.float32) for a in venv.possible_agents}
+                venv.reset(seed=bad)
+        steps = [venv.reset(options=given)[0]]  # each world's stream goes on
+        acts = {a: np.full((3, 2), 0.3, np.float32) for a in venv.possible_agents}
         for _ in range(5):
             if venv.done.any():
                 break
             steps.append(venv.step({a: acts[a] for a in venv.agents})[0])
-        runs[backend] = (refused, steps)
-    (r_loop, loop), (r_fast, fast) = runs["loop"], runs["fast"]
-    assert r_loop == r_fast == 3 and len(loop) == len(fast) > 1
-    for a, b in zip(loop, fast, strict=True):
-        assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+        return steps
+
+    untried = run("loop", False)
+    assert len(untried) > 1
+    for backend in ("loop", "fast"):
+        got = run(backend, True)
+        assert len(got) == len(untried)
+        for a, b in zip(got, untried, strict=True):
+            assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a), backend
