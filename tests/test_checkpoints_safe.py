@@ -447,9 +447,9 @@ def _curve_check(name):
     of the state saved in ``maddpg.pt``; the actors executed by ``make_policy`` are
     exactly the ones exported from it, and evaluating it twice gives the same numbers.
     The recorded row itself is matched exactly only on a machine whose float results are
-    the training machine's: torch's CPU kernels (and so the actors' last bits) differ
-    between processors and builds, and a closed-loop episode turns a last-bit difference
-    into another trajectory. On an AMD EPYC (AVX-512) the three 600k-step checkpoints
+    the training machine's: torch's CPU kernels for the training model's stacked actors
+    differ between processors and builds in the last bits, and a closed-loop episode turns
+    a last-bit difference into another trajectory. On an AMD EPYC (AVX-512) the three 600k-step checkpoints
     gave GP 8/20 captured, t_c 58.53 s (recorded 8/20, 58.44 s), MCP 11/20, 57.08 s
     (10/20, 51.70 s) and PFP 10/20, 39.65 s (10/20, 39.62 s). So across machines: the
     captured count within two episodes of the record, and with the same count the mean
