@@ -59,10 +59,9 @@ from pursuit_env.physics import CONTACT_KINDS, World
 from pursuit_env.rewards import outcome_codes, pursuer_terms, shared_rewards
 from pursuit_env.sensing import active as sensing_active
 from pursuit_env.view import (
-    OWN_SIZE,
-    ROBOT_SIZE,
     AgentView,
     encode_rows,
+    mask_absent,
     obs_size,
     other_order,
     read_only,
@@ -1111,13 +1110,7 @@ class BatchedWorlds:
         if self.multi:  # absent robots' slots zeroed, presence flags, ended agents' rows 0
             present = self.present if ks is None else self.present[ks]
             live = self.obs_live if ks is None else self.obs_live[ks]
-            w = np.repeat(np.arange(m), a)
-            seen = present[w[:, None], self.order[np.tile(self.obs_rows, m)]]
-            if not seen.all():
-                r = self.order.shape[1]
-                block = obs[:, OWN_SIZE : OWN_SIZE + ROBOT_SIZE * r]
-                block[np.repeat(~seen, ROBOT_SIZE, axis=1)] = 0.0
-            obs = np.concatenate([obs, seen.astype(np.float32)], axis=1)
+            obs = mask_absent(obs, rows, order, present.reshape(-1))  # flat rows and order
             obs[~live.reshape(-1)] = 0.0
         obs = obs.reshape(m, a, self.obs_dim)
         return {name: obs[:, i] for i, name in enumerate(self.agents)}
