@@ -910,26 +910,6 @@ static int dijk_final(const pe_dijk *s, long q)
            (s->comp != NULL && s->comp[q] != s->comp[s->source]);
 }
 
-/* Settle every node of the index box i0..i1 x j0..j1 (inclusive, clipped to the
- * grid). */
-void pe_dijk_settle_box(pe_dijk *s, int i0, int j0, int i1, int j1)
-{
-    if (i0 < 0)
-        i0 = 0;
-    if (j0 < 0)
-        j0 = 0;
-    if (i1 > s->nx - 1)
-        i1 = s->nx - 1;
-    if (j1 > s->ny - 1)
-        j1 = s->ny - 1;
-    for (int j = j0; j <= j1; j++)
-        for (int i = i0; i <= i1; i++) {
-            long q = (long)j * s->nx + i;
-            if (!dijk_final(s, q))
-                dijk_run(s, q);
-        }
-}
-
 /* Settle the `k` nodes idx[0..k-1] (row-major; negative: skipped). */
 void pe_dijk_settle_nodes(pe_dijk *s, const int *idx, int k)
 {

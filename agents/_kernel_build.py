@@ -49,7 +49,6 @@ void pe_grid_moves(const unsigned char *blocked, int nx, int ny, unsigned char *
 int pe_grid_components(const unsigned char *blocked, const unsigned char *moves, int nx, int ny,
                        int *comp, int *queue);
 void pe_dijk_start(pe_dijk *s);
-void pe_dijk_settle_box(pe_dijk *s, int i0, int j0, int i1, int j1);
 void pe_dijk_settle_nodes(pe_dijk *s, const int *idx, int k);
 void pe_dijk_finish(pe_dijk *s);
 int pe_grid_centroid_search(const double *cell, int k, pe_dijk *s, double x0, double y0,

@@ -570,8 +570,8 @@ class GridSearch:
     (inf); asking for an unreachable node of an unlabelled graph runs the search to its
     end and labels the graph for later searches. Each final value is the bits of
     ``grid_dijkstra``'s field (the least left-to-right sum over paths, whatever order
-    nodes of equal distance settle in; ``_kernel.c``). ``settle_box`` and
-    ``settle_nodes`` run the search until the nodes asked for are final, ``finish`` to
+    nodes of equal distance settle in; ``_kernel.c``). ``settle_nodes``
+    runs the search until the nodes asked for are final, ``finish`` to
     its end. ``g`` ``(ny, nx)`` [m] holds final values only at those nodes until
     ``complete``.
     """
@@ -612,15 +612,6 @@ class GridSearch:
     def source(self) -> int:
         """The source node (row-major index)."""
         return self.c.source
-
-    def settle_box(self, i0: int, j0: int, i1: int, j1: int) -> None:
-        """Make final every node of columns ``i0..i1`` and rows ``j0..j1`` (inclusive).
-
-        The box is clipped to the grid.
-        """
-        if not self.complete:
-            lib.pe_dijk_settle_box(self.c, i0, j0, i1, j1)
-            self._after()
 
     def settle_nodes(self, idx: np.ndarray) -> None:
         """Make final the nodes ``idx`` (row-major indices; negative ones skipped)."""

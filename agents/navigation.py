@@ -39,8 +39,8 @@ class Field:
     """Geodesic distances [m] to the evader on a grid window (inf where blocked).
 
     With ``search`` (the compiled path's ``kernel.GridSearch``) the Dijkstra runs only
-    as far as readers need: ``lookup`` and ``settle`` first make the nodes they cover
-    final, ``g`` runs it to its end. No reader sees a tentative value, and every value
+    as far as readers need: ``lookup`` (and ``kernel.grid_centroid``) first make the
+    nodes they read final, ``g`` runs it to its end. No reader sees a tentative value, and every value
     read is the one the full field holds (the same bits: see ``GridSearch``). A read may
     advance the search, so one field is not to be read from several threads at once
     (nor is the cache).
@@ -80,22 +80,6 @@ class Field:
             and self.y0 <= lo[1]
             and self.x0 + (nx - 1) * self.h >= hi[0]
             and self.y0 + (ny - 1) * self.h >= hi[1]
-        )
-
-    def settle(self, lo: Sequence[float], hi: Sequence[float]) -> None:
-        """Make final every node of the box ``lo``-``hi`` [m] (one node of margin).
-
-        Its index range is rounded outward (floor, ceil) and grown by one node, so
-        every node nearest to a point of the box is in it; clipped to the window.
-        """
-        if self.search is None or self.search.complete:
-            return
-        h = self.h
-        self.search.settle_box(
-            math.floor((lo[0] - self.x0) / h) - 1,
-            math.floor((lo[1] - self.y0) / h) - 1,
-            math.ceil((hi[0] - self.x0) / h) + 1,
-            math.ceil((hi[1] - self.y0) / h) + 1,
         )
 
     def lookup(self, pts: np.ndarray) -> np.ndarray:

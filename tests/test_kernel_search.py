@@ -87,8 +87,10 @@ def test_resumed_search_is_the_full_fields_bits(seed):
             j0, j1 = np.sort(rng.integers(-3, ny + 3, 2))
             if rng.random() < 0.5:  # small boxes: the search stops early
                 i1, j1 = min(i1, i0 + 4), min(j1, j0 + 4)
-            s.settle_box(int(i0), int(j0), int(i1), int(j1))
-            asked[max(j0, 0) : j1 + 1, max(i0, 0) : i1 + 1] = True
+            box = np.zeros((ny, nx), dtype=bool)
+            box[max(j0, 0) : j1 + 1, max(i0, 0) : i1 + 1] = True
+            s.settle_nodes(np.flatnonzero(box).astype(np.intc))
+            asked |= box
             assert _same(s.g[asked], full[asked])
             done = s.done.reshape(ny, nx).astype(bool)
             assert s.complete or done[asked & reach].all()  # settled, not just reached
@@ -115,11 +117,12 @@ def test_search_from_a_blocked_or_lone_source():
     src = 4 * 7 + 1
     full = kernel.grid_dijkstra(blocked, 0.4, src)
     s = kernel.GridSearch(graph, 0.4, src)
-    s.settle_box(0, 0, 6, 1)  # only the unreachable side: the search cannot tell, ends
+    above = np.arange(2 * 7, dtype=np.intc)  # rows 0 and 1
+    s.settle_nodes(above)  # only the unreachable side: the search cannot tell, ends
     assert s.complete and _same(s.g, full)
     assert graph.comp is not None and graph.n_components == 2  # so the graph is labelled
     s = kernel.GridSearch(graph, 0.4, src)
-    s.settle_box(0, 0, 6, 1)  # now known to be out of reach: nothing to search
+    s.settle_nodes(above)  # now known to be out of reach: nothing to search
     assert not s.complete
     assert np.isinf(s.g[:3]).all() and s.done.sum() == 0
     s.settle_nodes(np.array([3 * 7 + 6], dtype=np.intc))  # the far corner of its side
@@ -164,10 +167,9 @@ def test_lazy_field_reads_the_full_fields_bits(seed):
             assert again is field
         blo = rng.uniform(-12, 14, 2)
         bhi = blo + rng.uniform(0.0, 3.0, 2)
-        field.settle(blo, bhi)
         box = rng.uniform(blo, bhi, (40, 2))
-        _assert_final(s, field, box, reach)
         assert _same(field.lookup(box), full.lookup(box))
+        _assert_final(s, field, box, reach)
         pts = rng.uniform(-14, 18, (40, 2))
         assert _same(field.lookup(pts), full.lookup(pts))
         stopped_early |= not s.complete
