@@ -313,8 +313,6 @@ class PursuitEvasionEnv(ParallelEnv):
         # than the arithmetic); _info hands them out as (m,) float64 arrays
         self._captured = [False] * ne
         self._escaped = [False] * ne
-        self._n_captured = 0  # sum(_captured), sum(_escaped)
-        self._n_escaped = 0
         self._t_capture = [math.inf] * ne
         self._t_encircle = [math.inf] * ne
         self.last_terminations: list[bool] = []
@@ -823,11 +821,9 @@ class PursuitEvasionEnv(ParallelEnv):
                     self._captured[j] = True
                 if escaped[j]:
                     self._escaped[j] = True
-            self._n_captured = sum(self._captured)
-            self._n_escaped = sum(self._escaped)
         outcome = "running"
         if not any(c and not e for c, e in zip(in_play, ended_now, strict=True)):
-            outcome = "captured" if self._n_captured == ne else "escaped"
+            outcome = "captured" if all(self._captured) else "escaped"
         elif self._time >= p.max_time - 1e-9 or (
             p.config.max_cycles is not None and self._steps >= p.config.max_cycles
         ):
@@ -1064,9 +1060,9 @@ class PursuitEvasionEnv(ParallelEnv):
             "encirclement_time": math.inf if t_e is None else t_e,
         }
         if self._multi:
-            k = self._n_captured
+            k = sum(self._captured)
             info["evaders_captured"] = k
-            info["evaders_escaped"] = self._n_escaped
+            info["evaders_escaped"] = sum(self._escaped)
             info["captured_fraction"] = k / self.n_evaders
             per = np.array(  # one array, four (m,) rows of it: one allocation per step
                 [self._ev_dc, self._ev_de, self._t_capture, self._t_encircle]
