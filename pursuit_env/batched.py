@@ -454,41 +454,43 @@ class BatchedWorlds:
                     )
                 out[k] = a
             return out
-        pe = self.pos[:, -1]
+        return _unit_disk(self._safe(self._scripted_velocity(0, None)), float(p.speed[-1]))
+
+    def _scripted_velocity(self, j: int, live: np.ndarray | None) -> np.ndarray:
+        """``(N, 2)`` velocity [m/s] evader ``j`` of each world asks for, before its safe step.
+
+        The vectorised Random, GP and PFP laws (``agents.evaders``, the same operations);
+        ``live`` ``(N,)``: the worlds where the evader is in play (None: every world), the
+        only ones whose Random evader draws a new heading.
+        """
+        ev = self.evaders
+        assert ev is not None
+        e = self.n + j
+        pe = self.pos[:, e]
         pp = self.pos[:, : self.n]
-        vmax = float(p.speed[-1])
+        vmax = float(self.params.speed[e])
         if ev.kind == "random":
-            due = np.flatnonzero(self.time >= ev.until[:, 0]).tolist()
-            for k in due:
-                pol = ev.policies[k]
+            due = self.time >= ev.until[:, j]
+            if live is not None:
+                due &= live
+            for k in np.flatnonzero(due).tolist():
+                pol = ev.table[k][j]
                 h = float(pol.rng.uniform(0.0, 2.0 * math.pi))
-                ev.heading[k, 0] = h
-                ev.until[k, 0] = float(self.time[k]) + pol.hold - 1e-9
-                ev.cos[k, 0], ev.sin[k, 0] = math.cos(h), math.sin(h)
-            v = ev.policies[0].speed_fraction * vmax
-            d = np.stack([v * ev.cos[:, 0], v * ev.sin[:, 0]], axis=1)
-        elif ev.kind == "gp":
+                ev.heading[k, j] = h
+                ev.until[k, j] = float(self.time[k]) + pol.hold - 1e-9
+                ev.cos[k, j], ev.sin[k, j] = math.cos(h), math.sin(h)
+            v = ev.table[0][j].speed_fraction * vmax
+            return np.stack([v * ev.cos[:, j], v * ev.sin[:, j]], axis=1)
+        if ev.kind == "gp":
             diff = pp - pe[:, None]
             g = np.argmin((diff**2).sum(axis=2), axis=1)
-            d = _unit(pe - pp[np.arange(self.N), g]) * vmax
-        else:  # pfp
-            pol = ev.policies[0]
-            rel = pe[:, None] - pp
-            dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
-            dd = (pol.k_e * rel / dist[..., None] ** pol.kappa).sum(axis=1)
-            if pol.origin == "world":
-                o = np.zeros(2)
-            else:
-                o = self.centre
-            dd = dd + pol.c * (pe - o)
-            d = _unit(dd) * vmax
-        v = self._safe(d)
-        ux, uy = v[:, 0] / vmax, v[:, 1] / vmax
-        nrm = py_hypot(ux, uy)
-        long = nrm > 1.0
-        ux = np.divide(ux, nrm, out=ux.copy(), where=long)  # only where longer than 1
-        uy = np.divide(uy, nrm, out=uy.copy(), where=long)
-        return np.stack([ux, uy], axis=1).astype(np.float32).astype(np.float64)
+            return _unit(pe - pp[np.arange(self.N), g]) * vmax
+        pol = ev.table[0][j]  # pfp
+        rel = pe[:, None] - pp
+        dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
+        dd = (pol.k_e * rel / dist[..., None] ** pol.kappa).sum(axis=1)
+        o = np.zeros(2) if pol.origin == "world" else self.centre
+        return _unit(dd + pol.c * (pe - o)) * vmax
 
     def multi_evader_actions(self) -> np.ndarray:
         """``(N, m, 2)`` float64: each world's evader commands (zeros for those out of play).
@@ -514,40 +516,9 @@ class BatchedWorlds:
                         )
                     out[k, j] = a
             return out
-        pp = self.pos[:, :n]
         for j in range(m):
-            e = n + j
-            pe = self.pos[:, e]
-            vmax = float(p.speed[e])
-            if ev.kind == "random":
-                due = np.flatnonzero(live[:, j] & (self.time >= ev.until[:, j])).tolist()
-                for k in due:
-                    pol = ev.table[k][j]
-                    h = float(pol.rng.uniform(0.0, 2.0 * math.pi))
-                    ev.heading[k, j] = h
-                    ev.until[k, j] = float(self.time[k]) + pol.hold - 1e-9
-                    ev.cos[k, j], ev.sin[k, j] = math.cos(h), math.sin(h)
-                v = ev.table[0][j].speed_fraction * vmax
-                d = np.stack([v * ev.cos[:, j], v * ev.sin[:, j]], axis=1)
-            elif ev.kind == "gp":
-                diff = pp - pe[:, None]
-                g = np.argmin((diff**2).sum(axis=2), axis=1)
-                d = _unit(pe - pp[np.arange(self.N), g]) * vmax
-            else:  # pfp
-                pol = ev.table[0][j]
-                rel = pe[:, None] - pp
-                dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
-                dd = (pol.k_e * rel / dist[..., None] ** pol.kappa).sum(axis=1)
-                o = np.zeros(2) if pol.origin == "world" else self.centre
-                dd = dd + pol.c * (pe - o)
-                d = _unit(dd) * vmax
-            v = self._safe_multi(j, d)
-            ux, uy = v[:, 0] / vmax, v[:, 1] / vmax
-            nrm = py_hypot(ux, uy)
-            long = nrm > 1.0
-            ux = np.divide(ux, nrm, out=ux.copy(), where=long)
-            uy = np.divide(uy, nrm, out=uy.copy(), where=long)
-            a = np.stack([ux, uy], axis=1).astype(np.float32).astype(np.float64)
+            d = self._scripted_velocity(j, live[:, j])
+            a = _unit_disk(self._safe_multi(j, d), float(p.speed[n + j]))
             out[:, j] = np.where(live[:, j, None], a, 0.0)
         return out
 
@@ -1186,6 +1157,19 @@ class BatchedWorlds:
         rel = rel.reshape(self.N, -1)
         parts = [rel, vel.reshape(self.N, -1), acc.reshape(self.N, -1), t]
         return np.concatenate(parts, axis=1).astype(np.float32)
+
+
+def _unit_disk(v: np.ndarray, vmax: float) -> np.ndarray:
+    """``(N, 2)`` velocities [m/s] as commands: over ``vmax`` [m/s], onto the unit disk.
+
+    As the evader's ``velocity_action`` (float32, returned as float64).
+    """
+    ux, uy = v[:, 0] / vmax, v[:, 1] / vmax
+    nrm = py_hypot(ux, uy)
+    long = nrm > 1.0
+    ux = np.divide(ux, nrm, out=ux.copy(), where=long)  # only where longer than 1
+    uy = np.divide(uy, nrm, out=uy.copy(), where=long)
+    return np.stack([ux, uy], axis=1).astype(np.float32).astype(np.float64)
 
 
 def _unit(d: np.ndarray) -> np.ndarray:
