@@ -93,3 +93,165 @@ void pe_encode(const double *flat, const intptr_t *gh, int a, int width, const i
         }
     }
 }
+
+/* (a b, its exact rounding error): Dekker's product, as geometry._two_prod */
+static void two_prod(double a, double b, double *p, double *err)
+{
+    const double split = 134217729.0; /* 2^27 + 1 */
+    double t, ah, al, bh, bl;
+    *p = a * b;
+    t = split * a;
+    ah = t - (t - a);
+    al = a - ah;
+    t = split * b;
+    bh = t - (t - b);
+    bl = b - bh;
+    *err = ((ah * bh - *p) + ah * bl + al * bh) + al * bl;
+}
+
+/* Python's math.hypot(x, y), as geometry.py_hypot computes it (the same operations:
+ * a power-of-two scale, exact squares, a compensated sum and one correction step).
+ * Returns -1 for an inf or NaN component and for magnitudes below 2^-1021 (subnormal
+ * range): the caller falls back to Python (neither occurs in a scene). */
+static double py_hypot2(double x, double y)
+{
+    double ax = fabs(x), ay = fabs(y), big = ax > ay ? ax : ay;
+    double scale, csum = 1.0, frac1 = 0.0, frac2 = 0.0, h, hi, lo, s, v[2];
+    int e, k;
+    if (!(isfinite(x) && isfinite(y))) return -1.0; /* Python's rules for inf and NaN */
+    if (big == 0.0) return 0.0;
+    if (big < 0x1p-1021) return -1.0;
+    frexp(big, &e);
+    scale = ldexp(1.0, -e);
+    v[0] = ax;
+    v[1] = ay;
+    for (k = 0; k < 2; k++) {
+        double xs = v[k] * scale;
+        two_prod(xs, xs, &hi, &lo);
+        s = csum + hi;
+        frac2 = frac2 + ((csum - s) + hi);
+        frac1 = frac1 + lo;
+        csum = s;
+    }
+    h = sqrt(csum - 1.0 + (frac1 + frac2));
+    two_prod(-h, h, &hi, &lo);
+    s = csum + hi;
+    frac2 = frac2 + ((csum - s) + hi);
+    frac1 = frac1 + lo;
+    csum = s;
+    h = h + (csum - 1.0 + (frac1 + frac2)) / (2.0 * h);
+    return h / scale;
+}
+
+/* metrics.evader_metric_lists for few pursuers, the n first rows of pts (radii rad):
+ * for each of the m rows ev, d_c (the smallest hypot(p_i - p_e) - r_i, less r_e, at
+ * least 0) in dc and the signed distance to the pursuers' convex hull in de
+ * (geometry.hull_list: the distinct points in lexicographic order, the first of equal
+ * rows kept, Andrew's monotone chain, a turn kept when its cross product exceeds eps;
+ * then geometry.signed_distance_to_hull_of); and the smallest squared distance between
+ * two pursuers (metrics._min_pair_d2, Python's x ** 2 being libm's pow(x, 2)) in
+ * *d2min. Same operations in the same order: the same bits. pts, rad: the rows; order:
+ * n; hull: 4 n. Returns the hull's vertex count, or -1 where py_hypot2 does; below 3
+ * (fewer than 3 distinct points, or collinear ones) the caller computes everything in
+ * Python (d_e against a point or a segment). */
+int pe_team_metrics(const double *pts, const double *rad, int n, const intptr_t *ev, int m,
+                    double eps, intptr_t *order, double *hull, double *dc, double *de,
+                    double *d2min)
+{
+    int i, j, u = 0, h = 0, lo;
+    double best = INFINITY;
+    /* libm's pow itself, as Python's x ** 2 calls it: the compiler would turn a constant
+     * exponent 2 into x * x, which rounds differently now and then */
+    volatile double two = 2.0;
+    for (i = 0; i < n; i++) {
+        double xi = pts[2 * i], yi = pts[2 * i + 1];
+        for (j = i + 1; j < n; j++) {
+            double d2 = pow(xi - pts[2 * j], two) + pow(yi - pts[2 * j + 1], two);
+            if (d2 < best) best = d2;
+        }
+    }
+    *d2min = best;
+    for (j = 0; j < m; j++) {
+        double ex = pts[2 * ev[j]], ey = pts[2 * ev[j] + 1], b = INFINITY, v;
+        for (i = 0; i < n; i++) {
+            double d = py_hypot2(pts[2 * i] - ex, pts[2 * i + 1] - ey);
+            if (d < 0.0) return -1;
+            d = d - rad[i];
+            if (d < b) b = d;
+        }
+        v = b - rad[ev[j]];
+        dc[j] = v > 0.0 ? v : 0.0; /* Python's max(0.0, v) */
+    }
+    /* sorted(set(points)): insertion sort by (x, y); an equal point after the first
+     * dropped (a set keeps the first one added) */
+    for (i = 0; i < n; i++) {
+        double x = pts[2 * i], y = pts[2 * i + 1];
+        int dup = 0;
+        for (j = 0; j < u; j++)
+            if (pts[2 * order[j]] == x && pts[2 * order[j] + 1] == y) {
+                dup = 1;
+                break;
+            }
+        if (dup) continue;
+        j = u++;
+        while (j > 0) {
+            double px = pts[2 * order[j - 1]], py = pts[2 * order[j - 1] + 1];
+            if (px < x || (px == x && py < y)) break;
+            order[j] = order[j - 1];
+            j--;
+        }
+        order[j] = i;
+    }
+    if (u <= 2) return u;
+    /* the lower chain, then the upper one, each without its last point */
+    for (i = 0; i < u; i++) {
+        double x = pts[2 * order[i]], y = pts[2 * order[i] + 1];
+        while (h >= 2) {
+            double ox = hull[2 * h - 4], oy = hull[2 * h - 3];
+            double ax = hull[2 * h - 2], ay = hull[2 * h - 1];
+            if ((ax - ox) * (y - oy) - (ay - oy) * (x - ox) > eps) break;
+            h--;
+        }
+        hull[2 * h] = x;
+        hull[2 * h + 1] = y;
+        h++;
+    }
+    h--;
+    lo = h; /* the upper chain starts after the lower one's kept points */
+    for (i = u - 1; i >= 0; i--) {
+        double x = pts[2 * order[i]], y = pts[2 * order[i] + 1];
+        while (h - lo >= 2) {
+            double ox = hull[2 * h - 4], oy = hull[2 * h - 3];
+            double ax = hull[2 * h - 2], ay = hull[2 * h - 1];
+            if ((ax - ox) * (y - oy) - (ay - oy) * (x - ox) > eps) break;
+            h--;
+        }
+        hull[2 * h] = x;
+        hull[2 * h + 1] = y;
+        h++;
+    }
+    h--;
+    if (h < 3) return h;
+    for (j = 0; j < m; j++) {
+        double px = pts[2 * ev[j]], py = pts[2 * ev[j] + 1];
+        double b2 = INFINITY, ax = hull[2 * h - 2], ay = hull[2 * h - 1];
+        int inside = 1;
+        for (i = 0; i < h; i++) {
+            double bx = hull[2 * i], by = hull[2 * i + 1];
+            double ex = bx - ax, ey = by - ay, rx = px - ax, ry = py - ay;
+            double ll, t, dx, dy, d2;
+            if (ex * ry - ey * rx < 0.0) inside = 0;
+            ll = ex * ex + ey * ey;
+            t = (rx * ex + ry * ey) / ll;
+            t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+            dx = rx - t * ex;
+            dy = ry - t * ey;
+            d2 = dx * dx + dy * dy;
+            if (d2 < b2) b2 = d2;
+            ax = bx;
+            ay = by;
+        }
+        de[j] = inside ? -sqrt(b2) : sqrt(b2);
+    }
+    return h;
+}

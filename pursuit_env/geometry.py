@@ -176,6 +176,40 @@ def signed_distance_to_hull_of(px: float, py: float, hull: list[tuple[float, flo
     return -best if inside else best
 
 
+def team_metrics(
+    positions: np.ndarray, radius: np.ndarray, n: int, rows: Sequence[int]
+) -> tuple[list[float], list[float], float] | None:
+    """Several evaders' d_c and d_e [m] against the pursuers, compiled, or None.
+
+    ``positions`` ``(N, 2)`` [m] and ``radius`` ``(N,)`` [m], the pursuers the first
+    ``n`` rows. Returns, for each row of ``rows``, d_c (the gap between its body and the
+    nearest pursuer's, at least 0, with ``math.hypot`` distances) and its signed
+    distance to the pursuers' convex hull (``signed_distance_to_hull_of`` of
+    ``hull_list``), and the smallest squared distance [m^2] between two pursuers (inf
+    for fewer than 2): the operations of ``metrics.evader_metric_lists``' plain-Python
+    path in the same order, in C, so the same bits (tested). None when the kernel is not
+    built, the hull has no interior (fewer than 3 distinct or only collinear pursuers:
+    d_e is then a distance to a point or a segment) or a distance is subnormal: the
+    caller computes it in Python.
+    """
+    if KERNEL is None:
+        return None
+    ffi, lib = KERNEL
+    pts = np.ascontiguousarray(positions, dtype=np.float64)
+    rad = np.ascontiguousarray(radius, dtype=np.float64)
+    m = len(rows)
+    ints = ffi.new("intptr_t[]", [*rows, *range(n)])  # the rows, then the sort's scratch
+    out = ffi.new("double[]", 4 * n + 2 * m + 1)  # the hull, d_c, d_e, D_p^2
+    dc = out + 4 * n
+    k = lib.pe_team_metrics(
+        ffi.from_buffer("double[]", pts), ffi.from_buffer("double[]", rad), n, ints, m, EPS,
+        ints + m, out, dc, dc + m, dc + 2 * m,
+    )  # fmt: skip
+    if k < 3:
+        return None
+    return ffi.unpack(dc, m), ffi.unpack(dc + m, m), dc[2 * m]
+
+
 class EdgeSet:
     """Edges of many convex polygons packed for batched point-polygon distances.
 

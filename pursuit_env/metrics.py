@@ -37,6 +37,7 @@ from pursuit_env.geometry import (
     signed_distance_to_hull_batch,
     signed_distance_to_hull_list,
     signed_distance_to_hull_of,
+    team_metrics,
 )
 
 if TYPE_CHECKING:
@@ -401,22 +402,27 @@ def evader_metric_lists(
             de.append(float(one["encirclement_distance"]))
         d_o, d_p = one["min_obstacle_distance"], one["min_pursuer_distance"]
     else:  # step_metrics' plain-Python path, the pursuers' hull and D_p computed once
-        pts = positions.tolist()
-        rad = radius.tolist()
-        others = pts[:n]
-        hull = hull_list(others)
-        for e in evader_rows:
-            ex, ey = pts[e]
-            best = math.inf
-            for (x, y), r in zip(others, rad, strict=False):
-                d = math.hypot(x - ex, y - ey) - r
-                if d < best:
-                    best = d
-            dc.append(max(0.0, best - rad[e]))
-            de.append(signed_distance_to_hull_of(ex, ey, hull))
+        fast = team_metrics(positions, radius, n, evader_rows)  # compiled, same bits
+        if fast is not None:
+            dc, de, d_p2 = fast
+        else:
+            pts = positions.tolist()
+            rad = radius.tolist()
+            others = pts[:n]
+            hull = hull_list(others)
+            for e in evader_rows:
+                ex, ey = pts[e]
+                best = math.inf
+                for (x, y), r in zip(others, rad, strict=False):
+                    d = math.hypot(x - ex, y - ey) - r
+                    if d < best:
+                        best = d
+                dc.append(max(0.0, best - rad[e]))
+                de.append(signed_distance_to_hull_of(ex, ey, hull))
+            d_p2 = _min_pair_d2(others)
         pod = pursuer_obstacle_dist
         d_o = float(pod.min()) if pod.size else math.inf
-        d_p = math.sqrt(_min_pair_d2(others))
+        d_p = math.sqrt(d_p2)
     worst_de = _array_max(de)
     out = {
         "capture_distance": _array_max(dc),

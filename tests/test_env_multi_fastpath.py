@@ -337,3 +337,61 @@ MAIN_DIGESTS = {
 def test_several_evader_episodes_hand_out_the_bits_of_main(case):
     name, arrays = case
     assert _episode_digest(_EPISODES[name], 1, arrays) == MAIN_DIGESTS[case]
+
+
+def test_team_metrics_is_the_plain_python_path_bit_for_bit(monkeypatch):
+    """The compiled d_c, d_e and D_p of several evaders (``geometry.team_metrics``)
+    against ``evader_metric_lists``' plain-Python path: random scenes at scales from
+    mm to km, with repeated pursuers, collinear ones, signed zeros and evaders on a
+    pursuer; the kernel must take most of them (no silent fallback)."""
+    if geometry.KERNEL is None:
+        pytest.skip("the compiled kernel is not built")
+    rng = np.random.default_rng(7)
+    taken = 0
+    trials = 3000
+    for t in range(trials):
+        n, m = int(rng.integers(1, 13)), int(rng.integers(1, 4))
+        pos = rng.uniform(-5, 5, (n + m, 2)) * 10 ** rng.uniform(-3, 3)
+        if t % 3 == 0:
+            pos = np.round(pos)  # repeated points, and exact collinear runs
+        if t % 7 == 0:
+            pos[:n, 1] = pos[0, 1]
+        if t % 11 == 0:
+            pos[1:n] = pos[0]
+        if t % 13 == 0:
+            pos[0], pos[min(1, n - 1)] = -0.0, 0.0
+        if t % 17 == 0:
+            pos[n] = pos[0]
+        radius = rng.uniform(0.0, 0.5, n + m)
+        od = rng.uniform(0, 3, (n, int(rng.integers(0, 4))))
+        rows = list(range(n, n + m)) if t % 2 else list(range(n + m - 1, n - 1, -1))
+        taken += geometry.team_metrics(pos, radius, n, rows) is not None
+        got = metrics.evader_metric_lists(pos, radius, n, rows, od)
+        with monkeypatch.context() as mp:
+            mp.setattr(geometry, "KERNEL", None)
+            assert geometry.team_metrics(pos, radius, n, rows) is None
+            want = metrics.evader_metric_lists(pos, radius, n, rows, od)
+        assert got[0].keys() == want[0].keys()
+        for key, value in want[0].items():
+            assert repr(got[0][key]) == repr(value), (t, key)
+        assert [_bits(x) for x in got[1]] == [_bits(x) for x in want[1]], t
+        assert [_bits(x) for x in got[2]] == [_bits(x) for x in want[2]], t
+    assert taken > trials // 2
+
+
+def test_team_metrics_leaves_inf_and_degenerate_hulls_to_python():
+    if geometry.KERNEL is None:
+        pytest.skip("the compiled kernel is not built")
+    radius = np.full(5, 0.3)
+    square = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [1.0, 1.0]])
+    dc, de, d2 = geometry.team_metrics(square, radius, 4, [4])
+    assert _bits(de[0]) == _bits(-1.0) and d2 == 16.0
+    assert _bits(dc[0]) == _bits((math.hypot(1.0, 1.0) - 0.3) - 0.3)
+    for bad in (math.inf, math.nan):
+        pos = square.copy()
+        pos[4, 0] = bad
+        assert geometry.team_metrics(pos, radius, 4, [4]) is None
+    line = square.copy()
+    line[:4, 1] = 0.0  # collinear pursuers: d_e is a distance to a segment
+    assert geometry.team_metrics(line, radius, 4, [4]) is None
+    assert geometry.team_metrics(square[[0, 1, 4]], radius[:3], 2, [2]) is None
