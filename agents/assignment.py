@@ -25,7 +25,6 @@ without exchanging a message:
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -38,7 +37,7 @@ from agents.cells import segment_blocked
 from pursuit_env import AgentView
 from pursuit_env.geometry import EdgeSet
 from pursuit_env.memo import PartsMemo
-from pursuit_env.view import assemble_view, read_only
+from pursuit_env.view import adopt_view, read_only
 
 CLEARANCE_TOL = 1e-6
 """Relative slack of the clearance tests: a path along an inflated edge lies exactly ρ
@@ -262,11 +261,11 @@ def assign(view: AgentView) -> dict[str, str]:
     return {names[i]: ev[int(cols[i])] for i in range(n)}
 
 
-_VIEW_FIELDS = tuple(f.name for f in dataclasses.fields(AgentView))
-_TEAM_ROWS: OrderedDict[tuple, tuple[tuple, dict]] = OrderedDict()
+_TEAM_ROWS: dict[tuple, tuple[tuple, dict]] = {}
 """The team views' shared rows (``team_view``), by the identity of the source arrays."""
 TEAM_ROWS_MAXSIZE = 8
-"""Entries of ``_TEAM_ROWS`` kept (one per sub-team of the latest step or two)."""
+"""Entries of ``_TEAM_ROWS`` kept (one per sub-team of the latest step or two; the
+oldest entry leaves first: a step's sub-teams are the newest entries while it lasts)."""
 
 
 def team_view(view: AgentView, evader: str, team: Sequence[str]) -> AgentView:
@@ -300,26 +299,25 @@ def team_view(view: AgentView, evader: str, team: Sequence[str]) -> AgentView:
         hit = (src, cut)
         _TEAM_ROWS[key] = hit
         if len(_TEAM_ROWS) > TEAM_ROWS_MAXSIZE:
-            _TEAM_ROWS.popitem(last=False)
-    else:
-        _TEAM_ROWS.move_to_end(key)
+            del _TEAM_ROWS[next(iter(_TEAM_ROWS))]
     cut = hit[1]
-    fields = {f: own[f] for f in _VIEW_FIELDS}
-    fields.update(cut)
     k = len(cut["agent_names"]) - 1  # the evader's row
-    fields["index"] = cut["agent_names"].index(view.agent)
-    out = assemble_view(fields, {})
-    # the roles of the rows, as AgentView's cached properties would compute them (a
-    # computed_once property reads its value from the instance dict once stored)
-    # (and the robot's own radius and speed limit: the same robot's row, the same value)
-    out.__dict__.update(
+    radius, speed_limit = view.radius, view.speed_limit  # the same robot's row: same value
+    # every field, and any of the source's computed-once values: each of those (the
+    # roles of the rows, the robot's radius and speed limit) is rewritten below, as
+    # AgentView's computed_once properties would compute them for the cut rows
+    fields = own.copy()
+    fields.update(cut)
+    fields.update(
+        index=cut["agent_names"].index(view.agent),
         n_pursuers=k,
         evader_indices=(k,),
         n_evaders=1,
         evader_index=k,
-        radius=view.radius,
-        speed_limit=view.speed_limit,
+        radius=radius,
+        speed_limit=speed_limit,
     )
+    out = adopt_view(fields)
     return out
 
 

@@ -236,6 +236,27 @@ def assemble_view(own: dict[str, Any], shared: dict[str, Any]) -> AgentView:
     return v
 
 
+COMPUTED_ONCE = tuple(k for k, v in vars(AgentView).items() if isinstance(v, computed_once))
+"""Names of ``AgentView``'s computed-once properties (their values live in the instance
+dict once read)."""
+
+
+def adopt_view(d: dict[str, Any]) -> AgentView:
+    """An ``AgentView`` whose instance dict is ``d`` itself, built without ``__init__``.
+
+    ``d`` must hold every field, and may hold computed-once values (``COMPUTED_ONCE``)
+    that are right for these fields; the caller hands it over (no copy).
+    """
+    if not _PLAIN:  # pragma: no cover - a future AgentView with checks or slots
+        extra = {k: d[k] for k in COMPUTED_ONCE if k in d}
+        v = AgentView(**{f: d[f] for f in _FIELDS})
+        v.__dict__.update(extra)
+        return v
+    v = object.__new__(AgentView)
+    object.__setattr__(v, "__dict__", d)
+    return v
+
+
 OWN_SIZE = 6
 """Entries of the robot's own state: velocity (2), acceleration (2), position (2)."""
 ROBOT_SIZE = 4

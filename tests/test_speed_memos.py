@@ -25,7 +25,7 @@ from agents.assignment import (
     team_view,
 )
 from agents.becbvc import TEAM_MEMO_SIZE, team_geometry
-from pursuit_env.view import read_only
+from pursuit_env.view import COMPUTED_ONCE, read_only
 
 WALL = (np.array([[4.0, -3.0], [5.0, -3.0], [5.0, 3.0], [4.0, 3.0]]),)
 
@@ -132,8 +132,8 @@ def _same_view(a, b):
             assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
         else:
             assert x == y or (x is y), f.name
-    for prop in ("n_pursuers", "evader_indices", "n_evaders", "evader_index", "radius",
-                 "speed_limit"):  # fmt: skip
+    assert len(COMPUTED_ONCE) >= 6
+    for prop in COMPUTED_ONCE:  # every computed-once property, as b computes it afresh
         assert getattr(a, prop) == getattr(b, prop), prop
 
 
@@ -144,7 +144,12 @@ def test_team_views_share_their_rows_and_equal_the_replaced_view():
     mapping = assign(env.view(pursuers[0]))
     for ev in ("evader_0", "evader_1"):
         team = [a for a in pursuers if mapping[a] == ev]
-        views = [team_view(env.view(a), ev, team) for a in team]
+        views = []
+        for a in team:  # a source whose computed-once values were all read: none leaks
+            src = env.view(a)
+            for prop in COMPUTED_ONCE:
+                getattr(src, prop)
+            views.append(team_view(src, ev, team))
         for a, tv in zip(team, views, strict=True):
             _same_view(tv, _replaced(env.view(a), ev, team))
             assert tv.agent == a and tv.agent_names[tv.index] == a
