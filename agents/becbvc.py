@@ -88,7 +88,7 @@ from agents.geometry import (
 from agents.navigation import euclidean_centroid, geodesic_field, weighted_centroid
 from agents.params import MAX_LENGTH, MAX_MARGIN, choice, flag, number
 from pursuit_env import AgentView
-from pursuit_env.geometry import signed_distance_to_hull_list
+from pursuit_env.geometry import hull_distances, signed_distance_to_hull_list
 
 DENSITIES = ("navigation", "grid", "uniform")
 """Densities of the centroid: see ``BECBVC``'s ``density`` argument."""
@@ -139,9 +139,10 @@ def team_geometry(positions: np.ndarray, n: int) -> TeamGeometry:
     ry = [abs(q[1] - ye) for q in pos[:n]]
     far = (rx.index(max(rx)), ry.index(max(ry)))  # the first maximum, as argmax
     xs, ys = [q[0] for q in pos], [q[1] for q in pos]
+    d_e = hull_distances(positions, n, (n,))  # compiled (the same bits), or None
     team = TeamGeometry(
         positions=pos,
-        d_e=signed_distance_to_hull_list(xe, ye, pos[:n]),
+        d_e=signed_distance_to_hull_list(xe, ye, pos[:n]) if d_e is None else d_e[0],
         extent=(rx[far[0]], ry[far[1]]),
         farthest=far,
         bounds=(min(xs), min(ys), max(xs), max(ys)),

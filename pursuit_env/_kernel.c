@@ -143,44 +143,21 @@ static double py_hypot2(double x, double y)
     return h / scale;
 }
 
-/* metrics.evader_metric_lists for few pursuers, the n first rows of pts (radii rad):
- * for each of the m rows ev, d_c (the smallest hypot(p_i - p_e) - r_i, less r_e, at
- * least 0) in dc and the signed distance to the pursuers' convex hull in de
- * (geometry.hull_list: the distinct points in lexicographic order, the first of equal
- * rows kept, Andrew's monotone chain, a turn kept when its cross product exceeds eps;
- * then geometry.signed_distance_to_hull_of); and the smallest squared distance between
- * two pursuers (metrics._min_pair_d2, Python's x ** 2 being libm's pow(x, 2)) in
- * *d2min. Same operations in the same order: the same bits. pts, rad: the rows; order:
- * n; hull: 4 n. Returns the hull's vertex count, or -1 where py_hypot2 does; below 3
- * (fewer than 3 distinct points, or collinear ones) the caller computes everything in
- * Python (d_e against a point or a segment). */
-int pe_team_metrics(const double *pts, const double *rad, int n, const intptr_t *ev, int m,
-                    double eps, intptr_t *order, double *hull, double *dc, double *de,
-                    double *d2min)
+/* The signed distance of each of the m rows ev of pts to the convex hull of its first n
+ * rows, in de (geometry.hull_list: the distinct points in lexicographic order, the first
+ * of equal rows kept, Andrew's monotone chain, a turn kept when its cross product exceeds
+ * eps; then geometry.signed_distance_to_hull_of). Same operations in the same order: the
+ * same bits. order: n; hull: 4 n. Returns the hull's vertex count; below 3 (fewer than 3
+ * distinct points, or collinear ones) de is not written: the caller measures against a
+ * point or a segment; -1 for a coordinate that is inf or NaN (the caller's Python path
+ * decides). */
+int pe_hull_distances(const double *pts, int n, const intptr_t *ev, int m, double eps,
+                      intptr_t *order, double *hull, double *de)
 {
     int i, j, u = 0, h = 0, lo;
-    double best = INFINITY;
-    /* libm's pow itself, as Python's x ** 2 calls it: the compiler would turn a constant
-     * exponent 2 into x * x, which rounds differently now and then */
-    volatile double two = 2.0;
-    for (i = 0; i < n; i++) {
-        double xi = pts[2 * i], yi = pts[2 * i + 1];
-        for (j = i + 1; j < n; j++) {
-            double d2 = pow(xi - pts[2 * j], two) + pow(yi - pts[2 * j + 1], two);
-            if (d2 < best) best = d2;
-        }
-    }
-    *d2min = best;
-    for (j = 0; j < m; j++) {
-        double ex = pts[2 * ev[j]], ey = pts[2 * ev[j] + 1], b = INFINITY, v;
-        for (i = 0; i < n; i++) {
-            double d = py_hypot2(pts[2 * i] - ex, pts[2 * i + 1] - ey);
-            if (d < 0.0) return -1;
-            d = d - rad[i];
-            if (d < b) b = d;
-        }
-        v = b - rad[ev[j]];
-        dc[j] = v > 0.0 ? v : 0.0; /* Python's max(0.0, v) */
+    for (i = 0; i < n + m; i++) { /* inf and NaN: Python's sort and tests decide */
+        intptr_t r = i < n ? i : ev[i - n];
+        if (!(isfinite(pts[2 * r]) && isfinite(pts[2 * r + 1]))) return -1;
     }
     /* sorted(set(points)): insertion sort by (x, y); an equal point after the first
      * dropped (a set keeps the first one added) */
@@ -254,4 +231,43 @@ int pe_team_metrics(const double *pts, const double *rad, int n, const intptr_t 
         de[j] = inside ? -sqrt(b2) : sqrt(b2);
     }
     return h;
+}
+
+/* metrics.evader_metric_lists for few pursuers, the n first rows of pts (radii rad):
+ * for each of the m rows ev, d_c (the smallest hypot(p_i - p_e) - r_i, less r_e, at
+ * least 0) in dc and the signed distance to the pursuers' convex hull in de
+ * (pe_hull_distances); and the smallest squared distance between two pursuers
+ * (metrics._min_pair_d2, Python's x ** 2 being libm's pow(x, 2)) in *d2min. Same
+ * operations in the same order: the same bits. pts, rad: the rows; order: n; hull: 4 n.
+ * Returns pe_hull_distances' count, or -1 where py_hypot2 does: below 3 the caller
+ * computes everything in Python. */
+int pe_team_metrics(const double *pts, const double *rad, int n, const intptr_t *ev, int m,
+                    double eps, intptr_t *order, double *hull, double *dc, double *de,
+                    double *d2min)
+{
+    int i, j;
+    double best = INFINITY;
+    /* libm's pow itself, as Python's x ** 2 calls it: the compiler would turn a constant
+     * exponent 2 into x * x, which rounds differently now and then */
+    volatile double two = 2.0;
+    for (i = 0; i < n; i++) {
+        double xi = pts[2 * i], yi = pts[2 * i + 1];
+        for (j = i + 1; j < n; j++) {
+            double d2 = pow(xi - pts[2 * j], two) + pow(yi - pts[2 * j + 1], two);
+            if (d2 < best) best = d2;
+        }
+    }
+    *d2min = best;
+    for (j = 0; j < m; j++) {
+        double ex = pts[2 * ev[j]], ey = pts[2 * ev[j] + 1], b = INFINITY, v;
+        for (i = 0; i < n; i++) {
+            double d = py_hypot2(pts[2 * i] - ex, pts[2 * i + 1] - ey);
+            if (d < 0.0) return -1;
+            d = d - rad[i];
+            if (d < b) b = d;
+        }
+        v = b - rad[ev[j]];
+        dc[j] = v > 0.0 ? v : 0.0; /* Python's max(0.0, v) */
+    }
+    return pe_hull_distances(pts, n, ev, m, eps, order, hull, de);
 }

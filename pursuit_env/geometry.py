@@ -176,6 +176,30 @@ def signed_distance_to_hull_of(px: float, py: float, hull: list[tuple[float, flo
     return -best if inside else best
 
 
+def hull_distances(positions: np.ndarray, n: int, rows: Sequence[int]) -> list[float] | None:
+    """Signed distances [m] of ``rows`` of ``positions`` to the hull of its first ``n``.
+
+    ``signed_distance_to_hull_of`` of ``hull_list`` of the first ``n`` rows ``(N, 2)``
+    [m], in C: the same operations in the same order, so the same bits (tested). None
+    when the kernel is not built, the hull has no interior (fewer than 3 distinct or
+    only collinear points: a distance to a point or a segment) or a coordinate is not
+    finite: the caller computes it in Python.
+    """
+    if KERNEL is None:
+        return None
+    ffi, lib = KERNEL
+    pts = np.ascontiguousarray(positions, dtype=np.float64)
+    m = len(rows)
+    ints = ffi.new("intptr_t[]", [*rows, *range(n)])  # the rows, then the sort's scratch
+    out = ffi.new("double[]", 4 * n + m)  # the hull, then the distances
+    k = lib.pe_hull_distances(
+        ffi.from_buffer("double[]", pts), n, ints, m, EPS, ints + m, out, out + 4 * n
+    )
+    if k < 3:
+        return None
+    return ffi.unpack(out + 4 * n, m)
+
+
 def team_metrics(
     positions: np.ndarray, radius: np.ndarray, n: int, rows: Sequence[int]
 ) -> tuple[list[float], list[float], float] | None:
@@ -189,8 +213,8 @@ def team_metrics(
     for fewer than 2): the operations of ``metrics.evader_metric_lists``' plain-Python
     path in the same order, in C, so the same bits (tested). None when the kernel is not
     built, the hull has no interior (fewer than 3 distinct or only collinear pursuers:
-    d_e is then a distance to a point or a segment) or a distance is subnormal: the
-    caller computes it in Python.
+    d_e is then a distance to a point or a segment), a coordinate is not finite or a
+    distance is subnormal: the caller computes it in Python.
     """
     if KERNEL is None:
         return None

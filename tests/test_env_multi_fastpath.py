@@ -395,3 +395,39 @@ def test_team_metrics_leaves_inf_and_degenerate_hulls_to_python():
     line[:4, 1] = 0.0  # collinear pursuers: d_e is a distance to a segment
     assert geometry.team_metrics(line, radius, 4, [4]) is None
     assert geometry.team_metrics(square[[0, 1, 4]], radius[:3], 2, [2]) is None
+
+
+def test_hull_distances_are_signed_distance_to_hull_of_bit_for_bit():
+    """The compiled signed distances to a hull (``geometry.hull_distances``, which
+    ``becbvc.team_geometry`` reads) against ``signed_distance_to_hull_of`` of
+    ``hull_list``, and None (the Python path) where the hull has no interior or a
+    coordinate is not finite."""
+    if geometry.KERNEL is None:
+        pytest.skip("the compiled kernel is not built")
+    rng = np.random.default_rng(11)
+    taken = 0
+    for t in range(3000):
+        n, m = int(rng.integers(1, 13)), int(rng.integers(1, 4))
+        pos = rng.uniform(-5, 5, (n + m, 2)) * 10 ** rng.uniform(-3, 3)
+        if t % 3 == 0:
+            pos = np.round(pos)
+        if t % 7 == 0:
+            pos[:n, 1] = pos[0, 1]
+        if t % 11 == 0:
+            pos[1:n] = pos[0]
+        rows = list(range(n, n + m))
+        got = geometry.hull_distances(pos, n, rows)
+        hull = hull_list(pos[:n].tolist())
+        if len(hull) < 3:
+            assert got is None, t
+            continue
+        taken += 1
+        want = [signed_distance_to_hull_of(*pos[e].tolist(), hull) for e in rows]
+        assert [_bits(x) for x in got] == [_bits(x) for x in want], t
+    assert taken > 1000
+    square = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [1.0, 1.0]])
+    for bad in (math.inf, math.nan):
+        for row in (0, 4):
+            pos = square.copy()
+            pos[row, 1] = bad
+            assert geometry.hull_distances(pos, 4, [4]) is None
