@@ -143,6 +143,22 @@ static double py_hypot2(double x, double y)
     return h / scale;
 }
 
+/* One point of a monotone chain (geometry.hull_list's loops): the chain's points from
+ * index lo of hull (h in all) lose their last while it does not turn left by more than
+ * eps, then (x, y) joins. Returns the new count. */
+static int chain_add(double *hull, int h, int lo, double x, double y, double eps)
+{
+    while (h - lo >= 2) {
+        double ox = hull[2 * h - 4], oy = hull[2 * h - 3];
+        double ax = hull[2 * h - 2], ay = hull[2 * h - 1];
+        if ((ax - ox) * (y - oy) - (ay - oy) * (x - ox) > eps) break;
+        h--;
+    }
+    hull[2 * h] = x;
+    hull[2 * h + 1] = y;
+    return h + 1;
+}
+
 /* The signed distance of each of the m rows ev of pts to the convex hull of its first n
  * rows, in de (geometry.hull_list: the distinct points in lexicographic order, the first
  * of equal rows kept, Andrew's monotone chain, a turn kept when its cross product exceeds
@@ -181,32 +197,12 @@ int pe_hull_distances(const double *pts, int n, const intptr_t *ev, int m, doubl
     }
     if (u <= 2) return u;
     /* the lower chain, then the upper one, each without its last point */
-    for (i = 0; i < u; i++) {
-        double x = pts[2 * order[i]], y = pts[2 * order[i] + 1];
-        while (h >= 2) {
-            double ox = hull[2 * h - 4], oy = hull[2 * h - 3];
-            double ax = hull[2 * h - 2], ay = hull[2 * h - 1];
-            if ((ax - ox) * (y - oy) - (ay - oy) * (x - ox) > eps) break;
-            h--;
-        }
-        hull[2 * h] = x;
-        hull[2 * h + 1] = y;
-        h++;
-    }
+    for (i = 0; i < u; i++)
+        h = chain_add(hull, h, 0, pts[2 * order[i]], pts[2 * order[i] + 1], eps);
     h--;
     lo = h; /* the upper chain starts after the lower one's kept points */
-    for (i = u - 1; i >= 0; i--) {
-        double x = pts[2 * order[i]], y = pts[2 * order[i] + 1];
-        while (h - lo >= 2) {
-            double ox = hull[2 * h - 4], oy = hull[2 * h - 3];
-            double ax = hull[2 * h - 2], ay = hull[2 * h - 1];
-            if ((ax - ox) * (y - oy) - (ay - oy) * (x - ox) > eps) break;
-            h--;
-        }
-        hull[2 * h] = x;
-        hull[2 * h + 1] = y;
-        h++;
-    }
+    for (i = u - 1; i >= 0; i--)
+        h = chain_add(hull, h, lo, pts[2 * order[i]], pts[2 * order[i] + 1], eps);
     h--;
     if (h < 3) return h;
     for (j = 0; j < m; j++) {
