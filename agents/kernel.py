@@ -138,6 +138,10 @@ class Workspace:
         self.vec = ffi.new("double[2]")
         """A velocity or point [m/s, m] the evaders' functions return."""
 
+    def __reduce__(self) -> tuple:
+        """Pickled or copied as a fresh workspace: it holds scratch and C views only."""
+        return (Workspace, ())
+
     def bind_positions(self, positions: np.ndarray) -> None:
         """Point the C view ``c_pos`` at ``positions`` (reused while the same array)."""
         if positions is not self.pos_src:  # one step's arrays serve all its decisions

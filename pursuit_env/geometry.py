@@ -275,6 +275,12 @@ class EdgeSet:
     _c: tuple | None = None
     """The edge arrays as cffi pointers (built on first use by the compiled path)."""
 
+    def __getstate__(self) -> dict:
+        """The state for pickle and copy: without the C pointers (rebuilt on first use)."""
+        state = self.__dict__.copy()
+        state.pop("_c", None)
+        return state
+
     def distances(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distances ``(A, P)`` [m] and nearest points ``(A, P, 2)`` [m].
 

@@ -237,6 +237,20 @@ class World:
         self.time = 0.0
         self._cbodies = chipmunk.handles(self.bodies)
 
+    def __getstate__(self) -> dict:
+        """The state for pickle and copy (pymunk copies the space), without C handles.
+
+        The bodies' C handles belong to this world's bodies; a copy takes its own.
+        """
+        state = self.__dict__.copy()
+        state["_cbodies"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore a pickled or copied world and take its own bodies' C handles."""
+        self.__dict__.update(state)
+        self._cbodies = chipmunk.handles(self.bodies)
+
     def _begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, kind: str) -> None:
         self.contacts[kind] += 1
         self.n_contacts += 1

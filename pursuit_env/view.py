@@ -454,6 +454,10 @@ class RowEncoder:
         self.gh = gh
         self._c: tuple[Any, Any, Any] | None = None  # (ffi, gh, rows_i) as cffi pointers
 
+    def __getstate__(self) -> dict:
+        """The state for pickle and copy: without the C pointers (rebuilt on first use)."""
+        return {**self.__dict__, "_c": None}
+
     def __call__(
         self,
         positions: np.ndarray,
