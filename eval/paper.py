@@ -528,9 +528,11 @@ def _intercept(rows: Rows) -> str:
         a = _pick(rows, method="becbvc", init=init)
         b = _pick(rows, method="becbvc-intercept", init=init)
         if a and b:
+            wa, wb = _winnable(a), _winnable(b)
             parts.append(
-                f"{init.replace('not_', 'non-')} {_wins(b)}/{len(b)} (median t_c "
-                f"{_sec(_median_tc(b))}; the default {_wins(a)}/{len(a)})"
+                f"{init.replace('not_', 'non-')} {_wins(b)}/{len(b)}, winnable "
+                f"{_wins(wb)}/{len(wb)} (median t_c {_sec(_median_tc(b))}; the default "
+                f"{_wins(a)}/{len(a)}, winnable {_wins(wa)}/{len(wa)})"
             )
     return " With interception (`becbvc-intercept`): " + "; ".join(parts) + "."
 

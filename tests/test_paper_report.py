@@ -321,10 +321,12 @@ def test_the_interception_option_is_reported_beside_the_default_when_run():
             init=_mixed(k, 12),
             tc=5.0 + k,
             outcome="escaped" if k in (2, 10) else "captured",
+            escapable=int(k == 10),  # a lost escapable configuration: not among the winnable
         )
         for k in range(12)
     ]
     fig9 = _bullet(_text(res), "Fig. 9")
-    assert "With interception (`becbvc-intercept`): encircled 5/6" in fig9
-    assert "the default 6/6" in fig9 and "non-encircled 5/6" in fig9
+    assert "With interception (`becbvc-intercept`): encircled 5/6, winnable 5/6" in fig9
+    assert "non-encircled 5/6, winnable 5/5" in fig9
+    assert "the default 6/6, winnable 6/6" in fig9
     assert "median t_c 13.0 s" in fig9  # non-encircled captures 6..9, 11: 11, 12, 13, 14, 16
