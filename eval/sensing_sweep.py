@@ -34,9 +34,8 @@ def run_episode(env_kwargs: dict[str, Any], method: str, seed: int) -> dict[str,
     """One episode of ``method`` pursuers on ``env_kwargs`` from ``reset(seed=seed)``.
 
     Each pursuer acts on its own ``env.view`` (cut by the sensing options). This loop
-    records outcomes only: ``eval.rollout`` stores the first agent's view positions as
-    the trajectory, which under limited views are that pursuer's knowledge, not the
-    world's.
+    records outcomes only (no trajectory: ``eval.rollout`` records one, the world's true
+    state from ``env.robot_state()``, when a path is wanted).
 
     Args:
         env_kwargs: ``parallel_env`` keywords (must set ``evader_policy``).
