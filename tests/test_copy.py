@@ -45,6 +45,7 @@ def _record(env, actions) -> list[bytes]:
             (a, sorted((k, np.asarray(v).tobytes()) for k, v in d.items()))
             for a, d in sorted(info.items())
         ]
+        row += [(a, env.view(a).positions.tobytes()) for a in env.agents]  # views: sensing
         out.append(pickle.dumps(row))
     return out
 
@@ -58,7 +59,10 @@ CASES = [
         "n_pursuers": 6,
         "n_evaders": 3,
         "evader_policy": "pfp",
-        "sensing_range": 6.0,
+        "limited_views": True,
+        "sensing_range": 3.0,
+        "comm_range": 4.0,
+        "position_noise": 0.05,
     },
     {"scenario": "two_obstacles", "n_pursuers": 3, "dynamics": "triple"},
 ]
