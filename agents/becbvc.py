@@ -8,13 +8,13 @@ Each step, pursuer i, from its own view and memory:
    x- (y-) displacement over the last step of the pursuer farthest along x (y),
    γ = Δx / (Δx + Δy), Δx ← Δx − Dγ, Δy ← Δy − D(1 − γ).
 
-   ``shrink="paper"`` applies the recursion as written. It
-   stalls (D is at most v_p dt |cos| a step, so E ends up larger than the team and
-   pulls it outward; against MCP everyone settles, D → 0, E freezes), so the default
+   ``shrink="paper"`` applies the recursion as written. D is at most v_p dt |cos| a
+   step, so that E can end up larger than the team and pull it outward, and it stops
+   shrinking once the team settles (D → 0; docs/errata.md). The default
    ``shrink="min"`` takes Δ ← min(eq. 10, Δ − Dγ): E never lags the team. Both keep
    Δ >= ``delta_floor`` (default half the capture reach (r_c + r_i + r_e) / 2, below
-   the capture distance: a floor above it stops every capture, none lets the box
-   collapse to a line).
+   the capture distance: a floor above it would rule out capture, and without one the
+   box can collapse to a line).
 2. The B-ECBVC (eq. 17): E grown by β_i = r_i, the evader's bisector (unbuffered),
    every pursuer's bisector moved toward p_i by r_i, and a separating half-plane to
    every obstacle that can reach the cell (eq. 16 as corrected, closed form; OSQP with
@@ -33,8 +33,7 @@ Each step, pursuer i, from its own view and memory:
    A pursuer whose straight line to the evader is blocked by an obstacle centres a
    window of E's size (at most ``blocked_window``) on itself instead
    (``blocked="navigate"``): E around the evader would
-   cut off the way round (in the ``corridor``, pursuers mirrored the evader along the
-   walls until timeout in 6 of 20 runs; with the window on the robot, 20 of 20 captures).
+   cut off the way round the obstacle (docs/controllers.md has the corridor runs).
    ``blocked="paper"`` keeps E on the evader.
    ``intercept=T`` (> 0 s, off by default) centres the density on the evader's
    *predicted* position p̂_e = p_e + v_e τ instead (``aim_point``): v_e its observed
@@ -67,7 +66,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -152,6 +151,39 @@ def team_geometry(positions: np.ndarray, n: int) -> TeamGeometry:
     return team
 
 
+class Decision(NamedTuple):
+    """One pursuer's decision for one step (``BECBVC.decide``: the module's items 1-3).
+
+    Immutable (a NamedTuple: cheaper to build each step than a frozen dataclass).
+    """
+
+    cell: list[tuple[float, float]]
+    """The B-ECBVC (eq. 17) as a CCW vertex list [m]; ``[]`` when it is empty."""
+    target: tuple[float, float]
+    """Where the robot heads this step [m]: the cell's centroid, the end of a straight
+    interception run, or (empty cell) the safety cell's point nearest the evader."""
+    aim: tuple[float, float]
+    """The navigation density's centre [m]: the evader, or its predicted position
+    (``intercept``)."""
+    delta: tuple[float, float]
+    """E's half-sizes (Δx, Δy) this step [m] (eqs. 10, 14, 15)."""
+    encircled: bool
+    """Whether the (sub-)team encircles its evader: d_e <= 0 (Definition 1)."""
+    empty: bool
+    """Whether ``cell`` is empty."""
+
+
+def compiled_workspace(separator: str) -> kernel.Workspace | None:
+    """The single choice between the compiled and the plain-Python geometry.
+
+    A kernel workspace when the compiled kernel is in use (``kernel.AVAILABLE``) and the
+    separators are the closed form (the kernel has no QP); else None, and every cell and
+    centroid is computed by the plain-Python reference (``agents.cells``,
+    ``agents.navigation``: the same cells and centroids to round-off).
+    """
+    return kernel.Workspace() if kernel.AVAILABLE and separator == "closed" else None
+
+
 _ROWS: list[tuple[np.ndarray, np.ndarray, int, int, tuple[np.ndarray, np.ndarray]]] = []
 
 
@@ -174,6 +206,21 @@ def _first_evader_rows(
     _ROWS.insert(0, (positions, radii, n, first, cut))
     del _ROWS[TEAM_MEMO_SIZE:]
     return cut
+
+
+def _xy(team: TeamGeometry, row: int) -> tuple[float, float]:
+    """Row ``row`` of ``team``'s positions as a point [m]."""
+    x, y = team.positions[row]
+    return x, y
+
+
+def _grown_box(
+    centre: tuple[float, float], delta: tuple[float, float], radius: float
+) -> list[tuple[float, float]]:
+    """E (half-sizes ``delta`` about ``centre``) grown by the robot's ``radius`` [m]."""
+    cx, cy = centre
+    dx, dy = delta
+    return box_polygon(cx - dx - radius, cy - dy - radius, cx + dx + radius, cy + dy + radius)
 
 
 def intercept_time(
@@ -233,10 +280,9 @@ def stopping_speed(view: AgentView, dist: float) -> float:
 
     Braking at a_max after a delay τ (one step dt, plus a_max / j_max for a triple
     integrator, whose acceleration turns round at the jerk limit) covers s τ + s^2 / 2a;
-    this is the s at which that equals ``dist``. A double or triple integrator that
-    chased its target at the single-integrator law's speed overshot it by up to
-    v^2 / 2a + v a / j (0.45 m at v = 1, a = 2, j = 5 m/s^3), into whatever lies beyond
-    its cell.
+    this is the s at which that equals ``dist``. At the single-integrator law's speed v
+    a double or triple integrator would overshoot its target by up to v^2 / 2a + v a / j
+    [m], into whatever lies beyond its cell.
     """
     i = view.index
     a = float(view.accel_limits[i])
@@ -280,17 +326,16 @@ class BECBVC:
             capture reach (0.53 m at the paper's radii). Why it scales with the reach:
             a pursuer beside the evader moves to a centroid about d/2 + 1.2 λ away
             from it, so it settles at d ≈ 2.4 λ; that must lie inside the reach or a
-            lone chaser hovers just outside capture (Fig. 9's r_c = 0.5 m, r_i = 0:
-            λ = 0.5 m left 2 of 20 captures, λ = reach / 3 twelve).
+            lone chaser hovers just outside capture (docs/controllers.md, "λ").
         grid: grid spacing of the navigation function [m].
         separator: ``"closed"`` (exact closed form) or ``"qp"`` (OSQP, eq. 16).
         margin: extra clearance added to every buffer [m], against round-off.
         record_trace: keep the per-step trace.
         blocked: ``"navigate"`` (default: a robot that cannot see the evader centres its
             window on itself) or ``"paper"`` (E always on the evader).
-        blocked_window: half-size of that window [m], at most E's (default: E's). 4 m
-            cuts the decision cost at n = 4 in ``dense`` by ~40 % (fewer obstacles
-            to separate) but lost 1 of 38 GP and 1 of 19 PFP Table I runs.
+        blocked_window: half-size of that window [m], at most E's (default: E's). A
+            smaller window leaves fewer obstacles to separate (a cheaper step);
+            docs/controllers.md has its measured cost and success.
         intercept: the largest prediction horizon T [s] of the interception aim
             (``aim_point``); 0 (default) aims at the evader itself, the paper's law,
             bitwise; ``inf``: no cap. Needs a non-uniform density (φ = C has no centre).
@@ -359,10 +404,7 @@ class BECBVC:
         self._delta: tuple[float, float] | None = None
         self._capturing = False
         self.trace: list[dict[str, Any]] = []
-        self._pos_view: AgentView | None = None
-        self._pos: list[list[float]] = []
-        self._ws = kernel.Workspace() if kernel.AVAILABLE else None
-        self._ws_cell: list[tuple[float, float]] | None = None  # the cell held in _ws
+        self._ws = compiled_workspace(self.separator)  # None: the plain-Python geometry
         self.assignment = TeamAssignment()  # several evaders: which one, by name
         self._chasing: str | None = None  # the evader E's recursion belongs to (by name)
 
@@ -377,19 +419,12 @@ class BECBVC:
             return view
         return self.assignment.team_of(view)
 
-    def _positions(self, view: AgentView) -> list[list[float]]:
-        """The view's positions as Python floats (numpy scalars are slow in loops)."""
-        if self._pos_view is not view:
-            self._team = team_geometry(view.positions, view.n_pursuers)
-            self._pos = self._team.positions
-            self._pos_view = view
-        return self._pos
-
     # ------------------------------------------------------------------ E
-    def _box(self, view: AgentView, encircled: bool) -> tuple[float, float]:
-        """Half-sizes (Δx, Δy) of E this step [m] (eqs. 10, 14, 15)."""
-        self._positions(view)
-        team = self._team
+    def _box(self, view: AgentView, team: TeamGeometry, encircled: bool) -> tuple[float, float]:
+        """Half-sizes (Δx, Δy) of E this step [m] (eqs. 10, 14, 15).
+
+        ``team`` is ``team_geometry`` of ``view``.
+        """
         dx10, dy10 = team.extent
         floor = self.delta_floor
         if floor is None:
@@ -451,87 +486,59 @@ class BECBVC:
     ) -> list[tuple[float, float]]:
         """The B-ECBVC (eq. 17) of this robot for E's half-sizes ``delta`` [m].
 
-        E is centred on the (assigned) evader; ``centre`` moves it (a blocked robot's
+        E is centred on the (assigned) evader; ``centre`` [m] moves it (a blocked robot's
         window).
         """
         if centre is None:
             team = self.team(view)
-            cx, cy = self._positions(team)[team.n_pursuers]
-        else:
-            cx, cy = centre
-        r = view.radius
-        dx, dy = delta
-        return self._clip(view, box_polygon(cx - dx - r, cy - dy - r, cx + dx + r, cy + dy + r))
+            centre = _xy(team_geometry(team.positions, team.n_pursuers), team.n_pursuers)
+        return self._cut(view, _grown_box(centre, delta, view.radius))[0]
 
     def safety_cell(self, view: AgentView) -> list[tuple[float, float]]:
-        """Separators and buffers without E (for when the B-ECBVC is empty)."""
+        """Separators and buffers without E (for when the B-ECBVC is empty) [m]."""
         px, py = view.position
         b = SAFETY_BOX
-        return self._clip(view, box_polygon(px - b, py - b, px + b, py + b))
+        return self._cut(view, box_polygon(px - b, py - b, px + b, py + b))[0]
 
-    def _clip(self, view: AgentView, box: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        """``box`` cut by every bisector (buffered but the evaders') and separator."""
-        i = view.index
-        n = view.n_pursuers
-        if view.n_evaders > 1:
-            return self._clip_multi(view, box)
-        if self._ws is not None and self.separator == "closed":  # the compiled path
-            swept = swept_regions(*self._movers(view))
-            poly = kernel.robot_cell(
-                self._ws, box, i, view.positions, view.radii, n + 1, True, n, self.margin,
-                view.obstacles, view.radius + self.margin, swept,
-            )  # fmt: skip
-            self._ws_cell = poly
-            return poly
-        pos = self._positions(view)
-        poly = clip_robots(
-            box,
-            i,
-            pos,
-            view.radii,
-            [j for j in range(n + 1) if j != i],
-            margin=self.margin,
-            unbuffered=(n,),
-        )
-        if not poly:
-            return []
-        px, py = pos[i]
-        reach = max(math.hypot(x - px, y - py) for x, y in poly)
-        return clip_halfplanes(poly, self._obstacle_planes(view, reach))
-
-    def _clip_multi(
+    def _cut(
         self, view: AgentView, box: list[tuple[float, float]]
-    ) -> list[tuple[float, float]]:
-        """``_clip`` with several evaders: every evader's bisector (unbuffered) cuts too.
+    ) -> tuple[list[tuple[float, float]], kernel.Workspace | None]:
+        """``box`` cut by every robot's bisector and every obstacle's separator.
 
-        Compiled: ``box`` is first cut by the bisectors to every evader but the first
-        (unbuffered), then the kernel cuts it by the pursuers, the first evader and the
-        obstacles (the same half-planes as the reference below, so the same cell to
-        round-off). The reference: ``clip_robots`` over every robot. Neither depends on
-        which evader this robot chases.
+        The bisectors to the pursuers are buffered (moved toward this robot by r_i), those
+        to the evaders not; every obstacle that can reach the cell gets a separator. None of
+        it depends on which evader this robot chases. Returns the cell (CCW, [m]; ``[]`` if
+        empty) and the kernel workspace that now holds it (compiled path), else None.
+
+        Compiled (``compiled_workspace``): ``box`` is first cut by the bisectors to every
+        evader but the first (none with one evader), then the kernel cuts it by the
+        pursuers, the first evader (if any) and the obstacles. The plain-Python reference cuts by
+        every robot (``clip_robots``), then by the separators: the same half-planes, so the
+        same cell to round-off.
         """
         i = view.index
         n = view.n_pursuers
-        first, *rest = view.evader_indices
-        if self._ws is not None and self.separator == "closed":
-            px, py = float(view.position[0]), float(view.position[1])
-            for k in rest:
-                qx, qy = float(view.positions[k, 0]), float(view.positions[k, 1])
-                box = clip_polygon(
-                    box, *bisector_halfplane((px, py), (qx, qy), 0.0, 1 if i < k else -1)
-                )
-                if len(box) < 3:
-                    self._ws_cell = None
-                    return []
-            pos_rows, rad_rows = _first_evader_rows(view.positions, view.radii, n, first)
+        ws = self._ws
+        if ws is not None:
+            evaders = view.evader_indices
+            if len(evaders) > 1:
+                px, py = float(view.position[0]), float(view.position[1])
+                for k in evaders[1:]:
+                    qx, qy = float(view.positions[k, 0]), float(view.positions[k, 1])
+                    box = clip_polygon(
+                        box, *bisector_halfplane((px, py), (qx, qy), 0.0, 1 if i < k else -1)
+                    )
+                    if len(box) < 3:
+                        return [], None
+                pos_rows, rad_rows = _first_evader_rows(view.positions, view.radii, n, evaders[0])
+            else:  # the view's own rows: the pursuers, then the evader if there is one
+                pos_rows, rad_rows = view.positions, view.radii
             swept = swept_regions(*self._movers(view))
             poly = kernel.robot_cell(
-                self._ws, box, i, pos_rows, rad_rows, n + 1, True, n,
+                ws, box, i, pos_rows, rad_rows, n + min(len(evaders), 1), True, n,
                 self.margin, view.obstacles, view.radius + self.margin, swept,
             )  # fmt: skip
-            self._ws_cell = poly
-            return poly
-        self._ws_cell = None
+            return poly, ws
         pos = view.positions.tolist()
         poly = clip_robots(
             box,
@@ -543,10 +550,10 @@ class BECBVC:
             unbuffered=view.evader_indices,
         )
         if not poly:
-            return []
+            return [], None
         px, py = pos[i]
         reach = max(math.hypot(x - px, y - py) for x, y in poly)
-        return clip_halfplanes(poly, self._obstacle_planes(view, reach))
+        return clip_halfplanes(poly, self._obstacle_planes(view, reach)), None
 
     # ------------------------------------------------------------------ target
     def _lambda(self, view: AgentView) -> float:
@@ -569,14 +576,18 @@ class BECBVC:
         It falls back to p_e (the paper's law) when the evader's velocity is zero or
         no interception exists (a faster evader running away, T = inf); when p̂_e lies
         outside the space limit (the prediction is an escape, and aiming at the limit
-        drives the evader into it: clamping p̂_e onto the limit lost 2 more of 20
-        held-out MCP runs than falling back); and when an obstacle lies on the
+        drives the evader into it; docs/controllers.md compares clamping p̂_e onto the
+        limit); and when an obstacle lies on the
         evader's straight run to p̂_e (within r_e) or on this robot's line to it
         (within r_i): a straight-line prediction and the straight-line density mean
         nothing there. Callers use it only while the robot sees the evader
         (``decide``).
         """
-        pos = self._positions(view)
+        return self._aim(view, team_geometry(view.positions, view.n_pursuers))
+
+    def _aim(self, view: AgentView, team: TeamGeometry) -> tuple[float, float]:
+        """``aim_point`` with ``team`` = ``team_geometry`` of ``view``."""
+        pos = team.positions
         ex, ey = pos[view.n_pursuers]
         if self.intercept <= 0.0:
             return ex, ey
@@ -605,33 +616,34 @@ class BECBVC:
     def _target(
         self,
         view: AgentView,
+        team: TeamGeometry,
         poly: list[tuple[float, float]],
+        ws: kernel.Workspace | None,
         blocked: bool,
-        aim: tuple[float, float] | None = None,
+        aim: tuple[float, float],
     ) -> tuple[float, float]:
-        """The cell's centroid under the density in force (module docstring, item 3).
+        """The centroid [m] of the non-empty cell ``poly`` under the density in force.
 
-        The density is centred on ``aim`` [m] (default: the evader's position).
+        The density (module docstring, item 3) is centred on ``aim`` [m].         ``team`` is ``team_geometry`` of ``view``; ``ws`` the kernel workspace holding
+        ``poly`` (``_cut``), whose centroids are then computed there, else None.
         """
         c = None
         if self.density != "uniform":
-            pe = self._positions(view)[view.n_pursuers] if aim is None else aim
-            pe = (pe[0], pe[1])
+            pe = (aim[0], aim[1])
             parts = view.obstacles
             if self.density == "navigation" and not blocked:  # the line is free
-                if self._ws is not None and poly is self._ws_cell:
-                    c = kernel.centroid(self._ws, pe, self._lambda(view))
+                if ws is not None:
+                    c = kernel.centroid(ws, pe, self._lambda(view))
                 else:
                     c = euclidean_centroid(poly, pe, self._lambda(view))
             else:
-                self._positions(view)
-                bx0, by0, bx1, by1 = self._team.bounds  # the window: cell and robots, +2 m
+                bx0, by0, bx1, by1 = team.bounds  # the window: cell and robots, +2 m
                 xs, ys = [x for x, _ in poly], [y for _, y in poly]
                 lo = (min(min(xs), bx0) - 2.0, min(min(ys), by0) - 2.0)
                 hi = (max(max(xs), bx1) + 2.0, max(max(ys), by1) + 2.0)
                 field = geodesic_field(parts, view.radius, pe, lo, hi, self.grid)
-                if self._ws is not None and poly is self._ws_cell:
-                    c = kernel.grid_centroid(self._ws, field, self._lambda(view))
+                if ws is not None:
+                    c = kernel.grid_centroid(ws, field, self._lambda(view))
                 else:
                     c = weighted_centroid(poly, field, self._lambda(view))
         if c is None:
@@ -639,31 +651,32 @@ class BECBVC:
             c = (cx, cy)
         return c
 
-    def decide(self, view: AgentView) -> dict[str, Any]:
+    def decide(self, view: AgentView) -> Decision:
         """Items 1-3 of the module docstring: E, the cell and the target this step.
 
-        Returns ``cell`` (CCW vertex list, [] if empty), ``target`` (m), ``aim`` (the
-        density's centre, m: the evader unless ``intercept``), ``delta`` (E's
-        half-sizes, m), ``encircled`` and ``empty``.
+        Advances E's recursion (call it once per step). See ``Decision`` for the fields.
         """
         team = self.team(view)  # E, the density, capture: the sub-team and its evader
-        self._positions(team)
-        encircled = self._team.d_e <= 0.0
-        delta = self._box(team, encircled)
-        pos = self._positions(team)  # Python floats: numpy scalars are slow in arithmetic
+        return self._decide(view, team, team_geometry(team.positions, team.n_pursuers))
+
+    def _decide(self, view: AgentView, team: AgentView, geo: TeamGeometry) -> Decision:
+        """``decide`` with ``team`` = ``self.team(view)`` and ``geo`` its ``team_geometry``."""
+        encircled = geo.d_e <= 0.0
+        delta = self._box(team, geo, encircled)
+        pos = geo.positions  # Python floats: numpy scalars are slow in arithmetic
         p = pos[team.index]
         pe = pos[team.n_pursuers]
         blocked = bool(view.obstacles) and segment_blocked(p, pe, view.obstacles, view.radius)
         if blocked and self.blocked == "navigate":
             half = min(max(delta), self.blocked_window)  # around the robot: the way round
             # is not cut off, and a local window keeps the obstacles to separate few
-            poly = self.cell(view, (half, half), centre=(float(p[0]), float(p[1])))
+            poly, ws = self._cut(view, _grown_box((p[0], p[1]), (half, half), view.radius))
         else:
-            poly = self.cell(view, delta)
+            poly, ws = self._cut(view, _grown_box((pe[0], pe[1]), delta, view.radius))
         empty = not poly
         # the interception aim only while the robot sees the evader: a blocked robot
         # follows the geodesic to where the evader is (a straight-line τ means nothing)
-        aim = (pe[0], pe[1]) if blocked else self.aim_point(team)
+        aim = (pe[0], pe[1]) if blocked else self._aim(team, geo)
         if (
             aim != (pe[0], pe[1])  # an interception aim (intercept > 0, not a fallback)
             and not empty
@@ -674,36 +687,31 @@ class BECBVC:
             # is off to one side along that bisector (a centroid there slides sideways)
             target = segment_exit(p, aim, poly)
             if math.hypot(target[0] - p[0], target[1] - p[1]) < view.speed_limit * view.dt:
-                target = self._target(team, poly, blocked, aim)
+                target = self._target(team, geo, poly, ws, blocked, aim)
         elif not empty:
-            target = self._target(team, poly, blocked, aim)
+            target = self._target(team, geo, poly, ws, blocked, aim)
         else:
             safe = self.safety_cell(view)
             target = nearest_point_in_convex(team.evader_position, safe) if safe else (p[0], p[1])
-        return {
-            "cell": poly,
-            "target": target,
-            "aim": aim,
-            "delta": delta,
-            "encircled": encircled,
-            "empty": empty,
-        }
+        return Decision(
+            cell=poly, target=target, aim=aim, delta=delta, encircled=encircled, empty=empty
+        )
 
-    def _record(self, view: AgentView, d: dict[str, Any], **extra: Any) -> None:
+    def _record(self, view: AgentView, d: Decision, **extra: Any) -> None:
         if not self.record_trace:
             return
         pe = self.team(view).evader_position
         p = view.position
-        dx, dy = d["delta"]
-        poly = d["cell"]
+        dx, dy = d.delta
+        poly = d.cell
         self.trace.append(
             {
                 "time": view.time,
                 "cell": np.asarray(poly, dtype=float).reshape(-1, 2),
-                "target": (float(d["target"][0]), float(d["target"][1])),
+                "target": (float(d.target[0]), float(d.target[1])),
                 "box": (float(pe[0] - dx), float(pe[1] - dy), float(pe[0] + dx), float(pe[1] + dy)),
-                "phase": "capturing" if d["encircled"] else "encircling",
-                "empty": d["empty"],
+                "phase": "capturing" if d.encircled else "encircling",
+                "empty": d.empty,
                 "in_cell": bool(poly) and point_in_convex(float(p[0]), float(p[1]), poly, 1e-6),
                 **extra,
             }
@@ -713,11 +721,12 @@ class BECBVC:
         """The pursuer's action this step (see the module docstring)."""
         if view.n_evaders == 0:  # no evader in the view: hold (brake) in place
             return velocity_action(view, (0.0, 0.0))
-        d = self.decide(view)
         team = self.team(view)
-        p = self._positions(team)[team.index]
-        target = d["target"]
-        poly = d["cell"]
+        geo = team_geometry(team.positions, team.n_pursuers)
+        d = self._decide(view, team, geo)
+        p = geo.positions[team.index]
+        target = d.target
+        poly = d.cell
         recover = False
         if not (poly and point_in_convex(p[0], p[1], poly, OUTSIDE_TOL)):
             # outside its B-ECBVC: is it outside the safety cell too (a mover's sweep
@@ -727,7 +736,7 @@ class BECBVC:
             safe = self.safety_cell(view)
             if safe and not point_in_convex(p[0], p[1], safe, OUTSIDE_TOL):
                 target = nearest_point_in_convex(stopping_point(view), safe)
-                d = {**d, "target": target}
+                d = d._replace(target=target)
                 recover = True
         dx, dy = target[0] - p[0], target[1] - p[1]
         dist = math.hypot(dx, dy)

@@ -105,8 +105,8 @@ def box_polygon(x0: float, y0: float, x1: float, y1: float) -> list[Point]:
 def clip_polygon(poly: list[Point], nx: float, ny: float, c: float) -> list[Point]:
     """Convex polygon (CCW vertex list) intersected with ``nx x + ny y <= c``.
 
-    One Sutherland-Hodgman pass in plain Python (at ten vertices this beats numpy
-    and shapely by 10-30x). Returns ``[]`` when nothing is left.
+    One Sutherland-Hodgman pass in plain Python (for polygons of about ten vertices,
+    cheaper than a numpy or shapely call). Returns ``[]`` when nothing is left.
     """
     out: list[Point] = []
     k = len(poly)

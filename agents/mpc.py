@@ -45,7 +45,7 @@ import osqp
 import scipy.sparse as sp
 
 from agents.base import velocity_action
-from agents.becbvc import BECBVC
+from agents.becbvc import BECBVC, Decision
 from agents.bspline import derivative_maps, duration, evaluate
 from agents.geometry import nearest_point_in_convex, point_in_convex
 from agents.params import MAX_MARGIN, MAX_WEIGHT, integer, number
@@ -378,8 +378,8 @@ class BECBVCMPC(BECBVC):
         reason, mode, ctrl, safe = None, "plan", None, None
         try:
             d = self.decide(view)
-            if d["cell"]:
-                ctrl = self.planner.plan(state, _halfplanes(d["cell"]), d["target"], limits, h)
+            if d.cell:
+                ctrl = self.planner.plan(state, _halfplanes(d.cell), d.target, limits, h)
                 if ctrl is None:
                     reason = f"qp: {self.planner.status}"
             else:
@@ -388,20 +388,17 @@ class BECBVCMPC(BECBVC):
                 safe = self.safety_cell(view)
                 planes = _halfplanes(safe) if safe else []
                 mode = "safety"
-                ctrl = self.planner.plan(state, planes, d["target"], limits, h) if planes else None
+                ctrl = self.planner.plan(state, planes, d.target, limits, h) if planes else None
                 if ctrl is None and planes:
                     mode = "recover"
-                    ctrl = self.planner.plan(state, planes, d["target"], limits, h, soft=True)
+                    ctrl = self.planner.plan(state, planes, d.target, limits, h, soft=True)
                 if ctrl is None:
                     reason += f"; {'no safety cell' if not planes else self.planner.status}"
         except (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError) as exc:
-            d = {
-                "cell": [],
-                "target": tuple(view.position),
-                "delta": (0.0, 0.0),
-                "encircled": False,
-                "empty": True,
-            }
+            here = tuple(view.position)  # no decision: the trace records the robot's place
+            d = Decision(
+                cell=[], target=here, aim=here, delta=(0.0, 0.0), encircled=False, empty=True
+            )
             ctrl, reason = None, f"error: {exc}"
         if reason is not None:
             self.fallbacks += 1

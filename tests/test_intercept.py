@@ -115,13 +115,13 @@ def test_target_stays_in_the_cell_over_random_views(fast, monkeypatch):
                 view = dataclasses.replace(view, velocities=vel)
                 pol = BECBVC(intercept=float(rng.choice([1.0, 10.0, math.inf])), record_trace=False)
                 d = pol.decide(view)
-                if d["empty"]:
+                if d.empty:
                     continue
-                tx, ty = d["target"]
-                assert math.isfinite(d["aim"][0]) and math.isfinite(d["aim"][1])
-                assert point_in_convex(tx, ty, d["cell"], 1e-7), (seed, a, d["target"])
+                tx, ty = d.target
+                assert math.isfinite(d.aim[0]) and math.isfinite(d.aim[1])
+                assert point_in_convex(tx, ty, d.cell, 1e-7), (seed, a, d.target)
                 checked += 1
-                moved += d["aim"] != tuple(view.evader_position.tolist())
+                moved += d.aim != tuple(view.evader_position.tolist())
     assert checked > 60 and moved > 20
 
 
