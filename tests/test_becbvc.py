@@ -134,17 +134,33 @@ def test_every_step_lands_in_the_cell_it_was_planned_in(scenario):
 
 
 def test_no_chattering_near_the_centroid():
+    # pursuer_0 starts about 30 steps from its cell's centroid and moves alone (the others
+    # and the evader hold): it must approach at full speed, land on the centroid and stay
+    # there; a law that always steps v_max dt would overshoot and oscillate about it
     env = pursuit_env.parallel_env(scenario="open", n_pursuers=4, space_limit=None)
     pos = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0], [5.0, 5.0]])
     env.reset(seed=0, options={"positions": pos})
     pol = BECBVC(density="uniform")
-    target = None
-    v = env.view("pursuer_0")
-    a = pol.act(v)
-    target = pol.trace[-1]["target"]
-    dist = math.dist(target, v.position)
-    speed = np.hypot(*a) * v.speed_limit
-    assert speed == pytest.approx(min(v.speed_limit, dist / v.dt), rel=1e-6)
+    step = env.view("pursuer_0").speed_limit * env.view("pursuer_0").dt  # v_max dt [m]
+    gaps, moves = [], []
+    for _ in range(80):
+        v = env.view("pursuer_0")
+        a = pol.act(v)
+        dist = math.dist(pol.trace[-1]["target"], v.position)
+        speed = np.hypot(*a) * v.speed_limit
+        assert speed == pytest.approx(min(v.speed_limit, dist / v.dt), rel=1e-6, abs=1e-9)
+        hold = {agent: np.zeros(2, dtype=np.float32) for agent in env.agents}
+        env.step({**hold, "pursuer_0": a})
+        assert env.agents, "the episode ended"
+        gaps.append(dist)
+        moves.append(float(np.linalg.norm(env.view("pursuer_0").position - v.position)))
+    assert gaps[0] > 5 * step  # the approach is exercised: several full steps
+    assert moves[0] == pytest.approx(step, rel=1e-6)
+    arrived = next(k for k, g in enumerate(gaps) if g < step)
+    assert 5 < arrived < 60
+    # settled: it stays on the (fixed) centroid, with no step back and forth about it
+    assert max(gaps[arrived + 10 :]) < 1e-6
+    assert max(moves[arrived + 10 :]) < 1e-6
 
 
 def test_shrink_paper_follows_eq15_and_min_never_exceeds_eq10():
