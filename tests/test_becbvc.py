@@ -170,8 +170,10 @@ def test_shrink_paper_follows_eq15_and_min_never_exceeds_eq10():
     paper = BECBVC(shrink="paper", delta_floor=0.0)
     mini = BECBVC(shrink="min", delta_floor=0.0)
     v0 = env.view("pursuer_0")
-    assert paper._box(v0, encircled=True) == pytest.approx((4.0, 3.0))  # eq. (10) first
-    mini._box(v0, encircled=True)
+    first = paper.decide(v0)
+    assert first.encircled  # the evader starts inside the hull: E's recursion applies
+    assert first.delta == pytest.approx((4.0, 3.0))  # eq. (10) first
+    mini.decide(v0)
     env.step({a: np.array([0.5, 0.5]) if a != "evader_0" else np.zeros(2) for a in env.agents})
     v1 = env.view("pursuer_0")
     # eq. (14): farthest along x is pursuer 0 or 1 (|dx| = 4), along y pursuer 0 (|dy| = 3)
@@ -182,20 +184,27 @@ def test_shrink_paper_follows_eq15_and_min_never_exceeds_eq10():
     assert dxs.max() == 4.0 and dys.max() == 3.0
     d = min(vx, vy) * v1.dt
     gamma = 4.0 / 7.0
-    assert paper._box(v1, encircled=True) == pytest.approx((4.0 - d * gamma, 3.0 - d * (1 - gamma)))
+    second = paper.decide(v1)
+    assert second.encircled
+    assert second.delta == pytest.approx((4.0 - d * gamma, 3.0 - d * (1 - gamma)))
     ex = np.abs(v1.positions[:4] - v1.positions[4]).max(axis=0)
-    got = mini._box(v1, encircled=True)
+    got = mini.decide(v1).delta
     assert got[0] <= ex[0] + 1e-12 and got[1] <= ex[1] + 1e-12
 
 
 def test_empty_cell_moves_to_the_safe_point_nearest_the_evader():
     sc = scene(obstacles=[box(4, -3, 5, 3)])
     env = pursuit_env.parallel_env(scenario=sc, n_pursuers=3, space_limit=None)
+    pol = BECBVC(density="uniform", delta_floor=0.0, blocked="paper")
+    # a step with the team close round the evader: E is eq. (10)'s small box, and
+    # encircled, the recursion keeps it (no pursuer has moved: D = 0) at the next step
+    tight = np.array([[5.5, -2.0], [8.5, -2.0], [7.0, 2.0], [7.0, 0.0]])
+    env.reset(seed=0, options={"positions": tight})
+    first = pol.decide(env.view("pursuer_0"))
+    assert first.encircled and first.delta == pytest.approx((1.5, 2.0))
     pos = np.array([[2.0, 0.0], [8.0, 4.0], [8.0, -4.0], [7.0, 0.0]])
     env.reset(seed=0, options={"positions": pos})
-    pol = BECBVC(density="uniform", delta_floor=0.0, blocked="paper")
-    pol._delta, pol._capturing = (0.4, 0.4), True  # E shrunk to a small box at p_e
-    v = env.view("pursuer_0")
+    v = env.view("pursuer_0")  # E, 1.5 m x 2 m about p_e, lies past the wall from p_0
     a = pol.act(v)
     rec = pol.trace[-1]
     assert rec["empty"] is True
@@ -306,14 +315,23 @@ def test_navigation_centroid_matches_brute_force(cell, target, lam):
     assert np.allclose(c, _brute_centroid(cell, target, lam), atol=max(1e-3, spacing))
 
 
-def test_default_density_scale_is_a_third_of_the_capture_reach():
-    env = pursuit_env.parallel_env(
-        scenario="open", capture_radius=0.5, pursuer_radius=0.0, evader_radius=0.0
-    )
+def _targets(env, **kw):
+    """Every pursuer's first target [m] under a fresh ``becbvc`` with ``kw``."""
+    names = [a for a in env.agents if a.startswith("pursuer")]
+    return np.array([make_policy("becbvc", **kw).decide(env.view(a)).target for a in names])
+
+
+@pytest.mark.parametrize(
+    ("env_kw", "reach"),
+    [
+        ({"capture_radius": 0.5, "pursuer_radius": 0.0, "evader_radius": 0.0}, 0.5),
+        ({}, 1.0 + 0.3 + 0.3),  # the paper's r_c, r_i, r_e
+    ],
+)
+def test_default_density_scale_is_a_third_of_the_capture_reach(env_kw, reach):
+    env = pursuit_env.parallel_env(scenario="open", **env_kw)
     env.reset(seed=0)
-    pol = make_policy("becbvc")
-    assert pol._lambda(env.view("pursuer_0")) == pytest.approx(0.5 / 3)
-    env = pursuit_env.parallel_env(scenario="open")
-    env.reset(seed=0)
-    assert pol._lambda(env.view("pursuer_0")) == pytest.approx((1.0 + 0.3 + 0.3) / 3)
-    assert make_policy("becbvc", density_scale=0.5)._lambda(env.view("pursuer_0")) == 0.5
+    default = _targets(env)
+    np.testing.assert_allclose(default, _targets(env, density_scale=reach / 3), atol=1e-9)
+    # and the scale matters here: another one moves the targets
+    assert np.abs(default - _targets(env, density_scale=reach)).max() > 1e-3
