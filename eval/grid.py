@@ -48,7 +48,8 @@ COLUMNS = [
     "evaders_captured",
     "captured_fraction",
 ]
-"""``trials.csv`` columns (README, "Results files"; the last three: docs/multi_evader.md)."""
+"""``trials.csv`` columns, each described in docs/eval.md (the last three also in
+docs/multi_evader.md, "Evaluation")."""
 
 LEGACY_COLUMNS = COLUMNS[: COLUMNS.index("n_evaders")]
 """The columns of a ``trials.csv`` written before several evaders: read as one evader,

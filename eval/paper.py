@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import shutil
 import statistics
 import textwrap
@@ -862,10 +863,15 @@ def run_paper(
     elapsed = time.perf_counter() - t0
     n_trials = sum(len(rows) for rows in results.values())
     episode_time = sum(float(r["wall_time"]) for rows in results.values() for r in rows)
+    if backend == "ray":
+        how = f"Ray, {workers} CPUs" if workers else "Ray"
+    else:  # run_grid's process pool: all cores unless told
+        k = workers or os.cpu_count() or 1
+        how = f"{k} worker process{'' if k == 1 else 'es'}"
     when = (
-        f"this call took {elapsed:.0f} s, reusing finished trials (`--resume`)"
+        f"this call took {elapsed:.0f} s of wall time ({how}), reusing finished trials (`--resume`)"
         if resume
-        else f"in {elapsed:.0f} s ({workers or 'all'} workers)"
+        else f"in {elapsed:.0f} s of wall time ({how})"
     )
     head = [
         "# The paper's experiments, reproduced",

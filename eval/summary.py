@@ -34,7 +34,8 @@ SUMMARY_COLUMNS = [
     "n_evaders",
     "captured_fraction_mean",
 ]
-"""``summary.csv`` columns (README, "Results files"; the last two: docs/multi_evader.md)."""
+"""``summary.csv`` columns, each described in docs/eval.md (the last two also in
+docs/multi_evader.md, "Evaluation")."""
 
 
 def wilson_interval(

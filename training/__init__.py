@@ -1,1 +1,5 @@
-"""Learned baselines (MADDPG, a stable-baselines3 one): not built yet."""
+"""Trainers of the learned baselines: MADDPG, PS-PPO (stable-baselines3) and MAPPO.
+
+``training.maddpg``, ``training.sb3`` and ``training.mappo`` (on the batched env);
+``pursuit-train --algo maddpg|sb3|mappo`` runs them (docs/learned.md).
+"""
