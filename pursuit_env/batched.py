@@ -51,12 +51,19 @@ from gymnasium.utils import seeding
 
 from pursuit_env import dynamics as dyn
 from pursuit_env.config import EnvConfig, Params, resolve
-from pursuit_env.env import INFO_KEYS, PursuitEvasionEnv
+from pursuit_env.env import PursuitEvasionEnv
 from pursuit_env.geometry import EdgeSet, py_hypot
 from pursuit_env.metrics import step_metrics_batch
-from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS, World
-from pursuit_env.rewards import outcome_codes, pursuer_terms, shared_rewards
+from pursuit_env.rules import (
+    Record,
+    Rewards,
+    Step,
+    info_arrays,
+    reward_terms,
+    settle,
+    state_vector,
+)
 from pursuit_env.sensing import active as sensing_active
 from pursuit_env.view import (
     AgentView,
@@ -211,7 +218,6 @@ class BatchedWorlds:
         self.pos, self.vel, self.acc = z((N, n_all, 2)), z((N, n_all, 2)), z((N, n_all, 2))
         self.steps = z(N, np.int64)
         self.time = z(N)
-        self.outcome = z(N, np.int64)
         self.clean = np.ones(N, bool)
         self.exact = np.ones(N, bool)
         self.pm_steps = z(N, np.int64)
@@ -223,8 +229,6 @@ class BatchedWorlds:
         self.agent_contacts = z((N, n_all), np.int64)
         self.prev_agent_contacts = z((N, n_all), np.int64)
         self.prev_n_contacts = z(N, np.int64)
-        self.first_enc = np.full(N, math.inf)
-        self.last_dc, self.last_de, self.last_own = z(N), z(N), z((N, self.n))
         self.odist, self.onear = z((N, n_all, self.P)), z((N, n_all, self.P, 2))
         # several evaders (docs/multi_evader.md): who is in play and each evader's record
         m = self.m
@@ -232,11 +236,13 @@ class BatchedWorlds:
         """``(N, n + m)``: the robots in play (an evader that ended leaves)."""
         self.left_at = np.full((N, n_all), -1, np.int64)
         """The step count at whose end a robot left its world's pymunk space (-1: never)."""
-        self.captured, self.escaped = z((N, m), bool), z((N, m), bool)
-        self.t_capture, self.t_encircle = np.full((N, m), math.inf), np.full((N, m), math.inf)
         self.ev_dc, self.ev_de = np.full((N, m), math.inf), np.full((N, m), math.inf)
-        self.last_dcs, self.last_des = z((N, m)), z((N, m))
-        self.last_pair = z((N, self.n, m))
+        """``(N, m)`` each evader's d_c and d_e [m]."""
+        self.rec = Record(N, m, p.space_limit)
+        """Each world's episode record (``rules.Record``)."""
+        self.rewards = Rewards(reward_terms(p))
+        """The reward terms and the values they keep (``rules.Rewards``)."""
+        self.terminations = sc.terminations
         self.obs_live = np.ones((N, len(self.agents)), bool)
         """``(N, agents)``: the agents whose observation rows the last step returned (the
         agents in play during it); the others' rows are zeros."""
@@ -291,7 +297,6 @@ class BatchedWorlds:
         self.acc[ks] = 0.0
         self.steps[ks] = 0
         self.time[ks] = 0.0
-        self.outcome[ks] = Outcome.RUNNING
         self.clean[ks] = True
         self.exact[ks] = True
         self.pm_steps[ks] = 0
@@ -300,25 +305,13 @@ class BatchedWorlds:
             arr[ks] = 0
         self.prev_agent_contacts[ks] = 0
         self.prev_n_contacts[ks] = 0
-        if self.multi:
-            self.present[ks] = True
-            self.obs_live[ks] = True
-            self.left_at[ks] = -1
-            self.captured[ks] = False
-            self.escaped[ks] = False
-            self.t_capture[ks] = math.inf
+        self.present[ks] = True
+        self.obs_live[ks] = True
+        self.left_at[ks] = -1
         self._geometry(ks)
-        m = self.metrics
-        self.last_dc[ks] = m["capture_distance"][ks]
-        self.last_de[ks] = np.maximum(m["encirclement_distance"][ks], 0.0)
-        if not self.multi:
-            self.last_own[ks] = self._own_distances()[ks]
-        self.first_enc[ks] = np.where(m["encircled"][ks], 0.0, math.inf)
-        if self.multi:
-            self.last_dcs[ks] = self.ev_dc[ks]
-            self.last_des[ks] = np.maximum(self.ev_de[ks], 0.0)
-            self.t_encircle[ks] = np.where(self.ev_de[ks] <= 0.0, 0.0, math.inf)
-            self.last_pair[ks] = self._pair_distances()[ks]
+        self.rec.reset(ks, self.ev_de[ks], self.metrics["encircled"][ks])
+        self.rec.write_info(ks, self.metrics, self.contacts, self.n_contacts, self.time)
+        self.rewards.reset(self._step_data(np.zeros((self.N, self.A), np.int64)), ks)
 
     # ------------------------------------------------------------------ geometry
     def _geometry(self, ks: np.ndarray | None = None) -> None:
@@ -351,7 +344,10 @@ class BatchedWorlds:
         (rows ``sel``), those out of play keeping theirs.
         """
         if not self.multi:
-            return step_metrics_batch(pos, self.radius, odist[:, : self.n])
+            met = step_metrics_batch(pos, self.radius, odist[:, : self.n])
+            self.ev_dc[sel] = met["capture_distance"][:, None]
+            self.ev_de[sel] = met["encirclement_distance"][:, None]
+            return met
         n, m = self.n, self.m
         big = len(pos)
         pp = pos[:, :n]
@@ -379,16 +375,6 @@ class BatchedWorlds:
             "min_obstacle_distance": d_o,
             "min_pursuer_distance": one["min_pursuer_distance"].reshape(big, m)[:, 0].copy(),
         }
-
-    def _pair_distances(self) -> np.ndarray:
-        """``(N, n, m)`` centre distances [m] from each pursuer to each evader."""
-        n = self.n
-        d = self.pos[:, :n, None, :] - self.pos[:, None, n:, :]
-        return np.hypot(d[..., 0], d[..., 1])
-
-    def _own_distances(self) -> np.ndarray:
-        d = self.pos[:, :-1] - self.pos[:, -1:]
-        return np.hypot(d[..., 0], d[..., 1])
 
     # ------------------------------------------------------------------ views
     def view(self, k: int, agent: str = "evader_0") -> AgentView:
@@ -584,7 +570,7 @@ class BatchedWorlds:
         Returns the step's arrays (rewards, flags, observations, infos); worlds that
         end are not reset here.
         """
-        p, cfg = self.params, self.params.config
+        p = self.params
         N, n = self.N, self.n
         gone = None
         if self.multi:
@@ -664,126 +650,19 @@ class BatchedWorlds:
         self.steps += 1
         self.time = self.steps * dt
         self._geometry()
-        if self.multi:
-            return self._multi_outcomes(counted)
-        m = self.metrics
-        newly = m["encircled"] & np.isinf(self.first_enc)
-        self.first_enc = np.where(newly, self.time, self.first_enc)
         changed = self.n_contacts != self.prev_n_contacts
         new_contacts = np.where(changed[:, None], self.agent_contacts - self.prev_agent_contacts, 0)
         self.prev_n_contacts = self.n_contacts.copy()
         self.prev_agent_contacts = np.where(
             changed[:, None], self.agent_contacts, self.prev_agent_contacts
         )
-        dc = m["capture_distance"]
-        began = changed & new_contacts[:, :-1].any(axis=1)
-        outcome = outcome_codes(p, dc, self.pos[:, -1], self.time, self.steps, began)
-        self.outcome = outcome
-        shared, self.last_de = shared_rewards(
-            cfg, self.last_dc, dc, self.last_de, m["encirclement_distance"], outcome
-        )
-        self.last_dc = dc
-        rew = np.repeat(shared[:, None], len(self.agents), axis=1)
-        if cfg.reward_own_progress or cfg.reward_clearance:
-            own = self._own_distances()
-            rew[:, :n] = rew[:, :n] + pursuer_terms(cfg, self.last_own, own, self._gaps)
-            self.last_own = own
-        if not self.has_policy:
-            rew[:, n] = -shared
-        coll = rew - cfg.reward_collision * new_contacts[:, : len(self.agents)].astype(float)
-        rew = np.where(changed[:, None], coll, rew)
-        terminated = (outcome != Outcome.RUNNING) & (outcome != Outcome.TIMEOUT)
-        truncated = outcome == Outcome.TIMEOUT
-        return {
-            "rewards": rew.astype(np.float32),
-            "terminated": terminated,
-            "truncated": truncated,
-            "obs": self.observations(),
-            "infos": self.infos(),
-        }
-
-    def _multi_outcomes(self, counted: np.ndarray) -> dict[str, Any]:
-        """The end of a step with several evaders (the env's ``_advance_multi``).
-
-        ``counted`` ``(N, m)``: the evaders in play during the step. Each is captured or
-        escapes on its own; a world's episode ends when none is left in play. Evaders
-        that ended leave their world (``present``, its pymunk space) when its episode
-        goes on. Returns ``step``'s arrays with per-agent ``(N, agents)`` flags.
-        """
-        p, cfg = self.params, self.params.config
-        n, m = self.n, self.m
-        met = self.metrics
-        newly = met["encircled"] & np.isinf(self.first_enc)
-        self.first_enc = np.where(newly, self.time, self.first_enc)
-        enc_now = counted & (self.ev_de <= 0.0) & np.isinf(self.t_encircle)
-        self.t_encircle = np.where(enc_now, self.time[:, None], self.t_encircle)
-        changed = self.n_contacts != self.prev_n_contacts
-        new_contacts = np.where(changed[:, None], self.agent_contacts - self.prev_agent_contacts, 0)
-        self.prev_n_contacts = self.n_contacts.copy()
-        self.prev_agent_contacts = np.where(
-            changed[:, None], self.agent_contacts, self.prev_agent_contacts
-        )
-        began = changed & new_contacts[:, :n].any(axis=1)
-        captured = counted & (self.ev_dc <= p.capture_radius)
-        escaped = np.zeros_like(captured)
-        if p.space_limit is not None:
-            x0, y0, x1, y1 = p.space_limit
-            e = self.pos[:, n:]
-            inside = (x0 <= e[..., 0]) & (e[..., 0] <= x1) & (y0 <= e[..., 1]) & (e[..., 1] <= y1)
-            escaped = counted & ~captured & ~inside
-        ended_now = captured | escaped
-        self.t_capture = np.where(captured, self.time[:, None], self.t_capture)
-        self.captured |= captured
-        self.escaped |= escaped
-        over = ~(counted & ~ended_now).any(axis=1)
-        outcome = np.full(self.N, int(Outcome.RUNNING), np.int64)
-        timeout = self.time >= p.max_time - 1e-9
-        if cfg.max_cycles is not None:
-            timeout |= self.steps >= cfg.max_cycles
-        outcome[timeout] = Outcome.TIMEOUT
-        every = np.where(self.captured.all(axis=1), int(Outcome.CAPTURED), int(Outcome.ESCAPED))
-        outcome[over] = every[over]
-        if cfg.end_on_contact:
-            outcome[began] = Outcome.COLLIDED
-        self.outcome = outcome
-        # rewards: each evader in play its own one-evader term, the pursuers their sum
-        ends = np.where(
-            captured,
-            int(Outcome.CAPTURED),
-            np.where(escaped, int(Outcome.ESCAPED), int(Outcome.RUNNING)),
-        )
-        terms, new_des = shared_rewards(
-            cfg, self.last_dcs, self.ev_dc, self.last_des, self.ev_de, ends
-        )
-        terms = np.where(counted, terms, 0.0)
-        self.last_des = np.where(counted, new_des, self.last_des)
-        self.last_dcs = np.where(counted, self.ev_dc, self.last_dcs)
-        shared = np.zeros(self.N)
-        for j in range(m):  # in evader order, as the env adds them
-            shared = shared + terms[:, j]
         a = len(self.agents)
-        rew = np.repeat(shared[:, None], a, axis=1)
-        if not self.has_policy:
-            rew[:, n:] = -terms
-        if cfg.reward_own_progress or cfg.reward_clearance:
-            d = self._pair_distances()
-            now = np.where(counted[:, None], d, np.inf).min(axis=2)
-            last = np.where(counted[:, None], self.last_pair, np.inf).min(axis=2)
-            rew[:, :n] = rew[:, :n] + pursuer_terms(cfg, last, now, self._gaps)
-            self.last_pair = d
-        coll = rew - cfg.reward_collision * new_contacts[:, :a].astype(float)
-        rew = np.where(changed[:, None], coll, rew)
         live = self.present[:, :a].copy()  # the agents in play during the step
-        rew = np.where(live, rew, 0.0)
-        ep_term = (outcome != Outcome.RUNNING) & (outcome != Outcome.TIMEOUT)
-        ep_trunc = outcome == Outcome.TIMEOUT
-        own_end = np.zeros((self.N, a), bool)
-        if not self.has_policy:
-            own_end[:, n:] = ended_now
-        terms_a = (ep_term[:, None] | own_end) | ~live
-        truncs_a = ep_trunc[:, None] & ~own_end & live
-        leave = ended_now & ~(ep_term | ep_trunc)[:, None]
-        for k, j in zip(*np.nonzero(leave), strict=True):
+        out = settle(
+            self._step_data(new_contacts), self.rec, self.rewards, self.metrics, self.contacts,
+            self.n_contacts, self.terminations,
+        )  # fmt: skip
+        for k, j in zip(*np.nonzero(out.leave), strict=True):  # they leave their world
             k, i = int(k), n + int(j)
             self.present[k, i] = False
             self.left_at[k, i] = self.steps[k]
@@ -792,14 +671,21 @@ class BatchedWorlds:
                 w.remove(i)
         self.obs_live = live
         return {
-            "rewards": rew.astype(np.float32),
-            "terminated": ep_term,
-            "truncated": ep_trunc,
-            "agent_terminated": terms_a,
-            "agent_truncated": truncs_a,
+            "rewards": out.rewards[:, :a].astype(np.float32),
+            "terminated": out.terminated,
+            "truncated": out.truncated,
+            "agent_terminated": out.robot_terminated[:, :a],
+            "agent_truncated": out.robot_truncated[:, :a],
             "obs": self.observations(),
             "infos": self.infos(),
         }
+
+    def _step_data(self, new_contacts: np.ndarray) -> Step:
+        """The worlds' ``rules.Step`` now (``new_contacts``: ``(N, n + m)`` begun this step)."""
+        return Step(
+            self.params, self.pos, self.present.copy(), self.ev_dc.copy(), self.ev_de.copy(),
+            self.odist, new_contacts, self.time, self.steps,
+        )  # fmt: skip
 
     def _test(
         self,
@@ -1033,21 +919,6 @@ class BatchedWorlds:
         pos, vel, acc = w.advance(u, old, vel0, acc0, self.orders, p.speed, p.accel, p.jerk, dt)
         new_pos[k], new_vel[k], new_acc[k] = pos, vel, acc
 
-    def _gaps(self) -> np.ndarray:
-        """``(N, n)``: the single env's ``_gaps`` of every world [m]."""
-        n = self.n
-        r = self.radius[:n]
-        q = self.pos[:, :n]
-        gap = np.full((self.N, n), np.inf)
-        if self.P:
-            gap = self.odist[:, :n].min(axis=2) - r
-        if n > 1:
-            d = q[:, :, None] - q[:, None]
-            pair = np.hypot(d[..., 0], d[..., 1]) - r - r[:, None]
-            pair[:, np.arange(n), np.arange(n)] = np.inf
-            gap = np.minimum(gap, pair.min(axis=2))
-        return gap
-
     # ------------------------------------------------------------------ outputs
     def observations(self, ks: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Observations: agent -> ``(N, obs_dim)`` float32 (worlds ``ks`` only, if given)."""
@@ -1087,76 +958,15 @@ class BatchedWorlds:
         return {name: obs[:, i] for i, name in enumerate(self.agents)}
 
     def infos(self) -> dict[str, np.ndarray]:
-        """Infos: key -> ``(N,)`` array, the single env's info values of every world."""
-        m = self.metrics
-        out: dict[str, np.ndarray] = {}
-        for key in (
-            "capture_distance",
-            "encirclement_distance",
-            "min_obstacle_distance",
-            "min_pursuer_distance",
-        ):
-            out[key] = m[key].copy()
-        out["encircled"] = m["encircled"].astype(np.int64)
-        for c, kind in enumerate(CONTACT_KINDS):
-            out[f"contacts_{kind}"] = self.contacts[:, c].copy()
-        out["contacts"] = self.n_contacts.copy()
-        out["time"] = self.time.astype(np.float64)
-        out["outcome"] = self.outcome.copy()
-        out["encirclement_time"] = self.first_enc.copy()
-        if self.multi:
-            k = self.captured.sum(axis=1)
-            out["evaders_captured"] = k
-            out["evaders_escaped"] = self.escaped.sum(axis=1)
-            out["captured_fraction"] = k / self.m
-            out["evader_capture_distance"] = self.ev_dc.copy()
-            out["evader_encirclement_distance"] = self.ev_de.copy()
-            out["evader_capture_time"] = self.t_capture.copy()
-            out["evader_encirclement_time"] = self.t_encircle.copy()
-            assert tuple(out) == INFO_KEYS
-            return out
-        p = self.params
-        captured = m["capture_distance"] <= p.capture_radius
-        escaped = np.zeros(self.N, bool)
-        if p.space_limit is not None:
-            x0, y0, x1, y1 = p.space_limit
-            e = self.pos[:, -1]
-            inside = (x0 <= e[:, 0]) & (e[:, 0] <= x1) & (y0 <= e[:, 1]) & (e[:, 1] <= y1)
-            escaped = ~captured & ~inside
-        out["evaders_captured"] = captured.astype(np.int64)
-        out["evaders_escaped"] = escaped.astype(np.int64)
-        out["captured_fraction"] = captured.astype(np.float64)
-        out["evader_capture_distance"] = m["capture_distance"][:, None].copy()
-        out["evader_encirclement_distance"] = m["encirclement_distance"][:, None].copy()
-        out["evader_capture_time"] = np.where(captured, self.time, np.inf)[:, None]
-        out["evader_encirclement_time"] = self.first_enc[:, None].copy()
-        assert tuple(out) == INFO_KEYS
-        return out
+        """Infos: key -> ``(N,)`` array, every world's (``rules.infos``)."""
+        return info_arrays(self.rec, self.ev_dc, self.ev_de)
 
     def state(self) -> np.ndarray:
-        """``(N, state_dim)`` float32: the single env's ``state()`` of every world."""
-        rel = self.pos - self.centre
-        vel, acc = self.vel, self.acc
-        t = (self.time / self.params.max_time)[:, None]
-        if self.multi:  # robots out of play: zeros, then one presence flag per evader
-            gone = ~self.present[..., None]
-            rel, vel, acc = (
-                np.where(gone, 0.0, rel),
-                np.where(gone, 0.0, vel),
-                np.where(gone, 0.0, acc),
-            )
-            flags = self.present[:, self.n :].astype(float)
-            parts = [
-                rel.reshape(self.N, -1),
-                vel.reshape(self.N, -1),
-                acc.reshape(self.N, -1),
-                t,
-                flags,
-            ]
-            return np.concatenate(parts, axis=1).astype(np.float32)
-        rel = rel.reshape(self.N, -1)
-        parts = [rel, vel.reshape(self.N, -1), acc.reshape(self.N, -1), t]
-        return np.concatenate(parts, axis=1).astype(np.float32)
+        """``(N, state_dim)`` float32: every world's ``state()`` (``rules.state_vector``)."""
+        return state_vector(
+            self.pos, self.vel, self.acc, self.present, self.centre, np.zeros((self.N, 0)),
+            self.time / self.params.max_time, self.n,
+        )  # fmt: skip
 
 
 def _unit_disk(v: np.ndarray, vmax: float) -> np.ndarray:

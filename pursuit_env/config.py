@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 
 from pursuit_env.physics import MAX_SUBSTEPS, substeps_needed
+from pursuit_env.rules.outcome import check_terminations
+from pursuit_env.rules.rewards import check_terms
 from pursuit_env.scenarios import Box, Scenario, check_box, load_scenario
 from pursuit_env.scenarios.base import MAX_LENGTH, MAX_SPEED, is_real, real
 from pursuit_env.spawn import MAX_PURSUERS, check_team_fits, check_team_size, packing_bound
@@ -138,6 +140,12 @@ class EnvConfig:
     """Pursuers' penalty when the evader escapes (evader: the bonus)."""
     reward_collision: float = 1.0
     """Penalty for each new contact a robot's body makes."""
+    reward_terms: tuple[Any, ...] | None = None
+    """The reward terms in force (None: the built-in terms with a non-zero
+    ``reward_*`` weight). Each item is a built-in term's name ("progress", ...: it takes
+    its ``reward_<name>`` weight), "defaults" (those terms) or a
+    ``pursuit_env.rules.RewardTerm`` object; the scenario's own terms are added
+    (docs/architecture.md)."""
     # --- limited sensing and communication (pursuit_env.sensing, docs/sensing.md) ---
     limited_views: bool = False
     """True: a pursuer's AgentView holds only the robots (centre distance minus their
@@ -458,6 +466,11 @@ def _plain(config: EnvConfig, substeps: int, n_evaders: int) -> EnvConfig:
         clearance_margin=float(config.clearance_margin),
         n_obstacle_obs=int(config.n_obstacle_obs),
         physics_substeps=substeps,
+        reward_terms=(
+            None
+            if config.reward_terms is None
+            else check_terms(config.reward_terms, "reward_terms", names=True)
+        ),
         max_cycles=None if config.max_cycles is None else int(config.max_cycles),
         end_on_contact=bool(config.end_on_contact),
         # limited sensing (pursuit_env.sensing)
@@ -511,6 +524,8 @@ def resolve(config: EnvConfig) -> Params:
             stacklevel=3,
         )
     config = _plain(config, sub, m)
+    check_terms(scenario.reward_terms, f"{scenario.label}: reward_terms")
+    check_terminations(scenario.terminations, f"{scenario.label}: terminations")
     check_team_fits(n, radius[:n], config.spawn_clearance, pursuer_spawn, scenario.name)
     _check_evaders_fit(m, n, float(radius[n]), config.spawn_clearance, evader_spawn, scenario)
     return Params(

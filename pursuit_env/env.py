@@ -75,8 +75,19 @@ from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.geometry import EdgeSet, signed_distance_to_hull
 from pursuit_env.metrics import evader_metric_lists, step_metrics
 from pursuit_env.outcome import Outcome
-from pursuit_env.physics import CONTACT_KINDS, SAFE_FRACTION, World
-from pursuit_env.rewards import inside, inside_xy, outcome_of, pursuer_terms, shared_reward
+from pursuit_env.physics import SAFE_FRACTION, World
+from pursuit_env.rules import (
+    EVADER_INFO_KEYS,
+    INFO_KEYS,
+    Record,
+    Rewards,
+    Step,
+    outside,
+    reward_terms,
+    settle,
+    state_vector,
+    world_info,
+)
 from pursuit_env.scenarios.base import MAX_LENGTH
 from pursuit_env.sensing import SensingState
 from pursuit_env.sensing import active as sensing_active
@@ -94,35 +105,7 @@ FPS = 15
 _STATIC_ROWS = ("radii", "speed_limits", "accel_limits", "jerk_limits")
 """The per-robot view fields that are constant through an episode."""
 
-EVADER_INFO_KEYS: tuple[str, ...] = (
-    "evader_capture_distance",
-    "evader_encirclement_distance",
-    "evader_capture_time",
-    "evader_encirclement_time",
-)
-"""The info keys holding one float64 per evader: ``(m,)`` arrays, by evader index."""
-
-INFO_KEYS: tuple[str, ...] = (
-    "capture_distance",
-    "encirclement_distance",
-    "min_obstacle_distance",
-    "min_pursuer_distance",
-    "encircled",
-    *(f"contacts_{kind}" for kind in CONTACT_KINDS),
-    "contacts",
-    "time",
-    "outcome",
-    "encirclement_time",
-    "evaders_captured",
-    "evaders_escaped",
-    "captured_fraction",
-    *EVADER_INFO_KEYS,
-)
-"""The keys of every ``infos[agent]``, at reset and at every step (all numeric: numbers,
-and the ``(m,)`` float64 arrays of ``EVADER_INFO_KEYS``)."""
-
-_CONTACT_KEYS = tuple(f"contacts_{kind}" for kind in CONTACT_KINDS)
-_OUTCOME_CODE = {o.label: int(o) for o in Outcome}
+__all__ = ["EVADER_INFO_KEYS", "INFO_KEYS", "PursuitEvasionEnv"]
 
 
 class PursuitEvasionEnv(ParallelEnv):
@@ -221,6 +204,10 @@ class PursuitEvasionEnv(ParallelEnv):
             "sensing_range": p.config.sensing_range,
             "n_obstacle_obs": p.config.n_obstacle_obs,
         }
+        self._terms = reward_terms(p)
+        """The reward terms in force (``rules.reward_terms``)."""
+        self._terminations = p.scenario.terminations
+        self._no_contacts = np.zeros(p.n_agents, np.int64)
         self._np_random, self._seed_value = seeding.np_random(None)
         self._world: World | None = None
         self._sensing: SensingState | None = None  # limited sensing (pursuit_env.sensing)
@@ -297,7 +284,6 @@ class PursuitEvasionEnv(ParallelEnv):
         self._acc = _frozen(np.zeros((n_all, 2)))
         self._time = 0.0
         self._steps = 0
-        self._outcome = "running"
         self._done = False
         self.agents = list(self.possible_agents)
         self._view_cache: dict[Any, Any] = {}
@@ -309,31 +295,22 @@ class PursuitEvasionEnv(ParallelEnv):
         self._in_play = [True] * ne  # _present[n:] as a list (the per-step bookkeeping)
         self._ev_rows = list(range(n, n_all))  # the rows of the evaders in play
         self._roster()
-        # per evader, on Python lists (a handful of entries: numpy calls on them cost more
-        # than the arithmetic); _info hands them out as (m,) float64 arrays
-        self._captured = [False] * ne
-        self._escaped = [False] * ne
-        self._t_capture = [math.inf] * ne
-        self._t_encircle = [math.inf] * ne
         self.last_terminations: list[bool] = []
         self.last_truncations: list[bool] = []
-        self._ev_dc = [math.inf] * ne  # per evader d_c, d_e [m] (several evaders)
+        self._ev_dc = [math.inf] * ne  # per evader d_c, d_e [m]
         self._ev_de = [math.inf] * ne
         # limited sensing (pursuit_env.sensing): None with the default full views
         self._sensing = SensingState.start(p, self._np_random) if sensing_active(p.config) else None
         self._update_geometry()
-        self._last_dc = self._metrics["capture_distance"]
-        self._last_de = max(self._metrics["encirclement_distance"], 0.0)
-        self._last_own = self._own_distances()
-        if self._multi:
-            self._last_dcs = list(self._ev_dc)
-            de = np.array(self._ev_de)
-            self._last_des = np.maximum(de, 0.0).tolist()
-            self._t_encircle = np.where(de <= 0.0, 0.0, math.inf).tolist()
-            self._last_pair = self._pair_distances()
         self._prev_agent_contacts = np.zeros(n_all, dtype=np.int64)
         self._prev_n_contacts = 0
-        self._first_encircled = 0.0 if self._metrics["encircled"] else None
+        # the rules (pursuit_env.rules) over this one world
+        s = self._step_data(self._prev_agent_contacts)
+        self._rec = Record(1, ne, p.space_limit)
+        self._rec.reset(slice(None), s.de, np.array([self._metrics["encircled"]]))
+        self._rec.write_info([0], self._metrics, self._no_contacts[:5], 0, 0.0)
+        self._rewards = Rewards(self._terms)
+        self._rewards.reset(s)
         for policy in self._evader_policies:  # one seed each, in evader order
             policy.reset(seed=int(self._np_random.integers(2**31)))
         obs = self._observations()
@@ -414,7 +391,7 @@ class PursuitEvasionEnv(ParallelEnv):
             )
         for j, name in enumerate(self._evader_names):
             e = pos[p.n_pursuers + j]
-            if p.space_limit is not None and not inside(e, p.space_limit):
+            if outside(e, p.space_limit):
                 raise ValueError(
                     f"options['positions']: {name} at {e.tolist()} starts outside the "
                     f"space_limit {p.space_limit}"
@@ -434,7 +411,7 @@ class PursuitEvasionEnv(ParallelEnv):
             return
         for j, who in enumerate(self._evader_names):
             e = pos[p.n_pursuers + j]
-            if not inside(e, lim):
+            if outside(e, lim):
                 own = isinstance(p.config.space_limit, str)  # the scenario's limit
                 name = f"{p.scenario.label}: space_limit" if own else "space_limit"
                 raise ValueError(
@@ -549,7 +526,7 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._done:
             raise RuntimeError(
                 "step() called on a finished episode (outcome "
-                f"{self._outcome!r}); call reset() first"
+                f"{self.outcome!r}); call reset() first"
             )
 
     def _gather_actions(self, actions: dict[str, Any]) -> np.ndarray:
@@ -725,46 +702,12 @@ class PursuitEvasionEnv(ParallelEnv):
         return obs, rewards, terminated, truncated, info
 
     def _advance(self, u: np.ndarray) -> tuple[np.ndarray, list[float], bool, bool]:
-        """Step the world with commands ``u``: observation rows, rewards, flags."""
-        if self._multi:
-            return self._advance_multi(u)
-        p = self.params
-        w = self._world
-        assert w is not None
-        dt = p.dt
-        pos, vel, acc = w.advance(
-            u, self._pos, self._vel, self._acc, self._orders, p.speed, p.accel, p.jerk, dt
-        )
-        self._pos, self._vel, self._acc = _frozen(pos), _frozen(vel), _frozen(acc)
-        self._steps += 1
-        self._time = self._steps * dt
-        self._view_cache = {}
-        if self.render_mode:
-            self._trail.append(pos.copy())
-        self._update_geometry()
-        m = self._metrics
-        if m["encircled"] and self._first_encircled is None:
-            self._first_encircled = self._time
-        new_contacts = None
-        if w.n_contacts != self._prev_n_contacts:  # someone touched something
-            self._prev_n_contacts = w.n_contacts
-            new_contacts = w.agent_contacts - self._prev_agent_contacts
-            self._prev_agent_contacts = w.agent_contacts.copy()
-        began = new_contacts is not None and bool(new_contacts[:-1].any())
-        outcome = outcome_of(p, m["capture_distance"], pos[-1], self._time, self._steps, began)
-        self._outcome = outcome
-        rewards = self._rewards(outcome, new_contacts)
-        terminated = outcome in ("captured", "escaped", "collided")
-        truncated = outcome == "timeout"
-        return self._observation_rows(), rewards, terminated, truncated
+        """Step the world with commands ``u``: observation rows, rewards, flags.
 
-    def _advance_multi(self, u: np.ndarray) -> tuple[np.ndarray, list[float], bool, bool]:
-        """``_advance`` with several evaders (docs/multi_evader.md).
-
-        Each evader in play at the step's start is captured (its d_c <= r_c) or escapes
-        (its centre leaves the space limit) on its own. The episode ends when none is
-        left in play (captured when every one was captured, else escaped), else at the
-        time limit; evaders that ended leave the world when the episode goes on.
+        The physics and the metrics of this world, then the rules (``rules.settle``):
+        each evader in play at the step's start is captured or escapes on its own; the
+        episode ends when none is left in play, else at the time limit; evaders that
+        ended leave the world when the episode goes on (docs/multi_evader.md).
         """
         p = self.params
         w = self._world
@@ -784,76 +727,50 @@ class PursuitEvasionEnv(ParallelEnv):
         self._view_cache = {}
         if self.render_mode:
             self._trail.append(pos.copy())
-        in_play = list(self._in_play)  # the evaders in play during this step
         self._update_geometry()
-        m = self._metrics
-        if m["encircled"] and self._first_encircled is None:
-            self._first_encircled = self._time
-        # the evaders' bookkeeping on Python lists (a handful of entries: numpy calls on
-        # them cost more than the arithmetic)
-        ne = len(in_play)
-        dc, de = self._ev_dc, self._ev_de
-        t_enc = self._t_encircle
-        for j in range(ne):
-            if in_play[j] and de[j] <= 0.0 and math.isinf(t_enc[j]):
-                t_enc[j] = self._time
-        new_contacts = None
-        if w.n_contacts != self._prev_n_contacts:
+        new_contacts = self._no_contacts
+        if w.n_contacts != self._prev_n_contacts:  # someone touched something
             self._prev_n_contacts = w.n_contacts
             new_contacts = w.agent_contacts - self._prev_agent_contacts
             self._prev_agent_contacts = w.agent_contacts.copy()
-        began = new_contacts is not None and bool(new_contacts[:n].any())
-        cap = p.capture_radius
-        captured = [c and d <= cap for c, d in zip(in_play, dc, strict=True)]
-        escaped = [False] * ne
-        lim = p.space_limit
-        if lim is not None:
-            evaders = pos[n:].tolist()  # Python floats, as rewards.inside compares them
-            for j in range(ne):
-                if in_play[j] and not captured[j]:
-                    escaped[j] = not inside_xy(evaders[j], lim)
-        ended_now = [a or b for a, b in zip(captured, escaped, strict=True)]
-        any_ended = any(ended_now)
-        if any_ended:
-            for j in range(ne):
-                if captured[j]:
-                    self._t_capture[j] = self._time
-                    self._captured[j] = True
-                if escaped[j]:
-                    self._escaped[j] = True
-        outcome = "running"
-        if not any(c and not e for c, e in zip(in_play, ended_now, strict=True)):
-            outcome = "captured" if all(self._captured) else "escaped"
-        elif self._time >= p.max_time - 1e-9 or (
-            p.config.max_cycles is not None and self._steps >= p.config.max_cycles
-        ):
-            outcome = "timeout"
-        if p.config.end_on_contact and began:
-            outcome = "collided"
-        self._outcome = outcome
-        rewards = self._rewards_multi(new_contacts, in_play, captured, escaped)
-        terminated = outcome in ("captured", "escaped", "collided")
-        truncated = outcome == "timeout"
-        slots = self._agent_slots
-        if any_ended:
-            own_end = [j >= 0 and ended_now[j] for j in slots]
-            self.last_terminations = [terminated or e for e in own_end]
-            self.last_truncations = [truncated and not e for e in own_end]
-        else:  # no evader ended: every agent has the episode's flags
-            self.last_terminations = [terminated] * len(slots)
-            self.last_truncations = [truncated] * len(slots)
-        if not (terminated or truncated) and any_ended:
-            for j in [j for j, e in enumerate(ended_now) if e]:
+        s = self._step_data(new_contacts)
+        out = settle(
+            s, self._rec, self._rewards, self._metrics, list(w.contacts.values()), w.n_contacts,
+            self._terminations,
+        )  # fmt: skip
+        rows = self._live_sel  # a slice when it can be: a view, not a copy
+        rewards = out.rewards[0, rows].tolist()
+        terminated = bool(out.terminated[0])
+        truncated = bool(out.truncated[0])
+        self.last_terminations = out.robot_terminated[0, rows].tolist()
+        self.last_truncations = out.robot_truncated[0, rows].tolist()
+        if s.ended and out.leave.any():
+            for j in np.flatnonzero(out.leave[0]).tolist():
                 self._present[n + j] = False
                 self._in_play[j] = False
                 self._all_in_play = False
                 self._partial_rows = {}
                 w.remove(n + j)
-            self._ev_rows = [n + j for j in range(ne) if self._in_play[j]]
+            self._ev_rows = [n + j for j in range(p.n_evaders) if self._in_play[j]]
             self._encoder = None  # the observations' absent robots change with _present
             self._left = True  # _end_step updates the agents
             self._view_cache = {}
         return self._observation_rows(), rewards, terminated, truncated
+
+    def _step_data(self, new_contacts: np.ndarray) -> Step:
+        """This world's ``rules.Step`` now (``new_contacts``: ``(n + m,)`` begun this step)."""
+        clock = np.array([[self._time, self._steps]])
+        return Step(
+            self.params,
+            self._pos[None],
+            self._present[None],
+            np.array([self._ev_dc]),
+            np.array([self._ev_de]),
+            self._odist[None],
+            new_contacts[None],
+            clock[:, 0],
+            clock[:, 1].astype(np.int64),
+        )
 
     def _end_step(self, ended: bool) -> None:
         if ended:
@@ -884,99 +801,6 @@ class PursuitEvasionEnv(ParallelEnv):
         self._encoder: RowEncoder | None = None
         self._left = False
 
-    def _rewards_multi(
-        self,
-        new_contacts: np.ndarray | None,
-        in_play: list[bool],
-        captured: list[bool],
-        escaped: list[bool],
-    ) -> list[float]:
-        """Several evaders: this step's reward per live agent (docs/multi_evader.md).
-
-        Evader j in play this step contributes ``shared_reward``'s term of its own d_c,
-        d_e and end (captured: +reward_capture, escaped: -reward_escape); the pursuers
-        share the sum over those evaders, evader j's agent gets minus its own term.
-        """
-        cfg = self.params.config
-        terms = [0.0] * self.n_evaders
-        shared = 0.0
-        last_dcs, last_des, dc, de = self._last_dcs, self._last_des, self._ev_dc, self._ev_de
-        for j, c in enumerate(in_play):
-            if not c:
-                continue
-            end = "captured" if captured[j] else "escaped" if escaped[j] else "running"
-            t, last_des[j] = shared_reward(cfg, last_dcs[j], dc[j], last_des[j], de[j], end)
-            terms[j] = t
-            shared += t
-            last_dcs[j] = dc[j]
-        rewards = [shared if j < 0 else -terms[j] for j in self._agent_slots]
-        if cfg.reward_own_progress or cfg.reward_clearance:
-            counted = np.array(in_play)
-            d = self._pair_distances()
-            now = d[:, counted].min(axis=1)
-            last = self._last_pair[:, counted].min(axis=1)
-            per = pursuer_terms(cfg, last, now, self._gaps)
-            self._last_pair = d
-            for i, extra in enumerate(per.tolist()):
-                rewards[i] += extra
-        if new_contacts is not None:
-            for k, i in enumerate(self._live_rows.tolist()):
-                rewards[k] -= cfg.reward_collision * float(new_contacts[i])
-        return rewards
-
-    def _pair_distances(self) -> np.ndarray:
-        """``(n, m)`` centre distances [m] from each pursuer to each evader."""
-        n = self.n_pursuers
-        d = self._pos[:n, None, :] - self._pos[None, n:, :]
-        return np.hypot(d[..., 0], d[..., 1])
-
-    def _rewards(self, outcome: str, new_contacts: np.ndarray | None) -> list[float]:
-        """This step's reward per live agent, in ``agents`` order (module docstring)."""
-        cfg = self.params.config
-        m = self._metrics
-        shared, self._last_de = shared_reward(
-            cfg, self._last_dc, m["capture_distance"], self._last_de,
-            m["encirclement_distance"], outcome,
-        )  # fmt: skip
-        self._last_dc = m["capture_distance"]
-        live = self.agents  # every agent: an episode ends for all at once
-        rewards = [shared] * len(live)
-        if cfg.reward_own_progress or cfg.reward_clearance:  # per-pursuer shaping terms
-            own = self._own_distances()
-            per = pursuer_terms(cfg, self._last_own, own, self._gaps)
-            self._last_own = own
-            for i, extra in enumerate(per.tolist()):
-                rewards[i] += extra
-        if self._evader_policy is None:
-            rewards[-1] = -shared
-        if new_contacts is not None:
-            for i, a in enumerate(live):
-                rewards[i] -= cfg.reward_collision * float(new_contacts[self._index[a]])
-        return rewards
-
-    # ------------------------------------------------------------------ derived
-    def _gaps(self) -> np.ndarray:
-        """``(n,)`` gap [m] from each pursuer's body to the nearest other body.
-
-        Obstacles and the other pursuers count; ``inf`` when there is neither.
-        """
-        n = self.n_pursuers
-        q, r = self._pos[:n], self.params.radius[:n]
-        gap = np.full(len(q), np.inf)
-        if self._odist.shape[1]:
-            gap = self._odist[:n].min(axis=1) - r
-        if len(q) > 1:
-            d = q[:, None] - q[None]
-            pair = np.hypot(d[..., 0], d[..., 1]) - r - r[:, None]
-            np.fill_diagonal(pair, np.inf)
-            gap = np.minimum(gap, pair.min(axis=1))
-        return gap
-
-    def _own_distances(self) -> np.ndarray:
-        """``(n,)`` distance [m] of each pursuer's centre to the evader's."""
-        d = self._pos[:-1] - self._pos[-1]
-        return np.hypot(d[:, 0], d[:, 1])
-
     def _obstacle_distances(self) -> tuple[np.ndarray, np.ndarray]:
         """Distances ``(N, P)`` [m] and nearest points ``(N, P, 2)`` to every part.
 
@@ -1001,9 +825,11 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._sensing is not None:  # limited sensing: what each pursuer knows now
             self._sensing.observe(self._pos, self._odist, np.flatnonzero(self._present))
         if not self._multi:
-            self._metrics = step_metrics(
+            m = self._metrics = step_metrics(
                 self._pos, self.params.radius, self._odist[: self.n_pursuers]
             )
+            self._ev_dc = [m["capture_distance"]]
+            self._ev_de = [m["encirclement_distance"]]
             return
         # several evaders: each one in play measured against the pursuers; the others
         # keep the values they left with
@@ -1042,57 +868,8 @@ class PursuitEvasionEnv(ParallelEnv):
         return {a: dict(info) for a in self.agents}
 
     def _info(self) -> dict[str, Any]:
-        w = self._world
-        assert w is not None
-        m = self._metrics
-        t_e = self._first_encircled
-        # one dict display in INFO_KEYS order (the world's counts are in CONTACT_KINDS order)
-        info: dict[str, Any] = {
-            "capture_distance": m["capture_distance"],
-            "encirclement_distance": m["encirclement_distance"],
-            "min_obstacle_distance": m["min_obstacle_distance"],
-            "min_pursuer_distance": m["min_pursuer_distance"],
-            "encircled": int(m["encircled"]),
-            **dict(zip(_CONTACT_KEYS, w.contacts.values(), strict=True)),
-            "contacts": w.n_contacts,
-            "time": self._time,
-            "outcome": _OUTCOME_CODE[self._outcome],
-            "encirclement_time": math.inf if t_e is None else t_e,
-        }
-        if self._multi:
-            k = sum(self._captured)
-            info["evaders_captured"] = k
-            info["evaders_escaped"] = sum(self._escaped)
-            info["captured_fraction"] = k / self.n_evaders
-            per = np.array(  # one array, four (m,) rows of it: one allocation per step
-                [self._ev_dc, self._ev_de, self._t_capture, self._t_encircle]
-            )
-            info["evader_capture_distance"] = per[0]
-            info["evader_encirclement_distance"] = per[1]
-            info["evader_capture_time"] = per[2]
-            info["evader_encirclement_time"] = per[3]
-            return info
-        # one evader: the same rules, from the scalars
-        p = self.params
-        captured = m["capture_distance"] <= p.capture_radius
-        escaped = self._outcome == "escaped" or (  # collided out there: escaped too
-            self._outcome == "collided"
-            and not captured
-            and p.space_limit is not None
-            and not inside(self._pos[-1], p.space_limit)
-        )
-        info["evaders_captured"] = int(captured)
-        info["evaders_escaped"] = int(escaped)
-        info["captured_fraction"] = float(captured)
-        per = np.array(  # one array, four (1,) views of it: one allocation per step
-            [m["capture_distance"], m["encirclement_distance"],
-             self._time if captured else math.inf, info["encirclement_time"]]
-        )  # fmt: skip
-        info["evader_capture_distance"] = per[0:1]
-        info["evader_encirclement_distance"] = per[1:2]
-        info["evader_capture_time"] = per[2:3]
-        info["evader_encirclement_time"] = per[3:4]
-        return info
+        """This step's info dict (``rules.world_info`` of this one world)."""
+        return world_info(self._rec, np.array([self._ev_dc]), np.array([self._ev_de]))
 
     # ------------------------------------------------------------------ views
     def robot_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -1200,35 +977,21 @@ class PursuitEvasionEnv(ParallelEnv):
         """
         if self._world is None:
             raise RuntimeError("call reset() before state()")
-        if self._multi:
-            gone = ~self._present
-            rel = self._pos - self._centre
-            vel, acc = self._vel, self._acc
-            if gone.any():
-                rel, vel, acc = rel.copy(), vel.copy(), acc.copy()
-                rel[gone] = vel[gone] = acc[gone] = 0.0
-            parts = [
-                rel.ravel(),
-                vel.ravel(),
-                acc.ravel(),
-                self._world.mover_offsets().ravel(),
-                [self._time / self.params.max_time],
-                self._present[self.n_pursuers :].astype(float),
-            ]
-            return np.concatenate(parts).astype(np.float32)
-        parts = [
-            (self._pos - self._centre).ravel(),
-            self._vel.ravel(),
-            self._acc.ravel(),
-            self._world.mover_offsets().ravel(),
-            [self._time / self.params.max_time],
-        ]
-        return np.concatenate(parts).astype(np.float32)
+        return state_vector(
+            self._pos[None], self._vel[None], self._acc[None], self._present[None],
+            self._centre, self._world.mover_offsets()[None],
+            np.array([self._time / self.params.max_time]), self.n_pursuers,
+        )[0]  # fmt: skip
+
+    @property
+    def reward_terms(self) -> tuple[Any, ...]:
+        """The reward terms in force (``pursuit_env.rules``), in the order they are summed."""
+        return self._terms
 
     @property
     def outcome(self) -> str:
         """The episode's outcome so far: running, captured, escaped, timeout (or collided)."""
-        return self._outcome
+        return Outcome(int(self._rec.outcome[0])).label
 
     @property
     def np_random(self) -> np.random.Generator:
@@ -1265,7 +1028,7 @@ class PursuitEvasionEnv(ParallelEnv):
             ],
             self._time,
             self._metrics,
-            self._outcome,
+            self.outcome,
             self._present,
         )
         return frame if self.render_mode == "rgb_array" else None

@@ -68,23 +68,11 @@ from gymnasium.utils import seeding
 
 from pursuit_env.batched import BatchedWorlds
 from pursuit_env.config import EnvConfig
-from pursuit_env.env import EVADER_INFO_KEYS, INFO_KEYS, PursuitEvasionEnv
-from pursuit_env.physics import CONTACT_KINDS
+from pursuit_env.env import PursuitEvasionEnv
+from pursuit_env.rules import EVADER_INFO_KEYS, INFO_KEYS, INT_INFO_KEYS, SCALAR_INFO_KEYS
 from pursuit_env.sensing import active as sensing_active
 from pursuit_env.view import AgentView
 
-INT_INFO_KEYS = (
-    "encircled",
-    *(f"contacts_{kind}" for kind in CONTACT_KINDS),
-    "contacts",
-    "outcome",
-    "evaders_captured",
-    "evaders_escaped",
-)
-"""The info keys whose ``(N,)`` arrays are int64 (flags, counts, the ``Outcome`` code); the
-others are float64 (``EVADER_INFO_KEYS``: ``(N, m)``)."""
-SCALAR_INFO_KEYS = tuple(k for k in INFO_KEYS if k not in EVADER_INFO_KEYS)
-"""The info keys holding one number per world."""
 _INT_COLUMNS = [SCALAR_INFO_KEYS.index(key) for key in INT_INFO_KEYS]
 _INFO_VALUES = operator.itemgetter(*SCALAR_INFO_KEYS)
 
@@ -436,16 +424,13 @@ class PursuitVectorEnv:
         rew, term, trunc = res["rewards"], res["terminated"], res["truncated"]
         obs, infos = res["obs"], res["infos"]
         rewards = {a: rew[:, i].copy() for i, a in enumerate(agents)}
+        term_a, trunc_a = res["agent_terminated"], res["agent_truncated"]
+        terms = {a: term_a[:, i].copy() for i, a in enumerate(agents)}
+        truncs = {a: trunc_a[:, i].copy() for i, a in enumerate(agents)}
         if self._several:  # agents may end before their world's episode
-            term_a, trunc_a = res["agent_terminated"], res["agent_truncated"]
-            terms = {a: term_a[:, i].copy() for i, a in enumerate(agents)}
-            truncs = {a: trunc_a[:, i].copy() for i, a in enumerate(agents)}
             still = eng.present[:, : len(agents)] & ~(term | trunc)[:, None]
             for i, a in enumerate(agents):
                 self.active[a][:] = still[:, i] | ((term | trunc) & self.autoreset)
-        else:
-            terms = {a: term.copy() for a in agents}
-            truncs = {a: trunc.copy() for a in agents}
         if not self.autoreset:
             self.done |= term | trunc
             return obs, rewards, terms, truncs, dict(infos)

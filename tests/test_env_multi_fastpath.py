@@ -324,8 +324,10 @@ MAIN_DIGESTS = {
     ("gp-shaping", True): ("1ecb4814d65565823bebf0dc", 90),
     ("mcp-dynamic-contact", False): ("a6dfd6d0307dda427ac228bf", 83),
     ("mcp-dynamic-contact", True): ("7a8e76f31f45a74d4fcd5b4d", 83),
-    ("one-evader", False): ("795dfd986c082f252f4d2fae", 90),
-    ("one-evader", True): ("8ec11926924bd869906e808a", 90),
+    # one evader: every other value as at 3628df7; ``last_terminations`` and
+    # ``last_truncations`` (hashed too) are now each agent's flags for m = 1 as well
+    ("one-evader", False): ("dc7732757fdce33d23305ff5", 90),
+    ("one-evader", True): ("8948eb77cb63ad8a3ad78855", 90),
     ("random-limited", False): ("52ca6a0dbc37ae0f1ebd6599", 57),
     ("random-limited", True): ("1bac9630addde9314c5dfedc", 57),
 }

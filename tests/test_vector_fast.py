@@ -319,8 +319,8 @@ def _compare_several(steps, n=4, seed=3, amp=0.6, autoreset=True, **kw):
         for k in range(n):
             _views_same(fast, loop, k, names, f"step {t} world {k}")
         left = before & ~eng.present[:, np_:]
-        left_captured += int((left & eng.captured).sum())
-        left_escaped += int((left & eng.escaped).sum())
+        left_captured += int((left & eng.rec.captured).sum())
+        left_escaped += int((left & eng.rec.escaped).sum())
     assert eng.replay_mismatches == 0
     return fast, left_captured, left_escaped
 

@@ -97,6 +97,27 @@ def check_unused(args: Any, unused: tuple[str, ...]) -> None:
         )
 
 
+def record_args(args: Any) -> dict[str, Any]:
+    """``dataclasses.asdict(args)`` as plain data for ``config.json`` and checkpoints.
+
+    Objects among the extra env keywords (``reward_terms``' RewardTerm objects) are
+    recorded as their ``repr`` (checkpoints hold data only, never code).
+    """
+
+    def plain(v: Any) -> Any:
+        if isinstance(v, (list, tuple)):
+            return [plain(x) for x in v]
+        if isinstance(v, dict):
+            return {str(k): plain(x) for k, x in v.items()}
+        if v is None or isinstance(v, (bool, int, float, str)):
+            return v
+        return repr(v)
+
+    out = dataclasses.asdict(args)
+    out["extra"] = plain(out.get("extra", {}))
+    return out
+
+
 def env_kwargs(args: EnvArgs, training: bool = True) -> dict[str, Any]:
     """The keywords of the training env: pursuers are agents, the evader is scripted.
 

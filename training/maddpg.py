@@ -22,7 +22,7 @@ import functools
 import json
 import random
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +39,7 @@ from training.common import (
     cli_fields,
     make_env,
     plot_curve,
+    record_args,
     run_trainer,
     scale_of,
     training_reset,
@@ -280,7 +281,7 @@ def save(path: Path, model: MADDPG, args: Args, obs_dim: int, step: int, scale: 
     Only tensors and plain containers (``agents.learned.read_maddpg`` loads them with
     ``weights_only=True``); each file is written atomically (``write_atomic``).
     """
-    config = {**asdict(args), "obs_dim": obs_dim, "n_pursuers": args.pursuers, "step": step}
+    config = {**record_args(args), "obs_dim": obs_dim, "n_pursuers": args.pursuers, "step": step}
     config["obs_scale"] = None if scale is None else [float(x) for x in scale]
     config["features"] = None if model.features is None else list(model.features)
     ck = {"format": FORMAT, "config": config, **model.state(), "step": step}

@@ -62,7 +62,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -85,6 +85,7 @@ from training.common import (
     env_kwargs,
     make_env,
     plot_curve,
+    record_args,
     run_trainer,
     scale_of,
 )
@@ -752,7 +753,7 @@ def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
     torch.manual_seed(args.seed)
     model = MAPPO(obs_dim, state_dim, args, scale, s_scale, features)
     config = {
-        **asdict(args),
+        **record_args(args),
         "algo": "mappo",
         "obs_dim": obs_dim,
         "state_dim": state_dim,

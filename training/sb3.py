@@ -23,7 +23,7 @@ from __future__ import annotations
 import json
 import random
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +49,7 @@ from training.common import (
     evaluate,
     make_env,
     plot_curve,
+    record_args,
     run_trainer,
     scale_of,
 )
@@ -138,7 +139,7 @@ def _write_config(
     config = {
         "format": SB3_FORMAT,
         "algo": "ppo",
-        **asdict(args),
+        **record_args(args),
         "obs_dim": obs_dim,
         "n_pursuers": args.pursuers,
         "obs_scale": [float(x) for x in scale],

@@ -223,6 +223,12 @@ class Scenario:
     """What the scenario reproduces."""
     source: str = ""
     """The file it was read from ("" for built-in and in-code scenarios)."""
+    reward_terms: tuple[Any, ...] = ()
+    """The scenario's own reward terms (``pursuit_env.rules.RewardTerm`` objects),
+    added after the config's (in-code scenarios only: files hold data, not code)."""
+    terminations: tuple[Any, ...] = ()
+    """The scenario's own episode-end rules (``pursuit_env.rules.Termination``
+    objects), applied after capture and escape, before the time limit."""
 
     @property
     def label(self) -> str:
