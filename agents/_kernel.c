@@ -1118,3 +1118,177 @@ int pe_mcp_velocity(const double *box, const double *pos, const double *radii, i
     pe_toward(pos[2 * i], pos[2 * i + 1], c[0], c[1], vmax, dt, v);
     return 1;
 }
+
+/* ------------------------------------------------------------------ evaders, batched
+ * One evader's Random / GP / PFP step in N worlds at once (agents/evaders.py's
+ * EvaderBatch): per world the same functions as the one-world act (pe_gp_velocity,
+ * pe_pfp_velocity), the safe step where nothing is within reach, and the command as
+ * agents.base.velocity_action takes it, so the bits are act's. */
+
+#define PE_SPLIT 134217729.0 /* 2^27 + 1: Veltkamp's split of a double into two halves */
+
+/* a * b (*p) and its exact rounding error (*err), by Dekker's product. */
+static void two_prod(double a, double b, double *p, double *err)
+{
+    double ab = a * b;
+    double t = PE_SPLIT * a;
+    double ah = t - (t - a), al = a - ah;
+    t = PE_SPLIT * b;
+    double bh = t - (t - b), bl = b - bh;
+    *err = ((ah * bh - ab) + ah * bl + al * bh) + al * bl;
+    *p = ab;
+}
+
+/* Python's math.hypot(x, y) (CPython 3.8+'s vector_norm: a power-of-two scale, exact
+ * squares, a compensated sum and one correction step), the operations of
+ * pursuit_env.geometry.py_hypot. Subnormal magnitudes (below 2^-1021) take libm's
+ * hypot: exact only where it matters here, the comparison with 1. */
+static double py_hypot2(double x, double y)
+{
+    double ax = fabs(x), ay = fabs(y);
+    if (isinf(ax) || isinf(ay))
+        return INFINITY;
+    if (ax != ax || ay != ay)
+        return NAN;
+    double big = ax > ay ? ax : ay;
+    if (big == 0.0)
+        return 0.0;
+    if (big < 0x1p-1021)
+        return hypot(ax, ay);
+    int e;
+    frexp(big, &e);
+    double scale = ldexp(1.0, -e);
+    double csum = 1.0, frac1 = 0.0, frac2 = 0.0, hi, lo, s;
+    const double v[2] = {ax, ay};
+    for (int q = 0; q < 2; q++) {
+        double xs = v[q] * scale;
+        two_prod(xs, xs, &hi, &lo);
+        s = csum + hi;
+        frac2 = frac2 + ((csum - s) + hi);
+        frac1 = frac1 + lo;
+        csum = s;
+    }
+    double h = sqrt(csum - 1.0 + (frac1 + frac2));
+    two_prod(-h, h, &hi, &lo);
+    s = csum + hi;
+    frac2 = frac2 + ((csum - s) + hi);
+    frac1 = frac1 + lo;
+    csum = s;
+    double xc = csum - 1.0 + (frac1 + frac2);
+    h = h + xc / (2.0 * h);
+    return h / scale;
+}
+
+/* math.hypot as py_hypot2, for the tests. */
+double pe_py_hypot(double x, double y)
+{
+    return py_hypot2(x, y);
+}
+
+/* x rounded to float32 (to nearest), as a double. Through a volatile: GCC 12's SLP
+ * vectoriser at -O2 drops a plain (double)(float) round trip of two neighbouring
+ * stores (checked on 12.2: no conversion is emitted). */
+static double to_float32(double x)
+{
+    volatile float f = (float)x;
+    return (double)f;
+}
+
+/* agents.base.velocity_action of a single integrator: (vx, vy) [m/s] over vmax onto the
+ * unit disk, rounded to float32 (returned as doubles in u[0..1]). */
+static void unit_disk(double vx, double vy, double vmax, double *u)
+{
+    double ux = vx / vmax, uy = vy / vmax;
+    double nr = py_hypot2(ux, uy);
+    if (nr > 1.0) {
+        ux = ux / nr;
+        uy = uy / nr;
+    }
+    u[0] = to_float32(ux);
+    u[1] = to_float32(uy);
+}
+
+/* Evader `e` (robot row) of N worlds of R robots (rows 0..n-1 the pursuers, n..R-1 the
+ * evaders). pos: N x R x 2 [m]; present: N x R (0: out of play, left out as the view
+ * leaves it out); live: N (0: the world's row of cmd is zeros, nothing else is done);
+ * odist: N x P [m], the evader's centre distance to each obstacle part.
+ *
+ * kind 0: the desired velocity is given in vel (Random); 1: GP, 2: PFP (k_e, kappa, c,
+ * origin (ox, oy) [m]) from the pursuers in play, at vmax [m/s]. The safe step
+ * (evaders.safe_velocity): with no obstacle part (P == 0) and no other evader in play,
+ * the velocity as it is; where every part's distance less `buf` and every other evader
+ * in play's half distance less `buf` exceed `reach` [m] (nothing can cut the step's
+ * region), the velocity of the step to p + v dt; else flag[k] = 2 and vel holds the
+ * desired velocity for the caller's exact safe step. Done worlds (flag 1) get their
+ * command in cmd (N x 2, velocity_action's bits), others zeros. `scratch`: room for
+ * 2n doubles (the pursuers in play, packed). Returns how many worlds are flagged 2. */
+int pe_evader_batch(int kind, int N, int R, int n, int e, const double *pos,
+                    const unsigned char *present, const unsigned char *live,
+                    const double *odist, int P, double vmax, double dt, double buf,
+                    double reach, double k_e, double kappa, double c, double ox, double oy,
+                    double *scratch, double *vel, unsigned char *flag, double *cmd)
+{
+    int n_exact = 0;
+    for (int k = 0; k < N; k++) {
+        double *u = cmd + 2 * k, *v = vel + 2 * k;
+        u[0] = 0.0;
+        u[1] = 0.0;
+        flag[k] = 0;
+        if (!live[k])
+            continue;
+        const double *w = pos + (long)2 * R * k;
+        const unsigned char *in = present + (long)R * k;
+        double ex = w[2 * e], ey = w[2 * e + 1];
+        if (kind != 0) {
+            const double *pp = w;
+            int np_ = n;
+            for (int j = 0; j < n; j++) {
+                if (!in[j]) { /* a pursuer out of play: pack those in play */
+                    np_ = 0;
+                    for (int q = 0; q < n; q++)
+                        if (in[q]) {
+                            scratch[2 * np_] = w[2 * q];
+                            scratch[2 * np_ + 1] = w[2 * q + 1];
+                            np_++;
+                        }
+                    pp = scratch;
+                    break;
+                }
+            }
+            if (kind == 1) {
+                if (np_ == 0) {
+                    v[0] = 0.0;
+                    v[1] = 0.0;
+                } else {
+                    pe_gp_velocity(pp, np_, ex, ey, vmax, v);
+                }
+            } else {
+                pe_pfp_velocity(pp, np_, ex, ey, k_e, kappa, c, ox, oy, vmax, v);
+            }
+        }
+        int others = 0, far = 1;
+        for (int q = 0; q < P && far; q++)
+            if (!(odist[(long)P * k + q] - buf > reach))
+                far = 0;
+        for (int j = n; j < R; j++) {
+            if (j == e || !in[j])
+                continue;
+            others = 1;
+            if (far && !(hypot(w[2 * j] - ex, w[2 * j + 1] - ey) / 2.0 - buf > reach))
+                far = 0;
+        }
+        if (!far) {
+            flag[k] = 2;
+            n_exact++;
+            continue;
+        }
+        double sx = v[0], sy = v[1];
+        if (P > 0 || others) { /* the region's nearest point to the target is the target */
+            sx = (ex + v[0] * dt - ex) / dt;
+            sy = (ey + v[1] * dt - ey) / dt;
+        }
+        flag[k] = 1;
+        unit_disk(sx, sy, vmax, u);
+    }
+    return n_exact;
+}

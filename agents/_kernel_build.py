@@ -68,6 +68,12 @@ int pe_mcp_velocity(const double *box, const double *pos, const double *radii, i
                     const double *xverts, const int *xoffs, int n_xparts, double buf,
                     double vmax, double dt, void *order_, double *work, double *planes,
                     int cap_planes, double *out, int cap, int *n_sep, int *k_out, double *v);
+double pe_py_hypot(double x, double y);
+int pe_evader_batch(int kind, int N, int R, int n, int e, const double *pos,
+                    const unsigned char *present, const unsigned char *live,
+                     const double *odist, int P, double vmax, double dt, double buf,
+                     double reach, double k_e, double kappa, double c, double ox, double oy,
+                     double *scratch, double *vel, unsigned char *flag, double *cmd);
 """
 
 ffi = FFI()

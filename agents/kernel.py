@@ -35,7 +35,7 @@ try:  # the compiled extension, built by setup.py's cffi_modules
 except ImportError:  # pragma: no cover - exercised only without a compiler
     ffi = lib = None
 
-_NEWEST = "pe_grid_centroid_search"
+_NEWEST = "pe_evader_batch"
 """The last function added to ``_kernel.c``: a build without it predates the source."""
 if lib is not None and not hasattr(lib, _NEWEST):  # pragma: no cover - a stale build
     warnings.warn(
@@ -404,6 +404,93 @@ def toward(ws: Workspace, own: Point, target: Point, vmax: float, dt: float) -> 
     """
     lib.pe_toward(own[0], own[1], target[0], target[1], vmax, dt, ws.vec)
     return ws.vec[0], ws.vec[1]
+
+
+GIVEN, GP, PFP = 0, 1, 2
+"""``evader_batch``'s kinds: the desired velocity given (Random), GP's, PFP's."""
+
+
+def _c_doubles(arr: np.ndarray) -> Any:
+    """A C ``double[]`` over ``arr`` (C-contiguous float64; a dummy when it is empty)."""
+    return ffi.from_buffer("double[]", arr if arr.size else np.zeros(1))
+
+
+def _c_bytes(mask: np.ndarray) -> Any:
+    """A C ``unsigned char[]`` over a bool mask (copied unless C-contiguous bool)."""
+    if mask.dtype != np.bool_ or not mask.flags.c_contiguous:
+        mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    return ffi.from_buffer(
+        "unsigned char[]", mask.view(np.uint8) if mask.size else np.zeros(1, np.uint8)
+    )
+
+
+class EvaderScratch:
+    """``evader_batch``'s buffers for N worlds of up to ``n`` pursuers, reused each call.
+
+    ``cmd`` ``(N, 2)`` commands, ``vel`` ``(N, 2)`` velocities [m/s] (the desired ones in
+    for GIVEN; out: those of the worlds flagged 2), ``flag`` ``(N,)`` uint8.
+    """
+
+    def __init__(self, N: int, n: int) -> None:
+        """Allocate for ``N`` worlds and ``n`` pursuers."""
+        self.N, self.n = N, n
+        self.cmd = np.zeros((N, 2))
+        self.vel = np.zeros((N, 2))
+        self.flag = np.zeros(max(N, 1), dtype=np.uint8)
+        self._pack = np.zeros(2 * n + 2)
+        self.c_cmd, self.c_vel = _c_doubles(self.cmd), _c_doubles(self.vel)
+        self.c_flag = ffi.from_buffer("unsigned char[]", self.flag)
+        self.c_pack = _c_doubles(self._pack)
+
+    def __reduce__(self) -> tuple:
+        """Copied or pickled as fresh buffers of the same size."""
+        return (EvaderScratch, (self.N, self.n))
+
+
+def evader_batch(
+    kind: int,
+    scratch: EvaderScratch,
+    positions: np.ndarray,
+    present: np.ndarray,
+    live: np.ndarray,
+    obstacle_distances: np.ndarray,
+    n: int,
+    robot: int,
+    vmax: float,
+    dt: float,
+    buf: float,
+    reach: float,
+    pfp: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0),
+) -> int:
+    """One evader's step in N worlds into ``scratch``; returns how many are flagged 2.
+
+    ``positions`` ``(N, R, 2)`` [m] (pursuers rows ``0 .. n - 1``, evader ``robot``),
+    ``present`` ``(N, R)`` and ``live`` ``(N,)`` bool, ``obstacle_distances``
+    ``(N, P)`` [m]. ``kind`` GIVEN takes the desired velocities in ``scratch.vel``
+    [m/s]; GP and PFP (``pfp``: k_e, kappa, c and the origin [m]) compute them at
+    ``vmax`` [m/s] as ``gp_velocity`` / ``pfp_velocity`` do over the pursuers in play.
+    The safe step is taken where nothing lies within ``reach`` [m] (distances less
+    ``buf`` [m]; step ``dt`` [s]), and ``scratch.cmd`` gets ``velocity_action``'s command
+    (float32 values as float64). ``scratch.flag``: 0 not live (command zeros), 1 done,
+    2 the caller's exact safe step is needed (``scratch.vel`` holds the desired
+    velocity, the command is zeros).
+    """
+    pos = np.ascontiguousarray(positions, dtype=np.float64)
+    N, R = pos.shape[0], pos.shape[1]
+    if N != scratch.N or n > scratch.n:
+        raise ValueError(f"scratch for {scratch.N} worlds, {scratch.n} pursuers; got {N}, {n}")
+    odist = np.ascontiguousarray(obstacle_distances, dtype=np.float64)
+    k_e, kappa, c, ox, oy = pfp
+    return lib.pe_evader_batch(
+        kind, N, R, n, robot, _c_doubles(pos), _c_bytes(present), _c_bytes(live),
+        _c_doubles(odist), odist.shape[1] if odist.ndim == 2 else 0, vmax, dt, buf, reach,
+        k_e, kappa, c, ox, oy, scratch.c_pack, scratch.c_vel, scratch.c_flag, scratch.c_cmd,
+    )  # fmt: skip
+
+
+def py_hypot(x: float, y: float) -> float:
+    """``math.hypot(x, y)`` as the kernel computes it (the batched commands' norm)."""
+    return lib.pe_py_hypot(x, y)
 
 
 def segment_blocked(
