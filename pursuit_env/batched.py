@@ -50,9 +50,10 @@ import pymunk
 from gymnasium.utils import seeding
 
 from pursuit_env import dynamics as dyn
+from pursuit_env.batch import EvaderBatchInput
 from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.env import PursuitEvasionEnv
-from pursuit_env.geometry import EdgeSet, py_hypot
+from pursuit_env.geometry import EdgeSet
 from pursuit_env.metrics import step_metrics_batch
 from pursuit_env.physics import CONTACT_KINDS, World
 from pursuit_env.rules import (
@@ -106,44 +107,34 @@ def _pairs(m: int) -> tuple[np.ndarray, np.ndarray]:
 # --------------------------------------------------------------------------- resets
 # --------------------------------------------------------------------------- evaders
 class _Evaders:
-    """Every world's scripted evader, vectorised when its type allows.
+    """Every world's scripted evaders: one policy object per world and evader.
 
-    ``kind`` is "random", "gp" or "pfp" for a policy class that declares that
-    ``vector_kind`` itself (the paper's evaders in ``agents.evaders``), with
-    single-integrator evader dynamics; else "generic": each world's policy acts on its
-    own AgentView (MCP, custom registered policies, other dynamics).
+    Each evader index j whose policy class offers ``batched`` (``pursuit_env.batch``:
+    agents.evaders' Random, GP and PFP) is stepped through that batch for all worlds at
+    once; the others ask each world's policy ``act(view)``.
     """
 
     def __init__(self, name: str, kwargs: dict, n_worlds: int, params: Params) -> None:
         from pursuit_env.registry import make_registered_policy
 
-        m = params.n_evaders
+        m, n = params.n_evaders, params.n_pursuers
         self.table = [
             [make_registered_policy(name, **kwargs) for _ in range(m)] for _ in range(n_worlds)
         ]
         """World k's policy of evader j: ``table[k][j]`` (one instance per evader)."""
-        self.policies = [row[0] for row in self.table]
-        """Each world's policy of ``evader_0``."""
-        self.kind = "generic"
-        types = {type(p) for row in self.table for p in row}
-        if params.dynamics[-1] == "single" and len(types) == 1:
-            cls = types.pop()
-            # only a class that declares the kind itself: a subclass may act otherwise
-            kind = cls.__dict__.get("vector_kind")
-            if kind in ("random", "gp", "pfp"):
-                self.kind = kind
-                self._safe_velocity = cls.safe_velocity
-        self.heading = np.zeros((n_worlds, m))
-        self.until = np.full((n_worlds, m), -math.inf)
-        self.cos = np.ones((n_worlds, m))
-        self.sin = np.zeros((n_worlds, m))
+        self.batches: list[Any] = []
+        """Evader j's ``EvaderBatch`` over the worlds, or None (per-world ``act``)."""
+        for j in range(m):
+            pols = [row[j] for row in self.table]
+            make = getattr(type(pols[0]), "batched", None)
+            self.batches.append(make(pols, dynamics=params.dynamics[n + j]) if make else None)
+        self.kind = "batched" if all(b is not None for b in self.batches) else "generic"
+        """``"batched"`` when every evader steps through its batch, else ``"generic"``."""
 
     def reset(self, k: int, seeds: list[int]) -> None:
         """World ``k``'s evaders start an episode (``policy.reset(seed=...)`` in evader order)."""
         for pol, seed in zip(self.table[k], seeds, strict=True):
             pol.reset(seed=seed)
-        self.heading[k], self.until[k] = 0.0, -math.inf
-        self.cos[k], self.sin[k] = 1.0, 0.0
 
 
 # --------------------------------------------------------------------------- engine
@@ -425,142 +416,42 @@ class BatchedWorlds:
 
     # ------------------------------------------------------------------ evader
     def evader_actions(self) -> np.ndarray:
-        """``(N, 2)`` float64: each world's evader command (raises on a bad one)."""
-        ev = self.evaders
-        assert ev is not None
-        p = self.params
-        if ev.kind == "generic":
-            out = np.zeros((self.N, 2))
-            for k, pol in enumerate(ev.policies):
-                a = np.asarray(pol.act(self.view(k)), dtype=np.float64)
-                if a.shape != (2,) or not np.isfinite(a).all():
-                    raise ValueError(
-                        f"evader_policy {pol!r} of world {k} returned {a!r}; "
-                        "expected 2 finite numbers"
-                    )
-                out[k] = a
-            return out
-        return _unit_disk(self._safe(self._scripted_velocity(0, None)), float(p.speed[-1]))
-
-    def _scripted_velocity(self, j: int, live: np.ndarray | None) -> np.ndarray:
-        """``(N, 2)`` velocity [m/s] evader ``j`` of each world asks for, before its safe step.
-
-        The vectorised Random, GP and PFP laws (``agents.evaders``, the same operations);
-        ``live`` ``(N,)``: the worlds where the evader is in play (None: every world), the
-        only ones whose Random evader draws a new heading.
-        """
-        ev = self.evaders
-        assert ev is not None
-        e = self.n + j
-        pe = self.pos[:, e]
-        pp = self.pos[:, : self.n]
-        vmax = float(self.params.speed[e])
-        if ev.kind == "random":
-            due = self.time >= ev.until[:, j]
-            if live is not None:
-                due &= live
-            for k in np.flatnonzero(due).tolist():
-                pol = ev.table[k][j]
-                h = float(pol.rng.uniform(0.0, 2.0 * math.pi))
-                ev.heading[k, j] = h
-                ev.until[k, j] = float(self.time[k]) + pol.hold - 1e-9
-                ev.cos[k, j], ev.sin[k, j] = math.cos(h), math.sin(h)
-            v = ev.table[0][j].speed_fraction * vmax
-            return np.stack([v * ev.cos[:, j], v * ev.sin[:, j]], axis=1)
-        if ev.kind == "gp":
-            diff = pp - pe[:, None]
-            g = np.argmin((diff**2).sum(axis=2), axis=1)
-            return _unit(pe - pp[np.arange(self.N), g]) * vmax
-        pol = ev.table[0][j]  # pfp
-        rel = pe[:, None] - pp
-        dist = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-9)
-        dd = (pol.k_e * rel / dist[..., None] ** pol.kappa).sum(axis=1)
-        o = np.zeros(2) if pol.origin == "world" else self.centre
-        return _unit(dd + pol.c * (pe - o)) * vmax
-
-    def multi_evader_actions(self) -> np.ndarray:
         """``(N, m, 2)`` float64: each world's evader commands (zeros for those out of play).
 
-        The single env's ``_multi_commands``: every evader in play asks its own policy,
-        with its own view (the robots in play); the paper's evaders vectorised.
+        Every evader in play asks its own policy with its own view: through the policy's
+        batch (``pursuit_env.batch``) where it has one, else world by world. Raises on a
+        command that is not 2 finite numbers.
         """
         ev = self.evaders
         assert ev is not None
         p, n, m = self.params, self.n, self.m
         live = self.present[:, n:]
         out = np.zeros((self.N, m, 2))
-        if ev.kind == "generic":
-            for k, row in enumerate(ev.table):
-                for j, pol in enumerate(row):
-                    if not live[k, j]:
-                        continue
-                    a = np.asarray(pol.act(self.view(k, self.evader_names[j])), dtype=np.float64)
-                    if a.shape != (2,) or not np.isfinite(a).all():
-                        raise ValueError(
-                            f"evader_policy {pol!r} of evader_{j} in world {k} returned "
-                            f"{a!r}; expected 2 finite numbers"
-                        )
-                    out[k, j] = a
-            return out
         for j in range(m):
-            d = self._scripted_velocity(j, live[:, j])
-            a = _unit_disk(self._safe_multi(j, d), float(p.speed[n + j]))
-            out[:, j] = np.where(live[:, j, None], a, 0.0)
-        return out
-
-    def _safe_multi(self, j: int, d: np.ndarray) -> np.ndarray:
-        """``safe_velocity`` of evader ``j`` of every world for ``d`` (N, 2) [m/s].
-
-        Its step is left as it is where no obstacle part and no other evader in play
-        (their buffered bisectors) is within reach of it; the others ask the policy's
-        own ``safe_velocity`` with the evader's view.
-        """
-        p, n = self.params, self.n
-        e = n + j
-        dt = p.dt
-        step = float(p.speed[e]) * dt + 1e-6
-        reach = math.sqrt(2.0) * step * (1.0 + 1e-9) + 1e-9
-        buf = float(p.radius[e]) + 1e-3
-        live = self.present[:, n:]
-        pe = self.pos[:, e]
-        far = np.ones(self.N, bool)
-        if self.P:
-            far &= (self.odist[:, e] - buf > reach + 1e-6).all(axis=1)
-        rel = self.pos[:, n:] - pe[:, None]
-        gap = np.hypot(rel[..., 0], rel[..., 1]) / 2.0 - buf
-        others = live.copy()
-        others[:, j] = False
-        far &= np.where(others, gap > reach + 1e-6, True).all(axis=1)
-        tx = pe[:, 0] + d[:, 0] * dt
-        ty = pe[:, 1] + d[:, 1] * dt
-        out = np.stack([(tx - pe[:, 0]) / dt, (ty - pe[:, 1]) / dt], axis=1)
-        if not self.P:  # the last evader in play, no obstacles: the step as it is
-            alone = ~others.any(axis=1)
-            out[alone] = d[alone]
-        ev = self.evaders
-        assert ev is not None
-        for k in np.flatnonzero(~far & live[:, j]).tolist():
-            out[k] = ev._safe_velocity(self.view(k, self.evader_names[j]), d[k])
-        return out
-
-    def _safe(self, d: np.ndarray) -> np.ndarray:
-        """``agents.evaders.safe_velocity`` of every world's evader for ``d`` (N, 2) [m/s]."""
-        if not self.P:
-            return d
-        p = self.params
-        dt = p.dt
-        step = float(p.speed[-1]) * dt + 1e-6
-        reach = math.sqrt(2.0) * step * (1.0 + 1e-9) + 1e-9
-        buf = float(p.radius[-1]) + 1e-3
-        far = (self.odist[:, -1] - buf > reach + 1e-6).all(axis=1)
-        pe = self.pos[:, -1]
-        tx = pe[:, 0] + d[:, 0] * dt
-        ty = pe[:, 1] + d[:, 1] * dt
-        out = np.stack([(tx - pe[:, 0]) / dt, (ty - pe[:, 1]) / dt], axis=1)
-        ev = self.evaders
-        assert ev is not None
-        for k in np.flatnonzero(~far).tolist():
-            out[k] = ev._safe_velocity(self.view(k), d[k])
+            e = n + j
+            name = self.evader_names[j]
+            batch = ev.batches[j]
+            if batch is not None:
+                out[:, j] = batch.commands(
+                    EvaderBatchInput(
+                        robot=e, positions=self.pos, present=self.present, live=live[:, j],
+                        time=self.time, obstacle_distances=self.odist[:, e], n_pursuers=n,
+                        speed_limit=float(p.speed[e]), radius=float(p.radius[e]), dt=p.dt,
+                        spawn_centre=self.centre, view=functools.partial(self.view, agent=name),
+                    )
+                )  # fmt: skip
+                continue
+            for k, row in enumerate(ev.table):
+                if not live[k, j]:
+                    continue
+                pol = row[j]
+                a = np.asarray(pol.act(self.view(k, name)), dtype=np.float64)
+                if a.shape != (2,) or not np.isfinite(a).all():
+                    raise ValueError(
+                        f"evader_policy {pol!r} of {name} in world {k} returned {a!r}; "
+                        "expected 2 finite numbers"
+                    )
+                out[k, j] = a
         return out
 
     # ------------------------------------------------------------------ step
@@ -573,18 +464,12 @@ class BatchedWorlds:
         p = self.params
         N, n = self.N, self.n
         gone = None
-        if self.multi:
-            counted = self.present[:, n:].copy()  # the evaders in play during this step
-            if not counted.all():
-                gone = ~self.present
-            if self.has_policy:
-                u = np.concatenate([u_p, self.multi_evader_actions()], axis=1)
-            elif gone is not None:  # the rows of robots out of play are zero
-                u = np.where(gone[..., None], 0.0, u_p)
-            else:
-                u = u_p
-        elif self.has_policy:
-            u = np.concatenate([u_p, self.evader_actions()[:, None]], axis=1)
+        if self.multi and not self.present.all():
+            gone = ~self.present
+        if self.has_policy:
+            u = np.concatenate([u_p, self.evader_actions()], axis=1)
+        elif gone is not None:  # the rows of robots out of play are zero
+            u = np.where(gone[..., None], 0.0, u_p)
         else:
             u = u_p
         sq = u[..., 0] * u[..., 0] + u[..., 1] * u[..., 1]
@@ -967,24 +852,3 @@ class BatchedWorlds:
             self.pos, self.vel, self.acc, self.present, self.centre, np.zeros((self.N, 0)),
             self.time / self.params.max_time, self.n,
         )  # fmt: skip
-
-
-def _unit_disk(v: np.ndarray, vmax: float) -> np.ndarray:
-    """``(N, 2)`` velocities [m/s] as commands: over ``vmax`` [m/s], onto the unit disk.
-
-    As the evader's ``velocity_action`` (float32, returned as float64).
-    """
-    ux, uy = v[:, 0] / vmax, v[:, 1] / vmax
-    nrm = py_hypot(ux, uy)
-    long = nrm > 1.0
-    ux = np.divide(ux, nrm, out=ux.copy(), where=long)  # only where longer than 1
-    uy = np.divide(uy, nrm, out=uy.copy(), where=long)
-    return np.stack([ux, uy], axis=1).astype(np.float32).astype(np.float64)
-
-
-def _unit(d: np.ndarray) -> np.ndarray:
-    """Rows of ``d`` ``(N, 2)`` over their length (zeros below 1e-12), as the evaders do."""
-    nrm = np.hypot(d[:, 0], d[:, 1])
-    out = np.zeros_like(d)
-    np.divide(d, nrm[:, None], out=out, where=(nrm > 1e-12)[:, None])
-    return out

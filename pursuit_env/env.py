@@ -308,7 +308,7 @@ class PursuitEvasionEnv(ParallelEnv):
         s = self._step_data(self._prev_agent_contacts)
         self._rec = Record(1, ne, p.space_limit)
         self._rec.reset(slice(None), s.de, np.array([self._metrics["encircled"]]))
-        self._rec.write_info([0], self._metrics, self._no_contacts[:5], 0, 0.0)
+        self._rec.write_info([0], self._metrics, list(self._world.contacts.values()), 0, 0.0)
         self._rewards = Rewards(self._terms)
         self._rewards.reset(s)
         for policy in self._evader_policies:  # one seed each, in evader order

@@ -137,7 +137,7 @@ def test_fast_equals_loop_with_autoreset(scenario, dynamics, evader):
 def test_fast_equals_loop_for_each_scripted_evader(evader):
     fast, _ = _compare(40, scenario="dense", evader_policy=evader, max_cycles=25)
     kind = fast._engine.evaders.kind
-    assert kind == ("generic" if evader == "mcp" else evader)
+    assert kind == ("generic" if evader == "mcp" else "batched")
 
 
 def test_fast_equals_loop_with_every_reward_term_and_end_on_contact():
@@ -373,7 +373,7 @@ def test_fast_equals_loop_with_several_evaders(
         assert eng.slow_count > 0 and eng.replayed > 0
     kind = eng.evaders.kind if evader else None
     per_world = evader == "mcp" or kw["evader_dynamics"] != "single"
-    assert kind == (None if not evader else "generic" if per_world else evader)
+    assert kind == (None if not evader else "generic" if per_world else "batched")
 
 
 @pytest.mark.filterwarnings("ignore:evader_speed=0.6")  # faster than the pursuers: on purpose

@@ -50,7 +50,7 @@ def metric_rows(metrics: dict[str, Any], big: int) -> np.ndarray:
 
 
 def _counts(contacts: Any, big: int) -> np.ndarray:
-    return np.asarray(contacts, np.float64).reshape(big, -1)
+    return np.asarray(contacts, np.float64).reshape(big, len(CONTACT_KINDS))
 
 
 def _column(v: Any, big: int) -> np.ndarray:
