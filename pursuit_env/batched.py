@@ -22,10 +22,12 @@ contacts, but pays for it only where a contact is possible:
   space that is stepped lets it expire; after one slow contact-free step of
   ``physics_substeps`` >= 3 sub-steps the cache is empty, as in the single env.
 
-Observations (``view.encode_rows`` over all worlds' rows at once), metrics, rewards,
-outcomes and infos are then computed for all worlds in numpy, and the scripted
-evaders Random, GP and PFP are vectorised over worlds (each world's Random evader
-keeps drawing from its own generator). The results are the single env's bit for bit
+Observations (``view.encode_rows`` over all worlds' rows at once) and metrics are then
+computed for all worlds in numpy, captures, escapes, outcomes, rewards and infos by
+``pursuit_env.rules`` (the single env's own code), and the scripted evaders Random, GP
+and PFP step through their policies' ``batched`` form (``pursuit_env.batch``; each
+world's Random evader keeps drawing from its own generator). The results are the single
+env's bit for bit
 (the same float operations: ``py_hypot`` is CPython's ``math.hypot``, the hull
 distance takes the same edges in the same direction); a world whose hull or evader
 cell is not the generic case takes the single env's own code for that item.
