@@ -63,6 +63,7 @@ from pursuit_env.rules import (
     Rewards,
     Step,
     info_arrays,
+    metric_rows,
     reward_terms,
     settle,
     state_vector,
@@ -231,7 +232,7 @@ class BatchedWorlds:
         """The step count at whose end a robot left its world's pymunk space (-1: never)."""
         self.ev_dc, self.ev_de = np.full((N, m), math.inf), np.full((N, m), math.inf)
         """``(N, m)`` each evader's d_c and d_e [m]."""
-        self.rec = Record(N, m, p.space_limit)
+        self.rec = Record(p, N)
         """Each world's episode record (``rules.Record``)."""
         self.rewards = Rewards(reward_terms(p))
         """The reward terms and the values they keep (``rules.Rewards``)."""
@@ -303,7 +304,10 @@ class BatchedWorlds:
         self.left_at[ks] = -1
         self._geometry(ks)
         self.rec.reset(ks, self.ev_de[ks], self.metrics["encircled"][ks])
-        self.rec.write_info(ks, self.metrics, self.contacts, self.n_contacts, self.time)
+        self.rec.write_info(
+            ks, metric_rows(self.metrics), self._contact_table(), self.time, self.ev_dc,
+            self.ev_de,
+        )  # fmt: skip
         self.rewards.reset(self._step_data(np.zeros((self.N, self.A), np.int64)), ks)
 
     # ------------------------------------------------------------------ geometry
@@ -546,8 +550,8 @@ class BatchedWorlds:
         a = len(self.agents)
         live = self.present[:, :a].copy()  # the agents in play during the step
         out = settle(
-            self._step_data(new_contacts), self.rec, self.rewards, self.metrics, self.contacts,
-            self.n_contacts, self.terminations,
+            self._step_data(new_contacts), self.rec, self.rewards, metric_rows(self.metrics),
+            self._contact_table(), self.terminations,
         )  # fmt: skip
         for k, j in zip(*np.nonzero(out.leave), strict=True):  # they leave their world
             k, i = int(k), n + int(j)
@@ -559,19 +563,23 @@ class BatchedWorlds:
         self.obs_live = live
         return {
             "rewards": out.rewards[:, :a].astype(np.float32),
-            "terminated": out.terminated,
-            "truncated": out.truncated,
-            "agent_terminated": out.robot_terminated[:, :a],
-            "agent_truncated": out.robot_truncated[:, :a],
+            "terminated": out.terminated.copy(),
+            "truncated": out.truncated.copy(),
+            "agent_terminated": out.robot_terminated[:, :a].copy(),
+            "agent_truncated": out.robot_truncated[:, :a].copy(),
             "obs": self.observations(),
             "infos": self.infos(),
         }
+
+    def _contact_table(self) -> np.ndarray:
+        """``(N, K + 1)`` float64: each world's contacts so far by kind, then the total."""
+        return np.concatenate([self.contacts, self.n_contacts[:, None]], axis=1).astype(float)
 
     def _step_data(self, new_contacts: np.ndarray) -> Step:
         """The worlds' ``rules.Step`` now (``new_contacts``: ``(N, n + m)`` begun this step)."""
         return Step(
             self.params, self.pos, self.present.copy(), self.ev_dc.copy(), self.ev_de.copy(),
-            self.odist, new_contacts, self.time, self.steps,
+            self.odist, new_contacts, self.time, self.steps, self.rec,
         )  # fmt: skip
 
     def _test(
@@ -846,7 +854,7 @@ class BatchedWorlds:
 
     def infos(self) -> dict[str, np.ndarray]:
         """Infos: key -> ``(N,)`` array, every world's (``rules.infos``)."""
-        return info_arrays(self.rec, self.ev_dc, self.ev_de)
+        return info_arrays(self.rec)
 
     def state(self) -> np.ndarray:
         """``(N, state_dim)`` float32: every world's ``state()`` (``rules.state_vector``)."""

@@ -73,9 +73,9 @@ from pettingzoo import ParallelEnv
 from pursuit_env import dynamics as dyn
 from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.geometry import EdgeSet, signed_distance_to_hull
-from pursuit_env.metrics import evader_metric_lists, step_metrics
+from pursuit_env.metrics import evader_metric_lists
 from pursuit_env.outcome import Outcome
-from pursuit_env.physics import SAFE_FRACTION, World
+from pursuit_env.physics import CONTACT_KINDS, SAFE_FRACTION, World
 from pursuit_env.rules import (
     EVADER_INFO_KEYS,
     INFO_KEYS,
@@ -297,18 +297,23 @@ class PursuitEvasionEnv(ParallelEnv):
         self._roster()
         self.last_terminations: list[bool] = []
         self.last_truncations: list[bool] = []
-        self._ev_dc = [math.inf] * ne  # per evader d_c, d_e [m]
-        self._ev_de = [math.inf] * ne
+        # this one world's arrays the rules read (pursuit_env.rules), updated in place
+        self._dc1 = np.full((1, ne), math.inf)  # each evader's d_c [m]
+        self._de1 = np.full((1, ne), math.inf)  # and d_e [m]
+        self._mrows = np.zeros((5, 1))  # rules.METRIC_KEYS' values
+        self._counts = np.zeros((1, len(CONTACT_KINDS) + 1))  # contacts by kind, total
+        self._t1 = np.zeros(1)  # time [s]
+        self._k1 = np.zeros(1, np.int64)  # steps
         # limited sensing (pursuit_env.sensing): None with the default full views
         self._sensing = SensingState.start(p, self._np_random) if sensing_active(p.config) else None
         self._update_geometry()
         self._prev_agent_contacts = np.zeros(n_all, dtype=np.int64)
         self._prev_n_contacts = 0
         # the rules (pursuit_env.rules) over this one world
+        self._rec = Record(p, 1)
+        self._rec.reset(slice(None), self._de1, self._mrows[4] != 0.0)
         s = self._step_data(self._prev_agent_contacts)
-        self._rec = Record(1, ne, p.space_limit)
-        self._rec.reset(slice(None), s.de, np.array([self._metrics["encircled"]]))
-        self._rec.write_info([0], self._metrics, list(self._world.contacts.values()), 0, 0.0)
+        self._rec.write_info([0], self._mrows, self._counts, self._t1, self._dc1, self._de1)
         self._rewards = Rewards(self._terms)
         self._rewards.reset(s)
         for policy in self._evader_policies:  # one seed each, in evader order
@@ -724,6 +729,8 @@ class PursuitEvasionEnv(ParallelEnv):
         self._pos, self._vel, self._acc = _frozen(pos), _frozen(vel), _frozen(acc)
         self._steps += 1
         self._time = self._steps * dt
+        self._t1[0] = self._time
+        self._k1[0] = self._steps
         self._view_cache = {}
         if self.render_mode:
             self._trail.append(pos.copy())
@@ -733,10 +740,10 @@ class PursuitEvasionEnv(ParallelEnv):
             self._prev_n_contacts = w.n_contacts
             new_contacts = w.agent_contacts - self._prev_agent_contacts
             self._prev_agent_contacts = w.agent_contacts.copy()
+            self._counts[0] = [*w.contacts.values(), w.n_contacts]  # CONTACT_KINDS order
         s = self._step_data(new_contacts)
         out = settle(
-            s, self._rec, self._rewards, self._metrics, list(w.contacts.values()), w.n_contacts,
-            self._terminations,
+            s, self._rec, self._rewards, self._mrows, self._counts, self._terminations,
         )  # fmt: skip
         rows = self._live_sel  # a slice when it can be: a view, not a copy
         rewards = out.rewards[0, rows].tolist()
@@ -759,18 +766,10 @@ class PursuitEvasionEnv(ParallelEnv):
 
     def _step_data(self, new_contacts: np.ndarray) -> Step:
         """This world's ``rules.Step`` now (``new_contacts``: ``(n + m,)`` begun this step)."""
-        clock = np.array([[self._time, self._steps]])
         return Step(
-            self.params,
-            self._pos[None],
-            self._present[None],
-            np.array([self._ev_dc]),
-            np.array([self._ev_de]),
-            self._odist[None],
-            new_contacts[None],
-            clock[:, 0],
-            clock[:, 1].astype(np.int64),
-        )
+            self.params, self._pos[None], self._present[None], self._dc1, self._de1,
+            self._odist[None], new_contacts[None], self._t1, self._k1, self._rec,
+        )  # fmt: skip
 
     def _end_step(self, ended: bool) -> None:
         if ended:
@@ -824,26 +823,25 @@ class PursuitEvasionEnv(ParallelEnv):
         self._odist, self._onear = self._obstacle_distances()
         if self._sensing is not None:  # limited sensing: what each pursuer knows now
             self._sensing.observe(self._pos, self._odist, np.flatnonzero(self._present))
-        if not self._multi:
-            m = self._metrics = step_metrics(
-                self._pos, self.params.radius, self._odist[: self.n_pursuers]
-            )
-            self._ev_dc = [m["capture_distance"]]
-            self._ev_de = [m["encirclement_distance"]]
-            return
-        # several evaders: each one in play measured against the pursuers; the others
-        # keep the values they left with
+        # each evader in play measured against the pursuers (the compiled kernel: the same
+        # numbers as metrics.step_metrics); evaders out of play keep the values they left with
         n = self.n_pursuers
         rows = self._ev_rows
         self._metrics, dc, de = evader_metric_lists(
             self._pos, self.params.radius, n, rows, self._odist[:n]
         )
         if self._all_in_play:
-            self._ev_dc, self._ev_de = dc, de
+            self._dc1[0] = dc
+            self._de1[0] = de
         else:
             for k, e in enumerate(rows):
-                self._ev_dc[e - n] = dc[k]
-                self._ev_de[e - n] = de[k]
+                self._dc1[0, e - n] = dc[k]
+                self._de1[0, e - n] = de[k]
+        m = self._metrics
+        self._mrows[:, 0] = (
+            m["capture_distance"], m["encirclement_distance"], m["min_obstacle_distance"],
+            m["min_pursuer_distance"], m["encircled"],
+        )  # fmt: skip
 
     def _observations(self) -> dict[str, np.ndarray]:
         return dict(zip(self.agents, self._observation_rows(), strict=True)) if self.agents else {}
@@ -869,7 +867,7 @@ class PursuitEvasionEnv(ParallelEnv):
 
     def _info(self) -> dict[str, Any]:
         """This step's info dict (``rules.world_info`` of this one world)."""
-        return world_info(self._rec, np.array([self._ev_dc]), np.array([self._ev_de]))
+        return world_info(self._rec)
 
     # ------------------------------------------------------------------ views
     def robot_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -12,7 +12,7 @@
 docs/architecture.md shows how to add a reward term or a termination rule.
 """
 
-from pursuit_env.rules.episode import Record, Settled, settle
+from pursuit_env.rules.episode import METRIC_KEYS, Record, Settled, metric_rows, settle
 from pursuit_env.rules.infos import (
     EVADER_INFO_KEYS,
     INFO_KEYS,
@@ -44,6 +44,7 @@ __all__ = [
     "EVADER_INFO_KEYS",
     "INFO_KEYS",
     "INT_INFO_KEYS",
+    "METRIC_KEYS",
     "SCALAR_INFO_KEYS",
     "Capture",
     "Clearance",
@@ -60,6 +61,7 @@ __all__ = [
     "Termination",
     "default_terms",
     "info_arrays",
+    "metric_rows",
     "outside",
     "reward_terms",
     "rule_codes",

@@ -13,7 +13,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from pursuit_env.outcome import Outcome
 from pursuit_env.physics import CONTACT_KINDS
 from pursuit_env.rules.kernels import fill_info, settle_worlds
 from pursuit_env.rules.outcome import Termination, rule_codes
@@ -44,84 +43,102 @@ SCALAR_INFO_KEYS: tuple[str, ...] = (
 writes."""
 
 
-def metric_rows(metrics: dict[str, Any], big: int) -> np.ndarray:
-    """``(5, N)`` float64 of ``METRIC_KEYS``' values (arrays, or numbers for one world)."""
-    return np.array([metrics[key] for key in METRIC_KEYS], np.float64).reshape(5, big)
-
-
-def _counts(contacts: Any, big: int) -> np.ndarray:
-    return np.asarray(contacts, np.float64).reshape(big, len(CONTACT_KINDS))
-
-
-def _column(v: Any, big: int) -> np.ndarray:
-    return np.asarray(v, np.float64).reshape(big)
+def metric_rows(metrics: dict[str, Any]) -> np.ndarray:
+    """``(5, N)`` float64 of ``METRIC_KEYS``' ``(N,)`` arrays (what ``settle`` takes)."""
+    return np.array([metrics[key] for key in METRIC_KEYS], np.float64)
 
 
 class Record:
-    """Each world's episode record: ``(N, m)`` per evader, ``(N,)`` per world.
+    """Each world's episode record, and the buffers the rules write each step.
 
     Attributes:
-        captured, escaped: bool, the evaders captured / escaped so far.
-        t_capture, t_encircle: each evader's capture time and first encirclement
-            time [s] (``inf`` until then).
-        first_enc: the episode's first encirclement time [s] (every evader in play
-            inside the hull at once; ``inf`` until then).
+        captured, escaped: ``(N, m)`` bool, the evaders captured / escaped so far.
+        t_capture, t_encircle: ``(N, m)`` each evader's capture time and first
+            encirclement time [s] (``inf`` until then).
+        first_enc: ``(N,)`` the episode's first encirclement time [s] (every evader in
+            play inside the hull at once; ``inf`` until then).
         n_captured, n_escaped: ``(N,)`` int64, how many evaders were captured / escaped.
-        outcome: int64 ``Outcome`` code.
+        outcome: ``(N,)`` int64 ``Outcome`` code.
+        table: ``(N, len(SCALAR_INFO_KEYS))`` the latest one-number infos.
+        evtable: ``(N, 4, m)`` the latest per-evader infos (``EVADER_INFO_KEYS``).
     """
 
-    def __init__(self, n_worlds: int, m: int, space_limit: Any = None) -> None:
-        """An empty record of ``n_worlds`` worlds with ``m`` evaders each.
+    def __init__(self, params: Any, n_worlds: int) -> None:
+        """An empty record of ``n_worlds`` worlds of ``params`` (resolved ``Params``).
 
-        ``space_limit``: the box (x0, y0, x1, y1) [m] an evader escapes by leaving, or
-        None.
+        The arrays are views of a few packed ones (``kernels.settle_worlds`` takes those).
         """
-        self.limit = np.array(() if space_limit is None else space_limit, np.float64)
-        self.captured = np.zeros((n_worlds, m), bool)
-        self.escaped = np.zeros((n_worlds, m), bool)
-        self.t_capture = np.full((n_worlds, m), math.inf)
-        self.t_encircle = np.full((n_worlds, m), math.inf)
-        self.first_enc = np.full(n_worlds, math.inf)
-        self.n_captured = np.zeros(n_worlds, np.int64)
-        self.n_escaped = np.zeros(n_worlds, np.int64)
-        self.outcome = np.zeros(n_worlds, np.int64)
-        self.table = np.zeros((n_worlds, len(SCALAR_INFO_KEYS)))
-        """The latest one-number infos of every world (``SCALAR_INFO_KEYS`` columns)."""
+        n, m = params.n_pursuers, params.n_evaders
+        a = n + m
+        cfg = params.config
+        lim = () if params.space_limit is None else tuple(params.space_limit)
+        cycles = -1 if cfg.max_cycles is None else cfg.max_cycles
+        self.settings = np.array(
+            [params.capture_radius, params.max_time, cycles, float(bool(cfg.end_on_contact)), *lim]
+        )
+        big = n_worlds
+        self.times = np.full((big, 1 + 2 * m), math.inf)
+        self.first_enc = self.times[:, 0]
+        self.t_capture = self.times[:, 1 : 1 + m]
+        self.t_encircle = self.times[:, 1 + m :]
+        self.counts = np.zeros((big, 3), np.int64)
+        self.n_captured = self.counts[:, 0]
+        self.n_escaped = self.counts[:, 1]
+        self.outcome = self.counts[:, 2]
+        self.flags = np.zeros((big, 2 * m), bool)
+        self.captured = self.flags[:, :m]
+        self.escaped = self.flags[:, m:]
+        self.table = np.zeros((big, len(SCALAR_INFO_KEYS)))
+        self.evtable = np.zeros((big, 4, m))
+        # what settle writes each step (Settled and the Step's flags are views of these)
+        self.out = np.zeros((big, 3 * m + 2 + 2 * a), bool)
+        o = self.out
+        self.cap_now, self.esc_now = o[:, :m], o[:, m : 2 * m]
+        self.term, self.trunc = o[:, 2 * m], o[:, 2 * m + 1]
+        b = 2 * m + 2
+        self.robot_term, self.robot_trunc = o[:, b : b + a], o[:, b + a : b + 2 * a]
+        self.leave = o[:, b + 2 * a :]
+        self.no_codes = np.zeros(big, np.int64)
 
     def write_info(
-        self, ks: np.ndarray, metrics: dict[str, Any], contacts: Any, n_contacts: Any, time: Any
+        self,
+        ks: Any,
+        metrics: np.ndarray,
+        contacts: np.ndarray,
+        time: np.ndarray,
+        dc: np.ndarray,
+        de: np.ndarray,
     ) -> None:
-        """Rows ``ks`` of ``table`` from the worlds' current values (after a reset).
+        """Rows ``ks`` of ``table`` and ``evtable`` from the worlds' values (after a reset).
 
-        Arguments as ``settle``'s, and ``time``: ``(N,)`` episode time [s].
+        Arguments as ``settle``'s; ``time``: ``(N,)`` episode time [s]; ``dc``, ``de``:
+        ``(N, m)`` each evader's d_c and d_e [m].
         """
-        big = len(self.outcome)
         fill_info(
-            np.asarray(ks, np.int64), metric_rows(metrics, big), _counts(contacts, big),
-            _column(n_contacts, big), _column(time, big), self.outcome, self.first_enc,
-            self.n_captured, self.n_escaped, self.captured.shape[1], self.table,
+            np.asarray(ks, np.int64), metrics, contacts, time, self.times, self.counts, dc, de,
+            self.table, self.evtable,
         )  # fmt: skip
 
-    def reset(self, ks: np.ndarray | slice, de: np.ndarray, encircled: np.ndarray) -> None:
+    def reset(self, ks: Any, de: np.ndarray, encircled: np.ndarray) -> None:
         """Worlds ``ks`` start an episode.
 
         ``de``: their evaders' d_e [m]; ``encircled``: the episode-level flag at the start.
         """
-        self.captured[ks] = False
-        self.escaped[ks] = False
+        self.flags[ks] = False
         self.t_capture[ks] = math.inf
         self.t_encircle[ks] = np.where(de <= 0.0, 0.0, math.inf)
         self.first_enc[ks] = np.where(encircled, 0.0, math.inf)
-        self.n_captured[ks] = 0
-        self.n_escaped[ks] = 0
-        self.outcome[ks] = Outcome.RUNNING
+        self.counts[ks] = 0
+        self.out[ks] = False
 
 
 class Settled(NamedTuple):
-    """What ``settle`` decided for a step (arrays, world axis first).
+    """What ``settle`` decided for a step.
+
+    The flags are views of the Record's buffers: read them before the next step, or copy.
 
     Attributes:
-        rewards: ``(N, n + m)`` float64, every robot's reward (0 out of play).
+        rewards: ``(N, n + m)`` float64, every robot's reward (0 out of play; fresh).
         terminated, truncated: ``(N,)`` bool, the world's episode ended / was cut.
         robot_terminated, robot_truncated: ``(N, n + m)`` bool, each robot's flags (an
             evader's part ends when it is captured or escapes; robots already out of
@@ -142,9 +159,8 @@ def settle(
     s: Step,
     rec: Record,
     rewards: Rewards,
-    metrics: dict[str, Any],
-    contacts: Any,
-    n_contacts: Any,
+    metrics: np.ndarray,
+    contacts: np.ndarray,
     terminations: tuple[Termination, ...] = (),
 ) -> Settled:
     """Apply one step's rules to N worlds, updating ``rec`` and ``s`` (see the module).
@@ -154,32 +170,20 @@ def settle(
             here).
         rec: the worlds' episode record.
         rewards: the reward terms and their kept values.
-        metrics: the step's ``pursuit_env.metrics`` values (``(N,)`` arrays, or numbers
-            for one world; ``encircled``: every evader in play inside the pursuers'
-            hull).
-        contacts: ``(N, K)`` contacts begun so far, by ``CONTACT_KINDS``.
-        n_contacts: ``(N,)`` their total.
+        metrics: ``(5, N)`` float64, the step's ``METRIC_KEYS`` values (``metric_rows``;
+            ``encircled``: every evader in play inside the pursuers' hull).
+        contacts: ``(N, K + 1)`` float64 contacts begun so far, by ``CONTACT_KINDS``,
+            then their total.
         terminations: the scenario's own episode-end rules.
 
-    The infos after the step are then ``rec.table`` (``rules.infos``).
+    The infos after the step are then ``rec.table`` and ``rec.evtable``
+    (``rules.infos``).
     """
-    p = s.params
-    cfg = p.config
-    big, a = s.present.shape
-    m = a - s.n
-    codes = rule_codes(s, terminations) if terminations else np.zeros(big, np.int64)
-    cap, esc = np.empty((big, m), bool), np.empty((big, m), bool)
-    term, trunc = np.empty(big, bool), np.empty(big, bool)
-    robot_term, robot_trunc = np.empty((big, a), bool), np.empty((big, a), bool)
-    leave = np.empty((big, m), bool)
-    rows = metric_rows(metrics, big)
+    codes = rule_codes(s, terminations) if terminations else rec.no_codes
     s.ended = settle_worlds(
-        s.n, p.capture_radius, rec.limit, p.max_time,
-        -1 if cfg.max_cycles is None else int(cfg.max_cycles), bool(cfg.end_on_contact),
-        s.present, s.dc, s.de, s.positions, s.time, s.steps, s.new_contacts, rows[4] != 0.0,
-        codes, rec.captured, rec.escaped, rec.t_capture, rec.t_encircle, rec.first_enc,
-        rec.n_captured, rec.n_escaped, rec.outcome, cap, esc, term, trunc, robot_term,
-        robot_trunc, leave, rows, _counts(contacts, big), _column(n_contacts, big), rec.table,
+        s.n, rec.settings, s.present, s.dc, s.de, s.positions, s.time, s.steps,
+        s.new_contacts, metrics, contacts, codes, rec.times, rec.counts, rec.flags, rec.out,
+        rec.table, rec.evtable,
     )  # fmt: skip
-    s.captured, s.escaped, s.outcome = cap, esc, rec.outcome
-    return Settled(rewards(s), term, trunc, robot_term, robot_trunc, leave)
+    s.captured, s.escaped, s.outcome = rec.cap_now, rec.esc_now, rec.outcome
+    return Settled(rewards(s), rec.term, rec.trunc, rec.robot_term, rec.robot_trunc, rec.leave)

@@ -46,35 +46,40 @@ INT_INFO_KEYS: tuple[str, ...] = (
 _INT_COLUMNS = np.array([SCALAR_INFO_KEYS.index(k) for k in INT_INFO_KEYS])
 _INT_COLUMNS_LIST = _INT_COLUMNS.tolist()
 assert SCALAR_INFO_KEYS[: len(METRIC_KEYS)] == METRIC_KEYS
+assert EVADER_INFO_KEYS == (  # world_info's and fill_info_row's order
+    "evader_capture_distance",
+    "evader_encirclement_distance",
+    "evader_capture_time",
+    "evader_encirclement_time",
+)
 
 
-def evader_table(rec: Record, dc: np.ndarray, de: np.ndarray) -> np.ndarray:
-    """``(4, N, m)`` float64: ``EVADER_INFO_KEYS``' values, by key (d_c, d_e [m], times [s])."""
-    return np.array([dc, de, rec.t_capture, rec.t_encircle], np.float64)
-
-
-def info_arrays(rec: Record, dc: np.ndarray, de: np.ndarray) -> dict[str, np.ndarray]:
+def info_arrays(rec: Record) -> dict[str, np.ndarray]:
     """Every world's infos: key -> ``(N,)`` array (``(N, m)`` for ``EVADER_INFO_KEYS``).
 
-    From ``rec.table`` (written by ``settle`` and ``Record.write_info``) and ``dc``,
-    ``de``: ``(N, m)`` each evader's d_c and d_e [m]. Integer keys (``INT_INFO_KEYS``)
-    are int64, the others float64 (fresh arrays).
+    From ``rec.table`` and ``rec.evtable`` (written by ``settle`` and
+    ``Record.write_info``). Integer keys (``INT_INFO_KEYS``) are int64, the others
+    float64 (fresh arrays).
     """
     table = rec.table.copy()
     out = dict(zip(SCALAR_INFO_KEYS, table.T, strict=True))
     ints = table[:, _INT_COLUMNS].T.astype(np.int64)
     out.update(zip(INT_INFO_KEYS, ints, strict=True))
-    out.update(zip(EVADER_INFO_KEYS, evader_table(rec, dc, de), strict=True))
+    out.update(zip(EVADER_INFO_KEYS, rec.evtable.transpose(1, 0, 2).copy(), strict=True))
     return {key: out[key] for key in INFO_KEYS}
 
 
-def world_info(rec: Record, dc: np.ndarray, de: np.ndarray, k: int = 0) -> dict[str, Any]:
+def world_info(rec: Record, k: int = 0) -> dict[str, Any]:
     """World ``k``'s info dict (``info_arrays``' values): Python numbers, ``(m,)`` arrays."""
     row = rec.table[k].tolist()
     for c in _INT_COLUMNS_LIST:
         row[c] = int(row[c])
     out: dict[str, Any] = dict(zip(SCALAR_INFO_KEYS, row, strict=True))
-    out.update(zip(EVADER_INFO_KEYS, evader_table(rec, dc, de)[:, k], strict=True))
+    per = rec.evtable[k].copy()  # one array, four (m,) rows of it
+    out["evader_capture_distance"] = per[0]
+    out["evader_encirclement_distance"] = per[1]
+    out["evader_capture_time"] = per[2]
+    out["evader_encirclement_time"] = per[3]
     return out  # SCALAR_INFO_KEYS then EVADER_INFO_KEYS: INFO_KEYS' order
 
 

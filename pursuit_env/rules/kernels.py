@@ -38,11 +38,7 @@ def outside_points(points: np.ndarray, limit: np.ndarray, out: np.ndarray) -> No
 @njit(cache=True)
 def settle_worlds(
     n: int,
-    capture_radius: float,
-    limit: np.ndarray,
-    max_time: float,
-    max_cycles: int,
-    end_on_contact: bool,
+    settings: np.ndarray,
     present: np.ndarray,
     dc: np.ndarray,
     de: np.ndarray,
@@ -50,66 +46,65 @@ def settle_worlds(
     time: np.ndarray,
     steps: np.ndarray,
     new_contacts: np.ndarray,
-    encircled: np.ndarray,
-    rule_code: np.ndarray,
-    captured: np.ndarray,
-    escaped: np.ndarray,
-    t_capture: np.ndarray,
-    t_encircle: np.ndarray,
-    first_enc: np.ndarray,
-    n_captured: np.ndarray,
-    n_escaped: np.ndarray,
-    outcome: np.ndarray,
-    cap_now: np.ndarray,
-    esc_now: np.ndarray,
-    term: np.ndarray,
-    trunc: np.ndarray,
-    robot_term: np.ndarray,
-    robot_trunc: np.ndarray,
-    leave: np.ndarray,
     metrics: np.ndarray,
     contacts: np.ndarray,
-    n_contacts: np.ndarray,
+    rule_code: np.ndarray,
+    times: np.ndarray,
+    counts: np.ndarray,
+    flags: np.ndarray,
+    out: np.ndarray,
     table: np.ndarray,
+    evtable: np.ndarray,
 ) -> int:
-    """Captures, escapes, the outcome and every robot's flags of N worlds (in place).
+    """Captures, escapes, the outcome, every robot's flags and the infos of N worlds.
 
-    The rules of ``pursuit_env.rules.outcome``. ``limit``: the space limit (x0, y0, x1,
-    y1) [m], or an empty array for none; ``max_cycles`` < 0: none; ``rule_code``: the
-    scenario rules' outcome per world (0: none). The record arrays (``captured`` to
-    ``outcome``) are updated; ``cap_now`` to ``leave`` are written, and each world's
-    infos into ``table`` (``fill_info_row``: ``metrics`` ``(5, N)``, ``contacts``
-    ``(N, K)`` and ``n_contacts`` ``(N,)`` so far). Returns how many evaders were
-    captured or escaped in this step.
+    The rules of ``pursuit_env.rules.outcome``, over arrays packed by ``rules.Record``:
+
+    * ``settings``: capture radius r_c [m], ``max_time`` [s], ``max_cycles`` (< 0:
+      none), ``end_on_contact`` (0 / 1), then the space limit (x0, y0, x1, y1) [m] if
+      there is one;
+    * ``time`` ``(N,)`` [s], ``steps`` ``(N,)``; ``metrics`` ``(5, N)``: d_c, d_e, D_o,
+      D_p [m] and the encircled flag (every evader in play inside the hull);
+      ``contacts`` ``(N, K + 1)``: contacts so far by kind, then their total;
+      ``rule_code``: the scenario rules' outcome per world (0: none);
+    * the record, updated: ``times`` ``(N, 1 + 2m)`` first encirclement, each evader's
+      capture and encirclement time [s]; ``counts`` ``(N, 3)`` evaders captured,
+      escaped, the outcome code; ``flags`` ``(N, 2m)`` captured, escaped so far;
+    * written: ``out`` ``(N, 3m + 2 + 2(n + m))`` bool: captured and escaped now,
+      terminated, truncated, each robot's terminated and truncated, leaving; the infos
+      into ``table`` and ``evtable`` (``fill_info_row``).
+
+    Returns how many evaders were captured or escaped in this step.
     """
     big, a = present.shape
     m = a - n
-    has_limit = limit.shape[0] == 4
+    capture_radius, max_time = settings[0], settings[1]
+    max_cycles, end_on_contact = settings[2], settings[3] != 0.0
+    has_limit = settings.shape[0] == 8
+    limit = settings[4:]
     ended = 0
     for k in range(big):
         t = time[k]
-        if encircled[k] and math.isinf(first_enc[k]):
-            first_enc[k] = t
+        if metrics[4, k] != 0.0 and math.isinf(times[k, 0]):
+            times[k, 0] = t
         left = False
         for j in range(m):
             here = present[k, n + j]
             cap = here and dc[k, j] <= capture_radius
             esc = False
             if here and not cap and has_limit:
-                x = positions[k, n + j, 0]
-                y = positions[k, n + j, 1]
-                esc = not inside_box(x, y, limit)
-            cap_now[k, j] = cap
-            esc_now[k, j] = esc
-            if here and de[k, j] <= 0.0 and math.isinf(t_encircle[k, j]):
-                t_encircle[k, j] = t
+                esc = not inside_box(positions[k, n + j, 0], positions[k, n + j, 1], limit)
+            out[k, j] = cap
+            out[k, m + j] = esc
+            if here and de[k, j] <= 0.0 and math.isinf(times[k, 1 + m + j]):
+                times[k, 1 + m + j] = t
             if cap:
-                t_capture[k, j] = t
-                captured[k, j] = True
-                n_captured[k] += 1
+                times[k, 1 + j] = t
+                flags[k, j] = True
+                counts[k, 0] += 1
             if esc:
-                escaped[k, j] = True
-                n_escaped[k] += 1
+                flags[k, m + j] = True
+                counts[k, 1] += 1
             if cap or esc:
                 ended += 1
             elif here:
@@ -120,26 +115,24 @@ def settle_worlds(
         if rule_code[k] != RUNNING:
             code = rule_code[k]
         if not left:
-            code = CAPTURED if n_captured[k] == m else ESCAPED
+            code = CAPTURED if counts[k, 0] == m else ESCAPED
         if end_on_contact:
             for i in range(n):
                 if new_contacts[k, i] > 0:
                     code = COLLIDED
-        outcome[k] = code
+        counts[k, 2] = code
         tr = code == TIMEOUT
         te = code != RUNNING and not tr
-        term[k] = te
-        trunc[k] = tr
+        out[k, 2 * m] = te
+        out[k, 2 * m + 1] = tr
+        base = 2 * m + 2
         for i in range(a):
-            own = i >= n and (cap_now[k, i - n] or esc_now[k, i - n])
-            robot_term[k, i] = te or own or not present[k, i]
-            robot_trunc[k, i] = tr and not own and present[k, i]
+            own = i >= n and (out[k, i - n] or out[k, m + i - n])
+            out[k, base + i] = te or own or not present[k, i]
+            out[k, base + a + i] = tr and not own and present[k, i]
         for j in range(m):
-            leave[k, j] = (cap_now[k, j] or esc_now[k, j]) and not (te or tr)
-        fill_info_row(
-            k, metrics, contacts, n_contacts, time, outcome, first_enc, n_captured, n_escaped,
-            m, table,
-        )  # fmt: skip
+            out[k, base + 2 * a + j] = (out[k, j] or out[k, m + j]) and not (te or tr)
+        fill_info_row(k, metrics, contacts, time, times, counts, dc, de, table, evtable)
     return ended
 
 
@@ -191,32 +184,37 @@ def fill_info_row(
     k: int,
     metrics: np.ndarray,
     contacts: np.ndarray,
-    n_contacts: np.ndarray,
     time: np.ndarray,
-    outcome: np.ndarray,
-    first_enc: np.ndarray,
-    n_captured: np.ndarray,
-    n_escaped: np.ndarray,
-    m: int,
+    times: np.ndarray,
+    counts: np.ndarray,
+    dc: np.ndarray,
+    de: np.ndarray,
     table: np.ndarray,
+    evtable: np.ndarray,
 ) -> None:
-    """World ``k``'s one-number infos into row k of ``table`` (``SCALAR_INFO_KEYS``).
+    """World ``k``'s infos: row k of ``table`` (``SCALAR_INFO_KEYS``) and of ``evtable``.
 
-    ``metrics`` ``(5, N)``: d_c, d_e, D_o, D_p [m] and the encircled flag.
+    Arguments as ``settle_worlds``'; ``evtable`` ``(N, 4, m)``: each evader's d_c, d_e
+    [m], capture and encirclement time [s].
     """
+    m = dc.shape[1]
     for c in range(5):
         table[k, c] = metrics[c, k]
-    kinds = contacts.shape[1]
+    kinds = contacts.shape[1]  # K kinds, then the total
     for c in range(kinds):
         table[k, 5 + c] = contacts[k, c]
     c = 5 + kinds
-    table[k, c] = n_contacts[k]
-    table[k, c + 1] = time[k]
-    table[k, c + 2] = outcome[k]
-    table[k, c + 3] = first_enc[k]
-    table[k, c + 4] = n_captured[k]
-    table[k, c + 5] = n_escaped[k]
-    table[k, c + 6] = n_captured[k] / m
+    table[k, c] = time[k]
+    table[k, c + 1] = counts[k, 2]
+    table[k, c + 2] = times[k, 0]
+    table[k, c + 3] = counts[k, 0]
+    table[k, c + 4] = counts[k, 1]
+    table[k, c + 5] = counts[k, 0] / m
+    for j in range(m):
+        evtable[k, 0, j] = dc[k, j]
+        evtable[k, 1, j] = de[k, j]
+        evtable[k, 2, j] = times[k, 1 + j]
+        evtable[k, 3, j] = times[k, 1 + m + j]
 
 
 @njit(cache=True)
@@ -224,18 +222,14 @@ def fill_info(
     rows: np.ndarray,
     metrics: np.ndarray,
     contacts: np.ndarray,
-    n_contacts: np.ndarray,
     time: np.ndarray,
-    outcome: np.ndarray,
-    first_enc: np.ndarray,
-    n_captured: np.ndarray,
-    n_escaped: np.ndarray,
-    m: int,
+    times: np.ndarray,
+    counts: np.ndarray,
+    dc: np.ndarray,
+    de: np.ndarray,
     table: np.ndarray,
+    evtable: np.ndarray,
 ) -> None:
     """``fill_info_row`` of the worlds ``rows``."""
     for k in rows:
-        fill_info_row(
-            k, metrics, contacts, n_contacts, time, outcome, first_enc, n_captured, n_escaped,
-            m, table,
-        )  # fmt: skip
+        fill_info_row(k, metrics, contacts, time, times, counts, dc, de, table, evtable)

@@ -55,7 +55,11 @@ _NONE = np.zeros((0, 0))
 
 
 def _as_2d(v: Any) -> np.ndarray:
-    """A term sum as a C-contiguous float64 2-D array (what the kernel takes)."""
+    """A term sum as a C-contiguous float64 2-D array (what the kernel takes; None: none)."""
+    if v is None:
+        return _NONE
+    if v.dtype == np.float64 and v.flags.c_contiguous:
+        return v
     return np.ascontiguousarray(v, np.float64)
 
 
@@ -284,6 +288,8 @@ class Rewards:
         """Keep the terms; nothing is measured before the first ``reset``."""
         self.terms = tuple(terms)
         self.kept: list[np.ndarray | None] = [None] * len(self.terms)
+        self._keeps = tuple(type(t).measure is not RewardTerm.measure for t in self.terms)
+        """Whether each term keeps a value (its class writes ``measure``)."""
 
     def reset(self, s: Step, ks: np.ndarray | None = None) -> None:
         """Measure the kept values of worlds ``ks`` (None: all) at their episode's start."""
@@ -300,26 +306,29 @@ class Rewards:
     def __call__(self, s: Step) -> np.ndarray:
         """``(N, n + m)`` float64: every robot's reward of step ``s`` (0 out of play)."""
         big, a = s.present.shape
-        shapes = {"team": (big, s.m), "pursuer": (big, s.n), "robot": (big, a)}
-        sums: dict[str, Any] = {"team": _NONE, "pursuer": _NONE, "robot": _NONE}
+        want = {"team": (big, s.m), "pursuer": (big, s.n), "robot": (big, a)}
+        sums: dict[str, Any] = {}
+        kept = self.kept
         for i, term in enumerate(self.terms):
-            before = self.kept[i]
-            now = term.measure(s)
-            v = term.value(s, before, now)
-            if now is not None:
-                self.kept[i] = now
+            if self._keeps[i]:
+                now = term.measure(s)
+                v = term.value(s, kept[i], now)
+                kept[i] = now
+            else:
+                v = term.value(s, None, None)
             if v is None:
                 continue
-            if np.shape(v) != shapes[term.kind]:
+            kind = term.kind
+            if getattr(v, "shape", None) != want[kind]:
                 raise ValueError(
-                    f"reward term {term!r} ({term.kind}) returned shape {np.shape(v)}, "
-                    f"expected {shapes[term.kind]}"
+                    f"reward term {term!r} ({kind}) returned shape {np.shape(v)}, "
+                    f"expected {want[kind]}"
                 )
-            acc = sums[term.kind]
-            sums[term.kind] = v if acc is _NONE else acc + v
-        out = np.empty(s.present.shape)
+            acc = sums.get(kind)
+            sums[kind] = v if acc is None else acc + v
+        out = np.empty((big, a))
         combine_rewards(
-            s.n, _as_2d(sums["team"]), _as_2d(sums["pursuer"]), _as_2d(sums["robot"]),
-            s.present, out,
+            s.n, _as_2d(sums.get("team")), _as_2d(sums.get("pursuer")),
+            _as_2d(sums.get("robot")), s.present, out,
         )  # fmt: skip
         return out

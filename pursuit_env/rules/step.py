@@ -67,8 +67,13 @@ class Step:
         new_contacts: np.ndarray,
         time: np.ndarray,
         steps: np.ndarray,
+        rec: Any = None,
     ) -> None:
-        """Hold the arrays (not copied: the rules never write into them)."""
+        """Hold the arrays (not copied: the rules never write into them).
+
+        ``rec``: the worlds' ``rules.Record``, whose buffers hold this step's captures,
+        escapes and outcome (None: fresh zeros).
+        """
         self.params = params
         self.n = params.n_pursuers
         self.m = params.n_evaders
@@ -80,10 +85,13 @@ class Step:
         self.new_contacts = new_contacts
         self.time = time
         self.steps = steps
-        big = len(positions)
-        self.captured = np.zeros((big, self.m), bool)
-        self.escaped = np.zeros((big, self.m), bool)
-        self.outcome = np.zeros(big, np.int64)
+        if rec is not None:
+            self.captured, self.escaped, self.outcome = rec.cap_now, rec.esc_now, rec.outcome
+        else:
+            big = len(positions)
+            self.captured = np.zeros((big, self.m), bool)
+            self.escaped = np.zeros((big, self.m), bool)
+            self.outcome = np.zeros(big, np.int64)
         self.ended = 0
         self._gaps: np.ndarray | None = None
         self._pairs: np.ndarray | None = None
