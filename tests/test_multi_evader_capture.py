@@ -1,4 +1,4 @@
-"""B-ECBVC against several evaders: zero contacts, every evader captured (issue 19's claim).
+"""B-ECBVC against several evaders: zero contacts, and every evader captured in winnable starts.
 
 `open` and `dense` with n = 8, m = 2 and n = 12, m = 3, against every evader policy: over
 seeded configurations, no pursuer contact in any trial, and every evader captured in at

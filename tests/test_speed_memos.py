@@ -1,4 +1,4 @@
-"""The shortcuts of the several-evader closed loop (issue 19): memos that change no bit.
+"""The shortcuts of the several-evader closed loop: memos that change no bit.
 
 ``agents.assignment.CostMemo`` (the assignment's cost matrix, shared by the pursuers),
 ``team_view``'s shared rows, ``becbvc.team_geometry``'s few entries, and a digest of
