@@ -2,8 +2,10 @@
 
 With the env's defaults (``limited_views=False``, ``position_noise=0``) nothing here
 runs: every robot's ``AgentView`` holds every robot and obstacle part, as in the paper.
-Otherwise the env builds each pursuer's view from the full one with ``SensingState``
-(see docs/sensing.md for the options, the safety bound and measured results):
+Otherwise each pursuer's view is built from the full one by ``SensingWorlds``, which
+keeps the knowledge of N worlds in arrays (the single env uses it at N = 1, through its
+one-world form ``SensingState``; see docs/sensing.md for the options, the safety bound,
+measured results and the cost):
 
 * **Sensing** (``limited_views=True``, range R = ``sensing_range``): pursuer i senses
   robot j when ``|p_j - p_i| - r_j <= R`` (any part of j's body within R of i's centre),
@@ -42,6 +44,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from pursuit_env.config import EnvConfig, Params
 from pursuit_env.view import AgentView, read_only
@@ -100,184 +103,326 @@ def safe_sensing_range(params: Params, margin: float = 1e-3) -> float:
     return best
 
 
-def _hops(adjacent: np.ndarray, k: int) -> np.ndarray:
-    """``(n, n)`` hop counts through ``adjacent`` (bool ``(n, n)``), ``k + 1`` beyond k."""
-    n = len(adjacent)
-    hop = np.full((n, n), k + 1, dtype=np.int64)
-    np.fill_diagonal(hop, 0)
-    reach = np.eye(n, dtype=bool)
-    for h in range(1, k + 1):
-        nxt = reach | (reach.astype(np.int64) @ adjacent.astype(np.int64) > 0)
-        hop[nxt & ~reach] = h
-        if (nxt == reach).all():
-            break
-        reach = nxt
-    return hop
+UNKNOWN = -2
+"""``SensingWorlds.source`` of a robot the pursuer does not know this step."""
+EXACT = -1
+"""``SensingWorlds.source`` of a robot known exactly (the pursuer itself, or a pursuer
+heard through the relay: its own broadcast position)."""
 
 
-@dataclasses.dataclass
-class Knowledge:
-    """What one pursuer knows at one step (rows: the env's robot rows)."""
+@njit(cache=True)
+def _know_worlds(
+    worlds: np.ndarray,
+    dist: np.ndarray,
+    present: np.ndarray,
+    positions: np.ndarray,
+    radius: np.ndarray,
+    sensing_range: float,
+    comm_range: float,
+    max_hops: int,
+    offsets: np.ndarray,
+    sensed: np.ndarray,
+    hops: np.ndarray,
+    source: np.ndarray,
+    memory: np.ndarray,
+    has_memory: np.ndarray,
+) -> None:
+    """One step's knowledge of the worlds ``worlds`` (in place; lengths in m).
 
-    known: list[int]
-    """Robot rows it senses or hears of this step (itself included), ascending."""
-    source: dict[int, int]
-    """For each known row, the pursuer row whose measurement it uses (-1: exact)."""
+    Inputs are over the W worlds observed (row w is world ``worlds[w]``): ``dist``
+    ``(W, n, A)`` distances [m] from each pursuer's centre to each robot's, ``present``
+    ``(W, A)``, ``positions`` ``(W, A, 2)`` true positions [m]; ``radius`` ``(A,)`` [m];
+    ``max_hops`` k (0 when nothing is relayed). Written at row ``worlds[w]`` of the
+    arrays over all N worlds: ``sensed`` ``(N, n, A)``, ``hops`` ``(N, n, n)`` (k + 1
+    beyond k), ``source`` ``(N, n, A)`` (``UNKNOWN``, ``EXACT`` or the pursuer whose
+    reading is used: fewest hops, then lowest index) and the evader memory ``memory``
+    ``(N, n, m, 2)`` [m] with ``has_memory`` ``(N, n, m)``; ``offsets`` ``(N, n, A, 2)``
+    [m] are the step's measurement noise, already drawn.
+    """
+    n = dist.shape[1]
+    a = dist.shape[2]
+    frontier = np.empty(n, np.int64)
+    for w in range(worlds.shape[0]):
+        g = worlds[w]
+        for i in range(n):
+            for j in range(a):
+                sensed[g, i, j] = dist[w, i, j] - radius[j] <= sensing_range and present[w, j]
+            sensed[g, i, i] = True
+        for i in range(n):  # breadth first through pursuers within comm_range, k levels
+            hop = hops[g, i]
+            for s in range(n):
+                hop[s] = max_hops + 1
+            hop[i] = 0
+            frontier[0] = i
+            size = 1
+            for h in range(1, max_hops + 1):
+                grown = size
+                for f in range(size):
+                    s = frontier[f]
+                    if hop[s] != h - 1:
+                        continue
+                    for t in range(n):
+                        if (
+                            hop[t] > h
+                            and t != s
+                            and dist[w, s, t] <= comm_range
+                            and present[w, s]
+                            and present[w, t]
+                        ):
+                            hop[t] = h
+                            frontier[grown] = t
+                            grown += 1
+                if grown == size:
+                    break
+                size = grown
+        for i in range(n):
+            src = source[g, i]
+            if not present[w, i]:  # knows nothing; its memory is kept as it is
+                for j in range(a):
+                    src[j] = UNKNOWN
+                continue
+            hop = hops[g, i]
+            for j in range(a):  # the reading of the nearest hop, then the lowest index
+                best = UNKNOWN
+                best_hop = max_hops + 1
+                for s in range(n):
+                    if hop[s] < best_hop and sensed[g, s, j]:
+                        best = s
+                        best_hop = hop[s]
+                src[j] = best
+            for s in range(n):  # a pursuer's own broadcast position is exact
+                if hop[s] <= max_hops:
+                    src[s] = EXACT
+            for e in range(a - n):
+                j = n + e
+                if not present[w, j]:
+                    has_memory[g, i, e] = False
+                elif src[j] != UNKNOWN:  # an evader's source is a pursuer's reading
+                    s = src[j]
+                    memory[g, i, e, 0] = positions[w, j, 0] + offsets[g, s, j, 0]
+                    memory[g, i, e, 1] = positions[w, j, 1] + offsets[g, s, j, 1]
+                    has_memory[g, i, e] = True
+                elif not has_memory[g, i, e]:  # the briefing: where it starts
+                    memory[g, i, e, 0] = positions[w, j, 0]
+                    memory[g, i, e, 1] = positions[w, j, 1]
+                    has_memory[g, i, e] = True
 
 
-class SensingState:
-    """One episode's sensing: the step's knowledge, the noise and the evader memory.
+def _noise_generator(rng: np.random.Generator) -> np.random.Generator:
+    """A generator seeded with the next child of ``rng``'s seed sequence.
 
-    The env makes one at each reset (``start``), calls ``observe`` once per step
-    (reset included) with the true state, and passes every full view through ``limit``.
+    ``SeedSequence.spawn`` leaves ``rng``'s own stream alone; a generator without a seed
+    sequence gives one seeded from fresh entropy.
+    """
+    seq = getattr(rng.bit_generator, "seed_seq", None)
+    child = seq.spawn(1)[0] if isinstance(seq, np.random.SeedSequence) else None
+    return np.random.default_rng(child if child is not None else np.random.SeedSequence())
+
+
+class SensingWorlds:
+    """The sensing of N worlds: each step's knowledge, the noise and the evader memory.
+
+    The engine calls ``start`` for the worlds beginning an episode, ``observe`` once per
+    step (the reset's included) with the true state of the worlds that step, and passes
+    every full view a robot of world k asks for through ``limit(k, view)``. Rows follow
+    the env's robot rows (pursuers ``0 .. n - 1``, then evaders); the step's knowledge
+    is kept in arrays over the worlds (read them, do not write them):
+
+    * ``sensed`` ``(N, n, A)`` bool: pursuer i senses robot j (itself always);
+    * ``hops`` ``(N, n, n)`` int: hops from pursuer i to pursuer s through pursuers
+      within ``comm_range`` of each other, k + 1 beyond ``comm_hops`` k;
+    * ``source`` ``(N, n, A)`` int: the pursuer whose reading of robot j pursuer i uses
+      (fewest hops, then lowest index), ``EXACT`` (-1) for itself and the pursuers it
+      hears, ``UNKNOWN`` (-2) for a robot it does not know this step;
+    * ``offsets`` ``(N, n, A, 2)`` [m]: the noise of pursuer s's reading of robot j;
+    * ``memory`` ``(N, n, m, 2)`` [m], ``has_memory`` ``(N, n, m)`` bool: each evader's
+      last known (measured) position per pursuer;
+    * ``seen_parts`` ``(N, n, P)`` bool: the obstacle parts (static, then moving) each
+      pursuer senses;
+    * ``observed`` ``(N,)`` bool: the world was observed since its ``start``.
 
     Args:
-        params: the resolved env parameters.
-        seed: the noise generator's seed sequence.
+        params: the resolved env parameters (every world's).
+        n_worlds: N, the number of worlds (>= 1).
     """
 
-    def __init__(self, params: Params, seed: np.random.SeedSequence) -> None:
+    def __init__(self, params: Params, n_worlds: int) -> None:
         """See the class docstring."""
+        if isinstance(n_worlds, bool) or not isinstance(n_worlds, (int, np.integer)):
+            raise ValueError(f"n_worlds must be an integer >= 1, got {n_worlds!r}")
+        if n_worlds < 1:
+            raise ValueError(f"n_worlds must be an integer >= 1, got {n_worlds!r}")
         cfg = params.config
-        self.n = params.n_pursuers
-        self.names = [f"pursuer_{i}" for i in range(self.n)] + [
-            f"evader_{k}" for k in range(params.n_agents - self.n)
-        ]
-        self.row = {a: i for i, a in enumerate(self.names)}
+        big = int(n_worlds)
+        n = params.n_pursuers
+        a = params.n_agents
+        self.n_worlds = big
+        self.n = n
+        self.n_agents = a
+        self.names = [f"pursuer_{i}" for i in range(n)] + [f"evader_{k}" for k in range(a - n)]
+        self.row = {name: i for i, name in enumerate(self.names)}
         self.radius = np.asarray(params.radius, dtype=float)
         self.limited = bool(cfg.limited_views)
         self.sensing_range = float(cfg.sensing_range) if self.limited else math.inf
         self.comm_range = float(cfg.comm_range) if self.limited else 0.0
         self.comm_hops = int(cfg.comm_hops)
         self.noise = float(cfg.position_noise)
-        self.rng = np.random.default_rng(seed)
-        self.memory: dict[str, dict[str, np.ndarray]] = {a: {} for a in self.names[: self.n]}
-        """Per pursuer name: each evader's last known (measured) position [m]."""
-        self.knowledge: list[Knowledge] = []
-        self._offsets = np.zeros((0, 0, 2))
-        self._seen_parts = np.zeros((self.n, 0), dtype=bool)
-        self._parts_cache: dict[tuple[str, int, bytes], tuple[tuple, tuple, tuple, tuple]] = {}
+        self.max_hops = self.comm_hops if self.comm_range > 0.0 else 0
+        self.rngs: list[np.random.Generator | None] = [None] * big
+        """Each world's noise generator (None until its first ``start``)."""
+        self.started = np.zeros(big, dtype=bool)
+        self.observed = np.zeros(big, dtype=bool)
+        self.sensed = np.zeros((big, n, a), dtype=bool)
+        self.hops = np.full((big, n, n), self.max_hops + 1, dtype=np.int64)
+        self.source = np.full((big, n, a), UNKNOWN, dtype=np.int64)
+        self.offsets = np.zeros((big, n, a, 2))
+        self.memory = np.zeros((big, n, a - n, 2))
+        self.has_memory = np.zeros((big, n, a - n), dtype=bool)
+        self.seen_parts = np.ones((big, n, 0), dtype=bool)
+        self._all = np.arange(big, dtype=np.int64)
+        self._parts_cache: list[dict[tuple[str, int, bytes], tuple]] = [{} for _ in range(big)]
+        self._rows_cache: dict[tuple[str, ...], np.ndarray] = {}
 
-    @classmethod
-    def start(cls, params: Params, rng: np.random.Generator) -> SensingState:
-        """A new episode's state, its noise seeded from the env's generator ``rng``.
+    # ------------------------------------------------------------------ episodes
+    def start(self, ks: Sequence[int], rngs: Sequence[np.random.Generator]) -> None:
+        """New episodes in the worlds ``ks``, world ``ks[i]``'s noise seeded from ``rngs[i]``.
 
-        The seed is a child of ``rng``'s seed sequence (``SeedSequence.spawn``): the
-        env's own random stream is untouched, and each reset after a seeded one gets
-        the next child.
+        The seed is a child of ``rngs[i]``'s seed sequence (``SeedSequence.spawn``): that
+        generator's own stream is untouched, and each start after a seeded one gets the
+        next child. The worlds' memory and knowledge are cleared; until their next
+        ``observe``, ``limit`` returns their views as they are.
+
+        Raises:
+            ValueError: ``ks`` and ``rngs`` differ in length, or a world is out of range.
         """
-        seq = getattr(rng.bit_generator, "seed_seq", None)
-        child = seq.spawn(1)[0] if isinstance(seq, np.random.SeedSequence) else None
-        return cls(params, child if child is not None else np.random.SeedSequence())
+        ks = [int(k) for k in ks]
+        if len(ks) != len(rngs):
+            raise ValueError(f"ks and rngs differ in length ({len(ks)} != {len(rngs)})")
+        for k, rng in zip(ks, rngs, strict=True):
+            if not 0 <= k < self.n_worlds:
+                raise ValueError(f"world {k} out of range 0 .. {self.n_worlds - 1}")
+            self.rngs[k] = _noise_generator(rng)
+            self._parts_cache[k] = {}
+        self.started[ks] = True
+        self.observed[ks] = False
+        self.sensed[ks] = False
+        self.hops[ks] = self.max_hops + 1
+        self.source[ks] = UNKNOWN
+        self.offsets[ks] = 0.0
+        self.memory[ks] = 0.0
+        self.has_memory[ks] = False
 
     # ------------------------------------------------------------------ each step
     def observe(
         self,
         positions: np.ndarray,
         obstacle_distances: np.ndarray,
-        in_play: Sequence[int] | None = None,
+        present: np.ndarray,
+        ks: Sequence[int] | np.ndarray | None = None,
     ) -> None:
-        """Work out this step's knowledge from the true state, and update the memory.
+        """Work out this step's knowledge in every world (or the worlds ``ks``).
+
+        Draws each observed world's noise with its own generator (one
+        ``normal(0, sigma, (n, A, 2))`` draw a step, only when ``position_noise`` > 0)
+        and updates the evader memory.
 
         Args:
-            positions: ``(N, 2)`` true positions [m] of every robot (env rows).
-            obstacle_distances: ``(N, P)`` distances [m] of each robot's centre to each
-                obstacle part (static, then moving), as the env keeps them.
-            in_play: env rows of the robots in play (default: all).
-        """
-        pos = np.asarray(positions, dtype=float)
-        big_n = len(pos)
-        play = np.zeros(big_n, dtype=bool)
-        play[list(range(big_n)) if in_play is None else list(in_play)] = True
-        n = self.n
-        diff = pos[:, None, :] - pos[None, :, :]
-        dist = np.hypot(diff[..., 0], diff[..., 1])
-        sensed = (dist[:n] - self.radius[None, :] <= self.sensing_range) & play[None, :]
-        sensed[np.arange(n), np.arange(n)] = True
-        k = self.comm_hops if self.comm_range > 0.0 else 0
-        adjacent = (dist[:n, :n] <= self.comm_range) & play[None, :n] & play[:n, None]
-        np.fill_diagonal(adjacent, False)
-        hop = _hops(adjacent, k)
-        if self.noise > 0.0:  # one draw of fixed size per step: reproducible
-            self._offsets = self.rng.normal(0.0, self.noise, size=(n, big_n, 2))
-        else:
-            self._offsets = np.zeros((n, big_n, 2))
-        self.knowledge = []
-        for i in range(n):
-            if not play[i]:
-                self.knowledge.append(Knowledge([], {}))
-                continue
-            heard = sorted(range(n), key=lambda s, i=i: (hop[i, s], s))
-            heard = [s for s in heard if hop[i, s] <= k]
-            source: dict[int, int] = {}
-            for s in heard:  # nearest hop first: its reading wins
-                for j in np.flatnonzero(sensed[s]).tolist():
-                    source.setdefault(j, s)
-            for s in heard:  # a pursuer's own broadcast position is exact
-                source[s] = -1
-            known = sorted(source)
-            self.knowledge.append(Knowledge(known, source))
-            mem = self.memory[self.names[i]]
-            for e in range(n, big_n):
-                if not play[e]:
-                    mem.pop(self.names[e], None)
-                elif e in source:
-                    mem[self.names[e]] = read_only(self._measured(pos, i, e))
-                elif self.names[e] not in mem:  # the briefing: where it starts
-                    mem[self.names[e]] = read_only(pos[e])
-        if self.limited:
-            self._seen_parts = obstacle_distances[:n] <= self.sensing_range
-        else:
-            self._seen_parts = np.ones((n, obstacle_distances.shape[1]), dtype=bool)
+            positions: ``(N, A, 2)`` true positions [m] of every robot (env rows).
+            obstacle_distances: ``(N, R, P)`` distances [m] of each robot's centre to
+                each obstacle part (static, then moving), R >= n rows (the pursuers'
+                first), as the env keeps them.
+            present: ``(N, A)`` bool, the robots in play.
+            ks: the worlds to observe (default: all); the other worlds keep their
+                knowledge. The arrays above are over all N worlds either way.
 
-    def _measured(self, pos: np.ndarray, i: int, j: int) -> np.ndarray:
-        """Robot j's position [m] as pursuer i knows it this step (its source's reading)."""
-        s = self.knowledge[i].source[j] if i < len(self.knowledge) else i
-        return pos[j] if s < 0 else pos[j] + self._offsets[s, j]
+        Raises:
+            ValueError: an array's shape does not fit.
+            RuntimeError: a world observed was never started.
+        """
+        big, n, a = self.n_worlds, self.n, self.n_agents
+        pos = np.asarray(positions, dtype=float)
+        odist = np.asarray(obstacle_distances, dtype=float)
+        play = np.asarray(present, dtype=bool)
+        if pos.shape != (big, a, 2) or play.shape != (big, a):
+            raise ValueError(
+                f"positions must be ({big}, {a}, 2) and present ({big}, {a}), "
+                f"got {pos.shape} and {play.shape}"
+            )
+        if odist.ndim != 3 or odist.shape[0] != big or odist.shape[1] < n:
+            raise ValueError(f"obstacle_distances must be ({big}, >= {n}, P), got {odist.shape}")
+        if ks is None:
+            worlds = self._all
+        else:
+            worlds = np.asarray(ks, dtype=np.int64).reshape(-1)
+            pos, odist, play = pos[worlds], odist[worlds], play[worlds]
+        if not self.started[worlds].all():
+            raise RuntimeError("observe() of a world never started: call start() first")
+        if self.noise > 0.0:  # one draw of fixed size per world and step: reproducible
+            shape = (n, a, 2)
+            for k in worlds.tolist():
+                self.offsets[k] = self.rngs[k].normal(0.0, self.noise, size=shape)  # type: ignore[union-attr]
+        diff = pos[:, :n, None, :] - pos[:, None, :, :]
+        dist = np.hypot(diff[..., 0], diff[..., 1])
+        _know_worlds(
+            worlds, dist, play, pos, self.radius, self.sensing_range, self.comm_range,
+            self.max_hops, self.offsets, self.sensed, self.hops, self.source, self.memory,
+            self.has_memory,
+        )  # fmt: skip
+        n_parts = odist.shape[2]
+        if self.seen_parts.shape[2] != n_parts:
+            self.seen_parts = np.ones((big, n, n_parts), dtype=bool)
+        if self.limited:
+            if ks is None:
+                np.less_equal(odist[:, :n], self.sensing_range, out=self.seen_parts)
+            else:
+                self.seen_parts[worlds] = odist[:, :n] <= self.sensing_range
+        self.observed[worlds] = True
 
     # ------------------------------------------------------------------ views
-    def limit(self, view: AgentView) -> AgentView:
-        """``view`` (a full view) cut to what its robot knows (module docstring).
+    def limit(self, k: int, view: AgentView) -> AgentView:
+        """World ``k``'s ``view`` (a full view) cut to what its robot knows.
 
-        An evader's view, and a view that would hold everything exactly, is returned as
-        it is.
+        The rows follow the view contract (module docstring); a remembered evader sits
+        at its last known position [m] with zero velocity [m/s] and acceleration
+        [m/s^2]; a robot known from a teammate's reading carries that reading's noise.
+        An evader's view, a view of a world not observed since its start, and a view
+        that would hold everything exactly are returned as they are.
         """
-        if view.role != "pursuer" or not self.knowledge:
+        if view.role != "pursuer" or not self.observed[k]:
             return view
+        n = self.n
         i = self.row[view.agent]
-        know = self.knowledge[i]
-        full_rows = {self.row[a]: k for k, a in enumerate(view.agent_names)}
-        rows: list[int] = []  # view rows, pursuers then evaders, in the full view's order
-        remembered: dict[int, np.ndarray] = {}
-        mem = self.memory[view.agent]
-        for a in view.agent_names:
-            r = self.row[a]
-            if r in know.source:
-                rows.append(full_rows[r])
-            elif r >= self.n and a in mem:
-                rows.append(full_rows[r])
-                remembered[len(rows) - 1] = mem[a]
-        seen = self._seen_parts[i]
-        n_static = len(view.obstacles)
-        everything = len(rows) == len(view.agent_names) and not remembered and bool(seen.all())
-        if everything and self.noise == 0.0:
+        env_rows = self._rows_cache.get(view.agent_names)
+        if env_rows is None:
+            env_rows = np.array([self.row[a] for a in view.agent_names], dtype=np.intp)
+            self._rows_cache[view.agent_names] = env_rows
+        src = self.source[k, i, env_rows]
+        known = src != UNKNOWN
+        evader = env_rows >= n
+        remembered = np.zeros(len(env_rows), dtype=bool)
+        remembered[evader] = self.has_memory[k, i, env_rows[evader] - n]
+        remembered &= ~known
+        keep = known | remembered
+        seen = self.seen_parts[k, i]
+        any_remembered = bool(remembered.any())
+        if bool(keep.all()) and not any_remembered and bool(seen.all()) and self.noise == 0.0:
             return view
-        names = tuple(view.agent_names[k] for k in rows)
-        idx = np.array(rows, dtype=np.intp)
+        idx = np.flatnonzero(keep)
+        names = tuple(view.agent_names[r] for r in idx.tolist())
         positions = np.array(view.positions[idx], dtype=float)
         velocities = np.array(view.velocities[idx], dtype=float)
         accelerations = np.array(view.accelerations[idx], dtype=float)
-        for out_row, a in enumerate(names):
-            j = self.row[a]
-            if out_row in remembered:
-                positions[out_row] = remembered[out_row]
-                velocities[out_row] = 0.0
-                accelerations[out_row] = 0.0
-            else:
-                s = know.source[j]
-                if s >= 0 and self.noise > 0.0:
-                    positions[out_row] = positions[out_row] + self._offsets[s, j]
-        parts, ids, movers = self._parts(view, seen, n_static)
+        rows = env_rows[idx]
+        if any_remembered:
+            rem = remembered[idx]
+            positions[rem] = self.memory[k, i, rows[rem] - n]
+            velocities[rem] = 0.0
+            accelerations[rem] = 0.0
+        if self.noise > 0.0:
+            s = src[idx]
+            noisy = s >= 0  # a remembered row's source is UNKNOWN
+            positions[noisy] = positions[noisy] + self.offsets[k, s[noisy], rows[noisy]]
+        parts, ids, movers = self._parts(k, view, seen, len(view.obstacles))
         return dataclasses.replace(
             view,
             index=names.index(view.agent),
@@ -296,27 +441,93 @@ class SensingState:
         )
 
     def _parts(
-        self, view: AgentView, seen: np.ndarray, n_static: int
+        self, k: int, view: AgentView, seen: np.ndarray, n_static: int
     ) -> tuple[tuple[np.ndarray, ...], tuple[int, ...], tuple[int, ...]]:
         """The static parts seen (and their obstacle ids), and the moving obstacles' indices.
 
-        The same subset gives the same tuple object step after step, so the caches
-        keyed on a parts tuple (the controllers' part indices) stay warm.
+        The same subset gives the same tuple object step after step in a world's
+        episode, so the caches keyed on a parts tuple (the controllers' part indices)
+        stay warm.
         """
+        cache = self._parts_cache[k]
         key = (view.agent, len(seen), np.packbits(seen).tobytes())
-        hit = self._parts_cache.get(key)
+        hit = cache.get(key)
         if hit is None or hit[0] is not view.obstacles:
             static = np.flatnonzero(seen[:n_static]).tolist()
-            if len(self._parts_cache) > 512:
-                self._parts_cache.clear()
+            if len(cache) > 512:
+                cache.clear()
             hit = (
                 view.obstacles,
-                tuple(view.obstacles[k] for k in static),
-                tuple(view.obstacle_ids[k] for k in static),
+                tuple(view.obstacles[j] for j in static),
+                tuple(view.obstacle_ids[j] for j in static),
                 tuple(np.flatnonzero(seen[n_static:]).tolist()),
             )
-            self._parts_cache[key] = hit
+            cache[key] = hit
         return hit[1], hit[2], hit[3]
 
 
-__all__ = ["Knowledge", "SensingState", "active", "safe_sensing_range"]
+class SensingState:
+    """The one-world form of ``SensingWorlds`` (N = 1), for the single env.
+
+    The env makes one at each reset (``start``), calls ``observe`` once per step (reset
+    included) with the true state and the rows in play, and passes every full view
+    through ``limit``; all three delegate to a ``SensingWorlds`` of one world
+    (``worlds``).
+
+    Args:
+        params: the resolved env parameters.
+    """
+
+    def __init__(self, params: Params) -> None:
+        """See the class docstring."""
+        self.worlds = SensingWorlds(params, 1)
+        self._present = np.ones((1, params.n_agents), dtype=bool)
+
+    @classmethod
+    def start(cls, params: Params, rng: np.random.Generator) -> SensingState:
+        """A new episode's state, its noise seeded from the env's generator ``rng``.
+
+        The seed is a child of ``rng``'s seed sequence (``SeedSequence.spawn``): the
+        env's own random stream is untouched, and each reset after a seeded one gets
+        the next child.
+        """
+        state = cls(params)
+        state.worlds.start([0], [rng])
+        return state
+
+    def observe(
+        self,
+        positions: np.ndarray,
+        obstacle_distances: np.ndarray,
+        in_play: Sequence[int] | np.ndarray | None = None,
+    ) -> None:
+        """Work out this step's knowledge from the true state, and update the memory.
+
+        Args:
+            positions: ``(A, 2)`` true positions [m] of every robot (env rows).
+            obstacle_distances: ``(R, P)`` distances [m] of each robot's centre to each
+                obstacle part (static, then moving), R >= n rows, as the env keeps them.
+            in_play: env rows of the robots in play (default: all).
+        """
+        present = self._present
+        if in_play is None:
+            present[0] = True
+        else:
+            present[0] = False
+            present[0, list(in_play)] = True
+        pos = np.asarray(positions, dtype=float)
+        self.worlds.observe(pos[None], np.asarray(obstacle_distances)[None], present)
+
+    def limit(self, view: AgentView) -> AgentView:
+        """``view`` (a full view) cut to what its robot knows (``SensingWorlds.limit``)."""
+        return self.worlds.limit(0, view)
+
+
+__all__ = [
+    "EXACT",
+    "UNKNOWN",
+    "SensingState",
+    "SensingWorlds",
+    "active",
+    "safe_sensing_range",
+]
