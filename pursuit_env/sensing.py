@@ -281,7 +281,6 @@ class SensingWorlds:
         self.seen_parts = np.ones((big, n, 0), dtype=bool)
         self._all = np.arange(big, dtype=np.int64)
         self._parts_cache: list[dict[tuple[str, int, bytes], tuple]] = [{} for _ in range(big)]
-        self._rows_cache: dict[tuple[str, ...], np.ndarray] = {}
 
     # ------------------------------------------------------------------ episodes
     def start(self, ks: Sequence[int], rngs: Sequence[np.random.Generator]) -> None:
@@ -391,37 +390,43 @@ class SensingWorlds:
         if view.role != "pursuer" or not self.observed[k]:
             return view
         n = self.n
-        i = self.row[view.agent]
-        env_rows = self._rows_cache.get(view.agent_names)
-        if env_rows is None:
-            env_rows = np.array([self.row[a] for a in view.agent_names], dtype=np.intp)
-            self._rows_cache[view.agent_names] = env_rows
-        src = self.source[k, i, env_rows]
-        known = src != UNKNOWN
-        evader = env_rows >= n
-        remembered = np.zeros(len(env_rows), dtype=bool)
-        remembered[evader] = self.has_memory[k, i, env_rows[evader] - n]
-        remembered &= ~known
-        keep = known | remembered
+        row = self.row
+        i = row[view.agent]
+        src = self.source[k, i].tolist()  # small per-row loops: cheaper than numpy here
+        has = self.has_memory[k, i].tolist()
+        rows: list[int] = []  # view rows kept, pursuers then evaders, in the view's order
+        env_rows: list[int] = []  # and their env rows
+        remembered: list[int] = []  # the kept rows (indices into rows) at a memory
+        for r, a in enumerate(view.agent_names):
+            j = row[a]
+            if src[j] != UNKNOWN:
+                rows.append(r)
+                env_rows.append(j)
+            elif j >= n and has[j - n]:
+                remembered.append(len(rows))
+                rows.append(r)
+                env_rows.append(j)
         seen = self.seen_parts[k, i]
-        any_remembered = bool(remembered.any())
-        if bool(keep.all()) and not any_remembered and bool(seen.all()) and self.noise == 0.0:
+        everything = len(rows) == len(view.agent_names) and not remembered and bool(seen.all())
+        if everything and self.noise == 0.0:
             return view
-        idx = np.flatnonzero(keep)
-        names = tuple(view.agent_names[r] for r in idx.tolist())
+        names = tuple(view.agent_names[r] for r in rows)
+        idx = np.array(rows, dtype=np.intp)
         positions = np.array(view.positions[idx], dtype=float)
         velocities = np.array(view.velocities[idx], dtype=float)
         accelerations = np.array(view.accelerations[idx], dtype=float)
-        rows = env_rows[idx]
-        if any_remembered:
-            rem = remembered[idx]
-            positions[rem] = self.memory[k, i, rows[rem] - n]
-            velocities[rem] = 0.0
-            accelerations[rem] = 0.0
-        if self.noise > 0.0:
-            s = src[idx]
-            noisy = s >= 0  # a remembered row's source is UNKNOWN
-            positions[noisy] = positions[noisy] + self.offsets[k, s[noisy], rows[noisy]]
+        if remembered:  # row by row: a few rows, where fancy indexing costs more
+            memory = self.memory[k, i]
+            for r in remembered:
+                positions[r] = memory[env_rows[r] - n]
+                velocities[r] = 0.0
+                accelerations[r] = 0.0
+        if self.noise > 0.0:  # a remembered row's source is UNKNOWN: never noisy
+            offsets = self.offsets[k]
+            for r, j in enumerate(env_rows):
+                s = src[j]
+                if s >= 0:
+                    positions[r] = positions[r] + offsets[s, j]
         parts, ids, movers = self._parts(k, view, seen, len(view.obstacles))
         return dataclasses.replace(
             view,
