@@ -360,8 +360,8 @@ class SensingWorlds:
             shape = (n, a, 2)
             for k in worlds.tolist():
                 self.offsets[k] = self.rngs[k].normal(0.0, self.noise, size=shape)  # type: ignore[union-attr]
-        diff = pos[:, :n, None, :] - pos[:, None, :, :]
-        dist = np.hypot(diff[..., 0], diff[..., 1])
+        x, y = pos[..., 0], pos[..., 1]  # (W, n, A) distances [m], np.hypot's bits
+        dist = np.hypot(x[:, :n, None] - x[:, None, :], y[:, :n, None] - y[:, None, :])
         _know_worlds(
             worlds, dist, play, pos, self.radius, self.sensing_range, self.comm_range,
             self.max_hops, self.offsets, self.sensed, self.hops, self.source, self.memory,
@@ -519,7 +519,7 @@ class SensingState:
             present[0] = True
         else:
             present[0] = False
-            present[0, list(in_play)] = True
+            present[0, np.asarray(in_play, dtype=np.intp)] = True
         pos = np.asarray(positions, dtype=float)
         self.worlds.observe(pos[None], np.asarray(obstacle_distances)[None], present)
 
