@@ -1,0 +1,92 @@
+"""Cost of ``SensingWorlds.observe`` against the one-world oracle's loop over the worlds.
+
+Run from the repository root (docs/sensing.md, "Cost", quotes its output)::
+
+    python -m tests.bench_sensing_worlds
+
+It takes the true states of ``dense`` worlds (n = 4 pursuers, 1 evader, the scenario's
+static parts) at reset, seeds 0 .. 63 repeated up to N worlds, and times one step's
+``observe`` of N = 1 and N = 1024 worlds: one ``SensingWorlds`` against N oracles
+(tests/sensing_oracle.py) observed one after the other. Not collected by pytest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import pursuit_env
+from pursuit_env.sensing import SensingWorlds
+from tests.sensing_oracle import SensingState as Oracle
+
+CONFIG = {
+    "scenario": "dense",
+    "n_pursuers": 4,
+    "limited_views": True,
+    "sensing_range": 2.5,
+    "comm_range": 6.0,
+    "comm_hops": 2,
+}
+
+
+def _states(n_worlds: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(N, A, 2)`` positions [m], ``(N, A, P)`` part distances [m], presence."""
+    env = pursuit_env.parallel_env(**CONFIG)
+    pos, odist = [], []
+    for seed in range(min(n_worlds, 64)):
+        env.reset(seed=seed)
+        pos.append(env.robot_state()[0])
+        odist.append(np.array(env._odist))
+    reps = -(-n_worlds // len(pos))
+    pos_a = np.tile(np.array(pos), (reps, 1, 1))[:n_worlds]
+    odist_a = np.tile(np.array(odist), (reps, 1, 1))[:n_worlds]
+    return pos_a, odist_a, np.ones(pos_a.shape[:2], dtype=bool)
+
+
+def _best(fn, repeat: int) -> float:
+    """The least wall time [s] of ``repeat`` calls of ``fn``."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def bench(n_worlds: int, noise: float, repeat: int) -> tuple[float, float]:
+    """Seconds per step of ``observe``: one SensingWorlds, and the oracles' loop."""
+    pos, odist, present = _states(n_worlds)
+    params = pursuit_env.parallel_env(**CONFIG, position_noise=noise).params
+    worlds = SensingWorlds(params, n_worlds)
+    worlds.start(range(n_worlds), [np.random.default_rng(k) for k in range(n_worlds)])
+    oracles = [Oracle.start(params, np.random.default_rng(k)) for k in range(n_worlds)]
+    rows = [np.flatnonzero(p) for p in present]
+    worlds.observe(pos, odist, present)  # compiled (or loaded from the cache) first
+
+    def loop() -> None:
+        for k, oracle in enumerate(oracles):
+            oracle.observe(pos[k], odist[k], rows[k])
+
+    return _best(lambda: worlds.observe(pos, odist, present), repeat), _best(loop, repeat)
+
+
+def main() -> None:
+    """Print the figures, one line per (N, sigma)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=20, help="timings per figure (best)")
+    args = parser.parse_args()
+    for n_worlds in (1, 1024):
+        for noise in (0.0, 0.05):
+            repeat = args.repeat if n_worlds == 1 else max(3, args.repeat // 4)
+            t_worlds, t_loop = bench(n_worlds, noise, repeat * (200 if n_worlds == 1 else 1))
+            print(
+                f"N = {n_worlds:4d}  sigma = {noise:.2f} m: SensingWorlds.observe "
+                f"{t_worlds * 1e6:9.1f} us, oracle loop {t_loop * 1e6:9.1f} us "
+                f"({t_loop / t_worlds:5.1f}x)"
+            )
+
+
+if __name__ == "__main__":
+    main()
