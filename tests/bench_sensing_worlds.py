@@ -7,7 +7,9 @@ Run from the repository root (docs/sensing.md, "Cost", quotes its output)::
 It takes the true states of ``dense`` worlds (n = 4 pursuers, 1 evader, the scenario's
 static parts) at reset, seeds 0 .. 63 repeated up to N worlds, and times one step's
 ``observe`` of N = 1 and N = 1024 worlds: one ``SensingWorlds`` against N oracles
-(tests/sensing_oracle.py) observed one after the other. Not collected by pytest.
+(tests/sensing_oracle.py) observed one after the other; then ``limit`` of one view.
+Each figure is the best of its timings (N = 1: 4000 calls, N = 1024: 5). Not collected
+by pytest.
 """
 
 from __future__ import annotations
@@ -72,6 +74,31 @@ def bench(n_worlds: int, noise: float, repeat: int) -> tuple[float, float]:
     return _best(lambda: worlds.observe(pos, odist, present), repeat), _best(loop, repeat)
 
 
+def bench_limit(noise: float, repeat: int) -> tuple[float, float]:
+    """Seconds per view of ``limit`` (a ``dense`` reset, the 4 pursuers' full views)."""
+    full = pursuit_env.parallel_env(scenario="dense", n_pursuers=4, sensing_range=2.5)
+    full.reset(seed=3)
+    env = pursuit_env.parallel_env(**CONFIG, position_noise=noise)
+    env.reset(seed=3)
+    worlds = SensingWorlds(env.params, 1)
+    worlds.start([0], [np.random.default_rng(3)])
+    oracle = Oracle.start(env.params, np.random.default_rng(3))
+    pos, odist = full.robot_state()[0], np.array(env._odist)
+    worlds.observe(pos[None], odist[None], np.ones((1, len(pos)), dtype=bool))
+    oracle.observe(pos, odist)
+    views = [full.view(a) for a in full.possible_agents if a.startswith("pursuer")]
+
+    def cut_worlds() -> None:
+        for v in views:
+            worlds.limit(0, v)
+
+    def cut_oracle() -> None:
+        for v in views:
+            oracle.limit(v)
+
+    return _best(cut_worlds, repeat) / len(views), _best(cut_oracle, repeat) / len(views)
+
+
 def main() -> None:
     """Print the figures, one line per (N, sigma)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -86,6 +113,12 @@ def main() -> None:
                 f"{t_worlds * 1e6:9.1f} us, oracle loop {t_loop * 1e6:9.1f} us "
                 f"({t_loop / t_worlds:5.1f}x)"
             )
+    for noise in (0.0, 0.05):
+        t_worlds, t_oracle = bench_limit(noise, args.repeat * 200)
+        print(
+            f"limit, one view, sigma = {noise:.2f} m: SensingWorlds {t_worlds * 1e6:5.1f} us, "
+            f"oracle {t_oracle * 1e6:5.1f} us"
+        )
 
 
 if __name__ == "__main__":
