@@ -7,7 +7,7 @@
 2. Its *target* (``action_target``): for a single integrator the point it takes the
    robot to in one step, p + u v_max dt (eq. 1); for a double or triple integrator the
    point where the robot comes to rest if it reaches the velocity ``u`` drives toward
-   over the step (``dynamics.substep_command`` over one step) and then brakes:
+   over the step (``dynamics.substep_rows`` over one step) and then brakes:
    ``becbvc.stopping_point`` at that velocity, the stop-aware reasoning of B-ECBVC's
    plain law.
 3. The robot's safety cell S (``BECBVC.safety_cell``: the buffered bisectors to the
@@ -49,7 +49,7 @@ from agents.becbvc import (
 from agents.geometry import nearest_point_in_convex, point_in_convex
 from agents.params import MAX_MARGIN, number
 from pursuit_env import AgentView
-from pursuit_env.dynamics import ORDER, substep_command
+from pursuit_env.dynamics import ORDER, substep_rows
 
 Point = tuple[float, float]
 
@@ -69,14 +69,14 @@ def unit_disk(action: np.ndarray) -> np.ndarray:
 def reached_velocity(view: AgentView, u: np.ndarray) -> np.ndarray:
     """The velocity [m/s] the command ``u`` (unit disk) drives this robot toward in one step.
 
-    ``dynamics.substep_command`` over one sub-step of dt: u v_max for a single
+    ``dynamics.substep_rows`` over one sub-step of dt: u v_max for a single
     integrator, v + u a_max dt (double), v + clip(a + u j_max dt, a_max) dt (triple),
     clipped to v_max: the inverse of ``velocity_action``'s tracking law.
     """
     i = view.index
     vel = np.array([view.velocity], dtype=np.float64)
     acc = np.array([view.acceleration], dtype=np.float64)
-    substep_command(
+    substep_rows(
         np.array([u], dtype=np.float64), vel, acc, np.array([ORDER[view.dynamics]]),
         np.array([view.speed_limits[i]], dtype=np.float64),
         np.array([view.accel_limits[i]], dtype=np.float64),

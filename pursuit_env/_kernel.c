@@ -94,55 +94,6 @@ void pe_encode(const double *flat, const intptr_t *gh, int a, int width, const i
     }
 }
 
-/* (a b, its exact rounding error): Dekker's product, as geometry._two_prod */
-static void two_prod(double a, double b, double *p, double *err)
-{
-    const double split = 134217729.0; /* 2^27 + 1 */
-    double t, ah, al, bh, bl;
-    *p = a * b;
-    t = split * a;
-    ah = t - (t - a);
-    al = a - ah;
-    t = split * b;
-    bh = t - (t - b);
-    bl = b - bh;
-    *err = ((ah * bh - *p) + ah * bl + al * bh) + al * bl;
-}
-
-/* Python's math.hypot(x, y), as geometry.py_hypot computes it (the same operations:
- * a power-of-two scale, exact squares, a compensated sum and one correction step).
- * Returns -1 for an inf or NaN component and for magnitudes below 2^-1021 (subnormal
- * range): the caller falls back to Python (neither occurs in a scene). */
-static double py_hypot2(double x, double y)
-{
-    double ax = fabs(x), ay = fabs(y), big = ax > ay ? ax : ay;
-    double scale, csum = 1.0, frac1 = 0.0, frac2 = 0.0, h, hi, lo, s, v[2];
-    int e, k;
-    if (!(isfinite(x) && isfinite(y))) return -1.0; /* Python's rules for inf and NaN */
-    if (big == 0.0) return 0.0;
-    if (big < 0x1p-1021) return -1.0;
-    frexp(big, &e);
-    scale = ldexp(1.0, -e);
-    v[0] = ax;
-    v[1] = ay;
-    for (k = 0; k < 2; k++) {
-        double xs = v[k] * scale;
-        two_prod(xs, xs, &hi, &lo);
-        s = csum + hi;
-        frac2 = frac2 + ((csum - s) + hi);
-        frac1 = frac1 + lo;
-        csum = s;
-    }
-    h = sqrt(csum - 1.0 + (frac1 + frac2));
-    two_prod(-h, h, &hi, &lo);
-    s = csum + hi;
-    frac2 = frac2 + ((csum - s) + hi);
-    frac1 = frac1 + lo;
-    csum = s;
-    h = h + (csum - 1.0 + (frac1 + frac2)) / (2.0 * h);
-    return h / scale;
-}
-
 /* One point of a monotone chain (geometry.hull_list's loops): the chain's points from
  * index lo of hull (h in all) lose their last while it does not turn left by more than
  * eps, then (x, y) joins. Returns the new count. */
@@ -227,43 +178,4 @@ int pe_hull_distances(const double *pts, int n, const intptr_t *ev, int m, doubl
         de[j] = inside ? -sqrt(b2) : sqrt(b2);
     }
     return h;
-}
-
-/* metrics.evader_metric_lists for few pursuers, the n first rows of pts (radii rad):
- * for each of the m rows ev, d_c (the smallest hypot(p_i - p_e) - r_i, less r_e, at
- * least 0) in dc and the signed distance to the pursuers' convex hull in de
- * (pe_hull_distances); and the smallest squared distance between two pursuers
- * (metrics._min_pair_d2, Python's x ** 2 being libm's pow(x, 2)) in *d2min. Same
- * operations in the same order: the same bits. pts, rad: the rows; order: n; hull: 4 n.
- * Returns pe_hull_distances' count, or -1 where py_hypot2 does: below 3 the caller
- * computes everything in Python. */
-int pe_team_metrics(const double *pts, const double *rad, int n, const intptr_t *ev, int m,
-                    double eps, intptr_t *order, double *hull, double *dc, double *de,
-                    double *d2min)
-{
-    int i, j;
-    double best = INFINITY;
-    /* libm's pow itself, as Python's x ** 2 calls it: the compiler would turn a constant
-     * exponent 2 into x * x, which rounds differently now and then */
-    volatile double two = 2.0;
-    for (i = 0; i < n; i++) {
-        double xi = pts[2 * i], yi = pts[2 * i + 1];
-        for (j = i + 1; j < n; j++) {
-            double d2 = pow(xi - pts[2 * j], two) + pow(yi - pts[2 * j + 1], two);
-            if (d2 < best) best = d2;
-        }
-    }
-    *d2min = best;
-    for (j = 0; j < m; j++) {
-        double ex = pts[2 * ev[j]], ey = pts[2 * ev[j] + 1], b = INFINITY, v;
-        for (i = 0; i < n; i++) {
-            double d = py_hypot2(pts[2 * i] - ex, pts[2 * i + 1] - ey);
-            if (d < 0.0) return -1;
-            d = d - rad[i];
-            if (d < b) b = d;
-        }
-        v = b - rad[ev[j]];
-        dc[j] = v > 0.0 ? v : 0.0; /* Python's max(0.0, v) */
-    }
-    return pe_hull_distances(pts, n, ev, m, eps, order, hull, de);
 }

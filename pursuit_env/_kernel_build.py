@@ -21,9 +21,6 @@ void pe_encode(const double *flat, const intptr_t *gh, int a, int width, const i
                int take, double sensing, int col, float *out);
 int pe_hull_distances(const double *pts, int n, const intptr_t *ev, int m, double eps,
                       intptr_t *order, double *hull, double *de);
-int pe_team_metrics(const double *pts, const double *rad, int n, const intptr_t *ev, int m,
-                    double eps, intptr_t *order, double *hull, double *dc, double *de,
-                    double *d2min);
 """
 
 ffi = FFI()

@@ -29,7 +29,12 @@ except ImportError:  # pragma: no cover - another pymunk build
     _lib = None
 
 PRIVATE_NAMES = {
-    "pymunk._chipmunk.lib": ("cpBodyGetPosition", "cpBodyGetVelocity", "cpBodySetVelocity"),
+    "pymunk._chipmunk.lib": (
+        "cpBodyGetPosition",
+        "cpBodySetPosition",
+        "cpBodyGetVelocity",
+        "cpBodySetVelocity",
+    ),
     "pymunk.Body": ("_body",),
     "pymunk.Space": ("_space", "_locked", "_bodies_to_check", "_post_step_callbacks"),
 }
@@ -61,6 +66,13 @@ def set_velocities(h: list[Any], v: np.ndarray) -> None:
     put = _lib.cpBodySetVelocity
     for body, vxy in zip(h, v.tolist(), strict=True):
         put(body, vxy)
+
+
+def set_positions(h: list[Any], p: np.ndarray) -> None:
+    """Set the body positions [m] (as assigning ``Body.position``)."""
+    put = _lib.cpBodySetPosition
+    for body, xy in zip(h, p.tolist(), strict=True):
+        put(body, xy)
 
 
 def step_space(space: pymunk.Space, k: int, h: float) -> bool:

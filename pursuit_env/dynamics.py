@@ -21,20 +21,26 @@ stops its state.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 ORDER = {"single": 1, "double": 2, "triple": 3}
 
 
-def clip_norm(x: np.ndarray, limit: np.ndarray) -> np.ndarray:
-    """Rows of ``x`` scaled onto the disk of radius ``limit`` where longer (in place)."""
-    n = np.sqrt((x * x).sum(axis=1))
-    scale = np.where(n > limit, limit / np.maximum(n, 1e-300), 1.0)
-    x *= scale[:, None]
-    return x
+@njit(cache=True)
+def _clip(x: float, y: float, limit: float) -> tuple[float, float]:
+    """(x, y) scaled onto the disk of radius ``limit`` when longer."""
+    n = math.sqrt(x * x + y * y)
+    if n > limit:
+        scale = limit / max(n, 1e-300)
+        return x * scale, y * scale
+    return x, y
 
 
-def substep_command(
+@njit(cache=True)
+def substep_rows(
     u: np.ndarray,
     vel: np.ndarray,
     acc: np.ndarray,
@@ -45,7 +51,7 @@ def substep_command(
     h: float,
     first: bool,
 ) -> None:
-    """Before one physics sub-step of ``h`` [s]: apply the commands ``u`` in place.
+    """Before one physics sub-step of ``h`` [s]: apply the commands ``u`` ``(A, 2)`` in place.
 
     Triple integrators integrate jerk into acceleration (clipped to ``accel`` [m/s^2]),
     double integrators take ``u * accel``; both integrate acceleration into velocity
@@ -53,13 +59,19 @@ def substep_command(
     ``first`` sub-step only; after it their velocity is what the physics left (contacts).
     ``orders`` holds each row's integrator order (1, 2, 3).
     """
-    single, double, triple = orders == 1, orders == 2, orders == 3
-    if triple.any():
-        acc[triple] += u[triple] * (jerk[triple] * h)[:, None]
-        acc[triple] = clip_norm(acc[triple], accel[triple])
-    if double.any():
-        acc[double] = u[double] * accel[double][:, None]
-    vel[~single] += acc[~single] * h
-    vel[~single] = clip_norm(vel[~single], speed[~single])
-    if first:
-        vel[single] = u[single] * speed[single][:, None]
+    for i in range(u.shape[0]):
+        o = orders[i]
+        if o == 1:
+            if first:
+                vel[i, 0] = u[i, 0] * speed[i]
+                vel[i, 1] = u[i, 1] * speed[i]
+            continue
+        if o == 3:
+            gain = jerk[i] * h
+            acc[i, 0], acc[i, 1] = _clip(
+                acc[i, 0] + u[i, 0] * gain, acc[i, 1] + u[i, 1] * gain, accel[i]
+            )
+        else:
+            acc[i, 0] = u[i, 0] * accel[i]
+            acc[i, 1] = u[i, 1] * accel[i]
+        vel[i, 0], vel[i, 1] = _clip(vel[i, 0] + acc[i, 0] * h, vel[i, 1] + acc[i, 1] * h, speed[i])

@@ -200,40 +200,6 @@ def hull_distances(positions: np.ndarray, n: int, rows: Sequence[int]) -> list[f
     return ffi.unpack(out + 4 * n, m)
 
 
-def team_metrics(
-    positions: np.ndarray, radius: np.ndarray, n: int, rows: Sequence[int]
-) -> tuple[list[float], list[float], float] | None:
-    """Several evaders' d_c and d_e [m] against the pursuers, compiled, or None.
-
-    ``positions`` ``(N, 2)`` [m] and ``radius`` ``(N,)`` [m], the pursuers the first
-    ``n`` rows. Returns, for each row of ``rows``, d_c (the gap between its body and the
-    nearest pursuer's, at least 0, with ``math.hypot`` distances) and its signed
-    distance to the pursuers' convex hull (``signed_distance_to_hull_of`` of
-    ``hull_list``), and the smallest squared distance [m^2] between two pursuers (inf
-    for fewer than 2): the operations of ``metrics.evader_metric_lists``' plain-Python
-    path in the same order, in C, so the same bits (tested). None when the kernel is not
-    built, the hull has no interior (fewer than 3 distinct or only collinear pursuers:
-    d_e is then a distance to a point or a segment), a coordinate is not finite or a
-    distance is subnormal: the caller computes it in Python.
-    """
-    if KERNEL is None:
-        return None
-    ffi, lib = KERNEL
-    pts = np.ascontiguousarray(positions, dtype=np.float64)
-    rad = np.ascontiguousarray(radius, dtype=np.float64)
-    m = len(rows)
-    ints = ffi.new("intptr_t[]", [*rows, *range(n)])  # the rows, then the sort's scratch
-    out = ffi.new("double[]", 4 * n + 2 * m + 1)  # the hull, d_c, d_e, D_p^2
-    dc = out + 4 * n
-    k = lib.pe_team_metrics(
-        ffi.from_buffer("double[]", pts), ffi.from_buffer("double[]", rad), n, ints, m, EPS,
-        ints + m, out, dc, dc + m, dc + 2 * m,
-    )  # fmt: skip
-    if k < 3:
-        return None
-    return ffi.unpack(dc, m), ffi.unpack(dc + m, m), dc[2 * m]
-
-
 class EdgeSet:
     """Edges of many convex polygons packed for batched point-polygon distances.
 
@@ -414,12 +380,8 @@ def swept_polygon(poly: np.ndarray, dx: float, dy: float) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- batched
-# The same float operations as the plain-Python paths above, over arrays of worlds
-# (the batched env, pursuit_env.batched; tested bit for bit against the originals).
-
-_HULL_TOL = 1e-9
-"""|cross| [m^2] below which three pursuers count as collinear (the hull then takes the
-single env's own code: its monotone chain drops points within 1e-12)."""
+# CPython's math.hypot over arrays (the scripted evaders' batched form matches their
+# act() bit for bit with it).
 
 _SPLIT = 134217729.0  # 2**27 + 1: Veltkamp's split of a double into two halves
 
@@ -469,25 +431,6 @@ def py_hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
-def py_square(x: np.ndarray) -> np.ndarray:
-    """``x ** 2`` of Python floats elementwise, bit for bit.
-
-    Python's ``x ** 2`` calls libm's ``pow``, which is not correctly rounded: near a
-    rounding midpoint it can differ from ``x * x`` (correctly rounded) by one ulp. Where
-    the exact square (``x * x`` plus Dekker's exact error) lies within 0.05 ulp of a
-    midpoint (about one value in ten), the value is ``math.pow(x, 2.0)`` itself.
-    """
-    x = np.asarray(x, dtype=np.float64)
-    p = x * x
-    _, err = _two_prod(x, x)
-    m, e = np.frexp(p)
-    ulp = np.ldexp(1.0, e - 53)
-    amb = (np.abs(np.abs(err) - 0.5 * ulp) <= 0.05 * ulp) | (m == 0.5)
-    if amb.any():  # boolean indexing: the same (C) order on both sides, any memory layout
-        p[amb] = [math.pow(v, 2.0) for v in x[amb].tolist()]
-    return p
-
-
 def _two_prod(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(a b, its exact rounding error)`` by Dekker's product (what ``fma`` would give)."""
     p = a * b
@@ -499,48 +442,3 @@ def _two_prod(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     bl = b - bh
     err = ((ah * bh - p) + ah * bl + al * bh) + al * bl
     return p, err
-
-
-def signed_distance_to_hull_batch(pe: np.ndarray, pp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``signed_distance_to_hull`` [m] of each world's evader ``(N, 2)`` to its pursuers.
-
-    ``pp`` is ``(N, n, 2)``. Returns the distances and a mask of the worlds computed
-    here; the others (fewer than 3 pursuers, or three of them within ``_HULL_TOL`` of
-    collinear) are left for the single env's function. The directed edges are those of
-    the CCW hull (every other pursuer strictly on the left), with the same float
-    operations per edge as ``geometry.signed_distance_to_hull_list``, so the minimum
-    and the inside test are the same bits.
-    """
-    big_n, n = pp.shape[0], pp.shape[1]
-    out = np.zeros(big_n)
-    if n < 3:
-        return out, np.zeros(big_n, bool)
-    ii, jj, kk = _hull_index(n)
-    ax, ay = pp[:, ii, 0], pp[:, ii, 1]  # (N, E)
-    ex, ey = pp[:, jj, 0] - ax, pp[:, jj, 1] - ay
-    # cross of every other point k against edge i -> j: (N, E, n - 2)
-    cx = ex[..., None] * (pp[:, kk, 1] - ay[..., None]) - ey[..., None] * (
-        pp[:, kk, 0] - ax[..., None]
-    )
-    ok = (np.abs(cx) > _HULL_TOL).reshape(big_n, -1).all(axis=1)
-    is_edge = (cx > 0.0).all(axis=2)  # (N, E)
-    px, py = pe[:, 0:1], pe[:, 1:2]
-    rx, ry = px - ax, py - ay
-    inside = ~((ex * ry - ey * rx < 0.0) & is_edge).any(axis=1)
-    ll = ex * ex + ey * ey
-    ll[ll == 0.0] = 1.0  # coincident pursuers: such worlds are not ``ok`` (no 0 / 0)
-    t = (rx * ex + ry * ey) / ll
-    t = np.where(t < 0.0, 0.0, np.where(t > 1.0, 1.0, t))
-    dx, dy = rx - t * ex, ry - t * ey
-    d2 = np.where(is_edge, dx * dx + dy * dy, np.inf)
-    best = np.sqrt(d2.min(axis=1))
-    out = np.where(inside, -best, best)
-    return out, ok
-
-
-@functools.cache
-def _hull_index(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Directed pairs ``i -> j`` of n points ``(E,)`` and the other points ``(E, n - 2)``."""
-    ii, jj = np.nonzero(~np.eye(n, dtype=bool))
-    kk = np.array([[k for k in range(n) if k not in (i, j)] for i, j in zip(ii, jj, strict=True)])
-    return ii, jj, kk.reshape(len(ii), n - 2)

@@ -21,7 +21,6 @@ measure (no obstacle, one pursuer) are ``inf``.
 
 from __future__ import annotations
 
-import functools
 import itertools
 import math
 from collections.abc import Sequence
@@ -29,68 +28,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pursuit_env.geometry import (
-    hull_list,
-    py_hypot,
-    py_square,
-    signed_distance_to_hull,
-    signed_distance_to_hull_batch,
-    signed_distance_to_hull_list,
-    signed_distance_to_hull_of,
-    team_metrics,
-)
+from pursuit_env.geometry import EPS
+from pursuit_env.rules.kernels import team_metrics
 
 if TYPE_CHECKING:
     from pursuit_env.scenarios.base import MovingObstacle
 
-_SMALL = 12
-"""Up to this many pursuers, plain Python beats numpy's per-call overhead."""
-
-
-@functools.cache
-def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
-    return np.triu_indices(n, 1)
-
-
-def capture_distance(positions: np.ndarray, radius: np.ndarray) -> float:
-    """d_c [m]: min distance between a pursuer's body and the evader's (last row)."""
-    if len(positions) <= _SMALL + 1:
-        pts = positions.tolist()
-        ex, ey = pts[-1]
-        re = float(radius[-1])
-        best = math.inf
-        for (x, y), r in zip(pts[:-1], radius.tolist(), strict=False):
-            d = math.hypot(x - ex, y - ey) - r
-            if d < best:
-                best = d
-        return max(0.0, best - re)
-    d = np.sqrt(((positions[:-1] - positions[-1]) ** 2).sum(axis=1))
-    return float(max(0.0, (d - radius[:-1] - radius[-1]).min()))
-
-
-def _min_pair_d2(pts: list[list[float]]) -> float:
-    """Smallest squared distance [m^2] between two of ``pts`` (inf for fewer than 2)."""
-    best = math.inf
-    n = len(pts)
-    for i in range(n):
-        xi, yi = pts[i]
-        for j in range(i + 1, n):
-            d2 = (xi - pts[j][0]) ** 2 + (yi - pts[j][1]) ** 2
-            if d2 < best:
-                best = d2
-    return best
-
-
-def min_pursuer_distance(pursuers: np.ndarray) -> float:
-    """D_p [m]: the smallest centre distance between two pursuers (inf for one)."""
-    n = len(pursuers)
-    if n < 2:
-        return math.inf
-    if n <= _SMALL:
-        return math.sqrt(_min_pair_d2(pursuers.tolist()))
-    i, j = _pairs(n)
-    diff = pursuers[i] - pursuers[j]
-    return float(math.sqrt((diff * diff).sum(axis=1).min()))
+_ONE = np.zeros(1, np.int64)
+"""The world index of a one-world call of ``team_metrics``."""
 
 
 def step_metrics(
@@ -98,85 +43,66 @@ def step_metrics(
 ) -> dict[str, float | bool]:
     """d_c, d_e, encircled, D_o, D_p for ``positions`` (evader last) [m].
 
-    ``pursuer_obstacle_dist`` is the ``(n, P)`` array of centre-to-part distances.
+    ``pursuer_obstacle_dist`` is the ``(n, P)`` array of centre-to-part distances [m].
+    One world of ``rules.kernels.team_metrics``, the env's own metrics.
     """
-    d_o = float(pursuer_obstacle_dist.min()) if pursuer_obstacle_dist.size else math.inf
-    if len(positions) > _SMALL + 1:
-        pursuers = positions[:-1]
-        d_e = signed_distance_to_hull(positions[-1], pursuers)
-        return {
-            "capture_distance": capture_distance(positions, radius),
-            "encirclement_distance": d_e,
-            "encircled": bool(d_e <= 0.0),
-            "min_obstacle_distance": d_o,
-            "min_pursuer_distance": min_pursuer_distance(pursuers),
-        }
-    # few robots: the plain-Python paths of the three functions above, on one list
-    pts = positions.tolist()
-    ex, ey = pts[-1]
-    others = pts[:-1]
-    d_e = signed_distance_to_hull_list(ex, ey, others)
-    re = float(radius[-1])
-    best = math.inf
-    for (x, y), r in zip(others, radius.tolist(), strict=False):
-        d = math.hypot(x - ex, y - ey) - r
-        if d < best:
-            best = d
-    d_p2 = _min_pair_d2(others)
-    return {
-        "capture_distance": max(0.0, best - re),
-        "encirclement_distance": d_e,
-        "encircled": d_e <= 0.0,
-        "min_obstacle_distance": d_o,
-        "min_pursuer_distance": math.sqrt(d_p2),
-    }
+    out, _, _ = evader_step_metrics(
+        positions, radius, len(positions) - 1, [len(positions) - 1], pursuer_obstacle_dist
+    )
+    return out
 
 
-def step_metrics_batch(
-    positions: np.ndarray, radius: np.ndarray, pursuer_obstacle_dist: np.ndarray
-) -> dict[str, np.ndarray]:
-    """``step_metrics`` of M worlds at once, the same bits: ``(M,)`` arrays [m].
+def evader_step_metrics(
+    positions: np.ndarray,
+    radius: np.ndarray,
+    n_pursuers: int,
+    evader_rows: Sequence[int],
+    pursuer_obstacle_dist: np.ndarray,
+) -> tuple[dict[str, float | bool], np.ndarray, np.ndarray]:
+    """``step_metrics`` over several evaders: the scalar metrics and d_c, d_e per evader.
 
-    ``positions`` ``(M, n + 1, 2)`` (evader last), ``radius`` ``(n + 1,)``,
-    ``pursuer_obstacle_dist`` ``(M, n, P)``. The batched env (``pursuit_env.batched``)
-    computes its worlds' metrics here; the same float operations as the plain-Python
-    path above, over arrays (``py_hypot``, ``py_square`` round as ``math.hypot`` and
-    ``x * x`` do), and tested against it bit for bit; with more than ``_SMALL`` pursuers
-    ``step_metrics`` itself (its numpy path), world by world.
+    Each evader's d_c and d_e are measured against the pursuers alone (the same numbers
+    as with one evader). The scalars over the evaders ``evader_rows`` (rows of
+    ``positions`` [m]; at least one): ``capture_distance`` the largest d_c (every evader
+    in play is within it), ``encirclement_distance`` the largest d_e, ``encircled``
+    every one of them inside the hull; D_o and D_p are the pursuers'.
+
+    Returns:
+        the scalar dict (``step_metrics``'s keys) and ``(len(evader_rows),)`` arrays of
+        d_c and d_e [m].
     """
-    n = positions.shape[1] - 1
-    m = len(positions)
-    if n > _SMALL:  # many pursuers: step_metrics' numpy path, world by world (its bits)
-        one = [step_metrics(positions[k], radius, pursuer_obstacle_dist[k]) for k in range(m)]
-        return {
-            key: np.array([o[key] for o in one], dtype=bool if key == "encircled" else float)
-            for key in ("capture_distance", "encirclement_distance", "encircled",
-                        "min_obstacle_distance", "min_pursuer_distance")
-        }  # fmt: skip
-    r = radius
-    pe, pp = positions[:, -1], positions[:, :n]
-    d = py_hypot(pp[..., 0] - pe[:, None, 0], pp[..., 1] - pe[:, None, 1]) - r[:n]
-    dc = np.maximum(0.0, d.min(axis=1) - r[n])
-    if pursuer_obstacle_dist.size:
-        d_o = pursuer_obstacle_dist.reshape(m, -1).min(axis=1)
-    else:
-        d_o = np.full(m, np.inf)
-    if n >= 2:
-        i, j = _pairs(n)
-        d2 = py_square(pp[:, i, 0] - pp[:, j, 0]) + py_square(pp[:, i, 1] - pp[:, j, 1])
-        d_p = np.sqrt(d2.min(axis=1))
-    else:
-        d_p = np.full(m, np.inf)
-    de, ok = signed_distance_to_hull_batch(pe, pp)
-    for k in np.flatnonzero(~ok).tolist():
-        de[k] = signed_distance_to_hull_list(float(pe[k, 0]), float(pe[k, 1]), pp[k].tolist())
-    return {
-        "capture_distance": dc,
-        "encirclement_distance": de,
-        "encircled": de <= 0.0,
-        "min_obstacle_distance": d_o,
-        "min_pursuer_distance": d_p,
+    n = int(n_pursuers)
+    rows = [int(e) for e in evader_rows]
+    if not rows:
+        raise ValueError("evader_rows must name at least one evader")
+    pos = np.ascontiguousarray(np.vstack([positions[:n], positions[rows]]), dtype=np.float64)[None]
+    rad = np.ascontiguousarray(np.append(radius[:n], radius[rows]), dtype=np.float64)
+    pod = np.asarray(pursuer_obstacle_dist, dtype=np.float64).reshape(n, -1)[None]
+    m = len(rows)
+    dc, de = np.full((1, m), math.inf), np.full((1, m), math.inf)
+    rows5 = np.zeros((5, 1))
+    team_metrics(_ONE, pos, rad, n, np.ones((1, n + m), bool), pod, dc, de, rows5, EPS)
+    out: dict[str, float | bool] = {
+        "capture_distance": float(rows5[0, 0]),
+        "encirclement_distance": float(rows5[1, 0]),
+        "encircled": bool(rows5[4, 0]),
+        "min_obstacle_distance": float(rows5[2, 0]),
+        "min_pursuer_distance": float(rows5[3, 0]),
     }
+    return out, dc[0], de[0]
+
+
+def capture_distance(positions: np.ndarray, radius: np.ndarray) -> float:
+    """d_c [m]: min distance between a pursuer's body and the evader's (last row)."""
+    n = len(positions) - 1
+    return float(step_metrics(positions, radius, np.zeros((n, 0)))["capture_distance"])
+
+
+def min_pursuer_distance(pursuers: np.ndarray) -> float:
+    """D_p [m]: the smallest centre distance between two pursuers (inf for one)."""
+    pts = np.vstack([pursuers, np.zeros((1, 2))])
+    rad = np.zeros(len(pts))
+    return float(step_metrics(pts, rad, np.zeros((len(pursuers), 0)))["min_pursuer_distance"])
 
 
 def _point_segment_distance(p: np.ndarray, s0: np.ndarray, s1: np.ndarray) -> np.ndarray:
@@ -348,100 +274,3 @@ def straight_escape_exists(
             pe, u[free], exit_t[free], ve, float(radius[-1]), obstacles, moving_obstacles
         )
     return bool(free.any())
-
-
-def evader_step_metrics(
-    positions: np.ndarray,
-    radius: np.ndarray,
-    n_pursuers: int,
-    evader_rows: Sequence[int],
-    pursuer_obstacle_dist: np.ndarray,
-) -> tuple[dict[str, float | bool], np.ndarray, np.ndarray]:
-    """``step_metrics`` over several evaders: the scalar metrics and d_c, d_e per evader.
-
-    Each evader's d_c and d_e are ``step_metrics`` of the pursuers and that evader alone
-    (the same numbers as with one evader). The scalars over the evaders ``evader_rows``
-    (rows of ``positions``; at least one): ``capture_distance`` the largest d_c (every
-    evader in play is within it), ``encirclement_distance`` the largest d_e,
-    ``encircled`` every one of them inside the hull; D_o and D_p are the pursuers'.
-
-    Returns:
-        the scalar dict (``step_metrics``'s keys) and ``(len(evader_rows),)`` arrays of
-        d_c and d_e [m].
-    """
-    out, dc, de = evader_metric_lists(
-        positions, radius, n_pursuers, evader_rows, pursuer_obstacle_dist
-    )
-    return out, np.array(dc, dtype=float), np.array(de, dtype=float)
-
-
-def evader_metric_lists(
-    positions: np.ndarray,
-    radius: np.ndarray,
-    n_pursuers: int,
-    evader_rows: Sequence[int],
-    pursuer_obstacle_dist: np.ndarray,
-) -> tuple[dict[str, float | bool], list[float], list[float]]:
-    """``evader_step_metrics`` with d_c and d_e [m] as lists of Python floats (the env's).
-
-    The same numbers: the scalar dict is ``evader_step_metrics``'s, and the lists hold
-    the values of its arrays, by position in ``evader_rows``.
-    """
-    n = n_pursuers
-    dc: list[float] = []
-    de: list[float] = []
-    if n > _SMALL:  # many pursuers: step_metrics' numpy path, once per evader
-        pp, rp = positions[:n], radius[:n]
-        one: dict[str, float | bool] = {}
-        for e in evader_rows:
-            one = step_metrics(
-                np.vstack([pp, positions[e : e + 1]]), np.append(rp, radius[e]),
-                pursuer_obstacle_dist,
-            )  # fmt: skip
-            dc.append(float(one["capture_distance"]))
-            de.append(float(one["encirclement_distance"]))
-        d_o, d_p = one["min_obstacle_distance"], one["min_pursuer_distance"]
-    else:  # step_metrics' plain-Python path, the pursuers' hull and D_p computed once
-        fast = team_metrics(positions, radius, n, evader_rows)  # compiled, same bits
-        if fast is not None:
-            dc, de, d_p2 = fast
-        else:
-            pts = positions.tolist()
-            rad = radius.tolist()
-            others = pts[:n]
-            hull = hull_list(others)
-            for e in evader_rows:
-                ex, ey = pts[e]
-                best = math.inf
-                for (x, y), r in zip(others, rad, strict=False):
-                    d = math.hypot(x - ex, y - ey) - r
-                    if d < best:
-                        best = d
-                dc.append(max(0.0, best - rad[e]))
-                de.append(signed_distance_to_hull_of(ex, ey, hull))
-            d_p2 = _min_pair_d2(others)
-        pod = pursuer_obstacle_dist
-        d_o = float(pod.min()) if pod.size else math.inf
-        d_p = math.sqrt(d_p2)
-    worst_de = _array_max(de)
-    out = {
-        "capture_distance": _array_max(dc),
-        "encirclement_distance": worst_de,
-        "encircled": bool(worst_de <= 0.0),
-        "min_obstacle_distance": d_o,
-        "min_pursuer_distance": d_p,
-    }
-    return out, dc, de
-
-
-def _array_max(values: list[float]) -> float:
-    """``float(np.array(values).max())`` [m] of a non-empty list, in plain Python.
-
-    The same value: a maximum is one of the values. Where numpy's choice could differ
-    from Python's ``max`` (a NaN anywhere, or a largest value of 0, whose sign numpy's
-    vector loops may pick differently among 0.0 and -0.0), numpy decides.
-    """
-    best = max(values)
-    if best == 0.0 or math.isnan(sum(values)):
-        return float(np.array(values).max())
-    return best

@@ -22,7 +22,7 @@ import numpy as np
 import pymunk
 
 from pursuit_env import chipmunk
-from pursuit_env.dynamics import substep_command
+from pursuit_env.dynamics import substep_rows
 from pursuit_env.scenarios import MovingObstacle
 
 PURSUER, EVADER, STATIC, MOVING = 1, 2, 3, 4
@@ -280,6 +280,22 @@ class World:
         for body in self.moving_bodies:
             self.space.reindex_shapes_for_body(body)
 
+    def sync(self, positions: np.ndarray, t: float) -> None:
+        """Move the robots to ``positions`` [m] and the movers to time ``t`` [s].
+
+        A space that lagged behind (the engine integrated contact-free steps without
+        it) catches up. Velocities are left alone: every step sets them before the
+        space moves.
+        """
+        if self._cbodies is not None:
+            chipmunk.set_positions(self._cbodies, positions)
+        else:
+            for body, (x, y) in zip(self.bodies, positions.tolist(), strict=True):
+                body.position = (x, y)
+        self.time = float(t)
+        if self.moving_bodies:
+            self._place_movers(self.time)
+
     def _place_movers(self, t: float) -> None:
         for body, mo in zip(self.moving_bodies, self.moving, strict=True):
             body.position = mo.offset(t)
@@ -341,7 +357,7 @@ class World:
 
         ``old`` [m], ``vel`` and ``acc`` are the bodies' state before the step (not
         modified); ``orders``,
-        ``speed``, ``accel`` and ``jerk`` are per robot (``dynamics.substep_command``).
+        ``speed``, ``accel`` and ``jerk`` are per robot (``dynamics.substep_rows``).
         Single-integrator velocities are the step's mean, (end - start) / dt.
         """
         k = self.substeps
@@ -353,7 +369,7 @@ class World:
             return pos, (pos - old) / dt, acc
         vel, acc = vel.copy(), acc.copy()
         for j in range(k):
-            substep_command(u, vel, acc, orders, speed, accel, jerk, h, first=j == 0)
+            substep_rows(u, vel, acc, orders, speed, accel, jerk, h, j == 0)
             self.set_velocities(vel)
             self.substep(h)
             vel = self.velocities()

@@ -3,9 +3,9 @@
 With the env's defaults (``limited_views=False``, ``position_noise=0``) nothing here
 runs: every robot's ``AgentView`` holds every robot and obstacle part, as in the paper.
 Otherwise each pursuer's view is built from the full one by ``SensingWorlds``, which
-keeps the knowledge of N worlds in arrays (the single env uses it at N = 1, through its
-one-world form ``SensingState``; see docs/sensing.md for the options, the safety bound,
-measured results and the cost):
+keeps the knowledge of N worlds in arrays (the engine's: the single env uses it at
+N = 1; see docs/sensing.md for the options, the safety bound, measured results and the
+cost):
 
 * **Sensing** (``limited_views=True``, range R = ``sensing_range``): pursuer i senses
   robot j when ``|p_j - p_i| - r_j <= R`` (any part of j's body within R of i's centre),
@@ -471,67 +471,9 @@ class SensingWorlds:
         return hit[1], hit[2], hit[3]
 
 
-class SensingState:
-    """The one-world form of ``SensingWorlds`` (N = 1), for the single env.
-
-    The env makes one at each reset (``start``), calls ``observe`` once per step (reset
-    included) with the true state and the rows in play, and passes every full view
-    through ``limit``; all three delegate to a ``SensingWorlds`` of one world
-    (``worlds``).
-
-    Args:
-        params: the resolved env parameters.
-    """
-
-    def __init__(self, params: Params) -> None:
-        """See the class docstring."""
-        self.worlds = SensingWorlds(params, 1)
-        self._present = np.ones((1, params.n_agents), dtype=bool)
-
-    @classmethod
-    def start(cls, params: Params, rng: np.random.Generator) -> SensingState:
-        """A new episode's state, its noise seeded from the env's generator ``rng``.
-
-        The seed is a child of ``rng``'s seed sequence (``SeedSequence.spawn``): the
-        env's own random stream is untouched, and each reset after a seeded one gets
-        the next child.
-        """
-        state = cls(params)
-        state.worlds.start([0], [rng])
-        return state
-
-    def observe(
-        self,
-        positions: np.ndarray,
-        obstacle_distances: np.ndarray,
-        in_play: Sequence[int] | np.ndarray | None = None,
-    ) -> None:
-        """Work out this step's knowledge from the true state, and update the memory.
-
-        Args:
-            positions: ``(A, 2)`` true positions [m] of every robot (env rows).
-            obstacle_distances: ``(R, P)`` distances [m] of each robot's centre to each
-                obstacle part (static, then moving), R >= n rows, as the env keeps them.
-            in_play: env rows of the robots in play (default: all).
-        """
-        present = self._present
-        if in_play is None:
-            present[0] = True
-        else:
-            present[0] = False
-            present[0, np.asarray(in_play, dtype=np.intp)] = True
-        pos = np.asarray(positions, dtype=float)
-        self.worlds.observe(pos[None], np.asarray(obstacle_distances)[None], present)
-
-    def limit(self, view: AgentView) -> AgentView:
-        """``view`` (a full view) cut to what its robot knows (``SensingWorlds.limit``)."""
-        return self.worlds.limit(0, view)
-
-
 __all__ = [
     "EXACT",
     "UNKNOWN",
-    "SensingState",
     "SensingWorlds",
     "active",
     "safe_sensing_range",

@@ -10,17 +10,16 @@
 
 Every keyword of ``pursuit_env.parallel_env`` is accepted. World k's first episode is
 exactly ``parallel_env(**kwargs)`` reset with seed S + k and fed the same actions: the
-same observations, rewards, flags and infos, bit for bit.
+same observations, rewards, flags and infos, bit for bit (one engine).
 
-## Backends
-``backend="fast"`` holds the worlds as arrays (``pursuit_env.batched``): a world where
-no contact is possible this step is integrated in numpy, the others step through their
-own pymunk space; observations, metrics, rewards, infos and the scripted evaders are
-computed for all worlds at once. ``backend="loop"`` steps N ``PursuitEvasionEnv``
-objects in turn (the reference; also what ``"fast"`` uses for moving obstacles,
-``render_mode``, an ``evader_policy`` object or limited sensing). Both take several
-evaders (``n_evaders``). ``"auto"`` (default) is fast from
-``AUTO_FAST_MIN`` worlds on. See docs/vector.md for the design and the speed.
+## Engine
+The worlds are the engine's (``pursuit_env.engine.Worlds``), the same code as
+``parallel_env`` (the engine at N = 1): a world where no contact is possible this step
+is integrated in arrays, the others step through their own pymunk space; observations,
+metrics, rewards, infos and the scripted evaders are computed for all worlds at once.
+Every keyword is on this path: several evaders, moving obstacles, limited views, every
+dynamics model, ``evader_policy`` objects and ``render_mode="rgb_array"``. See
+docs/vector.md for the design and the speed.
 
 ## Returns
 * ``obs``: agent -> ``(N, obs_dim)`` float32; ``state()``: ``(N, state_dim)`` float32;
@@ -49,7 +48,7 @@ every world's current rows, the others' unchanged.
 
 With one evader, agents never die mid-episode (an episode ends for every agent at once),
 so every agent's arrays have all N rows at every step. With several evaders
-(``n_evaders`` > 1, either backend) an evader's agent ends when that evader is
+(``n_evaders`` > 1) an evader's agent ends when that evader is
 captured or escapes: from the next step until its world's episode ends, its rows of
 ``obs`` are zeros, of rewards 0, of ``terminations`` True (of ``truncations`` False), and
 its actions are ignored (any finite numbers will do); ``venv.active`` (agent -> ``(N,)``
@@ -58,48 +57,25 @@ bool) says which agents are still in their world's episode.
 
 from __future__ import annotations
 
-import copy
-import operator
 from typing import Any
 
 import gymnasium
 import numpy as np
-from gymnasium.utils import seeding
 
-from pursuit_env.batched import BatchedWorlds
 from pursuit_env.config import EnvConfig
+from pursuit_env.engine import Worlds
 from pursuit_env.env import PursuitEvasionEnv
-from pursuit_env.rules import EVADER_INFO_KEYS, INFO_KEYS, INT_INFO_KEYS, SCALAR_INFO_KEYS
-from pursuit_env.sensing import active as sensing_active
 from pursuit_env.view import AgentView
-
-_INT_COLUMNS = [SCALAR_INFO_KEYS.index(key) for key in INT_INFO_KEYS]
-_INFO_VALUES = operator.itemgetter(*SCALAR_INFO_KEYS)
-
-BACKENDS = ("auto", "fast", "loop")
-"""``vector_env`` backends: by size, the batched engine, or the per-world reference loop."""
-
-AUTO_FAST_MIN = 4
-"""Fewest worlds for which ``backend="auto"`` takes the batched engine (at 1-3 worlds
-the per-world loop is faster: ``benchmarks/vector_step.py``)."""
 
 
 class PursuitVectorEnv:
     """``num_envs`` worlds of ``PursuitEvasionEnv(**kwargs)`` (see the module docstring)."""
 
-    def __init__(
-        self, num_envs: int, backend: str = "auto", autoreset: bool = True, **kwargs: Any
-    ) -> None:
+    def __init__(self, num_envs: int, autoreset: bool = True, **kwargs: Any) -> None:
         """Build ``num_envs`` worlds; keywords are ``parallel_env``'s (EnvConfig fields).
 
-        ``backend``: ``"fast"`` steps the worlds as arrays (``pursuit_env.batched``)
-        where it can: static scenarios, no ``render_mode``, ``evader_policy`` None or a
-        registered name; otherwise, and with ``"loop"``, it steps each world's
-        ``PursuitEvasionEnv`` in turn (the reference). ``"auto"`` (default) is ``"fast"``
-        from ``AUTO_FAST_MIN`` worlds on and ``"loop"`` below (where the arrays' fixed
-        cost per step exceeds the loop's). Both give the same results, bit for bit;
-        ``self.backend`` says which runs. ``autoreset``: reset an ended world inside the
-        ``step`` that ended it (default), or leave it ended until ``reset(mask=...)``.
+        ``autoreset``: reset an ended world inside the ``step`` that ended it (default),
+        or leave it ended until ``reset(mask=...)``.
         """
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -107,30 +83,12 @@ class PursuitVectorEnv:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if not isinstance(autoreset, bool):
             raise TypeError(f"autoreset must be True or False, got {autoreset!r}")
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         if kwargs.get("render_mode") == "human":
             raise ValueError("render_mode='human' opens a window per world; use 'rgb_array'")
         config = EnvConfig.from_kwargs(**kwargs)
         self.num_envs = int(num_envs)
         first = PursuitEvasionEnv(config)
-        several = first.params.n_evaders > 1
-        fast = (
-            (backend == "fast" or (backend == "auto" and self.num_envs >= AUTO_FAST_MIN))
-            and not first.params.scenario.moving_obstacles
-            and config.render_mode is None
-            and (config.evader_policy is None or isinstance(config.evader_policy, str))
-            and not sensing_active(first.params.config)  # limited sensing: the loop only
-        )
-        self.backend = "fast" if fast else "loop"
-        """The backend that steps the worlds: ``"fast"`` or ``"loop"``."""
-        self._engine: BatchedWorlds | None = None
-        self.envs: list[PursuitEvasionEnv] = []
-        """The loop backend's worlds (empty with the fast backend)."""
-        if fast:
-            self._engine = BatchedWorlds(config, self.num_envs)
-        else:
-            self.envs = [first] + [PursuitEvasionEnv(config) for _ in range(self.num_envs - 1)]
+        self._engine = Worlds(config, self.num_envs)
         self._first = first
         self.config = config
         self.params = first.params
@@ -140,7 +98,7 @@ class PursuitVectorEnv:
         self.state_space = first.state_space
         self.render_mode = config.render_mode
         self._obs_dim = int(first.observation_space(self.possible_agents[0]).shape[0])
-        self._several = several
+        self._several = first.params.n_evaders > 1
         self.active = {a: np.ones(self.num_envs, bool) for a in self.possible_agents}
         """Agent -> ``(N,)`` bool: whether the agent is still in its world's episode (with
         one evader always all True; module docstring)."""
@@ -149,11 +107,6 @@ class PursuitVectorEnv:
         self.done = np.zeros(self.num_envs, bool)
         """``(N,)`` bool: the worlds whose episode has ended and not been reset (only with
         ``autoreset=False``; always all False with autoreset)."""
-        # the loop backend's latest rows: observations (N, agents, obs_dim), one info each
-        self._obs_block = np.zeros(
-            (self.num_envs, len(self.possible_agents), self._obs_dim), np.float32
-        )
-        self._info_rows: list[dict[str, float | int]] = []
         self._reset_done = False
         self.reset_infos: dict[str, np.ndarray] = {}
         """The reset infos of each world's current episode (key -> (N,) array)."""
@@ -173,20 +126,6 @@ class PursuitVectorEnv:
         return agent
 
     # ------------------------------------------------------------------ episodes
-    def _check_starts(self, ks: np.ndarray, seed: int | None) -> None:
-        """Refuse, before any world resets, a random start one of worlds ``ks`` would refuse.
-
-        Each world's start is drawn from a copy of the generator its reset will use (the
-        same draws), so a refused reset leaves every world and generator as it was, as
-        the fast backend does.
-        """
-        for k in ks.tolist():
-            env = self.envs[k]
-            rng = (
-                seeding.np_random(seed + k)[0] if seed is not None else copy.deepcopy(env.np_random)
-            )
-            env.check_random_start(env.sample_configuration(rng))
-
     def reset(
         self, seed: int | None = None, options: dict | None = None, mask: Any = None
     ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
@@ -203,39 +142,17 @@ class PursuitVectorEnv:
             raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
         ks = self._worlds_of(mask)
         seed = None if seed is None else int(seed)
-        if self._engine is not None:
-            eng = self._engine
-            eng.reset_worlds(ks, seed, options)
-            for a in self.possible_agents:
-                self.active[a][ks] = True
-            infos = eng.infos()
-            obs = eng.observations()
-            if len(ks) == self.num_envs:
-                self.reset_infos = dict(infos)
-            else:
-                for key, col in infos.items():
-                    self.reset_infos[key][ks] = col[ks]
+        eng = self._engine
+        eng.reset_worlds(ks, seed, options)
+        for a in self.possible_agents:
+            self.active[a][ks] = True
+        infos = eng.infos()
+        obs = eng.observations()
+        if len(ks) == self.num_envs:
+            self.reset_infos = dict(infos)
         else:
-            if not self._info_rows:
-                self._info_rows = [{}] * self.num_envs
-            agents, first = self.possible_agents, self.possible_agents[0]
-            if not (options and "positions" in options):
-                self._check_starts(ks, seed)
-            for k in ks.tolist():
-                o, inf = self.envs[k].reset(
-                    seed=None if seed is None else seed + k, options=options
-                )
-                self._obs_block[k] = [o[a] for a in agents]
-                self._info_rows[k] = inf[first]
-                for a in agents:
-                    self.active[a][k] = True
-            obs = self._obs_dict(self._obs_block)
-            infos = self._stack_infos(self._info_rows)
-            if len(ks) == self.num_envs:
-                self.reset_infos = dict(infos)
-            else:
-                for key, col in infos.items():
-                    self.reset_infos[key][ks] = col[ks]
+            for key, col in infos.items():
+                self.reset_infos[key][ks] = col[ks]
         self._reset_done = True
         self.done[ks] = False
         return obs, infos
@@ -276,153 +193,14 @@ class PursuitVectorEnv:
                 f"worlds {ended[:10]}{'...' if len(ended) > 10 else ''} have ended "
                 "(autoreset=False); reset them with reset(mask=venv.done) before step()"
             )
-        u = self._check_actions(actions)
-        if self._engine is not None:
-            return self._fast_step(u)
-        n, agents = self.num_envs, self.possible_agents
-        if self._several:
-            return self._several_step(u)
-        if n == 1:
-            return self._single_step(u[:, 0])
-        first = agents[0]
-        table = np.empty((n, 3, len(agents)))  # rewards, terminations, truncations
-        block = self._obs_block  # each world's latest observations, rewritten in place
-        final_block = np.zeros((len(agents), n, self._obs_dim), np.float32)
-        final_state = np.zeros((n, self.state_space.shape[0]), np.float32)
-        info_rows: list[dict[str, float | int]] = []
-        ended: list[int] = []
-        for k, env in enumerate(self.envs):
-            o, r, te, tr, inf = env.step_arrays(u[:, k])
-            table[k, 0] = r
-            table[k, 1] = te
-            table[k, 2] = tr
-            info_rows.append(inf)
-            if (te or tr) and self.autoreset:  # keep its last obs and state, start the next
-                final_block[:, k] = o
-                final_state[k] = env.state()
-                o_new, i_new = env.reset()
-                block[k] = [o_new[a] for a in agents]
-                self._info_rows[k] = i_new[first]
-                ended.append(k)
-            else:
-                block[k] = o
-                self._info_rows[k] = inf
-        over = (table[:, 1, 0] != 0.0) | (table[:, 2, 0] != 0.0)
-        return self._finish(table, info_rows, ended, final_block, final_state, over)
+        return self._step(self._check_actions(actions))
 
-    def _several_step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
-        """The loop backend's step with several evaders: agents may end mid-episode.
-
-        ``u``: ``(agents, N, 2)``. An agent that ended earlier in its world's episode gets
-        zeros, reward 0 and terminated True (module docstring).
-        """
-        n, agents = self.num_envs, self.possible_agents
-        col = {a: i for i, a in enumerate(agents)}
-        first = agents[0]  # a pursuer, or a robot in every world's episode to its end
-        table = np.zeros((n, 3, len(agents)))  # rewards, terminations, truncations
-        block = self._obs_block
-        final_block = np.zeros((len(agents), n, self._obs_dim), np.float32)
-        final_state = np.zeros((n, self.state_space.shape[0]), np.float32)
-        info_rows: list[dict[str, Any]] = []
-        ended: list[int] = []
-        over = np.zeros(n, bool)
-        for k, env in enumerate(self.envs):
-            live = [col[a] for a in env.agents]
-            o, r, te, tr, inf = env.step_arrays(u[live, k])
-            table[k, 1] = [not self.active[a][k] for a in agents]  # ended before: stay so
-            table[k, 0, live] = r
-            table[k, 1, live] = env.last_terminations
-            table[k, 2, live] = env.last_truncations
-            info_rows.append(inf)
-            over[k] = te or tr
-            rows = np.zeros((len(agents), self._obs_dim), np.float32)
-            rows[live] = o
-            if (te or tr) and self.autoreset:
-                final_block[:, k] = rows
-                final_state[k] = env.state()
-                o_new, i_new = env.reset()
-                block[k] = [o_new[a] for a in agents]
-                self._info_rows[k] = i_new[first]
-                ended.append(k)
-                for a in agents:
-                    self.active[a][k] = True
-            else:
-                block[k] = rows
-                self._info_rows[k] = inf
-                still = set(env.agents)
-                for a in agents:
-                    self.active[a][k] = a in still
-        return self._finish(table, info_rows, ended, final_block, final_state, over)
-
-    def _finish(
-        self,
-        table: np.ndarray,
-        info_rows: list[dict[str, Any]],
-        ended: list[int],
-        final_block: np.ndarray,
-        final_state: np.ndarray,
-        over: np.ndarray,
-    ) -> tuple[Any, ...]:
-        """A loop step's return from its ``(N, 3, agents)`` rewards/terminations/truncations.
-
-        Stacks the infos, refreshes ``reset_infos`` of the ``ended`` (autoreset) worlds, adds
-        the final observations and states, or marks the ``over`` worlds done (manual reset).
-        """
-        agents = self.possible_agents
-        cols = table.transpose(1, 2, 0)  # (3, agents, N)
-        rewards = dict(zip(agents, np.ascontiguousarray(cols[0], np.float32), strict=True))
-        terms = dict(zip(agents, np.ascontiguousarray(cols[1] != 0.0), strict=True))
-        truncs = dict(zip(agents, np.ascontiguousarray(cols[2] != 0.0), strict=True))
-        infos: dict[str, Any] = self._stack_infos(info_rows)
-        if ended:
-            fresh = self._stack_infos([self._info_rows[k] for k in ended])
-            for key, col in fresh.items():
-                self.reset_infos[key][ended] = col
-        if self.autoreset:
-            infos["final_observation"] = dict(zip(agents, final_block, strict=True))
-            infos["final_state"] = final_state
-        else:
-            self.done |= over
-        return self._obs_dict(self._obs_block), rewards, terms, truncs, infos
-
-    def _single_step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
-        """The loop backend's step of one world: the same results with fewer arrays."""
-        env, agents = self.envs[0], self.possible_agents
-        o, r, te, tr, inf = env.step_arrays(u)
-        a = len(agents)
-        rewards = dict(zip(agents, np.array(r, np.float32)[:, None], strict=True))
-        flags = np.empty((2, a, 1), bool)
-        flags[0], flags[1] = te, tr
-        terms = dict(zip(agents, flags[0], strict=True))
-        truncs = dict(zip(agents, flags[1], strict=True))
-        infos: dict[str, Any] = self._stack_infos([inf])
-        self._info_rows[0] = inf
-        rows = o[:, None]  # (agents, 1, obs_dim): each agent's (1, obs_dim) block
-        if te or tr:
-            if self.autoreset:
-                infos["final_observation"] = dict(zip(agents, rows, strict=True))
-                infos["final_state"] = env.state()[None]
-                o_new, i_new = env.reset()
-                rows = np.array([o_new[x] for x in agents])[:, None]
-                self._info_rows[0] = i_new[agents[0]]
-                for key, col in self._stack_infos(self._info_rows).items():
-                    self.reset_infos[key] = col
-            else:
-                self.done[0] = True
-        elif self.autoreset:
-            zeros = np.zeros((a, 1, self._obs_dim), np.float32)
-            infos["final_observation"] = dict(zip(agents, zeros, strict=True))
-            infos["final_state"] = np.zeros((1, self.state_space.shape[0]), np.float32)
-        self._obs_block[0] = rows[:, 0]
-        return dict(zip(agents, rows, strict=True)), rewards, terms, truncs, infos
-
-    def _fast_step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
+    def _step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
         eng = self._engine
-        assert eng is not None
         agents = self.possible_agents
         res = eng.step(u.transpose(1, 0, 2))  # (N, agents, 2): the pursuers, the evader last
         rew, term, trunc = res["rewards"], res["terminated"], res["truncated"]
-        obs, infos = res["obs"], res["infos"]
+        obs, infos = eng.observations(), eng.infos()
         rewards = {a: rew[:, i].copy() for i, a in enumerate(agents)}
         term_a, trunc_a = res["agent_terminated"], res["agent_truncated"]
         terms = {a: term_a[:, i].copy() for i, a in enumerate(agents)}
@@ -496,23 +274,6 @@ class PursuitVectorEnv:
             out[a] = arr
         return np.array([out[a] for a in agents])
 
-    def _obs_dict(self, block: np.ndarray) -> dict[str, np.ndarray]:
-        """``(N, agents, obs_dim)`` -> agent -> ``(N, obs_dim)`` (contiguous copies)."""
-        return {a: np.ascontiguousarray(block[:, i]) for i, a in enumerate(self.possible_agents)}
-
-    def _stack_infos(self, rows: list[dict[str, Any]]) -> dict[str, np.ndarray]:
-        """One info dict per world -> key -> ``(N,)`` array (int64 for ``INT_INFO_KEYS``).
-
-        The per-evader keys (``EVADER_INFO_KEYS``) give ``(N, m)`` float64 arrays.
-        """
-        table = np.array([_INFO_VALUES(r) for r in rows], dtype=np.float64).T  # (keys, N)
-        out = dict(zip(SCALAR_INFO_KEYS, table, strict=True))  # rows: float64 views
-        ints = table[_INT_COLUMNS].astype(np.int64)  # counts and codes: exact below 2**53
-        out.update(zip(INT_INFO_KEYS, ints, strict=True))
-        for key in EVADER_INFO_KEYS:
-            out[key] = np.array([r[key] for r in rows], dtype=np.float64)
-        return {key: out[key] for key in INFO_KEYS}
-
     # ------------------------------------------------------------------ extras
     def view(self, k: int, agent: str) -> AgentView:
         """World ``k``'s AgentView of robot ``agent`` now (the single env's ``view``).
@@ -533,17 +294,13 @@ class PursuitVectorEnv:
         )
         if agent not in robots:  # a scripted evader is no agent but has a view
             raise ValueError(f"unknown robot {agent!r}; robots are {list(robots)}")
-        if self._engine is not None:
-            return self._engine.view(int(k), agent)
-        return self.envs[int(k)].view(agent)
+        return self._engine.view(int(k), agent)
 
     def state(self) -> np.ndarray:
         """``(N, state_dim)`` float32: every world's ``state()``."""
         if not self._reset_done:
             raise RuntimeError("call reset() before state()")
-        if self._engine is not None:
-            return self._engine.state()
-        return np.stack([env.state() for env in self.envs])
+        return self._engine.state()
 
     def render(self, index: int = 0) -> np.ndarray | None:
         """Draw world ``index`` (an HxWx3 uint8 array with ``render_mode='rgb_array'``)."""
@@ -551,22 +308,21 @@ class PursuitVectorEnv:
             raise ValueError(f"index must be an integer in [0, {self.num_envs}), got {index!r}")
         if not 0 <= index < self.num_envs:
             raise ValueError(f"index must be in [0, {self.num_envs}), got {index}")
-        if self._engine is not None:  # no render_mode: the single env's warning and None
+        if self.render_mode is None:  # the single env's warning and None
             return self._first.render()
-        return self.envs[int(index)].render()
+        if not self._reset_done:
+            raise RuntimeError("call reset() before render()")
+        return self._engine.render(int(index))
 
     def close(self) -> None:
-        """Close every world; safe to call more than once."""
-        for env in self.envs:
-            env.close()
+        """Release the renderers, if any; safe to call more than once."""
+        self._engine.close()
 
 
-def vector_env(
-    num_envs: int, backend: str = "auto", autoreset: bool = True, **kwargs: Any
-) -> PursuitVectorEnv:
+def vector_env(num_envs: int, autoreset: bool = True, **kwargs: Any) -> PursuitVectorEnv:
     """``num_envs`` worlds of ``parallel_env(**kwargs)`` stepped as one (see the module).
 
-    ``backend``: ``"auto"``, ``"fast"`` or ``"loop"``; ``autoreset``: reset ended worlds
-    inside ``step`` (default) or wait for ``reset(mask=...)`` (see ``PursuitVectorEnv``).
+    ``autoreset``: reset ended worlds inside ``step`` (default) or wait for
+    ``reset(mask=...)`` (see ``PursuitVectorEnv``).
     """
-    return PursuitVectorEnv(num_envs, backend=backend, autoreset=autoreset, **kwargs)
+    return PursuitVectorEnv(num_envs, autoreset=autoreset, **kwargs)

@@ -248,7 +248,6 @@ def test_every_setting_is_a_flag_and_bad_ones_are_refused(tmp_path):
         ({"num_envs": 0}, "num_envs"),
         ({"minibatches": 10_000}, "minibatches"),
         ({"gamma": 1.5}, "gamma"),
-        ({"vec_backend": "gpu"}, "vec_backend"),
     ):
         with pytest.raises(ValueError, match=match):
             mappo.train(_args(tmp_path / "x", **bad), progress=False)

@@ -10,9 +10,7 @@ import shapely
 import pursuit_env
 from agents import make_policy
 from pursuit_env import EnvConfig
-from pursuit_env.batched import BatchedWorlds
 from pursuit_env.sensing import safe_sensing_range
-from pursuit_env.vector import AUTO_FAST_MIN, vector_env
 
 R = 0.3  # the paper's radii [m]
 
@@ -253,13 +251,6 @@ def test_bad_sensing_input_names_the_field(key, value):
 def test_comm_without_limited_views_is_refused():
     with pytest.raises(ValueError, match=r"comm_range.*limited_views"):
         pursuit_env.parallel_env(comm_range=3.0)
-
-
-def test_batched_engine_refuses_and_vector_takes_the_loop():
-    with pytest.raises(ValueError, match="limited_views"):
-        BatchedWorlds(EnvConfig(limited_views=True, evader_policy="gp"), 2)
-    venv = vector_env(AUTO_FAST_MIN, scenario="open", limited_views=True, evader_policy="gp")
-    assert venv.backend == "loop"
 
 
 def test_bound_margin_is_checked():

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import pursuit_env
+from pursuit_env.geometry import EdgeSet
 from pursuit_env.sensing import EXACT, UNKNOWN, SensingWorlds
 from pursuit_env.view import AgentView
 from tests.sensing_oracle import SensingState as Oracle
@@ -58,6 +59,12 @@ class Episode:
     """Per step (reset included): positions, obstacle distances, present, full views."""
 
 
+def _part_distances(view: AgentView, pos: np.ndarray) -> np.ndarray:
+    """``(A, P)`` [m]: each robot's distance to every part of a full view (static, moving)."""
+    parts = [*view.obstacles, *view.moving_obstacles]
+    return EdgeSet(parts).distances(pos)[0] if parts else np.zeros((len(pos), 0))
+
+
 def _record(seed: int, steps: int, scenario: str) -> Episode:
     """An episode of 2 evaders under random-ish commands, with full views."""
     env = pursuit_env.parallel_env(scenario=scenario, n_evaders=2)
@@ -71,7 +78,7 @@ def _record(seed: int, steps: int, scenario: str) -> Episode:
         pos = env.robot_state()[0]
         present = np.array([a in env.agents for a in names])
         views = {a: env.view(a) for a in names}
-        frames.append((pos, np.array(env._odist), present, views))
+        frames.append((pos, _part_distances(views[names[0]], pos), present, views))
         acts = {}
         for a in env.agents:  # pursuers chase the nearest evader, noisily: some get caught
             i = names.index(a)
@@ -311,7 +318,7 @@ def test_the_env_limits_its_views_as_the_oracle(episodes):
         pos = env.robot_state()[0]
         assert np.array_equal(pos, full_env.robot_state()[0])
         present = [env.possible_agents.index(a) for a in env.agents]
-        oracle.observe(pos, env._odist, present)
+        oracle.observe(pos, _part_distances(full_env.view(env.possible_agents[0]), pos), present)
         for a in env.possible_agents:
             assert_same_view(env.view(a), oracle.limit(full_env.view(a)))
             checked += 1

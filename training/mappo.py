@@ -2,7 +2,7 @@
 
 Reads top to bottom, CleanRL-style: arguments, networks, value normaliser, GAE, the
 update, the loop. ``num_envs`` worlds of ``pursuit_env.vector_env`` (the scripted evader
-inside, the "fast" backend) are stepped ``n_steps`` times per rollout; every pursuer's
+inside) are stepped ``n_steps`` times per rollout; every pursuer's
 transitions are samples of one shared policy and one shared value.
 
 * **Actor** (decentralised execution): one network shared by every pursuer, on its own
@@ -104,8 +104,6 @@ class MAPPOArgs(EnvArgs):
     """Worlds of the batched env stepped together."""
     n_steps: int = 64
     """Steps per world per rollout (a rollout is ``num_envs * n_steps`` env steps)."""
-    vec_backend: str = "fast"
-    """``pursuit_env.vector_env`` backend: fast, loop or auto (the same results)."""
     epochs: int = 5
     """Passes over each rollout."""
     minibatches: int = 2
@@ -510,17 +508,11 @@ def check_args(args: MAPPOArgs) -> None:
         )
     if not math.isfinite(args.log_std_init):
         raise ValueError(f"log_std_init must be finite, got {args.log_std_init!r}")
-    if args.vec_backend not in pursuit_env.vector.BACKENDS:
-        raise ValueError(
-            f"vec_backend must be one of {pursuit_env.vector.BACKENDS}, got {args.vec_backend!r}"
-        )
 
 
 def make_vec_env(args: MAPPOArgs) -> Any:
     """The training env: ``num_envs`` worlds of ``env_kwargs(args)`` (the evader scripted)."""
-    return pursuit_env.vector_env(
-        num_envs=args.num_envs, backend=args.vec_backend, **env_kwargs(args)
-    )
+    return pursuit_env.vector_env(num_envs=args.num_envs, **env_kwargs(args))
 
 
 def features_for(venv: Any, args: MAPPOArgs) -> tuple[int, int] | None:

@@ -16,6 +16,8 @@ import math
 import numpy as np
 from numba import njit
 
+from pursuit_env.shuttle import shuttle_offset
+
 RUNNING, CAPTURED, ESCAPED, TIMEOUT, COLLIDED = 0, 1, 2, 3, 4
 
 
@@ -233,3 +235,174 @@ def fill_info(
     """``fill_info_row`` of the worlds ``rows``."""
     for k in rows:
         fill_info_row(k, metrics, contacts, time, times, counts, dc, de, table, evtable)
+
+
+@njit(cache=True)
+def _hull(pts: np.ndarray, n: int, order: np.ndarray, hull: np.ndarray, eps: float) -> int:
+    """The convex hull of ``pts[:n]`` [m] into ``hull`` (CCW), its vertex count.
+
+    Andrew's monotone chain over the distinct points in lexicographic order, a turn kept
+    when its cross product exceeds ``eps`` [m^2]. With fewer than 3 distinct points, or
+    only collinear ones, ``hull`` holds the lowest and the highest point (one point: 1)
+    and the count is 1 or 2: the hull is a point or a segment.
+    """
+    u = 0
+    for i in range(n):  # insertion sort by (x, y), exact duplicates dropped
+        x, y = pts[i, 0], pts[i, 1]
+        dup = False
+        for j in range(u):
+            if pts[order[j], 0] == x and pts[order[j], 1] == y:
+                dup = True
+                break
+        if dup:
+            continue
+        j = u
+        u += 1
+        while j > 0:
+            px, py = pts[order[j - 1], 0], pts[order[j - 1], 1]
+            if px < x or (px == x and py < y):
+                break
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = i
+    h = 0
+    if u >= 3:
+        for step in range(2):  # the lower chain, then the upper one
+            lo = h
+            for t in range(u):
+                i = order[t] if step == 0 else order[u - 1 - t]
+                x, y = pts[i, 0], pts[i, 1]
+                while h - lo >= 2:
+                    ox, oy = hull[h - 2, 0], hull[h - 2, 1]
+                    ax, ay = hull[h - 1, 0], hull[h - 1, 1]
+                    if (ax - ox) * (y - oy) - (ay - oy) * (x - ox) > eps:
+                        break
+                    h -= 1
+                hull[h, 0] = x
+                hull[h, 1] = y
+                h += 1
+            h -= 1  # each chain without its last point
+        if h >= 3:
+            return h
+    if u == 0:
+        return 0
+    first, last = order[0], order[u - 1]
+    hull[0, 0], hull[0, 1] = pts[first, 0], pts[first, 1]
+    hull[1, 0], hull[1, 1] = pts[last, 0], pts[last, 1]
+    return 1 if u == 1 else 2
+
+
+@njit(cache=True)
+def _hull_distance(x: float, y: float, hull: np.ndarray, h: int) -> float:
+    """Signed distance [m] from (x, y) to the hull of ``_hull`` (negative inside).
+
+    A point or a segment (``h`` 1 or 2) has no inside: the distance is >= 0.
+    """
+    if h == 1:
+        return math.hypot(x - hull[0, 0], y - hull[0, 1])
+    if h == 2:
+        ax, ay = hull[0, 0], hull[0, 1]
+        ex, ey = hull[1, 0] - ax, hull[1, 1] - ay
+        ll = ex * ex + ey * ey
+        t = 0.0 if ll <= 0.0 else ((x - ax) * ex + (y - ay) * ey) / ll
+        t = min(max(t, 0.0), 1.0)
+        return math.hypot(x - (ax + t * ex), y - (ay + t * ey))
+    inside = True
+    best2 = math.inf
+    ax, ay = hull[h - 1, 0], hull[h - 1, 1]
+    for i in range(h):
+        bx, by = hull[i, 0], hull[i, 1]
+        ex, ey = bx - ax, by - ay
+        rx, ry = x - ax, y - ay
+        if ex * ry - ey * rx < 0.0:
+            inside = False
+        t = min(max((rx * ex + ry * ey) / (ex * ex + ey * ey), 0.0), 1.0)
+        dx, dy = rx - t * ex, ry - t * ey
+        best2 = min(best2, dx * dx + dy * dy)
+        ax, ay = bx, by
+    best = math.sqrt(best2)
+    return -best if inside else best
+
+
+@njit(cache=True)
+def team_metrics(
+    worlds: np.ndarray,
+    positions: np.ndarray,
+    radius: np.ndarray,
+    n: int,
+    present: np.ndarray,
+    obstacle_distances: np.ndarray,
+    dc: np.ndarray,
+    de: np.ndarray,
+    metrics: np.ndarray,
+    eps: float,
+) -> None:
+    """The paper's metrics (``pursuit_env.metrics``) of the worlds ``worlds``, in place.
+
+    ``positions`` ``(N, n + m, 2)`` [m], the pursuers first; ``radius`` ``(n + m,)``
+    [m]; ``present`` ``(N, n + m)`` the robots in play; ``obstacle_distances``
+    ``(N, R, P)`` [m] centre-to-part distances whose first ``n`` rows are the
+    pursuers'. Each evader in play gets its d_c (the gap between its body and the
+    nearest pursuer's, >= 0) and d_e (its signed distance to the pursuers' convex hull)
+    in ``dc`` / ``de`` ``(N, m)``; an evader out of play keeps its values. ``metrics``
+    ``(5, N)`` (``rules.METRIC_KEYS``' order): the largest d_c and d_e of the evaders in
+    play, D_o (the smallest pursuer-part distance), D_p (the smallest pursuer-pursuer
+    centre distance; ``inf`` with nothing to measure) and encircled (the largest d_e <=
+    0). A world with no evader in play keeps its ``metrics`` column.
+    """
+    a = positions.shape[1]
+    m = a - n
+    parts = obstacle_distances.shape[2]
+    order = np.empty(max(n, 1), np.int64)
+    hull = np.empty((2 * n + 2, 2))
+    for w in range(worlds.shape[0]):
+        k = worlds[w]
+        pts = positions[k]
+        d_o = math.inf
+        for i in range(n):
+            for q in range(parts):
+                d_o = min(d_o, obstacle_distances[k, i, q])
+        d2 = math.inf
+        for i in range(n):
+            for j in range(i + 1, n):
+                dx, dy = pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]
+                d2 = min(d2, dx * dx + dy * dy)
+        h = _hull(pts, n, order, hull, eps)
+        worst_dc = -math.inf
+        worst_de = -math.inf
+        for j in range(m):
+            e = n + j
+            if not present[k, e]:
+                continue
+            ex, ey = pts[e, 0], pts[e, 1]
+            best = math.inf
+            for i in range(n):
+                best = min(best, math.hypot(pts[i, 0] - ex, pts[i, 1] - ey) - radius[i])
+            dc[k, j] = max(0.0, best - radius[e])
+            de[k, j] = _hull_distance(ex, ey, hull, h) if h else math.inf
+            worst_dc = max(worst_dc, dc[k, j])
+            worst_de = max(worst_de, de[k, j])
+        if worst_dc == -math.inf:
+            continue
+        metrics[0, k] = worst_dc
+        metrics[1, k] = worst_de
+        metrics[2, k] = d_o
+        metrics[3, k] = math.sqrt(d2)
+        metrics[4, k] = 1.0 if worst_de <= 0.0 else 0.0
+
+
+@njit(cache=True)
+def shuttle_offsets(
+    worlds: np.ndarray, time: np.ndarray, shuttles: np.ndarray, out: np.ndarray
+) -> None:
+    """``out[k, j]`` = ``shuttle_offset`` of shuttle j at ``time[k]`` for the ``worlds``.
+
+    ``shuttles`` ``(M, 5)``: each one's phase, length [m], speed [m/s] and path [m].
+    """
+    for w in range(worlds.shape[0]):
+        k = worlds[w]
+        for j in range(shuttles.shape[0]):
+            s = shuttles[j]
+            x, y = shuttle_offset(time[k], s[0], s[1], s[2], s[3], s[4])
+            out[k, j, 0] = x
+            out[k, j, 1] = y

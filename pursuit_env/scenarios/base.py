@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from pursuit_env import geometry
+from pursuit_env.shuttle import shuttle_offset
 
 Box = tuple[float, float, float, float]
 """An axis-aligned box ``(x_min, y_min, x_max, y_max)`` in metres."""
@@ -179,13 +180,8 @@ class MovingObstacle:
         return math.hypot(*self.path)
 
     def offset(self, t: float) -> tuple[float, float]:
-        """Translation [m] of the obstacle at time ``t`` [s]."""
-        length = self.length
-        if length == 0.0 or self.speed == 0.0:
-            return 0.0, 0.0
-        s = (self.phase * 2.0 * length + self.speed * t) % (2.0 * length)
-        f = (s if s <= length else 2.0 * length - s) / length
-        return self.path[0] * f, self.path[1] * f
+        """Translation [m] of the obstacle at time ``t`` [s] (``shuttle.shuttle_offset``)."""
+        return shuttle_offset(float(t), self.phase, self.length, self.speed, *self.path)
 
     def velocity(self, t: float) -> tuple[float, float]:
         """Velocity [m/s] of the obstacle at time ``t`` [s] (right-continuous)."""

@@ -36,7 +36,8 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from pursuit_env.env import EVADER_INFO_KEYS, INFO_KEYS
-from pursuit_env.vector import INT_INFO_KEYS, PursuitVectorEnv
+from pursuit_env.rules import INT_INFO_KEYS
+from pursuit_env.vector import PursuitVectorEnv
 
 
 class PursuitTorchRLEnv(EnvBase):
@@ -44,13 +45,12 @@ class PursuitTorchRLEnv(EnvBase):
 
     Args:
         num_envs: the number of worlds N (the env's ``batch_size`` is ``(N,)``).
-        backend: ``vector_env``'s backend (``"auto"``, ``"fast"`` or ``"loop"``).
         **kwargs: every keyword of ``pursuit_env.parallel_env``.
     """
 
-    def __init__(self, num_envs: int, backend: str = "auto", **kwargs: Any) -> None:
+    def __init__(self, num_envs: int, **kwargs: Any) -> None:
         """Build the batched env and its specs (see the class docstring)."""
-        venv = PursuitVectorEnv(num_envs, backend=backend, autoreset=False, **kwargs)
+        venv = PursuitVectorEnv(num_envs, autoreset=False, **kwargs)
         super().__init__(batch_size=torch.Size([venv.num_envs]), device="cpu")
         self.venv = venv
         """The ``PursuitVectorEnv`` (``autoreset=False``) behind this env."""
