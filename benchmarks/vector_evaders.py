@@ -1,11 +1,12 @@
-"""World-steps per second of ``vector_env``'s loop and fast backends, one and several evaders.
+"""World-steps per second of ``vector_env`` against N ParallelEnvs in a loop, m evaders.
 
 Usage: ``python benchmarks/vector_evaders.py [--num-envs 64] [--evaders 1,2] [--rounds 7]
 [--block 150]`` (``--quick``: a few steps at N = 4, for CI).
 
 For each evader count m it builds ``vector_env(num_envs=N, scenario="two_obstacles",
-n_evaders=m, evader_policy="random")`` on ``backend="loop"`` and on ``backend="fast"``, and
-times blocks of ``--block`` steps with uniformly random pursuer actions (drawn before
+n_evaders=m, evader_policy="random")`` ("fast": the engine over N worlds) and N
+``parallel_env`` of the same keywords stepped one after the other ("loop": the engine at
+N = 1, N times), and times blocks of ``--block`` steps with uniformly random pursuer actions (drawn before
 timing), episodes autoresetting. The contenders take turns block by block (the order
 alternating each round), so a slow spell of the shared machine hits all alike. A
 world-step is one step of one world (N per batched step); each figure is the median over
@@ -26,6 +27,24 @@ import pursuit_env
 BACKENDS = ("loop", "fast")
 
 
+class _Loop:
+    """N ParallelEnvs stepped one after the other, with their own autoreset."""
+
+    def __init__(self, n_envs: int, **kw: object) -> None:
+        self.envs = [pursuit_env.parallel_env(**kw) for _ in range(n_envs)]
+        self.possible_agents = self.envs[0].possible_agents
+
+    def reset(self, seed: int) -> None:
+        for k, env in enumerate(self.envs):
+            env.reset(seed=seed + k)
+
+    def step(self, acts: dict[str, np.ndarray]) -> None:
+        for k, env in enumerate(self.envs):
+            env.step({a: acts[a][k] for a in env.agents})
+            if not env.agents:
+                env.reset()
+
+
 def main(argv: list[str] | None = None) -> dict[tuple[int, str], float]:
     """Run the comparison; print and return the median world-steps/s per (m, backend)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -44,14 +63,11 @@ def main(argv: list[str] | None = None) -> dict[tuple[int, str], float]:
     rates: dict[tuple[int, str], list[float]] = {}
     for m in counts:
         for b in BACKENDS:
-            venv = pursuit_env.vector_env(
-                num_envs=n_envs,
-                backend=b,
-                scenario="two_obstacles",
-                n_evaders=m,
-                evader_policy="random",
-            )
-            assert venv.backend == b
+            kw = {"scenario": "two_obstacles", "n_evaders": m, "evader_policy": "random"}
+            if b == "fast":
+                venv: object = pursuit_env.vector_env(num_envs=n_envs, **kw)
+            else:
+                venv = _Loop(n_envs, **kw)
             venv.reset(seed=0)
             runs[m, b] = (venv, np.random.default_rng(0))
             rates[m, b] = []

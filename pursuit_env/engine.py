@@ -58,6 +58,7 @@ from pursuit_env.rules import (
     METRIC_KEYS,
     Record,
     Rewards,
+    Settled,
     Step,
     info_arrays,
     reward_terms,
@@ -231,6 +232,7 @@ class Worlds:
         self.all_worlds = np.arange(N, dtype=np.int64)
         self._all_present = np.ones((N, A), bool)
         self._no_contacts = np.zeros((N, A), np.int64)
+        self._table: np.ndarray | None = None
         self._no_contacts.setflags(write=False)
         self.rec = Record(p, N)
         """Each world's episode record (``rules.Record``)."""
@@ -297,6 +299,7 @@ class Worlds:
         self.clean[ks] = True
         for arr in (self.contacts, self.n_contacts, self.agent_contacts):
             arr[ks] = 0
+        self._table = None
         self.prev_agent_contacts[ks] = 0
         self.prev_n_contacts[ks] = 0
         self.present[ks] = True
@@ -475,45 +478,62 @@ class Worlds:
 
     # ------------------------------------------------------------------ step
     def step(self, u_agents: np.ndarray) -> dict[str, Any]:
+        """``advance``, its arrays copied.
+
+        Rewards ``(N, agents)`` float64, the episodes' and each agent's flags;
+        ``observations`` and ``infos`` give the rest.
+        """
+        out = self.advance(u_agents)
+        a = len(self.agents)
+        return {
+            "rewards": out.rewards[:, :a].copy(),
+            "terminated": out.terminated.copy(),
+            "truncated": out.truncated.copy(),
+            "agent_terminated": out.robot_terminated[:, :a].copy(),
+            "agent_truncated": out.robot_truncated[:, :a].copy(),
+        }
+
+    def advance(self, u_agents: np.ndarray) -> Settled:
         """Advance every world by dt with the agents' commands ``u_agents`` (N, agents, 2).
 
         The commands are finite numbers (the callers check them); those longer than 1 go
         onto the unit disk. The scripted evaders' commands are appended. Returns the
-        step's arrays (rewards, the episodes' and each agent's flags); ``observations``
-        and ``infos`` give the rest. Worlds that end are not reset here.
+        rules' ``Settled`` (views of buffers the next step overwrites). Worlds that end
+        are not reset here.
         """
         p = self.params
-        N, n = self.N, self.n
+        n = self.n
         gone = None
         if self.multi and not self.present.all():
             gone = ~self.present
-        if self.has_policy:
+        if self.has_policy:  # a fresh array the kernels may scale in place
             u = np.concatenate([u_agents, self.evader_actions()], axis=1)
         else:
-            u = u_agents
+            u = np.array(u_agents, np.float64)
         if gone is not None:  # the rows of robots out of play are zero
-            u = np.where(gone[..., None], 0.0, u)
-        u = np.array(u, np.float64)  # a fresh array the kernels may scale in place
+            u[gone] = 0.0
         unit_commands(u)
         new_pos = self.pos.copy()
         new_vel = self.vel.copy()
         new_acc = self.acc.copy()
         present = self.present if gone is not None else self._all_present
         passed, free = self._plan(u, present, self.clean, new_pos, new_vel, new_acc)
-        self.cool_count += int((passed & ~self.clean).sum())
         dt = p.dt
         k_sub = p.substeps
-        h = dt / k_sub
         old = self.pos
-        fi = np.flatnonzero(free)
-        self.synced[fi] = False
-        slow = np.flatnonzero(~free)
-        if len(slow):
-            self._slow_steps(slow, u, new_pos, new_vel, new_acc, dt, k_sub, h)
-        self.free_count += len(fi)
-        self.slow_count += len(slow)
-        # a slow step that passed the test (a cool-down) had no contact: the cache expires
-        self.clean[slow] = passed[slow] & (k_sub >= self.persistence)
+        if free.all():
+            self.free_count += self.N
+            self.synced[:] = False
+        else:
+            self.cool_count += int((passed & ~self.clean).sum())
+            slow = np.flatnonzero(~free)
+            self.synced[free] = False
+            self._slow_steps(slow, u, new_pos, new_vel, new_acc, dt, k_sub, dt / k_sub)
+            self.free_count += self.N - len(slow)
+            self.slow_count += len(slow)
+            # a slow step that passed the test (a cool-down) had no contact: the cache
+            # expires
+            self.clean[slow] = passed[slow] & (k_sub >= self.persistence)
         if gone is not None:  # out of the world: their bodies stay where they left
             new_pos[gone] = old[gone]
             new_vel[gone] = 0.0
@@ -524,7 +544,7 @@ class Worlds:
         self._shared = {}
         self._views = {}
         if self.trails is not None:
-            for k in range(N):
+            for k in range(self.N):
                 self.trails[k].append(new_pos[k].copy())
         self._geometry()
         changed = self.n_contacts != self.prev_n_contacts
@@ -536,28 +556,23 @@ class Worlds:
             self.prev_agent_contacts = np.where(
                 changed[:, None], self.agent_contacts, self.prev_agent_contacts
             )
+            self._table = None
         else:
             new_contacts = self._no_contacts
-        a = len(self.agents)
-        live = self.present[:, :a].copy()  # the agents in play during the step
+        live = self.present[:, : len(self.agents)].copy()  # the agents in play during it
         out = settle(
             self._step_data(new_contacts), self.rec, self.rewards, self.mrows,
             self._contact_table(), self.terminations,
         )  # fmt: skip
-        for k, j in zip(*np.nonzero(out.leave), strict=True):  # they leave their world
-            k, i = int(k), n + int(j)
-            self.present[k, i] = False
-            w = self.worlds[k]
-            if w is not None:
-                w.remove(i)
+        if self.multi and out.leave.any():  # they leave their world
+            for k, j in zip(*np.nonzero(out.leave), strict=True):
+                k, i = int(k), n + int(j)
+                self.present[k, i] = False
+                w = self.worlds[k]
+                if w is not None:
+                    w.remove(i)
         self.obs_live = live
-        return {
-            "rewards": out.rewards[:, :a].astype(np.float32),
-            "terminated": out.terminated.copy(),
-            "truncated": out.truncated.copy(),
-            "agent_terminated": out.robot_terminated[:, :a].copy(),
-            "agent_truncated": out.robot_truncated[:, :a].copy(),
-        }
+        return out
 
     def _plan(
         self,
@@ -583,7 +598,10 @@ class Worlds:
 
     def _contact_table(self) -> np.ndarray:
         """``(N, K + 1)`` float64: each world's contacts so far by kind, then the total."""
-        return np.concatenate([self.contacts, self.n_contacts[:, None]], axis=1).astype(float)
+        if self._table is None:
+            self._table = np.concatenate([self.contacts, self.n_contacts[:, None]], axis=1)
+            self._table = self._table.astype(float)
+        return self._table
 
     def _step_data(self, new_contacts: np.ndarray) -> Step:
         """The worlds' ``rules.Step`` now (``new_contacts``: ``(N, n + m)`` begun this step)."""
@@ -666,8 +684,14 @@ class Worlds:
             order = self.flat_order[: m * self.A]
             pos, vel, acc = self.pos[ks], self.vel[ks], self.acc[ks]
             odist, onear = self.odist[ks], self.onear[ks]
-        flat_d = odist.reshape(m * self.A, self.P)[rows]
-        flat_q = onear.reshape(m * self.A, self.P, 2)[rows]
+        if len(rows) == m * self.A:  # every robot is an agent: all rows, in order
+            flat_d = odist.reshape(m * self.A, self.P)
+            flat_q = onear.reshape(m * self.A, self.P, 2)
+        elif m == 1:  # the first rows (the pursuers)
+            flat_d, flat_q = odist[0, : len(rows)], onear[0, : len(rows)]
+        else:
+            flat_d = odist.reshape(m * self.A, self.P)[rows]
+            flat_q = onear.reshape(m * self.A, self.P, 2)[rows]
         if ks is None:  # every world: one encoder, built once
             if self._encoder is None:
                 self._encoder = RowEncoder(rows, order, m * self.A, cfg.n_obstacle_obs)

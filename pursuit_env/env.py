@@ -293,19 +293,14 @@ class PursuitEvasionEnv(ParallelEnv):
     def _advance(self, u: np.ndarray) -> tuple[np.ndarray, list[float], bool, bool]:
         """One engine step with the live agents' commands ``u``: rows, rewards, flags."""
         eng = self._engine
-        self._u[0, self._live_rows] = u
-        out = eng.step(self._u)
-        rows = self._live_rows
-        self.last_terminations = out["agent_terminated"][0, rows].tolist()
-        self.last_truncations = out["agent_truncated"][0, rows].tolist()
-        rewards = out["rewards"][0, rows].astype(np.float64).tolist()
+        rows = self._live_sel
+        self._u[0, rows] = u
+        out = eng.advance(self._u)
+        self.last_terminations = out.robot_terminated[0, rows].tolist()
+        self.last_truncations = out.robot_truncated[0, rows].tolist()
+        rewards = out.rewards[0, rows].tolist()
         eng.observations()
-        return (
-            eng.obs_block[0, rows],
-            rewards,
-            bool(out["terminated"][0]),
-            bool(out["truncated"][0]),
-        )
+        return eng.obs_block[0, rows], rewards, bool(out.terminated[0]), bool(out.truncated[0])
 
     def _end_step(self, ended: bool) -> None:
         if ended:
@@ -324,14 +319,19 @@ class PursuitEvasionEnv(ParallelEnv):
         """The live agents' set and rows, until the next evader leaves."""
         self._live_set = set(self.agents)
         idx = {a: i for i, a in enumerate(self.possible_agents)}
-        self._live_rows = np.array([idx[a] for a in self.agents], np.intp)
+        rows = [idx[a] for a in self.agents]
+        self._live_rows = np.array(rows, np.intp)
+        first = rows[0] if rows else 0
+        consecutive = rows == list(range(first, first + len(rows)))
+        self._live_sel = slice(first, first + len(rows)) if consecutive else self._live_rows
+        """The live rows as a slice when they are consecutive (a view, not a copy)."""
         self._u[:] = 0.0
 
     def _observations(self) -> dict[str, np.ndarray]:
         if not self.agents:
             return {}
         self._engine.observations()
-        return dict(zip(self.agents, self._engine.obs_block[0, self._live_rows], strict=True))
+        return dict(zip(self.agents, self._engine.obs_block[0, self._live_sel], strict=True))
 
     def _info(self) -> dict[str, Any]:
         """This step's info dict (``rules.world_info`` of this one world)."""

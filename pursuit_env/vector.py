@@ -108,6 +108,12 @@ class PursuitVectorEnv:
         """``(N,)`` bool: the worlds whose episode has ended and not been reset (only with
         ``autoreset=False``; always all False with autoreset)."""
         self._reset_done = False
+        zeros = np.zeros((len(self.possible_agents), self.num_envs, self._obs_dim), np.float32)
+        zeros.setflags(write=False)
+        state = np.zeros((self.num_envs, self.state_space.shape[0]), np.float32)
+        state.setflags(write=False)
+        self._no_final = (dict(zip(self.possible_agents, zeros, strict=True)), state)
+        """The final observations and states of a step where no world ended (read-only)."""
         self.reset_infos: dict[str, np.ndarray] = {}
         """The reset infos of each world's current episode (key -> (N,) array)."""
 
@@ -198,35 +204,40 @@ class PursuitVectorEnv:
     def _step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
         eng = self._engine
         agents = self.possible_agents
-        res = eng.step(u.transpose(1, 0, 2))  # (N, agents, 2): the pursuers, the evader last
-        rew, term, trunc = res["rewards"], res["terminated"], res["truncated"]
+        a = len(agents)
+        res = eng.advance(u.transpose(1, 0, 2))  # (N, agents, 2): the pursuers, the evader last
+        term, trunc = res.terminated.copy(), res.truncated.copy()
+        over = term | trunc
         obs, infos = eng.observations(), eng.infos()
-        rewards = {a: rew[:, i].copy() for i, a in enumerate(agents)}
-        term_a, trunc_a = res["agent_terminated"], res["agent_truncated"]
-        terms = {a: term_a[:, i].copy() for i, a in enumerate(agents)}
-        truncs = {a: trunc_a[:, i].copy() for i, a in enumerate(agents)}
+        rew = np.ascontiguousarray(res.rewards[:, :a].T, np.float32)  # (agents, N), one copy
+        rewards = dict(zip(agents, rew, strict=True))
+        flags = np.stack([res.robot_terminated[:, :a].T, res.robot_truncated[:, :a].T])
+        terms = dict(zip(agents, flags[0], strict=True))
+        truncs = dict(zip(agents, flags[1], strict=True))
         if self._several:  # agents may end before their world's episode
-            still = eng.present[:, : len(agents)] & ~(term | trunc)[:, None]
-            for i, a in enumerate(agents):
-                self.active[a][:] = still[:, i] | ((term | trunc) & self.autoreset)
+            still = eng.present[:, :a] & ~over[:, None]
+            for i, ag in enumerate(agents):
+                self.active[ag][:] = still[:, i] | (over & self.autoreset)
         if not self.autoreset:
-            self.done |= term | trunc
+            self.done |= over
             return obs, rewards, terms, truncs, dict(infos)
-        ended = np.flatnonzero(term | trunc)
-        final_obs = {a: np.zeros((self.num_envs, self._obs_dim), np.float32) for a in agents}
-        final_state = np.zeros((self.num_envs, self.state_space.shape[0]), np.float32)
         out: dict[str, Any] = dict(infos)
-        if len(ended):
-            for a in agents:
-                final_obs[a][ended] = obs[a][ended]
+        if over.any():
+            ended = np.flatnonzero(over)
+            final_obs = {ag: np.zeros((self.num_envs, self._obs_dim), np.float32) for ag in agents}
+            final_state = np.zeros((self.num_envs, self.state_space.shape[0]), np.float32)
+            for ag in agents:
+                final_obs[ag][ended] = obs[ag][ended]
             final_state[ended] = eng.state()[ended]
             eng.reset_worlds(ended, None, None)
             fresh = eng.observations(ended)
-            for a in agents:
-                obs[a][ended] = fresh[a]
+            for ag in agents:
+                obs[ag][ended] = fresh[ag]
             new = eng.infos()
             for key, col in new.items():
                 self.reset_infos[key][ended] = col[ended]
+        else:  # no world ended: the same read-only zeros every step
+            final_obs, final_state = self._no_final
         out["final_observation"] = final_obs
         out["final_state"] = final_state
         return obs, rewards, terms, truncs, out

@@ -26,12 +26,16 @@ def scene(obstacles=(), moving=(), **kw):
 
 
 def drive(env, commands, steps):
-    """Step env with constant per-agent commands; return positions per step."""
+    """Step env with constant per-agent commands; return positions per step.
+
+    The last step's infos of the first agent are kept in ``env.test_info``.
+    """
     out = []
     for _ in range(steps):
         if not env.agents:
             break
-        env.step({a: np.asarray(commands[a], dtype=np.float32) for a in env.agents})
+        infos = env.step({a: np.asarray(commands[a], dtype=np.float32) for a in env.agents})[4]
+        env.test_info = next(iter(infos.values()))
         out.append(env.robot_state()[0])
     return np.array(out)
 

@@ -10,7 +10,7 @@ from tests.conftest import box, scene
 
 
 def _snapshot(env):
-    return (env.state().copy(), env.view("pursuer_0").time, env._world.positions().copy())
+    return (env.state().copy(), env.view("pursuer_0").time, env.robot_state()[0])
 
 
 def _same(a, b):
@@ -458,8 +458,8 @@ def test_shallow_overlap_at_reset_is_kept_and_counted_as_a_contact():
     sc = scene(obstacles=[box(5, 5, 7, 7)], spawn_box=[-20, -20, 20, 20])
     e = pursuit_env.parallel_env(scenario=sc, n_pursuers=2)
     e.reset(seed=0, options={"positions": [[4.75, 6.0], [0.0, 0.0], [10.0, 10.0]]})
-    e.step({a: np.zeros(2) for a in e.agents})
-    assert e._world.contacts["pursuer_obstacle"] == 1
+    info = e.step({a: np.zeros(2) for a in e.agents})[4]["pursuer_0"]
+    assert info["contacts_pursuer_obstacle"] == 1
     assert e.view("pursuer_0").position[0] < 4.75  # pushed out, to the side it came from
 
 

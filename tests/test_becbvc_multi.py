@@ -16,15 +16,12 @@ from agents.geometry import box_polygon, clip_halfplanes
 from agents.mpc import BECBVCMPC
 from agents.shield import ShieldedPolicy
 from pursuit_env.geometry import EdgeSet
+from tests import golden
 from tests.multiview import drop, multi_views, one_evader_digest
 
-ONE_EVADER_DIGEST = "c29d7a6e17c5a8c2427df9cf80623d3b02683a7754660bde16f05de49b7d9520"
-"""``one_evader_digest`` of the controllers as they were before several evaders (commit
-9e5c96e, the interception's straight run included: BECBVC, BECBVCMPC, AM, SH, OAVC, the
-shield), 2520 actions."""
 
-
-def test_one_evader_actions_are_bitwise_those_of_before():
+def test_one_evader_actions_are_the_golden_ones():
+    """Every controller's actions on one-evader views (``multiview.one_evader_digest``)."""
     factories = {
         "becbvc": lambda p: BECBVC(**p),
         "becbvc-mpc": lambda p: BECBVCMPC(**p),
@@ -35,7 +32,7 @@ def test_one_evader_actions_are_bitwise_those_of_before():
     }
     digest, count = one_evader_digest(factories)
     assert count == 2520
-    assert digest == ONE_EVADER_DIGEST
+    golden.check("controllers/one_evader_actions", digest)
 
 
 def _random_views(count, seed):

@@ -107,16 +107,13 @@ def test_aec_and_vector_envs_copy():
     assert pickle.dumps(aec.observe(aec.agent_selection)) == pickle.dumps(
         twin.observe(twin.agent_selection)
     )
-    for backend in ("loop", "fast"):
-        venv = pursuit_env.vector_env(
-            3, scenario="two_obstacles", n_pursuers=3, evader_policy="gp", backend=backend
-        )
-        venv.reset(seed=0)
-        other = pickle.loads(pickle.dumps(venv))
-        act = {a: np.full((3, 2), 0.5) for a in venv.possible_agents if a.startswith("pursuer")}
-        for _ in range(4):
-            got, want = other.step(act), venv.step(act)
-            assert _flat(got) == _flat(want)
+    venv = pursuit_env.vector_env(3, scenario="two_obstacles", n_pursuers=3, evader_policy="gp")
+    venv.reset(seed=0)
+    other = pickle.loads(pickle.dumps(venv))
+    act = {a: np.full((3, 2), 0.5) for a in venv.possible_agents if a.startswith("pursuer")}
+    for _ in range(4):
+        got, want = other.step(act), venv.step(act)
+        assert _flat(got) == _flat(want)
 
 
 @pytest.mark.parametrize(

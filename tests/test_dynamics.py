@@ -12,11 +12,11 @@ def _random_run(dynamics, steps=300, seed=0):
     rng = np.random.default_rng(seed)
     vs, accs = [], []
     for _ in range(steps):
-        env.step({a: rng.uniform(-1.5, 1.5, 2) for a in env.agents})
+        infos = env.step({a: rng.uniform(-1.5, 1.5, 2) for a in env.agents})[4]
         v = env.view("pursuer_0")
         vs.append(v.velocities.copy())
         accs.append(v.accelerations.copy())
-    info = env._infos()["pursuer_0"]
+    info = infos["pursuer_0"]
     assert info["contacts"] == 0  # free motion
     return env, np.array(vs), np.array(accs)
 

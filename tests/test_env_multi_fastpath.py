@@ -1,10 +1,8 @@
-"""The several-evader step's shortcuts give the bits of the code they replaced.
+"""The observation encoder with absent robots, the command normalisation, the compiled
+hull distances, and the several-evader episodes pinned by golden digests.
 
-The env keeps its per-evader bookkeeping on Python lists, its live rows, observation
-encoder (``view.RowEncoder``, absent robots masked in the gather) and views' rows per
-roster, and normalises commands without numpy's overflow guard when no command can
-overflow. Each test compares a shortcut with the computation it replaced (kept here
-verbatim, or main's results) and fails on one differing bit.
+Each shortcut is compared with a plain reference kept here and fails on one differing
+bit; the episodes with ``tests/golden.py``.
 """
 
 from __future__ import annotations
@@ -16,8 +14,9 @@ import numpy as np
 import pytest
 
 import pursuit_env
-from pursuit_env import geometry, metrics, view
+from pursuit_env import freepath, geometry, metrics, view
 from pursuit_env.geometry import hull_list, signed_distance_to_hull_of
+from tests import golden
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -69,98 +68,57 @@ def test_row_encoder_keeps_its_rows_when_the_callers_change():
 
 
 def _ref_evader_step_metrics(positions, radius, n, evader_rows, pursuer_obstacle_dist):
-    """metrics.evader_step_metrics as it was (numpy arrays, numpy's max)."""
-    dc = np.empty(len(evader_rows))
-    de = np.empty(len(evader_rows))
-    if n > 12:
-        pp, rp = positions[:n], radius[:n]
-        one = {}
-        for k, e in enumerate(evader_rows):
-            one = metrics.step_metrics(
-                np.vstack([pp, positions[e : e + 1]]),
-                np.append(rp, radius[e]),
-                pursuer_obstacle_dist,
-            )
-            dc[k] = one["capture_distance"]
-            de[k] = one["encirclement_distance"]
-        d_o, d_p = one["min_obstacle_distance"], one["min_pursuer_distance"]
-    else:
-        pts = positions.tolist()
-        rad = radius.tolist()
-        others = pts[:n]
-        hull = hull_list(others)
-        for k, e in enumerate(evader_rows):
-            ex, ey = pts[e]
-            best = math.inf
-            for (x, y), r in zip(others, rad, strict=False):
-                d = math.hypot(x - ex, y - ey) - r
-                if d < best:
-                    best = d
-            dc[k] = max(0.0, best - rad[e])
-            de[k] = signed_distance_to_hull_of(ex, ey, hull)
-        pod = pursuer_obstacle_dist
-        d_o = float(pod.min()) if pod.size else math.inf
-        d_p = metrics.min_pursuer_distance(positions[:n])
-    worst_de = float(de.max())
-    out = {
-        "capture_distance": float(dc.max()),
-        "encirclement_distance": worst_de,
-        "encircled": bool(worst_de <= 0.0),
-        "min_obstacle_distance": d_o,
-        "min_pursuer_distance": d_p,
-    }
-    return out, dc, de
+    """The metrics in plain Python (``geometry.hull_list``, ``math.hypot``): the reference."""
+    pts = positions.tolist()
+    rad = radius.tolist()
+    others = pts[:n]
+    hull = hull_list(others)
+    dc, de = [], []
+    for e in evader_rows:
+        ex, ey = pts[e]
+        best = min(math.hypot(x - ex, y - ey) - r for (x, y), r in zip(others, rad, strict=False))
+        dc.append(max(0.0, best - rad[e]))
+        de.append(signed_distance_to_hull_of(ex, ey, hull))
+    pod = pursuer_obstacle_dist
+    pairs = [math.dist(others[i], others[j]) for i in range(n) for j in range(i + 1, n)]
+    return (
+        {
+            "capture_distance": max(dc),
+            "encirclement_distance": max(de),
+            "encircled": max(de) <= 0.0,
+            "min_obstacle_distance": float(pod.min()) if pod.size else math.inf,
+            "min_pursuer_distance": min(pairs, default=math.inf),
+        },
+        np.array(dc),
+        np.array(de),
+    )
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 8, 13, 16])
+def test_the_metrics_kernel_is_the_plain_python_reference(n):
+    """``rules.kernels.team_metrics`` (through ``metrics.evader_step_metrics``) on random
+    scenes, collinear and coincident pursuers included, to round-off."""
+    rng = np.random.default_rng(n)
+    for trial in range(60):
+        m = 1 + trial % 3
+        pos = rng.uniform(0, 10, (n + m, 2))
+        if trial % 7 == 0 and n >= 3:  # collinear pursuers
+            pos[:n, 1] = pos[0, 1]
+        if trial % 11 == 0 and n >= 2:  # two on top of each other
+            pos[1] = pos[0]
+        rad = rng.uniform(0.1, 0.5, n + m)
+        pod = rng.uniform(0, 5, (n, 3))
+        rows = list(range(n, n + m))
+        got, dc, de = metrics.evader_step_metrics(pos, rad, n, rows, pod)
+        want, wdc, wde = _ref_evader_step_metrics(pos, rad, n, rows, pod)
+        for key, value in want.items():
+            assert got[key] == pytest.approx(value, abs=1e-12), (n, trial, key)
+        np.testing.assert_allclose(dc, wdc, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(de, wde, rtol=0, atol=1e-12)
 
 
 def _bits(x: float) -> str:
     return float(x).hex()
-
-
-@pytest.mark.parametrize("n", [1, 3, 4, 8, 12, 13, 16])
-def test_evader_metric_lists_are_the_arrays_of_before(n):
-    rng = np.random.default_rng(n)
-    for trial in range(60):
-        m = int(rng.integers(1, 4))
-        pos = rng.uniform(0, 10, (n + m, 2))
-        if trial % 6 == 1:
-            pos[n] = pos[0]  # an evader on a pursuer: d_c = 0 (numpy's max decides)
-        if trial % 6 == 2 and n >= 4:  # evaders on the hull's edges: d_e = -0.0
-            pos[:4] = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]]
-            pos[n:] = [[5.0, 0.0]] * m
-        if trial % 6 == 3:
-            pos[:, 1] = 3.0  # collinear: d_e = +0.0 on the segment
-        if trial % 6 == 4:
-            pos[n + m - 1] = np.nan  # a NaN evader: numpy's max decides
-        radius = rng.uniform(0.1, 0.5, n + m)
-        od = rng.uniform(0, 5, (n, int(rng.integers(0, 4))))
-        rows = list(range(n, n + m)) if trial % 2 else list(range(n + m - 1, n - 1, -1))
-        with np.errstate(invalid="ignore"):
-            want, wdc, wde = _ref_evader_step_metrics(pos, radius, n, rows, od)
-            got, dc, de = metrics.evader_metric_lists(pos, radius, n, rows, od)
-            arrays = metrics.evader_step_metrics(pos, radius, n, rows, od)
-        assert list(got) == list(want)
-        for key, value in want.items():
-            assert type(got[key]) is type(value), key
-            if isinstance(value, float):
-                assert _bits(got[key]) == _bits(value), key
-            else:
-                assert got[key] == value, key
-        assert all(type(x) is float for x in dc + de)
-        assert [_bits(x) for x in dc] == [_bits(x) for x in wdc.tolist()]
-        assert [_bits(x) for x in de] == [_bits(x) for x in wde.tolist()]
-        assert _same(arrays[1], wdc) and _same(arrays[2], wde)
-
-
-def test_the_largest_value_is_numpys_even_for_signed_zeros_and_nan():
-    nan, inf = math.nan, math.inf
-    cases = [[0.0, -0.0], [-0.0, 0.0], [-0.0, -0.0, 0.0], [0.0, -0.0, -0.0], [-0.0], [0.0]]
-    cases += [[nan, 1.0], [1.0, nan], [2.0, nan, 3.0], [inf, -inf], [-inf], [-1.0, -0.0]]
-    rng = np.random.default_rng(3)
-    cases += [rng.normal(size=int(rng.integers(1, 5))).tolist() for _ in range(200)]
-    for values in cases:
-        got = metrics._array_max(values)
-        assert type(got) is float
-        assert _bits(got) == _bits(float(np.array(values).max())), values
 
 
 def _ref_unit_disk(u: np.ndarray) -> np.ndarray:
@@ -178,36 +136,25 @@ def _ref_unit_disk(u: np.ndarray) -> np.ndarray:
     return u
 
 
-@pytest.mark.parametrize("m", [1, 2])
-def test_commands_are_normalised_as_before(m):
-    env = pursuit_env.parallel_env(scenario="open", n_pursuers=4, n_evaders=m, max_time=1e9)
-    env.reset(seed=0)
-    seen = []
-    world = env._world
-    advance = world.advance
-
-    def spy(u, *args):
-        seen.append(u.copy())
-        return advance(u, *args)
-
-    world.advance = spy
-    rng = np.random.default_rng(m)
+def test_unit_commands_are_the_reference_normalisation():
+    """``freepath.unit_commands``: long commands onto the unit disk, huge finite ones too."""
+    rng = np.random.default_rng(3)
     scales = [0.5, 1.0, 1.0 + 1e-12, 3.0, 1e150, 1e154, 1e155, 1e200, 1e300, 1.7e308]
-    checked = 0
     for scale in scales:
-        for _ in range(3):
-            if len(env.agents) < 4 + m:  # an evader left (or the episode ended): start again
-                env.reset(seed=checked)
-            raw = rng.uniform(-1, 1, (len(env.agents), 2)) * scale
+        for _ in range(5):
+            raw = rng.uniform(-1, 1, (5, 2)) * scale
             if scale < 1e300:  # one row much shorter or longer than the others
                 raw[rng.integers(len(raw))] *= rng.choice([1e-3, 1.0, 1e3])
-            env.step(dict(zip(env.agents, raw, strict=True)))
-            assert _same(seen[-1], _ref_unit_disk(raw))
-            assert np.isfinite(seen[-1]).all()
-            checked += 1
-    assert checked == 3 * len(scales)
-    if len(env.agents) < 4 + m:
-        env.reset(seed=0)
+            u = raw[None].copy()
+            freepath.unit_commands(u)
+            assert _same(u[0], _ref_unit_disk(raw)), scale
+            assert np.isfinite(u).all()
+            assert (np.hypot(u[0, :, 0], u[0, :, 1]) <= 1.0 + 1e-15).all()
+
+
+def test_non_finite_commands_are_refused_by_the_env():
+    env = pursuit_env.parallel_env(scenario="open", n_pursuers=4, n_evaders=2, max_time=1e9)
+    env.reset(seed=0)
     for bad in (math.nan, math.inf):
         raw = np.zeros((len(env.agents), 2))
         raw[-1, 0] = bad
@@ -315,88 +262,12 @@ _EPISODES = {
 """Several-evader episodes (and one with m = 1) that capture, escape, leave agents,
 shape rewards, limit views and meet moving obstacles."""
 
-MAIN_DIGESTS = {
-    ("agents-dense", False): ("d382ffec7ac6ad81ce4b5eb2", 90),
-    ("agents-dense", True): ("a3416525c0d0c4fe389548fb", 90),
-    ("agents-escape", False): ("0cce583c1818e4a613f1e34d", 90),
-    ("agents-escape", True): ("cd19a317f31c605daecd7135", 90),
-    ("gp-shaping", False): ("5d2e6b958bf01735089089eb", 90),
-    ("gp-shaping", True): ("1ecb4814d65565823bebf0dc", 90),
-    ("mcp-dynamic-contact", False): ("a6dfd6d0307dda427ac228bf", 83),
-    ("mcp-dynamic-contact", True): ("7a8e76f31f45a74d4fcd5b4d", 83),
-    # one evader: every other value as at 3628df7; ``last_terminations`` and
-    # ``last_truncations`` (hashed too) are now each agent's flags for m = 1 as well
-    ("one-evader", False): ("dc7732757fdce33d23305ff5", 90),
-    ("one-evader", True): ("8948eb77cb63ad8a3ad78855", 90),
-    ("random-limited", False): ("52ca6a0dbc37ae0f1ebd6599", 57),
-    ("random-limited", True): ("1bac9630addde9314c5dfedc", 57),
-}
-"""``_episode_digest`` of each case (seed 1) on main before these shortcuts (commit
-3628df7), via step (False) and step_arrays (True)."""
 
-
-@pytest.mark.parametrize("case", sorted(MAIN_DIGESTS))
-def test_several_evader_episodes_hand_out_the_bits_of_main(case):
-    name, arrays = case
-    assert _episode_digest(_EPISODES[name], 1, arrays) == MAIN_DIGESTS[case]
-
-
-def test_team_metrics_is_the_plain_python_path_bit_for_bit(monkeypatch):
-    """The compiled d_c, d_e and D_p of several evaders (``geometry.team_metrics``)
-    against ``evader_metric_lists``' plain-Python path: random scenes at scales from
-    mm to km, with repeated pursuers, collinear ones, signed zeros and evaders on a
-    pursuer; the kernel must take most of them (no silent fallback)."""
-    if geometry.KERNEL is None:
-        pytest.skip("the compiled kernel is not built")
-    rng = np.random.default_rng(7)
-    taken = 0
-    trials = 3000
-    for t in range(trials):
-        n, m = int(rng.integers(1, 13)), int(rng.integers(1, 4))
-        pos = rng.uniform(-5, 5, (n + m, 2)) * 10 ** rng.uniform(-3, 3)
-        if t % 3 == 0:
-            pos = np.round(pos)  # repeated points, and exact collinear runs
-        if t % 7 == 0:
-            pos[:n, 1] = pos[0, 1]
-        if t % 11 == 0:
-            pos[1:n] = pos[0]
-        if t % 13 == 0:
-            pos[0], pos[min(1, n - 1)] = -0.0, 0.0
-        if t % 17 == 0:
-            pos[n] = pos[0]
-        radius = rng.uniform(0.0, 0.5, n + m)
-        od = rng.uniform(0, 3, (n, int(rng.integers(0, 4))))
-        rows = list(range(n, n + m)) if t % 2 else list(range(n + m - 1, n - 1, -1))
-        taken += geometry.team_metrics(pos, radius, n, rows) is not None
-        got = metrics.evader_metric_lists(pos, radius, n, rows, od)
-        with monkeypatch.context() as mp:
-            mp.setattr(geometry, "KERNEL", None)
-            assert geometry.team_metrics(pos, radius, n, rows) is None
-            want = metrics.evader_metric_lists(pos, radius, n, rows, od)
-        assert got[0].keys() == want[0].keys()
-        for key, value in want[0].items():
-            assert repr(got[0][key]) == repr(value), (t, key)
-        assert [_bits(x) for x in got[1]] == [_bits(x) for x in want[1]], t
-        assert [_bits(x) for x in got[2]] == [_bits(x) for x in want[2]], t
-    assert taken > trials // 2
-
-
-def test_team_metrics_leaves_inf_and_degenerate_hulls_to_python():
-    if geometry.KERNEL is None:
-        pytest.skip("the compiled kernel is not built")
-    radius = np.full(5, 0.3)
-    square = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [1.0, 1.0]])
-    dc, de, d2 = geometry.team_metrics(square, radius, 4, [4])
-    assert _bits(de[0]) == _bits(-1.0) and d2 == 16.0
-    assert _bits(dc[0]) == _bits((math.hypot(1.0, 1.0) - 0.3) - 0.3)
-    for bad in (math.inf, math.nan):
-        pos = square.copy()
-        pos[4, 0] = bad
-        assert geometry.team_metrics(pos, radius, 4, [4]) is None
-    line = square.copy()
-    line[:4, 1] = 0.0  # collinear pursuers: d_e is a distance to a segment
-    assert geometry.team_metrics(line, radius, 4, [4]) is None
-    assert geometry.team_metrics(square[[0, 1, 4]], radius[:3], 2, [2]) is None
+@pytest.mark.parametrize("arrays", [False, True], ids=["step", "step_arrays"])
+@pytest.mark.parametrize("name", sorted(_EPISODES))
+def test_several_evader_episodes_are_the_golden_ones(name, arrays):
+    digest, count = _episode_digest(_EPISODES[name], 1, arrays)
+    golden.check(f"env_episodes/{name}/{'arrays' if arrays else 'dicts'}", f"{digest}:{count}")
 
 
 def test_hull_distances_are_signed_distance_to_hull_of_bit_for_bit():

@@ -10,6 +10,7 @@ import pursuit_env
 from agents import kernel, make_policy
 from agents.geometry import polygon_centroid
 from pursuit_env.geometry import convex_hull
+from tests import golden
 
 built = pytest.mark.skipif(kernel.lib is None, reason="extension not built")
 
@@ -87,19 +88,14 @@ def test_mcp_velocity_of_a_cell_without_area():
     assert v[0] == pytest.approx(0.2) and abs(v[1]) < 1e-9
 
 
-# Closed loops (B-ECBVC pursuers, the env driving the evader) hashed on commit 8a911f8,
-# before the evaders' compiled path: every action of 60 steps, as float32 bytes (on the
-# compiled path and on the plain-Python one alike).
-RECORDED = {
-    ("random", "dense", 0): "c861a4ce0caffdef",
-    ("random", "dynamic", 1): "1214fd49718ef243",
-    ("gp", "dense", 0): "fb2afa1bed36dc81",
-    ("gp", "dynamic", 1): "4b205e47337f9094",
-    ("mcp", "dense", 0): "de9f7e67bed2a125",
-    ("mcp", "dynamic", 1): "89fbd36d02374988",
-    ("pfp", "dense", 0): "466a20be0db9c89e",
-    ("pfp", "dynamic", 1): "4ed84d0675b82946",
-}
+# Closed loops (B-ECBVC pursuers, the env driving the evader): every action of 60 steps,
+# as float32 bytes, pinned by golden digests (on the compiled path and on the
+# plain-Python one alike).
+LOOPS = [
+    (e, sc, seed)
+    for e in ("random", "gp", "mcp", "pfp")
+    for sc, seed in (("dense", 0), ("dynamic", 1))
+]
 
 
 def _loop_hash(evader: str, scenario: str, seed: int, steps: int = 60) -> str:
@@ -131,6 +127,6 @@ def _loop_hash(evader: str, scenario: str, seed: int, steps: int = 60) -> str:
     return h.hexdigest()[:16]
 
 
-@pytest.mark.parametrize(("evader", "scenario", "seed"), sorted(RECORDED))
-def test_closed_loop_actions_as_recorded(evader, scenario, seed):
-    assert _loop_hash(evader, scenario, seed) == RECORDED[evader, scenario, seed]
+@pytest.mark.parametrize(("evader", "scenario", "seed"), LOOPS)
+def test_closed_loop_actions_are_the_golden_ones(evader, scenario, seed):
+    golden.check(f"evader_loops/{evader}/{scenario}/{seed}", _loop_hash(evader, scenario, seed))

@@ -33,7 +33,7 @@ def test_each_layer_owns_its_kernel():
     env_lib = pursuit_env.geometry.KERNEL[1]
     env_fns = {n for n in dir(env_lib) if n.startswith("pe_")}
     agent_fns = {n for n in dir(kernel.lib) if n.startswith("pe_")}
-    assert env_fns == {"pe_edge_distances", "pe_encode", "pe_hull_distances", "pe_team_metrics"}
+    assert env_fns == {"pe_edge_distances", "pe_encode", "pe_hull_distances"}
     assert not env_fns & agent_fns
     assert {"pe_cell", "pe_point_polygon", "pe_grid_dijkstra"} <= agent_fns
 

@@ -70,11 +70,9 @@ def test_bootstrap_values_take_the_final_value_where_an_episode_ended():
     assert nxt.tolist() == [[2.0], [20.0], [4.0]]  # not 3 (the next episode's first value)
 
 
-@pytest.mark.parametrize("backend", ["fast", "loop"])
-def test_vector_env_final_state_is_the_ended_worlds_state(backend):
+def test_vector_env_final_state_is_the_ended_worlds_state():
     kw = {"scenario": "two_obstacles", "evader_policy": "random", "max_cycles": 4}
-    venv = pursuit_env.vector_env(num_envs=4, backend=backend, **kw)
-    assert venv.backend == backend
+    venv = pursuit_env.vector_env(num_envs=4, **kw)
     venv.reset(seed=3)
     u = {a: np.full((4, 2), 0.5) for a in venv.possible_agents}
     for _ in range(3):
@@ -303,10 +301,9 @@ class _Given:
         return self.action
 
 
-@pytest.mark.parametrize("backend", ["fast", "loop"])
-def test_vector_env_view_is_the_single_envs_view(backend):
+def test_vector_env_view_is_the_single_envs_view():
     kw = {"scenario": "two_obstacles", "n_pursuers": 3, "evader_policy": "gp", "max_time": 1.0}
-    venv = pursuit_env.vector_env(num_envs=4, backend=backend, **kw)
+    venv = pursuit_env.vector_env(num_envs=4, **kw)
     env = pursuit_env.parallel_env(**kw).unwrapped
     with pytest.raises(RuntimeError, match="reset"):
         venv.view(0, "pursuer_0")
@@ -337,7 +334,7 @@ def test_training_shield_is_shieldedpolicy_and_keeps_targets_in_the_cells():
     from agents.shield import ShieldedPolicy, action_target
 
     venv = pursuit_env.vector_env(
-        num_envs=6, backend="fast", scenario="two_obstacles", n_pursuers=3,
+        num_envs=6, scenario="two_obstacles", n_pursuers=3,
         evader_policy="gp", max_time=20.0,
     )  # fmt: skip
     names = list(venv.possible_agents)

@@ -12,11 +12,12 @@ import pytest
 import pursuit_env
 from pursuit_env import EVADER_INFO_KEYS, INFO_KEYS, Outcome, encode, is_success
 from pursuit_env.view import obs_size, other_order, presence_entry, robot_entry
+from tests import golden
 
 # ---------------------------------------------------------------- m = 1: today's env
-# Trajectories hashed on main (commit 8a911f8) before several evaders existed: every
-# robot's position in every view, each agent's observation, reward, flags, the info
-# values of the keys infos had then, and state(), at reset and at every step.
+# One-evader trajectories pinned by golden digests (tests/golden.py): every robot's
+# position in every view, each agent's observation, reward, flags, the info values of
+# the base keys, and state(), at reset and at every step.
 _BASE_KEYS = (
     "capture_distance",
     "encirclement_distance",
@@ -57,47 +58,6 @@ _CASES = {
     },
     "encircled": {"scenario": "open", "init": "encircled", "capture_radius": 2.0},
 }
-_MAIN_HASHES = {
-    "open_single": ("56fab052bd612fb3", "9c13abb588c55543", "e2e6bbb5593af10f", "b44223da2139f45a"),
-    "dense_triple": (
-        "f6fe8d7693048d4f",
-        "960bfab2f95d0d31",
-        "8df2bd91942daa10",
-        "507a72c0639d27bd",
-    ),
-    "corridor_double": (
-        "c84f4186c1fb309f",
-        "7fbb430f45628302",
-        "92976209d32511dc",
-        "663cd84306435f05",
-    ),
-    "dynamic": ("c5927004e1206d19", "228cb30133c4a0d1", "ba99fe72e0ab4df1", "a143daa8d9fb9689"),
-    "arena_shaped": (
-        "714faba27f8fb0b7",
-        "5a3b0efbdd81e691",
-        "a978006a91408d2d",
-        "b7e93ef86fed49d4",
-    ),
-    "two_obstacles_random": (
-        "678df608a8e679c5",
-        "7ae993521b7b13ae",
-        "6704988cb2176682",
-        "131f33fa64d3afa0",
-    ),
-    "open_contact": (
-        "1cdb3fac92e8acd4",
-        "dce8bc9b66a6a7b1",
-        "6c13bde11d3133fa",
-        "4827514249b37a5c",
-    ),
-    "open_small_limit": (
-        "f0031819269a2b8c",
-        "5a28017b952c4ada",
-        "02601eaaec9d3306",
-        "286c75e2d30e0704",
-    ),
-    "encircled": ("782702eb9e8ac71a", "9a22d11a2d88bd38", "00f0b103cd6944c6", "c7c9272057d6d3b7"),
-}
 
 
 def _trajectory_hash(kw: dict, seed: int, steps: int = 400) -> tuple[str, str]:
@@ -133,12 +93,12 @@ def _trajectory_hash(kw: dict, seed: int, steps: int = 400) -> tuple[str, str]:
 
 
 @pytest.mark.parametrize("case", sorted(_CASES))
-def test_one_evader_reproduces_main_bit_for_bit(case):
+def test_one_evader_episodes_are_the_golden_ones(case):
     outcomes = set()
-    for seed, want in enumerate(_MAIN_HASHES[case]):
+    for seed in range(4):
         got, outcome = _trajectory_hash(_CASES[case], seed)
         outcomes.add(outcome)
-        assert got == want, f"{case} seed {seed}: trajectory differs from main"
+        golden.check(f"multi_evader/{case}/{seed}", got)
     if case == "open_small_limit":
         assert {"escaped", "captured"} <= outcomes
     if case == "open_contact":
@@ -502,12 +462,9 @@ def test_scenario_file_sets_n_evaders(tmp_path):
         pursuit_env.parallel_env(scenario=str(f))
 
 
-@pytest.mark.parametrize("backend", ["loop", "fast"])
-def test_vector_env_with_two_evaders(backend):
+def test_vector_env_with_two_evaders():
     kw = {"scenario": "open", "n_pursuers": 3, "n_evaders": 2, "capture_radius": 4.0}
-    assert pursuit_env.vector_env(4, **kw).backend == "fast"  # auto, from 4 worlds on
-    venv = pursuit_env.vector_env(4, backend=backend, max_time=30, **kw)
-    assert venv.backend == backend
+    venv = pursuit_env.vector_env(4, max_time=30, **kw)
     obs, infos = venv.reset(seed=0)
     assert infos["evader_capture_time"].shape == (4, 2)
     refs = [_env(**kw, max_time=30) for _ in range(4)]

@@ -18,7 +18,7 @@ def test_pursuers_driven_into_each_other_touch_and_do_not_pass():
     traj = drive(env, {"pursuer_0": [1, 0], "pursuer_1": [-1, 0], "evader_0": [0, 0]}, 60)
     gap = traj[:, 1, 0] - traj[:, 0, 0]
     assert env.view("pursuer_0").time > 0
-    info = env._infos()["pursuer_0"]
+    info = env.test_info
     assert info["contacts_pursuer_pursuer"] >= 1
     assert info["contacts_pursuer_obstacle"] == 0
     assert gap.min() > 0.6 - 0.05  # they stop at 2 r, never through each other
@@ -41,7 +41,7 @@ def test_evader_into_obstacle_and_pursuer_into_evader():
     env = _env(sc, n_pursuers=1, capture_radius=0.0)
     env.reset(seed=0, options={"positions": [[0.0, 0.0], [3.0, 15.0]]})
     drive(env, {"pursuer_0": [0, 0], "evader_0": [1, 0]}, 80)
-    c = env._infos()["pursuer_0"]
+    c = env.test_info
     assert c["contacts_evader_obstacle"] >= 1 and c["contacts_pursuer_evader"] == 0
     env.reset(seed=0, options={"positions": [[0.0, 0.0], [2.0, 0.0]]})
     drive(env, {"pursuer_0": [1, 0], "evader_0": [0, 0]}, 80)
@@ -57,7 +57,7 @@ def test_no_contact_when_apart():
     env = _env(sc, n_pursuers=3)
     env.reset(seed=0, options={"positions": [[0, 0], [0, 2], [0, 4], [20, 20]]})
     drive(env, {a: [0, 1] for a in env.possible_agents}, 200)
-    assert env._infos()["pursuer_0"]["contacts"] == 0
+    assert env.test_info["contacts"] == 0
 
 
 def test_moving_obstacle_pushes_and_counts():
@@ -66,7 +66,7 @@ def test_moving_obstacle_pushes_and_counts():
     env = _env(sc, n_pursuers=1)
     env.reset(seed=0, options={"positions": [[4.0, 0.0], [0.0, 20.0]]})
     drive(env, {"pursuer_0": [0, 0], "evader_0": [0, 0]}, 40)
-    info = env._infos()["pursuer_0"]
+    info = env.test_info
     assert info["contacts_pursuer_obstacle"] >= 1
     # the mover's nearest face is at x = 1 + 0.5 t; the body is pushed ahead of it
     assert env.view("pursuer_0").position[0] > 4.0

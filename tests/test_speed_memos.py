@@ -26,6 +26,7 @@ from agents.assignment import (
 )
 from agents.becbvc import TEAM_MEMO_SIZE, team_geometry
 from pursuit_env.view import COMPUTED_ONCE, read_only
+from tests import golden
 
 WALL = (np.array([[4.0, -3.0], [5.0, -3.0], [5.0, 3.0], [4.0, 3.0]]),)
 
@@ -200,23 +201,15 @@ def _digest(scenario, n, m, evader, steps, seed):
     return h.hexdigest()[:32], count
 
 
-SEVERAL_EVADERS_DIGESTS = {
-    ("dense", 8, 2, "gp", 3): ("50d5dac6655b2ed095f5dac3c1bf830b", 40),
-    ("open", 12, 3, "mcp", 1): ("fb2dd48c3304380c58bdafbe2cc41c7e", 40),
-}
-"""``_digest`` (40 steps) of the closed loop as it was before these shortcuts (the
-several-evader B-ECBVC of commit 11c4efb), with its step count."""
-
-PURE_PYTHON_DIGESTS = {
-    ("dense", 8, 2, "gp", 3): ("86c604142f8a8048ab9db7b3f10a7ea9", 40),
-    ("open", 12, 3, "mcp", 1): ("fb2dd48c3304380c58bdafbe2cc41c7e", 40),
-}
-"""The same on the plain-Python reference (``PURSUIT_PURE_PYTHON=1``, commit 3628df7): in
-``dense`` its blocked mask and Dijkstra agree with the compiled ones only to round-off."""
+SEVERAL_EVADER_LOOPS = [("dense", 8, 2, "gp", 3), ("open", 12, 3, "mcp", 1)]
+"""Closed loops (40 steps) of several-evader B-ECBVC, pinned by golden digests; the
+plain-Python reference (``PURSUIT_PURE_PYTHON=1``) has its own, as in ``dense`` its
+blocked mask and Dijkstra agree with the compiled ones only to round-off."""
 
 
-@pytest.mark.parametrize("case", sorted(SEVERAL_EVADERS_DIGESTS))
-def test_several_evader_episodes_are_bitwise_those_of_before(case):
+@pytest.mark.parametrize("case", SEVERAL_EVADER_LOOPS)
+def test_several_evader_episodes_are_the_golden_ones(case):
     scenario, n, m, evader, seed = case
-    want = SEVERAL_EVADERS_DIGESTS if kernel.AVAILABLE else PURE_PYTHON_DIGESTS
-    assert _digest(scenario, n, m, evader, 40, seed) == want[case]
+    digest, count = _digest(scenario, n, m, evader, 40, seed)
+    path = "compiled" if kernel.AVAILABLE else "python"
+    golden.check(f"several_evader_loops/{path}/{'-'.join(map(str, case))}", f"{digest}:{count}")

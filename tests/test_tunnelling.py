@@ -48,14 +48,13 @@ def wall_trials(v, dt, dynamics, trials, seed=0, width=0.05):
     for t in range(trials):
         x0 = WALL_X - RADIUS - rng.uniform(0.2, 0.2 + 2 * v * dt)
         env.reset(seed=t, options={"positions": [[x0, 0.0], [-15.0, 15.0]]})
-        before = env._world.contacts["pursuer_obstacle"]
         steps = min(300, int(np.ceil(3 * (WALL_X - x0) / (v * dt))) + 10)
         for _ in range(steps):
-            env.step({"pursuer_0": np.array([1.0, 0.0]), "evader_0": np.zeros(2)})
+            info = env.step({"pursuer_0": np.array([1.0, 0.0]), "evader_0": np.zeros(2)})[4]
             x = float(env.view("pursuer_0").position[0])
             depth = max(depth, x + RADIUS - WALL_X)
         crossed += x > WALL_X + width / 2
-        contacts += env._world.contacts["pursuer_obstacle"] > before
+        contacts += info["pursuer_0"]["contacts_pursuer_obstacle"] > 0
     return crossed, contacts, depth, env.params.substeps
 
 
@@ -79,13 +78,12 @@ def head_on_trials(v, dt, dynamics, trials, seed=1):
     for t in range(trials):
         gap = rng.uniform(0.2, 0.2 + 4 * v * dt)
         env.reset(seed=t, options={"positions": [[0.0, 0.0], [2 * RADIUS + gap, 0.0], [0, 40]]})
-        before = env._world.contacts["pursuer_pursuer"]
         acts = {"pursuer_0": np.array([1.0, 0]), "pursuer_1": np.array([-1.0, 0])}
         for _ in range(min(300, int(3 * gap / (v * dt)) + 10)):
-            env.step({**acts, "evader_0": np.zeros(2)})
+            info = env.step({**acts, "evader_0": np.zeros(2)})[4]
         p = env.view("pursuer_0").positions
         swapped += p[0, 0] > p[1, 0]
-        touched += env._world.contacts["pursuer_pursuer"] > before
+        touched += info["pursuer_0"]["contacts_pursuer_pursuer"] > 0
     return swapped, touched
 
 
@@ -152,10 +150,10 @@ def test_fast_moving_obstacle_does_not_pass_through_a_robot():
     assert env.params.substeps > 4
     env.reset(seed=0, options={"positions": [[10.0, 0.0], [0.0, 15.0]]})
     for _ in range(10):  # the shuttle sweeps past x = 10 at 8 m/s
-        env.step({"pursuer_0": np.zeros(2), "evader_0": np.zeros(2)})
+        info = env.step({"pursuer_0": np.zeros(2), "evader_0": np.zeros(2)})[4]
         front = env.view("pursuer_0").moving_obstacles[0][:, 0].max()
         assert env.view("pursuer_0").position[0] >= front - 0.05  # pushed ahead, not passed
-    assert env._world.contacts["pursuer_obstacle"] >= 1
+    assert info["pursuer_0"]["contacts_pursuer_obstacle"] >= 1
 
 
 @pytest.mark.parametrize("dynamics", DYNAMICS)
@@ -205,6 +203,6 @@ def test_single_integrator_evader_in_a_triple_team_is_kept_out(dt):
     for t, x0 in enumerate(np.linspace(3.5, 4.4, 4)):
         env.reset(seed=t, options={"positions": [[-15.0, 15.0], [x0, 0.0]]})
         for _ in range(int(4 / (5.0 * dt)) + 10):
-            env.step({"pursuer_0": np.zeros(2), "evader_0": np.array([1.0, 0.0])})
+            info = env.step({"pursuer_0": np.zeros(2), "evader_0": np.array([1.0, 0.0])})[4]
         assert env.view("evader_0").position[0] < WALL_X, (dt, x0, env.params.substeps)
-        assert env._world.contacts["evader_obstacle"] == 1  # the approach is counted
+        assert info["evader_0"]["contacts_evader_obstacle"] == 1  # the approach is counted

@@ -1,7 +1,7 @@
 """``vector_env(autoreset=False)`` and ``reset(mask=...)``: what TorchRL's batched envs need.
 
 The manual mode must be the autoreset mode with the reset moved out of ``step``: the
-same episodes, bit for bit, on both backends.
+same episodes, bit for bit.
 """
 
 from __future__ import annotations
@@ -20,10 +20,9 @@ def _acts(rng, agents, n=N):
     return {a: rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32) for a in agents}
 
 
-@pytest.mark.parametrize("backend", ["fast", "loop"])
-def test_manual_reset_is_autoreset_with_the_reset_moved_out(backend):
-    auto = pursuit_env.vector_env(num_envs=N, backend=backend, **KW)
-    manual = pursuit_env.vector_env(num_envs=N, backend=backend, autoreset=False, **KW)
+def test_manual_reset_is_autoreset_with_the_reset_moved_out():
+    auto = pursuit_env.vector_env(num_envs=N, **KW)
+    manual = pursuit_env.vector_env(num_envs=N, autoreset=False, **KW)
     oa, _ = auto.reset(seed=11)
     om, _ = manual.reset(seed=11)
     rng = np.random.default_rng(0)
@@ -70,10 +69,9 @@ def test_manual_reset_is_autoreset_with_the_reset_moved_out(backend):
     assert resets >= 6  # staggered: each half ends on its own steps
 
 
-@pytest.mark.parametrize("backend", ["fast", "loop"])
-def test_partial_reset_leaves_the_other_worlds_alone(backend):
-    venv = pursuit_env.vector_env(num_envs=N, backend=backend, autoreset=False, **KW)
-    twin = pursuit_env.vector_env(num_envs=N, backend=backend, autoreset=False, **KW)
+def test_partial_reset_leaves_the_other_worlds_alone():
+    venv = pursuit_env.vector_env(num_envs=N, autoreset=False, **KW)
+    twin = pursuit_env.vector_env(num_envs=N, autoreset=False, **KW)
     venv.reset(seed=5)
     twin.reset(seed=5)
     rng = np.random.default_rng(1)
@@ -99,26 +97,6 @@ def test_partial_reset_leaves_the_other_worlds_alone(backend):
     for a in venv.possible_agents:
         assert np.array_equal(o_v[a][~mask], o_t[a][~mask])
         assert np.array_equal(r_v[a][~mask], r_t[a][~mask])
-
-
-def test_fast_and_loop_manual_mode_agree():
-    fast = pursuit_env.vector_env(num_envs=N, backend="fast", autoreset=False, **KW)
-    loop = pursuit_env.vector_env(num_envs=N, backend="loop", autoreset=False, **KW)
-    fast.reset(seed=2)
-    loop.reset(seed=2)
-    rng = np.random.default_rng(2)
-    for _ in range(20):
-        acts = _acts(rng, fast.possible_agents)
-        of, rf, *_ = fast.step(acts)
-        ol, rl, *_ = loop.step(acts)
-        for a in fast.possible_agents:
-            assert np.array_equal(of[a], ol[a]) and np.array_equal(rf[a], rl[a])
-        assert np.array_equal(fast.done, loop.done)
-        if fast.done.any():
-            of, _ = fast.reset(mask=fast.done.copy())
-            ol, _ = loop.reset(mask=loop.done.copy())
-            for a in fast.possible_agents:
-                assert np.array_equal(of[a], ol[a])
 
 
 def test_bad_masks_are_refused_and_change_nothing():

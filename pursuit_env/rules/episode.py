@@ -78,27 +78,45 @@ class Record:
         )
         big = n_worlds
         self.times = np.full((big, 1 + 2 * m), math.inf)
-        self.first_enc = self.times[:, 0]
-        self.t_capture = self.times[:, 1 : 1 + m]
-        self.t_encircle = self.times[:, 1 + m :]
         self.counts = np.zeros((big, 3), np.int64)
-        self.n_captured = self.counts[:, 0]
-        self.n_escaped = self.counts[:, 1]
-        self.outcome = self.counts[:, 2]
         self.flags = np.zeros((big, 2 * m), bool)
-        self.captured = self.flags[:, :m]
-        self.escaped = self.flags[:, m:]
         self.table = np.zeros((big, len(SCALAR_INFO_KEYS)))
         self.evtable = np.zeros((big, 4, m))
         # what settle writes each step (Settled and the Step's flags are views of these)
         self.out = np.zeros((big, 3 * m + 2 + 2 * a), bool)
+        self._views(n, m)
+        self.no_codes = np.zeros(big, np.int64)
+
+    def _views(self, n: int, m: int) -> None:
+        """The named views of the packed arrays (rebuilt after a copy or unpickling)."""
+        a = n + m
+        self.n, self.m = n, m
+        self.first_enc = self.times[:, 0]
+        self.t_capture = self.times[:, 1 : 1 + m]
+        self.t_encircle = self.times[:, 1 + m :]
+        self.n_captured = self.counts[:, 0]
+        self.n_escaped = self.counts[:, 1]
+        self.outcome = self.counts[:, 2]
+        self.captured = self.flags[:, :m]
+        self.escaped = self.flags[:, m:]
         o = self.out
         self.cap_now, self.esc_now = o[:, :m], o[:, m : 2 * m]
         self.term, self.trunc = o[:, 2 * m], o[:, 2 * m + 1]
         b = 2 * m + 2
         self.robot_term, self.robot_trunc = o[:, b : b + a], o[:, b + a : b + 2 * a]
         self.leave = o[:, b + 2 * a :]
-        self.no_codes = np.zeros(big, np.int64)
+
+    _PACKED = ("settings", "times", "counts", "flags", "table", "evtable", "out", "no_codes")
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The packed arrays only: a copy (deepcopy, pickle) rebuilds its views of them."""
+        return {"n": self.n, "m": self.m, **{k: getattr(self, k) for k in self._PACKED}}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Restore the packed arrays and rebuild the named views of them."""
+        for k in self._PACKED:
+            setattr(self, k, state[k])
+        self._views(state["n"], state["m"])
 
     def write_info(
         self,
