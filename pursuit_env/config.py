@@ -16,12 +16,20 @@ from typing import Any
 
 import numpy as np
 
+from pursuit_env.checks import check_int
 from pursuit_env.physics import MAX_SUBSTEPS, substeps_needed
 from pursuit_env.rules.outcome import check_terminations
 from pursuit_env.rules.rewards import check_terms
 from pursuit_env.scenarios import Box, Scenario, check_box, load_scenario
 from pursuit_env.scenarios.base import MAX_LENGTH, MAX_SPEED, is_real, real
-from pursuit_env.spawn import MAX_PURSUERS, check_team_fits, check_team_size, packing_bound
+from pursuit_env.spawn import (
+    MAX_PURSUERS,
+    check_crowding,
+    check_team_fits,
+    check_team_size,
+    mover_track,
+    packing_bound,
+)
 
 DYNAMICS = ("single", "double", "triple")
 """Dynamics: velocity, acceleration or jerk command (the action's meaning)."""
@@ -251,13 +259,7 @@ def _positive(name: str, value: Any, allow_zero: bool = False, limit: float = MA
 
 
 def _integer(name: str, value: Any, lo: int, hi: int | None = None) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
-    if value < lo:
-        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
-    if hi is not None and value > hi:
-        raise ValueError(f"{name} must be an integer <= {hi}, got {value!r}")
-    return int(value)
+    return check_int(value, name, lo, hi)
 
 
 def _per_pursuer(
@@ -366,24 +368,23 @@ def _check_sensing(config: EnvConfig) -> None:
 
 
 def _check_spawn_boxes(scenario: Scenario, radius: np.ndarray, n: int) -> None:
-    """Each spawn box must hold its robot's body."""
-    for key, box, r, who in (
-        (
-            "pursuer_spawn" if scenario.pursuer_spawn else "spawn_box",
-            scenario.pursuer_spawn or scenario.spawn_box,
-            radius[:n].max(),
-            "a pursuer",
-        ),
-        (
-            "evader_spawn" if scenario.evader_spawn else "spawn_box",
-            scenario.evader_spawn or scenario.spawn_box,
-            radius[n],
-            "the evader",
-        ),
-    ):
+    """Every spawn box of the scenario must hold the body of each robot that may start there.
+
+    ``pursuer_spawn`` the largest pursuer's, ``evader_spawn`` the evader's, and
+    ``spawn_box`` the largest robot's, whether or not the teams' own boxes are given (one
+    rule for every box; ``spawn_box`` is also the origin of the observations).
+    """
+    boxes = [("spawn_box", scenario.spawn_box, float(radius.max()), "every robot's")]
+    if scenario.pursuer_spawn is not None:
+        boxes.append(
+            ("pursuer_spawn", scenario.pursuer_spawn, float(radius[:n].max()), "a pursuer's")
+        )
+    if scenario.evader_spawn is not None:
+        boxes.append(("evader_spawn", scenario.evader_spawn, float(radius[n]), "the evader's"))
+    for key, box, r, who in boxes:
         if min(box[2] - box[0], box[3] - box[1]) < 2 * r:
             raise ValueError(
-                f"{scenario.label}: {key}={box} is too small for {who}'s body "
+                f"{scenario.label}: {key}={box} is too small for {who} body "
                 f"(diameter {2 * r} m); use a larger box or smaller radii"
             )
 
@@ -528,6 +529,10 @@ def resolve(config: EnvConfig) -> Params:
     check_terminations(scenario.terminations, f"{scenario.label}: terminations")
     check_team_fits(n, radius[:n], config.spawn_clearance, pursuer_spawn, scenario.name)
     _check_evaders_fit(m, n, float(radius[n]), config.spawn_clearance, evader_spawn, scenario)
+    tracks = [mover_track(mo.vertices, mo.path) for mo in scenario.moving_obstacles]
+    check_crowding(n, m, float(radius[:n].min()), float(radius[n]), config.spawn_clearance, rc,
+                   pursuer_spawn, evader_spawn, [*scenario.static_parts(), *tracks],
+                   scenario.name)  # fmt: skip
     return Params(
         config=config,
         scenario=scenario,

@@ -1,5 +1,6 @@
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -128,9 +129,9 @@ def test_non_convex_polygon_as_one_obstacle():
 
 
 def test_spawn_box_without_free_configuration():
-    sc = scene(obstacles=[box(-1, -1, 6, 6)], spawn_box=[0, 0, 5, 5])
-    with pytest.raises(ValueError, match=r"spawn box .* found no collision-free configuration"):
-        pursuit_env.parallel_env(scenario=sc).reset(seed=0)
+    sc = scene(obstacles=[box(-1, -1, 6, 6)], spawn_box=[0, 0, 5, 5])  # all obstacle
+    with pytest.raises(ValueError, match=r"n_pursuers=4 and n_evaders=1 are too many for random"):
+        pursuit_env.parallel_env(scenario=sc)  # refused when made, before any draw
     tiny = scene(spawn_box=[0, 0, 1.5, 1.5])
     with pytest.raises(ValueError, match="no collision-free configuration"):
         pursuit_env.parallel_env(scenario=tiny, n_pursuers=6).reset(seed=0)
@@ -337,6 +338,47 @@ def test_spawn_box_smaller_than_a_body_is_refused(tmp_path):
     path = _scene_file(tmp_path, "spawn_box = [0, 0, 20, 0.25]")
     with pytest.raises(ValueError, match=rf"scenario file '{path}': spawn_box=.* too small"):
         pursuit_env.parallel_env(scenario=path)
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".json"])
+@pytest.mark.parametrize(
+    ("key", "box"),
+    [
+        ("spawn_box", [0, 0, 0.1, 0.1]),
+        ("pursuer_spawn", [0, 0, 0.5, 20]),
+        ("evader_spawn", [10, 0, 20, 0.59]),
+    ],
+)
+def test_every_spawn_box_smaller_than_a_body_is_refused(tmp_path, suffix, key, box):
+    """The same rule for each box, even a spawn_box no team starts in."""
+    data = {
+        "spawn_box": [0, 0, 20, 20],
+        "pursuer_spawn": [0, 0, 10, 20],
+        "evader_spawn": [10, 0, 20, 20],
+        "space_limit": [-20, -20, 40, 40],
+        key: box,
+    }
+    if suffix == ".json":
+        text = json.dumps(data)
+    else:
+        text = "\n".join(f"{k} = {v}" for k, v in data.items())
+    path = _scene_file(tmp_path, text, suffix)
+    with pytest.raises(ValueError, match=rf"scenario file '{path}': {key}=.* too small for"):
+        pursuit_env.parallel_env(scenario=path)
+    data[key] = [box[0], box[1], box[0] + 0.7, box[1] + 20]  # a body fits: accepted
+    text = (
+        json.dumps(data) if suffix == ".json" else "\n".join(f"{k} = {v}" for k, v in data.items())
+    )
+    Path(path).write_text(text)
+    pursuit_env.parallel_env(scenario=path, n_pursuers=1)
+
+
+def test_a_file_without_spawn_box_uses_the_documented_default(tmp_path):
+    path = _scene_file(tmp_path, 'name = "no_box"\ndescription = "nothing but a name"')
+    sc = pursuit_env.load_scenario(path)
+    assert sc.spawn_box == (0.0, 0.0, 20.0, 20.0)
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "environment.md").read_text()
+    assert "default `[0, 0, 20, 20]`" in doc
 
 
 def test_empty_scenario_file_is_refused(tmp_path):

@@ -2,6 +2,7 @@
 starts clear the movers' tracks, and team sizes are checked up front."""
 
 import math
+import re
 import time
 
 import numpy as np
@@ -14,6 +15,8 @@ from pursuit_env.scenarios import load_scenario
 from pursuit_env.spawn import (
     MAX_PURSUERS,
     SpawnGrid,
+    blocked_area,
+    crowding,
     mover_track,
     packing_bound,
 )
@@ -176,3 +179,28 @@ def test_thousand_pursuers_in_a_large_box_reset_fast_and_clear():
     np.fill_diagonal(gaps, np.inf)
     assert gaps.min() >= p.config.spawn_clearance
     assert np.all((q >= 0.3) & (q <= 99.7))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "key"),
+    [({"n_evaders": 500}, "n_evaders"), ({"n_pursuers": 600}, "n_pursuers")],
+)
+def test_a_crowded_spawn_box_is_refused_at_once_naming_the_largest_that_fits(kwargs, key):
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=rf"the largest {key} that fits is \d+") as exc:
+        pursuit_env.parallel_env(**kwargs)
+    assert time.perf_counter() - t0 < 1.0
+    best = int(re.search(rf"the largest {key} that fits is (\d+)", str(exc.value)).group(1))
+    assert 1 <= best < kwargs[key]
+    pursuit_env.parallel_env(**{key: best})  # the value named is accepted
+    with pytest.raises(ValueError, match="too many for random starts"):
+        pursuit_env.parallel_env(**{key: best + 1})
+
+
+def test_crowding_counts_the_obstacles_in_the_box():
+    box = (0.0, 0.0, 10.0, 10.0)
+    wall = np.array([[2.0, -5.0], [4.0, -5.0], [4.0, 5.0], [2.0, 5.0]])  # half inside
+    assert blocked_area([wall], box) == pytest.approx(10.0)
+    free = crowding(50, box, 0.3, 0.8)
+    assert crowding(50, box, 0.3, 0.8, blocked_area([wall], box)) > free > 0
+    assert crowding(0, box, 0.3, 0.8) == 0.0

@@ -4,7 +4,8 @@ File format (TOML shown; JSON has the same keys)::
 
     name = "my_scene"                    # optional, default: the file's stem
     description = "two blocks and a wall"
-    spawn_box = [0, 0, 20, 20]           # x_min, y_min, x_max, y_max [m]
+    spawn_box = [0, 0, 20, 20]           # x_min, y_min, x_max, y_max [m]; optional,
+                                         # default [0, 0, 20, 20]
     pursuer_spawn = [0, 0, 10, 20]       # optional, default spawn_box
     evader_spawn = [10, 0, 20, 20]       # optional, default spawn_box
     space_limit = [-20, -20, 40, 40]     # optional; "none" for no limit; default:
@@ -30,6 +31,10 @@ File format (TOML shown; JSON has the same keys)::
     path = [10, 0]                       # [m]
     speed = 0.5                          # [m/s]
     phase = 0.0                          # in [0, 1)
+
+Every spawn box (``spawn_box`` too, when both team boxes are given) must hold the body of
+each robot that may start in it; the env refuses a smaller one when it is made
+(``pursuit_env.config.resolve``: the radii are known only then).
 """
 
 from __future__ import annotations
