@@ -4,9 +4,11 @@
 --trials 20 --out results/dense`` writes ``trials.csv``, ``summary.csv``, ``report.md`` and
 PNG figures into the folder and prints the success-rate table. ``--paper`` runs every
 experiment of the paper's Section VI instead. ``--backend ray [--address ADDR]`` runs the
-trials as Ray tasks, on a local Ray or a cluster (docs/scaling.md). A problem with
-``--out`` or its files is one line on stderr and exit code 2; Ctrl-C keeps the finished
-trials (exit code 130) and ``--resume`` continues.
+trials as Ray tasks, on a local Ray or a cluster (docs/scaling.md). Every flag is
+checked, and every cell's env configuration resolved, before anything is written: a bad
+flag, like a problem with ``--out`` or its files, is one line on stderr and exit code 2,
+and ``--out`` is left as it was. Ctrl-C keeps the finished trials (exit code 130) and
+``--resume`` continues.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from eval.grid import (
 )
 from eval.report import make_figures, write_report
 from eval.summary import success_table, summarise, write_summary
+from pursuit_env.checks import CliParser, check_int, check_seed, flag
 
 
 def _csv(text: str) -> list[str]:
@@ -39,33 +42,45 @@ def _csv(text: str) -> list[str]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (also documents the CLI)."""
-    ap = argparse.ArgumentParser(prog="pursuit-eval", description=__doc__.splitlines()[0])
+    ap = CliParser(prog="pursuit-eval", description=__doc__.splitlines()[0])
     ap.add_argument(
         "--scenario", default="open", help="scenario name(s) or file(s), comma-separated"
     )
     ap.add_argument(
-        "--pursuers", default=None, help="team size(s), comma-separated (default: the scenario's)"
+        "--pursuers",
+        default=None,
+        help="team size(s), comma-separated, each at most once (default: the scenario's)",
     )
-    ap.add_argument("--methods", default="becbvc", help=f"comma-separated, of {sorted(METHODS)}")
     ap.add_argument(
-        "--evaders", default=",".join(EVADERS), help=f"comma-separated, of {list(EVADERS)}"
+        "--methods",
+        default="becbvc",
+        help=f"comma-separated, of {sorted(METHODS)}; each at most once (a repeat is refused)",
+    )
+    ap.add_argument(
+        "--evaders",
+        default=",".join(EVADERS),
+        help=f"comma-separated, of {list(EVADERS)}; each at most once",
     )
     ap.add_argument(
         "--evaders-count",
-        type=int,
+        type=flag(check_int, "evaders-count", lo=1),
         default=1,
         metavar="M",
         help="evaders per episode (every configuration runs with M evaders of the "
         "--evaders policy; success: all captured, no contact; docs/multi_evader.md)",
     )
-    ap.add_argument("--trials", type=int, default=10, help="seeds per cell")
-    ap.add_argument("--seed", type=int, default=0, help="first seed")
+    ap.add_argument(
+        "--trials", type=flag(check_int, "trials", lo=1), default=10, help="seeds per cell"
+    )
+    ap.add_argument(
+        "--seed", type=flag(check_seed, "seed"), default=0, help="first seed (an int >= 0)"
+    )
     ap.add_argument("--init", default="any", choices=INITS, help="initial configurations")
     ap.add_argument("--max-time", type=float, default=None, help="episode limit [s]")
     ap.add_argument("--no-space-limit", action="store_true", help="the evader cannot escape")
     ap.add_argument(
         "--workers",
-        type=int,
+        type=flag(check_int, "workers", lo=1),
         default=None,
         help="worker processes, or the CPUs of a local Ray (default: all cores)",
     )
@@ -82,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument(
         "--batch",
-        type=int,
+        type=flag(check_int, "batch", lo=1),
         default=None,
         help="--backend ray: trials per task (default: from the grid size)",
     )
@@ -129,8 +144,6 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--capture-deadline must be a finite number of seconds >= 0, got {cd!r}")
     if args.backend != "ray" and (args.address is not None or args.batch is not None):
         ap.error("--address and --batch need --backend ray")
-    if args.batch is not None and args.batch < 1:
-        ap.error(f"--batch must be >= 1, got {args.batch}")
     if args.backend == "ray":
         from eval.backends import require_ray
 
@@ -157,12 +170,10 @@ def main(argv: list[str] | None = None) -> int:
         env["max_time"] = args.max_time
     if args.no_space_limit:
         env["space_limit"] = None
-    if args.evaders_count < 1:
-        ap.error(f"--evaders-count must be an integer >= 1, got {args.evaders_count}")
     if args.evaders_count != 1:  # one evader: the grid (and its grid.json) as before
         env["n_evaders"] = args.evaders_count
     try:
-        pursuers = [int(p) for p in _csv(args.pursuers)] if args.pursuers else [None]
+        pursuers = [None] if args.pursuers is None else [int(p) for p in _csv(args.pursuers)]
     except ValueError:
         ap.error(f"--pursuers must be integers, got {args.pursuers!r}")
     grid = Grid(

@@ -1,12 +1,13 @@
 """pursuit-demo: watch one episode in a window, or save it as a GIF/MP4.
 
 ``pursuit-demo --scenario dense --method becbvc --evader mcp --save run.gif``;
-``--evader human`` lets a person steer the evader with the arrow keys or WASD.
+``--evader human`` lets a person steer the evader with the arrow keys or WASD. Every
+flag is checked, and the env made, before the episode runs or anything is written: a bad
+one is one line on stderr and exit code 2.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -15,20 +16,21 @@ from tqdm import tqdm
 
 import pursuit_env
 from agents import POLICIES, make_policy
+from pursuit_env.checks import CliParser, check_int, check_seed, flag
 from pursuit_env.outcome import Outcome
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the demo CLI; returns the process exit code."""
-    ap = argparse.ArgumentParser(prog="pursuit-demo", description=__doc__.splitlines()[0])
+    ap = CliParser(prog="pursuit-demo", description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="dense", help="built-in name or a .toml/.json file")
     ap.add_argument("--method", default="becbvc", help=f"pursuer policy: {sorted(POLICIES)}")
     ap.add_argument("--evader", default="mcp", help=f"evader policy: {sorted(POLICIES)}")
     ap.add_argument("--pursuers", type=int, default=None, help="number of pursuers")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=flag(check_seed, "seed"), default=0, help="an int >= 0")
     ap.add_argument("--max-time", type=float, default=None, help="episode limit [s]")
     ap.add_argument("--save", default=None, help="write the episode to a .gif (or .mp4)")
-    ap.add_argument("--fps", type=int, default=15)
+    ap.add_argument("--fps", type=flag(check_int, "fps", lo=1), default=15)
     args = ap.parse_args(argv)
     for role, name in (("method", args.method), ("evader", args.evader)):
         if name not in POLICIES:
@@ -40,6 +42,10 @@ def main(argv: list[str] | None = None) -> int:
         kwargs["max_time"] = args.max_time
     if args.evader == "human" and args.save:
         ap.error("--evader human needs the window: drop --save")
+    if args.save is not None and Path(args.save).suffix.lower() not in (".gif", ".mp4"):
+        ap.error(f"--save must name a .gif or .mp4 file, got {args.save!r}")
+    if args.save is not None and Path(args.save).is_dir():
+        ap.error(f"--save {args.save} is a folder; name a .gif or .mp4 file")
     mode = "rgb_array" if args.save else "human"
     try:
         env = pursuit_env.parallel_env(render_mode=mode, **kwargs)

@@ -166,9 +166,24 @@ class Grid:
     """Extra policy parameters per evader name."""
 
     def validate(self) -> None:
-        """Raise ValueError naming unknown methods, evaders, scenarios or inits."""
+        """Raise ValueError naming the first bad field; cheap, and before anything is written.
+
+        Methods, evaders and scenarios must be non-empty lists of known names, each at
+        most once (a name given twice is refused, not dropped); team sizes distinct;
+        ``trials`` >= 1; ``seed`` an int >= 0. Then every cell's env configuration is
+        resolved as the trials will make it (``pursuit_env.config.resolve``: every env
+        keyword in range, the scenario file readable and valid, and the robots fitting
+        their spawn boxes), so that a bad team size, time limit or scenario file is
+        refused here rather than by the first trial.
+        """
+        from pursuit_env.checks import check_int, check_names, check_seed
+        from pursuit_env.config import EnvConfig, resolve
         from pursuit_env.scenarios import BUILTIN
 
+        check_names(self.methods, "methods (--methods)")
+        check_names(self.evaders, "evaders (--evaders)")
+        check_names(self.scenarios, "scenarios (--scenario)")
+        check_names([str(n) for n in self.pursuers], "team sizes (--pursuers)")
         bad = [m for m in self.methods if m not in METHODS]
         if bad:
             raise ValueError(f"unknown method(s) {bad}; valid: {sorted(METHODS)}")
@@ -182,11 +197,23 @@ class Grid:
             )
         if self.init not in INITS:
             raise ValueError(f"unknown init {self.init!r}; valid: {list(INITS)}")
-        if self.trials < 1:
-            raise ValueError(f"trials must be >= 1, got {self.trials}")
+        check_int(self.trials, "trials (--trials)", 1)
+        check_seed(self.seed, "seed (--seed)")
         m = self.env.get("n_evaders", 1)
-        if isinstance(m, bool) or not isinstance(m, int) or m < 1:
-            raise ValueError(f"n_evaders (--evaders-count) must be an integer >= 1, got {m!r}")
+        check_int(m, "n_evaders (--evaders-count)", 1)
+        inits = ("encircled", "not_encircled") if self.init == "mixed" else (self.init,)
+        if self.init == "mixed" and self.trials < 2:
+            inits = ("encircled",)
+        for scenario in self.scenarios:
+            for n in self.pursuers:
+                for init in inits:
+                    kw = {"scenario": scenario, "init": init, **self.env}
+                    if n is not None:
+                        kw["n_pursuers"] = n
+                    try:
+                        resolve(EnvConfig.from_kwargs(**kw))
+                    except TypeError as exc:  # an unknown keyword in ``env``
+                        raise ValueError(str(exc)) from None
 
     def specs(self) -> list[dict[str, Any]]:
         """One dict per trial, in a fixed order."""

@@ -19,6 +19,8 @@ import numpy as np
 
 import pursuit_env
 from agents.networks import observation_scale
+from pursuit_env.checks import CliParser, check_int, check_seed, flag
+from pursuit_env.config import EnvConfig, resolve
 from pursuit_env.outcome import Outcome, is_success
 
 
@@ -148,6 +150,33 @@ def env_kwargs(args: EnvArgs, training: bool = True) -> dict[str, Any]:
     }
 
 
+def check_env_args(args: EnvArgs) -> None:
+    """ValueError naming the first bad setting of ``args``, before anything is made or written.
+
+    ``seed`` an int >= 0, ``steps`` >= 1, ``eval_every`` >= 0, ``eval_episodes`` >= 1,
+    ``hard_starts`` in [0, 1], a registered scripted ``evader``, and the training and
+    evaluation envs' keywords (``env_kwargs``) valid for ``pursuit_env.config.resolve``:
+    team size, time limit, scenario file, spawn boxes.
+    """
+    from agents import POLICIES
+
+    check_seed(args.seed, "seed")
+    check_int(args.steps, "steps", 1)
+    check_int(args.eval_every, "eval_every", 0)
+    check_int(args.eval_episodes, "eval_episodes", 1)
+    if not (isinstance(args.hard_starts, (int, float)) and 0.0 <= args.hard_starts <= 1.0):
+        raise ValueError(f"hard_starts must be a share in [0, 1], got {args.hard_starts!r}")
+    if args.evader not in POLICIES:
+        raise ValueError(
+            f"evader must be a registered policy {sorted(POLICIES)}, got {args.evader!r}"
+        )
+    for training in (True, False):
+        try:
+            resolve(EnvConfig.from_kwargs(**env_kwargs(args, training)))
+        except TypeError as exc:  # an unknown keyword among ``extra``
+            raise ValueError(str(exc)) from None
+
+
 def make_env(args: EnvArgs, training: bool = True) -> Any:
     """The training ParallelEnv (``env_kwargs``); ``training=False``: the evaluation env."""
     return pursuit_env.parallel_env(**env_kwargs(args, training))
@@ -264,14 +293,19 @@ def evaluate(
 
 
 def add_fields(ap: argparse.ArgumentParser, cls: Any, fields: tuple[str, ...]) -> None:
-    """One ``--flag`` per dataclass field, typed by its default (bools as --x/--no-x)."""
+    """One ``--flag`` per dataclass field, typed by its default (bools as --x/--no-x).
+
+    ``--seed`` must be an int >= 0 (``pursuit_env.checks.check_seed``).
+    """
     for f in fields:
         default = getattr(cls, f)
-        flag = f"--{f.replace('_', '-')}"
+        name = f"--{f.replace('_', '-')}"
         if isinstance(default, bool):
-            ap.add_argument(flag, action=argparse.BooleanOptionalAction, default=default)
+            ap.add_argument(name, action=argparse.BooleanOptionalAction, default=default)
+        elif f == "seed":
+            ap.add_argument(name, type=flag(check_seed, "seed"), default=default)
         else:
-            ap.add_argument(flag, type=type(default), default=default)
+            ap.add_argument(name, type=type(default), default=default)
 
 
 def run_trainer(
@@ -282,9 +316,15 @@ def run_trainer(
     train: Any,
     filename: str,
     argv: list[str] | None,
+    check: Callable[[Any], None] | None = None,
 ) -> int:
-    """Parse ``pursuit-train --algo ALGO`` flags into ``cls``, train, name the checkpoint."""
-    ap = argparse.ArgumentParser(prog=f"pursuit-train --algo {algo}", description=doc)
+    """Parse ``pursuit-train --algo ALGO`` flags into ``cls``, train, name the checkpoint.
+
+    Every flag is checked before anything is written (``check_env_args``, then the
+    trainer's own ``check``, ``--seeds``, ``--workers``): a bad one is one line on stderr
+    and exit code 2, and ``--out`` is not created.
+    """
+    ap = CliParser(prog=f"pursuit-train --algo {algo}", description=doc)
     ap.add_argument("--algo", default=algo, choices=[algo])
     add_fields(ap, cls, fields)
     ap.add_argument("--resume", action="store_true")
@@ -297,9 +337,20 @@ def run_trainer(
     )
     ap.add_argument("--backend", choices=["process", "ray"], default="process")
     ap.add_argument("--address", default=None, help="Ray cluster address (--backend ray)")
-    ap.add_argument("--workers", type=int, default=None, help="seeds at a time (process)")
+    ap.add_argument(
+        "--workers",
+        type=flag(check_int, "workers", lo=1),
+        default=None,
+        help="seeds at a time (process)",
+    )
     a = ap.parse_args(argv)
     args = cls(**{f: getattr(a, f) for f in fields})
+    try:
+        check_env_args(args)
+        if check is not None:
+            check(args)
+    except ValueError as exc:
+        ap.error(str(exc))
     if a.seeds is None:
         if a.backend != "process" or a.address:
             ap.error("--backend ray and --address go with --seeds")
@@ -310,6 +361,9 @@ def run_trainer(
 
     try:
         seeds = parse_seeds(a.seeds)
+    except ValueError as exc:
+        ap.error(str(exc))
+    try:
         folders = run_seeds(train, args, seeds, a.resume, a.backend, a.address, a.workers)
     except (ValueError, ImportError, FileNotFoundError) as exc:
         print(f"pursuit-train: {exc}", file=sys.stderr)

@@ -828,7 +828,7 @@ CLI_FIELDS = cli_fields(MAPPOArgs, exclude=MADDPG_ENV_FIELDS)
 def main(argv: list[str] | None = None) -> int:
     """``pursuit-train --algo mappo ...``."""
     doc = __doc__.splitlines()[0]
-    return run_trainer("mappo", doc, MAPPOArgs, CLI_FIELDS, train, MAPPO_FILE, argv)
+    return run_trainer("mappo", doc, MAPPOArgs, CLI_FIELDS, train, MAPPO_FILE, argv, check_args)
 
 
 if __name__ == "__main__":
