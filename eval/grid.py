@@ -390,34 +390,123 @@ def _check_row(values: list[str], where: str, columns: list[str] = COLUMNS) -> d
     for k in ("method", "evader", "scenario", "init", "outcome"):
         if not row[k]:
             raise TrialsFileError(f"{where}: {k} is empty")
+    _check_consistent(row, where)
     return row
 
 
-def read_trials(path: Path, grid_keys: set[tuple[str, ...]] | None = None) -> list[dict[str, str]]:
-    """Rows of a ``trials.csv`` (strings, as written), checked.
+_ENDINGS = ("captured", "escaped", "timeout", "collided")
+"""The outcomes a finished trial can have (``pursuit_env.Outcome`` labels, not running)."""
 
-    The header must be ``COLUMNS``, every row complete with parseable numbers, and no
-    trial twice; with ``grid_keys``, every row's trial must be one of them.
+
+def _check_consistent(row: dict[str, str], where: str) -> None:
+    """TrialsFileError naming ``where`` and the fields when a row contradicts itself.
+
+    What ``run_trial`` writes always holds: the outcome is one of ``_ENDINGS``; success is
+    1 exactly when the outcome is captured with 0 collisions; capture_time is a time
+    (>= 0) exactly when captured, else nan; counts are >= 0 and n_pursuers, n_evaders
+    >= 1; 0 <= evaders_captured <= n_evaders, all of them when captured, and
+    captured_fraction = evaders_captured / n_evaders.
+    """
+
+    def bad(fields: str, why: str) -> TrialsFileError:
+        shown = ", ".join(
+            f"{k}={row[k]}" if row[k].isprintable() else f"{k}={row[k]!r}" for k in fields.split()
+        )
+        return TrialsFileError(f"{where}: {shown}: {why}; the row contradicts itself")
+
+    if row["outcome"] not in _ENDINGS:
+        raise bad("outcome", f"not a finished trial's outcome {list(_ENDINGS)}")
+    for k in ("seed", "collisions", "steps", "evaders_captured"):
+        if int(row[k]) < 0:
+            raise bad(k, "must be >= 0")
+    for k in ("n_pursuers", "n_evaders"):
+        if int(row[k]) < 1:
+            raise bad(k, "must be >= 1")
+    won = row["outcome"] == "captured" and int(row["collisions"]) == 0
+    if int(row["success"]) != won:
+        raise bad(
+            "success outcome collisions", "success is 1 exactly when captured with 0 collisions"
+        )
+    t = float(row["capture_time"])
+    if (row["outcome"] == "captured") != (t >= 0):  # nan compares false
+        raise bad("capture_time outcome", "a capture time (>= 0) exactly when captured, else nan")
+    m, caught = int(row["n_evaders"]), int(row["evaders_captured"])
+    if caught > m or (row["outcome"] == "captured" and caught != m):
+        raise bad("evaders_captured n_evaders outcome", "at most n_evaders, all when captured")
+    if not math.isclose(float(row["captured_fraction"]), caught / m, rel_tol=1e-9, abs_tol=1e-12):
+        raise bad(
+            "captured_fraction evaders_captured n_evaders", "must be evaders_captured / n_evaders"
+        )
+    if not float(row["wall_time"]) >= 0:
+        raise bad("wall_time", "must be a duration >= 0 s")
+
+
+def read_trials(
+    path: Path, grid_keys: set[tuple[str, ...]] | None = None, whole_lines: bool = False
+) -> list[dict[str, str]]:
+    """Rows of a ``trials.csv`` (strings, as written), checked; the file is only read.
+
+    The file must be UTF-8 CSV, the header ``COLUMNS``, every row complete with
+    parseable numbers that agree with each other (``_check_consistent``), and no trial
+    twice; with ``grid_keys``, every row's trial must be one of them. ``whole_lines``:
+    a last line without its newline (an interrupted write) is left out.
 
     Raises:
-        TrialsFileError: naming the file and line of the first bad row.
+        TrialsFileError: naming the file (not a file, not UTF-8, not CSV), or the file
+            and line of the first bad row and its fields.
     """
     if not path.exists():
         return []
+    if not path.is_file():
+        raise TrialsFileError(f"{path} is not a file (a folder?); remove it, or use another --out")
+    try:
+        data = path.read_bytes()
+        if whole_lines and not data.endswith(b"\n"):
+            data = data[: data.rfind(b"\n") + 1]
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise TrialsFileError(
+            f"{path}: not a trials.csv (not UTF-8 text: byte {exc.start} is {exc.object[exc.start]:#04x}); "
+            "use another --out, or --overwrite to start again"
+        ) from None
+    except OSError as exc:
+        raise TrialsFileError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    return _read_rows(path, text, grid_keys)
+
+
+def _clip(text: str, most: int = 120) -> str:
+    """``repr(text)``, cut to ``most`` characters (a message stays one short line)."""
+    r = repr(text)
+    return r if len(r) <= most else r[: most - 3] + "..."
+
+
+def _read_rows(
+    path: Path, text: str, grid_keys: set[tuple[str, ...]] | None
+) -> list[dict[str, str]]:
+    """The checked rows of ``text``, the content of the ``trials.csv`` at ``path``."""
     rows: list[dict[str, str]] = []
     seen: dict[tuple[str, ...], int] = {}
-    with path.open(newline="") as f:
+    with io.StringIO(text, newline="") as f:
         reader = csv.reader(f)
-        header = next(reader, None)
+        try:
+            header = next(reader, None)
+        except csv.Error as exc:
+            raise TrialsFileError(f"{path}:1: not CSV ({exc})") from None
         if header is None:
             return []
         columns = LEGACY_COLUMNS if header == LEGACY_COLUMNS else COLUMNS
         if header != columns:
             raise TrialsFileError(
-                f"{path}:1: header {','.join(header)!r} is not {','.join(COLUMNS)!r}; "
+                f"{path}:1: header {_clip(','.join(header))} is not {','.join(COLUMNS)!r}; "
                 "this file was not written by this version of pursuit-eval"
             )
-        for values in reader:
+        while True:
+            try:
+                values = next(reader, None)
+            except csv.Error as exc:
+                raise TrialsFileError(f"{path}:{reader.line_num}: not CSV ({exc})") from None
+            if values is None:
+                break
             where = f"{path}:{reader.line_num}"
             row = _check_row(values, where, columns)
             key = row_key(row)
@@ -547,6 +636,9 @@ def prepare_out(out: Path, grid: Grid, resume: bool, overwrite: bool) -> set[tup
     _check_out(out)
     meta = out / "grid.json"
     trials = out / "trials.csv"
+    for f in (meta, trials):
+        if f.exists() and not f.is_file():
+            raise OutputError(f"{f} is not a file (a folder?); remove it, or use another --out")
     current = json.dumps(asdict(grid), sort_keys=True)
     if overwrite:
         for f in (meta, trials):
@@ -575,9 +667,9 @@ def prepare_out(out: Path, grid: Grid, resume: bool, overwrite: bool) -> set[tup
         trials.unlink(missing_ok=True)  # at most a header: it starts afresh
     done: set[tuple[str, ...]] = set()
     if resume:
-        drop_partial_line(trials)
         keys = {_spec_key(s) for s in grid.specs()}
-        rows = read_trials(trials, keys)
+        rows = read_trials(trials, keys, whole_lines=True)  # refused: the file is untouched
+        drop_partial_line(trials)
         done = {row_key(r) for r in rows}
         if rows and _header(trials) == LEGACY_COLUMNS:  # every column from now on
             buf = io.StringIO()

@@ -2,6 +2,7 @@
 
 import csv
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -112,7 +113,57 @@ def _mutate(lines, how):
     elif how == "duplicate":
         lines.append(lines[2])
         return lines, len(lines)
+    elif how in CONTRADICTIONS:
+        for k, v in CONTRADICTIONS[how][0].items():
+            row[col(k)] = v
+        lines[2] = ",".join(row) + "\n"
     return lines, 3
+
+
+CONTRADICTIONS = {
+    "escaped_but_success": (
+        {"outcome": "escaped", "success": "1", "collisions": "0", "capture_time": "nan"},
+        "success=1, outcome=escaped, collisions=0: success is 1 exactly when captured",
+    ),
+    "success_with_contacts": (
+        {
+            "outcome": "captured",
+            "success": "1",
+            "collisions": "2",
+            "capture_time": "10.0",
+            "evaders_captured": "1",
+            "captured_fraction": "1.0",
+        },
+        "success=1, outcome=captured, collisions=2",
+    ),
+    "running": ({"outcome": "running"}, "outcome=running: not a finished trial's outcome"),
+    "time_without_capture": (
+        {"outcome": "timeout", "success": "0", "capture_time": "12.0"},
+        "capture_time=12.0, outcome=timeout",
+    ),
+    "fraction": (
+        {
+            "n_evaders": "1",
+            "evaders_captured": "0",
+            "captured_fraction": "0.5",
+            "outcome": "timeout",
+            "success": "0",
+            "capture_time": "nan",
+        },
+        "captured_fraction=0.5, evaders_captured=0, n_evaders=1",
+    ),
+    "more_caught_than_evaders": (
+        {
+            "n_evaders": "1",
+            "evaders_captured": "2",
+            "outcome": "timeout",
+            "success": "0",
+            "capture_time": "nan",
+        },
+        "evaders_captured=2, n_evaders=1",
+    ),
+    "negative_steps": ({"steps": "-4"}, "steps=-4: must be >= 0"),
+}
 
 
 @pytest.mark.parametrize(
@@ -125,6 +176,7 @@ def _mutate(lines, how):
         ("float", "capture_time must be a number, got 'soon'"),
         ("outside", "not one of this grid's trials"),
         ("duplicate", "is already on line 3"),
+        *((how, rf"{re.escape(m)}.*contradicts itself") for how, (_, m) in CONTRADICTIONS.items()),
     ],
 )
 def test_resume_rejects_a_bad_row_naming_file_and_line(finished, tmp_path, how, match):
@@ -149,6 +201,67 @@ def test_a_bad_row_through_the_cli_is_one_line_and_exit_2(finished, tmp_path, ca
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"pursuit-eval: error: {trials}:2: ")
+
+
+def test_an_escape_counted_as_a_success_would_change_the_summary(finished, tmp_path):
+    """The reproducer: the contradictory row is refused, not counted."""
+    out = tmp_path / "lie"
+    shutil.copytree(finished, out)
+    trials = out / "trials.csv"
+    rows = _read(trials)
+    k = next(i for i, r in enumerate(rows) if r["outcome"] != "captured")
+    lines = trials.read_text().splitlines(keepends=True)
+    row = lines[k + 1].rstrip("\n").split(",")
+    row[COLUMNS.index("outcome")], row[COLUMNS.index("success")] = "escaped", "1"
+    lines[k + 1] = ",".join(row) + "\n"
+    trials.write_text("".join(lines))
+    with pytest.raises(TrialsFileError, match=rf"{trials}:{k + 2}: success=1, outcome=escaped"):
+        read_trials(trials)
+
+
+def _resume_cli(out):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    args = ["--scenario", "open", "--pursuers", "3", "--evaders", "gp,mcp", "--trials", "3",
+            "--max-time", "30", "--quiet", "--no-figures", "--out", str(out), "--resume"]  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "eval.cli", *args],
+        check=False, capture_output=True, text=True, env=env, timeout=120,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("kind", ["random_bytes", "folder", "nul_bytes"])
+def test_resume_of_an_unreadable_trials_csv_is_one_line_naming_the_file(finished, tmp_path, kind):
+    out = tmp_path / kind
+    shutil.copytree(finished, out)
+    trials = out / "trials.csv"
+    trials.unlink()
+    if kind == "random_bytes":
+        trials.write_bytes(np.random.default_rng(29).bytes(4096))
+    elif kind == "nul_bytes":
+        trials.write_bytes(b"method,evader\x00\xff\n" * 3)
+    else:
+        trials.mkdir()
+    before = {p.name: (p.is_file() and p.read_bytes()) for p in out.iterdir()}
+    r = _resume_cli(out)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"pursuit-eval: error: {trials}"), r.stderr
+    assert "Traceback" not in r.stderr
+    assert {p.name: (p.is_file() and p.read_bytes()) for p in out.iterdir()} == before
+    with pytest.raises(TrialsFileError, match=re.escape(str(trials))):
+        read_trials(trials)
+
+
+def test_a_trials_csv_folder_is_refused_without_resume_too(finished, tmp_path, capsys):
+    out = tmp_path / "dir"
+    shutil.copytree(finished, out)
+    (out / "trials.csv").unlink()
+    (out / "trials.csv").mkdir()
+    args = ["--scenario", "open", "--pursuers", "3", "--evaders", "gp,mcp", "--trials", "3",
+            "--max-time", "30", "--quiet", "--no-figures", "--out", str(out), "--overwrite"]  # fmt: skip
+    assert main(args) == 2
+    _one_error_line(capsys, str(out / "trials.csv"), "is not a file")
+    assert (out / "trials.csv").is_dir()
 
 
 def test_writer_writes_whole_lines_with_one_write_each(tmp_path, monkeypatch):
