@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import os
 import signal
 import socket
 import sys
@@ -17,6 +18,8 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
+
+from pursuit_env.lifetime import die_with_parent
 
 Spec = dict[str, Any]
 Row = dict[str, Any]
@@ -29,9 +32,13 @@ RAY_MAX_RETRIES = 3
 raises is not retried, its error stops the grid as with the process pool."""
 
 
-def _ignore_sigint() -> None:
-    """Pool initializer: workers ignore Ctrl-C, the driver alone handles it."""
+def _init_worker(parent: int) -> None:
+    """Pool initializer: ignore Ctrl-C (the driver alone handles it), end with the driver.
+
+    ``parent`` is the driver's pid (``pursuit_env.lifetime.die_with_parent``).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent)
 
 
 def pool_context() -> multiprocessing.context.BaseContext:
@@ -68,7 +75,10 @@ def run_process(
     pending: set[Future] = set()
     queue = deque(specs)
     ex = ProcessPoolExecutor(
-        max_workers=workers, initializer=_ignore_sigint, mp_context=pool_context()
+        max_workers=workers,
+        initializer=_init_worker,
+        initargs=(os.getpid(),),
+        mp_context=pool_context(),
     )
     try:
         while queue or pending:
@@ -133,7 +143,12 @@ def require_ray() -> Any:
 
 
 def _run_batch(fn: Callable[[Spec], Row], specs: list[Spec]) -> list[Row]:
-    """One Ray task: the rows of a few trials, in order."""
+    """One Ray task: the rows of a few trials, in order.
+
+    The Ray worker running it ends when its own parent (the node's raylet) dies
+    (``die_with_parent``), so a lost node or a killed local Ray leaves no worker behind.
+    """
+    die_with_parent()
     return [fn(s) for s in specs]
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from pursuit_env.files import write_atomic
+from pursuit_env.lifetime import die_with_parent
 
 RAY_INSTALL = 'pip install -e ".[ray]"'
 """How to install the ``ray`` extra (from the repository root)."""
@@ -65,7 +66,10 @@ def run_seeds(
         if workers <= 1:
             outs = [_train_one(train, a, resume) for a in runs]
         else:
-            with ProcessPoolExecutor(max_workers=workers) as ex:
+            pool = ProcessPoolExecutor(
+                max_workers=workers, initializer=die_with_parent, initargs=(os.getpid(),)
+            )
+            with pool as ex:
                 outs = list(ex.map(_train_one, [train] * len(runs), runs, [resume] * len(runs)))
     elif backend == "ray":
         outs = _run_ray(train, runs, resume, address)
