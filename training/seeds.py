@@ -50,6 +50,12 @@ def _train_one(train: Callable[..., Path], args: Any, resume: bool) -> str:
     return str(train(args, resume=resume, progress=False))
 
 
+def _train_one_ray(train: Callable[..., Path], args: Any, resume: bool) -> str:
+    """``_train_one`` as a Ray task: its worker ends when its raylet dies (``die_with_parent``)."""
+    die_with_parent()
+    return _train_one(train, args, resume)
+
+
 def run_seeds(
     train: Callable[..., Path],
     args: Any,
@@ -89,7 +95,7 @@ def _run_ray(train: Callable[..., Path], runs: list[Any], resume: bool, address:
     if started:
         ray.init(address=address or "local", include_dashboard=False, log_to_driver=False)
     try:
-        task = ray.remote(num_cpus=1, max_retries=2)(_train_one)
+        task = ray.remote(num_cpus=1, max_retries=2)(_train_one_ray)
         return ray.get([task.remote(train, a, resume) for a in runs])
     finally:
         if started:
