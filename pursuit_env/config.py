@@ -230,6 +230,8 @@ MAX_TIME = 1e9
 MAX_WEIGHT = 1e6
 """Largest reward weight accepted (in absolute value)."""
 MAX_COUNT = 1000
+MAX_CYCLES = 2**53
+"""Largest step limit ``max_cycles`` accepted (every such int is exact as a float64)."""
 """Most pursuers, evaders, and obstacle slots in an observation, accepted."""
 REWARD_KEYS = (
     "reward_progress",
@@ -334,7 +336,7 @@ class _Picker:
 def _check_options(config: EnvConfig) -> int:
     """Check the keywords no scenario sets; returns ``physics_substeps``."""
     if config.max_cycles is not None:
-        _integer("max_cycles", config.max_cycles, 1)
+        _integer("max_cycles", config.max_cycles, 1, MAX_CYCLES)
     sub = _integer("physics_substeps", config.physics_substeps, 1, MAX_SUBSTEPS)
     _positive("sensing_range", config.sensing_range)
     _integer("n_obstacle_obs", config.n_obstacle_obs, 0, MAX_COUNT)

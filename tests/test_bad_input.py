@@ -88,6 +88,7 @@ def test_unknown_agent_view(env):
     ("kwargs", "match"),
     [
         ({"n_pursuers": 0}, "n_pursuers must be an integer >= 1, got 0"),
+        ({"max_cycles": 10**180}, r"max_cycles must be an integer <= 9007199254740992"),
         ({"n_pursuers": 2.5}, "n_pursuers"),
         ({"pursuer_radius": -0.1}, r"pursuer_radius must be finite and >= 0, got -0.1"),
         ({"evader_radius": -1}, "evader_radius"),
