@@ -1,7 +1,9 @@
 """Seeded fuzz of every user input: each case is a clear refusal or a valid twin.
 
-Four families of inputs: step actions, env keywords, scenario files (TOML and JSON)
-and policy parameters. For every case the oracle first decides, independently of
+Eight families of inputs: step actions, env keywords, scenario files (TOML and JSON),
+policy parameters, ``--resume`` files (corrupted ``trials.csv``), scenario spawn boxes,
+seeds and reset options, and batched action dtypes (the last two through
+``pursuit_env.checks``, the checks reset and the vector env's step are to call). For every case the oracle first decides, independently of
 the code under test, whether the input is well-formed (the right type: real numbers
 where numbers go, strings where names go). Then:
 
@@ -819,20 +821,284 @@ def run_policies(tally: Tally, seed: int, cases: int) -> None:
                 tally.valid("policies")
 
 
+# ---------------------------------------------------------------- --resume files
+ENDINGS = ("captured", "escaped", "timeout", "collided")
+
+
+def good_trial_row(rng: np.random.Generator, k: int) -> dict[str, Any]:
+    """A trials.csv row as pursuit-eval writes it (every field consistent)."""
+    from eval.grid import COLUMNS
+
+    outcome = ENDINGS[int(rng.integers(len(ENDINGS)))]
+    hits = int(rng.integers(0, 3))
+    m = int(rng.integers(1, 4))
+    caught = m if outcome == "captured" else int(rng.integers(0, m))
+    row = dict.fromkeys(COLUMNS)
+    row.update(
+        method="becbvc", evader="gp", scenario="open", n_pursuers=3, init="any", seed=k,
+        outcome=outcome, success=int(outcome == "captured" and hits == 0),
+        capture_time=float(rng.uniform(1, 90)) if outcome == "captured" else math.nan,
+        encirclement_time=math.nan if rng.random() < 0.3 else float(rng.uniform(0, 50)),
+        min_obstacle_distance=math.inf, min_pursuer_distance=float(rng.uniform(0.6, 5)),
+        collisions=hits, steps=int(rng.integers(1, 500)), escapable=int(rng.integers(2)),
+        wall_time=float(rng.uniform(0, 3)), n_evaders=m, evaders_captured=caught,
+        captured_fraction=caught / m,
+    )  # fmt: skip
+    return row
+
+
+def row_is_consistent(r: dict[str, str]) -> bool:
+    """The oracle: what a trial that ran always satisfies (independent of eval.grid)."""
+    try:
+        ints = {k: int(r[k]) for k in ("n_pursuers", "seed", "success", "collisions", "steps",
+                                      "escapable", "n_evaders", "evaders_captured")}  # fmt: skip
+        t, frac, wall = (
+            float(r["capture_time"]),
+            float(r["captured_fraction"]),
+            float(r["wall_time"]),
+        )
+        for k in ("encirclement_time", "min_obstacle_distance", "min_pursuer_distance"):
+            float(r[k])
+    except (TypeError, ValueError):
+        return False
+    won = r["outcome"] == "captured" and ints["collisions"] == 0
+    m, c = ints["n_evaders"], ints["evaders_captured"]
+    return (
+        r["outcome"] in ENDINGS
+        and all(r[k] for k in ("method", "evader", "scenario", "init"))
+        and ints["success"] == int(won)
+        and ints["escapable"] in (0, 1)
+        and min(ints["seed"], ints["collisions"], ints["steps"], c) >= 0
+        and min(ints["n_pursuers"], m) >= 1
+        and c <= m
+        and (r["outcome"] != "captured" or c == m)
+        and (r["outcome"] == "captured") == (t >= 0)
+        and math.isclose(frac, c / m, rel_tol=1e-9, abs_tol=1e-12)
+        and wall >= 0
+    )
+
+
+RESUME_VALUES = ["", "0", "1", "2", "-1", "nan", "inf", "-0.5", "3.5", "x", "captured",
+                 "escaped", "running", "timeout", "\u00e9", "1e400", "0x10", " 1"]  # fmt: skip
+
+
+def run_resume_files(tally: Tally, seed: int, cases: int, folder: Path) -> None:
+    """Corrupted trials.csv files: refused naming the file, or every row read is sound."""
+    import csv
+    import io
+
+    from eval.grid import COLUMNS, TrialsFileError, TrialsWriter, read_trials
+
+    rng = np.random.default_rng(seed)
+    kinds = ["field", "field", "field", "bytes", "flip", "cut", "nul", "folder", "header",
+             "extra", "duplicate", "none"]  # fmt: skip
+    for case in range(cases):
+        path = folder / f"r{seed}_{case}" / "trials.csv"
+        path.parent.mkdir(parents=True)
+        w = TrialsWriter(path)
+        for k in range(5):
+            w.write(good_trial_row(rng, k))
+        w.close()
+        kind = kinds[int(rng.integers(len(kinds)))]
+        data = path.read_bytes()
+        lines = data.decode().splitlines(keepends=True)
+        what = f"case {case}: {kind}"
+        if kind == "field":
+            i, col = int(rng.integers(1, len(lines))), int(rng.integers(len(COLUMNS)))
+            row = next(csv.reader([lines[i]]))
+            row[col] = RESUME_VALUES[int(rng.integers(len(RESUME_VALUES)))]
+            buf = io.StringIO()
+            csv.writer(buf, lineterminator="\n").writerow(row)
+            lines[i] = buf.getvalue()
+            what += f" line {i + 1} {COLUMNS[col]}={row[col]!r}"
+            path.write_text("".join(lines))
+        elif kind == "bytes":
+            path.write_bytes(rng.bytes(int(rng.integers(1, 3000))))
+        elif kind == "flip":
+            b = bytearray(data)
+            b[int(rng.integers(len(b)))] = int(rng.integers(256))
+            path.write_bytes(bytes(b))
+        elif kind == "cut":
+            path.write_bytes(data[: int(rng.integers(len(data)))])
+        elif kind == "nul":
+            path.write_bytes(data[:100] + b"\x00" + data[100:])
+        elif kind == "folder":
+            path.unlink()
+            path.mkdir()
+        elif kind == "header":
+            path.write_text(lines[0].replace("success", "succes") + "".join(lines[1:]))
+        elif kind == "extra":
+            path.write_text("".join(lines) + lines[1].rstrip("\n") + ",extra\n")
+        elif kind == "duplicate":
+            path.write_text("".join(lines) + lines[2])
+        try:
+            rows = read_trials(path, whole_lines=True)
+        except TrialsFileError as exc:
+            if str(path) not in str(exc) or "\n" in str(exc):
+                tally.fail("resume", f"{what}: message lacks the file or is not one line: {exc}")
+            else:
+                tally.clear("resume")
+            continue
+        except Exception as exc:  # noqa: BLE001
+            tally.fail("resume", f"{what}: unclear {type(exc).__name__}: {exc}")
+            continue
+        keys = [tuple(r[k] for k in ("method", "evader", "scenario", "n_pursuers", "init", "seed"))
+                for r in rows]  # fmt: skip
+        bad = [r for r in rows if not row_is_consistent(r)]
+        if bad or len(set(keys)) != len(keys):
+            tally.fail("resume", f"{what}: accepted a contradictory or repeated row {bad[:1]}")
+        else:
+            tally.valid("resume")
+
+
+# ---------------------------------------------------------------- scenario spawn boxes
+BOX_KEYS = ("spawn_box", "pursuer_spawn", "evader_spawn")
+
+
+def run_spawn_boxes(tally: Tally, seed: int, cases: int, folder: Path) -> None:
+    """Random spawn boxes in TOML and JSON files: one smaller than a body must be refused."""
+    rng = np.random.default_rng(seed)
+    body = 0.6  # the default radii: 0.3 m
+    for case in range(cases):
+        data: dict[str, Any] = {"space_limit": [-100, -100, 100, 100]}
+        for key in BOX_KEYS:
+            if key != "spawn_box" and rng.random() < 0.3:
+                continue  # the team starts in spawn_box
+            x0, y0 = rng.uniform(-40, 40, 2).round(2)
+            side = rng.choice([0.05, 0.1, 0.3, 0.59, 0.6, 0.61, 1.0, 3.0, 10.0, 25.0], 2)
+            if rng.random() < 0.5:
+                side = [float(side[0]), float(rng.choice([10.0, 20.0]))]
+            data[key] = [float(x0), float(y0), float(x0 + side[0]), float(y0 + side[1])]
+        suffix = ".toml" if case % 2 else ".json"
+        text = to_toml(data) if suffix == ".toml" else json.dumps(data)
+        file = folder / f"b{seed}_{case}{suffix}"
+        file.write_text(text)
+        small = [k for k in BOX_KEYS if k in data and min(
+            data[k][2] - data[k][0], data[k][3] - data[k][1]) < body]  # fmt: skip
+        what = f"case {case}: {data} ({suffix})"
+        with _quiet():
+            try:
+                env = pursuit_env.parallel_env(scenario=str(file), n_pursuers=1)
+                env.reset(seed=case)
+            except ERRORS as exc:
+                msg = str(exc)
+                if small and not (str(file) in msg and any(f"{k}=" in msg for k in small)):
+                    tally.fail("spawn boxes", f"{what}: refusal does not name {small}: {msg}")
+                elif not small and not any(k in msg for k in ("n_pursuers", "n_evaders", "spawn")):
+                    tally.fail("spawn boxes", f"{what}: unclear refusal: {msg}")
+                else:
+                    tally.clear("spawn boxes")
+                continue
+            except Exception as exc:  # noqa: BLE001
+                tally.fail("spawn boxes", f"{what}: unclear {type(exc).__name__}: {exc}")
+                continue
+            if small:
+                tally.fail("spawn boxes", f"{what}: a box smaller than a body was accepted")
+            else:
+                tally.valid("spawn boxes")
+
+
+# ---------------------------------------------------------------- seeds and options
+def run_seeds_options(tally: Tally, seed: int, cases: int) -> None:
+    """Seeds and reset options through ``pursuit_env.checks`` (what reset is to call)."""
+    from pursuit_env.checks import check_options, check_seed
+
+    rng = np.random.default_rng(seed)
+    seeds = [0, 1, 7, 2**40, -1, -5, 1.5, 1.0, "7", True, None, np.int64(3), np.int64(-3),
+             np.float64(2.0), [1], complex(1, 0), 10**30]  # fmt: skip
+    options = [None, {}, {"positions": None}, {"bogus_option": 1}, {"positions": 1, "x": 2},
+               [("positions", 1)], "positions", {3: 1}]  # fmt: skip
+    for case in range(cases):
+        if case % 2:
+            v = seeds[int(rng.integers(len(seeds)))]
+            ok = v is None or (isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+                               and v >= 0)  # fmt: skip
+            try:
+                got = check_seed(v)
+            except ValueError as exc:
+                if ok or "seed must be an int >= 0" not in str(exc):
+                    tally.fail("seeds/options", f"case {case}: seed {v!r}: {exc}")
+                else:
+                    tally.clear("seeds/options")
+                continue
+            if not ok or got != (None if v is None else int(v)):
+                tally.fail("seeds/options", f"case {case}: seed {v!r} accepted as {got!r}")
+            else:
+                tally.valid("seeds/options")
+        else:
+            v = options[int(rng.integers(len(options)))]
+            ok = v is None or (isinstance(v, dict) and set(v) <= {"positions"})
+            try:
+                got = check_options(v, ("positions",))
+            except ValueError as exc:
+                if ok or "valid keys: ['positions']" not in str(exc):
+                    tally.fail("seeds/options", f"case {case}: options {v!r}: {exc}")
+                else:
+                    tally.clear("seeds/options")
+                continue
+            if not ok or got != (v or {}):
+                tally.fail("seeds/options", f"case {case}: options {v!r} accepted as {got!r}")
+            else:
+                tally.valid("seeds/options")
+
+
+# ---------------------------------------------------------------- vector action dtypes
+def run_action_dtypes(tally: Tally, seed: int, cases: int) -> None:
+    """Batched action arrays through ``pursuit_env.checks.check_action_array``."""
+    from pursuit_env.checks import check_action_array
+
+    rng = np.random.default_rng(seed)
+    shape = (4, 3, 2)
+    dtypes = ["?", "b", "B", "i", "l", "u2", "e", "f", "d", "F", "D", "O", "U3", "S3", "m8[s]"]
+    for case in range(cases):
+        dt = np.dtype(dtypes[int(rng.integers(len(dtypes)))])
+        shp = shape if rng.random() < 0.8 else (4, 2)
+        a = np.zeros(shp, dt)
+        if dt.kind in "fc" and rng.random() < 0.3:
+            a.flat[int(rng.integers(a.size))] = rng.choice([np.nan, np.inf, -np.inf])
+        ok = dt.kind in "iuf" and shp == shape and (dt.kind != "f" or np.isfinite(a).all())
+        try:
+            got = check_action_array(a, shape)
+        except ValueError as exc:
+            if ok or "actions" not in str(exc):
+                tally.fail("action dtypes", f"case {case}: {dt} {shp}: {exc}")
+            else:
+                tally.clear("action dtypes")
+            continue
+        if not ok or got is not a:
+            tally.fail("action dtypes", f"case {case}: {dt} {shp} accepted")
+        else:
+            tally.valid("action dtypes")
+
+
 # ---------------------------------------------------------------- the tests
-FAST = {"actions": 350, "keywords": 300, "scenarios": 300, "policies": 150}
+FAST = {
+    "actions": 350,
+    "keywords": 300,
+    "scenarios": 300,
+    "policies": 150,
+    "resume": 200,
+    "spawn boxes": 150,
+    "seeds/options": 100,
+    "action dtypes": 100,
+}
 RUNNERS: dict[str, Callable[..., None]] = {
     "actions": run_actions,
     "keywords": run_keywords,
     "scenarios": run_scenarios,
     "policies": run_policies,
+    "resume": run_resume_files,
+    "spawn boxes": run_spawn_boxes,
+    "seeds/options": run_seeds_options,
+    "action dtypes": run_action_dtypes,
 }
+NEEDS_FOLDER = ("scenarios", "resume", "spawn boxes")
 
 
 def run_all(seed: int, scale: int, folder: Path) -> Tally:
     tally = Tally()
     for family, n in FAST.items():
-        extra = (folder,) if family == "scenarios" else ()
+        extra = (folder,) if family in NEEDS_FOLDER else ()
         RUNNERS[family](tally, seed, n * scale, *extra)
     return tally
 
