@@ -125,7 +125,7 @@ only up to a point well short of a packing: random sequential placement of discs
 at crowding ~2.19 (a covered area fraction of 0.547), and with 200 candidates per robot
 it fails before. Measured in the open scenario's 20 m x 20 m box (radius 0.3 m,
 clearance 0.2 m, 3 seeds each): 350 pursuers (crowding 1.77) started within ~1 s every
-time, 365 (1.85) were refused after 13-16 s every time; 150 evaders with 4 pursuers
+time, 365 (1.85) were refused after 12.6-15.8 s every time; 150 evaders with 4 pursuers
 started at once and 200 were refused after 36 s. A team above this limit is refused when
 the env is made."""
 
