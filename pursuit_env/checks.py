@@ -8,6 +8,7 @@ one line on stderr and exit code 2 before anything is written.
 from __future__ import annotations
 
 import argparse
+import os
 from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import Any, NoReturn
 
@@ -107,6 +108,45 @@ def check_action_array(actions: Any, shape: Sequence[int], name: str = "actions"
             where = tuple(int(i) for i in np.argwhere(bad)[0])
             raise ValueError(f"{name}{list(where)} must be finite, got {a[where]!r}")
     return a
+
+
+def physical_memory() -> int | None:
+    """This machine's physical memory [bytes], or None where the OS does not say."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def check_fits_memory(count: Any, name: str, bytes_each: float, budget: int | None = None) -> int:
+    """``count`` (an int >= 1) whose estimated memory ``count * bytes_each`` fits ``budget``.
+
+    For a count that sizes arrays before anything runs (``num_envs`` worlds): a count
+    that cannot fit is refused before the allocation, not after memory has grown.
+
+    Args:
+        count: The count to check.
+        name: How the message names it (``num_envs``).
+        bytes_each: Estimated bytes per unit of ``count`` (> 0).
+        budget: Bytes allowed; None: this machine's physical memory (no bound where the
+            OS does not say).
+
+    Raises:
+        ValueError: naming ``name``, the estimate in GiB, the budget and the largest
+            count that fits.
+    """
+    n = check_int(count, name, 1)
+    if not bytes_each > 0:
+        raise ValueError(f"bytes_each must be > 0 bytes, got {bytes_each!r}")
+    limit = physical_memory() if budget is None else int(budget)
+    if limit is None or n * bytes_each <= limit:
+        return n
+    raise ValueError(
+        f"{name}={n} needs ~{n * bytes_each / 2**30:.3g} GiB ({bytes_each:.3g} bytes each), "
+        f"more than the {limit / 2**30:.3g} GiB "
+        f"{'of physical memory' if budget is None else 'allowed'}; the largest {name} that "
+        f"fits is {int(limit // bytes_each)}"
+    )
 
 
 def check_names(names: Sequence[str], name: str, valid: Collection[str] | None = None) -> list[str]:

@@ -13,6 +13,7 @@ import pytest
 from pursuit_env.checks import (
     CliParser,
     check_action_array,
+    check_fits_memory,
     check_int,
     check_names,
     check_options,
@@ -173,3 +174,16 @@ def test_flag_and_parser_give_one_line_and_exit_code_2(capsys):
         assert needle in err
     with pytest.raises(argparse.ArgumentTypeError):
         flag(check_int, "workers", lo=1)("0")
+
+
+def test_a_count_beyond_its_memory_is_refused_naming_the_estimate():
+    assert check_fits_memory(8, "num_envs", 1e6, budget=10**9) == 8
+    with pytest.raises(
+        ValueError,
+        match=r"num_envs=1000000000000 needs ~9.31e\+08 GiB .* largest num_envs that fits is 1000",
+    ):
+        check_fits_memory(10**12, "num_envs", 1e6, budget=10**9)
+    with pytest.raises(ValueError, match=r"num_envs must be an integer >= 1, got 0"):
+        check_fits_memory(0, "num_envs", 1e6)
+    with pytest.raises(ValueError, match=r"of physical memory"):
+        check_fits_memory(10**15, "num_envs", 1e6)  # a petabyte: more than any machine here
