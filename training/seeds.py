@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from pursuit_env.files import write_atomic
+from pursuit_env.lifetime import die_with_parent
 
 RAY_INSTALL = 'pip install -e ".[ray]"'
 """How to install the ``ray`` extra (from the repository root)."""
@@ -49,6 +50,12 @@ def _train_one(train: Callable[..., Path], args: Any, resume: bool) -> str:
     return str(train(args, resume=resume, progress=False))
 
 
+def _train_one_ray(train: Callable[..., Path], args: Any, resume: bool) -> str:
+    """``_train_one`` as a Ray task: its worker ends when its raylet dies (``die_with_parent``)."""
+    die_with_parent()
+    return _train_one(train, args, resume)
+
+
 def run_seeds(
     train: Callable[..., Path],
     args: Any,
@@ -65,7 +72,10 @@ def run_seeds(
         if workers <= 1:
             outs = [_train_one(train, a, resume) for a in runs]
         else:
-            with ProcessPoolExecutor(max_workers=workers) as ex:
+            pool = ProcessPoolExecutor(
+                max_workers=workers, initializer=die_with_parent, initargs=(os.getpid(),)
+            )
+            with pool as ex:
                 outs = list(ex.map(_train_one, [train] * len(runs), runs, [resume] * len(runs)))
     elif backend == "ray":
         outs = _run_ray(train, runs, resume, address)
@@ -85,7 +95,7 @@ def _run_ray(train: Callable[..., Path], runs: list[Any], resume: bool, address:
     if started:
         ray.init(address=address or "local", include_dashboard=False, log_to_driver=False)
     try:
-        task = ray.remote(num_cpus=1, max_retries=2)(_train_one)
+        task = ray.remote(num_cpus=1, max_retries=2)(_train_one_ray)
         return ray.get([task.remote(train, a, resume) for a in runs])
     finally:
         if started:
