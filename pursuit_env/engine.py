@@ -49,6 +49,7 @@ from gymnasium.utils import seeding
 
 from pursuit_env import dynamics as dyn
 from pursuit_env.batch import EvaderBatchInput
+from pursuit_env.checks import check_options, check_seed
 from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.freepath import plan_step, unit_commands
 from pursuit_env.geometry import EPS, EdgeSet
@@ -78,6 +79,9 @@ from pursuit_env.view import (
     other_order,
     read_only,
 )
+
+RESET_OPTIONS = ("positions",)
+"""The keys ``reset(options=...)`` takes."""
 
 MARGIN = 0.01
 """Extra gap [m] a free world keeps beyond every body's reach (contacts start at 0)."""
@@ -264,11 +268,14 @@ class Worlds:
     def reset_worlds(self, ks: np.ndarray, seed: int | None, options: dict | None) -> None:
         """Start a new episode in worlds ``ks`` (world k seeded ``seed + k`` unless None).
 
-        A refused start (``ValueError``) leaves every world and generator as it was.
+        ``seed`` is None or an int >= 0; ``options`` may hold only ``RESET_OPTIONS``. A
+        refused start (``ValueError``) leaves every world and generator as it was.
         """
         ks = np.asarray(ks, np.int64)
+        seed = check_seed(seed)
+        options = check_options(options, RESET_OPTIONS)
         given = None
-        if options and "positions" in options:
+        if "positions" in options:
             given = self.starts.check_positions(options["positions"])
         saved = [(k, self.rngs[k], self.rngs[k].bit_generator.state) for k in ks.tolist()]
         starts = []

@@ -21,6 +21,9 @@ from pursuit_env.rules import outside
 from pursuit_env.scenarios.base import MAX_LENGTH
 from pursuit_env.spawn import SpawnGrid, mover_track
 
+MAX_DRAWS = 100_000
+"""Candidate positions a random start draws at most before it gives up (about 1 s)."""
+
 
 class Starts:
     """The start rules of one resolved configuration ``params`` (see the module)."""
@@ -172,7 +175,8 @@ class Starts:
         (``spawn.mover_track``), and ``r_i + r_j + spawn_clearance`` (plus r_c between
         a pursuer and an evader) clear of the robots placed before it: the evaders one by
         one, the pursuers through a ``spawn.SpawnGrid`` (O(1) per candidate). Up to 200
-        candidates per robot, 200 attempts at the whole configuration. With ``init``
+        candidates per robot, 200 attempts at the whole configuration, ``MAX_DRAWS``
+        candidates in all (a start that cannot fit is refused within about a second). With ``init``
         "encircled" ("not_encircled") every evader must start inside (outside) the
         pursuers' hull.
         """
@@ -186,14 +190,19 @@ class Starts:
         # round-off in the cell index never hides a robot that is too close
         cell = (2.0 * float(r[:n].max()) + clear) * (1.0 + 1e-9) + 1e-9
         free = self.clear_of_obstacles
-
+        drawn, most = 0, 0  # candidates drawn, most robots placed in one attempt
         for _ in range(200):
             pos = np.zeros((n + ne, 2))
             grid = SpawnGrid(cell)
             ok = True
-            for i in [*evs, *range(n)]:
+            for placed, i in enumerate([*evs, *range(n)]):
                 b = boxes[i]
+                most = max(most, placed)
+                if drawn >= MAX_DRAWS:
+                    ok = False
+                    break
                 for _ in range(200):
+                    drawn += 1
                     q = np.array(
                         [
                             rng.uniform(b[0] + r[i], b[2] - r[i]),
@@ -221,6 +230,8 @@ class Starts:
                     ok = False
                     break
             if not ok:
+                if drawn >= MAX_DRAWS:
+                    break
                 continue
             if p.config.init != "any":
                 want = p.config.init == "encircled"
@@ -233,5 +244,6 @@ class Starts:
             f"spawn box pursuer_spawn={p.pursuer_spawn}, evader_spawn={p.evader_spawn} of "
             f"scenario {p.scenario.name!r}: found no collision-free configuration of "
             f"{n} pursuers (r_i={r[:n].max()} m) and {who} (r_e={r[n]} m) with "
-            f"init={p.config.init!r} in 200 attempts; use a larger box or fewer robots"
+            f"init={p.config.init!r} ({drawn} candidate positions drawn, at most {most} of "
+            f"the {n + ne} robots placed in one attempt); use a larger box or fewer robots"
         )

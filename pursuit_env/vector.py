@@ -62,6 +62,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from pursuit_env.checks import check_action_array, check_fits_memory, check_seed
 from pursuit_env.config import EnvConfig
 from pursuit_env.engine import Worlds
 from pursuit_env.env import PursuitEvasionEnv
@@ -86,8 +87,8 @@ class PursuitVectorEnv:
         if kwargs.get("render_mode") == "human":
             raise ValueError("render_mode='human' opens a window per world; use 'rgb_array'")
         config = EnvConfig.from_kwargs(**kwargs)
-        self.num_envs = int(num_envs)
         first = PursuitEvasionEnv(config)
+        self.num_envs = check_fits_memory(num_envs, "num_envs", world_bytes(first.params))
         self._engine = Worlds(config, self.num_envs)
         self._first = first
         self.config = config
@@ -142,10 +143,7 @@ class PursuitVectorEnv:
         first reset must reset every world). Returns every world's current observations
         and infos: the reset worlds' new ones, the others' unchanged.
         """
-        if seed is not None and (
-            isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
-        ):
-            raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+        seed = check_seed(seed)
         ks = self._worlds_of(mask)
         seed = None if seed is None else int(seed)
         eng = self._engine
@@ -254,36 +252,21 @@ class PursuitVectorEnv:
                 f"missing {missing}, unknown or extra {extra}"
             )
         agents = self.possible_agents
-        try:  # the common case in one array: every agent's (N, 2) commands, all finite
-            stacked = np.array([actions[a] for a in agents], dtype=np.float64)
-        except (TypeError, ValueError):
-            stacked = None
-        if (
-            stacked is not None
-            and stacked.shape == (len(agents), self.num_envs, 2)
-            and np.isfinite(stacked).all()
-        ):
-            return stacked
-        out = {}  # else find and name the first bad one
-        for a in self.possible_agents:
-            try:
-                arr = np.asarray(actions[a], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"actions[{a!r}] must be a numeric ({self.num_envs}, 2) array, "
-                    f"got {type(actions[a]).__name__}"
-                ) from None
-            if arr.shape != (self.num_envs, 2):
-                raise ValueError(
-                    f"actions[{a!r}] must have shape ({self.num_envs}, 2) "
-                    f"(num_envs, 2), got {arr.shape}"
-                )
+        raw = [actions[a] for a in agents]
+        if all(type(x) is np.ndarray and x.dtype.kind in "fiu" for x in raw):
+            stacked = np.array(raw, dtype=np.float64)  # the common case, in one array
+            if stacked.shape == (len(agents), self.num_envs, 2) and np.isfinite(stacked).all():
+                return stacked
+        out = []  # else find and name the first bad one (no bool or complex, as the env)
+        for a, x in zip(agents, raw, strict=True):
+            arr = check_action_array(x, (self.num_envs, 2), name=f"actions[{a!r}]")
+            arr = arr.astype(np.float64)
             bad = ~np.isfinite(arr).all(axis=1)
             if bad.any():
                 k = int(np.flatnonzero(bad)[0])
                 raise ValueError(f"actions[{a!r}][{k}] (world {k}) is not finite: {arr[k]}")
-            out[a] = arr
-        return np.array([out[a] for a in agents])
+            out.append(arr)
+        return np.array(out)
 
     # ------------------------------------------------------------------ extras
     def view(self, k: int, agent: str) -> AgentView:
@@ -328,6 +311,23 @@ class PursuitVectorEnv:
     def close(self) -> None:
         """Release the renderers, if any; safe to call more than once."""
         self._engine.close()
+
+
+WORLD_BYTES = 60_000
+"""Resident memory [bytes] of one world beyond its arrays (its pymunk space, policies and
+records), an upper estimate from ``benchmarks/vector_step.py``'s N = 1,024 figure."""
+
+
+def world_bytes(params: Any) -> float:
+    """Estimated memory [bytes] of one world of ``params`` in the engine.
+
+    ``WORLD_BYTES`` plus its arrays: state, obstacle distances and nearest points, the
+    observation block and the returned copies (float64 and float32 rows of every agent).
+    """
+    a = params.n_agents
+    parts = len(params.scenario.static_parts()) + len(params.scenario.moving_obstacles)
+    obs = 6 + 4 * a + 3 * params.config.n_obstacle_obs + a
+    return WORLD_BYTES + 8 * (12 * a + 3 * a * parts) + 4 * 4 * a * obs
 
 
 def vector_env(num_envs: int, autoreset: bool = True, **kwargs: Any) -> PursuitVectorEnv:
