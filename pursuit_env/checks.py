@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import warnings
 from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import Any, NoReturn
 
@@ -52,12 +53,18 @@ def check_seed(seed: Any, name: str = "seed") -> int | None:
     return int(seed)
 
 
-def check_options(options: Any, valid: Collection[str], name: str = "options") -> dict[str, Any]:
+def check_options(
+    options: Any, valid: Collection[str], name: str = "options", unknown_keys: str = "raise"
+) -> dict[str, Any]:
     """``options`` (None or a mapping with only keys of ``valid``) as a new dict.
 
+    ``unknown_keys``: ``"raise"`` refuses a key not in ``valid``; ``"warn"`` warns
+    (``UserWarning``, naming it and the valid keys) and keeps only the valid ones: what
+    an env's ``reset`` does, as PettingZoo's own API tests pass ``{"options": 1}``.
+
     Raises:
-        ValueError: ``options`` is not a mapping, or has a key not in ``valid``; the
-            message names the unknown keys and lists the valid ones.
+        ValueError: ``options`` is not a mapping, or (``"raise"``) has a key not in
+            ``valid``; the message names the unknown keys and lists the valid ones.
     """
     if options is None:
         return {}
@@ -67,9 +74,11 @@ def check_options(options: Any, valid: Collection[str], name: str = "options") -
         )
     unknown = sorted(repr(k) for k in options if not (isinstance(k, str) and k in valid))
     if unknown:
-        raise ValueError(
-            f"{name} has unknown key(s) {', '.join(unknown)}; valid keys: {sorted(valid)}"
-        )
+        msg = f"{name} has unknown key(s) {', '.join(unknown)}; valid keys: {sorted(valid)}"
+        if unknown_keys != "warn":
+            raise ValueError(msg)
+        warnings.warn(msg + " (ignored)", UserWarning, stacklevel=3)
+        return {k: v for k, v in options.items() if isinstance(k, str) and k in valid}
     return dict(options)
 
 

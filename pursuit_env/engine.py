@@ -268,12 +268,13 @@ class Worlds:
     def reset_worlds(self, ks: np.ndarray, seed: int | None, options: dict | None) -> None:
         """Start a new episode in worlds ``ks`` (world k seeded ``seed + k`` unless None).
 
-        ``seed`` is None or an int >= 0; ``options`` may hold only ``RESET_OPTIONS``. A
+        ``seed`` is None or an int >= 0; ``options`` keys other than ``RESET_OPTIONS`` are
+        ignored with a warning (PettingZoo's API tests pass ``{"options": 1}``). A
         refused start (``ValueError``) leaves every world and generator as it was.
         """
         ks = np.asarray(ks, np.int64)
         seed = check_seed(seed)
-        options = check_options(options, RESET_OPTIONS)
+        options = check_options(options, RESET_OPTIONS, unknown_keys="warn")
         given = None
         if "positions" in options:
             given = self.starts.check_positions(options["positions"])

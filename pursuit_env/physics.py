@@ -214,16 +214,17 @@ class World:
             self.space.add(body, shape)
             self.bodies.append(body)
             self._owner[shape] = i
-        for part in static_parts:
-            shape = pymunk.Poly(self.space.static_body, [tuple(v) for v in part])
+        ground = self.space.static_body
+        statics = []
+        for part in static_parts:  # friction and elasticity: pymunk's defaults, 0
+            shape = pymunk.Poly(ground, np.asarray(part, dtype=float).tolist())
             shape.collision_type = STATIC
-            shape.friction = 0.0
-            shape.elasticity = 0.0
-            self.space.add(shape)
+            statics.append(shape)
+        self.space.add(*statics)
         self.moving_bodies: list[pymunk.Body] = []
         for mo in self.moving:
             body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-            shape = pymunk.Poly(body, [tuple(v) for v in mo.vertices])
+            shape = pymunk.Poly(body, np.asarray(mo.vertices, dtype=float).tolist())
             shape.collision_type = MOVING
             shape.friction = 0.0
             shape.elasticity = 0.0

@@ -259,8 +259,12 @@ class PursuitVectorEnv:
                 return stacked
         out = []  # else find and name the first bad one (no bool or complex, as the env)
         for a, x in zip(agents, raw, strict=True):
-            arr = check_action_array(x, (self.num_envs, 2), name=f"actions[{a!r}]")
-            arr = arr.astype(np.float64)
+            try:
+                arr = np.asarray(x, dtype=np.float64) if np.asarray(x).dtype.kind in "iuf" else None
+            except (TypeError, ValueError, OverflowError):
+                arr = None
+            if arr is None or arr.shape != (self.num_envs, 2):  # names the dtype or shape
+                check_action_array(x, (self.num_envs, 2), name=f"actions[{a!r}]")
             bad = ~np.isfinite(arr).all(axis=1)
             if bad.any():
                 k = int(np.flatnonzero(bad)[0])

@@ -233,3 +233,20 @@ def test_a_refused_random_start_leaves_every_world_alone(m):
     untried, got = run(False), run(True)
     for a, b in zip(got, untried, strict=True):
         assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_reset_checks_the_seed_and_warns_of_unknown_options():
+    env = pursuit_env.parallel_env(scenario="open")
+    venv = pursuit_env.vector_env(num_envs=2, scenario="open")
+    for reset in (env.reset, venv.reset):
+        for bad in (-5, "7", 1.5, True):
+            with pytest.raises(ValueError, match="seed must be an int >= 0"):
+                reset(seed=bad)
+        with pytest.warns(UserWarning, match=r"unknown key\(s\) 'bogus_option'.*positions"):
+            reset(seed=0, options={"bogus_option": 1})
+    with pytest.raises(ValueError, match="num_envs=.* needs"):
+        pursuit_env.vector_env(num_envs=10**12)
+    venv.reset(seed=0)
+    for bad in (np.ones((2, 2), complex), np.ones((2, 2), bool)):
+        with pytest.raises(ValueError, match="real numbers"):
+            venv.step({a: bad for a in venv.possible_agents})

@@ -89,7 +89,7 @@ def test_autoreset_same_step_and_reproducible():
         (lambda acts: acts.update(pursuer_0=np.zeros((N, 3))), "shape"),
         (lambda acts: acts["pursuer_2"].__setitem__((1, 0), np.nan), r"world 1"),
         (lambda acts: acts["pursuer_0"].__setitem__((2, 1), np.inf), r"world 2"),
-        (lambda acts: acts.update(pursuer_0="left"), "numeric"),
+        (lambda acts: acts.update(pursuer_0="left"), "real numbers"),
     ],
 )
 def test_bad_actions_raise_and_no_world_moves(change, match):
