@@ -249,4 +249,4 @@ def test_reset_checks_the_seed_and_warns_of_unknown_options():
     venv.reset(seed=0)
     for bad in (np.ones((2, 2), complex), np.ones((2, 2), bool)):
         with pytest.raises(ValueError, match="real numbers"):
-            venv.step({a: bad for a in venv.possible_agents})
+            venv.step(dict.fromkeys(venv.possible_agents, bad))
