@@ -244,7 +244,7 @@ def test_reset_checks_the_seed_and_warns_of_unknown_options():
                 reset(seed=bad)
         with pytest.warns(UserWarning, match=r"unknown key\(s\) 'bogus_option'.*positions"):
             reset(seed=0, options={"bogus_option": 1})
-    with pytest.raises(ValueError, match="num_envs=.* needs"):
+    with pytest.raises(ValueError, match=r"num_envs=\d+ needs"):
         pursuit_env.vector_env(num_envs=10**12)
     venv.reset(seed=0)
     for bad in (np.ones((2, 2), complex), np.ones((2, 2), bool)):
