@@ -11,7 +11,7 @@ seconds and share of wall time spent in each part:
   2000, one round every 4 steps, batch 256); ``env`` is ``env.step`` with the scripted
   evader, ``update`` ``MADDPG.update``, ``act`` the actors' forward passes.
 * ``--algo mappo``: ``--steps`` (default 10 rollouts) env steps on ``--num-envs`` worlds
-  of the batched env (fast backend), 64 steps per rollout; ``env`` is ``venv.step``,
+  of the batched env, 64 steps per rollout; ``env`` is ``venv.step``,
   ``act`` the actor's and critic's forward passes while collecting (``MAPPO.act``,
   ``MAPPO.value``), ``update`` ``MAPPO.update`` (5 epochs x 2 minibatches).
 

@@ -6,7 +6,7 @@ Usage: ``python benchmarks/vector_step.py [--sizes 1,32,256,1024] [--repeats 3] 
 For ``two_obstacles`` (n = 3 pursuers) and ``dense`` (n = 4), evader ``random`` and
 ``gp``, and N worlds, it times with uniformly random actions (drawn before timing):
 
-* ``ours``: ``pursuit_env.vector_env(num_envs=N, ...)`` (the default, batched backend);
+* ``ours``: ``pursuit_env.vector_env(num_envs=N, ...)`` (the engine over N worlds);
 * ``supersuit``: SuperSuit's ``concat_vec_envs_v1`` of N copies of our ParallelEnv
   (``pettingzoo_env_to_vec_env_v1``, ``num_cpus=0``);
 * ``parallel`` (N = 1 only): our ParallelEnv itself;
@@ -214,9 +214,8 @@ def main() -> None:
                     return f"{statistics.median(r[a] / r[b] for r in rounds):.2f}"
 
                 eng = live["ours"].venv._engine  # type: ignore[attr-defined]
-                free = "-"  # share of world-steps on the free path (the loop backend: -)
-                if eng is not None:
-                    free = f"{eng.free_count / max(1, eng.free_count + eng.slow_count):.2f}"
+                # the share of world-steps on the free path
+                free = f"{eng.free_count / max(1, eng.free_count + eng.slow_count):.2f}"
                 cols = [
                     f"{med[k]:9.0f}" if k in med else f"{'-':>9}"
                     for k in ("ours", "supersuit", "vmas")

@@ -118,7 +118,7 @@ def test_rllib_ppo_trains_two_iterations():
 
 
 def test_torchrl_batched_env_with_two_evaders():
-    """Several evaders (loop backend): the specs hold and a rollout crosses autoresets."""
+    """Several evaders: the specs hold and a rollout crosses autoresets."""
     pytest.importorskip("torchrl")
     from torchrl.envs.utils import check_env_specs
 
