@@ -253,9 +253,10 @@ class PursuitVectorEnv:
             )
         agents = self.possible_agents
         raw = [actions[a] for a in agents]
-        if all(type(x) is np.ndarray and x.dtype.kind in "fiu" for x in raw):
+        shape = (self.num_envs, 2)
+        if all(type(x) is np.ndarray and x.dtype.kind in "fiu" and x.shape == shape for x in raw):
             stacked = np.array(raw, dtype=np.float64)  # the common case, in one array
-            if stacked.shape == (len(agents), self.num_envs, 2) and np.isfinite(stacked).all():
+            if np.isfinite(stacked).all():
                 return stacked
         out = []  # else find and name the first bad one (no bool or complex, as the env)
         for a, x in zip(agents, raw, strict=True):

@@ -1000,72 +1000,92 @@ def run_spawn_boxes(tally: Tally, seed: int, cases: int, folder: Path) -> None:
 
 # ---------------------------------------------------------------- seeds and options
 def run_seeds_options(tally: Tally, seed: int, cases: int) -> None:
-    """Seeds and reset options through ``pursuit_env.checks`` (what reset is to call)."""
-    from pursuit_env.checks import check_options, check_seed
+    """Seeds and reset options through ``parallel_env.reset`` and ``vector_env.reset``.
 
+    A seed must be None or an int >= 0; options must be a dict, its ``positions`` checked,
+    other keys ignored with a warning (PettingZoo's own API tests pass ``{"options": 1}``).
+    A refused reset leaves the env's state as it was.
+    """
     rng = np.random.default_rng(seed)
+    envs = [pursuit_env.parallel_env(scenario="open"), pursuit_env.vector_env(2, scenario="open")]
+    for e in envs:
+        e.reset(seed=0)
     seeds = [0, 1, 7, 2**40, -1, -5, 1.5, 1.0, "7", True, None, np.int64(3), np.int64(-3),
              np.float64(2.0), [1], complex(1, 0), 10**30]  # fmt: skip
     options = [None, {}, {"positions": None}, {"bogus_option": 1}, {"positions": 1, "x": 2},
                [("positions", 1)], "positions", {3: 1}]  # fmt: skip
     for case in range(cases):
+        env = envs[case % 4 // 2]
+        before = env.state().copy()
         if case % 2:
             v = seeds[int(rng.integers(len(seeds)))]
             ok = v is None or (isinstance(v, (int, np.integer)) and not isinstance(v, bool)
                                and v >= 0)  # fmt: skip
-            try:
-                got = check_seed(v)
-            except ValueError as exc:
-                if ok or "seed must be an int >= 0" not in str(exc):
-                    tally.fail("seeds/options", f"case {case}: seed {v!r}: {exc}")
-                else:
-                    tally.clear("seeds/options")
-                continue
-            if not ok or got != (None if v is None else int(v)):
-                tally.fail("seeds/options", f"case {case}: seed {v!r} accepted as {got!r}")
-            else:
-                tally.valid("seeds/options")
+            kw, what, msg = {"seed": v}, f"seed {v!r}", "seed must be an int >= 0"
         else:
             v = options[int(rng.integers(len(options)))]
-            ok = v is None or (isinstance(v, dict) and set(v) <= {"positions"})
-            try:
-                got = check_options(v, ("positions",))
-            except ValueError as exc:
-                if ok or "valid keys: ['positions']" not in str(exc):
-                    tally.fail("seeds/options", f"case {case}: options {v!r}: {exc}")
-                else:
-                    tally.clear("seeds/options")
-                continue
-            if not ok or got != (v or {}):
-                tally.fail("seeds/options", f"case {case}: options {v!r} accepted as {got!r}")
+            ok = v is None or (isinstance(v, dict) and "positions" not in v)
+            kw, what = {"seed": 0, "options": v}, f"options {v!r}"
+            msg = "options['positions']" if isinstance(v, dict) else "options must be a dict"
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # unknown option keys: a warning, tested apart
+                env.reset(**kw)
+        except ValueError as exc:
+            if ok or msg not in str(exc):
+                tally.fail("seeds/options", f"case {case}: {what}: {exc}")
+            elif not np.array_equal(env.state(), before):
+                tally.fail("seeds/options", f"case {case}: {what}: refused, state changed")
             else:
-                tally.valid("seeds/options")
+                tally.clear("seeds/options")
+            continue
+        except Exception as exc:  # noqa: BLE001
+            tally.fail("seeds/options", f"case {case}: {what}: unclear {type(exc).__name__}")
+            continue
+        if not ok:
+            tally.fail("seeds/options", f"case {case}: {what} accepted")
+        else:
+            tally.valid("seeds/options")
 
 
 # ---------------------------------------------------------------- vector action dtypes
 def run_action_dtypes(tally: Tally, seed: int, cases: int) -> None:
-    """Batched action arrays through ``pursuit_env.checks.check_action_array``."""
-    from pursuit_env.checks import check_action_array
+    """Batched action arrays of every dtype through ``vector_env.step``.
 
+    Integer and float arrays of ``(N, 2)`` with finite values step; boolean, complex,
+    string, object and time arrays, other shapes and NaN or inf are refused naming the
+    agent, and no world moves.
+    """
     rng = np.random.default_rng(seed)
-    shape = (4, 3, 2)
+    n_envs = 3
+    venv = pursuit_env.vector_env(n_envs, scenario="open", n_pursuers=2, max_cycles=10**6)
+    venv.reset(seed=seed)
     dtypes = ["?", "b", "B", "i", "l", "u2", "e", "f", "d", "F", "D", "O", "U3", "S3", "m8[s]"]
     for case in range(cases):
         dt = np.dtype(dtypes[int(rng.integers(len(dtypes)))])
-        shp = shape if rng.random() < 0.8 else (4, 2)
-        a = np.zeros(shp, dt)
+        shp = (n_envs, 2) if rng.random() < 0.8 else (n_envs, 3)
+        acts = {a: np.zeros((n_envs, 2)) for a in venv.possible_agents}
+        bad_agent = venv.possible_agents[int(rng.integers(len(venv.possible_agents)))]
+        x = np.zeros(shp, dt)
         if dt.kind in "fc" and rng.random() < 0.3:
-            a.flat[int(rng.integers(a.size))] = rng.choice([np.nan, np.inf, -np.inf])
-        ok = dt.kind in "iuf" and shp == shape and (dt.kind != "f" or np.isfinite(a).all())
+            x.flat[int(rng.integers(x.size))] = rng.choice([np.nan, np.inf, -np.inf])
+        acts[bad_agent] = x
+        ok = dt.kind in "iuf" and shp == (n_envs, 2) and (dt.kind != "f" or np.isfinite(x).all())
+        before = venv.state().copy()
         try:
-            got = check_action_array(a, shape)
+            venv.step(acts)
         except ValueError as exc:
-            if ok or "actions" not in str(exc):
+            if ok or bad_agent not in str(exc):
                 tally.fail("action dtypes", f"case {case}: {dt} {shp}: {exc}")
+            elif not np.array_equal(venv.state(), before):
+                tally.fail("action dtypes", f"case {case}: {dt} {shp}: refused, worlds moved")
             else:
                 tally.clear("action dtypes")
             continue
-        if not ok or got is not a:
+        except Exception as exc:  # noqa: BLE001
+            tally.fail("action dtypes", f"case {case}: {dt} {shp}: unclear {type(exc).__name__}")
+            continue
+        if not ok:
             tally.fail("action dtypes", f"case {case}: {dt} {shp} accepted")
         else:
             tally.valid("action dtypes")
