@@ -285,8 +285,17 @@ def run_episode(spec: dict[str, Any], trace: bool = False) -> tuple[Any, Any]:
     return rollout(env, policies, seed=spec["seed"]), env
 
 
+RECORDING = "_recording"
+"""The key of a row (not a column) carrying the trial's recording from a worker to the
+driver (``eval.record``), when the spec has ``record`` set."""
+
+
 def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
-    """Run one trial (in a worker process) and return its ``trials.csv`` row."""
+    """Run one trial (in a worker process) and return its ``trials.csv`` row.
+
+    With ``spec["record"]`` true the row also carries the trial's recording (the bytes
+    of its ``.npz``) under ``RECORDING``.
+    """
     from pursuit_env.metrics import straight_escape_exists
 
     ep, env = run_episode(spec)
@@ -317,6 +326,10 @@ def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
         evaders_captured=ep.evaders_captured,
         captured_fraction=ep.captured_fraction,
     )
+    if spec.get("record"):  # the driver writes it to RECORD_DIR before the row
+        from eval.record import encode
+
+        row[RECORDING] = encode(ep, env, row)
     return row
 
 
@@ -525,6 +538,49 @@ def _read_rows(
     return rows
 
 
+def read_trials_lenient(path: Path) -> tuple[list[dict[str, str]], int]:
+    """The readable rows of a ``trials.csv`` and the number of lines skipped.
+
+    For showing what a damaged file still holds (``report.html``): a row cut mid-line,
+    a bad field or a repeated trial is skipped instead of raising; a missing file or a
+    header of another format gives no rows.
+    """
+    if not path.is_file():
+        return [], 0
+    rows: list[dict[str, str]] = []
+    seen: set[tuple[str, ...]] = set()
+    skipped = 0
+    with path.open(newline="", errors="replace") as f:
+        reader = csv.reader(f)
+        try:
+            header = next(reader, None)
+        except csv.Error:
+            return [], 0
+        if header not in (COLUMNS, LEGACY_COLUMNS):
+            return [], 0
+        columns = LEGACY_COLUMNS if header == LEGACY_COLUMNS else COLUMNS
+        while True:
+            try:
+                values = next(reader)
+            except StopIteration:
+                break
+            except csv.Error:
+                skipped += 1
+                continue
+            try:
+                row = _check_row(values, f"{path}:{reader.line_num}", columns)
+            except TrialsFileError:
+                skipped += 1
+                continue
+            key = row_key(row)
+            if key in seen:
+                skipped += 1
+                continue
+            seen.add(key)
+            rows.append(row)
+    return rows, skipped
+
+
 def drop_partial_line(path: Path) -> int:
     """Cut a last line that has no newline (a write that was interrupted) off ``path``.
 
@@ -608,6 +664,17 @@ def _check_out(out: Path) -> None:
         raise OutputError(f"cannot write into the output folder {out}: {exc.strerror}") from None
 
 
+def _clear_recordings(out: Path) -> None:
+    """Remove the recordings (and interrupted temporaries) of ``out``'s previous run."""
+    from eval.record import RECORD_DIR
+
+    rec = out / RECORD_DIR
+    if rec.is_dir():
+        for f in rec.iterdir():
+            if f.is_file() and f.name.endswith((".npz", ".tmp")):
+                f.unlink()
+
+
 def _header(path: Path) -> list[str] | None:
     """The first row of a CSV file (None when empty)."""
     with path.open(newline="") as f:
@@ -643,6 +710,7 @@ def prepare_out(out: Path, grid: Grid, resume: bool, overwrite: bool) -> set[tup
     if overwrite:
         for f in (meta, trials):
             f.unlink(missing_ok=True)
+        _clear_recordings(out)
     if meta.exists():
         try:
             previous = json.loads(meta.read_text())
@@ -665,6 +733,7 @@ def prepare_out(out: Path, grid: Grid, resume: bool, overwrite: bool) -> set[tup
         raise GridMismatchError(f"{trials} exists but {meta} does not; refusing to mix results")
     if not resume:
         trials.unlink(missing_ok=True)  # at most a header: it starts afresh
+        _clear_recordings(out)
     done: set[tuple[str, ...]] = set()
     if resume:
         keys = {_spec_key(s) for s in grid.specs()}
@@ -696,8 +765,12 @@ def run_grid(
     backend: str = "process",
     address: str | None = None,
     batch: int | None = None,
+    record: bool = True,
 ) -> list[dict[str, str]]:
     """Run every missing trial of ``grid`` into ``out/trials.csv``; return all rows.
+
+    With ``record`` each trial's recording goes to ``out/recordings/`` (``eval.record``),
+    written whole before its row.
 
     Trials of unavailable methods are skipped (``unavailable_methods`` lists them).
     Only this process writes ``trials.csv``, a row as each trial finishes; Ctrl-C
@@ -716,6 +789,7 @@ def run_grid(
         address: ``ray``: the cluster to join (``ray start --head`` prints it); None
             starts a local Ray.
         batch: ``ray``: trials per task (default: chosen from the grid and the CPUs).
+        record: Keep every trial's recording (``pursuit-eval --no-record``: False).
 
     Raises:
         ValueError: an unknown backend; see ``prepare_out`` for the output folder's.
@@ -724,6 +798,7 @@ def run_grid(
     from tqdm import tqdm
 
     from eval import backends
+    from eval.record import RECORD_DIR, record_name
 
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; valid: {list(BACKENDS)}")
@@ -732,13 +807,21 @@ def run_grid(
     grid.validate()
     done = prepare_out(out, grid, resume, overwrite)
     specs = [
-        s for s in grid.specs() if available(s["method"], s["evader"]) and _spec_key(s) not in done
+        {**s, "record": record}
+        for s in grid.specs()
+        if available(s["method"], s["evader"]) and _spec_key(s) not in done
     ]
     path = out / "trials.csv"
+    rec_dir = out / RECORD_DIR
+    if record:
+        rec_dir.mkdir(exist_ok=True)
     writer = TrialsWriter(path)
     try:
 
         def write(row: dict[str, Any]) -> None:
+            data = row.pop(RECORDING, None)
+            if data is not None:  # the recording first: a row always has its file
+                write_atomic(rec_dir / record_name(row), data)
             writer.write(row)
             if on_row is not None:
                 on_row(row)

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 from eval import plots
 from eval.grid import Grid, available, run_episode
 from eval.summary import success_table
+from pursuit_env.files import write_atomic
 
 
 def representative_episodes(
@@ -152,5 +153,5 @@ def write_report(
     for f in figures:
         lines += [f"![{f.stem}]({f.name})", ""]
     path = out / "report.md"
-    path.write_text("\n".join(lines))
+    write_atomic(path, "\n".join(lines))
     return path

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from pursuit_env.outcome import Outcome, is_success, pursuer_contacts
+from pursuit_env.physics import CONTACT_KINDS
 
 
 @dataclass
@@ -18,7 +19,10 @@ class Episode:
 
     ``trajectory`` holds per-step arrays: ``time`` (T+1,) [s], ``positions``
     (T+1, N, 2) [m], ``velocities`` (T+1, N, 2) [m/s], ``accelerations`` (T+1, N, 2)
-    [m/s^2], and one (T+1,) array per metric.
+    [m/s^2], one (T+1,) array per metric [m], ``encircled`` (T+1,) (0 / 1), ``contacts``
+    (T+1, K): the contacts begun so far by pair kind (``CONTACT_INFO_KEYS``' order), and
+    ``mover_offsets`` (T+1, M, 2) [m]: each moving obstacle's translation; plus
+    ``evader_capture_time`` (m,) [s] (``inf``: never captured).
     """
 
     outcome: str
@@ -54,6 +58,9 @@ _METRICS = (
     "min_pursuer_distance",
 )
 
+CONTACT_INFO_KEYS = tuple(f"contacts_{kind}" for kind in CONTACT_KINDS)
+"""The info keys of the contact counts by pair kind, in the trajectory's ``contacts`` order."""
+
 
 def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Episode:
     """Run one episode of ``env`` (a pursuit_env ParallelEnv) from ``seed``.
@@ -82,6 +89,10 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
     p0, v0, a0 = env.robot_state()  # the true state (views may be limited)
     times, pos, vel, acc = [0.0], [p0], [v0], [a0]
     series = {m: [info[m]] for m in _METRICS}
+    encircled = [info["encircled"]]
+    contacts = [[info[k] for k in CONTACT_INFO_KEYS]]
+    movers = env.params.scenario.moving_obstacles
+    offsets = [[mo.offset(0.0) for mo in movers]]
     steps = 0
     while env.agents:
         actions = {a: policies[a].act(env.view(a)) for a in env.agents}
@@ -95,6 +106,10 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
         acc.append(a1)
         for m in _METRICS:
             series[m].append(info[m])
+        encircled.append(info["encircled"])
+        contacts.append([info[k] for k in CONTACT_INFO_KEYS])
+        if movers:
+            offsets.append([mo.offset(info["time"]) for mo in movers])
     n_touch = pursuer_contacts(info)
     outcome = Outcome(info["outcome"]).label
     t_e = info["encirclement_time"]
@@ -105,6 +120,12 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
         "accelerations": np.array(acc),
     }
     traj.update({m: np.array(s) for m, s in series.items()})
+    traj["encircled"] = np.array(encircled, dtype=np.int8)
+    traj["contacts"] = np.array(contacts, dtype=np.int64).reshape(-1, len(CONTACT_INFO_KEYS))
+    if not movers:
+        offsets = [[] for _ in times]
+    traj["mover_offsets"] = np.array(offsets, dtype=float).reshape(len(times), len(movers), 2)
+    traj["evader_capture_time"] = np.array(info["evader_capture_time"], dtype=float).reshape(-1)
     traces = {a: list(p.trace) for a, p in policies.items() if getattr(p, "trace", None)}
     return Episode(
         outcome=outcome,
