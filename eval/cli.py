@@ -31,6 +31,7 @@ from eval.grid import (
     TrialsFileError,
     run_grid,
 )
+from eval.html import write_html
 from eval.report import make_figures, write_report
 from eval.summary import success_table, summarise, write_summary
 from pursuit_env.checks import CliParser, check_int, check_seed, flag
@@ -106,6 +107,14 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--overwrite", action="store_true", help="replace results in DIR")
     ap.add_argument("--no-figures", action="store_true", help="tables only")
     ap.add_argument(
+        "--no-record",
+        action="store_true",
+        help="keep no recording of each trial (DIR/recordings/, replayed in report.html)",
+    )
+    ap.add_argument(
+        "--open", action="store_true", help="open report.html in the default browser at the end"
+    )
+    ap.add_argument(
         "--capture-deadline",
         type=float,
         default=None,
@@ -159,11 +168,13 @@ def main(argv: list[str] | None = None) -> int:
         try:
             run_paper(out, workers=args.workers, resume=args.resume, overwrite=args.overwrite,
                       progress=not args.quiet, backend=args.backend,
-                      address=args.address)  # fmt: skip
+                      address=args.address, record=not args.no_record)  # fmt: skip
         except FOLDER_ERRORS as exc:
             return _fail(str(exc))
         except KeyboardInterrupt:
             return _interrupted(out)
+        if args.open:
+            _open(out / "report.html")
         return 0
     env: dict = {}
     if args.max_time is not None:
@@ -192,7 +203,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(exc))
     try:
         rows = run_grid(grid, out, args.workers, args.resume, args.overwrite, not args.quiet,
-                        backend=args.backend, address=args.address, batch=args.batch)  # fmt: skip
+                        backend=args.backend, address=args.address, batch=args.batch,
+                        record=not args.no_record)  # fmt: skip
     except FOLDER_ERRORS as exc:
         return _fail(str(exc))
     except KeyboardInterrupt:
@@ -203,9 +215,23 @@ def main(argv: list[str] | None = None) -> int:
         write_deadline(rows, args.capture_deadline, out / "deadline.csv")
     figures = [] if args.no_figures else make_figures(grid, rows, out)
     report = write_report(out, grid, summary, figures)
+    page = write_html(out, [("", out)], report.read_text())
     print(success_table(summary))
-    print(f"wrote {out / 'trials.csv'}, {out / 'summary.csv'}, {report} and {len(figures)} figures")
+    print(
+        f"wrote {out / 'trials.csv'}, {out / 'summary.csv'}, {report}, {page} and "
+        f"{len(figures)} figures"
+    )
+    if args.open:
+        _open(page)
     return 0
+
+
+def _open(page: Path) -> None:
+    """Open ``page`` in the default browser (``--open``); a line on stderr if none."""
+    import webbrowser
+
+    if not webbrowser.open(page.resolve().as_uri()):
+        print(f"pursuit-eval: no browser to open {page}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -3,11 +3,16 @@
 ``pursuit-demo --scenario dense --method becbvc --evader mcp --save run.gif``;
 ``--evader human`` lets a person steer the evader with the arrow keys or WASD. Every
 flag is checked, and the env made, before the episode runs or anything is written: a bad
-one is one line on stderr and exit code 2.
+one is one line on stderr and exit code 2. ``--grid DIR/grid.json`` runs one trial of a
+``pursuit-eval`` grid as the grid ran it (its env settings, its methods' and evaders'
+parameters, learned checkpoints): with that trial's ``--scenario --method --evader
+--pursuers --init --seed`` (``report.html`` gives the whole command for every trial), it
+prints the outcome and time of its ``trials.csv`` row.
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -28,18 +33,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--evader", default="mcp", help=f"evader policy: {sorted(POLICIES)}")
     ap.add_argument("--pursuers", type=int, default=None, help="number of pursuers")
     ap.add_argument("--seed", type=flag(check_seed, "seed"), default=0, help="an int >= 0")
+    ap.add_argument("--init", default=None, help="initial configuration (any, encircled, ...)")
+    ap.add_argument(
+        "--grid",
+        default=None,
+        help="a pursuit-eval grid.json: run the trial with that grid's settings",
+    )
     ap.add_argument("--max-time", type=float, default=None, help="episode limit [s]")
     ap.add_argument("--save", default=None, help="write the episode to a .gif (or .mp4)")
     ap.add_argument("--fps", type=flag(check_int, "fps", lo=1), default=15)
     args = ap.parse_args(argv)
-    for role, name in (("method", args.method), ("evader", args.evader)):
-        if name not in POLICIES:
-            ap.error(f"unknown --{role} {name!r}; available: {sorted(POLICIES)}")
+    if args.grid is None:
+        for role, name in (("method", args.method), ("evader", args.evader)):
+            if name not in POLICIES:
+                ap.error(f"unknown --{role} {name!r}; available: {sorted(POLICIES)}")
     kwargs = {"scenario": args.scenario}
     if args.pursuers is not None:
         kwargs["n_pursuers"] = args.pursuers
     if args.max_time is not None:
         kwargs["max_time"] = args.max_time
+    if args.init is not None:
+        kwargs["init"] = args.init
     if args.evader == "human" and args.save:
         ap.error("--evader human needs the window: drop --save")
     if args.save is not None and Path(args.save).suffix.lower() not in (".gif", ".mp4"):
@@ -47,14 +61,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.save is not None and Path(args.save).is_dir():
         ap.error(f"--save {args.save} is a folder; name a .gif or .mp4 file")
     mode = "rgb_array" if args.save else "human"
-    try:
-        env = pursuit_env.parallel_env(render_mode=mode, **kwargs)
-    except (ValueError, TypeError) as exc:
-        ap.error(str(exc))
-    policies = {
-        a: make_policy(args.evader if a.startswith("evader") else args.method)
-        for a in env.possible_agents
-    }
+    if args.grid is not None:
+        env, policies = _grid_trial(ap, args, mode)
+    else:
+        try:
+            env = pursuit_env.parallel_env(render_mode=mode, **kwargs)
+        except (ValueError, TypeError) as exc:
+            ap.error(str(exc))
+        policies = {
+            a: make_policy(args.evader if a.startswith("evader") else args.method)
+            for a in env.possible_agents
+        }
     _, infos = env.reset(seed=args.seed)
     for k, a in enumerate(env.possible_agents):
         policies[a].reset(seed=args.seed * 1009 + k)
@@ -79,6 +96,44 @@ def main(argv: list[str] | None = None) -> int:
         _write_video(out, frames[:: max(1, len(frames) // 600)], args.fps)
         print(f"wrote {out} ({len(frames)} frames)")
     return 0
+
+
+def _grid_trial(ap: argparse.ArgumentParser, args: argparse.Namespace, mode: str) -> tuple:
+    """The env and policies of one trial of the grid in ``args.grid`` (``eval.grid``)."""
+    import json
+
+    from eval.grid import Grid, make_env, make_policies
+
+    try:
+        grid = Grid(**json.loads(Path(args.grid).read_text()))
+        grid.validate()
+    except (OSError, UnicodeDecodeError, ValueError, TypeError) as exc:
+        ap.error(f"--grid {args.grid}: not a pursuit-eval grid.json ({exc})")
+    if args.method not in grid.methods or args.evader not in grid.evaders:
+        ap.error(f"--grid {args.grid} runs methods {grid.methods} and evaders {grid.evaders}")
+    env_kw = dict(grid.env)
+    if args.max_time is not None:
+        env_kw["max_time"] = args.max_time
+    spec = {
+        "method": args.method,
+        "evader": args.evader,
+        "scenario": args.scenario,
+        "n_pursuers": args.pursuers,
+        "init": args.init or grid.init,
+        "seed": args.seed,
+        "env": env_kw,
+        "method_kwargs": dict(grid.method_kwargs.get(args.method, {})),
+        "evader_kwargs": dict(grid.evader_kwargs.get(args.evader, {})),
+    }
+    try:
+        env = make_env(spec, render_mode=mode)
+    except (ValueError, TypeError) as exc:
+        ap.error(str(exc))
+    policies = make_policies(spec, env)
+    for p in policies.values():  # as the grid's trials run (eval.grid.run_episode)
+        if hasattr(p, "record_trace"):
+            p.record_trace = False
+    return env, policies
 
 
 def _write_video(path: Path, frames: list[np.ndarray], fps: int) -> None:

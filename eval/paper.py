@@ -26,6 +26,7 @@ import matplotlib.pyplot as plt
 
 from eval import plots
 from eval.grid import EVADERS, Grid, available, run_grid
+from eval.html import write_html
 from eval.report import make_figures, summary_markdown
 from eval.summary import summarise, write_summary
 from pursuit_env.files import write_atomic
@@ -789,8 +790,12 @@ def run_paper(
     only: list[str] | None = None,
     backend: str = "process",
     address: str | None = None,
+    record: bool = True,
 ) -> Path:
-    """Run the experiments into ``out`` and write ``out/report.md``.
+    """Run the experiments into ``out`` and write ``out/report.md`` and ``out/report.html``.
+
+    With ``record`` every trial's recording is kept (``eval.record``) and replayed in
+    ``report.html``.
 
     ``backend="ray"`` runs every grid's trials as Ray tasks: on the cluster at ``address``,
     or on one local Ray started here for the whole run.
@@ -802,7 +807,9 @@ def run_paper(
         if not ray.is_initialized():
             ray.init(address="local", num_cpus=workers, include_dashboard=False)
             try:
-                return run_paper(out, workers, resume, overwrite, progress, only, "ray", None)
+                return run_paper(
+                    out, workers, resume, overwrite, progress, only, "ray", None, record
+                )
             finally:
                 ray.shutdown()
     out.mkdir(parents=True, exist_ok=True)
@@ -814,8 +821,9 @@ def run_paper(
             continue
         sub = out / exp.key
         rows = run_grid(
-            exp.grid, sub, workers, resume, overwrite, progress, backend=backend, address=address
-        )
+            exp.grid, sub, workers, resume, overwrite, progress, backend=backend,
+            address=address, record=record,
+        )  # fmt: skip
         results[exp.key] = rows
         summary = summarise(rows)
         write_summary(summary, sub / "summary.csv")
@@ -886,7 +894,9 @@ def run_paper(
         "",
     ]
     report = out / "report.md"
-    write_atomic(report, "\n".join(head + sections + ["", discussion(results)]))
+    text = "\n".join(head + sections + ["", discussion(results)])
+    write_atomic(report, text)
+    write_html(out, [(key, out / key) for key in results], text)
     return report
 
 
