@@ -7,7 +7,7 @@ export SDL_VIDEODRIVER ?= dummy
 export SDL_AUDIODRIVER ?= dummy
 export PYGAME_HIDE_SUPPORT_PROMPT := 1
 
-.PHONY: install test test-full eval paper-report bench bench-quick lint format docs clean
+.PHONY: install test test-full chromium eval paper-report bench bench-quick lint format docs clean
 
 LOCK := requirements-lock.txt
 # every install goes through the lock file (pip constraints): the versions CI tested
@@ -34,7 +34,11 @@ lint: install
 test: install lint
 	PURSUIT_LOCKED=1 $(PY) -m pytest -q -m "not full" -p no:cacheprovider
 
-test-full: $(VENV)/.installed-full lint
+# the browser test's browser (tests/test_report_html.py; make test skips that test without it)
+chromium:
+	@test -x /usr/bin/chromium || (apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium)
+
+test-full: chromium $(VENV)/.installed-full lint
 	PURSUIT_LOCKED=1 PURSUIT_FULL=1 $(PY) -m pytest -q -p no:cacheprovider
 
 eval: install
