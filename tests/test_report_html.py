@@ -125,6 +125,20 @@ def test_no_record_and_resume(tmp_path):
     assert len(list((on / RECORD_DIR).glob("*.npz"))) == 3
 
 
+def test_open_shows_the_page(tmp_path, monkeypatch):
+    import webbrowser
+
+    from eval.cli import main
+
+    opened = []
+    monkeypatch.setattr(webbrowser, "open", lambda url: opened.append(url) or True)
+    out = tmp_path / "g"
+    assert main(["--scenario", "open", "--pursuers", "2", "--methods", "direct", "--evaders",
+                 "random", "--trials", "1", "--workers", "1", "--quiet", "--no-figures",
+                 "--out", str(out), "--open"]) == 0  # fmt: skip
+    assert opened == [(out / "report.html").resolve().as_uri()]
+
+
 def test_bad_input_still_renders(folder, tmp_path):
     bad = tmp_path / "bad"
     shutil.copytree(folder, bad)
