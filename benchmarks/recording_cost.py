@@ -8,7 +8,10 @@ learned methods with and without the shield, every evader; ``--trials`` seeds pe
 instead of 20) in one process (``workers=1``: the recording is encoded and written in the
 same process as the trials, the most it can cost), with ``record=True`` and
 ``record=False`` in turn, ``--repeats`` times each, alternating. Prints the median wall
-time of each, the slowdown, and the recordings' size per 1,000 trials [MB].
+time of each, the slowdown, and the recordings' size per 1,000 trials [MB]. On a shared
+machine the two wall times differ by more than the recording costs, so it also times the
+recording itself: for every trial of the grid once more, the episode, then encoding its
+recording (``eval.record.encode``) and writing it (``write_atomic``, with its fsync).
 """
 
 from __future__ import annotations
@@ -21,7 +24,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from eval.paper import experiments
-from eval.record import RECORD_DIR
+from eval.record import RECORD_DIR, encode, record_name
+from pursuit_env.files import write_atomic
 
 
 def main() -> None:
@@ -51,10 +55,24 @@ def main() -> None:
                 if record:
                     files = list((out / RECORD_DIR).glob("*.npz"))
                     size, n = sum(f.stat().st_size for f in files), len(rows)
+        from eval.grid import run_episode
+
+        episode = recording = 0.0
+        for spec in grid.specs():
+            t0 = time.perf_counter()
+            ep, env = run_episode(spec)
+            t1 = time.perf_counter()
+            row = {**{k: spec[k] for k in ("method", "evader", "scenario", "init", "seed")},
+                   "n_pursuers": env.params.n_pursuers, "outcome": ep.outcome}  # fmt: skip
+            write_atomic(Path(tmp) / record_name(row), encode(ep, env, row))
+            episode += t1 - t0
+            recording += time.perf_counter() - t1
     on, off = statistics.median(times[True]), statistics.median(times[False])
     print(f"Table I grid, {n} trials, workers=1, median of {args.repeats}:")
     print(f"  recorded {on:.1f} s, not recorded {off:.1f} s: {100 * (on / off - 1):+.1f} %")
     print(f"  recordings {size / 1e6:.2f} MB: {size / n * 1000 / 1e6:.1f} MB per 1,000 trials")
+    print(f"  recording itself: {1000 * recording / n:.1f} ms per trial, "
+          f"{100 * recording / episode:.1f} % of the episodes' {episode:.1f} s")  # fmt: skip
 
 
 if __name__ == "__main__":

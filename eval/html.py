@@ -199,11 +199,17 @@ def markdown_html(text: str, base: Path) -> str:
             )
             continue
         if re.match(r"[-*] ", line):
-            items = []
-            while i < len(lines) and re.match(r"[-*] ", lines[i]):
-                items.append(f"<li>{_inline(lines[i][2:], base)}</li>")
+            items: list[list[str]] = []
+            while i < len(lines) and (
+                re.match(r"[-*] ", lines[i]) or (items and re.match(r"\s+\S", lines[i]))
+            ):
+                if re.match(r"[-*] ", lines[i]):
+                    items.append([lines[i][2:]])
+                else:  # an indented line continues the item
+                    items[-1].append(lines[i].strip())
                 i += 1
-            out.append("<ul>" + "".join(items) + "</ul>")
+            lis = "".join(f"<li>{_inline(' '.join(it), base)}</li>" for it in items)
+            out.append(f"<ul>{lis}</ul>")
             continue
         if not line.strip():
             i += 1

@@ -211,9 +211,38 @@ def _blob_centre(img: np.ndarray, at: np.ndarray, others: np.ndarray, rgb: tuple
     return x0 + xs.mean(), y0 + ys.mean()
 
 
-def test_report_in_chromium(folder, browser, tmp_path):
+def _check_final_frame(page, rec: dict, tmp_path: Path) -> None:
+    """Scrub the open replay to its last frame; each robot is drawn at its last position."""
     from PIL import Image
 
+    last = page.evaluate(
+        "() => { const s = document.getElementById('scrub'); s.value = s.max;"
+        " s.dispatchEvent(new Event('input')); return Number(s.max); }"
+    )
+    assert int(page.input_value("#scrub")) == last
+    box = page.evaluate(
+        "() => { const c = document.getElementById('world'); const b = c.getBoundingClientRect();"
+        " return {x: b.left + c.clientLeft, y: b.top + c.clientTop,"
+        " k: c.clientWidth / c.width, t: JSON.parse(c.dataset.transform)}; }"
+    )
+    shot = tmp_path / "replay.png"
+    page.screenshot(path=str(shot))
+    img = np.asarray(Image.open(shot).convert("RGB"))
+    final = rec["positions"][-1].astype(float)
+    n = int(rec["n_pursuers"])
+    t = box["t"]
+    pix = np.stack(
+        [box["x"] + box["k"] * (t["ox"] + t["s"] * final[:, 0]),
+         box["y"] + box["k"] * (t["oy"] - t["s"] * final[:, 1])], axis=1,
+    )  # fmt: skip
+    for k in range(len(final)):
+        rgb = PURSUER_RGB if k < n else EVADER_RGB
+        reach = int(max(4, float(rec["radius"][k]) * t["s"]) * box["k"]) + 2
+        cx, cy = _blob_centre(img, pix[k], np.delete(pix, k, axis=0), rgb, reach)
+        assert abs(cx - pix[k, 0]) <= 2.5 and abs(cy - pix[k, 1]) <= 2.5, (k, (cx, cy), pix[k])
+
+
+def test_report_in_chromium(folder, browser, tmp_path):
     rows = read_trials(folder / "trials.csv")
     page, errors = _open(browser, folder / "report.html")
     assert page.locator("#trials tbody tr").count() == len(rows)
@@ -239,32 +268,8 @@ def test_report_in_chromium(folder, browser, tmp_path):
     assert "contact" in page.locator("#replay .side").inner_text()
     assert page.locator("#replay .timeline .contact").count() >= 1
 
-    page.click("#play")  # pause, then scrub to the last frame
-    last = page.evaluate(
-        "() => { const s = document.getElementById('scrub'); s.value = s.max;"
-        " s.dispatchEvent(new Event('input')); return Number(s.max); }"
-    )
-    assert int(page.input_value("#scrub")) == last
-    box = page.evaluate(
-        "() => { const c = document.getElementById('world'); const b = c.getBoundingClientRect();"
-        " return {x: b.left + c.clientLeft, y: b.top + c.clientTop,"
-        " k: c.clientWidth / c.width, t: JSON.parse(c.dataset.transform)}; }"
-    )
-    shot = tmp_path / "replay.png"
-    page.screenshot(path=str(shot))
-    img = np.asarray(Image.open(shot).convert("RGB"))
-    rec = load(folder / RECORD_DIR / record_name(rows[i]))
-    final = rec["positions"][-1].astype(float)
-    t = box["t"]
-    pix = np.stack(
-        [box["x"] + box["k"] * (t["ox"] + t["s"] * final[:, 0]),
-         box["y"] + box["k"] * (t["oy"] - t["s"] * final[:, 1])], axis=1,
-    )  # fmt: skip
-    reach = int(max(4, 0.3 * t["s"]) * box["k"]) + 2
-    for k in range(len(final)):
-        rgb = PURSUER_RGB if k < 2 else EVADER_RGB
-        cx, cy = _blob_centre(img, pix[k], np.delete(pix, k, axis=0), rgb, reach)
-        assert abs(cx - pix[k, 0]) <= 2.5 and abs(cy - pix[k, 1]) <= 2.5, (k, (cx, cy), pix[k])
+    page.click("#play")  # pause
+    _check_final_frame(page, load(folder / RECORD_DIR / record_name(rows[i])), tmp_path)
 
     assert "--seed " + rows[i]["seed"] in page.locator("#cmd").inner_text()
     page.click("#close")
@@ -296,5 +301,58 @@ def test_no_recording_in_chromium(folder, browser, tmp_path):
     page.click('#trials tbody tr[data-i="0"]')
     assert "no recording" in page.locator("#replay").inner_text()
     assert "--seed" in page.locator("#cmd").inner_text()
+    assert errors == []
+    page.close()
+
+
+def test_several_evaders_limited_views_and_dynamics_in_chromium(browser, tmp_path):
+    """Two evaders, limited views, moving obstacles, double-integrator pursuers."""
+    grid = Grid(["becbvc"], ["gp"], ["dynamic"], [4], trials=1,
+                env={"n_evaders": 2, "limited_views": True, "dynamics": "double"})  # fmt: skip
+    out = tmp_path / "g"
+    rows = run_grid(grid, out, workers=1, progress=False)
+    write_html(out, [("", out)], "# several evaders\n")
+    rec = load(out / RECORD_DIR / record_name(rows[0]))
+    assert rec["positions"].shape[1] == 6 and rec["mover_vertices"].size > 0
+    assert set(rec["dynamics"][:4]) == {"double"} and bool(rec["limited_views"])
+    page, errors = _open(browser, out / "report.html")
+    page.click('#trials tbody tr[data-i="0"]')
+    page.wait_for_selector("#world")
+    side = page.locator("#replay .side").inner_text()
+    assert "2 evader(s)" in side and "double" in side and "limited views" in side
+    page.click("#play")
+    _check_final_frame(page, rec, tmp_path)
+    assert errors == []
+    page.close()
+
+
+def test_thousands_of_trials_page_through(folder, browser, tmp_path):
+    import csv
+
+    big = tmp_path / "big"
+    (big / RECORD_DIR).mkdir(parents=True)
+    shutil.copy(folder / "grid.json", big / "grid.json")
+    rows = read_trials(folder / "trials.csv")
+    with (big / "trials.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        for k in range(1200):  # every trial 300 times, under new seeds
+            row = dict(rows[k % len(rows)], seed=str(k))
+            w.writerow(row)
+            shutil.copy(folder / RECORD_DIR / record_name(rows[k % len(rows)]),
+                        big / RECORD_DIR / record_name(row))  # fmt: skip
+    assert html_main([str(big)]) == 0
+    page, errors = _open(browser, big / "report.html")
+    assert page.locator("#count").inner_text() == "1200 of 1200 trials"
+    assert page.locator("#trials tbody tr").count() == 250
+    assert "page 1 of 5" in page.locator("#pageno").inner_text()
+    page.click("#next")
+    assert "page 2 of 5" in page.locator("#pageno").inner_text()
+    assert page.locator("#trials tbody tr").first.get_attribute("data-i") == "250"
+    page.fill('#trials input[data-c="seed"]', "=1199")
+    assert page.locator("#trials tbody tr").count() == 1
+    page.click("#trials tbody tr")
+    page.wait_for_selector("#world")
+    assert "--seed 1199" in page.locator("#cmd").inner_text()
     assert errors == []
     page.close()

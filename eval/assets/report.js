@@ -24,7 +24,8 @@
     ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[c]);
 
   // ------------------------------------------------------------------ trials table
-  const state = { sort: null, dir: 1, filters: {} };
+  const PAGE = 250; // rows drawn at a time: a table of thousands stays quick to lay out
+  const state = { sort: null, dir: 1, filters: {}, page: 0 };
 
   function text(row, c) {
     const v = row[col[c]];
@@ -53,6 +54,8 @@
     const head = shown.map((c) => `<th data-c="${c}">${esc(LABEL[c])}</th>`).join("");
     const filt = shown.map((c) => `<th><input data-c="${c}" placeholder="filter"></th>`).join("");
     root.innerHTML = notes + '<div class="bar"><span id="count"></span>' +
+      '<span class="pager"><button id="prev">◀</button> <span id="pageno"></span> ' +
+      '<button id="next">▶</button></span>' +
       "<span>click a trial to replay it; filters take text or &lt;, &gt;, = a number</span>" +
       '</div><div class="scroll"><table><thead><tr>' + head +
       "<th>replay</th></tr><tr class=\"filters\">" + filt +
@@ -62,12 +65,16 @@
       if (!c) return;
       state.dir = state.sort === c ? -state.dir : 1;
       state.sort = c;
+      state.page = 0;
       renderRows();
     });
     root.querySelector("thead tr.filters").addEventListener("input", (e) => {
       state.filters[e.target.dataset.c] = e.target.value;
+      state.page = 0;
       renderRows();
     });
+    document.getElementById("prev").onclick = () => { state.page -= 1; renderRows(); };
+    document.getElementById("next").onclick = () => { state.page += 1; renderRows(); };
     root.querySelector("tbody").addEventListener("click", (e) => {
       const tr = e.target.closest("tr");
       if (tr) openReplay(Number(tr.dataset.i));
@@ -96,7 +103,10 @@
       const c = th.dataset.c;
       th.textContent = LABEL[c] + (state.sort === c ? (state.dir > 0 ? " ▲" : " ▼") : "");
     });
-    const html = idx.map((i) => {
+    const pages = Math.max(1, Math.ceil(idx.length / PAGE));
+    state.page = Math.max(0, Math.min(state.page, pages - 1));
+    const first = state.page * PAGE;
+    const html = idx.slice(first, first + PAGE).map((i) => {
       const r = rows[i];
       const fail = r[col.success] ? "" : "fail";
       const cells = shown.map((c) =>
@@ -106,6 +116,11 @@
     });
     document.querySelector("#trials tbody").innerHTML = html.join("");
     document.getElementById("count").textContent = `${idx.length} of ${rows.length} trials`;
+    document.getElementById("pageno").textContent = idx.length > PAGE
+      ? `rows ${first + 1}–${Math.min(first + PAGE, idx.length)}, page ${state.page + 1} of ${pages}`
+      : "";
+    document.getElementById("prev").disabled = state.page === 0;
+    document.getElementById("next").disabled = state.page >= pages - 1;
   }
 
   // ------------------------------------------------------------------ replay data
