@@ -8,8 +8,8 @@ pursuers, B-ECBVC, every evader), then makes a results folder of ``--trials`` tr
 repeating them under new seeds (each row and its recording copied; the replays are real
 ones), writes its ``report.html`` (``eval.html.write_html``) and prints the page's size
 and the time that took. Where ``/usr/bin/chromium`` and Playwright are present it loads
-the page from disk in headless Chromium and prints the time until the trials table has
-every row, and the time to open a trial's replay.
+the page from disk in headless Chromium and prints the time until the trials table is
+ready (every trial counted, its first page drawn), and the time to open a trial's replay.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def _grow(base: Path, out: Path, n: int) -> int:
 
 
 def _load_in_chromium(page_path: Path) -> tuple[float, float] | None:
-    """Seconds until the table has every row, and to open the first replay (or None)."""
+    """Seconds until the table is ready, and to open the first replay (or None)."""
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
@@ -101,7 +101,7 @@ def main() -> None:
         if timing is None:
             print("Chromium or Playwright not installed: no load time")
         else:
-            print(f"Chromium: table of every row after {timing[0]:.2f} s, "
+            print(f"Chromium: the trials table ready after {timing[0]:.2f} s, "
                   f"a replay opened in {timing[1]:.2f} s")  # fmt: skip
 
 

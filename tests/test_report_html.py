@@ -275,7 +275,11 @@ def test_report_in_chromium(folder, browser, tmp_path):
     page.click("#close")
     short = min(range(len(rows)), key=lambda k: int(rows[k]["steps"]))  # quick to rerun
     page.click(f'#trials tbody tr[data-i="{short}"]')
+    page.wait_for_selector("#world")
     cmd = page.locator("#cmd").inner_text()
+    assert f"--evader {rows[short]['evader']} " in cmd and cmd.endswith(
+        f"--seed {rows[short]['seed']}"
+    )
     assert errors == []
     page.close()
 

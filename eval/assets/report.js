@@ -392,6 +392,7 @@
     const title = shown.filter((c) => c !== "grid" || showGrid)
       .map((c) => `${LABEL[c]} ${esc(text(row, c))}`).join(" · ");
     view.playing = false;
+    view.opening = i;
     box.hidden = false;
     const cmd = command(i);
     const head = `<div class="head"><h3>${title}</h3><button id="close">✕ close</button></div>`;
@@ -403,7 +404,10 @@
       bindCommon(cmd);
       return;
     }
+    box.innerHTML = head + "<p>unpacking the replay…</p>";  // never the last trial's
+    bindCommon(cmd);
     const u = await unpack(r);
+    if (view.opening !== i) return;  // another trial was clicked meanwhile
     Object.assign(view, { i, r, u, f: 0, time: 0, T: transform(r, u) });
     const marks = [];
     const pct = (t) => (r.t_end > 0 ? (100 * t) / r.t_end : 0).toFixed(2);
@@ -461,8 +465,9 @@
       view.playing = false;
       document.getElementById("replay").hidden = true;
     };
-    document.getElementById("copy").onclick = async () => {
-      const btn = document.getElementById("copy");
+    const btn = document.getElementById("copy");
+    if (!btn) return;  // the replay is still unpacking
+    btn.onclick = async () => {
       try {
         await navigator.clipboard.writeText(cmd);
         btn.textContent = "copied";
