@@ -1,7 +1,8 @@
 """report.html for a large grid: its size, the time to write it and to load it in Chromium.
 
 Usage: ``python benchmarks/report_page.py [--trials 5000] [--base 100]``
-(``--quick``: 20 trials from a base of 4, a smoke test)
+(``--quick``: 20 trials from a base of 4, a smoke test; ``--page FILE``: only load an
+existing ``report.html`` in Chromium, e.g. ``results/paper/report.html``)
 
 Runs a base grid of ``--base`` recorded trials (Table I's setting: ``two_obstacles``, 3
 pursuers, B-ECBVC, every evader), then makes a results folder of ``--trials`` trials by
@@ -80,7 +81,17 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=5000)
     ap.add_argument("--base", type=int, default=100, help="trials actually run")
     ap.add_argument("--quick", action="store_true", help="20 trials from a base of 4")
+    ap.add_argument("--page", default=None, help="only time loading this report.html")
     args = ap.parse_args()
+    if args.page is not None:
+        page = Path(args.page)
+        timing = _load_in_chromium(page)
+        size = page.stat().st_size / 1e6
+        if timing is None:
+            raise SystemExit("Chromium or Playwright not installed: no load time")
+        print(f"{page} ({size:.1f} MB): the trials table ready after {timing[0]:.2f} s, "
+              f"a replay opened in {timing[1]:.2f} s")  # fmt: skip
+        return
     if args.quick:
         args.trials, args.base = 20, 4
     evaders = ["random", "gp", "mcp", "pfp"]
