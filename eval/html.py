@@ -329,7 +329,13 @@ def main(argv: list[str] | None = None) -> int:
     if (out / "trials.csv").is_file():
         grids = [("", out)]
     else:
-        grids = [(p.parent.name, p.parent) for p in sorted(out.glob("*/trials.csv"))]
+        from eval.paper import experiments
+
+        order = [e.key for e in experiments()]  # --paper's order, then any other folder
+        subs = sorted((p.parent for p in out.glob("*/trials.csv")),
+                      key=lambda d: (order.index(d.name) if d.name in order else len(order),
+                                     d.name))  # fmt: skip
+        grids = [(d.name, d) for d in subs]
     print(write_html(out, grids, text))
     return 0
 
