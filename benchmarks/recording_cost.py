@@ -1,12 +1,13 @@
 """What recording every trial costs: the grid's wall time with and without, and the disk.
 
-Usage: ``python benchmarks/recording_cost.py [--trials 5] [--repeats 3]``
+Usage: ``python benchmarks/recording_cost.py [--trials 5] [--repeats 3] [--workers 1]``
 (``--quick``: one B-ECBVC trial per evader, one repeat, a smoke test)
 
 Runs Table I's grid (``eval.paper``: ``two_obstacles``, 3 pursuers, B-ECBVC and the
 learned methods with and without the shield, every evader; ``--trials`` seeds per cell
-instead of 20) in one process (``workers=1``: the recording is encoded and written in the
-same process as the trials, the most it can cost), with ``record=True`` and
+instead of 20) in one process (``--workers 1``, the default: the recording is encoded and
+written in the same process as the trials, the most it can cost; more: a pool, which
+encodes in the workers and writes in the driver), with ``record=True`` and
 ``record=False`` in turn, ``--repeats`` times each, alternating. Prints the median wall
 time of each, the slowdown, and the recordings' size per 1,000 trials [MB]. On a shared
 machine the two wall times differ by more than the recording costs, so it also times the
@@ -33,6 +34,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=5, help="seeds per cell")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--workers", type=int, default=1, help="worker processes of the grid")
     ap.add_argument("--quick", action="store_true", help="1 trial per evader, B-ECBVC only")
     args = ap.parse_args()
     from eval.grid import run_grid
@@ -45,12 +47,12 @@ def main() -> None:
     times: dict[bool, list[float]] = {True: [], False: []}
     size = n = 0
     with tempfile.TemporaryDirectory() as tmp:
-        run_grid(grid, Path(tmp) / "warm", workers=1, progress=False, record=False)
+        run_grid(grid, Path(tmp) / "warm", workers=args.workers, progress=False, record=False)
         for k in range(args.repeats):
             for record in (True, False) if k % 2 == 0 else (False, True):
                 out = Path(tmp) / f"{record}{k}"
                 t0 = time.perf_counter()
-                rows = run_grid(grid, out, workers=1, progress=False, record=record)
+                rows = run_grid(grid, out, workers=args.workers, progress=False, record=record)
                 times[record].append(time.perf_counter() - t0)
                 if record:
                     files = list((out / RECORD_DIR).glob("*.npz"))
@@ -68,7 +70,7 @@ def main() -> None:
             episode += t1 - t0
             recording += time.perf_counter() - t1
     on, off = statistics.median(times[True]), statistics.median(times[False])
-    print(f"Table I grid, {n} trials, workers=1, median of {args.repeats}:")
+    print(f"Table I grid, {n} trials, workers={args.workers}, median of {args.repeats}:")
     print(f"  recorded {on:.1f} s, not recorded {off:.1f} s: {100 * (on / off - 1):+.1f} %")
     print(f"  recordings {size / 1e6:.2f} MB: {size / n * 1000 / 1e6:.1f} MB per 1,000 trials")
     print(f"  recording itself: {1000 * recording / n:.1f} ms per trial, "
