@@ -19,7 +19,8 @@ N) taking turns block by block, so a slow spell of the shared machine hits all a
 ratios are medians over rounds of the same-round ratios. Episodes restart as each
 library does (ours and SuperSuit autoreset; simple_tag never ends). The resident memory
 of a process holding ``vector_env(num_envs=1024, scenario="two_obstacles")`` after 100
-steps is measured in a fresh interpreter.
+steps is measured in a fresh interpreter. ``--features`` times, instead, the ``FEATURES`` keyword
+sets (two evaders, moving obstacles, limited views with relay and noise) beside VMAS.
 """
 
 from __future__ import annotations
@@ -62,9 +63,25 @@ def _pool(rng: np.random.Generator, shape: tuple[int, ...]) -> list[np.ndarray]:
     return [rng.uniform(-1, 1, shape).astype(np.float32) for _ in range(8)]
 
 
-def ours(scenario: str, evader: str, n_worlds: int) -> _Timed:
-    """Our batched vector env."""
-    venv = pursuit_env.vector_env(num_envs=n_worlds, scenario=scenario, evader_policy=evader)
+FEATURES = {
+    "n_evaders=2": {"scenario": "two_obstacles", "n_evaders": 2},
+    "dynamic": {"scenario": "dynamic", "evader_policy": None},
+    "limited views": {
+        "scenario": "two_obstacles",
+        "limited_views": True,
+        "sensing_range": 3.0,
+        "comm_range": 4.0,
+        "position_noise": 0.05,
+    },
+}
+"""``--features``: keyword sets beyond the default scenario, with the Random evader or (with
+moving obstacles, where a scripted evader's safe step plans around each shuttle's sweep, ~1 ms
+a world) the evader an agent given random actions, as VMAS's prey is."""
+
+
+def ours(scenario: str, evader: str, n_worlds: int, **kw: Any) -> _Timed:
+    """Our vector env (``kw``: more ``parallel_env`` keywords)."""
+    venv = pursuit_env.vector_env(num_envs=n_worlds, scenario=scenario, evader_policy=evader, **kw)
     venv.reset(seed=0)
     rng = np.random.default_rng(0)
     pools = {a: _pool(rng, (n_worlds, 2)) for a in venv.possible_agents}
@@ -142,6 +159,38 @@ def vmas_tag(n: int, n_worlds: int) -> _Timed | None:
     return _Timed(n_worlds, step)
 
 
+def _features(sizes: list[int], repeats: int, seconds: float, have_vmas: bool, cache: dict) -> None:
+    """World-steps/s of each ``FEATURES`` keyword set beside VMAS simple_tag, in turns."""
+    for name, kw in FEATURES.items():
+        kw = dict(kw)
+        scenario = kw.pop("scenario")
+        evader = kw.pop("evader_policy", "random")
+        n = N_PURSUERS.get(scenario, 3)
+        for size in sizes:
+            live = {"ours": ours(scenario, evader, size, **kw)}
+            if have_vmas:
+                if (n, size) not in cache:
+                    cache[n, size] = vmas_tag(n, size)
+                live["vmas"] = cache[n, size]
+            for c in live.values():  # warm-up: every world's first pymunk space is built
+                c.block(3 * seconds)
+            rounds = [{k: c.block(seconds) for k, c in live.items()} for _ in range(repeats)]
+            med = {k: statistics.median(r[k] for r in rounds) for k in live}
+            rel = (
+                f"{statistics.median(r['ours'] / r['vmas'] for r in rounds):.2f}"
+                if "vmas" in med
+                else "-"
+            )
+            eng = live["ours"].venv._engine  # type: ignore[attr-defined]
+            free = eng.free_count / max(1, eng.free_count + eng.slow_count)
+            vm = f"{med['vmas']:9.0f}" if "vmas" in med else f"{'-':>9}"
+            print(
+                f"{name:>13} {n:>2} {evader!s:>6} {size:>5} {med['ours']:9.0f} {'-':>9} {vm} "
+                f"{rel:>9} {'-':>8} {free:5.2f}",
+                flush=True,
+            )
+
+
 def _rss_child() -> None:
     """Print this process's resident memory [MB] holding N = 1024 worlds after 100 steps."""
     base = _vmrss_mb()
@@ -168,6 +217,9 @@ def main() -> None:
     ap.add_argument("--scenarios", default="two_obstacles,dense")
     ap.add_argument("--evaders", default="random,gp")
     ap.add_argument("--quick", action="store_true", help="a few steps at small N (CI)")
+    ap.add_argument(
+        "--features", action="store_true", help="the FEATURES keyword sets against VMAS instead"
+    )
     ap.add_argument("--rss-child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.rss_child:
@@ -185,6 +237,9 @@ def main() -> None:
     )
     print(head)
     vmas_cache: dict[tuple[int, int], _Timed | None] = {}
+    if args.features:
+        _features(sizes, args.repeats, args.seconds, have_vmas, vmas_cache)
+        return
     for scenario in args.scenarios.split(","):
         n = N_PURSUERS.get(scenario, 3)
         for evader in args.evaders.split(","):
