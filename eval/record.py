@@ -79,51 +79,15 @@ def _gap_to_parts(point: np.ndarray, radius: float, parts: list[np.ndarray]) -> 
     return min(Polygon(q).distance(p) for q in parts) - radius
 
 
-def contact_events(ep: Episode, params: Any) -> np.ndarray:
+def contact_events(ep: Episode) -> np.ndarray:
     """The contacts of an episode: rows (step, kind, a, b), int32.
 
     ``step`` is the step at whose end the contact had begun, ``kind`` an index into
     ``CONTACT_KINDS``, ``a`` and ``b`` robot indices (pursuers then evaders; ``b`` = -1
-    for an obstacle). The env counts contacts by kind; the pair is the closest pair of
-    that kind at that step (the bodies touching), the k-th closest for the k-th contact
-    of the same kind in one step.
+    for an obstacle): the pairs pymunk reported (``env.contact_log``, recorded by
+    ``rollout``).
     """
-    traj = ep.trajectory
-    counts = traj["contacts"]
-    new = np.diff(counts, axis=0)
-    n = int(params.n_pursuers)
-    n_all = int(params.n_agents)
-    radius = np.asarray(params.radius, float)
-    scene = params.scenario
-    static = [np.asarray(q, float) for q in scene.static_parts()]
-    pursuers, evaders = list(range(n)), list(range(n, n_all))
-    out: list[tuple[int, int, int, int]] = []
-    for step, kind in zip(*np.nonzero(new), strict=True):
-        k = int(step) + 1
-        pos = traj["positions"][k]
-        name = CONTACT_KINDS[kind]
-        cands: list[tuple[float, int, int]] = []
-        if name.endswith("_obstacle"):
-            parts = static + [
-                np.asarray(mo.vertices, float) + traj["mover_offsets"][k, j]
-                for j, mo in enumerate(scene.moving_obstacles)
-            ]
-            for i in pursuers if name.startswith("pursuer") else evaders:
-                cands.append((_gap_to_parts(pos[i], radius[i], parts), i, -1))
-        else:
-            first = pursuers if name.startswith("pursuer") else evaders
-            second = evaders if name.endswith("evader") else pursuers
-            for i in first:
-                for j in second:
-                    if j == i or (first is second and j < i):
-                        continue
-                    gap = float(np.hypot(*(pos[i] - pos[j]))) - radius[i] - radius[j]
-                    cands.append((gap, i, j))
-        cands.sort()
-        for c in range(int(new[step, kind])):
-            _, a, b = cands[min(c, len(cands) - 1)] if cands else (0.0, -1, -1)
-            out.append((k, int(kind), a, b))
-    return np.array(out, np.int32).reshape(-1, 4)
+    return np.asarray(ep.trajectory["contact_pairs"], np.int32).reshape(-1, 4)
 
 
 def encode(ep: Episode, env: Any, row: dict[str, Any]) -> bytes:
@@ -143,7 +107,7 @@ def encode(ep: Episode, env: Any, row: dict[str, Any]) -> bytes:
         "positions": traj["positions"].astype(np.float32),
         "metrics": np.stack([traj[m] for m in METRICS], axis=1).astype(np.float32),
         "encircled": traj["encircled"].astype(np.int8),
-        "contacts": contact_events(ep, p),
+        "contacts": contact_events(ep),
         "mover_offsets": traj["mover_offsets"].astype(np.float32),
         "evader_capture_time": traj["evader_capture_time"].astype(np.float64),
         "encirclement_time": np.array(ep.encirclement_time, np.float64),

@@ -21,8 +21,10 @@ class Episode:
     (T+1, N, 2) [m], ``velocities`` (T+1, N, 2) [m/s], ``accelerations`` (T+1, N, 2)
     [m/s^2], one (T+1,) array per metric [m], ``encircled`` (T+1,) (0 / 1), ``contacts``
     (T+1, K): the contacts begun so far by pair kind (``CONTACT_INFO_KEYS``' order), and
-    ``mover_offsets`` (T+1, M, 2) [m]: each moving obstacle's translation; plus
-    ``evader_capture_time`` (m,) [s] (``inf``: never captured).
+    ``mover_offsets`` (T+1, M, 2) [m]: each moving obstacle's translation,
+    ``contact_pairs`` (C, 4): every contact begun (``env.contact_log``: step, kind, the two
+    robots, -1 for an obstacle); plus ``evader_capture_time`` (m,) [s] (``inf``: never
+    captured).
     """
 
     outcome: str
@@ -122,6 +124,7 @@ def rollout(env: Any, policies: dict[str, Any], seed: int | None = None) -> Epis
     traj.update({m: np.array(s) for m, s in series.items()})
     traj["encircled"] = np.array(encircled, dtype=np.int8)
     traj["contacts"] = np.array(contacts, dtype=np.int64).reshape(-1, len(CONTACT_INFO_KEYS))
+    traj["contact_pairs"] = env.contact_log()
     if not movers:
         offsets = [[] for _ in times]
     traj["mover_offsets"] = np.array(offsets, dtype=float).reshape(len(times), len(movers), 2)

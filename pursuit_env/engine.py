@@ -222,6 +222,10 @@ class Worlds:
         self.time = z(N)
         self.clean = np.ones(N, bool)
         self.contacts = z((N, len(CONTACT_KINDS)), np.int64)
+        self.contact_log: list[list[tuple[int, int, int, int]]] = [[] for _ in range(N)]
+        """Each world's contacts this episode: (step, kind index into ``CONTACT_KINDS``,
+        robot a, robot b or -1 for an obstacle), ``step`` the count of steps at whose end
+        the contact had begun."""
         self.n_contacts = z(N, np.int64)
         self.agent_contacts = z((N, A), np.int64)
         self.prev_agent_contacts = z((N, A), np.int64)
@@ -308,6 +312,8 @@ class Worlds:
         for arr in (self.contacts, self.n_contacts, self.agent_contacts):
             arr[ks] = 0
         self._table = None
+        for k in ks.tolist():
+            self.contact_log[k] = []
         self.prev_agent_contacts[ks] = 0
         self.prev_n_contacts[ks] = 0
         self.present[ks] = True
@@ -652,6 +658,9 @@ class Worlds:
         seen = np.array([w.n_contacts for w in ws]) != self.n_contacts[slow]
         for i in np.flatnonzero(seen).tolist():
             k, w = int(slow[i]), ws[i]
+            row = int(self.steps[k]) + 1  # the step at whose end they had begun
+            self.contact_log[k].extend((row, *c) for c in w.begun)
+            w.begun.clear()
             self.n_contacts[k] = w.n_contacts
             self.agent_contacts[k] = w.agent_contacts
             self.contacts[k] = [w.contacts[kind] for kind in CONTACT_KINDS]

@@ -375,6 +375,15 @@ class PursuitEvasionEnv(ParallelEnv):
             raise RuntimeError("call reset() before state()")
         return self._engine.state()[0]
 
+    def contact_log(self) -> np.ndarray:
+        """Every contact begun this episode: ``(C, 4)`` int rows (step, kind, a, b).
+
+        ``step`` is the count of steps at whose end the contact had begun, ``kind`` an
+        index into ``physics.CONTACT_KINDS``, ``a`` and ``b`` robot indices (pursuers
+        then evaders; ``b`` = -1 for an obstacle), as pymunk reported them.
+        """
+        return np.array(self._engine.contact_log[0], np.int64).reshape(-1, 4)
+
     @property
     def reward_terms(self) -> tuple[Any, ...]:
         """The reward terms in force (``pursuit_env.rules``), in the order they are summed."""

@@ -233,6 +233,9 @@ class World:
         self.contacts = dict.fromkeys(CONTACT_KINDS, 0)
         self.agent_contacts = np.zeros(self.n_agents, dtype=np.int64)
         self.n_contacts = 0
+        self.begun: list[tuple[int, int, int]] = []
+        """The contacts begun since the engine last read them: (kind index into
+        ``CONTACT_KINDS``, robot a, robot b or -1 for an obstacle), in pymunk's order."""
         for (a, b), kind in _PAIRS.items():
             self.space.on_collision(a, b, begin=self._begin, data=kind)
         self.time = 0.0
@@ -255,10 +258,14 @@ class World:
     def _begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, kind: str) -> None:
         self.contacts[kind] += 1
         self.n_contacts += 1
+        who = []
         for shape in arbiter.shapes:
             i = self._owner.get(shape)
             if i is not None:
                 self.agent_contacts[i] += 1
+                who.append(i)
+        who.sort()
+        self.begun.append((CONTACT_KINDS.index(kind), who[0], who[1] if len(who) > 1 else -1))
 
     def remove(self, i: int) -> None:
         """Take robot ``i``'s body out of the space (a captured or escaped evader).

@@ -13,7 +13,8 @@ import pytest
 
 import pursuit_env
 from pursuit_env import INFO_KEYS, engine, freepath
-from tests.conftest import scene
+from pursuit_env.physics import CONTACT_KINDS
+from tests.conftest import box, drive, scene
 
 
 def test_free_steps_are_pymunk_bit_for_bit():
@@ -250,3 +251,22 @@ def test_reset_checks_the_seed_and_warns_of_unknown_options():
     for bad in (np.ones((2, 2), complex), np.ones((2, 2), bool)):
         with pytest.raises(ValueError, match="real numbers"):
             venv.step(dict.fromkeys(venv.possible_agents, bad))
+
+
+def test_the_contact_log_names_the_pairs_pymunk_reports():
+    """Two pursuers driven into each other, a third into a wall: both pairs, once each."""
+    sc = scene(obstacles=[box(5, -5, 6, 5)], spawn_box=[-20, -20, 20, 20])
+    env = pursuit_env.parallel_env(scenario=sc, n_pursuers=3, capture_radius=0.0, max_time=1e6)
+    env.reset(seed=0, options={"positions": [[-10, 8], [-8, 8], [3.5, 0], [-15, -15]]})
+    drive(env, {"pursuer_0": [1, 0], "pursuer_1": [-1, 0], "pursuer_2": [1, 0],
+                "evader_0": [0, 0]}, 20)  # fmt: skip
+    log = env.contact_log()
+    kinds = [CONTACT_KINDS[k] for k in log[:, 1]]
+    assert sorted(zip(kinds, log[:, 2].tolist(), log[:, 3].tolist(), strict=True)) == [
+        ("pursuer_obstacle", 2, -1), ("pursuer_pursuer", 0, 1),
+    ]  # fmt: skip
+    info = env.test_info
+    assert info["contacts_pursuer_obstacle"] == 1 and info["contacts_pursuer_pursuer"] == 1
+    assert (log[:, 0] >= 1).all() and (log[:, 0] <= 20).all()
+    env.reset(seed=1)
+    assert env.contact_log().shape == (0, 4)
