@@ -311,6 +311,10 @@ def write_html(out: Path, grids: list[tuple[str, Path]], markdown: str) -> Path:
     return path
 
 
+EXPERIMENTS_FILE = "experiments.json"
+"""In a ``--paper`` folder: the experiments' keys in the paper's order (a JSON list)."""
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m eval.html DIR``: rebuild ``DIR/report.html`` from the folder's files.
 
@@ -328,10 +332,12 @@ def main(argv: list[str] | None = None) -> int:
     text = md.read_text(errors="replace") if md.is_file() else f"# Results in {out.name}\n"
     if (out / "trials.csv").is_file():
         grids = [("", out)]
-    else:
-        from eval.paper import experiments
-
-        order = [e.key for e in experiments()]  # --paper's order, then any other folder
+    else:  # --paper's order (its EXPERIMENTS_FILE), then any other folder by name
+        listed = out / EXPERIMENTS_FILE
+        order = json.loads(listed.read_text()) if listed.is_file() else []
+        if not (isinstance(order, list) and all(isinstance(k, str) for k in order)):
+            print(f"eval.html: error: {listed} is not a list of names", file=sys.stderr)
+            return 2
         subs = sorted((p.parent for p in out.glob("*/trials.csv")),
                       key=lambda d: (order.index(d.name) if d.name in order else len(order),
                                      d.name))  # fmt: skip

@@ -11,6 +11,7 @@ unavailable.
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import os
 import shutil
@@ -26,7 +27,7 @@ import matplotlib.pyplot as plt
 
 from eval import plots
 from eval.grid import EVADERS, Grid, available, run_grid
-from eval.html import write_html
+from eval.html import EXPERIMENTS_FILE, write_html
 from eval.report import make_figures, summary_markdown
 from eval.summary import summarise, write_summary
 from pursuit_env.files import write_atomic
@@ -896,6 +897,8 @@ def run_paper(
     report = out / "report.md"
     text = "\n".join(head + sections + ["", discussion(results)])
     write_atomic(report, text)
+    # the experiments' order, for ``python -m eval.html`` rebuilding this page
+    write_atomic(out / EXPERIMENTS_FILE, json.dumps(list(results)).encode())
     write_html(out, [(key, out / key) for key in results], text)
     return report
 

@@ -4,6 +4,8 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 
+import signal
+
 import numpy as np
 import pytest
 
@@ -23,6 +25,12 @@ def scene(obstacles=(), moving=(), **kw):
     if moving:
         data["moving_obstacles"] = list(moving)
     return scenario_from_dict(data, name="test")
+
+
+def sigint_default():
+    """``preexec_fn``: the child gets SIGINT's default action, so Python installs its own
+    handler there (a job started with ``&`` in a script inherits SIGINT ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def drive(env, commands, steps):

@@ -13,6 +13,7 @@ import pytest
 from eval.cli import main
 from eval.grid import COLUMNS, Grid, GridMismatchError, available, run_grid
 from eval.summary import SUMMARY_COLUMNS, summarise, wilson_interval
+from tests.conftest import sigint_default
 
 TINY = ["--scenario", "open", "--methods", "becbvc,direct,maddpg",
         "--evaders", "gp,random",
@@ -93,7 +94,13 @@ def test_ctrl_c_keeps_finished_trials_and_resume_completes(tmp_path):
     cmd = [sys.executable, "-m", "eval.cli", "--scenario", "open", "--evaders", "mcp",
            "--trials", "12", "--workers", "1", "--quiet", "--out", str(out)]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        cmd,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        preexec_fn=sigint_default,  # noqa: PLW1509 - signal() only
+    )
     trials = out / "trials.csv"
     deadline = time.time() + 120
     while time.time() < deadline and (not trials.exists() or len(_read(trials)) < 2):

@@ -28,6 +28,7 @@ from eval.grid import (
 )
 from pursuit_env.metrics import straight_escape_exists
 from pursuit_env.scenarios import MovingObstacle
+from tests.conftest import sigint_default
 
 GRID = Grid(["becbvc"], ["gp", "mcp"], ["open"], [3], trials=3, env={"max_time": 30.0})
 ROOT = Path(__file__).resolve().parents[1]
@@ -345,19 +346,24 @@ def _worker_pid(spec):
 
 
 def test_pool_workers_ignore_sigint_only_the_driver_handles_it():
-    rows = []
-    sent = set()
+    # Python's own handler, as in a terminal (a job started with & inherits SIGINT ignored)
+    saved = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        rows = []
+        sent = set()
 
-    def write(row):
-        rows.append(row)
-        if row["pid"] not in sent:  # Ctrl-C as a terminal sends it, to the worker itself
-            sent.add(row["pid"])
-            os.kill(row["pid"], signal.SIGINT)
+        def write(row):
+            rows.append(row)
+            if row["pid"] not in sent:  # Ctrl-C as a terminal sends it, to the worker itself
+                sent.add(row["pid"])
+                os.kill(row["pid"], signal.SIGINT)
 
-    backends.run_process(_worker_pid, [{}] * 12, write, lambda k: None, workers=2)
-    assert len(rows) == 12 and all(r["sigint"] for r in rows)
-    assert len(sent) == 2 and os.getpid() not in sent
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the driver's
+        backends.run_process(_worker_pid, [{}] * 12, write, lambda k: None, workers=2)
+        assert len(rows) == 12 and all(r["sigint"] for r in rows)
+        assert len(sent) == 2 and os.getpid() not in sent
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the driver's
+    finally:
+        signal.signal(signal.SIGINT, saved)
 
 
 def test_ctrl_c_with_a_pool_no_worker_traceback_and_resume_completes(tmp_path):
@@ -369,7 +375,7 @@ def test_ctrl_c_with_a_pool_no_worker_traceback_and_resume_completes(tmp_path):
     # process of the group, the workers too
     proc = subprocess.Popen([sys.executable, "-m", "eval.cli", *args], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)  # fmt: skip
+                            start_new_session=True, preexec_fn=sigint_default)  # noqa: PLW1509  # fmt: skip
     trials = out / "trials.csv"
     deadline = time.time() + 120
     while time.time() < deadline and (not trials.exists() or len(_read(trials)) < 2):
