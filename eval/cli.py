@@ -29,7 +29,9 @@ from eval.grid import (
     GridMismatchError,
     OutputError,
     TrialsFileError,
+    checkpoints_used,
     run_grid,
+    unavailable_cells,
 )
 from eval.html import write_html
 from eval.report import make_figures, write_report
@@ -124,6 +126,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--paper", action="store_true", help="run every experiment of the paper")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument(
+        "--skip-unavailable",
+        action="store_true",
+        help="run the cells that can run when some cannot (a learned method without a "
+        "checkpoint against an evader); without it such a grid is refused (exit 2)",
+    )
     return ap
 
 
@@ -201,6 +209,19 @@ def main(argv: list[str] | None = None) -> int:
         grid.validate()
     except ValueError as exc:
         ap.error(str(exc))
+    missing = unavailable_cells(grid)
+    if missing:
+        cells = ", ".join(f"{m} against {e}" for m, e in missing)
+        if not args.skip_unavailable:  # before anything is written
+            return _fail(
+                f"cannot run {cells} (a learned method without a checkpoint against that "
+                "evader, or a missing dependency; see docs/learned.md); --skip-unavailable "
+                "runs the rest"
+            )
+        print(f"pursuit-eval: skipping (unavailable): {cells}", file=sys.stderr)
+    for m, per in checkpoints_used(grid).items():
+        for e, c in per.items():
+            print(f"checkpoint: {m} against {e}: {c['path']} (sha256 {c['sha256'][:16]})")
     try:
         rows = run_grid(grid, out, args.workers, args.resume, args.overwrite, not args.quiet,
                         backend=args.backend, address=args.address, batch=args.batch,

@@ -105,7 +105,9 @@ def _grid_trial(ap: argparse.ArgumentParser, args: argparse.Namespace, mode: str
     from eval.grid import Grid, make_env, make_policies
 
     try:
-        grid = Grid(**json.loads(Path(args.grid).read_text()))
+        meta = json.loads(Path(args.grid).read_text())
+        meta.pop("checkpoints", None)  # what the grid ran with (eval.grid.checkpoints_used)
+        grid = Grid(**meta)
         grid.validate()
     except (OSError, UnicodeDecodeError, ValueError, TypeError) as exc:
         ap.error(f"--grid {args.grid}: not a pursuit-eval grid.json ({exc})")

@@ -12,6 +12,7 @@ either way only the driver writes the files.
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
@@ -118,6 +119,30 @@ def checkpoint_for(method: str, evader: str) -> Path | None:
         return found
     path = found / CHECKPOINT_FILES[method]
     return path if path.exists() else None
+
+
+def checkpoints_used(grid: Grid) -> dict[str, dict[str, dict[str, str]]]:
+    """The checkpoint each learned method of ``grid`` runs against each evader.
+
+    ``{method: {evader: {"path": ..., "sha256": ...}}}`` (the file's content hash); only
+    learned methods that have one. Kept in ``grid.json``: a resume with other
+    checkpoints is refused, and ``report.md`` and the console name them.
+    """
+    out: dict[str, dict[str, dict[str, str]]] = {}
+    for m in grid.methods:
+        if learned_base(m) is None:
+            continue
+        for e in grid.evaders:
+            path = checkpoint_for(m, e)
+            if path is not None and path.is_file():
+                digest = hashlib.sha256(path.read_bytes()).hexdigest()
+                out.setdefault(m, {})[e] = {"path": str(path), "sha256": digest}
+    return out
+
+
+def unavailable_cells(grid: Grid) -> list[tuple[str, str]]:
+    """The (method, evader) cells of ``grid`` that cannot run here (``available``)."""
+    return [(m, e) for m in grid.methods for e in grid.evaders if not available(m, e)]
 
 
 def available(method: str, evader: str | None = None) -> bool:
@@ -690,6 +715,15 @@ def _has_rows(path: Path) -> bool:
         return bool(f.read(1))
 
 
+def _definition(grid: Grid) -> dict[str, Any]:
+    """What ``grid.json`` holds: the grid and, with learned methods, their checkpoints."""
+    meta: dict[str, Any] = asdict(grid)
+    ckpts = checkpoints_used(grid)
+    if ckpts:
+        meta["checkpoints"] = ckpts
+    return meta
+
+
 def prepare_out(out: Path, grid: Grid, resume: bool, overwrite: bool) -> set[tuple[str, ...]]:
     """Check ``out`` against ``grid``; return the keys of trials already done.
 
@@ -706,7 +740,8 @@ def prepare_out(out: Path, grid: Grid, resume: bool, overwrite: bool) -> set[tup
     for f in (meta, trials):
         if f.exists() and not f.is_file():
             raise OutputError(f"{f} is not a file (a folder?); remove it, or use another --out")
-    current = json.dumps(asdict(grid), sort_keys=True)
+    definition = _definition(grid)
+    current = json.dumps(definition, sort_keys=True)
     if overwrite:
         for f in (meta, trials):
             f.unlink(missing_ok=True)
@@ -719,6 +754,18 @@ def prepare_out(out: Path, grid: Grid, resume: bool, overwrite: bool) -> set[tup
                 f"{meta} is not a readable grid definition ({exc}); "
                 "use another --out, or --overwrite to replace it"
             ) from None
+        if (
+            isinstance(previous, dict)
+            and json.dumps(
+                {k: v for k, v in previous.items() if k != "checkpoints"}, sort_keys=True
+            )
+            == json.dumps(asdict(grid), sort_keys=True)
+            and previous.get("checkpoints") != definition.get("checkpoints")
+        ):
+            raise GridMismatchError(
+                f"{out} holds results of this grid run with other checkpoints ({meta}: "
+                "checkpoints); use another --out, or --overwrite to start again"
+            )
         if json.dumps(previous, sort_keys=True) != current:
             raise GridMismatchError(
                 f"{out} holds the results of another grid ({meta}); use another --out, "
@@ -746,7 +793,7 @@ def prepare_out(out: Path, grid: Grid, resume: bool, overwrite: bool) -> set[tup
             w.writerow(COLUMNS)
             w.writerows([r[k] for k in COLUMNS] for r in rows)
             write_atomic(trials, buf.getvalue())
-    write_atomic(meta, json.dumps(asdict(grid), indent=2, sort_keys=True))
+    write_atomic(meta, json.dumps(definition, indent=2, sort_keys=True))
     return done
 
 

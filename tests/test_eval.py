@@ -48,7 +48,9 @@ def test_tiny_grid_through_the_cli(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("PURSUIT_CHECKPOINTS", str(tmp_path / "none"))  # maddpg: unavailable
     assert not available("maddpg")
     out = tmp_path / "run"
-    assert main([*TINY, "--out", str(out)]) == 0
+    assert main([*TINY, "--out", str(out)]) == 2 and not out.exists()  # refused up front
+    assert "cannot run maddpg against gp" in capsys.readouterr().err
+    assert main([*TINY, "--skip-unavailable", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "success rate" in printed and "becbvc" in printed
     rows = _read(out / "trials.csv")

@@ -1,6 +1,8 @@
 """Robustness of pursuit-eval's results files and output folder, and the escapable metric."""
 
 import csv
+import hashlib
+import json
 import os
 import re
 import shutil
@@ -473,3 +475,43 @@ def test_a_moving_obstacle_blocks_where_it_is_when_the_evader_passes():
     late = MovingObstacle.make(box(4.5, 6, 5.5, 8), path=(0.0, -6.0), speed=1.25)
     assert not straight_escape_exists(pos, speed, radius, 0.2, limit, obstacles=ring,
                                       moving_obstacles=[late])  # fmt: skip
+
+
+def test_users_are_told_what_ran(tmp_path, monkeypatch):
+    """A requested cell that cannot run is refused up front (exit 2, nothing written) unless
+    --skip-unavailable; the learned checkpoints are named in grid.json, report.md and the
+    console; a resume with other checkpoints is refused."""
+    base = ["--scenario", "two_obstacles", "--pursuers", "3", "--trials", "1", "--quiet",
+            "--no-figures"]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PURSUIT_CHECKPOINTS": str(tmp_path / "none")}
+    out = tmp_path / "refused"
+    r = subprocess.run([sys.executable, "-m", "eval.cli", *base, "--methods", "mappo,becbvc",
+                        "--evaders", "gp", "--out", str(out)], env=env, capture_output=True,
+                       text=True, timeout=300, check=False)  # fmt: skip
+    assert r.returncode == 2 and not out.exists()
+    assert r.stderr.count("\n") == 1 and "mappo against gp" in r.stderr
+    assert "--skip-unavailable" in r.stderr
+    out = tmp_path / "skipped"
+    r = subprocess.run([sys.executable, "-m", "eval.cli", *base, "--methods", "mappo,becbvc",
+                        "--evaders", "gp", "--skip-unavailable", "--out", str(out)], env=env,
+                       capture_output=True, text=True, timeout=300, check=False)  # fmt: skip
+    assert r.returncode == 0 and "skipping (unavailable): mappo against gp" in r.stderr
+    assert {row["method"] for row in _read(out / "trials.csv")} == {"becbvc"}
+    # the shipped checkpoints: named, hashed, kept
+    env.pop("PURSUIT_CHECKPOINTS")
+    out = tmp_path / "learned"
+    r = subprocess.run([sys.executable, "-m", "eval.cli", *base, "--methods", "mappo",
+                        "--evaders", "gp", "--out", str(out)], env=env, capture_output=True,
+                       text=True, timeout=300, check=False)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    meta = json.loads((out / "grid.json").read_text())
+    c = meta["checkpoints"]["mappo"]["gp"]
+    assert hashlib.sha256(Path(c["path"]).read_bytes()).hexdigest() == c["sha256"]
+    assert f"checkpoint: mappo against gp: {c['path']} (sha256 {c['sha256'][:16]})" in r.stdout
+    assert c["sha256"] in (out / "report.md").read_text()
+    meta["checkpoints"]["mappo"]["gp"]["sha256"] = "0" * 64  # as if run with another one
+    (out / "grid.json").write_text(json.dumps(meta))
+    r = subprocess.run([sys.executable, "-m", "eval.cli", *base, "--methods", "mappo",
+                        "--evaders", "gp", "--resume", "--out", str(out)], env=env,
+                       capture_output=True, text=True, timeout=300, check=False)  # fmt: skip
+    assert r.returncode == 2 and "other checkpoints" in r.stderr
