@@ -34,7 +34,7 @@ lint: install
 test: install lint
 	PURSUIT_LOCKED=1 $(PY) -m pytest -q -m "not full" -p no:cacheprovider
 
-# the browser test's browser (tests/test_report_html.py; make test skips that test without it)
+# the browser test's browser (tests/eval/test_report_html.py; make test skips that test without it)
 chromium:
 	@test -x /usr/bin/chromium || (apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium)
 

@@ -6,7 +6,7 @@
  * separating_halfplane, point_polygon_distance), the blocked-line test, both centroids
  * and the grid's blocked mask and Dijkstra (agents/navigation.py). Same formulas, same
  * order of operations, no fused multiply-add: the results agree with the reference to
- * round-off (tests/test_kernel.py). Units: metres throughout.
+ * round-off (tests/pursuit_env/test_kernel.py). Units: metres throughout.
  *
  * Polygons are CCW vertex arrays (x0, y0, x1, y1, ...). Convex parts are packed as
  * one vertex array `verts`, with part k's vertices at offs[k] .. offs[k+1]-1 and its

@@ -18,7 +18,7 @@ those of the one-evader code, bit for bit.
 Every policy runs on the compiled kernel (``agents.kernel``: the cell, its centroid,
 GP's and PFP's velocity and the safe step, each in one call) and falls back to the
 numpy reference here when it is not built; the two give the same bits
-(``tests/test_evaders_kernel.py``).
+(``tests/agents/test_evaders_kernel.py``).
 
 Random, GP and PFP also step one evader of N worlds at once: ``cls.batched(policies)``
 (``policies[k]`` world k's policy of that evader) returns an ``EvaderBatch`` whose

@@ -4,7 +4,7 @@ A robot's safe cell is its box cut by buffered Voronoi half-planes to its neighb
 (``bisector_halfplane``) and by max-margin separators from the obstacles
 (``separating_halfplane``, the paper's eq. 16 as docs/errata.md corrects it). These are
 the reference implementations: ``agents/kernel.py`` runs the compiled port
-(``agents/_kernel.c``) of the same formulas and ``tests/test_kernel.py`` compares the two.
+(``agents/_kernel.c``) of the same formulas and ``tests/pursuit_env/test_kernel.py`` compares the two.
 Polygons are CCW vertex lists; all lengths are in metres. The env's own geometry
 (hulls, d_e, batched point-polygon distances) is ``pursuit_env.geometry``.
 """

@@ -5,10 +5,10 @@ separators), the blocked-line test and the navigation-density centroid are the i
 loop of every B-ECBVC decision. In plain Python they cost ~150 us a pursuer in
 ``dense``; the C port of the same reference code (``agents/cells.py``,
 ``agents/geometry.py``, ``agents/navigation.py``) takes a few. Results agree
-with the Python reference to round-off; ``tests/test_kernel.py`` checks that on
+with the Python reference to round-off; ``tests/pursuit_env/test_kernel.py`` checks that on
 random scenes. The evaders' steps (``agents/evaders.py``: GP's and PFP's velocity,
 MCP's cell, centroid and velocity, the safe step) are ported operation for operation
-and give the numpy reference's bits (``tests/test_evaders_kernel.py``).
+and give the numpy reference's bits (``tests/agents/test_evaders_kernel.py``).
 
 ``AVAILABLE`` is False when the extension was not built (``pip install`` builds it
 with the package; ``python agents/_kernel_build.py`` rebuilds it in place) or when the

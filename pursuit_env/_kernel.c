@@ -4,7 +4,7 @@
  * A line-for-line port of the numpy reference: the batched point-polygon distances
  * (EdgeSet.distances) and the observation rows (view.encode_rows). Same formulas, same
  * order of operations, no fused multiply-add: the results are the reference's bits
- * (tests/test_kernel.py). Units: metres throughout. The controllers' geometry (cells,
+ * (tests/pursuit_env/test_kernel.py). Units: metres throughout. The controllers' geometry (cells,
  * separators, centroids, the navigation grid) is agents/_kernel.c.
  */
 #include <math.h>

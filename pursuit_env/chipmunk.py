@@ -9,7 +9,7 @@ steps a space as ``Space.step`` does: ``cpSpaceStep`` with ``Space._locked`` set
 pymunk's deferred add/remove and post-step queues (``_bodies_to_check``,
 ``_post_step_callbacks``) are empty, the only other work of ``Space.step``.
 
-Every private name is read here and nowhere else; ``tests/test_chipmunk.py`` fails if
+Every private name is read here and nowhere else; ``tests/pursuit_env/test_chipmunk.py`` fails if
 pymunk renames any of them or if a result here differs from the public API's by one bit.
 Where the binding is missing (another pymunk build), ``AVAILABLE`` is False and the
 callers use the public API.

@@ -18,7 +18,7 @@ for it only where a contact is possible:
   above ``MARGIN`` over the step (``Worlds._test``). A free world's sub-steps are
   integrated in numpy with the float operations chipmunk performs on a body that
   touches nothing (per sub-step ``p = p + (v + v_bias) h`` with ``v_bias = 0``, then
-  ``v = v * 1 + 0 * h``: damping 1, no force, no gravity; ``tests/test_engine.py``
+  ``v = v * 1 + 0 * h``: damping 1, no force, no gravity; ``tests/pursuit_env/test_engine.py``
   checks the bits against ``pymunk.Space.step``).
 * **slow worlds** step through their ``World``; a space that lagged behind (free steps)
   first takes the arrays' positions, time and moving obstacles (``World.sync``). A world

@@ -2,7 +2,7 @@
 
 A copy of ``pursuit_env.sensing.SensingState`` as it was before the sensing of N worlds
 (``pursuit_env.sensing.SensingWorlds``) replaced it: one episode's Python object with
-per-pursuer loops. tests/test_sensing_worlds.py feeds it and ``SensingWorlds`` the same
+per-pursuer loops. tests/pursuit_env/test_sensing_worlds.py feeds it and ``SensingWorlds`` the same
 recorded episodes and asserts the same limited views, bit for bit. It is not used by the
 package.
 """

@@ -523,7 +523,9 @@ def chaser_method(monkeypatch):
     import agents
     from eval import grid
 
-    monkeypatch.setitem(agents.POLICIES, "test_chaser", "tests.test_multi_evader:NearestChaser")
+    monkeypatch.setitem(
+        agents.POLICIES, "test_chaser", "tests.pursuit_env.test_multi_evader:NearestChaser"
+    )
     monkeypatch.setitem(grid.METHODS, "test_chaser", ("test_chaser", {}))
     return "test_chaser"
 

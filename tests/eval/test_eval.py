@@ -95,7 +95,7 @@ def test_ctrl_c_keeps_finished_trials_and_resume_completes(tmp_path):
     out = tmp_path / "sig"
     cmd = [sys.executable, "-m", "eval.cli", "--scenario", "open", "--evaders", "mcp",
            "--trials", "12", "--workers", "1", "--quiet", "--out", str(out)]  # fmt: skip
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     proc = subprocess.Popen(
         cmd,
         env=env,

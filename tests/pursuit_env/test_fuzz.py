@@ -14,7 +14,7 @@ where numbers go, strings where names go). Then:
   plain Python value (``np.float32(1.0)`` as ``1.0``, ``[5, 5]`` as ``[5.0, 5.0]``);
 * a well-formed input that is in range (marked ``must_accept``) must not be refused.
 
-The counts are printed by ``test_fuzz_summary`` (``pytest -rA -s tests/test_fuzz.py``)
+The counts are printed by ``test_fuzz_summary`` (``pytest -rA -s tests/pursuit_env/test_fuzz.py``)
 and are in its assertion message. ``PURSUIT_FULL=1`` with ``-m full`` runs ten times
 as many cases with other seeds.
 """

@@ -78,7 +78,7 @@ def test_an_unreachable_cluster_address_is_an_error_at_once():
 def test_unreachable_address_through_the_cli_is_one_line_and_exit_2(tmp_path):
     pytest.importorskip("ray")
     port = _free_port()
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     # a fresh process: this one may have a Ray running already (which run_ray would join)
     r = subprocess.run([sys.executable, "-m", "eval.cli", *ARGS, "--backend", "ray",
                         "--address", f"127.0.0.1:{port}", "--out", str(tmp_path / "r")],
@@ -178,7 +178,7 @@ def test_ctrl_c_on_a_ray_run_exits_130_and_resume_completes(tmp_path):
     out = tmp_path / "sig"
     args = ["--scenario", "open", "--evaders", "mcp", "--trials", "20", "--backend", "ray",
             "--workers", "2", "--batch", "1", "--quiet", "--no-figures", "--out", str(out)]  # fmt: skip
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     proc = subprocess.Popen([sys.executable, "-m", "eval.cli", *args], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)  # fmt: skip

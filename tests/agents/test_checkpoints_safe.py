@@ -33,7 +33,7 @@ from pursuit_env.files import write_atomic
 from training import maddpg, sb3
 from training.common import evaluate
 
-ROOT = Path(__file__).resolve().parents[1] / "checkpoints"
+ROOT = Path(__file__).resolve().parents[2] / "checkpoints"
 
 
 class Payload:

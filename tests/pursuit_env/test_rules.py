@@ -16,7 +16,7 @@ import pursuit_env
 from pursuit_env import Outcome
 from pursuit_env.rules import Progress, RewardTerm, Step, Termination
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _example():

@@ -34,7 +34,7 @@ from agents.shield import ShieldedPolicy
 from agents.shipped import export as exporter
 from eval.grid import EVADERS, Grid, available, checkpoint_for, run_trial
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CLASSES = {"maddpg": LearnedPursuer, "sb3": SB3Pursuer, "mappo": MAPPOPursuer}
 TRAINING = {"maddpg": "maddpg.pt", "sb3": "sb3.zip", "mappo": "mappo.pt"}
 CASES = [(m, e) for m in CLASSES for e in EVADERS]

@@ -1,6 +1,6 @@
 """The engine (``pursuit_env.engine``): its free path, every feature, refused starts.
 
-``tests/test_vector.py`` checks that world k of ``vector_env`` is ``parallel_env`` seeded
+``tests/pursuit_env/test_vector.py`` checks that world k of ``vector_env`` is ``parallel_env`` seeded
 S + k (one engine at N worlds and at one); here the free path is checked against the
 oracle that steps every world through pymunk, and every keyword runs.
 """

@@ -99,7 +99,7 @@ def test_own_progress_reward_is_per_pursuer():
 
 
 def test_clearance_reward_warns_before_contact():
-    from conftest import box, scene
+    from tests.conftest import box, scene
 
     wall = scene([box(1.0, -5.0, 2.0, 5.0)])
     kw = {"n_pursuers": 2, "space_limit": None, "reward_clearance": 2.0}

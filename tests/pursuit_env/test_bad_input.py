@@ -378,7 +378,7 @@ def test_a_file_without_spawn_box_uses_the_documented_default(tmp_path):
     path = _scene_file(tmp_path, 'name = "no_box"\ndescription = "nothing but a name"')
     sc = pursuit_env.load_scenario(path)
     assert sc.spawn_box == (0.0, 0.0, 20.0, 20.0)
-    doc = (Path(__file__).resolve().parents[1] / "docs" / "environment.md").read_text()
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "environment.md").read_text()
     assert "default `[0, 0, 20, 20]`" in doc
 
 

@@ -310,7 +310,7 @@ def test_the_environment_variable_takes_the_numpy_path():
     code = (
         "import numpy as np\n"
         "from agents import kernel\n"
-        "import tests.test_evader_batch as t\n"
+        "import tests.agents.test_evader_batch as t\n"
         "assert not kernel.AVAILABLE\n"
         "w = t._Worlds(np.random.default_rng(1), 'dense', 2, N=12)\n"
         "tab = t._policies('random', {}, w, 1)\n"
@@ -320,7 +320,7 @@ def test_the_environment_variable_takes_the_numpy_path():
         "    w.jitter(np.random.default_rng(2), 0.24)\n"
         "print('ok')\n"
     )
-    here = os.path.dirname(__file__)
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     path = os.pathsep.join([os.path.dirname(here), os.environ.get("PYTHONPATH", "")])
     env = {**os.environ, "PURSUIT_PURE_PYTHON": "1", "PYTHONPATH": path}
     out = subprocess.run(

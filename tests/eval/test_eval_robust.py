@@ -33,7 +33,7 @@ from pursuit_env.scenarios import MovingObstacle
 from tests.conftest import sigint_default
 
 GRID = Grid(["becbvc"], ["gp", "mcp"], ["open"], [3], trials=3, env={"max_time": 30.0})
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _read(path):

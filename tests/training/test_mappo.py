@@ -19,7 +19,7 @@ from eval import rollout
 from eval.grid import CHECKPOINT_FILES, checkpoint_for
 from training import maddpg, mappo
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture
