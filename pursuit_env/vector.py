@@ -95,6 +95,8 @@ class PursuitVectorEnv:
         self.params = first.params
         self.possible_agents: list[str] = list(first.possible_agents)
         self.agents: list[str] = list(self.possible_agents)
+        self._agent_set = frozenset(self.possible_agents)
+        self._action_shape = (self.num_envs, 2)
         self.n_pursuers = first.n_pursuers
         self.state_space = first.state_space
         self.render_mode = config.render_mode
@@ -204,22 +206,20 @@ class PursuitVectorEnv:
         agents = self.possible_agents
         a = len(agents)
         res = eng.advance(u.transpose(1, 0, 2))  # (N, agents, 2): the pursuers, the evader last
-        term, trunc = res.terminated.copy(), res.truncated.copy()
-        over = term | trunc
+        over = res.terminated | res.truncated  # a fresh array
         obs, infos = eng.observations(), eng.infos()
         rew = np.ascontiguousarray(res.rewards[:, :a].T, np.float32)  # (agents, N), one copy
         rewards = dict(zip(agents, rew, strict=True))
-        flags = np.stack([res.robot_terminated[:, :a].T, res.robot_truncated[:, :a].T])
-        terms = dict(zip(agents, flags[0], strict=True))
-        truncs = dict(zip(agents, flags[1], strict=True))
+        terms = dict(zip(agents, np.ascontiguousarray(res.robot_terminated[:, :a].T), strict=True))
+        truncs = dict(zip(agents, np.ascontiguousarray(res.robot_truncated[:, :a].T), strict=True))
         if self._several:  # agents may end before their world's episode
             still = eng.present[:, :a] & ~over[:, None]
             for i, ag in enumerate(agents):
                 self.active[ag][:] = still[:, i] | (over & self.autoreset)
         if not self.autoreset:
             self.done |= over
-            return obs, rewards, terms, truncs, dict(infos)
-        out: dict[str, Any] = dict(infos)
+            return obs, rewards, terms, truncs, infos
+        out: dict[str, Any] = infos  # fresh arrays (``info_arrays``)
         if over.any():
             ended = np.flatnonzero(over)
             final_obs = {ag: np.zeros((self.num_envs, self._obs_dim), np.float32) for ag in agents}
@@ -244,6 +244,15 @@ class PursuitVectorEnv:
         """The actions as one ``(agents, N, 2)`` float64 array, checked."""
         if not isinstance(actions, dict):
             raise ValueError(f"actions must be a dict agent -> (N, 2) array, got {type(actions)}")
+        if actions.keys() == self._agent_set:  # the common case: (N, 2) float arrays
+            raw = [actions[a] for a in self.possible_agents]
+            shape = self._action_shape
+            if all(
+                type(x) is np.ndarray and x.shape == shape and x.dtype.kind in "fiu" for x in raw
+            ):
+                stacked = np.array(raw, dtype=np.float64)  # in one array
+                if np.isfinite(stacked).all():
+                    return stacked
         missing = [a for a in self.possible_agents if a not in actions]
         extra = [a for a in actions if a not in self.possible_agents]
         if missing or extra:
@@ -253,11 +262,6 @@ class PursuitVectorEnv:
             )
         agents = self.possible_agents
         raw = [actions[a] for a in agents]
-        shape = (self.num_envs, 2)
-        if all(type(x) is np.ndarray and x.dtype.kind in "fiu" and x.shape == shape for x in raw):
-            stacked = np.array(raw, dtype=np.float64)  # the common case, in one array
-            if np.isfinite(stacked).all():
-                return stacked
         out = []  # else find and name the first bad one (no bool or complex, as the env)
         for a, x in zip(agents, raw, strict=True):
             try:

@@ -61,12 +61,12 @@ def info_arrays(rec: Record) -> dict[str, np.ndarray]:
     ``Record.write_info``). Integer keys (``INT_INFO_KEYS``) are int64, the others
     float64 (fresh arrays).
     """
-    table = rec.table.copy()
-    out = dict(zip(SCALAR_INFO_KEYS, table.T, strict=True))
-    ints = table[:, _INT_COLUMNS].T.astype(np.int64)
-    out.update(zip(INT_INFO_KEYS, ints, strict=True))
-    out.update(zip(EVADER_INFO_KEYS, rec.evtable.transpose(1, 0, 2).copy(), strict=True))
-    return {key: out[key] for key in INFO_KEYS}
+    cols = list(rec.table.T.copy())  # one copy: a contiguous (N,) row per key
+    ints = rec.table[:, _INT_COLUMNS].T.astype(np.int64)
+    for c, col in zip(_INT_COLUMNS_LIST, ints, strict=True):
+        cols[c] = col
+    cols.extend(rec.evtable.transpose(1, 0, 2).copy())
+    return dict(zip(INFO_KEYS, cols, strict=True))  # SCALAR_INFO_KEYS, EVADER_INFO_KEYS
 
 
 def world_info(rec: Record, k: int = 0) -> dict[str, Any]:
