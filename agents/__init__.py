@@ -7,18 +7,32 @@
 
 from __future__ import annotations
 
+import functools
 import importlib
 import inspect
+from collections.abc import Callable
 from typing import Any
 
 from agents.base import Policy, velocity_action
-from pursuit_env.registry import entry_point_targets
+from pursuit_env.registry import entry_point_targets, register_resolver
 
-__all__ = ["POLICIES", "Policy", "is_learned", "make_policy", "velocity_action"]
+__all__ = [
+    "POLICIES",
+    "SHIELD_SUFFIX",
+    "Policy",
+    "is_learned",
+    "make_policy",
+    "resolve_policy",
+    "velocity_action",
+]
 
 POLICIES: dict[str, str] = entry_point_targets()
 """Policy names and the class each builds (``module:attr``): the ``pursuit_env.policies``
 entry points of the installed packages (this project's are in its ``pyproject.toml``)."""
+
+
+SHIELD_SUFFIX = "-shield"
+"""``<learned method>-shield``: that learned pursuer inside the safety shield."""
 
 
 def _policy_class(name: str) -> Any:
@@ -97,3 +111,23 @@ def _with_default_checkpoint(name: str, params: dict[str, Any]) -> dict[str, Any
         )
     params["checkpoint"] = str(default_checkpoint(name, evader))
     return params
+
+
+def resolve_policy(name: str) -> Callable[..., Policy] | None:
+    """The factory ``pursuit_env``'s registry uses for ``name``, or None (its entry point).
+
+    A learned pursuer (``is_learned``: ``maddpg``, ``sb3``, ``mappo``) is built by
+    ``make_policy``, so that without ``checkpoint=`` it loads its default checkpoint (a
+    ValueError says where it looked when there is none); ``<learned>-shield`` is that
+    policy inside the shield (``make_policy(name, shield=True)``). Other names: None.
+    Registered with ``pursuit_env.registry.register_resolver`` when ``agents`` is imported.
+    """
+    if name in POLICIES and is_learned(name):
+        return functools.partial(make_policy, name)
+    base = name.removesuffix(SHIELD_SUFFIX)
+    if base != name and base in POLICIES and is_learned(base):
+        return functools.partial(make_policy, base, shield=True)
+    return None
+
+
+register_resolver(resolve_policy)

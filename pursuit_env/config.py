@@ -112,6 +112,15 @@ class EnvConfig:
     pursuers are agents."""
     evader_policy_kwargs: dict[str, Any] | None = None
     """Keyword arguments for a named ``evader_policy``."""
+    pursuer_policy: Any = None
+    """None: the pursuers are agents. A registered policy name (``"becbvc"``, ``"sh"``,
+    ``"mappo"``, ``"mappo-shield"``, ...: one new policy per world and pursuer; a learned
+    one loads its default checkpoint), a Policy object (it drives ``pursuer_0``, deep
+    copies of it the others) or a list of ``n_pursuers`` Policy objects (one per pursuer,
+    in pursuer order): the env drives every pursuer and only the evaders are agents.
+    Not with ``evader_policy`` (one role must learn)."""
+    pursuer_policy_kwargs: dict[str, Any] | None = None
+    """Keyword arguments for a named ``pursuer_policy`` (e.g. ``{"checkpoint": PATH}``)."""
     render_mode: str | None = None
     """None, "rgb_array" or "human"."""
     physics_substeps: int = 4
@@ -347,12 +356,76 @@ def _check_options(config: EnvConfig) -> int:
         raise ValueError(f"end_on_contact must be True or False, got {config.end_on_contact!r}")
     for key in REWARD_KEYS:
         real(getattr(config, key), key, MAX_WEIGHT)
-    kw = config.evader_policy_kwargs
-    if kw is not None and not (isinstance(kw, Mapping) and all(isinstance(k, str) for k in kw)):
-        raise ValueError(
-            f"evader_policy_kwargs must be None or a dict of keyword arguments, got {kw!r}"
-        )
+    for role in ("evader", "pursuer"):
+        kw = getattr(config, f"{role}_policy_kwargs")
+        if kw is not None and not (isinstance(kw, Mapping) and all(isinstance(k, str) for k in kw)):
+            raise ValueError(
+                f"{role}_policy_kwargs must be None or a dict of keyword arguments, got {kw!r}"
+            )
     return sub
+
+
+def is_policy(obj: Any) -> bool:
+    """Whether ``obj`` can drive a robot: it has ``reset(seed=None)`` and ``act(view)``."""
+    return callable(getattr(obj, "act", None)) and callable(getattr(obj, "reset", None))
+
+
+def check_pursuer_policy(config: EnvConfig, n: int) -> None:
+    """Raise naming ``pursuer_policy`` when it cannot drive the ``n`` pursuers.
+
+    Refused: set together with ``evader_policy`` (ValueError: both roles scripted leaves
+    no agent), a name that is not a non-empty str, a list of other than ``n`` policies
+    (ValueError), an object or list item without ``reset`` and ``act`` (TypeError), and
+    ``pursuer_policy_kwargs`` without a named ``pursuer_policy`` (ValueError).
+    """
+    pol = config.pursuer_policy
+    if pol is None:
+        if config.pursuer_policy_kwargs:
+            raise ValueError(
+                f"pursuer_policy_kwargs={config.pursuer_policy_kwargs!r} needs a named "
+                "pursuer_policy (it is None: the pursuers are agents)"
+            )
+        return
+    if config.evader_policy is not None:
+        raise ValueError(
+            f"pursuer_policy={_short(pol)} and evader_policy={_short(config.evader_policy)} "
+            "are both set: with both roles scripted no robot is an agent; set one of them "
+            "to None"
+        )
+    if isinstance(pol, str):
+        if not pol:
+            raise ValueError("pursuer_policy must be a registered policy name, got ''")
+        return
+    if config.pursuer_policy_kwargs:
+        raise ValueError(
+            f"pursuer_policy_kwargs={config.pursuer_policy_kwargs!r} applies to a named "
+            f"pursuer_policy only, got the object {_short(pol)}"
+        )
+    if isinstance(pol, (list, tuple)):
+        if len(pol) != n:
+            raise ValueError(
+                f"pursuer_policy is a list of {len(pol)} policies; n_pursuers={n} needs "
+                f"exactly {n} (one per pursuer, in pursuer order)"
+            )
+        for i, item in enumerate(pol):
+            if not is_policy(item):
+                raise TypeError(
+                    f"pursuer_policy[{i}] must be a Policy with reset(seed=None) and "
+                    f"act(view), got {_short(item)} ({type(item).__name__})"
+                )
+        return
+    if not is_policy(pol):
+        raise TypeError(
+            "pursuer_policy must be None, a registered policy name, a Policy with "
+            f"reset(seed=None) and act(view), or a list of {n} of them; got {_short(pol)} "
+            f"({type(pol).__name__})"
+        )
+
+
+def _short(obj: Any, limit: int = 80) -> str:
+    """``repr(obj)``, cut to ``limit`` characters."""
+    r = repr(obj)
+    return r if len(r) <= limit else r[: limit - 3] + "..."
 
 
 def _check_sensing(config: EnvConfig) -> None:
@@ -512,6 +585,7 @@ def resolve(config: EnvConfig) -> Params:
     dt = _positive(*reversed(pick("dt")), limit=MAX_DT)
     max_time = _positive(*reversed(pick("max_time")), limit=MAX_TIME)
     sub = _check_options(config)
+    check_pursuer_policy(config, n)
     _check_spawn_boxes(scenario, radius, n)
     pursuer_spawn = scenario.pursuer_spawn or scenario.spawn_box
     evader_spawn = scenario.evader_spawn or scenario.spawn_box

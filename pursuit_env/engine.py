@@ -151,6 +151,87 @@ class _Evaders:
             pol.reset(seed=seed)
 
 
+# --------------------------------------------------------------------------- pursuers
+def make_pursuer_policies(config: EnvConfig, n: int, n_worlds: int) -> list[list[Any]]:
+    """Every world's scripted pursuer policies: ``table[k][i]`` (none: pursuers are agents).
+
+    ``config.pursuer_policy`` (checked by ``config.check_pursuer_policy``) is a registered
+    name (one new policy per world and pursuer, made with ``pursuer_policy_kwargs``), a
+    Policy object (world 0's ``pursuer_0`` is that object, the others deep copies) or a
+    list of ``n`` Policy objects (world 0 uses them, the other worlds deep copies). A name
+    the registry cannot build (unknown, or a learned pursuer without a checkpoint) raises
+    a ValueError naming ``pursuer_policy`` and the registry's reason.
+    """
+    pol = config.pursuer_policy
+    if pol is None:
+        return []
+    if isinstance(pol, str):
+        from pursuit_env.registry import make_registered_policy
+
+        kw = dict(config.pursuer_policy_kwargs or {})
+        try:
+            return [[make_registered_policy(pol, **kw) for _ in range(n)] for _ in range(n_worlds)]
+        except (ValueError, TypeError, ImportError, OSError) as exc:
+            raise ValueError(
+                f"pursuer_policy={pol!r} (pursuer_policy_kwargs={kw!r}) cannot be built: "
+                f"{type(exc).__name__}: {exc}"
+            ) from exc
+    row = list(pol) if isinstance(pol, (list, tuple)) else [pol] * n
+    if len(row) != n:  # pragma: no cover - resolve checks it
+        raise ValueError(f"pursuer_policy needs {n} policies, got {len(row)}")
+    try:
+        first = (
+            row
+            if isinstance(pol, (list, tuple))
+            else [pol, *(copy.deepcopy(pol) for _ in range(n - 1))]
+        )
+        table = [first] + [[copy.deepcopy(p) for p in row] for _ in range(n_worlds - 1)]
+    except Exception as exc:  # noqa: BLE001 - any failure to copy: say what to do
+        raise ValueError(
+            f"pursuer_policy {pol!r} cannot be deep-copied for n_pursuers={n} pursuers in "
+            f"{n_worlds} worlds ({type(exc).__name__}: {exc}); pass a registered policy "
+            "name instead"
+        ) from None
+    return table
+
+
+class _Pursuers:
+    """Every world's scripted pursuers: one policy object per world and pursuer.
+
+    Each acts world by world on its own view (``Worlds.view``), exactly as a caller
+    driving ``parallel_env`` by hand with ``policy.act(env.view(agent))`` would.
+    """
+
+    def __init__(self, config: EnvConfig, n_worlds: int, params: Params) -> None:
+        self.n = params.n_pursuers
+        self.table = make_pursuer_policies(config, self.n, n_worlds)
+        """World k's policy of pursuer i: ``table[k][i]``."""
+        self.names = [f"pursuer_{i}" for i in range(self.n)]
+
+    def reset(self, k: int, seeds: list[int]) -> None:
+        """World ``k``'s pursuers start an episode (``policy.reset(seed=...)`` in order)."""
+        for pol, seed in zip(self.table[k], seeds, strict=True):
+            pol.reset(seed=seed)
+
+    def actions(self, worlds: Worlds, out: np.ndarray) -> None:
+        """Write every world's pursuer commands into ``out`` ``(N, n, 2)``.
+
+        Raises a ValueError naming the policy, the pursuer and the world on a command
+        that is not 2 finite numbers.
+        """
+        view = worlds.view
+        for k, row in enumerate(self.table):
+            for i, (pol, name) in enumerate(zip(row, self.names, strict=True)):
+                a = np.asarray(pol.act(view(k, name)), dtype=np.float64)
+                if a.shape != (2,) or not np.isfinite(a).all():
+                    where = f" in world {k}" if worlds.N > 1 else ""
+                    raise ValueError(
+                        f"pursuer_policy {pol!r} of {name}{where} returned {a!r}; "
+                        "expected 2 finite numbers"
+                    )
+                out[k, i] = a
+
+
 # --------------------------------------------------------------------------- engine
 class Worlds:
     """The state and step of N worlds of one configuration (see the module docstring).
@@ -196,13 +277,18 @@ class Worlds:
         self.all_single = bool((self.orders == 1).all())
         self.radius = p.radius
         self.evaders = _Evaders(cfg, N, p) if cfg.evader_policy is not None else None
+        self.pursuers = _Pursuers(cfg, N, p) if cfg.pursuer_policy is not None else None
+        """Every world's scripted pursuers (``pursuer_policy``), or None (agents)."""
         self.has_policy = self.evaders is not None
         self.evader_names = [f"evader_{j}" for j in range(m)]
         self.robot_names = (*(f"pursuer_{i}" for i in range(n)), *self.evader_names)
-        self.agents = [f"pursuer_{i}" for i in range(n)]
+        self.agents = [] if self.pursuers is not None else [f"pursuer_{i}" for i in range(n)]
         if not self.has_policy:
             self.agents += self.evader_names
-        self.obs_rows = np.arange(len(self.agents))
+        first = n if self.pursuers is not None else 0
+        self.agent_rows = slice(first, first + len(self.agents))
+        """The agents' robot rows (consecutive): pursuers then evaders, or one role."""
+        self.obs_rows = np.arange(first, first + len(self.agents))
         self.order = other_order(n, m)
         self.flat_order = (self.order[None] + (np.arange(N) * A)[:, None, None]).reshape(
             -1, self.order.shape[1]
@@ -333,6 +419,10 @@ class Worlds:
             for k in ks.tolist():
                 rng = self.rngs[k]
                 self.evaders.reset(k, [int(rng.integers(2**31)) for _ in range(self.m)])
+        if self.pursuers is not None:  # one seed per pursuer, in pursuer order
+            for k in ks.tolist():
+                rng = self.rngs[k]
+                self.pursuers.reset(k, [int(rng.integers(2**31)) for _ in range(self.n)])
         self._shared = {}
         self._views = {}
 
@@ -498,20 +588,21 @@ class Worlds:
         ``observations`` and ``infos`` give the rest.
         """
         out = self.advance(u_agents)
-        a = len(self.agents)
+        a = self.agent_rows
         return {
-            "rewards": out.rewards[:, :a].copy(),
+            "rewards": out.rewards[:, a].copy(),
             "terminated": out.terminated.copy(),
             "truncated": out.truncated.copy(),
-            "agent_terminated": out.robot_terminated[:, :a].copy(),
-            "agent_truncated": out.robot_truncated[:, :a].copy(),
+            "agent_terminated": out.robot_terminated[:, a].copy(),
+            "agent_truncated": out.robot_truncated[:, a].copy(),
         }
 
     def advance(self, u_agents: np.ndarray) -> Settled:
         """Advance every world by dt with the agents' commands ``u_agents`` (N, agents, 2).
 
         The commands are finite numbers (the callers check them); those longer than 1 go
-        onto the unit disk. The scripted evaders' commands are appended. Returns the
+        onto the unit disk. The scripted robots' commands (evaders or pursuers) fill the
+        other rows. Returns the
         rules' ``Settled`` (views of buffers the next step overwrites). Worlds that end
         are not reset here.
         """
@@ -522,6 +613,10 @@ class Worlds:
             gone = ~self.present
         if self.has_policy:  # a fresh array the kernels may scale in place
             u = np.concatenate([u_agents, self.evader_actions()], axis=1)
+        elif self.pursuers is not None:  # the pursuers decide on this step's views
+            u = np.empty((self.N, self.A, 2))
+            self.pursuers.actions(self, u[:, :n])
+            u[:, n:] = u_agents
         else:
             u = np.array(u_agents, np.float64)
         if gone is not None:  # the rows of robots out of play are zero
@@ -573,7 +668,7 @@ class Worlds:
             self._table = None
         else:
             new_contacts = self._no_contacts
-        live = self.present[:, : len(self.agents)].copy()  # the agents in play during it
+        live = self.present[:, self.agent_rows].copy()  # the agents in play during it
         out = settle(
             self._step_data(new_contacts), self.rec, self.rewards, self.mrows,
             self._contact_table(), self.terminations,
@@ -704,8 +799,8 @@ class Worlds:
         if len(rows) == m * self.A:  # every robot is an agent: all rows, in order
             flat_d = odist.reshape(m * self.A, self.P)
             flat_q = onear.reshape(m * self.A, self.P, 2)
-        elif m == 1:  # the first rows (the pursuers)
-            flat_d, flat_q = odist[0, : len(rows)], onear[0, : len(rows)]
+        elif m == 1:  # the agents' rows, consecutive
+            flat_d, flat_q = odist[0, self.agent_rows], onear[0, self.agent_rows]
         else:
             flat_d = odist.reshape(m * self.A, self.P)[rows]
             flat_q = onear.reshape(m * self.A, self.P, 2)[rows]

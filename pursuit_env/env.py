@@ -2,8 +2,8 @@
 
 | | |
 |---|---|
-| Agents | ``pursuer_0 ... pursuer_{n-1}``, ``evader_0 ... evader_{m-1}`` (or pursuers
-  only when ``evader_policy`` is set) |
+| Agents | ``pursuer_0 ... pursuer_{n-1}``, ``evader_0 ... evader_{m-1}`` (pursuers
+  only when ``evader_policy`` is set, evaders only when ``pursuer_policy`` is set) |
 | Action shape | ``(2,)``, ``Box(-1, 1, float32)``: command / limit (see dynamics) |
 | Observation shape | ``(6 + 4 n + 3 K,)`` float32 with one evader (m = 1), see
   ``pursuit_env.view`` for m > 1 |
@@ -296,9 +296,10 @@ class PursuitEvasionEnv(ParallelEnv):
         rows = self._live_sel
         self._u[0, rows] = u
         out = eng.advance(self._u)
-        self.last_terminations = out.robot_terminated[0, rows].tolist()
-        self.last_truncations = out.robot_truncated[0, rows].tolist()
-        rewards = out.rewards[0, rows].tolist()
+        robots = self._robot_sel
+        self.last_terminations = out.robot_terminated[0, robots].tolist()
+        self.last_truncations = out.robot_truncated[0, robots].tolist()
+        rewards = out.rewards[0, robots].tolist()
         eng.observations()
         return eng.obs_block[0, rows], rewards, bool(out.terminated[0]), bool(out.truncated[0])
 
@@ -325,6 +326,11 @@ class PursuitEvasionEnv(ParallelEnv):
         consecutive = rows == list(range(first, first + len(rows)))
         self._live_sel = slice(first, first + len(rows)) if consecutive else self._live_rows
         """The live rows as a slice when they are consecutive (a view, not a copy)."""
+        off = self._engine.agent_rows.start  # agent row r is robot row off + r
+        self._robot_sel = (
+            slice(first + off, first + off + len(rows)) if consecutive else self._live_rows + off
+        )
+        """The live agents' robot rows (pursuers then evaders) in the engine's arrays."""
         self._u[:] = 0.0
 
     def _observations(self) -> dict[str, np.ndarray]:

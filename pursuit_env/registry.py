@@ -4,10 +4,19 @@ Packages declare policies under the entry-point group ``pursuit_env.policies`` i
 pyproject (``random = "agents.evaders:RandomEvader"``), the way Gymnasium finds plugin
 environments; ``register_policy`` adds one at run time. ``pursuit_env`` imports none of
 them until a name is asked for.
+
+A package may also register a *resolver* (``register_resolver``): a function from a name
+to a factory, or None. The first time a name is asked for, the registry imports the
+top-level package of every declared entry point (``agents`` for this project), which
+may register its resolvers; resolvers are asked before the plain entry points. This is
+how ``"mappo"`` loads its default checkpoint and ``"mappo-shield"`` (a name no entry
+point declares) wraps it in the shield (``agents.resolve_policy``), with
+``pursuit_env`` importing neither.
 """
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from importlib.metadata import entry_points
 from typing import Any
@@ -17,11 +26,36 @@ _RUNTIME: dict[str, Callable[..., Any]] = {}
 _LOADED: dict[str, Callable[..., Any]] = {}
 """Factories already loaded from entry points, by name: scanning every installed
 distribution's metadata costs ~5 ms, once per env before (each trial builds one)."""
+_RESOLVERS: list[Callable[[str], Callable[..., Any] | None]] = []
+_PROVIDERS_LOADED = False
 
 
 def register_policy(name: str, factory: Callable[..., Any]) -> None:
     """Register ``factory(**kwargs) -> Policy`` under ``name`` for this process."""
     _RUNTIME[name] = factory
+
+
+def register_resolver(resolver: Callable[[str], Callable[..., Any] | None]) -> None:
+    """Register ``resolver(name) -> factory or None``, asked before the entry points.
+
+    Registering the same function again does nothing.
+    """
+    if resolver not in _RESOLVERS:
+        _RESOLVERS.append(resolver)
+
+
+def _load_providers() -> None:
+    """Import, once, the top-level package of every entry point (they may add resolvers)."""
+    global _PROVIDERS_LOADED
+    if _PROVIDERS_LOADED:
+        return
+    _PROVIDERS_LOADED = True
+    tops = sorted({ep.value.split(":")[0].split(".")[0] for ep in entry_points(group=GROUP)})
+    for top in tops:
+        try:
+            importlib.import_module(top)
+        except ImportError:  # a broken plugin: its entry points fail when asked for
+            continue
 
 
 def entry_point_targets() -> dict[str, str]:
@@ -38,6 +72,11 @@ def make_registered_policy(name: str, **kwargs: Any) -> Any:
     """Build the policy registered as ``name``; unknown names list the valid ones."""
     if name in _RUNTIME:
         return _RUNTIME[name](**kwargs)
+    _load_providers()
+    for resolver in _RESOLVERS:
+        made = resolver(name)
+        if made is not None:
+            return made(**kwargs)
     factory = _LOADED.get(name)
     if factory is None:
         for ep in entry_points(group=GROUP):

@@ -202,18 +202,18 @@ class PursuitVectorEnv:
     def _step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
         eng = self._engine
         agents = self.possible_agents
-        a = len(agents)
-        res = eng.advance(u.transpose(1, 0, 2))  # (N, agents, 2): the pursuers, the evader last
+        res = eng.advance(u.transpose(1, 0, 2))  # (N, agents, 2) in agent order
         term, trunc = res.terminated.copy(), res.truncated.copy()
         over = term | trunc
         obs, infos = eng.observations(), eng.infos()
-        rew = np.ascontiguousarray(res.rewards[:, :a].T, np.float32)  # (agents, N), one copy
+        rows = eng.agent_rows  # the agents' robot rows
+        rew = np.ascontiguousarray(res.rewards[:, rows].T, np.float32)  # (agents, N), one copy
         rewards = dict(zip(agents, rew, strict=True))
-        flags = np.stack([res.robot_terminated[:, :a].T, res.robot_truncated[:, :a].T])
+        flags = np.stack([res.robot_terminated[:, rows].T, res.robot_truncated[:, rows].T])
         terms = dict(zip(agents, flags[0], strict=True))
         truncs = dict(zip(agents, flags[1], strict=True))
         if self._several:  # agents may end before their world's episode
-            still = eng.present[:, :a] & ~over[:, None]
+            still = eng.present[:, rows] & ~over[:, None]
             for i, ag in enumerate(agents):
                 self.active[ag][:] = still[:, i] | (over & self.autoreset)
         if not self.autoreset:
