@@ -11,10 +11,11 @@ from typing import Any
 
 from pursuit_env.config import EnvConfig
 from pursuit_env.env import EVADER_INFO_KEYS, INFO_KEYS, PursuitEvasionEnv
-from pursuit_env.env_ids import env_ids, register_env_ids
+from pursuit_env.env_ids import env_ids, gym_env_ids, register_env_ids, register_gym_env_ids
 from pursuit_env.outcome import Outcome, is_success, pursuer_contacts
 from pursuit_env.registry import make_registered_policy, policy_names, register_policy
 from pursuit_env.scenarios import Scenario, load_scenario
+from pursuit_env.single import SingleRoleEnv, gym_env
 from pursuit_env.vector import PursuitVectorEnv, vector_env
 from pursuit_env.view import AgentView, encode
 
@@ -27,9 +28,12 @@ __all__ = [
     "PursuitEvasionEnv",
     "PursuitVectorEnv",
     "Scenario",
+    "SingleRoleEnv",
     "encode",
     "env",
     "env_ids",
+    "gym_env",
+    "gym_env_ids",
     "is_success",
     "load_scenario",
     "make_registered_policy",
@@ -63,3 +67,4 @@ def env(render_mode: str | None = None, **kwargs: Any) -> Any:
 raw_env = env
 
 register_env_ids()
+register_gym_env_ids()

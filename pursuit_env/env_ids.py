@@ -12,6 +12,16 @@ Importing ``pursuit_env`` registers, in both the parallel and the AEC registry:
 
 Keywords given to ``make`` override the id's. PettingZoo 1.25-1.27 have no registry;
 there ``pursuit_env.parallel_env`` / ``pursuit_env.env`` are the way in, as always.
+
+And in Gymnasium's registry, the single-role envs (``pursuit_env.single``):
+
+| id | keywords |
+|---|---|
+| ``pursuit_env/Evader-v0`` | ``role="evader"``: ``evader_0`` learns, B-ECBVC pursuers |
+| ``pursuit_env/Pursuer-v0`` | ``role="pursuer"``: ``pursuer_0`` learns, a ``gp`` evader |
+
+>>> import gymnasium, pursuit_env
+>>> env = gymnasium.make("pursuit_env/Evader-v0", scenario="dense", n_pursuers=4)
 """
 
 from __future__ import annotations
@@ -43,3 +53,22 @@ def register_env_ids() -> bool:
         if env_id not in aec_registry:
             register("aec", env_id, "pursuit_env:env", kwargs=dict(kwargs))
     return True
+
+
+def gym_env_ids() -> dict[str, dict[str, Any]]:
+    """Every id registered with Gymnasium and the keywords it stands for."""
+    return {
+        f"{NAMESPACE}/Evader-v{VERSION}": {"role": "evader"},
+        f"{NAMESPACE}/Pursuer-v{VERSION}": {"role": "pursuer"},
+    }
+
+
+def register_gym_env_ids() -> None:
+    """Register ``gym_env_ids()`` with Gymnasium (``pursuit_env.single.SingleRoleEnv``)."""
+    import gymnasium
+
+    for env_id, kwargs in gym_env_ids().items():
+        if env_id not in gymnasium.registry:  # a second import registers nothing twice
+            gymnasium.register(
+                id=env_id, entry_point="pursuit_env.single:SingleRoleEnv", kwargs=dict(kwargs)
+            )
