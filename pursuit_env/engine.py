@@ -216,20 +216,39 @@ class _Pursuers:
     def actions(self, worlds: Worlds, out: np.ndarray) -> None:
         """Write every world's pursuer commands into ``out`` ``(N, n, 2)``.
 
-        Raises a ValueError naming the policy, the pursuer and the world on a command
-        that is not 2 finite numbers.
+        Every policy acts, then the commands are read and checked as one array. Raises a
+        ValueError naming the policy, the pursuer and the world on a command that is not
+        2 finite numbers.
         """
-        view = worlds.view
-        for k, row in enumerate(self.table):
-            for i, (pol, name) in enumerate(zip(row, self.names, strict=True)):
-                a = np.asarray(pol.act(view(k, name)), dtype=np.float64)
-                if a.shape != (2,) or not np.isfinite(a).all():
-                    where = f" in world {k}" if worlds.N > 1 else ""
-                    raise ValueError(
-                        f"pursuer_policy {pol!r} of {name}{where} returned {a!r}; "
-                        "expected 2 finite numbers"
-                    )
-                out[k, i] = a
+        view, names = worlds.view, self.names
+        acts = [
+            pol.act(view(k, name))
+            for k, row in enumerate(self.table)
+            for pol, name in zip(row, names, strict=True)
+        ]
+        try:
+            arr = np.array(acts, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError):
+            arr = None
+        if arr is None or arr.shape != (len(acts), 2) or not np.isfinite(arr).all():
+            self._refuse(acts, worlds.N)
+        out[:] = arr.reshape(out.shape)
+
+    def _refuse(self, acts: list[Any], n_worlds: int) -> None:
+        """Raise the ValueError of the first command in ``acts`` that is not 2 finite numbers."""
+        for c, act in enumerate(acts):
+            k, i = divmod(c, self.n)
+            try:
+                a = np.asarray(act, dtype=np.float64)
+            except (TypeError, ValueError, OverflowError):
+                a = None
+            if a is None or a.shape != (2,) or not np.isfinite(a).all():
+                where = f" in world {k}" if n_worlds > 1 else ""
+                raise ValueError(
+                    f"pursuer_policy {self.table[k][i]!r} of {self.names[i]}{where} returned "
+                    f"{act!r}; expected 2 finite numbers"
+                )
+        raise ValueError(f"pursuer_policy commands could not be read: {acts!r}")  # pragma: no cover
 
 
 # --------------------------------------------------------------------------- engine

@@ -291,15 +291,20 @@ def test_an_unknown_name_and_stray_kwargs_are_refused():
         pursuit_env.parallel_env(pursuer_policy="sh", pursuer_policy_kwargs=[1])
 
 
-def test_a_bad_command_is_refused_before_the_world_moves():
+@pytest.mark.parametrize("bad", [[np.nan, 0.0], 3.0, [1.0, 2.0, 3.0], "ab", None])
+def test_a_bad_command_is_refused_before_the_world_moves(bad):
     class Bad(_Recorder):
         def act(self, view):
-            return np.array([np.nan, 0.0])
+            return bad
 
     env = pursuit_env.parallel_env(**KW, pursuer_policy=[_Recorder(), Bad(), _Recorder()])
     env.reset(seed=0)
     before = env.robot_state()[0]
-    with pytest.raises(ValueError, match=r"pursuer_policy .* of pursuer_1 returned"):
+    with pytest.raises(ValueError, match=r"pursuer_policy .* of pursuer_1 returned .*expected 2"):
         env.step({"evader_0": np.ones(2)})
     assert np.array_equal(env.robot_state()[0], before)
     assert env.view("evader_0").time == 0.0
+    venv = pursuit_env.vector_env(2, **KW, pursuer_policy=[_Recorder(), Bad(), _Recorder()])
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=r"of pursuer_1 in world 0 returned"):
+        venv.step({"evader_0": np.ones((2, 2))})
