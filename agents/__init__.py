@@ -41,6 +41,7 @@ def _policy_class(name: str) -> Any:
     return getattr(importlib.import_module(module), attr)
 
 
+@functools.cache
 def is_learned(name: str) -> bool:
     """Whether the policy registered as ``name`` is learned: built from a ``checkpoint=``.
 
