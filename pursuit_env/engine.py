@@ -31,7 +31,9 @@ for it only where a contact is possible:
 A world's results depend only on its own seed and commands, never on N or on the other
 worlds. Scripted evaders step through their policies' ``batched`` form
 (``pursuit_env.batch``) where they offer one and the scenario is static, else world by
-world through ``act(view)``. With several evaders (``n_evaders`` > 1,
+world through ``act(view)``; scripted pursuers (``pursuer_policy``) world by world
+through ``act(view)``, each on its view at the step's start, as a caller driving the env
+by hand would. With several evaders (``n_evaders`` > 1,
 docs/multi_evader.md) a ``(N, n + m)`` mask ``present`` says who is in play: an evader
 captured or escaped leaves its world when the episode goes on.
 """

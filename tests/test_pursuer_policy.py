@@ -8,6 +8,8 @@ the start, in pursuer order) and acting on ``env.view(agent)``.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -308,3 +310,14 @@ def test_a_bad_command_is_refused_before_the_world_moves(bad):
     venv.reset(seed=0)
     with pytest.raises(ValueError, match=r"of pursuer_1 in world 0 returned"):
         venv.step({"evader_0": np.ones((2, 2))})
+
+
+def test_pettingzoo_api_tests_pass_with_scripted_pursuers():
+    from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
+
+    kw = {"scenario": "two_obstacles", "n_pursuers": 3, "pursuer_policy": "sh"}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        parallel_api_test(pursuit_env.parallel_env(**kw), num_cycles=100)
+        parallel_seed_test(lambda: pursuit_env.parallel_env(**kw))
+        api_test(pursuit_env.env(**kw), num_cycles=50)
