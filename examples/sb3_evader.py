@@ -7,11 +7,12 @@ it is.
 
 Usage::
 
-    python examples/sb3_evader.py                       # 4,096 steps, a few minutes
+    python examples/sb3_evader.py                       # 4,096 steps, ~2 minutes
     python examples/sb3_evader.py --steps 50000 --out runs/sb3_evader
 
-B-ECBVC decides for every pursuer at every step, about 10 ms each (docs/environment.md),
-so most of the time goes to the scripted pursuers, not to PPO.
+B-ECBVC decides for every pursuer at every step inside ``env.step``; the env's step with
+its three pursuers' decisions took ~2 ms here, and PPO's updates most of the run (a
+cProfile of 1,024 steps on 2 shared cores: 2.2 s in ``env.step``, 40 s in ``PPO.train``).
 """
 
 from __future__ import annotations
