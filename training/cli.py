@@ -1,33 +1,95 @@
-"""``pursuit-train --algo maddpg|sb3|mappo ...``: train a learned baseline (see each module)."""
+"""``pursuit-train --algo maddpg|sb3|mappo ...``: train a learned baseline (see each module).
+
+``pursuit-train --help`` lists the algorithms; ``pursuit-train --algo A --help`` gives
+A's flags. ``pursuit-train --config OUT/config.json`` reruns a recorded run (its
+algorithm from the file, ``training.rerun``).
+"""
 
 from __future__ import annotations
 
+import importlib
 import sys
+from typing import Any
+
+from pursuit_env.checks import CliParser
+from training.rerun import config_algo, config_flag, read_config
+
+ALGOS: dict[str, tuple[str, str]] = {
+    "maddpg": ("training.maddpg", "MADDPG (MATD3 with --twin-critics ...): per-pursuer actors, "
+               "centralised critics"),
+    "sb3": ("training.sb3", "PS-PPO: parameter-sharing PPO on stable-baselines3"),
+    "mappo": ("training.mappo", "MAPPO on the batched env: a shared actor, a centralised "
+              "critic"),
+}  # fmt: skip
+"""``--algo`` name -> (the trainer's module, one line on it)."""
+
+DEFAULT_ALGO = "maddpg"
+"""The algorithm ``pursuit-train`` trains without ``--algo``."""
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Dispatch on ``--algo`` (default maddpg) to ``training.maddpg``, ``.sb3`` or ``.mappo``."""
-    args = list(sys.argv[1:] if argv is None else argv)
-    algo = "maddpg"
+def usage() -> str:
+    """The top-level ``pursuit-train --help`` text: the algorithms and how to see their flags."""
+    width = max(len(a) for a in ALGOS)
+    rows = "\n".join(f"  {a:<{width}}  {line}" for a, (_, line) in ALGOS.items())
+    return (
+        "usage: pursuit-train [--algo {" + ",".join(ALGOS) + "}] [flags of that algorithm]\n"
+        "       pursuit-train --config OUT/config.json [flags overriding it]\n\n"
+        "Train learned pursuers against a scripted evader.\n\n"
+        f"algorithms (--algo, default {DEFAULT_ALGO}):\n{rows}\n\n"
+        "Each algorithm's flags, with their units and defaults:\n"
+        + "\n".join(f"  pursuit-train --algo {a} --help" for a in ALGOS)
+        + "\n\n"
+        "--config FILE reruns the run a config.json records (same algorithm, settings and\n"
+        "seed); flags given beside it override its values. Every run folder also holds\n"
+        "COMMAND, the command line that reruns it. See docs/learned.md.\n"
+    )
+
+
+def trainer(algo: str) -> Any:
+    """The trainer module of ``--algo algo`` (``ALGOS``); it has ``main`` and ``parser``."""
+    return importlib.import_module(ALGOS[algo][0])
+
+
+def _algo_flag(args: list[str]) -> str | None:
+    """The value of ``--algo`` in ``args`` (the last one), or None."""
+    algo = None
     for i, a in enumerate(args):
         if a == "--algo" and i + 1 < len(args):
             algo = args[i + 1]
         elif a.startswith("--algo="):
             algo = a.split("=", 1)[1]
-    if algo == "sb3":
-        from training import sb3
+    return algo
 
-        return sb3.main(args)
-    if algo == "mappo":
-        from training import mappo
 
-        return mappo.main(args)
-    if algo in ("-h", "--help") or algo == "maddpg":
-        from training import maddpg
+def main(argv: list[str] | None = None) -> int:
+    """Dispatch on ``--algo`` (default maddpg) or ``--config``'s algorithm to its trainer.
 
-        return maddpg.main(args)
-    print(f"pursuit-train: --algo must be maddpg, sb3 or mappo, got {algo!r}", file=sys.stderr)
-    return 2
+    ``--help`` without ``--algo`` or ``--config`` prints ``usage()`` (with ``--config``:
+    the file's algorithm's flags, the file's values as their defaults). An unknown ``--algo``, or a
+    ``--config`` file that cannot be read or names another algorithm, is one line on
+    stderr and exit code 2.
+    """
+    args = list(sys.argv[1:] if argv is None else argv)
+    algo = _algo_flag(args)
+    top = CliParser(prog="pursuit-train", add_help=False)
+    path = config_flag(args)
+    if algo is None and path is None and any(a in ("-h", "--help") for a in args):
+        print(usage(), end="")
+        return 0
+    if path is not None and (algo is None or algo in ALGOS):
+        try:
+            algo = config_algo(read_config(path), path, algo)
+        except ValueError as exc:
+            top.error(str(exc))
+    algo = algo or DEFAULT_ALGO
+    if algo not in ALGOS:
+        print(
+            f"pursuit-train: --algo must be {', '.join(list(ALGOS)[:-1])} or "
+            f"{list(ALGOS)[-1]}, got {algo!r} (see pursuit-train --help)",
+            file=sys.stderr,
+        )
+        return 2
+    return trainer(algo).main(args)
 
 
 if __name__ == "__main__":

@@ -7,9 +7,12 @@ evaluation, the learning curve and the ``pursuit-train`` flag parsing (``run_tra
 from __future__ import annotations
 
 import argparse
+import ast
 import csv
 import dataclasses
+import inspect
 import sys
+import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +25,7 @@ from agents.networks import observation_scale
 from pursuit_env.checks import CliParser, check_int, check_seed, flag
 from pursuit_env.config import EnvConfig, resolve
 from pursuit_env.outcome import Outcome, is_success
+from training.rerun import config_algo, config_flag, config_values, read_config
 
 
 @dataclass
@@ -29,26 +33,26 @@ class EnvArgs:
     """The training env and bookkeeping settings (each is a ``pursuit-train`` flag)."""
 
     scenario: str = "two_obstacles"
-    """Scenario name or file."""
+    """Scenario: a built-in name or a .toml/.json file."""
     pursuers: int = 3
-    """Number of pursuers n."""
+    """Number of pursuers n, a count."""
     evader: str = "random"
-    """Scripted evader policy."""
+    """Scripted evader policy (a registered policy name)."""
     steps: int = 300_000
-    """Joint environment steps to train for."""
+    """Joint environment steps to train for [steps]."""
     seed: int = 0
-    """Seed of everything."""
+    """Seed of everything (an integer >= 0)."""
     out: str = "runs/learned"
-    """Output folder (checkpoint, config, curve)."""
+    """Output folder (checkpoint, config.json, COMMAND, curve)."""
     max_time: float = 120.0
     """Episode limit [s] during training."""
     reward_own_progress: float = 1.0
     """The env's individual shaping: reward per metre a pursuer closes on the evader."""
     reward_collision: float = 5.0
-    """The env's penalty per contact a pursuer begins."""
+    """The env's penalty per contact a pursuer begins [reward per contact]."""
     reward_clearance: float = 0.0
-    """The env's per-step penalty for closing within ``clearance_margin`` of an obstacle
-    or a teammate."""
+    """The env's penalty per env step [reward per step] for closing within
+    ``clearance_margin`` of an obstacle or a teammate."""
     clearance_margin: float = 0.5
     """The gap [m] below which ``reward_clearance`` starts to apply."""
     reward_encirclement: float = 0.0
@@ -63,14 +67,14 @@ class EnvArgs:
     evaluation): contacts end training episodes that far out, so the learned pursuers
     keep that much more clearance from walls and teammates than they need."""
     hard_starts: float = 0.0
-    """Share of training episodes that start hard (``hard_start``): one pursuer placed
+    """Share of training episodes (0 to 1) that start hard (``hard_start``): one pursuer placed
     just clear of an obstacle or of a teammate. Evaluation starts are never changed."""
     hard_gap: float = 1.0
     """Largest gap [m] between bodies in a hard start."""
     eval_every: int = 25_000
-    """Joint env steps between evaluations (0: none)."""
+    """Joint env steps between periodic evaluations [steps] (0: none)."""
     eval_episodes: int = 10
-    """Episodes per evaluation (seeds 10000, 10001, ...)."""
+    """Episodes per periodic evaluation (seeds 10000, 10001, ...) [episodes]."""
     extra: dict[str, Any] = field(default_factory=dict)
     """Extra env keyword arguments."""
 
@@ -292,20 +296,109 @@ def evaluate(
     }
 
 
+def field_docs(cls: Any) -> dict[str, str]:
+    """Each field's attribute docstring in dataclass ``cls`` (the string under it), one line.
+
+    Read from the source of ``cls`` and its bases with ``ast`` (nothing is run); a field
+    a subclass re-declares without a docstring keeps its base's.
+    """
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        node = ast.parse(textwrap.dedent(inspect.getsource(klass))).body[0]
+        body = node.body if isinstance(node, ast.ClassDef) else []
+        for item, nxt in zip(body, [*body[1:], None], strict=True):
+            named = isinstance(item, ast.AnnAssign) and isinstance(item.target, ast.Name)
+            doc = (
+                nxt.value.value
+                if isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
+                else None
+            )
+            if named and isinstance(doc, str):
+                docs[item.target.id] = " ".join(doc.split())
+    return docs
+
+
 def add_fields(ap: argparse.ArgumentParser, cls: Any, fields: tuple[str, ...]) -> None:
     """One ``--flag`` per dataclass field, typed by its default (bools as --x/--no-x).
 
-    ``--seed`` must be an int >= 0 (``pursuit_env.checks.check_seed``).
+    Each flag's help is the field's docstring (``field_docs``: what it is, in which unit)
+    and its default. ``--seed`` must be an int >= 0 (``pursuit_env.checks.check_seed``).
     """
+    docs = field_docs(cls)
     for f in fields:
         default = getattr(cls, f)
         name = f"--{f.replace('_', '-')}"
+        text = docs.get(f, "").replace("%", "%%").replace("``", "")
+        help_ = f"{text} (default: %(default)s)"
         if isinstance(default, bool):
-            ap.add_argument(name, action=argparse.BooleanOptionalAction, default=default)
+            ap.add_argument(
+                name, action=argparse.BooleanOptionalAction, default=default, help=help_
+            )
         elif f == "seed":
-            ap.add_argument(name, type=flag(check_seed, "seed"), default=default)
+            ap.add_argument(
+                name, type=flag(check_seed, "seed"), default=default, help=help_, metavar="INT"
+            )
         else:
-            ap.add_argument(name, type=type(default), default=default)
+            metavar = {int: "N", float: "X"}.get(type(default), f.upper())
+            ap.add_argument(name, type=type(default), default=default, help=help_, metavar=metavar)
+
+
+def trainer_parser(algo: str, doc: str, cls: Any, fields: tuple[str, ...]) -> CliParser:
+    """The ``pursuit-train --algo ALGO`` parser: a flag per field of ``cls`` in ``fields``.
+
+    Beside them ``--config``, ``--resume``, ``--quiet``, ``--seeds``, ``--backend``,
+    ``--address`` and ``--workers``; every flag has a help text.
+    """
+    ap = CliParser(
+        prog=f"pursuit-train --algo {algo}",
+        description=doc,
+        epilog="Every algorithm: pursuit-train --help. What the settings do: docs/learned.md.",
+    )
+    ap.add_argument(
+        "--algo", default=algo, choices=[algo], help="the algorithm (default: %(default)s)"
+    )
+    ap.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE",
+        help="a run's config.json: rerun it with the same settings and seed (same result); "
+        "flags given beside it override its values",
+    )
+    add_fields(ap, cls, fields)
+    ap.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the checkpoint in --out (networks, optimisers, step count) up to "
+        "--steps joint env steps instead of starting afresh",
+    )
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument(
+        "--seeds",
+        default=None,
+        help="several training seeds, e.g. 0,1,2: one run per seed in OUT/seed-<s>/, "
+        "and the aggregate curve (mean, min-max) in OUT/curve.csv and curve.png "
+        "(default: one run, of --seed)",
+    )
+    ap.add_argument(
+        "--backend",
+        choices=["process", "ray"],
+        default="process",
+        help="where --seeds run: local processes or Ray tasks (default: %(default)s)",
+    )
+    ap.add_argument(
+        "--address",
+        default=None,
+        help="Ray cluster address, with --backend ray (default: a local Ray)",
+    )
+    ap.add_argument(
+        "--workers",
+        type=flag(check_int, "workers", lo=1),
+        default=None,
+        help="seeds trained at a time by --backend process, in processes (default: one per CPU)",
+    )
+    return ap
 
 
 def run_trainer(
@@ -320,37 +413,36 @@ def run_trainer(
 ) -> int:
     """Parse ``pursuit-train --algo ALGO`` flags into ``cls``, train, name the checkpoint.
 
-    Every flag is checked before anything is written (``check_env_args``, then the
+    With ``--config FILE`` (a run's ``config.json``, ``training.rerun``) the file's
+    settings replace the defaults and the flags given beside it override them. Every
+    flag is checked before anything is written (the file, ``check_env_args``, then the
     trainer's own ``check``, ``--seeds``, ``--workers``): a bad one is one line on stderr
     and exit code 2, and ``--out`` is not created.
     """
-    ap = CliParser(prog=f"pursuit-train --algo {algo}", description=doc)
-    ap.add_argument("--algo", default=algo, choices=[algo])
-    add_fields(ap, cls, fields)
-    ap.add_argument("--resume", action="store_true")
-    ap.add_argument("--quiet", action="store_true")
-    ap.add_argument(
-        "--seeds",
-        default=None,
-        help="several training seeds, e.g. 0,1,2: one run per seed in OUT/seed-<s>/, "
-        "and the aggregate curve (mean, min-max) in OUT/curve.csv and curve.png",
-    )
-    ap.add_argument("--backend", choices=["process", "ray"], default="process")
-    ap.add_argument("--address", default=None, help="Ray cluster address (--backend ray)")
-    ap.add_argument(
-        "--workers",
-        type=flag(check_int, "workers", lo=1),
-        default=None,
-        help="seeds at a time (process)",
-    )
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = trainer_parser(algo, doc, cls, fields)
+    extra: dict[str, Any] = {}
+    path = config_flag(argv)
+    if path is not None:
+        try:
+            data = read_config(path)
+            config_algo(data, path, algo)
+            values = config_values(data, path, algo, cls, fields)
+        except ValueError as exc:
+            ap.error(str(exc))
+        extra = values.pop("extra", {})
+        ap.set_defaults(**values)
     a = ap.parse_args(argv)
-    args = cls(**{f: getattr(a, f) for f in fields})
+    args = cls(**{f: getattr(a, f) for f in fields}, extra=extra)
     try:
         check_env_args(args)
         if check is not None:
             check(args)
     except ValueError as exc:
-        ap.error(str(exc))
+        where = (
+            "" if path is None else f" (the settings of --config {path} and the flags beside it)"
+        )
+        ap.error(f"{exc}{where}")
     if a.seeds is None:
         if a.backend != "process" or a.address:
             ap.error("--backend ray and --address go with --seeds")

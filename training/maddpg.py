@@ -33,6 +33,7 @@ from stable_baselines3.common.utils import polyak_update
 
 from agents.checkpoints import CheckpointError, check_finite, check_state_dict, torch_bytes
 from agents.learned import FORMAT, LearnedPursuer, load_checkpoint
+from pursuit_env.checks import CliParser
 from pursuit_env.files import write_atomic
 from training.common import (
     EnvArgs,
@@ -42,11 +43,13 @@ from training.common import (
     record_args,
     run_trainer,
     scale_of,
+    trainer_parser,
     training_reset,
 )
 from training.common import evaluate as evaluate_policy
 from training.maddpg_nets import Actors, Critic, SharedActors, SharedCritic
 from training.replay import Buffer
+from training.rerun import write_command
 
 
 @dataclass
@@ -60,20 +63,31 @@ class Args(EnvArgs):
     """Scale observations to order one inside the actor and critic
     (``agents.networks.observation_scale``; 10 m, v_max, a_max)."""
     lr_actor: float = 1e-4
+    """Actors' learning rate (Adam's step size; unitless)."""
     lr_critic: float = 1e-3
+    """Critics' learning rate (Adam's step size; unitless)."""
     gamma: float = 0.95
+    """Discount factor per env step (unitless, in [0, 1])."""
     tau: float = 0.01
+    """Polyak averaging weight of the target networks per update (unitless)."""
     batch: int = 256
+    """Transitions (joint env steps) per update's minibatch."""
     buffer: int = 500_000
+    """Replay buffer size [joint env steps]."""
     hidden: int = 64
+    """Actor hidden width (two layers) [units]."""
     critic_hidden: int = 128
+    """Critic hidden width (two layers) [units]."""
     learning_starts: int = 2_000
-    """Uniform random actions until this many steps."""
+    """Uniform random actions until this many joint env steps."""
     train_every: int = 4
-    """Env steps between update rounds (one update per agent each)."""
+    """Joint env steps between update rounds (one update per agent each)."""
     noise_start: float = 0.3
+    """Exploration noise std at step 0, in action units (commands are in [-1, 1])."""
     noise_end: float = 0.05
+    """Exploration noise std at the last step, in action units (linear decay)."""
     grad_clip: float = 0.5
+    """Largest gradient norm of each network per update (unitless)."""
     range_features: bool = False
     """Hand the actors and critics each offset's range and closing speed
     (``agents.networks.range_features``) beside the observation."""
@@ -85,7 +99,7 @@ class Args(EnvArgs):
     """TD3's target policy smoothing: clipped Gaussian noise (std, in action units; clip
     2.5 std) on the target actions."""
     policy_delay: int = 1
-    """Critic updates per actor (and target) update (TD3: 2)."""
+    """Critic updates per actor (and target) update, a count (TD3: 2)."""
     share: bool = False
     """Parameter sharing: one actor and one centralised critic for all pursuers, each
     fed the pursuer's one-hot index (BenchMARL's default for homogeneous agents); the
@@ -281,7 +295,13 @@ def save(path: Path, model: MADDPG, args: Args, obs_dim: int, step: int, scale: 
     Only tensors and plain containers (``agents.learned.read_maddpg`` loads them with
     ``weights_only=True``); each file is written atomically (``write_atomic``).
     """
-    config = {**record_args(args), "obs_dim": obs_dim, "n_pursuers": args.pursuers, "step": step}
+    config = {
+        **record_args(args),
+        "algo": "maddpg",
+        "obs_dim": obs_dim,
+        "n_pursuers": args.pursuers,
+        "step": step,
+    }
     config["obs_scale"] = None if scale is None else [float(x) for x in scale]
     config["features"] = None if model.features is None else list(model.features)
     ck = {"format": FORMAT, "config": config, **model.state(), "step": step}
@@ -336,12 +356,17 @@ def explore(
 
 
 def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
-    """Train; returns the output folder (``maddpg.pt``, ``config.json``, ``curve.csv``)."""
+    """Train; returns the output folder (``maddpg.pt``, ``config.json``, ``curve.csv``).
+
+    ``COMMAND`` (``training.rerun.write_command``) is written first: the command line
+    that reruns these settings.
+    """
     from stable_baselines3.common.logger import configure
     from tqdm import tqdm
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    write_command(out, "maddpg", args, CLI_FIELDS)
     seed_everything(args.seed)
     rng = np.random.default_rng(args.seed)
     env = make_env(args)
@@ -399,6 +424,11 @@ def train(args: Args, resume: bool = False, progress: bool = True) -> Path:
 
 CLI_FIELDS = cli_fields(Args)
 """Args fields exposed as ``pursuit-train`` flags."""
+
+
+def parser() -> CliParser:
+    """The ``pursuit-train --algo maddpg`` parser (``training.common.trainer_parser``)."""
+    return trainer_parser("maddpg", __doc__.splitlines()[0], Args, CLI_FIELDS)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -54,7 +54,8 @@ k``), so the same seed gives the same updates. Checkpoint folder: ``mappo.pt``
 (``agents.mappo_policy``: format ``pursuit-mappo-1``, the config, the actor and the full
 resume state, written atomically), ``config.json``, ``curve.csv`` / ``curve.png``
 (periodic strict success rate on held-out seeds against env steps and wall time),
-``logs/`` (stable-baselines3's logger: CSV and TensorBoard), and ``COMMAND`` when shipped.
+``logs/`` (stable-baselines3's logger: CSV and TensorBoard), and ``COMMAND`` (the command
+line that reruns it, ``training.rerun``).
 """
 
 from __future__ import annotations
@@ -76,6 +77,7 @@ from agents.checkpoints import CheckpointError, check_finite, check_state_dict, 
 from agents.mappo_policy import MAPPO_FILE, MAPPO_FORMAT, MAPPOPursuer, read_mappo
 from agents.networks import make_actor, n_range_features, range_features
 from agents.shield import shield_action
+from pursuit_env.checks import CliParser
 from pursuit_env.files import write_atomic
 from training.common import (
     MADDPG_ENV_FIELDS,
@@ -88,8 +90,10 @@ from training.common import (
     record_args,
     run_trainer,
     scale_of,
+    trainer_parser,
 )
 from training.common import evaluate as evaluate_policy
+from training.rerun import write_command
 
 
 @dataclass
@@ -101,32 +105,37 @@ class MAPPOArgs(EnvArgs):
     eval_every: int = 250_000
     eval_episodes: int = 20
     num_envs: int = 128
-    """Worlds of the batched env stepped together."""
+    """Worlds of the batched env stepped together, a count."""
     n_steps: int = 64
-    """Steps per world per rollout (a rollout is ``num_envs * n_steps`` env steps)."""
+    """Env steps per world per rollout (a rollout is ``num_envs * n_steps`` env steps)."""
     epochs: int = 5
-    """Passes over each rollout."""
+    """Passes over each rollout, a count."""
     minibatches: int = 2
-    """Minibatches per pass."""
+    """Minibatches per pass, a count."""
     lr: float = 5e-4
-    """Actor learning rate (Adam)."""
+    """Actor learning rate (Adam's step size; unitless)."""
     critic_lr: float = 5e-4
-    """Critic learning rate (Adam)."""
+    """Critic learning rate (Adam's step size; unitless)."""
     gamma: float = 0.99
+    """Discount factor per env step (unitless, in [0, 1])."""
     gae_lambda: float = 0.95
+    """GAE's lambda (unitless, in [0, 1])."""
     clip: float = 0.2
-    """PPO's ratio clip."""
+    """PPO's ratio clip (unitless)."""
     value_clip: float = 0.2
     """Clip of the value change per update, in normalised return units (0: no clip)."""
     ent_coef: float = 0.0
+    """Weight of the entropy bonus in the actor's loss (unitless)."""
     vf_coef: float = 1.0
+    """Weight of the value loss in the critic's loss (unitless)."""
     max_grad_norm: float = 0.5
+    """Largest gradient norm of actor and critic per minibatch (unitless)."""
     hidden: int = 64
-    """Actor hidden width (two layers)."""
+    """Actor hidden width (two layers) [units]."""
     critic_hidden: int = 128
-    """Critic hidden width (two layers)."""
+    """Critic hidden width (two layers) [units]."""
     log_std_init: float = -0.5
-    """Initial log standard deviation of the actions (std 0.61)."""
+    """Initial log standard deviation of the actions, in log action units (std 0.61)."""
     value_norm: bool = True
     """Normalise the value targets by running return statistics (MAPPO's ValueNorm)."""
     range_features: bool = False
@@ -723,7 +732,11 @@ class Rollout:
 
 
 def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
-    """Train; returns the output folder (``mappo.pt``, ``config.json``, ``curve.csv``)."""
+    """Train; returns the output folder (``mappo.pt``, ``config.json``, ``curve.csv``).
+
+    ``COMMAND`` (``training.rerun.write_command``) is written when the folder is made:
+    the command line that reruns these settings.
+    """
     from stable_baselines3.common.logger import configure
     from tqdm import tqdm
 
@@ -760,6 +773,7 @@ def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
     else:
         resume = False
     out.mkdir(parents=True, exist_ok=True)
+    write_command(out, "mappo", args, CLI_FIELDS)
     # a resumed run continues from fresh streams derived from the seed and the update count
     seq = np.random.SeedSequence([args.seed, model.updates])
     rng = np.random.default_rng(seq)
@@ -815,6 +829,11 @@ def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
 
 CLI_FIELDS = cli_fields(MAPPOArgs, exclude=MADDPG_ENV_FIELDS)
 """MAPPOArgs fields exposed as ``pursuit-train --algo mappo`` flags."""
+
+
+def parser() -> CliParser:
+    """The ``pursuit-train --algo mappo`` parser (``training.common.trainer_parser``)."""
+    return trainer_parser("mappo", __doc__.splitlines()[0], MAPPOArgs, CLI_FIELDS)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -39,6 +39,7 @@ from agents.sb3_policy import (
     read_sb3_config,
     read_sb3_weights,
 )
+from pursuit_env.checks import CliParser
 from pursuit_env.files import write_atomic
 from training.common import (
     MADDPG_ENV_FIELDS,
@@ -52,7 +53,9 @@ from training.common import (
     record_args,
     run_trainer,
     scale_of,
+    trainer_parser,
 )
+from training.rerun import write_command
 
 
 @dataclass
@@ -61,19 +64,25 @@ class SB3Args(EnvArgs):
 
     out: str = "runs/sb3"
     n_envs: int = 4
-    """Env copies stacked (each gives n_pursuers slots)."""
+    """Env copies stacked, a count (each gives n_pursuers slots)."""
     n_steps: int = 256
-    """PPO rollout length per slot."""
+    """PPO rollout length per slot [env steps]."""
     batch: int = 512
-    """PPO minibatch size."""
+    """PPO minibatch size [agent transitions]."""
     epochs: int = 10
-    """PPO epochs per rollout."""
+    """PPO epochs (passes) per rollout, a count."""
     lr: float = 3e-4
+    """Learning rate (Adam's step size; unitless)."""
     gamma: float = 0.99
+    """Discount factor per env step (unitless, in [0, 1])."""
     gae_lambda: float = 0.95
+    """GAE's lambda (unitless, in [0, 1])."""
     clip_range: float = 0.2
+    """PPO's ratio clip (unitless)."""
     ent_coef: float = 0.0
+    """Weight of the entropy bonus in the loss (unitless)."""
     hidden: int = 64
+    """Hidden width of the policy and value networks (two layers each) [units]."""
     vec_env: str = "native"
     """``native`` (the batched env's SB3 VecEnv) or ``supersuit`` (same slots and seeds)."""
 
@@ -263,12 +272,17 @@ def progress_callback(
 
 
 def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
-    """Train PS-PPO; returns the output folder (``sb3.zip``, ``config.json``, ``curve.csv``)."""
+    """Train PS-PPO; returns the output folder (``sb3.zip``, ``config.json``, ``curve.csv``).
+
+    ``COMMAND`` (``training.rerun.write_command``) is written first: the command line
+    that reruns these settings.
+    """
     from stable_baselines3.common.logger import configure
 
     check_unused(args, MADDPG_ENV_FIELDS)  # hard starts need MADDPG's own reset loop
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    write_command(out, "sb3", args, CLI_FIELDS)
     random.seed(args.seed)
     np.random.seed(args.seed)
     torch.manual_seed(args.seed)
@@ -296,6 +310,11 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
 
 CLI_FIELDS = cli_fields(SB3Args, exclude=MADDPG_ENV_FIELDS)
 """SB3Args fields exposed as ``pursuit-train --algo sb3`` flags."""
+
+
+def parser() -> CliParser:
+    """The ``pursuit-train --algo sb3`` parser (``training.common.trainer_parser``)."""
+    return trainer_parser("sb3", __doc__.splitlines()[0], SB3Args, CLI_FIELDS)
 
 
 def main(argv: list[str] | None = None) -> int:
