@@ -8,6 +8,14 @@ one is one line on stderr and exit code 2. ``--grid DIR/grid.json`` runs one tri
 parameters, learned checkpoints): with that trial's ``--scenario --method --evader
 --pursuers --init --seed`` (``report.html`` gives the whole command for every trial), it
 prints the outcome and time of its ``trials.csv`` row.
+
+``--checkpoint PATH`` watches a trained policy: a training folder, its checkpoint file or
+a shipped actor file. The file says what it is (``agents.identify``): the method that
+runs it and its role. Every learned policy today is a pursuer's, so the pursuers run it
+(``--method`` may be left out, or must name that method); ``--scenario``,
+``--pursuers`` and ``--evader`` not given default to the ones it was trained with. The
+flag may be given once per role (a learned evader's checkpoint beside a pursuers' one).
+A path that is not a checkpoint is refused with its ``CheckpointError``, exit code 2.
 """
 
 from __future__ import annotations
@@ -15,6 +23,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -24,14 +33,51 @@ from agents import POLICIES, make_policy
 from pursuit_env.checks import CliParser, check_int, check_seed, flag
 from pursuit_env.outcome import Outcome
 
+DEFAULT_SCENARIO = "dense"
+"""The scenario without ``--scenario`` (and without a ``--checkpoint`` that names one)."""
+
+DEFAULT_METHOD = "becbvc"
+"""The pursuers' policy without ``--method`` or a pursuer ``--checkpoint``."""
+
+DEFAULT_EVADER = "mcp"
+"""The evader's policy without ``--evader`` (and without a ``--checkpoint`` trained
+against a registered one)."""
+
 
 def main(argv: list[str] | None = None) -> int:
     """Run the demo CLI; returns the process exit code."""
     ap = CliParser(prog="pursuit-demo", description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", default="dense", help="built-in name or a .toml/.json file")
-    ap.add_argument("--method", default="becbvc", help=f"pursuer policy: {sorted(POLICIES)}")
-    ap.add_argument("--evader", default="mcp", help=f"evader policy: {sorted(POLICIES)}")
-    ap.add_argument("--pursuers", type=int, default=None, help="number of pursuers")
+    ap.add_argument(
+        "--scenario",
+        default=None,
+        help="built-in name or a .toml/.json file (default: a --checkpoint's, else dense)",
+    )
+    ap.add_argument(
+        "--method",
+        default=None,
+        help=f"pursuer policy: {sorted(POLICIES)} (default: a pursuer --checkpoint's "
+        f"method, else {DEFAULT_METHOD})",
+    )
+    ap.add_argument(
+        "--evader",
+        default=None,
+        help=f"evader policy: {sorted(POLICIES)} (default: the one a --checkpoint was "
+        f"trained against, else {DEFAULT_EVADER})",
+    )
+    ap.add_argument(
+        "--checkpoint",
+        action="append",
+        default=None,
+        metavar="PATH",
+        help="a learned policy's checkpoint (training folder, checkpoint file or shipped "
+        "actor file): the file says its method and role (today: pursuer); once per role",
+    )
+    ap.add_argument(
+        "--pursuers",
+        type=int,
+        default=None,
+        help="number of pursuers (default: a --checkpoint's, else the scenario's)",
+    )
     ap.add_argument("--seed", type=flag(check_seed, "seed"), default=0, help="an int >= 0")
     ap.add_argument("--init", default=None, help="initial configuration (any, encircled, ...)")
     ap.add_argument(
@@ -43,6 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--save", default=None, help="write the episode to a .gif (or .mp4)")
     ap.add_argument("--fps", type=flag(check_int, "fps", lo=1), default=15)
     args = ap.parse_args(argv)
+    learned = _learned(ap, args)
     if args.grid is None:
         for role, name in (("method", args.method), ("evader", args.evader)):
             if name not in POLICIES:
@@ -68,11 +115,9 @@ def main(argv: list[str] | None = None) -> int:
             env = pursuit_env.parallel_env(render_mode=mode, **kwargs)
         except (ValueError, TypeError) as exc:
             ap.error(str(exc))
-        policies = {
-            a: make_policy(args.evader if a.startswith("evader") else args.method)
-            for a in env.possible_agents
-        }
+        policies = _policies(ap, args, env, learned)
     _, infos = env.reset(seed=args.seed)
+    _check_learned(ap, env, policies, learned)
     for k, a in enumerate(env.possible_agents):
         policies[a].reset(seed=args.seed * 1009 + k)
     frames = [env.render()] if args.save else []
@@ -96,6 +141,97 @@ def main(argv: list[str] | None = None) -> int:
         _write_video(out, frames[:: max(1, len(frames) // 600)], args.fps)
         print(f"wrote {out} ({len(frames)} frames)")
     return 0
+
+
+def _learned(ap: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--checkpoint`` files by role (``agents.identify``); fills the flags they imply.
+
+    ``args.method``, ``args.evader``, ``args.scenario`` and ``args.pursuers`` left out
+    take the pursuer checkpoint's method and training settings, else ``DEFAULT_METHOD``,
+    ``DEFAULT_EVADER`` and ``DEFAULT_SCENARIO``. A path that is not a checkpoint, two of
+    one role, ``--grid`` beside it, or a ``--method`` other than the checkpoint's is one
+    line on stderr and exit code 2.
+    """
+    from agents.identify import identify
+
+    learned: dict[str, Any] = {}
+    for path in args.checkpoint or []:
+        try:
+            info = identify(path)
+        except ValueError as exc:  # CheckpointError
+            ap.error(str(exc))
+        if info.role in learned:
+            ap.error(
+                f"--checkpoint {path} and {learned[info.role].path} are both {info.role} "
+                "policies; give one per role"
+            )
+        learned[info.role] = info
+    if learned and args.grid is not None:
+        ap.error("--checkpoint and --grid do not go together (the grid names its checkpoints)")
+    mine = learned.get("pursuer")
+    if mine is not None:
+        if args.method not in (None, mine.method):
+            ap.error(f"--method {args.method} but --checkpoint {mine.path} is a {mine.method} one")
+        args.method = mine.method
+        cfg = mine.config
+        trained_against = cfg.get("evader")
+        if args.evader is None and trained_against in POLICIES and "evader" not in learned:
+            args.evader = trained_against
+        if args.scenario is None and isinstance(cfg.get("scenario"), str):
+            args.scenario = cfg["scenario"]
+        n = cfg.get("pursuers", cfg.get("n_pursuers"))
+        if args.pursuers is None and isinstance(n, int) and not isinstance(n, bool):
+            args.pursuers = n
+    theirs = learned.get("evader")
+    if theirs is not None:
+        if args.evader not in (None, theirs.method):
+            ap.error(
+                f"--evader {args.evader} but --checkpoint {theirs.path} is a {theirs.method} one"
+            )
+        args.evader = theirs.method
+    args.method = args.method or DEFAULT_METHOD
+    args.evader = args.evader or DEFAULT_EVADER
+    args.scenario = args.scenario or DEFAULT_SCENARIO
+    return learned
+
+
+def _policies(
+    ap: argparse.ArgumentParser, args: argparse.Namespace, env: Any, learned: dict[str, Any]
+) -> dict[str, Any]:
+    """One policy per agent: its role's ``--checkpoint`` if given, else ``--method``/``--evader``.
+
+    A checkpoint whose weights do not load is one line on stderr and exit code 2.
+    """
+
+    def build(role: str, name: str) -> Any:
+        info = learned.get(role)
+        if info is None:
+            return make_policy(name)
+        try:
+            return make_policy(info.method, checkpoint=str(info.path))
+        except ValueError as exc:  # CheckpointError: the file's weights do not fit
+            ap.error(str(exc))
+
+    return {
+        a: build("evader", args.evader) if a.startswith("evader") else build("pursuer", args.method)
+        for a in env.possible_agents
+    }
+
+
+def _check_learned(
+    ap: argparse.ArgumentParser, env: Any, policies: dict[str, Any], learned: dict[str, Any]
+) -> None:
+    """Act once with each learned role on the first observation.
+
+    A checkpoint trained for another team size or observation is refused (one line on
+    stderr, exit code 2) before the episode runs.
+    """
+    for role, info in learned.items():
+        agent = next(a for a in env.agents if a.startswith(role))
+        try:
+            policies[agent].act(env.view(agent))
+        except ValueError as exc:
+            ap.error(f"--checkpoint {info.path}: {exc}")
 
 
 def _grid_trial(ap: argparse.ArgumentParser, args: argparse.Namespace, mode: str) -> tuple:

@@ -1,4 +1,4 @@
-"""pursuit-train as a researcher meets it: the help, --config, COMMAND.
+"""pursuit-train as a researcher meets it: the help, --config, COMMAND; pursuit-demo --checkpoint.
 
 A tiny MADDPG run (the smallest budget of tests/test_training.py) is recorded once; its
 ``config.json`` and ``COMMAND`` are fed back and must give the same checkpoint bytes and
@@ -21,6 +21,8 @@ import pytest
 torch = pytest.importorskip("torch")
 
 import training
+from agents.checkpoints import CheckpointError
+from agents.identify import identify
 from agents.mappo_policy import read_mappo
 from training import cli, rerun
 
@@ -253,3 +255,61 @@ def test_command_names_env_keywords_no_flag_carries(tmp_path):
     for f in (x.name for x in dataclasses.fields(maddpg.Args) if x.name != "extra"):
         flag = f.replace("_", "-")
         assert {f"--{flag}", f"--no-{flag}"} & tokens, f  # every setting, explicitly
+
+
+# ---------------------------------------------------------------- pursuit-demo --checkpoint
+def test_identify_says_role_and_method(recorded, tmp_path):
+    info = identify(recorded["out"])
+    assert (info.role, info.method, info.path.name) == ("pursuer", "maddpg", "maddpg.pt")
+    assert info.config["seed"] == 3
+    for method in ("maddpg", "sb3", "mappo"):
+        shipped = ROOT / "agents" / "shipped" / method / "table1-gp.pt"
+        got = identify(shipped)
+        assert (got.role, got.method) == ("pursuer", method)
+        assert got.config.get("evader") == "gp"
+    (tmp_path / "notes.txt").write_text("not a checkpoint")
+    with pytest.raises(CheckpointError, match=r"notes\.txt is not a readable torch file"):
+        identify(tmp_path / "notes.txt")
+    with pytest.raises(CheckpointError, match="is not a training folder"):
+        identify(tmp_path)
+    with pytest.raises(CheckpointError, match="does not exist"):
+        identify(tmp_path / "nope.pt")
+
+
+def test_demo_checkpoint_watches_a_trained_policy(recorded, tmp_path, capsys):
+    from eval.demo import main
+
+    gif = tmp_path / "x.gif"
+    argv = ["--checkpoint", str(recorded["out"]), "--save", str(gif), "--max-time", "1"]
+    code, out, err = _call(main, argv, capsys)
+    assert code == 0, err
+    assert gif.stat().st_size > 1000 and out.startswith("outcome=")
+
+
+@pytest.mark.parametrize(
+    ("make", "extra", "needle"),
+    [
+        (lambda d, rec: d / "config.json", [], "is not a readable torch file"),
+        (lambda d, rec: d, [], "is not a training folder"),
+        (lambda d, rec: d / "nope.pt", [], "does not exist"),
+        (lambda d, rec: rec, ["--method", "mappo"], "is a maddpg one"),
+        (lambda d, rec: rec, ["--pursuers", "4"], "was trained with n_pursuers=3"),
+        (lambda d, rec: rec, ["--checkpoint", "{rec}"], "give one per role"),
+    ],
+    ids=["json", "empty_folder", "missing", "other_method", "team_size", "two_pursuer_roles"],
+)
+def test_demo_refuses_what_is_not_a_usable_checkpoint(
+    recorded, tmp_path, capsys, make, extra, needle
+):
+    from eval.demo import main
+
+    (tmp_path / "config.json").write_text(json.dumps(recorded["config"]))
+    gif = tmp_path / "videos" / "x.gif"
+    path = make(tmp_path, recorded["out"])
+    extra = [x.format(rec=recorded["out"]) for x in extra]
+    code, _, err = _call(main, ["--checkpoint", str(path), *extra, "--save", str(gif)], capsys)
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pursuit-demo: error: "), err
+    assert needle in lines[0], lines[0]
+    assert not gif.parent.exists()
