@@ -173,6 +173,26 @@ def test_mappo_config_reruns_the_same_networks(tmp_path, capsys):
     assert ka == {k: v for k, v in cb["config"].items() if k != "out"}
 
 
+def test_sb3_config_reruns_the_same_policy(tmp_path, capsys):
+    from agents.sb3_policy import SB3_WEIGHTS, read_sb3_weights
+
+    small = ["--algo", "sb3", "--steps", "200", "--n-envs", "1", "--n-steps", "64"]
+    small += ["--batch", "64", "--epochs", "2", "--eval-every", "0", "--max-time", "12"]
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert _call(cli.main, [*small, "--seed", "3", "--out", str(a), "--quiet"], capsys)[0] == 0
+    code, _, err = _call(
+        cli.main, ["--config", str(a / "config.json"), "--out", str(b), "--quiet"], capsys
+    )
+    assert code == 0, err
+    wa, wb = (read_sb3_weights(d / "sb3.zip", SB3_WEIGHTS) for d in (a, b))
+    for k in wa["policy"]:
+        assert torch.equal(wa["policy"][k], wb["policy"][k]), k
+    ka, kb = (json.loads((d / "config.json").read_text()) for d in (a, b))
+    assert {k: v for k, v in ka.items() if k != "out"} == {
+        k: v for k, v in kb.items() if k != "out"
+    }
+
+
 def test_shipped_configs_are_accepted():
     for path in sorted((ROOT / "checkpoints").glob("*/table1-*/config.json")):
         data = rerun.read_config(path)
