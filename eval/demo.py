@@ -78,7 +78,12 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="number of pursuers (default: a --checkpoint's, else the scenario's)",
     )
-    ap.add_argument("--seed", type=flag(check_seed, "seed"), default=0, help="an int >= 0")
+    ap.add_argument(
+        "--seed",
+        type=flag(check_seed, "seed"),
+        default=0,
+        help="an int >= 0 (default: %(default)s)",
+    )
     ap.add_argument("--init", default=None, help="initial configuration (any, encircled, ...)")
     ap.add_argument(
         "--grid",
@@ -87,7 +92,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--max-time", type=float, default=None, help="episode limit [s]")
     ap.add_argument("--save", default=None, help="write the episode to a .gif (or .mp4)")
-    ap.add_argument("--fps", type=flag(check_int, "fps", lo=1), default=15)
+    ap.add_argument(
+        "--fps",
+        type=flag(check_int, "fps", lo=1),
+        default=15,
+        help="frames per second of the saved video [1/s] (default: %(default)s)",
+    )
     args = ap.parse_args(argv)
     learned = _learned(ap, args)
     if args.grid is None:

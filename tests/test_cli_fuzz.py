@@ -122,6 +122,9 @@ TRAIN_CASES = [
     (["--steps", "0"], "steps must be an integer >= 1, got 0"),
     (["--algo", "mappo", "--num-envs", "0"], "num_envs must be an integer >= 1, got 0"),
     (["--algo", "sb3", "--max-time", "-1"], "max_time must be finite and > 0, got -1.0"),
+    (["--config", "{d}/broken.toml"], "broken.toml: not JSON"),
+    (["--config", "{d}/missing.json"], "missing.json: no such file"),
+    (["--config", "{d}/nan.json"], "nan.json: not JSON (NaN is not a JSON number)"),
 ]
 
 
@@ -142,6 +145,8 @@ DEMO_CASES = [
     (["--scenario", "{d}/nan.json"], "must be finite, got nan"),
     (["--fps", "0"], "fps must be an integer >= 1, got 0"),
     (["--save", "{out}/a.png"], "--save must name a .gif or .mp4 file"),
+    (["--checkpoint", "{d}/nan.json"], "nan.json is not a readable torch file"),
+    (["--checkpoint", "{d}"], "is not a training folder"),
 ]
 
 
