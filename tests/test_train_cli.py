@@ -143,6 +143,23 @@ def test_command_file_is_written_and_running_it_reproduces_the_run(recorded, tmp
     assert _curve(out) == recorded["curve"]
 
 
+def test_seeds_runs_get_their_commands(tmp_path, capsys):
+    from training import maddpg
+
+    out = tmp_path / "seeds"
+    argv = [*TINY, "--out", str(out), "--seeds", "0,1", "--workers", "1", "--quiet"]
+    code, _, err = _call(cli.main, argv, capsys)
+    assert code == 0, err
+    top = shlex.split((out / "COMMAND").read_text())
+    assert top[-2:] == ["--seeds", "0,1"]
+    assert top[top.index("--out") + 1] == str(out)
+    for s in (0, 1):
+        one = shlex.split((out / f"seed-{s}" / "COMMAND").read_text())
+        a = maddpg.parser().parse_args(one[1:])
+        assert a.seed == s and a.out == str(out / f"seed-{s}") and a.seeds is None
+        assert a.steps == 300 and a.batch == 32
+
+
 def test_command_line_round_trips_every_value():
     from training import mappo
 

@@ -25,7 +25,7 @@ from agents.networks import observation_scale
 from pursuit_env.checks import CliParser, check_int, check_seed, flag
 from pursuit_env.config import EnvConfig, resolve
 from pursuit_env.outcome import Outcome, is_success
-from training.rerun import config_algo, config_flag, config_values, read_config
+from training.rerun import config_algo, config_flag, config_values, read_config, write_command
 
 
 @dataclass
@@ -417,7 +417,8 @@ def run_trainer(
     settings replace the defaults and the flags given beside it override them. Every
     flag is checked before anything is written (the file, ``check_env_args``, then the
     trainer's own ``check``, ``--seeds``, ``--workers``): a bad one is one line on stderr
-    and exit code 2, and ``--out`` is not created.
+    and exit code 2, and ``--out`` is not created. With ``--seeds`` each seed's folder gets
+    its run's ``COMMAND`` and ``OUT/COMMAND`` is the ``--seeds`` command, once all ran.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = trainer_parser(algo, doc, cls, fields)
@@ -460,6 +461,7 @@ def run_trainer(
     except (ValueError, ImportError, FileNotFoundError) as exc:
         print(f"pursuit-train: {exc}", file=sys.stderr)
         return 2
+    write_command(args.out, algo, args, fields, ("--seeds", ",".join(map(str, seeds))))
     for f in folders:
         print(f"wrote {f / filename}")
     print(f"wrote {Path(args.out) / 'curve.csv'} (across seeds {a.seeds})")

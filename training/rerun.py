@@ -218,12 +218,13 @@ def config_values(
     return out
 
 
-def command_line(algo: str, args: Any, fields: tuple[str, ...]) -> str:
+def command_line(algo: str, args: Any, fields: tuple[str, ...], more: tuple[str, ...] = ()) -> str:
     """The ``pursuit-train`` command that reproduces a run of ``args``, shell-quoted.
 
     ``--algo algo`` and every flag in ``fields`` with its value in ``args`` (bools as
     ``--x`` / ``--no-x``, floats as their shortest exact ``repr``), so later changes of the
-    defaults do not change what it runs. ``--resume`` and ``--quiet`` are left out.
+    defaults do not change what it runs, then the words ``more`` (``--seeds 0,1,2``).
+    ``--resume`` and ``--quiet`` are left out.
     """
     parts = ["pursuit-train", "--algo", algo]
     for f in fields:
@@ -233,17 +234,19 @@ def command_line(algo: str, args: Any, fields: tuple[str, ...]) -> str:
             parts.append(name if v else f"--no-{f.replace('_', '-')}")
         else:
             parts += [name, repr(v) if isinstance(v, float) else str(v)]
-    return shlex.join(parts)
+    return shlex.join([*parts, *more])
 
 
-def write_command(out: str | Path, algo: str, args: Any, fields: tuple[str, ...]) -> Path:
+def write_command(
+    out: str | Path, algo: str, args: Any, fields: tuple[str, ...], more: tuple[str, ...] = ()
+) -> Path:
     """Write ``out/COMMAND`` (``command_line`` and a newline) atomically; returns its path.
 
     A run given env keywords through the Python API (``args.extra``), which no flag
     carries, gets a second line, a shell comment naming them: the command alone does not
     reproduce that run.
     """
-    text = command_line(algo, args, fields) + "\n"
+    text = command_line(algo, args, fields, more) + "\n"
     extra = getattr(args, "extra", None)
     if extra:
         text += f"# not on the command line: env keywords of the Python API, extra={extra!r}\n"
