@@ -264,6 +264,13 @@ def test_bad_config_files_are_refused_in_one_line(tmp_path, capsys, name, conten
     assert not out.exists()
 
 
+def test_an_abbreviated_config_flag_is_refused_not_ignored(recorded, tmp_path, capsys):
+    out = tmp_path / "never"
+    argv = ["--conf", str(recorded["out"] / "config.json"), "--out", str(out), "--quiet"]
+    code, _, err = _call(cli.main, argv, capsys)
+    assert code == 2 and "write --config in full" in err and not out.exists()
+
+
 def test_config_that_is_a_folder_is_refused(tmp_path, capsys):
     code, _, err = _call(cli.main, ["--config", str(tmp_path), "--quiet"], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and str(tmp_path) in err

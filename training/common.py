@@ -434,6 +434,8 @@ def run_trainer(
         extra = values.pop("extra", {})
         ap.set_defaults(**values)
     a = ap.parse_args(argv)
+    if a.config != path:  # an abbreviation (--conf FILE) that config_flag did not see
+        ap.error(f"write --config in full (--config FILE or --config=FILE), got {a.config!r}")
     args = cls(**{f: getattr(a, f) for f in fields}, extra=extra)
     try:
         check_env_args(args)
