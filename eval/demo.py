@@ -162,10 +162,10 @@ def _learned(ap: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str,
     one role, ``--grid`` beside it, or a ``--method`` other than the checkpoint's is one
     line on stderr and exit code 2.
     """
-    from agents.identify import identify
-
     learned: dict[str, Any] = {}
     for path in args.checkpoint or []:
+        from agents.identify import identify  # torch only with a checkpoint
+
         try:
             info = identify(path)
         except ValueError as exc:  # CheckpointError
