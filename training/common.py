@@ -125,7 +125,10 @@ def record_args(args: Any) -> dict[str, Any]:
 
 
 def env_kwargs(args: EnvArgs, training: bool = True) -> dict[str, Any]:
-    """The keywords of the training env: pursuers are agents, the evader is scripted.
+    """The keywords of the training env: the learning side agents, the other scripted.
+
+    Pursuers learn against the scripted ``evader``; with ``role="evader"`` (MAPPO) the
+    evader learns against the scripted ``opponent`` pursuers (``role_kwargs``).
 
     ``training=False`` gives the evaluation env's: the pursuers' true bodies
     (``body_margin`` only applies in training).
@@ -151,7 +154,34 @@ def env_kwargs(args: EnvArgs, training: bool = True) -> dict[str, Any]:
         "reward_encirclement": args.reward_encirclement,
         "end_on_contact": args.end_on_contact,
         **extra,
+        **role_kwargs(args),
     }
+
+
+ROLES = ("pursuer", "evader")
+"""Which side a trainer's agents are: ``args.role`` (only MAPPO has the flag)."""
+
+
+def role_kwargs(args: Any) -> dict[str, Any]:
+    """The env keywords of ``args.role``: with ``"evader"`` the evader learns.
+
+    The pursuers are then ``args.opponent`` (a registered policy name) inside the env and
+    no evader is scripted. Trainers without a ``role`` setting train the pursuers.
+    """
+    if getattr(args, "role", "pursuer") != "evader":
+        return {}
+    return {"evader_policy": None, "pursuer_policy": args.opponent}
+
+
+def learner_won(args: Any, info: dict[str, Any]) -> bool:
+    """Whether the learning side won the episode whose last infos are ``info``.
+
+    Pursuers: a strict success (captured with no pursuer contact, ``is_success``).
+    Evader (``args.role == "evader"``): it escaped (``Outcome.ESCAPED``).
+    """
+    if getattr(args, "role", "pursuer") == "evader":
+        return int(info["outcome"]) == Outcome.ESCAPED
+    return bool(is_success(info))
 
 
 def check_env_args(args: EnvArgs) -> None:
@@ -274,8 +304,9 @@ def evaluate(
 ) -> dict[str, float]:
     """Success rate and mean capture time [s] of a deterministic joint policy.
 
-    ``policy(obs (n, D)) -> actions (n, 2)`` on raw observations. Success: captured with
-    no pursuer contact (as Table I counts it; with ``end_on_contact`` a contact ends it).
+    ``policy(obs (n, D)) -> actions (n, 2)`` on raw observations of the learning agents.
+    Success is ``learner_won``: for pursuers captured with no pursuer contact (as Table I
+    counts it; with ``end_on_contact`` a contact ends it), for an evader its escape.
     """
     env = make_env(args, training=False)
     wins, times = 0, []
@@ -287,7 +318,7 @@ def evaluate(
             a = policy(np.stack([obs[x] for x in names]))
             obs, _, _, _, infos = env.step({x: a[i] for i, x in enumerate(names)})
             info = next(iter(infos.values()), info)
-        wins += is_success(info)
+        wins += learner_won(args, info)
         if info["outcome"] == Outcome.CAPTURED:
             times.append(info["time"])
     return {

@@ -1,9 +1,12 @@
-"""MAPPO (Yu et al. 2022) for the pursuers of pursuit_env, on the natively batched env.
+"""MAPPO (Yu et al. 2022) for the pursuers of pursuit_env (or its evader), on the batched env.
 
 Reads top to bottom, CleanRL-style: arguments, networks, value normaliser, GAE, the
 update, the loop. ``num_envs`` worlds of ``pursuit_env.vector_env`` (the scripted evader
 inside) are stepped ``n_steps`` times per rollout; every pursuer's
-transitions are samples of one shared policy and one shared value.
+transitions are samples of one shared policy and one shared value. With ``role="evader"``
+the one evader learns instead, against the scripted ``opponent`` pursuers inside the env
+(``pursuer_policy=``); what follows holds for it with one agent, and its success is its
+escape (``training.common.learner_won``).
 
 * **Actor** (decentralised execution): one network shared by every pursuer, on its own
   observation only: ``agents.networks.make_actor`` (the fixed observation scale, optional
@@ -81,10 +84,12 @@ from pursuit_env.checks import CliParser
 from pursuit_env.files import write_atomic
 from training.common import (
     MADDPG_ENV_FIELDS,
+    ROLES,
     EnvArgs,
     check_unused,
     cli_fields,
     env_kwargs,
+    learner_won,
     make_env,
     plot_curve,
     record_args,
@@ -148,6 +153,12 @@ class MAPPOArgs(EnvArgs):
     """With ``shield_in_loop``: each pursuer's penalty per step per unit of the shield's
     correction (the distance between the sampled and the executed action on the unit
     disk, 0..2), so that the bare policy learns to need no correction."""
+    role: str = "pursuer"
+    """Which side learns: ``pursuer`` (every pursuer, against the scripted ``evader``) or
+    ``evader`` (one evader, against the scripted ``opponent`` pursuers)."""
+    opponent: str = "becbvc"
+    """With ``role`` evader: the pursuers' policy, a registered name (``becbvc``, ``sh``,
+    ``am``, ``oavc``, ``direct``, a learned one with its checkpoint, ``mappo-shield``, ...)."""
 
 
 # ------------------------------------------------------------------ networks
@@ -492,10 +503,11 @@ def check_args(args: MAPPOArgs) -> None:
         v = getattr(args, name)
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
-    if args.minibatches > args.num_envs * args.n_steps * args.pursuers:
+    learners = 1 if args.role == "evader" else args.pursuers
+    if args.minibatches > args.num_envs * args.n_steps * learners:
         raise ValueError(
             f"minibatches={args.minibatches} exceeds the rollout's "
-            f"{args.num_envs * args.n_steps * args.pursuers} samples"
+            f"{args.num_envs * args.n_steps * learners} samples"
         )
     for name in ("lr", "critic_lr", "clip", "max_grad_norm"):
         v = getattr(args, name)
@@ -517,11 +529,34 @@ def check_args(args: MAPPOArgs) -> None:
         )
     if not math.isfinite(args.log_std_init):
         raise ValueError(f"log_std_init must be finite, got {args.log_std_init!r}")
+    if args.role not in ROLES:
+        raise ValueError(f"role must be one of {list(ROLES)}, got {args.role!r}")
+    if args.role == "evader":
+        if args.shield_in_loop:
+            raise ValueError(
+                "shield_in_loop shields pursuers; with role='evader' they are scripted"
+            )
+        if args.body_margin:
+            raise ValueError(
+                f"body_margin={args.body_margin!r} grows the learning pursuers' bodies; "
+                "with role='evader' they are scripted"
+            )
+        if not isinstance(args.opponent, str) or not args.opponent:
+            raise ValueError(f"opponent must be a registered policy name, got {args.opponent!r}")
 
 
 def make_vec_env(args: MAPPOArgs) -> Any:
-    """The training env: ``num_envs`` worlds of ``env_kwargs(args)`` (the evader scripted)."""
-    return pursuit_env.vector_env(num_envs=args.num_envs, **env_kwargs(args))
+    """The training env: ``num_envs`` worlds of ``env_kwargs(args)`` (the other side scripted).
+
+    A ValueError of the env (an unknown ``opponent``, a learned one without its checkpoint)
+    is raised naming the flag.
+    """
+    try:
+        return pursuit_env.vector_env(num_envs=args.num_envs, **env_kwargs(args))
+    except ValueError as exc:
+        if args.role == "evader" and "pursuer_policy" in str(exc):
+            raise ValueError(f"opponent={args.opponent!r}: {exc}") from None
+        raise
 
 
 def features_for(venv: Any, args: MAPPOArgs) -> tuple[int, int] | None:
@@ -556,6 +591,11 @@ def resume_from(model: MAPPO, ck_path: Path, config: dict[str, Any], args: MAPPO
     """
     ck = read_mappo(ck_path)
     cfg = ck["config"]
+    if cfg.get("role", "pursuer") != config["role"]:
+        raise ValueError(
+            f"checkpoint {ck['path']} trained role={cfg.get('role', 'pursuer')!r}, this run "
+            f"{config['role']!r}; resume it with the same role"
+        )
     for key in ("obs_dim", "state_dim", "n_pursuers", "hidden", "critic_hidden"):
         if cfg.get(key) != config[key]:
             raise ValueError(
@@ -650,6 +690,8 @@ class Rollout:
         """Set by ``train`` with ``shield_in_loop``: the env then steps the shielded actions."""
         self.penalty = 0.0
         """Reward per unit of the shield's correction (``shield_penalty``)."""
+        self.won: Any = pursuit_env.is_success
+        """Whether an episode's last infos are a win of the learning side (``learner_won``)."""
 
     def collect(
         self, model: MAPPO, venv: Any, names: list[str], obs: dict, state: np.ndarray
@@ -687,9 +729,7 @@ class Rollout:
                 self.final[t, cut] = vf.reshape(len(cut), n)
             for k in np.flatnonzero(te | tr).tolist():
                 self.episodes += 1
-                self.wins += pursuit_env.is_success(
-                    {key: infos[key][k] for key in pursuit_env.INFO_KEYS}
-                )
+                self.wins += self.won({key: infos[key][k] for key in pursuit_env.INFO_KEYS})
             state = venv.state()
         return obs, state
 
@@ -746,14 +786,18 @@ def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
     torch.set_num_threads(1)
     venv = make_vec_env(args)
     names = list(venv.possible_agents)
-    if any(not a.startswith("pursuer_") for a in names):
-        raise ValueError("MAPPO trains the pursuers against a scripted evader (--evader)")
+    side = "evader_" if args.role == "evader" else "pursuer_"
+    if any(not a.startswith(side) for a in names):
+        raise ValueError(
+            f"MAPPO with role={args.role!r} trains the {side[:-1]}s alone; the env's agents "
+            f"are {names} (the other side must be scripted: --evader or --opponent)"
+        )
     n = len(names)
     obs_dim = int(venv.observation_space(names[0]).shape[0])
     state_dim = int(venv.state_space.shape[0])
     scale = scale_of(make_env(args), args)
     p = venv.params
-    s_scale = state_scale(n, state_dim, float(p.speed[0]), float(p.accel[0]))
+    s_scale = state_scale(int(p.n_pursuers), state_dim, float(p.speed[0]), float(p.accel[0]))
     features = features_for(venv, args)
     torch.manual_seed(args.seed)
     model = MAPPO(obs_dim, state_dim, args, scale, s_scale, features)
@@ -762,7 +806,8 @@ def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
         "algo": "mappo",
         "obs_dim": obs_dim,
         "state_dim": state_dim,
-        "n_pursuers": n,
+        "n_pursuers": int(p.n_pursuers),
+        "role": args.role,
         "obs_scale": [float(x) for x in scale],
         "state_scale": [float(x) for x in s_scale],
         "features": None if features is None else list(features),
@@ -787,6 +832,7 @@ def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
         curve_path.write_text("step,success_rate,capture_time,wall_time\n")
     t0 = time.perf_counter() - wall0
     roll = Rollout(args.n_steps, args.num_envs, n, obs_dim, state_dim)
+    roll.won = lambda info: learner_won(args, info)
     if args.shield_in_loop:
         roll.shield, roll.penalty = TrainingShield(), float(args.shield_penalty)
     step = start

@@ -1,5 +1,6 @@
 """MAPPO (training/mappo.py): targets, determinism, checkpoints, resume, registry."""
 
+import json
 import subprocess
 import sys
 import tomllib
@@ -17,7 +18,9 @@ from agents.checkpoints import CheckpointError, torch_bytes
 from agents.mappo_policy import MAPPOPursuer, read_mappo
 from eval import rollout
 from eval.grid import CHECKPOINT_FILES, checkpoint_for
+from pursuit_env.outcome import Outcome
 from training import maddpg, mappo
+from training.common import learner_won
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -453,3 +456,57 @@ def test_shield_penalty_needs_the_shield_and_a_valid_value(tmp_path):
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     assert "--shield-in-loop" in r.stdout and "--shield-penalty" in r.stdout
+
+
+# ------------------------------------------------------------------ the evader learns
+def test_an_evader_trains_against_scripted_pursuers(tmp_path):
+    """role='evader': the one evader is the agent, the pursuers are B-ECBVC inside the env;
+    the checkpoint says so and its actor drives the evader of a fresh env."""
+    a = _args(tmp_path, steps=256, eval_every=128, eval_episodes=1, role="evader")
+    out = mappo.train(a, progress=False)
+    cfg = json.loads((out / "config.json").read_text())
+    assert (cfg["role"], cfg["opponent"], cfg["n_pursuers"]) == ("evader", "becbvc", 3)
+    rows = (out / "curve.csv").read_text().strip().splitlines()[1:]
+    assert [int(r.split(",")[0]) for r in rows] == [128, 256]
+    assert "--role evader --opponent becbvc" in (out / "COMMAND").read_text()
+    pol = make_policy("mappo", checkpoint=str(out))
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, pursuer_policy="becbvc")
+    env.reset(seed=0)
+    assert env.agents == ["evader_0"]
+    a0 = pol.act(env.view("evader_0"))
+    assert a0.shape == (2,) and np.isfinite(a0).all()
+
+
+def test_the_evader_side_counts_escapes_as_its_wins():
+    ev, pu = mappo.MAPPOArgs(role="evader"), mappo.MAPPOArgs()
+    none = dict.fromkeys(pursuit_env.INFO_KEYS, 0)
+    escaped = {**none, "outcome": int(Outcome.ESCAPED)}
+    captured = {**none, "outcome": int(Outcome.CAPTURED)}
+    assert learner_won(ev, escaped) and not learner_won(ev, captured)
+    assert learner_won(pu, captured) and not learner_won(pu, escaped)
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"role": "both"}, "role must be one of"),
+        ({"role": "evader", "shield_in_loop": True}, "shield_in_loop"),
+        ({"role": "evader", "opponent": ""}, "opponent must be"),
+    ],
+)
+def test_bad_role_settings_are_refused_before_anything_is_written(tmp_path, kw, match):
+    with pytest.raises(ValueError, match=match):
+        mappo.train(_args(tmp_path, **kw), progress=False)
+    assert not (tmp_path / "run").exists()
+
+
+def test_an_unknown_opponent_is_named(tmp_path):
+    with pytest.raises(ValueError, match="opponent='nobody'"):
+        mappo.train(_args(tmp_path, role="evader", opponent="nobody"), progress=False)
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_run_of_the_other_role_is_not_resumed(tmp_path):
+    mappo.train(_args(tmp_path, steps=128), progress=False)
+    with pytest.raises(ValueError, match="role"):
+        mappo.train(_args(tmp_path, steps=256, role="evader"), resume=True, progress=False)
