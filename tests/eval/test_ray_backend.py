@@ -13,6 +13,7 @@ import pytest
 from eval import backends
 from eval.cli import main
 from eval.grid import Grid, TrialsWriter, read_trials, row_key, run_grid, run_trial
+from tests.conftest import sigint_default
 
 GRID = Grid(["becbvc"], ["gp", "mcp"], ["open"], [3], trials=4, env={"max_time": 30.0})
 ARGS = ["--scenario", "open", "--pursuers", "3", "--evaders", "gp,mcp", "--trials", "4",
@@ -181,7 +182,7 @@ def test_ctrl_c_on_a_ray_run_exits_130_and_resume_completes(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     proc = subprocess.Popen([sys.executable, "-m", "eval.cli", *args], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)  # fmt: skip
+                            start_new_session=True, preexec_fn=sigint_default)  # noqa: PLW1509  # fmt: skip
     trials = out / "trials.csv"
     deadline = time.time() + 180
     while time.time() < deadline and (not trials.exists() or len(read_trials(trials)) < 2):
