@@ -43,6 +43,7 @@ from __future__ import annotations
 import copy
 import functools
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -112,15 +113,26 @@ def make_evader_policies(config: EnvConfig, m: int, n_worlds: int) -> list[list[
             f"evader_policy must be None, a registered name or a Policy with "
             f"reset() and act(view), got {pol!r}"
         )
+    flat = _copied(
+        "evader_policy", pol, f"n_evaders={m} evaders in {n_worlds} worlds",
+        lambda: [pol] + [copy.deepcopy(pol) for _ in range(m * n_worlds - 1)],
+    )  # fmt: skip
+    return [flat[k * m : (k + 1) * m] for k in range(n_worlds)]
+
+
+def _copied(field: str, pol: Any, what: str, make: Callable[[], Any]) -> Any:
+    """``make()``: the copies of policy ``pol`` it builds.
+
+    Any failure to deep-copy is a ValueError naming ``field`` and ``what`` the copies
+    were for, saying what to do instead.
+    """
     try:
-        flat = [pol] + [copy.deepcopy(pol) for _ in range(m * n_worlds - 1)]
+        return make()
     except Exception as exc:  # noqa: BLE001 - any failure to copy: say what to do
         raise ValueError(
-            f"evader_policy {pol!r} cannot be deep-copied for n_evaders={m} evaders in "
-            f"{n_worlds} worlds ({type(exc).__name__}: {exc}); pass a registered policy "
-            "name instead"
+            f"{field} {pol!r} cannot be deep-copied for {what} "
+            f"({type(exc).__name__}: {exc}); pass a registered policy name instead"
         ) from None
-    return [flat[k * m : (k + 1) * m] for k in range(n_worlds)]
 
 
 class _Evaders:
@@ -181,20 +193,16 @@ def make_pursuer_policies(config: EnvConfig, n: int, n_worlds: int) -> list[list
     row = list(pol) if isinstance(pol, (list, tuple)) else [pol] * n
     if len(row) != n:  # pragma: no cover - resolve checks it
         raise ValueError(f"pursuer_policy needs {n} policies, got {len(row)}")
-    try:
+
+    def make() -> list[list[Any]]:
         first = (
             row
             if isinstance(pol, (list, tuple))
             else [pol, *(copy.deepcopy(pol) for _ in range(n - 1))]
         )
-        table = [first] + [[copy.deepcopy(p) for p in row] for _ in range(n_worlds - 1)]
-    except Exception as exc:  # noqa: BLE001 - any failure to copy: say what to do
-        raise ValueError(
-            f"pursuer_policy {pol!r} cannot be deep-copied for n_pursuers={n} pursuers in "
-            f"{n_worlds} worlds ({type(exc).__name__}: {exc}); pass a registered policy "
-            "name instead"
-        ) from None
-    return table
+        return [first] + [[copy.deepcopy(p) for p in row] for _ in range(n_worlds - 1)]
+
+    return _copied("pursuer_policy", pol, f"n_pursuers={n} pursuers in {n_worlds} worlds", make)
 
 
 class _Pursuers:

@@ -12,7 +12,7 @@ import sys
 from typing import Any
 
 from pursuit_env.checks import CliParser
-from training.rerun import config_algo, config_flag, read_config
+from training.rerun import config_algo, config_flag, flag_value, read_config
 
 ALGOS: dict[str, tuple[str, str]] = {
     "maddpg": ("training.maddpg", "MADDPG (MATD3 with --twin-critics ...): per-pursuer actors, "
@@ -50,17 +50,6 @@ def trainer(algo: str) -> Any:
     return importlib.import_module(ALGOS[algo][0])
 
 
-def _algo_flag(args: list[str]) -> str | None:
-    """The value of ``--algo`` in ``args`` (the last one), or None."""
-    algo = None
-    for i, a in enumerate(args):
-        if a == "--algo" and i + 1 < len(args):
-            algo = args[i + 1]
-        elif a.startswith("--algo="):
-            algo = a.split("=", 1)[1]
-    return algo
-
-
 def main(argv: list[str] | None = None) -> int:
     """Dispatch on ``--algo`` (default maddpg) or ``--config``'s algorithm to its trainer.
 
@@ -70,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     stderr and exit code 2.
     """
     args = list(sys.argv[1:] if argv is None else argv)
-    algo = _algo_flag(args)
+    algo = flag_value(args, "--algo")
     top = CliParser(prog="pursuit-train", add_help=False)
     path = config_flag(args)
     if algo is None and path is None and any(a in ("-h", "--help") for a in args):

@@ -57,18 +57,23 @@ today's behaviour (MAPPO's ``vec_backend``: the batched env is now its only back
 ``--config`` accepts them at that value and refuses any other."""
 
 
-def config_flag(argv: list[str]) -> str | None:
-    """The value of ``--config FILE`` (or ``--config=FILE``) in ``argv``, else None.
+def flag_value(argv: list[str], flag: str) -> str | None:
+    """The value of ``flag VALUE`` (or ``flag=VALUE``) in ``argv``, else None.
 
     The last one counts, as argparse's would.
     """
-    path = None
+    value = None
     for i, x in enumerate(argv):
-        if x == "--config" and i + 1 < len(argv):
-            path = argv[i + 1]
-        elif x.startswith("--config="):
-            path = x.split("=", 1)[1]
-    return path
+        if x == flag and i + 1 < len(argv):
+            value = argv[i + 1]
+        elif x.startswith(flag + "="):
+            value = x.split("=", 1)[1]
+    return value
+
+
+def config_flag(argv: list[str]) -> str | None:
+    """The value of ``--config FILE`` (or ``--config=FILE``) in ``argv``, else None."""
+    return flag_value(argv, "--config")
 
 
 def read_config(path: str | Path) -> dict[str, Any]:
@@ -265,6 +270,7 @@ __all__ = [
     "config_algo",
     "config_flag",
     "config_values",
+    "flag_value",
     "read_config",
     "write_command",
 ]
