@@ -34,7 +34,8 @@ def usage() -> str:
     return (
         "usage: pursuit-train [--algo {" + ",".join(ALGOS) + "}] [flags of that algorithm]\n"
         "       pursuit-train --config OUT/config.json [flags overriding it]\n\n"
-        "Train learned pursuers against a scripted evader.\n\n"
+        "Train learned pursuers against a scripted evader (mappo also trains the evader\n"
+        "against scripted pursuers: --role evader --opponent METHOD).\n\n"
         f"algorithms (--algo, default {DEFAULT_ALGO}):\n{rows}\n\n"
         "Each algorithm's flags, with their units and defaults:\n"
         + "\n".join(f"  pursuit-train --algo {a} --help" for a in ALGOS)
