@@ -1,5 +1,6 @@
 """MAPPO (training/mappo.py): targets, determinism, checkpoints, resume, registry."""
 
+import ast
 import json
 import subprocess
 import sys
@@ -475,6 +476,22 @@ def test_an_evader_trains_against_scripted_pursuers(tmp_path):
     assert env.agents == ["evader_0"]
     a0 = pol.act(env.view("evader_0"))
     assert a0.shape == (2,) and np.isfinite(a0).all()
+    r = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "evader_eval.py"), "--checkpoint", str(out),
+         "--seeds", "2", "--max-time", "12"],
+        capture_output=True, text=True, timeout=300, check=False,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-1500:]
+    lines = dict(x.split(": ", 1) for x in r.stdout.strip().splitlines())
+    assert sum(eval_counts(lines["outcomes"]).values()) == 2  # every episode ended somehow
+    assert int(lines["pursuer_contacts"]) >= 0 and "mean_capture_time" in lines
+
+
+def eval_counts(text: str) -> dict[str, int]:
+    """The ``{'outcome': count}`` line of examples/evader_eval.py, read as data."""
+    counts = ast.literal_eval(text)
+    assert isinstance(counts, dict), text
+    return counts
 
 
 def test_the_evader_side_counts_escapes_as_its_wins():
