@@ -128,7 +128,7 @@ def env_kwargs(args: EnvArgs, training: bool = True) -> dict[str, Any]:
     """The keywords of the training env: the learning side agents, the other scripted.
 
     Pursuers learn against the scripted ``evader``; with ``role="evader"`` (MAPPO) the
-    evader learns against the scripted ``opponent`` pursuers (``role_kwargs``).
+    evader learns against the scripted ``opponent`` pursuers (``learner_kwargs``).
 
     ``training=False`` gives the evaluation env's: the pursuers' true bodies
     (``body_margin`` only applies in training).
@@ -154,15 +154,11 @@ def env_kwargs(args: EnvArgs, training: bool = True) -> dict[str, Any]:
         "reward_encirclement": args.reward_encirclement,
         "end_on_contact": args.end_on_contact,
         **extra,
-        **role_kwargs(args),
+        **learner_kwargs(args),
     }
 
 
-ROLES = ("pursuer", "evader")
-"""Which side a trainer's agents are: ``args.role`` (only MAPPO has the flag)."""
-
-
-def role_kwargs(args: Any) -> dict[str, Any]:
+def learner_kwargs(args: Any) -> dict[str, Any]:
     """The env keywords of ``args.role``: with ``"evader"`` the evader learns.
 
     The pursuers are then ``args.opponent`` (a registered policy name) inside the env and

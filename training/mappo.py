@@ -82,9 +82,9 @@ from agents.networks import make_actor, n_range_features, range_features
 from agents.shield import shield_action
 from pursuit_env.checks import CliParser
 from pursuit_env.files import write_atomic
+from pursuit_env.single import ROLES
 from training.common import (
     MADDPG_ENV_FIELDS,
-    ROLES,
     EnvArgs,
     check_unused,
     cli_fields,

@@ -484,7 +484,7 @@ def test_an_evader_trains_against_scripted_pursuers(tmp_path):
     assert r.returncode == 0, r.stderr[-1500:]
     lines = dict(x.split(": ", 1) for x in r.stdout.strip().splitlines())
     assert sum(eval_counts(lines["outcomes"]).values()) == 2  # every episode ended somehow
-    assert int(lines["pursuer_contacts"]) >= 0 and "mean_capture_time" in lines
+    assert int(lines["pursuer_contacts"]) == 0  # B-ECBVC: contact-free
 
 
 def eval_counts(text: str) -> dict[str, int]:
