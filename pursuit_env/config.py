@@ -155,6 +155,10 @@ class EnvConfig:
     """Pursuers' bonus on capture (evader: the negative)."""
     reward_escape: float = 10.0
     """Pursuers' penalty when the evader escapes (evader: the bonus)."""
+    reward_exit: float = 0.0
+    """Pursuers' shared reward per metre that the evader's distance to the space limit's
+    edge grows in a step (evader: per metre it closes on the edge, shaping for a learned
+    evader; 0 without a space limit)."""
     reward_collision: float = 1.0
     """Penalty for each new contact a robot's body makes."""
     reward_terms: tuple[Any, ...] | None = None
@@ -249,6 +253,7 @@ REWARD_KEYS = (
     "reward_encirclement",
     "reward_capture",
     "reward_escape",
+    "reward_exit",
     "reward_collision",
 )
 """The reward weights (finite, at most ``MAX_WEIGHT`` in absolute value)."""

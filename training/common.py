@@ -57,6 +57,9 @@ class EnvArgs:
     """The gap [m] below which ``reward_clearance`` starts to apply."""
     reward_encirclement: float = 0.0
     """The env's shared reward per metre that max(d_e, 0) decreases (closing the hull)."""
+    reward_exit: float = 0.0
+    """The env's shared reward per metre the evader's distance to the space limit's edge
+    grows; a learning evader (``--role evader``) gets minus it: per metre it heads out."""
     end_on_contact: bool = True
     """End a training episode at a pursuer's first contact (env ``end_on_contact``): a
     success needs zero contacts, and sliding along a wall is otherwise cheap."""
@@ -152,6 +155,7 @@ def env_kwargs(args: EnvArgs, training: bool = True) -> dict[str, Any]:
         "reward_clearance": args.reward_clearance,
         "clearance_margin": args.clearance_margin,
         "reward_encirclement": args.reward_encirclement,
+        "reward_exit": args.reward_exit,
         "end_on_contact": args.end_on_contact,
         **extra,
         **learner_kwargs(args),

@@ -23,6 +23,9 @@ term                   kind       weight               pays
 ``Encirclement``       team       ``reward_encirclement``  per metre max(d_e, 0) closed
 ``Capture``            team       ``reward_capture``   once, on the evader's capture
 ``Escape``             team       ``reward_escape``    minus once, on the evader's escape
+``Exit``               team       ``reward_exit``      per metre the evader's distance to
+                                                       the space limit's edge grew
+                                                       (evader: per metre it closed)
 ``OwnProgress``        pursuer    ``reward_own_progress``  per metre the pursuer's own
                                                        distance to the nearest evader
                                                        in play closes
@@ -155,6 +158,39 @@ class Escape(RewardTerm):
         return -self.weight * s.escaped if s.ended else None
 
 
+def exit_distances(positions: np.ndarray, box: Any) -> np.ndarray:
+    """Distance [m] of each centre in ``positions`` to the space limit's nearest edge.
+
+    ``positions`` ``(..., 2)`` [m], ``box`` (x_min, y_min, x_max, y_max) [m]; the result
+    has shape ``positions.shape[:-1]``: positive inside, negative outside, zeros without
+    a limit (``box`` None).
+    """
+    if box is None:
+        return np.zeros(positions.shape[:-1])
+    x, y = positions[..., 0], positions[..., 1]
+    x0, y0, x1, y1 = box
+    return np.minimum(np.minimum(x - x0, x1 - x), np.minimum(y - y0, y1 - y))
+
+
+class Exit(RewardTerm):
+    """Team: ``weight`` per metre each evader's distance to the space limit's edge grew.
+
+    The evader gets minus that: a reward for heading out of the limit it escapes by
+    leaving (shaping for a learned evader; 0 without a space limit). Potential-based,
+    like ``Progress``.
+    """
+
+    kind = "team"
+
+    def measure(self, s: Step) -> np.ndarray:
+        """Each evader's distance [m] to the nearest edge of the space limit."""
+        return exit_distances(s.positions[:, s.n :], s.params.space_limit)
+
+    def value(self, s: Step, before: Any, now: Any) -> np.ndarray:
+        """``weight * (exit distance now - before)``."""
+        return self.weight * (now - before)
+
+
 class OwnProgress(RewardTerm):
     """Pursuer: ``weight`` per metre its distance to the nearest evader in play closed."""
 
@@ -211,6 +247,7 @@ BUILTIN_TERMS: dict[str, type[RewardTerm]] = {
     "encirclement": Encirclement,
     "capture": Capture,
     "escape": Escape,
+    "exit": Exit,
     "own_progress": OwnProgress,
     "clearance": Clearance,
     "collision": Collision,

@@ -185,3 +185,30 @@ def test_team_terms_are_zero_sum_over_several_evaders():
         shared = r["pursuer_0"]
         assert all(r[f"pursuer_{i}"] == shared for i in range(4))
         assert shared == pytest.approx(-(r.get("evader_0", 0.0) + r.get("evader_1", 0.0)), abs=1e-6)
+
+
+def test_the_exit_term_pays_the_evader_per_metre_it_heads_out_of_the_space_limit():
+    box = (-10.0, -10.0, 10.0, 10.0)
+    kw = {"scenario": "open", "n_pursuers": 2, "space_limit": box, "reward_terms": ("exit",)}
+    env = pursuit_env.parallel_env(**kw, reward_exit=1.5)
+    start = {"positions": [[-8.0, 0.0], [-8.0, 3.0], [8.0, 0.0]]}  # the evader 2 m from x = 10
+    env.reset(seed=0, options=start)
+    total_e = total_p = 0.0
+    for _ in range(100):
+        go = {
+            a: np.array([1.0, 0.0]) if a.startswith("evader") else np.zeros(2) for a in env.agents
+        }
+        _, r, term, _, info = env.step(go)
+        total_e += r["evader_0"]
+        total_p += r["pursuer_0"]
+        if term["evader_0"]:
+            break
+    assert int(info["evader_0"]["outcome"]) == Outcome.ESCAPED
+    step = env.unwrapped.params.speed[-1] * env.unwrapped.params.dt  # at most [m]
+    assert 1.5 * 2.0 <= total_e <= 1.5 * (2.0 + step) + 1e-9  # 2 m closed, then just past
+    assert total_p == pytest.approx(-total_e)  # zero-sum
+    # no space limit: the term pays nothing
+    free = pursuit_env.parallel_env(**{**kw, "space_limit": None}, reward_exit=1.5)
+    free.reset(seed=0, options=start)
+    _, r, *_ = free.step({a: np.array([1.0, 0.0]) for a in free.agents})
+    assert set(r.values()) == {0.0}
