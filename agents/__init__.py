@@ -11,6 +11,7 @@ import functools
 import importlib
 import inspect
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from agents.base import Policy, velocity_action
@@ -21,6 +22,7 @@ __all__ = [
     "SHIELD_SUFFIX",
     "Policy",
     "is_learned",
+    "make_learned_evader",
     "make_policy",
     "resolve_policy",
     "velocity_action",
@@ -114,13 +116,38 @@ def _with_default_checkpoint(name: str, params: dict[str, Any]) -> dict[str, Any
     return params
 
 
+def make_learned_evader(name: str, checkpoint: str | Path | None = None) -> Policy:
+    """The learned evader ``name`` (``learned-<method>``, ``agents.shipped``) as a Policy.
+
+    Its checkpoint (``checkpoint=``, else ``agents.shipped.learned_evader_checkpoint``)
+    must be an evader's (``agents.identify``: role ``"evader"``); it is run by the
+    method that trained it (``make_policy(method, checkpoint=...)``). Raises ValueError
+    when there is no such evader, CheckpointError naming the file when it is not an
+    evader's or does not load.
+    """
+    from agents.checkpoints import CheckpointError
+    from agents.identify import identify
+    from agents.shipped import is_learned_evader_name, learned_evader_checkpoint
+
+    if not is_learned_evader_name(name):
+        raise ValueError(f"{name!r} is not a learned evader's name (learned-<method>)")
+    path = learned_evader_checkpoint(name) if checkpoint is None else Path(checkpoint)
+    info = identify(path)
+    if info.role != "evader":
+        raise CheckpointError(
+            f"checkpoint {info.path} ({name}) is a {info.role}'s, not an evader's"
+        )
+    return make_policy(info.method, checkpoint=str(info.path))
+
+
 def resolve_policy(name: str) -> Callable[..., Policy] | None:
     """The factory ``pursuit_env``'s registry uses for ``name``, or None (its entry point).
 
     A learned pursuer (``is_learned``: ``maddpg``, ``sb3``, ``mappo``) is built by
     ``make_policy``, so that without ``checkpoint=`` it loads its default checkpoint (a
     ValueError says where it looked when there is none); ``<learned>-shield`` is that
-    policy inside the shield (``make_policy(name, shield=True)``). Other names: None.
+    policy inside the shield (``make_policy(name, shield=True)``); ``learned-<method>``
+    is a learned evader (``make_learned_evader``). Other names: None.
     Registered with ``pursuit_env.registry.register_resolver`` when ``agents`` is imported.
     """
     if name in POLICIES and is_learned(name):
@@ -128,6 +155,10 @@ def resolve_policy(name: str) -> Callable[..., Policy] | None:
     base = name.removesuffix(SHIELD_SUFFIX)
     if base != name and base in POLICIES and is_learned(base):
         return functools.partial(make_policy, base, shield=True)
+    from agents.shipped import is_learned_evader_name
+
+    if is_learned_evader_name(name):
+        return functools.partial(make_learned_evader, name)
     return None
 
 

@@ -313,7 +313,8 @@ def check_actor_header(ck: Any, path: str | Path, method: str) -> dict[str, Any]
     """Check a decoded ``pursuit-actor-1`` file up to its state dicts; returns its config.
 
     The file must be a dict with ``format`` = ``ACTOR_FORMAT``, ``method`` = ``method``,
-    an ``evader`` name, a ``config`` dict whose sizes fit the observation layout
+    an ``evader`` name (a learned evader's file: ``role`` "evader" and the ``opponent``
+    pursuer method it was trained against instead), a ``config`` dict whose sizes fit the observation layout
     (``check_layout``, ``hidden``, ``obs_scale``, ``features``), a non-empty list of
     ``actors`` and a ``source`` dict. The state dicts themselves are checked by the
     policy that knows its network (``check_state_dict``). Raises CheckpointError naming
@@ -328,8 +329,12 @@ def check_actor_header(ck: Any, path: str | Path, method: str) -> dict[str, Any]
         raise CheckpointError(
             f"checkpoint {path} holds a {ck.get('method')!r} actor, not a {method!r} one"
         )
-    if not isinstance(ck.get("evader"), str):
-        raise CheckpointError(f"checkpoint {path} names no evader")
+    role = ck.get("role", "pursuer")
+    if role not in ("pursuer", "evader"):
+        raise CheckpointError(f"checkpoint {path}: role {role!r} is not pursuer or evader")
+    side = "opponent" if role == "evader" else "evader"
+    if not isinstance(ck.get(side), str):
+        raise CheckpointError(f"checkpoint {path} names no {side}")
     config = ck.get("config")
     if not isinstance(config, dict):
         raise CheckpointError(f"checkpoint {path} has no config dict")

@@ -2,9 +2,9 @@
 
 ``identify(path)`` reads a training folder, a training checkpoint file or a shipped actor
 file as data only and says which registered policy runs it (``maddpg``, ``sb3``, ``mappo``)
-and for which side (``role``): every learned policy today is a pursuer policy, trained
-against a scripted evader; ``ROLES`` leaves room for learned evaders, whose formats then
-map to ``"evader"`` in ``FORMATS``. A file that is none of these raises
+and for which side (``role``): a training checkpoint's config records the side that
+learned (``pursuit-train --role evader``: an evader against scripted pursuers), a shipped
+actor file its ``role``; older files that record none are pursuers'. A file that is none of these raises
 ``CheckpointError`` naming it. The policy class still checks the weights when it is made.
 """
 
@@ -74,13 +74,21 @@ def _is_sb3_zip(p: Path) -> bool:
         return False
 
 
+def _recorded_role(role: Any, p: Path) -> str:
+    """``role`` if it is one of ``ROLES``; CheckpointError naming the file otherwise."""
+    if role not in ROLES:
+        raise CheckpointError(f"checkpoint {p}: role {role!r} is not one of {list(ROLES)}")
+    return role
+
+
 def identify(path: str | Path) -> CheckpointInfo:
     """The role, method and settings of the checkpoint at ``path``, read as data only.
 
     ``path`` is a training folder (``maddpg.pt``, ``sb3.zip`` or ``mappo.pt`` inside), a
     training checkpoint file (tagged by its ``format``; an SB3 zip by the ``config.json``
-    beside it) or a shipped ``pursuit-actor-1`` file (its ``method``, its ``role`` if it
-    records one, else ``"pursuer"``).
+    beside it; the role its config records, else the format's) or a shipped
+    ``pursuit-actor-1`` file (its ``method``, its ``role`` if it records one, else
+    ``"pursuer"``).
 
     Raises:
         CheckpointError: naming the file when it is missing, unreadable, not a
@@ -100,7 +108,9 @@ def identify(path: str | Path) -> CheckpointInfo:
     if fmt in FORMATS:
         role, method = FORMATS[fmt]
         config = ck.get("config")
-        return CheckpointInfo(p, role, method, config if isinstance(config, dict) else {})
+        config = config if isinstance(config, dict) else {}
+        role = _recorded_role(config.get("role", role), p)
+        return CheckpointInfo(p, role, method, config)
     if fmt == ACTOR_FORMAT:
         method, role = ck.get("method"), ck.get("role", "pursuer")
         methods = sorted({m for _, m in FORMATS.values()})
@@ -108,8 +118,7 @@ def identify(path: str | Path) -> CheckpointInfo:
             raise CheckpointError(
                 f"checkpoint {p} holds a {method!r} actor; known methods: {methods}"
             )
-        if role not in ROLES:
-            raise CheckpointError(f"checkpoint {p}: role {role!r} is not one of {list(ROLES)}")
+        role = _recorded_role(role, p)
         source = ck.get("source")
         config = source.get("config") if isinstance(source, dict) else None
         if not isinstance(config, dict):

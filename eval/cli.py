@@ -29,6 +29,7 @@ from eval.grid import (
     GridMismatchError,
     OutputError,
     TrialsFileError,
+    checkpoint_lines,
     checkpoints_used,
     run_grid,
     unavailable_cells,
@@ -62,7 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--evaders",
         default=",".join(EVADERS),
-        help=f"comma-separated, of {list(EVADERS)}; each at most once",
+        help=f"comma-separated, of {list(EVADERS)} or learned evaders learned-<pursuer "
+        "method> (agents.shipped, e.g. learned-becbvc); each at most once",
     )
     ap.add_argument(
         "--evaders-count",
@@ -219,9 +221,8 @@ def main(argv: list[str] | None = None) -> int:
                 "runs the rest"
             )
         print(f"pursuit-eval: skipping (unavailable): {cells}", file=sys.stderr)
-    for m, per in checkpoints_used(grid).items():
-        for e, c in per.items():
-            print(f"checkpoint: {m} against {e}: {c['path']} (sha256 {c['sha256'][:16]})")
+    for line in checkpoint_lines(checkpoints_used(grid), digits=16):
+        print(f"checkpoint: {line}")
     try:
         rows = run_grid(grid, out, args.workers, args.resume, args.overwrite, not args.quiet,
                         backend=args.backend, address=args.address, batch=args.batch,

@@ -11,10 +11,14 @@ prints the outcome and time of its ``trials.csv`` row.
 
 ``--checkpoint PATH`` watches a trained policy: a training folder, its checkpoint file or
 a shipped actor file. The file says what it is (``agents.identify``): the method that
-runs it and its role. Every learned policy today is a pursuer's, so the pursuers run it
-(``--method`` may be left out, or must name that method); ``--scenario``,
-``--pursuers`` and ``--evader`` not given default to the ones it was trained with. The
-flag may be given once per role (a learned evader's checkpoint beside a pursuers' one).
+runs it and its role. A pursuers' checkpoint runs the pursuers (``--method`` may be
+left out, or must name that method), an evader's the evader (``pursuit-train --role
+evader``); ``--scenario``, ``--pursuers`` and the other side's policy (``--evader``,
+or for an evader's checkpoint ``--method``: the pursuers it was trained against) not
+given default to the ones it was trained with. The flag may be given once per role (a
+learned evader's checkpoint beside a pursuers' one). ``--evader learned-<method>`` runs
+a learned evader by name (``agents.shipped``), ``--method <learned>-shield`` a learned
+pursuer inside the shield.
 A path that is not a checkpoint is refused with its ``CheckpointError``, exit code 2.
 """
 
@@ -29,9 +33,10 @@ import numpy as np
 from tqdm import tqdm
 
 import pursuit_env
-from agents import POLICIES, make_policy
+from agents import POLICIES, make_policy, resolve_policy
 from pursuit_env.checks import CliParser, check_int, check_seed, flag
 from pursuit_env.outcome import Outcome
+from pursuit_env.registry import make_registered_policy
 
 DEFAULT_SCENARIO = "dense"
 """The scenario without ``--scenario`` (and without a ``--checkpoint`` that names one)."""
@@ -102,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     learned = _learned(ap, args)
     if args.grid is None:
         for role, name in (("method", args.method), ("evader", args.evader)):
-            if name not in POLICIES:
+            if name not in POLICIES and resolve_policy(name) is None:
                 ap.error(f"unknown --{role} {name!r}; available: {sorted(POLICIES)}")
     kwargs = {"scenario": args.scenario}
     if args.pursuers is not None:
@@ -143,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
     env.close()
     print(
         f"outcome={Outcome(info['outcome']).label} time={info['time']:.2f} s "
-        f"d_c={info['capture_distance']:.2f} m contacts={info['contacts']}"
+        f"d_c={info['capture_distance']:.2f} m contacts={info['contacts']} "
+        f"pursuers={args.method} evader={args.evader}"
     )
     if args.save:
         out = Path(args.save)
@@ -199,6 +205,14 @@ def _learned(ap: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str,
                 f"--evader {args.evader} but --checkpoint {theirs.path} is a {theirs.method} one"
             )
         args.evader = theirs.method
+        cfg = theirs.config
+        if args.method is None and isinstance(cfg.get("opponent"), str):
+            args.method = cfg["opponent"]
+        if args.scenario is None and isinstance(cfg.get("scenario"), str):
+            args.scenario = cfg["scenario"]
+        n = cfg.get("pursuers", cfg.get("n_pursuers"))
+        if args.pursuers is None and isinstance(n, int) and not isinstance(n, bool):
+            args.pursuers = n
     args.method = args.method or DEFAULT_METHOD
     args.evader = args.evader or DEFAULT_EVADER
     args.scenario = args.scenario or DEFAULT_SCENARIO
@@ -215,9 +229,9 @@ def _policies(
 
     def build(role: str, name: str) -> Any:
         info = learned.get(role)
-        if info is None:
-            return make_policy(name)
         try:
+            if info is None:  # a registered name, ``<learned>-shield`` or ``learned-<m>``
+                return make_registered_policy(name)
             return make_policy(info.method, checkpoint=str(info.path))
         except ValueError as exc:  # CheckpointError: the file's weights do not fit
             ap.error(str(exc))

@@ -12,6 +12,7 @@ either way only the driver writes the files.
 from __future__ import annotations
 
 import csv
+import functools
 import hashlib
 import io
 import json
@@ -25,7 +26,14 @@ from pathlib import Path
 from typing import Any
 
 from agents import POLICIES
-from agents.shipped import REPO_CHECKPOINTS, find_checkpoint
+from agents.shipped import (
+    DEFAULT_EVADER,
+    REPO_CHECKPOINTS,
+    find_checkpoint,
+    find_learned_evader,
+    is_learned_evader_name,
+    learned_evaders,
+)
 from pursuit_env.files import write_atomic
 
 COLUMNS = [
@@ -60,7 +68,9 @@ KEY = ("method", "evader", "scenario", "n_pursuers", "init", "seed")
 """Columns that identify a trial."""
 
 EVADERS = ("random", "gp", "mcp", "pfp")
-"""Evader policies of the paper."""
+"""Evader policies of the paper. ``--evaders`` also takes learned evaders by name,
+``learned-<pursuer method>`` (``agents.shipped``: ``learned-becbvc`` was trained against
+``becbvc``), where they are found (``learned_evaders``)."""
 
 CHECKPOINTS = REPO_CHECKPOINTS
 """The repository's training folders (``<method>/table1-<evader>``), used when present and
@@ -109,11 +119,16 @@ def checkpoint_for(method: str, evader: str) -> Path | None:
 
     Looked for by ``agents.shipped.find_checkpoint``: in ``$PURSUIT_CHECKPOINTS`` if set,
     else in the repository's ``checkpoints/`` if present (the training file,
-    ``CHECKPOINT_FILES``), else among the shipped actor files.
+    ``CHECKPOINT_FILES``), else among the shipped actor files. Against a learned evader
+    (``learned-<m>``) a learned method runs its default checkpoint (the one trained
+    against ``agents.shipped.DEFAULT_EVADER``, which ``make_policy`` loads and so the one
+    a learned evader trained against ``<m>`` met).
     """
     method = learned_base(method)
     if method is None:
         return None
+    if is_learned_evader_name(evader):
+        evader = DEFAULT_EVADER
     found = find_checkpoint(method, evader)
     if found is None or not found.is_dir():
         return found
@@ -121,14 +136,52 @@ def checkpoint_for(method: str, evader: str) -> Path | None:
     return path if path.exists() else None
 
 
+def learned_evader_file(evader: str) -> Path | None:
+    """The checkpoint file learned evader ``evader`` runs (None: not learned, or not here).
+
+    ``agents.shipped.find_learned_evader``: a training folder's ``mappo.pt`` (or the
+    one training file it holds), else the shipped actor file.
+    """
+    if not is_learned_evader_name(evader):
+        return None
+    found = find_learned_evader(evader)
+    if found is None or not found.is_dir():
+        return found
+    files = [found / f for f in CHECKPOINT_FILES.values() if (found / f).is_file()]
+    return files[0] if len(files) == 1 else None
+
+
+EVADERS_KEY = "evaders"
+"""``checkpoints_used``' key of the learned evaders' checkpoints (no method has the name)."""
+
+
+def checkpoint_lines(used: dict[str, dict[str, dict[str, str]]], digits: int = 64) -> list[str]:
+    """``checkpoints_used``' entries as lines, the hash cut to ``digits`` hex digits.
+
+    ``<method> against <evader>: PATH (sha256 H)``, ``learned evader <name>: PATH (sha256 H)``.
+    """
+    return [
+        f"{'learned evader' if m == EVADERS_KEY else m + ' against'} {e}: {c['path']} "
+        f"(sha256 {c['sha256'][:digits]})"
+        for m, per in used.items()
+        for e, c in per.items()
+    ]
+
+
 def checkpoints_used(grid: Grid) -> dict[str, dict[str, dict[str, str]]]:
     """The checkpoint each learned method of ``grid`` runs against each evader.
 
     ``{method: {evader: {"path": ..., "sha256": ...}}}`` (the file's content hash); only
-    learned methods that have one. Kept in ``grid.json``: a resume with other
-    checkpoints is refused, and ``report.md`` and the console name them.
+    learned methods that have one; the learned evaders' under ``EVADERS_KEY``
+    (``{"evaders": {name: {"path": ..., "sha256": ...}}}``). Kept in ``grid.json``: a
+    resume with other checkpoints is refused, and ``report.md`` and the console name them.
     """
     out: dict[str, dict[str, dict[str, str]]] = {}
+    for e in grid.evaders:
+        path = learned_evader_file(e)
+        if path is not None:
+            digest = hashlib.sha256(path.read_bytes()).hexdigest()
+            out.setdefault(EVADERS_KEY, {})[e] = {"path": str(path), "sha256": digest}
     for m in grid.methods:
         if learned_base(m) is None:
             continue
@@ -152,9 +205,13 @@ def available(method: str, evader: str | None = None) -> bool:
     checkpoint against ``evader`` (with no evader: against any; ``checkpoint_for``), and
     stable-baselines3 for an SB3 training zip (a shipped actor file does not need it).
 
+    A learned evader (``learned-<m>``) must have its checkpoint here too.
+
     A method that does not is reported as unavailable, never faked.
     """
     if METHODS[method][0] not in POLICIES:
+        return False
+    if is_learned_evader_name(evader) and learned_evader_file(str(evader)) is None:
         return False
     if learned_base(method) is not None:
         evaders = [evader] if evader else list(EVADERS)
@@ -212,9 +269,12 @@ class Grid:
         bad = [m for m in self.methods if m not in METHODS]
         if bad:
             raise ValueError(f"unknown method(s) {bad}; valid: {sorted(METHODS)}")
-        bad = [e for e in self.evaders if e not in EVADERS]
+        bad = [e for e in self.evaders if e not in EVADERS and not is_learned_evader_name(e)]
         if bad:
-            raise ValueError(f"unknown evader(s) {bad}; valid: {list(EVADERS)}")
+            raise ValueError(
+                f"unknown evader(s) {bad}; valid: {list(EVADERS)} or a learned evader "
+                f"learned-<method> (here: {learned_evaders()})"
+            )
         bad = [s for s in self.scenarios if s not in BUILTIN and not Path(s).is_file()]
         if bad:
             raise ValueError(
@@ -282,15 +342,23 @@ def make_policies(spec: dict[str, Any], env: Any) -> dict[str, Any]:
 
     The evader policy for each evader agent, the method for each pursuer.
     """
-    from agents import make_policy
+    from agents import make_learned_evader, make_policy
 
     name, params = METHODS[spec["method"]]
     params = {**params, **spec["method_kwargs"]}
     ckpt = checkpoint_for(spec["method"], spec["evader"])
     if ckpt is not None and "checkpoint" not in params:
         params["checkpoint"] = str(ckpt)
+    evader = spec["evader"]
+    if is_learned_evader_name(evader):
+        path = learned_evader_file(evader)
+        if path is None:
+            raise ValueError(f"no learned evader {evader!r} here ({learned_evaders()})")
+        make_evader = functools.partial(make_learned_evader, evader, checkpoint=path)
+    else:
+        make_evader = functools.partial(make_policy, evader)
     return {
-        a: make_policy(spec["evader"], **spec["evader_kwargs"])
+        a: make_evader(**spec["evader_kwargs"])
         if a.startswith("evader_")
         else make_policy(name, **params)
         for a in env.possible_agents

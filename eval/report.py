@@ -9,7 +9,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 
 from eval import plots
-from eval.grid import Grid, available, checkpoints_used, run_episode
+from eval.grid import Grid, available, checkpoint_lines, checkpoints_used, run_episode
 from eval.summary import success_table
 from pursuit_env.files import write_atomic
 
@@ -150,11 +150,7 @@ def write_report(
     ckpts = checkpoints_used(grid)
     if ckpts:
         lines += ["Checkpoints (path, sha256 of the file):", ""]
-        lines += [
-            f"- {m} against {e}: `{c['path']}` (`{c['sha256']}`)"
-            for m, per in ckpts.items()
-            for e, c in per.items()
-        ]
+        lines += [f"- {line}" for line in checkpoint_lines(ckpts)]
         lines += [""]
     lines += ["```", success_table(summary), "```", "", summary_markdown(summary), ""]
     if extra:

@@ -14,6 +14,12 @@ of these that is there (``checkpoint_source``):
    exists (a clone: the full training folders);
 3. the shipped actor ``agents/shipped/<method>/table1-<evader>.pt`` (an installed package).
 
+Learned evaders are named ``learned-<pursuer method>`` (``learned-becbvc``: trained
+against ``becbvc``'s pursuers, ``learned-mappo-shield`` against ``mappo-shield``'s) and
+looked for the same way (``find_learned_evader``): ``$PURSUIT_CHECKPOINTS/evaders/<name>/``,
+else the repository's ``checkpoints/evaders/<name>/``, else the shipped actor
+``agents/shipped/evaders/<name>.pt``.
+
 See docs/checkpoints.md.
 """
 
@@ -36,6 +42,13 @@ DEFAULT_EVADER = "gp"
 
 PREFIX = "table1-"
 """Checkpoint names: ``table1-<evader>`` (trained for Table I against that evader)."""
+
+
+EVADER_PREFIX = "learned-"
+"""A learned evader's name: ``learned-<the pursuer method it was trained against>``."""
+
+EVADER_FOLDER = "evaders"
+"""The folder of the learned evaders under each checkpoint root (and in the shipped ones)."""
 
 
 def checkpoint_source() -> tuple[str, Path]:
@@ -82,6 +95,52 @@ def trained_against(method: str) -> list[str]:
     return sorted(p.name.removeprefix(PREFIX).removesuffix(".pt") for p in found)
 
 
+def is_learned_evader_name(name: object) -> bool:
+    """Whether ``name`` is a learned evader's name (``learned-<method>``; it may not exist)."""
+    return isinstance(name, str) and name.startswith(EVADER_PREFIX) and name != EVADER_PREFIX
+
+
+def find_learned_evader(name: str) -> Path | None:
+    """The checkpoint of learned evader ``name`` (``learned-<method>``), or None.
+
+    A training folder ``<root>/evaders/<name>`` when checkpoints come from
+    ``$PURSUIT_CHECKPOINTS`` or the repository, else the shipped actor file
+    ``agents/shipped/evaders/<name>.pt``. Nothing is read.
+    """
+    kind, root = checkpoint_source()
+    if kind == "shipped":
+        p = SHIPPED / EVADER_FOLDER / f"{name}.pt"
+        return p if p.is_file() else None
+    p = root / EVADER_FOLDER / name
+    return p if p.is_dir() else None
+
+
+def learned_evaders() -> list[str]:
+    """The learned evaders' names where ``checkpoint_source`` looks."""
+    kind, root = checkpoint_source()
+    folder = root / EVADER_FOLDER
+    if not folder.is_dir():
+        return []
+    found = (
+        folder.glob(f"{EVADER_PREFIX}*.pt")
+        if kind == "shipped"
+        else folder.glob(f"{EVADER_PREFIX}*/")
+    )
+    return sorted(p.name.removesuffix(".pt") for p in found)
+
+
+def learned_evader_checkpoint(name: str) -> Path:
+    """``find_learned_evader(name)``; ValueError naming where it looked otherwise."""
+    p = find_learned_evader(name)
+    if p is None:
+        kind, root = checkpoint_source()
+        raise ValueError(
+            f"no learned evader {name!r} in {root / EVADER_FOLDER} ({kind}); learned "
+            f"evaders there: {learned_evaders()}"
+        )
+    return p
+
+
 def default_checkpoint(method: str, evader: str = DEFAULT_EVADER) -> Path:
     """The checkpoint ``make_policy(method)`` loads: ``find_checkpoint(method, evader)``.
 
@@ -108,11 +167,17 @@ def default_checkpoint(method: str, evader: str = DEFAULT_EVADER) -> Path:
 __all__ = [
     "DEFAULT_EVADER",
     "ENV_VAR",
+    "EVADER_FOLDER",
+    "EVADER_PREFIX",
     "REPO_CHECKPOINTS",
     "SHIPPED",
     "checkpoint_source",
     "default_checkpoint",
     "find_checkpoint",
+    "find_learned_evader",
+    "is_learned_evader_name",
+    "learned_evader_checkpoint",
+    "learned_evaders",
     "shipped_file",
     "trained_against",
 ]

@@ -9,6 +9,7 @@ config). No optimiser, critic, value head or buffer. Usage::
 
     python -m agents.shipped.export --from checkpoints/maddpg/table1-gp --out FILE.pt
     python -m agents.shipped.export --all   # every checkpoints/<method>/table1-<evader>
+                                            # and checkpoints/evaders/learned-<method>
 
 Files are written atomically and read back through the policy's loader before the
 command reports them.
@@ -33,7 +34,7 @@ from agents.sb3_policy import (
     sb3_actor_state,
     sb3_paths,
 )
-from agents.shipped import PREFIX, REPO_CHECKPOINTS, SHIPPED
+from agents.shipped import EVADER_FOLDER, EVADER_PREFIX, PREFIX, REPO_CHECKPOINTS, SHIPPED
 from pursuit_env.files import write_atomic
 
 LOADER_KEYS = ("obs_dim", "n_pursuers", "hidden", "obs_scale", "features")
@@ -69,11 +70,25 @@ def _payload(
     fmt: str,
     actors: list[dict[str, Any]],
 ) -> dict[str, Any]:
-    """A shipped actor file: ``actors``' tensors (copied), the loader's config, the source."""
+    """A shipped actor file: ``actors``' tensors (copied), the loader's config, the source.
+
+    A learned evader's (its config's ``role`` "evader") records its ``role`` and the
+    pursuers it was trained against (``opponent``) instead of an ``evader``.
+    """
+    role = config.get("role", "pursuer")
+    if role == "evader":
+        opponent = config.get("opponent")
+        if not isinstance(opponent, str):
+            raise CheckpointError(
+                f"checkpoint {config_path}: an evader's config names no opponent ({opponent!r})"
+            )
+        side = {"role": role, "opponent": opponent}
+    else:
+        side = {"evader": _evader(config, config_path)}
     return {
         "format": ACTOR_FORMAT,
         "method": method,
-        "evader": _evader(config, config_path),
+        **side,
         "config": {k: config[k] for k in LOADER_KEYS if config.get(k) is not None},
         "actors": [{k: t.clone() for k, t in a.items()} for a in actors],
         "source": _source(source, fmt, config),
@@ -142,14 +157,19 @@ def export(folder: str | Path, out: str | Path) -> Path:
 
 
 def export_all(root: str | Path = REPO_CHECKPOINTS, dest: str | Path = SHIPPED) -> list[Path]:
-    """Export every ``<root>/<method>/table1-<evader>`` of ``EXPORTERS``' methods to ``dest``.
+    """Export every training folder of ``root`` to ``dest``.
 
-    Writes ``<dest>/<method>/table1-<evader>.pt`` for each; returns the files written.
+    ``<root>/<method>/table1-<evader>`` (``EXPORTERS``' methods) to
+    ``<dest>/<method>/table1-<evader>.pt`` and every learned evader
+    ``<root>/evaders/learned-<m>`` to ``<dest>/evaders/learned-<m>.pt``; returns the
+    files written.
     """
     written = []
     for method in EXPORTERS:
         for folder in sorted(Path(root, method).glob(f"{PREFIX}*/")):
             written.append(export(folder, Path(dest, method, f"{folder.name}.pt")))
+    for folder in sorted(Path(root, EVADER_FOLDER).glob(f"{EVADER_PREFIX}*/")):
+        written.append(export(folder, Path(dest, EVADER_FOLDER, f"{folder.name}.pt")))
     return written
 
 
