@@ -219,7 +219,6 @@ def straight_escape_exists(
     capture_radius: float,
     space_limit: tuple[float, float, float, float] | None,
     directions: int = 720,
-    samples: int = 400,
     *,
     obstacles: Sequence[np.ndarray] = (),
     moving_obstacles: Sequence[MovingObstacle] = (),
@@ -233,7 +232,9 @@ def straight_escape_exists(
     (``straight_run_blocked``; the episode starts at time 0). Pursuer i intercepts if for
     some t before the exit it can be within capture reach of the evader's position then:
     ||p_e + v_e t u - p_i|| - (r_i + r_e + r_c) <= v_i t, pursuers going straight through
-    obstacles (which only overrates them). If some heading is neither blocked nor
+    obstacles (which only overrates them). That test is exact over every t in [0, T]: squared,
+    it is a quadratic g(t) <= 0 whose least value on [0, T] is at an end (or, for a pursuer
+    slower than the evader, at its vertex). If some heading is neither blocked nor
     intercepted, no pursuit strategy can guarantee a capture within the limit from this
     configuration. False without a space limit. With no obstacles given, obstacles are
     ignored (the result of earlier versions).
@@ -258,17 +259,20 @@ def straight_escape_exists(
             (y1 - pe[1]) / u[:, 1],
             np.where(u[:, 1] < 0, (y0 - pe[1]) / u[:, 1], np.inf),
         )
-    exit_t = np.minimum(tx, ty) / ve  # (D,) seconds to the boundary
-    s = np.linspace(0.0, 1.0, samples)
-    t = exit_t[:, None] * s[None, :]  # (D, S)
-    path = pe[None, None, :] + ve * t[..., None] * u[:, None, :]  # (D, S, 2)
-    px, py = path[..., 0], path[..., 1]
+    exit_t = np.maximum(np.minimum(tx, ty) / ve, 0.0)  # (D,) seconds to the boundary
     free = np.ones(directions, dtype=bool)
-    for i in range(len(pp)):  # one pursuer at a time: (D, S) arrays, not (D, S, n, 2)
-        dx = px - pp[i, 0]
-        dy = py - pp[i, 1]
-        d = np.sqrt(dx * dx + dy * dy)
-        free &= ~(d - reach[i] <= speed[i] * t).any(axis=1)
+    for i in range(len(pp)):  # exact: g(t) = |a + v_e t u|^2 - (reach + v_i t)^2 <= 0?
+        a = pe - pp[i]
+        vi = float(speed[i])
+        qa = ve * ve - vi * vi
+        qb = ve * (u @ a) - reach[i] * vi  # (D,)
+        qc = float(a @ a - reach[i] * reach[i])
+        low = np.minimum(qc, (qa * exit_t + 2.0 * qb) * exit_t + qc)  # the ends t = 0, T
+        if qa > 0.0:  # convex (v_i < v_e): the vertex too, where it lies inside (0, T)
+            tv = -qb / qa
+            inside = (tv > 0.0) & (tv < exit_t)
+            low = np.where(inside, np.minimum(low, qc - qb * qb / qa), low)
+        free &= ~(low <= 0.0)
     if free.any() and (len(obstacles) or len(moving_obstacles)):
         free[free] = ~straight_run_blocked(
             pe, u[free], exit_t[free], ve, float(radius[-1]), obstacles, moving_obstacles

@@ -116,3 +116,52 @@ def test_is_convex(poly, convex):
 def test_polygon_centroid():
     area, cx, cy = polygon_centroid(WIDE)
     assert (area, cx, cy) == pytest.approx((12.0, 3.0, 1.0))
+
+
+def _sampled_escape(pos, speed, radius, rc, box, directions, samples):
+    """The straight-escape test by sampling each run at ``samples`` times (a brute force)."""
+    pe, ve = pos[-1], speed[-1]
+    ang = np.linspace(0.0, 2 * np.pi, directions, endpoint=False)
+    free = []
+    for u in np.column_stack([np.cos(ang), np.sin(ang)]):
+        with np.errstate(divide="ignore"):
+            tx = [(box[2] - pe[0]) / u[0] if u[0] > 0 else (box[0] - pe[0]) / u[0] if u[0] < 0
+                  else np.inf]  # fmt: skip
+            ty = [(box[3] - pe[1]) / u[1] if u[1] > 0 else (box[1] - pe[1]) / u[1] if u[1] < 0
+                  else np.inf]  # fmt: skip
+        t = min(tx[0], ty[0]) / ve * np.linspace(0.0, 1.0, samples)
+        path = pe + ve * t[:, None] * u
+        hit = any(
+            (
+                np.linalg.norm(path - pos[i], axis=1) - (radius[i] + radius[-1] + rc)
+                <= speed[i] * t
+            ).any()
+            for i in range(len(pos) - 1)
+        )
+        free.append(not hit)
+    return any(free), np.array(free)
+
+
+def test_the_straight_escape_test_is_exact_over_the_whole_run():
+    """Against a brute force sampling each run 20,000 times: the exact test finds every
+    intercept the samples find (never more escapes), slower and faster evaders alike."""
+    from pursuit_env.metrics import straight_escape_exists
+
+    rng = np.random.default_rng(7)
+    box = (-10.0, -10.0, 10.0, 10.0)
+    tried = agree = escapes = 0
+    for k in range(60):
+        n = int(rng.integers(1, 4))
+        pos = rng.uniform(-6, 6, (n + 1, 2))
+        speed = np.r_[rng.uniform(0.1, 0.4, n), rng.uniform(0.1, 0.4)]
+        radius = np.full(n + 1, 0.3)
+        if any(np.linalg.norm(pos[i] - pos[-1]) <= 1.7 for i in range(n)):
+            continue  # a start inside capture reach
+        exact = straight_escape_exists(pos, speed, radius, 1.0, box, directions=36)
+        brute, _ = _sampled_escape(pos, speed, radius, 1.0, box, 36, 20_000)
+        assert not (exact and not brute), (k, pos, speed)  # exact free => sampled free
+        tried += 1
+        agree += exact == brute
+        escapes += exact
+    assert tried >= 30 and agree == tried
+    assert 0 < escapes < tried  # both answers were tested
