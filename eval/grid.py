@@ -389,19 +389,12 @@ def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
     With ``spec["record"]`` true the row also carries the trial's recording (the bytes
     of its ``.npz``) under ``RECORDING``.
     """
-    from pursuit_env.metrics import straight_escape_exists
+    from pursuit_env.metrics import escapable
 
     ep, env = run_episode(spec)
     p = env.params
     start = ep.trajectory["positions"][0]
-    n = p.n_pursuers
-    escapable = False  # some evader can run straight out: not every capture is certain
-    for e in range(n, p.n_agents):
-        keep = [*range(n), e]
-        escapable = escapable or straight_escape_exists(
-            start[keep], p.speed[keep], p.radius[keep], p.capture_radius, p.space_limit,
-            obstacles=p.scenario.static_parts(), moving_obstacles=p.scenario.moving_obstacles,
-        )  # fmt: skip
+    starts_escapable = escapable(p, start)  # some evader can run straight out
     row = {k: spec[k] for k in KEY}
     row["n_pursuers"] = p.n_pursuers
     row.update(
@@ -413,7 +406,7 @@ def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
         min_pursuer_distance=ep.min_pursuer_distance,
         collisions=ep.collisions,
         steps=ep.steps,
-        escapable=int(escapable),
+        escapable=int(starts_escapable),
         wall_time=ep.wall_time,
         n_evaders=ep.n_evaders,
         evaders_captured=ep.evaders_captured,

@@ -33,7 +33,7 @@ from pursuit_env.spawn import (
 
 DYNAMICS = ("single", "double", "triple")
 """Dynamics: velocity, acceleration or jerk command (the action's meaning)."""
-INITS = ("any", "encircled", "not_encircled")
+INITS = ("any", "encircled", "not_encircled", "escapable")
 """Initial-configuration modes (encircled: p_e inside the pursuers' hull, Def. 1)."""
 
 PAPER_DEFAULTS: dict[str, Any] = {
@@ -101,7 +101,10 @@ class EnvConfig:
     max_cycles: int | None = None
     """Optional step limit (PettingZoo's max_cycles); reaching it truncates."""
     init: str = "any"
-    """Initial configuration: "any", "encircled" or "not_encircled"."""
+    """Initial configuration: "any", "encircled" or "not_encircled" (every evader inside or
+    outside the pursuers' hull), or "escapable" (some evader can leave the space limit by a
+    straight run no pursuer can intercept, ``metrics.escapable``: a curriculum for learned
+    evaders)."""
     space_limit: Any = SCENARIO_DEFAULT
     """Box (x_min, y_min, x_max, y_max) [m] the evader escapes by leaving, None for no
     limit, or "scenario" for the scenario's (default: spawn box grown by its size)."""
@@ -577,7 +580,7 @@ def resolve(config: EnvConfig) -> Params:
     edyn_v, edyn_name = pick("evader_dynamics")
     edyn = dyn if edyn_v is None else _choice(edyn_name, edyn_v, DYNAMICS)
     _choice("init", config.init, INITS)
-    if config.init != "any" and n < 3:
+    if config.init in ("encircled", "not_encircled") and n < 3:
         raise ValueError(
             f"init={config.init!r} needs n_pursuers >= 3 (a hull with an interior), got {n}"
         )
@@ -595,6 +598,8 @@ def resolve(config: EnvConfig) -> Params:
     pursuer_spawn = scenario.pursuer_spawn or scenario.spawn_box
     evader_spawn = scenario.evader_spawn or scenario.spawn_box
     limit = _space_limit(config, scenario, evader_spawn, float(radius[n]))
+    if config.init == "escapable" and limit is None:
+        raise ValueError("init='escapable' needs a space_limit (the evader escapes by leaving it)")
     single = np.array([d == "single" for d in (dyn,) * n + (edyn,) * m])
     parts = [*scenario.static_parts(), *(mo.vertices for mo in scenario.moving_obstacles)]
     mover_speed = max((mo.speed for mo in scenario.moving_obstacles), default=0.0)

@@ -24,7 +24,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -278,3 +278,23 @@ def straight_escape_exists(
             pe, u[free], exit_t[free], ve, float(radius[-1]), obstacles, moving_obstacles
         )
     return bool(free.any())
+
+
+def escapable(params: Any, positions: np.ndarray) -> bool:
+    """Whether some evader of a start can run straight out (``straight_escape_exists``).
+
+    ``params``: the env's resolved ``Params``; ``positions`` ``(n + m, 2)`` [m]. Each
+    evader is tested against every pursuer, the scenario's static parts and moving
+    obstacles (at their start). The ``escapable`` column of ``pursuit-eval`` and the start
+    rule ``init="escapable"``.
+    """
+    n = params.n_pursuers
+    sc = params.scenario
+    for e in range(n, params.n_agents):
+        keep = [*range(n), e]
+        if straight_escape_exists(
+            positions[keep], params.speed[keep], params.radius[keep], params.capture_radius,
+            params.space_limit, obstacles=sc.static_parts(), moving_obstacles=sc.moving_obstacles,
+        ):  # fmt: skip
+            return True
+    return False

@@ -15,7 +15,7 @@ import numpy as np
 
 from pursuit_env.config import Params
 from pursuit_env.geometry import EdgeSet
-from pursuit_env.metrics import evader_step_metrics
+from pursuit_env.metrics import escapable, evader_step_metrics
 from pursuit_env.physics import SAFE_FRACTION
 from pursuit_env.rules import outside
 from pursuit_env.scenarios.base import MAX_LENGTH
@@ -23,6 +23,10 @@ from pursuit_env.spawn import SpawnGrid, mover_track
 
 MAX_DRAWS = 100_000
 """Candidate positions a random start draws at most before it gives up (about 1 s)."""
+
+ESCAPABLE_ATTEMPTS = 5_000
+"""Whole configurations ``init="escapable"`` tries (1 in 20 is escapable in
+``two_obstacles``; each test ~1-3 ms) before the start is refused."""
 
 
 class Starts:
@@ -178,7 +182,8 @@ class Starts:
         candidates per robot, 200 attempts at the whole configuration, ``MAX_DRAWS``
         candidates in all (a start that cannot fit is refused within about a second). With ``init``
         "encircled" ("not_encircled") every evader must start inside (outside) the
-        pursuers' hull.
+        pursuers' hull; with "escapable" some evader must be able to run straight out
+        (``metrics.escapable``), tried for up to ``ESCAPABLE_ATTEMPTS`` configurations.
         """
         p = self.params
         n, ne = p.n_pursuers, p.n_evaders
@@ -191,7 +196,8 @@ class Starts:
         cell = (2.0 * float(r[:n].max()) + clear) * (1.0 + 1e-9) + 1e-9
         free = self.clear_of_obstacles
         drawn, most = 0, 0  # candidates drawn, most robots placed in one attempt
-        for _ in range(200):
+        init = p.config.init
+        for _ in range(ESCAPABLE_ATTEMPTS if init == "escapable" else 200):
             pos = np.zeros((n + ne, 2))
             grid = SpawnGrid(cell)
             ok = True
@@ -233,8 +239,11 @@ class Starts:
                 if drawn >= MAX_DRAWS:
                     break
                 continue
-            if p.config.init != "any":
-                want = p.config.init == "encircled"
+            if init == "escapable":
+                if not escapable(p, pos):
+                    continue
+            elif init != "any":
+                want = init == "encircled"
                 _, _, de = evader_step_metrics(pos, p.radius, n, evs, np.zeros((n, 0)))
                 if any((d <= 0.0) != want for d in de.tolist()):
                     continue

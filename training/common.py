@@ -69,6 +69,10 @@ class EnvArgs:
     """Extra radius [m] the pursuers' bodies have in the training env (not in
     evaluation): contacts end training episodes that far out, so the learned pursuers
     keep that much more clearance from walls and teammates than they need."""
+    train_init: str = "any"
+    """Start rule of the training episodes (env ``init``: ``any``, ``encircled``,
+    ``not_encircled``, ``escapable``; a curriculum, e.g. ``escapable`` for a learned evader
+    to meet the starts it can win). Evaluation episodes always start ``any``."""
     hard_starts: float = 0.0
     """Share of training episodes (0 to 1) that start hard (``hard_start``): one pursuer placed
     just clear of an obstacle or of a teammate. Evaluation starts are never changed."""
@@ -134,7 +138,8 @@ def env_kwargs(args: EnvArgs, training: bool = True) -> dict[str, Any]:
     evader learns against the scripted ``opponent`` pursuers (``learner_kwargs``).
 
     ``training=False`` gives the evaluation env's: the pursuers' true bodies
-    (``body_margin`` only applies in training).
+    (``body_margin`` only applies in training) and random starts (``train_init`` only
+    applies in training).
     """
     extra = dict(args.extra)
     if training and args.body_margin:
@@ -157,6 +162,7 @@ def env_kwargs(args: EnvArgs, training: bool = True) -> dict[str, Any]:
         "reward_encirclement": args.reward_encirclement,
         "reward_exit": args.reward_exit,
         "end_on_contact": args.end_on_contact,
+        **({"init": args.train_init} if training and args.train_init != "any" else {}),
         **extra,
         **learner_kwargs(args),
     }

@@ -204,3 +204,31 @@ def test_crowding_counts_the_obstacles_in_the_box():
     free = crowding(50, box, 0.3, 0.8)
     assert crowding(50, box, 0.3, 0.8, blocked_area([wall], box)) > free > 0
     assert crowding(0, box, 0.3, 0.8) == 0.0
+
+
+@pytest.mark.parametrize(("scenario", "n"), [("two_obstacles", 3), ("open", 2), ("dense", 4)])
+def test_escapable_starts_are_escapable_and_the_rest_mostly_not(scenario, n):
+    """init="escapable": every start lets some evader run straight out (the eval's
+    ``escapable`` column), in the single env and each world of the vector env."""
+    from pursuit_env.metrics import escapable
+
+    env = pursuit_env.parallel_env(scenario=scenario, n_pursuers=n, init="escapable")
+    p = env.unwrapped.params
+    for seed in range(12):
+        env.reset(seed=seed)
+        assert escapable(p, env.unwrapped.robot_state()[0])
+    plain = pursuit_env.parallel_env(scenario=scenario, n_pursuers=n)
+    share = 0
+    for seed in range(40):
+        plain.reset(seed=seed)
+        share += escapable(p, plain.unwrapped.robot_state()[0])
+    assert share < 30  # the rule changes the starts: most random ones are not escapable
+    vec = pursuit_env.vector_env(num_envs=3, scenario=scenario, n_pursuers=n, init="escapable")
+    vec.reset(seed=1)
+    for k in range(3):
+        assert escapable(p, vec.view(k, "pursuer_0").positions)  # a full view: every robot
+
+
+def test_escapable_starts_need_a_space_limit():
+    with pytest.raises(ValueError, match="init='escapable' needs a space_limit"):
+        pursuit_env.parallel_env(scenario="open", init="escapable", space_limit=None)

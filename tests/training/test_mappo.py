@@ -527,3 +527,21 @@ def test_a_run_of_the_other_role_is_not_resumed(tmp_path):
     mappo.train(_args(tmp_path, steps=128), progress=False)
     with pytest.raises(ValueError, match="role"):
         mappo.train(_args(tmp_path, steps=256, role="evader"), resume=True, progress=False)
+
+
+def test_an_evader_trains_on_escapable_starts_and_is_judged_on_random_ones(tmp_path):
+    """train_init='escapable' (a curriculum): the training worlds start escapable, the
+    periodic evaluation from random starts; the run records it and its reward_exit."""
+    from pursuit_env.metrics import escapable
+    from training.common import env_kwargs
+
+    a = _args(tmp_path, steps=256, eval_every=256, eval_episodes=1, role="evader",
+              opponent="direct", train_init="escapable", reward_exit=1.0)  # fmt: skip
+    assert env_kwargs(a)["init"] == "escapable" and "init" not in env_kwargs(a, training=False)
+    venv = mappo.make_vec_env(a)
+    venv.reset(seed=0)
+    assert all(escapable(venv.params, venv.view(k, "evader_0").positions) for k in range(8))
+    out = mappo.train(a, progress=False)
+    cfg = json.loads((out / "config.json").read_text())
+    assert (cfg["train_init"], cfg["reward_exit"]) == ("escapable", 1.0)
+    assert "--train-init escapable" in (out / "COMMAND").read_text()
