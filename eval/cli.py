@@ -57,14 +57,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument(
         "--methods",
-        default="becbvc",
-        help=f"comma-separated, of {sorted(METHODS)}; each at most once (a repeat is refused)",
+        default=None,
+        help=f"comma-separated, of {sorted(METHODS)}; each at most once (a repeat is refused; "
+        "default: becbvc; with --adversary: every one of eval.adversary.METHODS that runs here)",
     )
     ap.add_argument(
         "--evaders",
-        default=",".join(EVADERS),
+        default=None,
         help=f"comma-separated, of {list(EVADERS)} or learned evaders learned-<pursuer "
-        "method> (agents.shipped, e.g. learned-becbvc); each at most once",
+        "method> (agents.shipped, e.g. learned-becbvc); each at most once (default: the "
+        "four; with --adversary: the four and every learned evader found)",
     )
     ap.add_argument(
         "--evaders-count",
@@ -127,6 +129,12 @@ def build_parser() -> argparse.ArgumentParser:
         "DIR/deadline.csv",
     )
     ap.add_argument("--paper", action="store_true", help="run every experiment of the paper")
+    ap.add_argument(
+        "--adversary",
+        action="store_true",
+        help="run every pursuer method against the learned and scripted evaders in Table I's "
+        "configuration (100 seeds) and Fig. 8a's starts; DIR/adversary.md (docs/adversary.md)",
+    )
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     ap.add_argument(
         "--skip-unavailable",
@@ -172,6 +180,29 @@ def main(argv: list[str] | None = None) -> int:
             return _fail(str(exc))
     if args.paper and args.evaders_count != 1:
         ap.error("--evaders-count does not apply to --paper (the paper's runs have one evader)")
+    if args.paper and args.adversary:
+        ap.error("--paper and --adversary are two runs: give one")
+    if args.adversary:
+        from eval.adversary import grids, run_adversary
+
+        methods = None if args.methods is None else _csv(args.methods)
+        evaders = None if args.evaders is None else _csv(args.evaders)
+        try:
+            selected = grids(methods, evaders)
+            for g in selected.values():
+                g.validate()
+            run_adversary(out, workers=args.workers, resume=args.resume,
+                          overwrite=args.overwrite, progress=not args.quiet, selected=selected,
+                          backend=args.backend, address=args.address,
+                          record=not args.no_record)  # fmt: skip
+        except FOLDER_ERRORS as exc:
+            return _fail(str(exc))
+        except ValueError as exc:
+            ap.error(str(exc))
+        except KeyboardInterrupt:
+            return _interrupted(out)
+        print((out / "adversary.md").read_text())
+        return 0
     if args.paper:
         from eval.paper import run_paper
 
@@ -198,8 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:
         ap.error(f"--pursuers must be integers, got {args.pursuers!r}")
     grid = Grid(
-        methods=_csv(args.methods),
-        evaders=_csv(args.evaders),
+        methods=_csv("becbvc" if args.methods is None else args.methods),
+        evaders=_csv(",".join(EVADERS) if args.evaders is None else args.evaders),
         scenarios=_csv(args.scenario),
         pursuers=pursuers,
         trials=args.trials,
