@@ -11,7 +11,8 @@ learned evader found (``agents.shipped.learned_evaders``). Each trial's row keep
 outcome, contacts and whether its start was ``escapable`` (``pursuit_env.metrics``);
 ``adversary.md`` and ``adversary.csv`` give per grid, method and evader: trials, success,
 trials with a pursuer contact, escapes, escapable starts, escapes from starts that were not
-escapable and the capture rate on those starts.
+escapable and the capture rate on those starts; ``adversary.md`` lists each escape from a
+start that was not escapable with the ``pursuit-demo`` command that replays it as a GIF.
 """
 
 from __future__ import annotations
@@ -95,6 +96,36 @@ def tally(rows: Sequence[dict[str, Any]], grid: str) -> list[dict[str, Any]]:
     return [cells[k] for k in sorted(cells)]
 
 
+SCENES = {"table1": ("two_obstacles", 3), "fig8a": ("open", 4)}
+"""Each grid's scenario and team size (for the commands that replay a trial)."""
+
+
+def open_escapes(
+    rows: Sequence[dict[str, Any]], grid: str, folder: Path | str = "."
+) -> list[dict[str, Any]]:
+    """The trials an evader won from a start that was not escapable.
+
+    Each with the ``pursuit-demo --grid`` command that replays it (from ``folder``, the
+    grid's output folder, as ``grid.json`` there describes it) into a GIF.
+    """
+    scenario, n = SCENES[grid]
+    out = []
+    for r in rows:
+        if r["outcome"] != "escaped" or int(r["escapable"]) != 0:
+            continue
+        init = r.get("init", "any")
+        cmd = (
+            f"pursuit-demo --grid {Path(folder) / 'grid.json'} --scenario {scenario} "
+            f"--pursuers {n} --method {r['method']} "
+            f"--evader {r['evader']} --seed {r['seed']}"
+            + (f" --init {init}" if init != "any" else "")
+            + f" --save {grid}-{r['method']}-{r['evader']}-{r['seed']}.gif"
+        )
+        out.append({"grid": grid, "method": r["method"], "evader": r["evader"],
+                    "seed": int(r["seed"]), "command": cmd})  # fmt: skip
+    return sorted(out, key=lambda w: (w["method"], w["evader"], w["seed"]))
+
+
 def markdown(table: Sequence[dict[str, Any]]) -> str:
     """The tally as a markdown table (one row per grid, method and evader)."""
     head = (
@@ -130,17 +161,28 @@ def run_adversary(
     """
     out.mkdir(parents=True, exist_ok=True)
     table: list[dict[str, Any]] = []
+    wins: list[dict[str, Any]] = []
     for key, grid in (selected or grids()).items():
         rows = run_grid(grid, out / key, workers, resume, overwrite, progress, **run)
         table += tally(rows, key)
+        wins += open_escapes(rows, key, out / key)
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
     w.writeheader()
     w.writerows(table)
     write_atomic(out / "adversary.csv", buf.getvalue())
     text = "# Learned and scripted evaders against every pursuer method\n\n" + markdown(table)
+    text += "\n## Escapes from starts that were not escapable\n\n"
+    text += (
+        "".join(
+            f"- {w['grid']}, {w['method']} against {w['evader']}, seed {w['seed']}: "
+            f"`{w['command']}`\n"
+            for w in wins
+        )
+        or "None.\n"
+    )
     write_atomic(out / "adversary.md", text)
     return table
 
 
-__all__ = ["COLUMNS", "METHODS", "grids", "markdown", "run_adversary", "tally"]
+__all__ = ["COLUMNS", "METHODS", "grids", "markdown", "open_escapes", "run_adversary", "tally"]

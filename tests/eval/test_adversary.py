@@ -4,11 +4,13 @@ method and evader (escapes from starts that were and were not escapable), its fi
 from __future__ import annotations
 
 import csv
+import shlex
 
 import pytest
 
 from eval import adversary
 from eval.cli import main
+from eval.demo import main as demo_main
 
 
 def _row(method, evader, outcome, escapable, collisions=0, success=None):
@@ -71,6 +73,15 @@ def test_pursuit_eval_adversary_writes_the_tally(tmp_path, monkeypatch, capsys):
     again = adversary.tally(trials, "table1")
     assert [str(c["escaped"]) for c in again] == [r["escaped"] for r in rows[:2]]
     assert "| table1 | direct | gp | 2 |" in capsys.readouterr().out
+    # the replay command of a listed escape runs (here: a trial taken as one)
+    fake = {**trials[0], "outcome": "escaped", "escapable": "0"}
+    (win,) = adversary.open_escapes([fake], "table1", out / "table1")
+    argv = shlex.split(win["command"])
+    assert argv[0] == "pursuit-demo"
+    gif = tmp_path / "replay.gif"
+    argv[argv.index("--save") + 1] = str(gif)
+    assert demo_main([*argv[1:], "--max-time", "1"]) == 0
+    assert gif.stat().st_size > 1000
 
 
 @pytest.mark.parametrize(
@@ -86,3 +97,21 @@ def test_bad_adversary_runs_are_refused(tmp_path, capsys, argv, needle):
     assert e.value.code == 2
     assert needle in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_escapes_from_starts_that_were_not_escapable_are_listed_with_a_replay():
+    rows = [
+        {**_row("sh", "gp", "escaped", 0), "seed": "7", "init": "any"},
+        {**_row("sh", "gp", "escaped", 1), "seed": "8", "init": "any"},
+        {**_row("sh", "pfp", "captured", 0), "seed": "9", "init": "any"},
+        {**_row("becbvc", "gp", "escaped", 0), "seed": "3", "init": "encircled"},
+    ]
+    wins = adversary.open_escapes(rows, "fig8a", "res/fig8a")
+    assert [(w["method"], w["evader"], w["seed"]) for w in wins] == [
+        ("becbvc", "gp", 3),
+        ("sh", "gp", 7),
+    ]
+    cmd = wins[0]["command"]
+    assert cmd.startswith("pursuit-demo --grid res/fig8a/grid.json --scenario open --pursuers 4 "
+                          "--method becbvc --evader gp")  # fmt: skip
+    assert "--seed 3 --init encircled --save fig8a-becbvc-gp-3.gif" in cmd
