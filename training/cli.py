@@ -19,7 +19,7 @@ ALGOS: dict[str, tuple[str, str]] = {
                "centralised critics"),
     "sb3": ("training.sb3", "PS-PPO: parameter-sharing PPO on stable-baselines3"),
     "mappo": ("training.mappo", "MAPPO on the batched env: a shared actor, a centralised "
-              "critic"),
+              "critic (--self-play ROUNDS: against a learned evader, round by round)"),
 }  # fmt: skip
 """``--algo`` name -> (the trainer's module, one line on it)."""
 
@@ -79,7 +79,17 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
+    if algo == "mappo" and _rounds(flag_value(args, "--self-play")) > 0:
+        return importlib.import_module("training.selfplay").main(args)
     return trainer(algo).main(args)
+
+
+def _rounds(value: str | None) -> int:
+    """``--self-play``'s rounds, 0 when absent or not a count (the trainer's parser says why)."""
+    try:
+        return int(value) if value is not None else 0
+    except ValueError:
+        return 0
 
 
 if __name__ == "__main__":

@@ -171,12 +171,25 @@ def env_kwargs(args: EnvArgs, training: bool = True) -> dict[str, Any]:
 def learner_kwargs(args: Any) -> dict[str, Any]:
     """The env keywords of ``args.role``: with ``"evader"`` the evader learns.
 
-    The pursuers are then ``args.opponent`` (a registered policy name) inside the env and
-    no evader is scripted. Trainers without a ``role`` setting train the pursuers.
+    The pursuers are then ``args.opponent`` (a registered policy name; with
+    ``opponent_checkpoint`` run from that checkpoint) inside the env and no evader is
+    scripted. Pursuers learning against a learned evader (``evader_checkpoint``): the
+    evader runs that checkpoint (its role must be ``evader``). Trainers without a ``role``
+    setting train the pursuers against ``args.evader``.
     """
     if getattr(args, "role", "pursuer") != "evader":
-        return {}
-    return {"evader_policy": None, "pursuer_policy": args.opponent}
+        ck = getattr(args, "evader_checkpoint", "")
+        if not ck:
+            return {}
+        from agents.identify import identify
+
+        info = identify(ck)  # CheckpointError naming the file when it is not one
+        if info.role != "evader":
+            raise ValueError(f"evader_checkpoint={ck!r} is a {info.role}'s checkpoint")
+        return {"evader_policy": info.method, "evader_policy_kwargs": {"checkpoint": ck}}
+    ck = getattr(args, "opponent_checkpoint", "")
+    kw = {"pursuer_policy_kwargs": {"checkpoint": ck}} if ck else {}
+    return {"evader_policy": None, "pursuer_policy": args.opponent, **kw}
 
 
 def learner_won(args: Any, info: dict[str, Any]) -> bool:

@@ -159,6 +159,15 @@ class MAPPOArgs(EnvArgs):
     opponent: str = "becbvc"
     """With ``role`` evader: the pursuers' policy, a registered name (``becbvc``, ``sh``,
     ``am``, ``oavc``, ``direct``, a learned one with its checkpoint, ``mappo-shield``, ...)."""
+    opponent_checkpoint: str = ""
+    """With ``role`` evader and a learned ``opponent`` (``mappo``, ``mappo-shield``, ...): the
+    pursuers' checkpoint (a training folder or file; empty: the method's default one)."""
+    evader_checkpoint: str = ""
+    """With ``role`` pursuer: a learned evader's checkpoint (a training folder or file of
+    ``--role evader``); the evader runs it instead of ``evader`` (empty: ``evader``)."""
+    self_play: int = 0
+    """Rounds of self-play (0: none): each round trains the pursuers against the latest
+    evader, then a learned evader against those pursuers (``training.selfplay``)."""
 
 
 # ------------------------------------------------------------------ networks
@@ -543,6 +552,23 @@ def check_args(args: MAPPOArgs) -> None:
             )
         if not isinstance(args.opponent, str) or not args.opponent:
             raise ValueError(f"opponent must be a registered policy name, got {args.opponent!r}")
+        if args.evader_checkpoint:
+            raise ValueError(
+                f"evader_checkpoint={args.evader_checkpoint!r} is the pursuers' opponent; "
+                "with role='evader' the evader learns (the pursuers' is opponent_checkpoint)"
+            )
+    elif args.opponent_checkpoint:
+        raise ValueError(
+            f"opponent_checkpoint={args.opponent_checkpoint!r} runs scripted pursuers; it "
+            "needs role='evader' (pursuers learning against a learned evader: "
+            "evader_checkpoint)"
+        )
+    if (
+        isinstance(args.self_play, bool)
+        or not isinstance(args.self_play, int)
+        or args.self_play < 0
+    ):
+        raise ValueError(f"self_play must be a number of rounds >= 0, got {args.self_play!r}")
 
 
 def make_vec_env(args: MAPPOArgs) -> Any:
@@ -781,6 +807,11 @@ def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
     from tqdm import tqdm
 
     check_args(args)
+    if args.self_play:
+        raise ValueError(
+            f"self_play={args.self_play}: self-play is training.selfplay.run "
+            "(pursuit-train --algo mappo --self-play ROUNDS), not one MAPPO run"
+        )
     out = Path(args.out)
     torch.use_deterministic_algorithms(True)
     torch.set_num_threads(1)
