@@ -192,3 +192,55 @@ def test_the_package_data_pattern_covers_the_shipped_evaders():
     globs = data["tool"]["setuptools"]["package-data"]["agents.shipped"]
     p = Path("evaders") / f"{NAME}.pt"
     assert any(p.match(g) for g in globs), globs
+
+
+# --- the shipped learned evaders -----------------------------------------------------
+ROOT = Path(__file__).resolve().parents[2]
+SHIPPED_EVADERS = sorted(p.stem for p in (ROOT / "agents" / "shipped" / "evaders").glob("*.pt"))
+"""The learned evaders shipped as package data (and their training folders in checkpoints/)."""
+
+
+def test_the_shipped_evaders_are_the_committed_training_runs():
+    assert SHIPPED_EVADERS, "no learned evader is shipped"
+    folders = sorted(p.name for p in (ROOT / "checkpoints" / "evaders").iterdir() if p.is_dir())
+    assert folders == SHIPPED_EVADERS
+    for name in SHIPPED_EVADERS:
+        cfg = identify(ROOT / "checkpoints" / "evaders" / name).config
+        assert name == f"learned-{cfg['opponent']}"  # the naming convention
+        assert cfg["out"] == f"checkpoints/evaders/{name}"
+        command = (ROOT / "checkpoints" / "evaders" / name / "COMMAND").read_text()
+        assert f"--out checkpoints/evaders/{name}" in command and "--role evader" in command
+
+
+@pytest.mark.parametrize("name", SHIPPED_EVADERS)
+def test_a_shipped_evader_loads_and_acts_as_its_training_folder(name, monkeypatch, tmp_path):
+    folder = ROOT / "checkpoints" / "evaders" / name
+    ck = read_actor_file(ROOT / "agents" / "shipped" / "evaders" / f"{name}.pt", "mappo")
+    assert (ck["role"], f"learned-{ck['opponent']}") == ("evader", name)
+    again = exporter.export(folder, tmp_path / f"{name}.pt")  # the committed file is current
+    mine = read_actor_file(again, "mappo")
+    for k in ("format", "method", "role", "opponent", "config", "source"):
+        assert mine[k] == ck[k], k
+    assert all(torch.equal(mine["actors"][0][k], ck["actors"][0][k]) for k in ck["actors"][0])
+    from_folder = _evader_actions(make_learned_evader(name, checkpoint=folder))
+    monkeypatch.delenv(shipped.ENV_VAR, raising=False)
+    monkeypatch.setattr(shipped, "REPO_CHECKPOINTS", ROOT / "no-checkpoints-here")
+    assert shipped.learned_evaders() == SHIPPED_EVADERS  # an installed package finds them
+    assert np.array_equal(_evader_actions(make_registered_policy(name)), from_folder)
+
+
+@pytest.mark.parametrize("name", SHIPPED_EVADERS)
+def test_a_damaged_copy_of_a_shipped_evader_is_refused(name, tmp_path):
+    src = ROOT / "agents" / "shipped" / "evaders" / f"{name}.pt"
+    cut = tmp_path / "cut.pt"
+    cut.write_bytes(src.read_bytes()[: src.stat().st_size // 2])
+    flipped = tmp_path / "flipped.pt"
+    ck = read_actor_file(src, "mappo")
+    ck["actors"][0] = {k: v.clone() for k, v in ck["actors"][0].items()}
+    w = next(k for k in ck["actors"][0] if k.endswith("bias"))
+    ck["actors"][0][w][0] = float("nan")
+    flipped.write_bytes(torch_bytes(ck))
+    for bad in (cut, flipped):
+        with pytest.raises(CheckpointError) as e:
+            make_learned_evader(name, checkpoint=bad)
+        assert str(bad) in str(e.value), str(e.value)

@@ -211,7 +211,10 @@ def test_sb3_config_reruns_the_same_policy(tmp_path, capsys):
 
 
 def test_shipped_configs_are_accepted():
-    for path in sorted((ROOT / "checkpoints").glob("*/table1-*/config.json")):
+    found = [*(ROOT / "checkpoints").glob("*/table1-*/config.json"),
+             *(ROOT / "checkpoints").glob("evaders/learned-*/config.json")]  # fmt: skip
+    assert any("evaders" in p.parts for p in found)
+    for path in sorted(found):
         data = rerun.read_config(path)
         algo = rerun.config_algo(data, path)
         mod = cli.trainer(algo)
