@@ -19,7 +19,8 @@ other. ``OUT/``:
   evaders' escape rates against them) and the time each phase took;
 * ``COMMAND``: the command line that reruns it.
 
-``steps`` is per phase: a run takes ``(2 * ROUNDS + 1) * steps`` env steps.
+``steps`` is per phase: a run takes ``(2 * ROUNDS + 1) * steps`` env steps. ``train_init``
+applies to the evader phases (the pursuers' start random); every other setting to both.
 """
 
 from __future__ import annotations
@@ -116,7 +117,8 @@ def run(args: mappo.MAPPOArgs, resume: bool = False, progress: bool = True) -> P
     evader = ""
     for r in range(1, args.self_play + 1):
         pur, t_p = _phase(args, out / f"round-{r}" / "pursuers", progress,
-                          seed=args.seed + 2 * r, evader_checkpoint=evader)  # fmt: skip
+                          seed=args.seed + 2 * r, evader_checkpoint=evader,
+                          train_init="any")  # fmt: skip
         ev, t_e = _phase(args, out / f"round-{r}" / "evader", progress,
                          seed=args.seed + 2 * r + 1, opponent_checkpoint=str(pur), **learner)  # fmt: skip
         evader = str(ev)

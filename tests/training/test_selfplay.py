@@ -25,7 +25,7 @@ def _args(tmp_path, **kw):
 
 def test_self_play_alternates_the_sides_against_each_others_latest(tmp_path):
     out = tmp_path / "sp"
-    final = selfplay.run(_args(tmp_path), progress=False)
+    final = selfplay.run(_args(tmp_path, train_init="escapable"), progress=False)
     assert final == out / "final" / "pursuers"
     cfg = {
         (r, side): json.loads((out / f"round-{r}" / side / "config.json").read_text())
@@ -33,6 +33,8 @@ def test_self_play_alternates_the_sides_against_each_others_latest(tmp_path):
         for side in ("pursuers", "evader")
     }
     assert cfg[1, "pursuers"]["evader_checkpoint"] == ""  # round 1: the scripted evader
+    assert {cfg[r, "pursuers"]["train_init"] for r in (1, 2)} == {"any"}
+    assert {cfg[r, "evader"]["train_init"] for r in (1, 2)} == {"escapable"}
     assert cfg[2, "pursuers"]["evader_checkpoint"] == str(out / "round-1" / "evader")
     for r in (1, 2):
         ev = cfg[r, "evader"]
