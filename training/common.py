@@ -13,7 +13,7 @@ import dataclasses
 import inspect
 import sys
 import textwrap
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -318,6 +318,26 @@ def scale_of(env: Any, args: EnvArgs) -> np.ndarray:
     )
 
 
+def episode_ends(
+    policy: Callable[[np.ndarray], np.ndarray], args: EnvArgs, episodes: int, seed: int
+) -> Iterator[dict[str, Any]]:
+    """The last infos of ``episodes`` episodes of the evaluation env (seeds ``seed`` ...).
+
+    The learning agents act with ``policy(obs (k, D)) -> actions (k, 2)`` on their raw
+    observations.
+    """
+    env = make_env(args, training=False)
+    for k in range(episodes):
+        obs, _ = env.reset(seed=seed + k)
+        info: dict[str, Any] = {}
+        while env.agents:
+            names = list(env.agents)
+            a = policy(np.stack([obs[x] for x in names]))
+            obs, _, _, _, infos = env.step({x: a[i] for i, x in enumerate(names)})
+            info = next(iter(infos.values()), info)
+        yield info
+
+
 def evaluate(
     policy: Callable[[np.ndarray], np.ndarray], args: EnvArgs, episodes: int, seed: int
 ) -> dict[str, float]:
@@ -327,16 +347,8 @@ def evaluate(
     Success is ``learner_won``: for pursuers captured with no pursuer contact (as Table I
     counts it; with ``end_on_contact`` a contact ends it), for an evader its escape.
     """
-    env = make_env(args, training=False)
     wins, times = 0, []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        info: dict[str, Any] = {}
-        while env.agents:
-            names = list(env.agents)
-            a = policy(np.stack([obs[x] for x in names]))
-            obs, _, _, _, infos = env.step({x: a[i] for i, x in enumerate(names)})
-            info = next(iter(infos.values()), info)
+    for info in episode_ends(policy, args, episodes, seed):
         wins += learner_won(args, info)
         if info["outcome"] == Outcome.CAPTURED:
             times.append(info["time"])

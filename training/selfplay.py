@@ -36,9 +36,9 @@ import numpy as np
 
 from agents.mappo_policy import MAPPO_FILE
 from pursuit_env.files import write_atomic
-from pursuit_env.outcome import Outcome
+from pursuit_env.outcome import Outcome, is_success
 from training import mappo
-from training.common import make_env, run_trainer
+from training.common import episode_ends, run_trainer
 from training.rerun import write_command
 
 SCRIPTED = ("random", "gp", "mcp", "pfp")
@@ -67,20 +67,12 @@ def outcomes(args: mappo.MAPPOArgs, act: Any, episodes: int) -> dict[str, float]
     ``success`` (a capture with no pursuer contact), ``escaped``, ``captured`` over
     ``episodes`` held-out starts (``EVAL_SEED`` ...), the learners acting with ``act``.
     """
-    env = make_env(args, training=False)
     counts = {"success": 0, "escaped": 0, "captured": 0}
-    for k in range(episodes):
-        obs, _ = env.reset(seed=EVAL_SEED + k)
-        info: dict[str, Any] = {}
-        while env.agents:
-            names = list(env.agents)
-            a = act(np.stack([obs[x] for x in names]))
-            obs, _, _, _, infos = env.step({x: a[i] for i, x in enumerate(names)})
-            info = next(iter(infos.values()), info)
+    for info in episode_ends(act, args, episodes, EVAL_SEED):
         end = int(info["outcome"])
         counts["escaped"] += end == Outcome.ESCAPED
         counts["captured"] += end == Outcome.CAPTURED
-        counts["success"] += end == Outcome.CAPTURED and int(info["contacts"]) == 0
+        counts["success"] += bool(is_success(info))
     return {k: v / episodes for k, v in counts.items()}
 
 
