@@ -102,7 +102,7 @@ def identify(path: str | Path) -> CheckpointInfo:
     if _is_sb3_zip(p):
         config = read_sb3_config(p.parent / "config.json")
         role, method = FORMATS[SB3_FORMAT]
-        return CheckpointInfo(p, role, method, config)
+        return CheckpointInfo(p, _recorded_role(config.get("role", role), p), method, config)
     ck = read_tensor_data(read_file_bytes(p), p)
     fmt = ck.get("format") if isinstance(ck, dict) else None
     if fmt in FORMATS:

@@ -11,7 +11,9 @@ are scaled to order one by the fixed ``agents.networks.observation_scale`` (stor
 checkpoint, so execution applies the same factors), not by running statistics.
 
 ``steps`` counts joint env steps, as for MADDPG: SB3 sees ``steps * n_pursuers``
-agent transitions. Checkpoint folder: ``sb3.zip`` (``PPO.save``; read back as data only, see
+agent transitions. With ``role="evader"`` the one evader learns instead, against the
+scripted ``opponent`` pursuers inside the env (one slot per world; its success is its
+escape). Checkpoint folder: ``sb3.zip`` (``PPO.save``; read back as data only, see
 ``load_weights``), ``config.json``
 (format ``pursuit-sb3-1``, obs_dim, n_pursuers, obs_scale, the settings), ``curve.csv``
 / ``curve.png`` (periodic evaluation: success rate, mean capture time) and ``logs/``
@@ -85,6 +87,30 @@ class SB3Args(EnvArgs):
     """Hidden width of the policy and value networks (two layers each) [units]."""
     vec_env: str = "native"
     """``native`` (the batched env's SB3 VecEnv) or ``supersuit`` (same slots and seeds)."""
+    role: str = "pursuer"
+    """Which side learns: ``pursuer`` (every pursuer, against the scripted ``evader``) or
+    ``evader`` (one evader, against the scripted ``opponent`` pursuers)."""
+    opponent: str = "becbvc"
+    """With ``role`` evader: the pursuers' policy, a registered name (``becbvc``, ``sh``,
+    ``am``, ``mappo-shield``, ...)."""
+
+
+def learners(args: SB3Args) -> int:
+    """Slots per world: the pursuers, or the one learning evader (``role`` evader)."""
+    return 1 if args.role == "evader" else args.pursuers
+
+
+def check_args(args: SB3Args) -> None:
+    """ValueError naming a bad ``role`` or ``opponent``.
+
+    The env's keywords are checked by ``check_env_args``.
+    """
+    from pursuit_env.single import ROLES
+
+    if args.role not in ROLES:
+        raise ValueError(f"role must be one of {list(ROLES)}, got {args.role!r}")
+    if args.role == "evader" and (not isinstance(args.opponent, str) or not args.opponent):
+        raise ValueError(f"opponent must be a registered policy name, got {args.opponent!r}")
 
 
 def make_vec_env(args: SB3Args) -> tuple[Any, np.ndarray, int]:
@@ -167,17 +193,33 @@ def save_model(model: Any, zip_path: Path) -> None:
     write_atomic(zip_path, buf.getvalue())
 
 
-def load_weights(model: Any, zip_path: Path, cfg_path: Path, obs_dim: int, n: int) -> None:
+def load_weights(
+    model: Any,
+    zip_path: Path,
+    cfg_path: Path,
+    obs_dim: int,
+    n: int,
+    n_pursuers: int | None = None,
+    role: str = "pursuer",
+) -> None:
     """Resume ``model`` (a PPO built from the same settings) from a checkpoint, as data only.
 
     Reads ``config.json`` and the zip's ``policy.pth`` and ``policy.optimizer.pth``
     (``agents.sb3_policy.read_sb3_weights``), checks them against ``model``, loads them with
     SB3's ``set_parameters`` and restores the step count. SB3's ``PPO.load`` is not used:
-    it unpickles the zip's ``data`` entry. Raises CheckpointError naming the file.
+    it unpickles the zip's ``data`` entry. ``n``: slots per world (the learning agents),
+    ``n_pursuers`` the team size (default ``n``), ``role`` the side that learns. Raises
+    CheckpointError naming the file.
     """
     cfg = read_sb3_config(cfg_path)
-    if cfg["obs_dim"] != obs_dim or cfg["n_pursuers"] != n:
+    team = n if n_pursuers is None else n_pursuers
+    if cfg["obs_dim"] != obs_dim or cfg["n_pursuers"] != team:
         raise CheckpointError(f"checkpoint {zip_path} does not match this env (obs/agents)")
+    if cfg.get("role", "pursuer") != role:
+        raise CheckpointError(
+            f"checkpoint {zip_path} trained role={cfg.get('role', 'pursuer')!r}, this run "
+            f"{role!r}; resume it with the same role"
+        )
     params = read_sb3_weights(zip_path, SB3_WEIGHTS)
     check_state_dict(params["policy"], model.policy.state_dict(), zip_path, "policy.pth")
     check_finite(params["policy.optimizer"], zip_path, "policy.optimizer.pth")
@@ -225,7 +267,7 @@ def progress_callback(
     from stable_baselines3.common.callbacks import BaseCallback
     from tqdm import tqdm
 
-    n = args.pursuers
+    n = learners(args)
     zip_path, curve_path = out / "sb3.zip", out / "curve.csv"
     t0 = time.perf_counter()
 
@@ -280,6 +322,7 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
     from stable_baselines3.common.logger import configure
 
     check_unused(args, MADDPG_ENV_FIELDS)  # hard starts need MADDPG's own reset loop
+    check_args(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_command(out, "sb3", args, CLI_FIELDS)
@@ -288,12 +331,12 @@ def train(args: SB3Args, resume: bool = False, progress: bool = True) -> Path:
     torch.manual_seed(args.seed)
     torch.set_num_threads(1)
     venv, scale, obs_dim = make_vec_env(args)
-    n = args.pursuers
+    n = learners(args)
     total = args.steps * n  # SB3 counts agent transitions
     zip_path = out / "sb3.zip"
     model = make_ppo(args, venv)
     if resume and zip_path.exists():
-        load_weights(model, zip_path, out / "config.json", obs_dim, n)
+        load_weights(model, zip_path, out / "config.json", obs_dim, n, args.pursuers, args.role)
     else:
         resume = False
         (out / "curve.csv").write_text("step,success_rate,capture_time,wall_time\n")
@@ -320,7 +363,7 @@ def parser() -> CliParser:
 def main(argv: list[str] | None = None) -> int:
     """``pursuit-train --algo sb3 ...``."""
     doc = __doc__.splitlines()[0]
-    return run_trainer("sb3", doc, SB3Args, CLI_FIELDS, train, "sb3.zip", argv)
+    return run_trainer("sb3", doc, SB3Args, CLI_FIELDS, train, "sb3.zip", argv, check_args)
 
 
 __all__ = ["SB3Args", "SB3Pursuer", "evaluate", "main", "make_vec_env", "train"]

@@ -1,8 +1,9 @@
 """A native stable-baselines3 ``VecEnv`` on the batched env: parameter sharing.
 
-Each pursuer of each world is one slot (slot ``k * n + i`` is ``pursuer_i`` of world k),
-so one SB3 policy is shared by every pursuer, each pursuer's transitions being samples of
-the same single-agent problem. The evader must be scripted (``evader_policy=``).
+Each agent of each world is one slot (slot ``k * n + i`` is agent i of world k), so one SB3
+policy is shared by every agent, each agent's transitions being samples of the same
+single-agent problem. The agents are one side: the pursuers with a scripted evader
+(``evader_policy=``), or the evaders with scripted pursuers (``pursuer_policy=``).
 
 >>> import pursuit_env
 >>> from pursuit_env.wrappers.sb3 import SB3VecEnv
@@ -29,20 +30,21 @@ from pursuit_env.vector import PursuitVectorEnv
 
 
 class SB3VecEnv(VecEnv):
-    """SB3 ``VecEnv`` of a ``PursuitVectorEnv`` with a scripted evader (module docstring).
+    """SB3 ``VecEnv`` of a ``PursuitVectorEnv`` whose agents are one side (module docstring).
 
     Args:
-        venv: the batched env; every one of its agents must be a pursuer.
+        venv: the batched env; its agents all pursuers, or all evaders.
         obs_scale: optional per-feature factors; slots see ``(obs * obs_scale)`` as float32.
     """
 
     def __init__(self, venv: PursuitVectorEnv, obs_scale: np.ndarray | None = None) -> None:
         """Wrap ``venv`` (see the class docstring)."""
         agents = list(venv.possible_agents)
-        if any(not a.startswith("pursuer_") for a in agents):
+        sides = {a.rsplit("_", 1)[0] for a in agents}
+        if len(sides) != 1:
             raise ValueError(
-                "SB3VecEnv needs a scripted evader (evader_policy=...): its slots are the "
-                f"pursuers, but the env's agents are {agents}"
+                "SB3VecEnv needs one side scripted (evader_policy=... or pursuer_policy=...): "
+                f"its slots share one policy, but the env's agents are {agents}"
             )
         self.venv = venv
         self.agents = agents

@@ -208,6 +208,31 @@ def test_sb3_smoke_training_gives_a_loadable_shared_policy(tmp_path):
     assert json.loads((out2 / "config.json").read_text())["step"] >= 900
 
 
+def test_sb3_trains_an_evader_against_scripted_pursuers(tmp_path):
+    """--algo sb3 --role evader: one slot per world, the evader; its checkpoint says so,
+    runs as a learned evader and is resumed only in its role."""
+    from agents import make_learned_evader
+    from agents.checkpoints import CheckpointError
+    from agents.identify import identify
+
+    a = _sb3_args(tmp_path, role="evader", opponent="direct", n_envs=2)
+    out = sb3.train(a, progress=False)
+    cfg = json.loads((out / "config.json").read_text())
+    assert (cfg["role"], cfg["opponent"], cfg["step"]) == ("evader", "direct", cfg["num_timesteps"])
+    assert cfg["step"] >= 600
+    assert identify(out).role == "evader"
+    assert "--role evader --opponent direct" in (out / "COMMAND").read_text()
+    pol = make_learned_evader("learned-direct", checkpoint=out)
+    env = pursuit_env.parallel_env(scenario="two_obstacles", n_pursuers=3, pursuer_policy="direct")
+    env.reset(seed=0)
+    assert env.agents == ["evader_0"]
+    assert np.isfinite(pol.act(env.view("evader_0"))).all()
+    with pytest.raises(CheckpointError, match="role"):
+        sb3.train(_sb3_args(tmp_path, steps=900), resume=True, progress=False)
+    with pytest.raises(ValueError, match="role must be one of"):
+        sb3.check_args(_sb3_args(tmp_path, role="both"))
+
+
 def test_sb3_bad_checkpoints_name_the_file(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match=r"checkpoint .*sb3\.zip does not exist"):
         make_policy("sb3", checkpoint=tmp_path)
