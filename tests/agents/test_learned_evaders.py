@@ -244,3 +244,16 @@ def test_a_damaged_copy_of_a_shipped_evader_is_refused(name, tmp_path):
         with pytest.raises(CheckpointError) as e:
             make_learned_evader(name, checkpoint=bad)
         assert str(bad) in str(e.value), str(e.value)
+
+
+def test_the_training_curves_plot_every_shipped_evader(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "curves.png"
+    r = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "adversary_curves.py"), "--out", str(out)],
+        capture_output=True, text=True, timeout=300, check=False,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-1500:]
+    assert out.stat().st_size > 10_000
