@@ -7,7 +7,8 @@ Two grids (docs/adversary.md):
 * ``fig8a``: Fig. 8a's starts (``open``, 4 pursuers, 40 configurations, half encircled).
 
 Methods ``METHODS`` (those that can run here), evaders the four scripted ones and every
-learned evader found (``agents.shipped.learned_evaders``). Each trial's row keeps its
+learned evader found (``agents.shipped.learned_evaders``) in each grid of the team size it
+was trained against (a learned evader's observation has one slot per pursuer). Each trial's row keeps its
 outcome, contacts and whether its start was ``escapable`` (``pursuit_env.metrics``);
 ``adversary.md`` and ``adversary.csv`` give per grid, method and evader: trials, success,
 trials with a pursuer contact, escapes, escapable starts, escapes from starts that were not
@@ -24,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.shipped import learned_evaders
-from eval.grid import EVADERS, Grid, available, run_grid
+from eval.grid import EVADERS, Grid, available, learned_evader_file, run_grid
 from pursuit_env.files import write_atomic
 
 METHODS = ("becbvc", "sh", "am", "oavc", "maddpg", "mappo", "mappo-shield")
@@ -70,9 +71,22 @@ def grids(
     f8 = FIG8A_TRIALS if fig8a_trials is None else fig8a_trials
     kw = dict(env or {})
     return {
-        "table1": Grid(ms, es, ["two_obstacles"], [3], trials=t1, env=kw),
-        "fig8a": Grid(ms, es, ["open"], [4], trials=f8, init="mixed", env=kw),
+        "table1": Grid(ms, _for_team(es, 3), ["two_obstacles"], [3], trials=t1, env=kw),
+        "fig8a": Grid(ms, _for_team(es, 4), ["open"], [4], trials=f8, init="mixed", env=kw),
     }
+
+
+def _for_team(evaders: list[str], n: int) -> list[str]:
+    """``evaders`` without the learned ones trained against another team size than ``n``."""
+    from agents.identify import identify
+
+    out = []
+    for e in evaders:
+        path = learned_evader_file(e)
+        trained = None if path is None else identify(path).config.get("n_pursuers")
+        if trained is None or int(trained) == n:
+            out.append(e)
+    return out
 
 
 def tally(rows: Sequence[dict[str, Any]], grid: str) -> list[dict[str, Any]]:

@@ -296,9 +296,25 @@ class Grid:
                     if n is not None:
                         kw["n_pursuers"] = n
                     try:
-                        resolve(EnvConfig.from_kwargs(**kw))
+                        params = resolve(EnvConfig.from_kwargs(**kw))
                     except TypeError as exc:  # an unknown keyword in ``env``
                         raise ValueError(str(exc)) from None
+                    self._check_learned_evaders(scenario, params.n_pursuers)
+
+    def _check_learned_evaders(self, scenario: str, n: int) -> None:
+        """ValueError naming a learned evader trained for another team size than ``n``."""
+        for e in self.evaders:
+            path = learned_evader_file(e)
+            if path is None:
+                continue  # not learned, or not here (``available`` reports it)
+            from agents.identify import identify
+
+            trained = identify(path).config.get("n_pursuers")
+            if trained is not None and int(trained) != n:
+                raise ValueError(
+                    f"learned evader {e} was trained against n_pursuers={trained}; "
+                    f"scenario {scenario} runs {n} pursuers (--pursuers {trained})"
+                )
 
     def specs(self) -> list[dict[str, Any]]:
         """One dict per trial, in a fixed order."""

@@ -115,3 +115,22 @@ def test_escapes_from_starts_that_were_not_escapable_are_listed_with_a_replay():
     assert cmd.startswith("pursuit-demo --grid res/fig8a/grid.json --scenario open --pursuers 4 "
                           "--method becbvc --evader gp")  # fmt: skip
     assert "--seed 3 --init encircled --save fig8a-becbvc-gp-3.gif" in cmd
+
+
+def test_learned_evaders_run_only_in_the_grids_of_their_team_size():
+    """The shipped learned evaders were trained against 3 pursuers: Table I's grid runs them,
+    Fig. 8a's (4 pursuers) does not, and a grid that asks for that is refused up front."""
+    from agents.shipped import learned_evaders
+    from eval.grid import Grid
+
+    learned = learned_evaders()
+    if not learned:
+        pytest.skip("no learned evader here")
+    g = adversary.grids(["sh"])
+    assert set(learned) <= set(g["table1"].evaders)
+    assert not set(learned) & set(g["fig8a"].evaders)
+    assert set(g["fig8a"].evaders) == {"random", "gp", "mcp", "pfp"}
+    with pytest.raises(
+        ValueError, match=rf"learned evader {learned[0]} was trained against n_pursuers=3"
+    ):
+        Grid(["sh"], [learned[0]], ["open"], [4], trials=1).validate()
