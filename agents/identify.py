@@ -49,8 +49,9 @@ class CheckpointInfo:
     ``evader``, ...; a shipped actor file: its source's)."""
 
 
-def _training_file(folder: Path) -> Path:
+def training_file(folder: str | Path) -> Path:
     """The one training checkpoint file in ``folder``; CheckpointError naming it otherwise."""
+    folder = Path(folder)
     found = [folder / name for name in TRAINING_FILES if (folder / name).is_file()]
     if not found:
         raise CheckpointError(
@@ -96,7 +97,7 @@ def identify(path: str | Path) -> CheckpointInfo:
     """
     p = Path(path)
     if p.is_dir():
-        p = _training_file(p)
+        p = training_file(p)
     if not p.is_file():
         raise CheckpointError(f"checkpoint {p} does not exist")
     if _is_sb3_zip(p):
@@ -130,4 +131,4 @@ def identify(path: str | Path) -> CheckpointInfo:
     )
 
 
-__all__ = ["FORMATS", "ROLES", "TRAINING_FILES", "CheckpointInfo", "identify"]
+__all__ = ["FORMATS", "ROLES", "TRAINING_FILES", "CheckpointInfo", "identify", "training_file"]

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.shipped import learned_evaders
-from eval.grid import EVADERS, Grid, available, learned_evader_file, run_grid
+from eval.grid import EVADERS, Grid, available, learned_evader_team, run_grid
 from pursuit_env.files import write_atomic
 
 METHODS = ("becbvc", "sh", "am", "oavc", "maddpg", "mappo", "mappo-shield")
@@ -78,15 +78,7 @@ def grids(
 
 def _for_team(evaders: list[str], n: int) -> list[str]:
     """``evaders`` without the learned ones trained against another team size than ``n``."""
-    from agents.identify import identify
-
-    out = []
-    for e in evaders:
-        path = learned_evader_file(e)
-        trained = None if path is None else identify(path).config.get("n_pursuers")
-        if trained is None or int(trained) == n:
-            out.append(e)
-    return out
+    return [e for e in evaders if learned_evader_team(e) in (None, n)]
 
 
 def tally(rows: Sequence[dict[str, Any]], grid: str) -> list[dict[str, Any]]:

@@ -25,7 +25,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from agents import POLICIES
+from agents import POLICIES, SHIELD_SUFFIX
+from agents.checkpoints import CheckpointError
+from agents.identify import TRAINING_FILES, identify, training_file
 from agents.shipped import (
     DEFAULT_EVADER,
     REPO_CHECKPOINTS,
@@ -76,11 +78,8 @@ CHECKPOINTS = REPO_CHECKPOINTS
 """The repository's training folders (``<method>/table1-<evader>``), used when present and
 ``PURSUIT_CHECKPOINTS`` is not set; otherwise the shipped actors (``agents.shipped``)."""
 
-CHECKPOINT_FILES = {"maddpg": "maddpg.pt", "sb3": "sb3.zip", "mappo": "mappo.pt"}
-"""The file a learned method's checkpoint folder must hold."""
-
-SHIELD_SUFFIX = "-shield"
-"""``<learned method>-shield``: that method inside the safety shield (``agents.shield``)."""
+CHECKPOINT_FILES = {method: file for file, method in TRAINING_FILES.items()}
+"""The file a learned method's checkpoint folder must hold (``agents.identify``)."""
 
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "becbvc-paper": ("becbvc", {"shrink": "paper"}),
@@ -139,16 +138,28 @@ def checkpoint_for(method: str, evader: str) -> Path | None:
 def learned_evader_file(evader: str) -> Path | None:
     """The checkpoint file learned evader ``evader`` runs (None: not learned, or not here).
 
-    ``agents.shipped.find_learned_evader``: a training folder's ``mappo.pt`` (or the
-    one training file it holds), else the shipped actor file.
+    ``agents.shipped.find_learned_evader``: the one training file of a training folder
+    (``agents.identify.training_file``), else the shipped actor file.
     """
     if not is_learned_evader_name(evader):
         return None
     found = find_learned_evader(evader)
     if found is None or not found.is_dir():
         return found
-    files = [found / f for f in CHECKPOINT_FILES.values() if (found / f).is_file()]
-    return files[0] if len(files) == 1 else None
+    try:
+        return training_file(found)
+    except CheckpointError:  # none, or several: not usable (``available`` reports it)
+        return None
+
+
+def learned_evader_team(evader: str) -> int | None:
+    """The team size learned evader ``evader`` was trained against, or None.
+
+    None: not learned, not here, or not recorded. Its observation has one slot per pursuer.
+    """
+    path = learned_evader_file(evader)
+    trained = None if path is None else identify(path).config.get("n_pursuers")
+    return None if trained is None else int(trained)
 
 
 EVADERS_KEY = "evaders"
@@ -304,13 +315,8 @@ class Grid:
     def _check_learned_evaders(self, scenario: str, n: int) -> None:
         """ValueError naming a learned evader trained for another team size than ``n``."""
         for e in self.evaders:
-            path = learned_evader_file(e)
-            if path is None:
-                continue  # not learned, or not here (``available`` reports it)
-            from agents.identify import identify
-
-            trained = identify(path).config.get("n_pursuers")
-            if trained is not None and int(trained) != n:
+            trained = learned_evader_team(e)
+            if trained is not None and trained != n:
                 raise ValueError(
                     f"learned evader {e} was trained against n_pursuers={trained}; "
                     f"scenario {scenario} runs {n} pursuers (--pursuers {trained})"
@@ -366,11 +372,10 @@ def make_policies(spec: dict[str, Any], env: Any) -> dict[str, Any]:
     if ckpt is not None and "checkpoint" not in params:
         params["checkpoint"] = str(ckpt)
     evader = spec["evader"]
-    if is_learned_evader_name(evader):
-        path = learned_evader_file(evader)
-        if path is None:
-            raise ValueError(f"no learned evader {evader!r} here ({learned_evaders()})")
-        make_evader = functools.partial(make_learned_evader, evader, checkpoint=path)
+    if is_learned_evader_name(evader):  # the file grid.json hashed; None: it says where it looked
+        make_evader = functools.partial(
+            make_learned_evader, evader, checkpoint=learned_evader_file(evader)
+        )
     else:
         make_evader = functools.partial(make_policy, evader)
     return {

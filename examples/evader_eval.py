@@ -8,7 +8,7 @@ The checkpoint is a MAPPO run folder (or its ``mappo.pt``) trained with ``pursui
 ``parallel_env(pursuer_policy=OPPONENT)``, episodes seeded 0 .. seeds - 1 (Table I's
 configuration by default). Printed: the outcomes, the pursuers' contacts, how many starts
 were escapable (a straight run out of the space limit that no pursuer can intercept,
-``pursuit_env.metrics.straight_escape_exists``, as ``pursuit-eval`` counts them), the seeds
+``pursuit_env.metrics.escapable``, as ``pursuit-eval`` counts them), the seeds
 of the escapes from starts that were not escapable, and the mean capture time [s].
 """
 
@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 import pursuit_env
 from agents import make_policy
-from pursuit_env.metrics import straight_escape_exists
+from pursuit_env.metrics import escapable as starts_escapable
 
 
 def judge(
@@ -37,10 +37,7 @@ def judge(
     for s in tqdm(range(seeds), desc="episodes", unit="ep"):
         env.reset(seed=s)
         p = env.unwrapped.params
-        e = straight_escape_exists(
-            env.robot_state()[0], p.speed, p.radius, p.capture_radius, p.space_limit,
-            obstacles=p.scenario.static_parts(), moving_obstacles=p.scenario.moving_obstacles,
-        )  # fmt: skip
+        e = starts_escapable(p, env.robot_state()[0])
         escapable += bool(e)
         info: dict = {}
         while env.agents:
