@@ -15,8 +15,9 @@ from pursuit_env.env_ids import env_ids, gym_env_ids, register_env_ids, register
 from pursuit_env.outcome import Outcome, is_success, pursuer_contacts
 from pursuit_env.registry import make_registered_policy, policy_names, register_policy
 from pursuit_env.scenarios import Scenario, load_scenario
+from pursuit_env.shards import ShardedVectorEnv, vector_env
 from pursuit_env.single import SingleRoleEnv, gym_env
-from pursuit_env.vector import PursuitVectorEnv, vector_env
+from pursuit_env.vector import PursuitVectorEnv
 from pursuit_env.view import AgentView, encode
 
 __all__ = [
@@ -28,6 +29,7 @@ __all__ = [
     "PursuitEvasionEnv",
     "PursuitVectorEnv",
     "Scenario",
+    "ShardedVectorEnv",
     "SingleRoleEnv",
     "encode",
     "env",

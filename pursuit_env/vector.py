@@ -95,8 +95,6 @@ class PursuitVectorEnv:
         self.params = first.params
         self.possible_agents: list[str] = list(first.possible_agents)
         self.agents: list[str] = list(self.possible_agents)
-        self._agent_set = frozenset(self.possible_agents)
-        self._action_shape = (self.num_envs, 2)
         self.n_pursuers = first.n_pursuers
         self.state_space = first.state_space
         self.render_mode = config.render_mode
@@ -199,7 +197,7 @@ class PursuitVectorEnv:
                 f"worlds {ended[:10]}{'...' if len(ended) > 10 else ''} have ended "
                 "(autoreset=False); reset them with reset(mask=venv.done) before step()"
             )
-        return self._step(self._check_actions(actions))
+        return self._step(self.check_actions(actions))
 
     def _step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
         eng = self._engine
@@ -244,42 +242,9 @@ class PursuitVectorEnv:
         out["final_state"] = final_state
         return obs, rewards, terms, truncs, out
 
-    def _check_actions(self, actions: dict[str, Any]) -> np.ndarray:
-        """The actions as one ``(agents, N, 2)`` float64 array, checked."""
-        if not isinstance(actions, dict):
-            raise ValueError(f"actions must be a dict agent -> (N, 2) array, got {type(actions)}")
-        if actions.keys() == self._agent_set:  # the common case: (N, 2) float arrays
-            raw = [actions[a] for a in self.possible_agents]
-            shape = self._action_shape
-            if all(
-                type(x) is np.ndarray and x.shape == shape and x.dtype.kind in "fiu" for x in raw
-            ):
-                stacked = np.array(raw, dtype=np.float64)  # in one array
-                if np.isfinite(stacked).all():
-                    return stacked
-        missing = [a for a in self.possible_agents if a not in actions]
-        extra = [a for a in actions if a not in self.possible_agents]
-        if missing or extra:
-            raise ValueError(
-                f"actions must have exactly the agents {self.possible_agents}; "
-                f"missing {missing}, unknown or extra {extra}"
-            )
-        agents = self.possible_agents
-        raw = [actions[a] for a in agents]
-        out = []  # else find and name the first bad one (no bool or complex, as the env)
-        for a, x in zip(agents, raw, strict=True):
-            try:
-                arr = np.asarray(x, dtype=np.float64) if np.asarray(x).dtype.kind in "iuf" else None
-            except (TypeError, ValueError, OverflowError):
-                arr = None
-            if arr is None or arr.shape != (self.num_envs, 2):  # names the dtype or shape
-                check_action_array(x, (self.num_envs, 2), name=f"actions[{a!r}]")
-            bad = ~np.isfinite(arr).all(axis=1)
-            if bad.any():
-                k = int(np.flatnonzero(bad)[0])
-                raise ValueError(f"actions[{a!r}][{k}] (world {k}) is not finite: {arr[k]}")
-            out.append(arr)
-        return np.array(out)
+    def check_actions(self, actions: dict[str, Any]) -> np.ndarray:
+        """The actions as one ``(agents, N, 2)`` float64 array, checked (``check_actions``)."""
+        return check_actions(actions, self.possible_agents, self.num_envs)
 
     # ------------------------------------------------------------------ extras
     def view(self, k: int, agent: str) -> AgentView:
@@ -326,6 +291,46 @@ class PursuitVectorEnv:
         self._engine.close()
 
 
+def check_actions(actions: Any, agents: list[str], num_envs: int) -> np.ndarray:
+    """``actions`` (agent -> ``(num_envs, 2)`` commands) as one ``(agents, N, 2)`` float64 array.
+
+    Raises a ValueError naming the agent (and the world) of the first bad entry: a
+    missing or unknown agent, a wrong shape or dtype (no bool or complex), a non-finite
+    value. The input is not modified.
+    """
+    if not isinstance(actions, dict):
+        raise ValueError(f"actions must be a dict agent -> (N, 2) array, got {type(actions)}")
+    shape = (num_envs, 2)
+    if len(actions) == len(agents) and all(a in actions for a in agents):  # the common case
+        raw = [actions[a] for a in agents]
+        if all(type(x) is np.ndarray and x.shape == shape and x.dtype.kind in "fiu" for x in raw):
+            stacked = np.array(raw, dtype=np.float64)  # in one array
+            if np.isfinite(stacked).all():
+                return stacked
+    missing = [a for a in agents if a not in actions]
+    extra = [a for a in actions if a not in agents]
+    if missing or extra:
+        raise ValueError(
+            f"actions must have exactly the agents {agents}; "
+            f"missing {missing}, unknown or extra {extra}"
+        )
+    out = []  # else find and name the first bad one (no bool or complex, as the env)
+    for a in agents:
+        x = actions[a]
+        try:
+            arr = np.asarray(x, dtype=np.float64) if np.asarray(x).dtype.kind in "iuf" else None
+        except (TypeError, ValueError, OverflowError):
+            arr = None
+        if arr is None or arr.shape != shape:  # names the dtype or shape
+            check_action_array(x, shape, name=f"actions[{a!r}]")
+        bad = ~np.isfinite(arr).all(axis=1)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"actions[{a!r}][{k}] (world {k}) is not finite: {arr[k]}")
+        out.append(arr)
+    return np.array(out)
+
+
 WORLD_BYTES = 60_000
 """Resident memory [bytes] of one world beyond its arrays (its pymunk space, policies and
 records), an upper estimate from ``benchmarks/vector_step.py``'s N = 1,024 figure."""
@@ -341,12 +346,3 @@ def world_bytes(params: Any) -> float:
     parts = len(params.scenario.static_parts()) + len(params.scenario.moving_obstacles)
     obs = 6 + 4 * a + 3 * params.config.n_obstacle_obs + a
     return WORLD_BYTES + 8 * (12 * a + 3 * a * parts) + 4 * 4 * a * obs
-
-
-def vector_env(num_envs: int, autoreset: bool = True, **kwargs: Any) -> PursuitVectorEnv:
-    """``num_envs`` worlds of ``parallel_env(**kwargs)`` stepped as one (see the module).
-
-    ``autoreset``: reset ended worlds inside ``step`` (default) or wait for
-    ``reset(mask=...)`` (see ``PursuitVectorEnv``).
-    """
-    return PursuitVectorEnv(num_envs, autoreset=autoreset, **kwargs)

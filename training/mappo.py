@@ -111,6 +111,10 @@ class MAPPOArgs(EnvArgs):
     eval_episodes: int = 20
     num_envs: int = 128
     """Worlds of the batched env stepped together, a count."""
+    env_workers: int = 1
+    """Processes stepping those worlds (``vector_env(workers=)``): 1 steps them in the
+    trainer's process; 2 splits them with one worker process, so both cores of a 2-core
+    machine step worlds. The results are the same bit for bit; only the speed changes."""
     n_steps: int = 64
     """Env steps per world per rollout (a rollout is ``num_envs * n_steps`` env steps)."""
     epochs: int = 5
@@ -508,10 +512,17 @@ class MAPPO:
 def check_args(args: MAPPOArgs) -> None:
     """ValueError naming the first setting out of range (before anything is written)."""
     check_unused(args, MADDPG_ENV_FIELDS)  # hard starts need a per-world reset with options
-    for name in ("num_envs", "n_steps", "epochs", "minibatches", "hidden", "critic_hidden"):
+    for name in (
+        "num_envs", "env_workers", "n_steps", "epochs", "minibatches", "hidden", "critic_hidden"
+    ):  # fmt: skip
         v = getattr(args, name)
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+    if args.env_workers > args.num_envs:
+        raise ValueError(
+            f"env_workers={args.env_workers} exceeds num_envs={args.num_envs} (a worker "
+            "steps at least one world)"
+        )
     learners = 1 if args.role == "evader" else args.pursuers
     if args.minibatches > args.num_envs * args.n_steps * learners:
         raise ValueError(
@@ -578,7 +589,9 @@ def make_vec_env(args: MAPPOArgs) -> Any:
     is raised naming the flag.
     """
     try:
-        return pursuit_env.vector_env(num_envs=args.num_envs, **env_kwargs(args))
+        return pursuit_env.vector_env(
+            num_envs=args.num_envs, workers=args.env_workers, **env_kwargs(args)
+        )
     except ValueError as exc:
         if args.role == "evader" and "pursuer_policy" in str(exc):
             raise ValueError(f"opponent={args.opponent!r}: {exc}") from None

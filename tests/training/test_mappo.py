@@ -545,3 +545,20 @@ def test_an_evader_trains_on_escapable_starts_and_is_judged_on_random_ones(tmp_p
     cfg = json.loads((out / "config.json").read_text())
     assert (cfg["train_init"], cfg["reward_exit"]) == ("escapable", 1.0)
     assert "--train-init escapable" in (out / "COMMAND").read_text()
+
+
+def test_env_workers_change_the_speed_not_the_run(tmp_path):
+    """--env-workers 2 steps half the worlds in a worker process: the same checkpoint bit
+    for bit as one process (an evader against B-ECBVC, two updates)."""
+    kw = {"steps": 256, "role": "evader", "train_init": "escapable"}
+    one = read_mappo(mappo.train(_args(tmp_path / "one", **kw), progress=False))
+    two = read_mappo(mappo.train(_args(tmp_path / "two", env_workers=2, **kw), progress=False))
+    assert one["updates"] == 2 == two["updates"]
+    for k in one["actor"]:
+        assert torch.equal(one["actor"][k], two["actor"][k]), k
+    for k in one["networks"]["critic"]:
+        assert torch.equal(one["networks"]["critic"][k], two["networks"]["critic"][k]), k
+    with pytest.raises(ValueError, match="env_workers=9 exceeds num_envs=8"):
+        mappo.check_args(_args(tmp_path, env_workers=9))
+    with pytest.raises(ValueError, match="env_workers must be an integer >= 1"):
+        mappo.check_args(_args(tmp_path, env_workers=0))
