@@ -25,6 +25,7 @@ __all__ = [
     "make_learned_evader",
     "make_policy",
     "resolve_policy",
+    "resolved_names",
     "velocity_action",
 ]
 
@@ -162,4 +163,16 @@ def resolve_policy(name: str) -> Callable[..., Policy] | None:
     return None
 
 
-register_resolver(resolve_policy)
+def resolved_names() -> list[str]:
+    """The names ``resolve_policy`` adds to the entry points (``policy_names`` lists them).
+
+    ``<learned>-shield`` for each learned pursuer method, ``learned-<method>`` for each
+    learned evader found (``agents.shipped.learned_evaders``).
+    """
+    from agents.shipped import learned_evaders
+
+    shield = [f"{m}{SHIELD_SUFFIX}" for m in POLICIES if is_learned(m)]
+    return sorted(shield) + learned_evaders()
+
+
+register_resolver(resolve_policy, resolved_names)

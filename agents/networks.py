@@ -78,6 +78,30 @@ def make_actor(
     )
 
 
+def forward_rows(net: Any, x: Any) -> Any:
+    """``net(x)`` for a ``make_actor`` network, each row computed as if it were alone.
+
+    A torch ``Linear`` on a batch runs a matrix product whose summation order depends on
+    the batch's size, so row i of ``net(x)`` may differ in its last bits from ``net(x[i:i +
+    1])``. Here every ``Linear`` is an elementwise product summed over the input
+    features, an order that is the same for every row whatever the batch; the other
+    layers are elementwise or per row already. So one call on the rows of many robots
+    gives the numbers each robot's own call gives, bit for bit (what ``act_many`` of the
+    learned policies promises; ``tests/agents/test_act_many.py``). Equal to ``net(x)``
+    to float32 rounding.
+    """
+    from torch import nn
+
+    for layer in net:
+        if isinstance(layer, nn.Linear):
+            x = (x.unsqueeze(-2) * layer.weight).sum(-1)
+            if layer.bias is not None:
+                x = x + layer.bias
+        else:
+            x = layer(x)
+    return x
+
+
 def _tensor(x: Any) -> Any:
     import torch
 

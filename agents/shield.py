@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -49,6 +50,7 @@ from agents.becbvc import (
 from agents.geometry import nearest_point_in_convex, point_in_convex
 from agents.params import MAX_MARGIN, number
 from pursuit_env import AgentView
+from pursuit_env.batch import act_all
 from pursuit_env.dynamics import ORDER, substep_rows
 
 Point = tuple[float, float]
@@ -202,7 +204,22 @@ class ShieldedPolicy:
 
     def act(self, view: AgentView) -> np.ndarray:
         """The inner policy's action, replaced where its target leaves the safety cell."""
-        raw = np.asarray(self.inner.act(view))
+        return self._shielded(view, self.inner.act(view))
+
+    @classmethod
+    def act_many(cls, policies: list[ShieldedPolicy], views: list[AgentView]) -> np.ndarray:
+        """``(len, 2)``: each ``policies[i].act(views[i])``, the inner policies together.
+
+        The inner policies act through ``pursuit_env.batch.act_all`` (a learned one runs
+        every robot's row at once), then each action is shielded on its own view.
+        """
+        raws = act_all([p.inner for p in policies], views)
+        acts = [p._shielded(v, r) for p, v, r in zip(policies, views, raws, strict=True)]
+        return np.array(acts, dtype=np.float32).reshape(len(policies), 2)
+
+    def _shielded(self, view: AgentView, inner_action: Any) -> np.ndarray:
+        """``inner_action`` checked, then kept inside this robot's safety cell; counted."""
+        raw = np.asarray(inner_action)
         if raw.shape != (2,) or raw.dtype.kind not in "fiu" or not np.isfinite(raw).all():
             raise ValueError(f"{type(self.inner).__name__} returned {raw!r}: not 2 finite numbers")
         a = raw.astype(np.float32)

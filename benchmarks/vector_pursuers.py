@@ -1,6 +1,6 @@
 """The cost of scripted pursuers' decisions in ``vector_env`` (``pursuer_policy=``).
 
-Usage: ``python benchmarks/vector_pursuers.py [--num-envs 16] [--policies still,direct,sh,becbvc]
+Usage: ``python benchmarks/vector_pursuers.py [--num-envs 16] [--policies still,direct,sh,becbvc,mappo]
 [--rounds 5] [--block 20]`` (``--quick``: a few steps at N = 2, for CI).
 
 For each policy P it times blocks of ``--block`` steps, random evader actions (drawn
@@ -141,13 +141,13 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     """Run the comparison; print a Markdown table and return its rows."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--num-envs", type=int, default=16)
-    ap.add_argument("--policies", default="still,direct,sh,becbvc")
+    ap.add_argument("--policies", default="still,direct,sh,becbvc,mappo")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--block", type=int, default=20, help="steps per timed block")
     ap.add_argument("--quick", action="store_true", help="a few steps at N = 2 (CI)")
     a = ap.parse_args(argv)
     if a.quick:
-        a.num_envs, a.rounds, a.block, a.policies = 2, 1, 2, "still,sh"
+        a.num_envs, a.rounds, a.block, a.policies = 2, 1, 2, "still,sh,mappo"
     warnings.simplefilter("ignore")
     n_envs, n = a.num_envs, KW["n_pursuers"]
     rng = np.random.default_rng(0)

@@ -6,15 +6,22 @@ it returns an ``EvaderBatch`` (or None: the engine then asks each world's
 ``policy.act(view)``). Each step the engine builds one ``EvaderBatchInput`` per evader
 and calls ``commands``: the (N, 2) commands are those ``act`` would return, bit for bit.
 
+Any policy class (scripted or learned, pursuer or evader) may also offer
+``act_many(policies, views)`` (a classmethod): given policy objects of that class and one
+view each, the ``(len, 2)`` commands ``[p.act(v) for p, v in zip(policies, views)]`` would
+give, bit for bit, with the same effect on the policies' state. The engine hands every
+world's policies of such a class to one call (``act_all``); a learned policy runs their
+rows through its network at once (``agents.mappo_policy.MAPPOPursuer.act_many``).
+
 This module holds only the contract: ``pursuit_env`` never imports ``agents`` and never
 reads a policy's attributes; the batch reads its own policies' state.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -71,3 +78,23 @@ class EvaderBatch(Protocol):
         on the policies' state; zeros where ``inp.live`` is False.
         """
         ...
+
+
+def act_all(policies: Sequence[Any], views: Sequence[AgentView]) -> list[Any]:
+    """Every ``policies[i].act(views[i])``, the classes with ``act_many`` in one call each.
+
+    Returns the commands as the policies return them (checked by the caller), in order.
+    The policies are independent objects, so which acts first changes nothing.
+    """
+    out: list[Any] = [None] * len(policies)
+    groups: dict[type, list[int]] = {}
+    for i, pol in enumerate(policies):
+        if callable(getattr(type(pol), "act_many", None)):
+            groups.setdefault(type(pol), []).append(i)
+        else:
+            out[i] = pol.act(views[i])
+    for cls, idx in groups.items():
+        acts = cls.act_many([policies[i] for i in idx], [views[i] for i in idx])
+        for i, a in zip(idx, acts, strict=True):
+            out[i] = a
+    return out

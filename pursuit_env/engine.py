@@ -51,7 +51,7 @@ import pymunk
 from gymnasium.utils import seeding
 
 from pursuit_env import dynamics as dyn
-from pursuit_env.batch import EvaderBatchInput
+from pursuit_env.batch import EvaderBatchInput, act_all
 from pursuit_env.checks import check_options, check_seed
 from pursuit_env.config import EnvConfig, Params, resolve
 from pursuit_env.freepath import plan_step, unit_commands
@@ -208,8 +208,10 @@ def make_pursuer_policies(config: EnvConfig, n: int, n_worlds: int) -> list[list
 class _Pursuers:
     """Every world's scripted pursuers: one policy object per world and pursuer.
 
-    Each acts world by world on its own view (``Worlds.view``), exactly as a caller
-    driving ``parallel_env`` by hand with ``policy.act(env.view(agent))`` would.
+    Each acts on its own view (``Worlds.view``), exactly as a caller driving
+    ``parallel_env`` by hand with ``policy.act(env.view(agent))`` would: world by world, or
+    for a class with ``act_many`` (``pursuit_env.batch``: the learned policies) every
+    world's robots in one call that gives the same commands bit for bit.
     """
 
     def __init__(self, config: EnvConfig, n_worlds: int, params: Params) -> None:
@@ -231,11 +233,10 @@ class _Pursuers:
         2 finite numbers.
         """
         view, names = worlds.view, self.names
-        acts = [
-            pol.act(view(k, name))
-            for k, row in enumerate(self.table)
-            for pol, name in zip(row, names, strict=True)
-        ]
+        acts = act_all(
+            [pol for row in self.table for pol in row],
+            [view(k, name) for k in range(len(self.table)) for name in names],
+        )
         try:
             arr = np.array(acts, dtype=np.float64)
         except (TypeError, ValueError, OverflowError):
@@ -595,11 +596,11 @@ class Worlds:
                     )
                 )  # fmt: skip
                 continue
-            for k, row in enumerate(ev.table):
-                if not live[k, j]:
-                    continue
-                pol = row[j]
-                a = np.asarray(pol.act(self.view(k, name)), dtype=np.float64)
+            ks = np.flatnonzero(live[:, j]).tolist()
+            acts = act_all([ev.table[k][j] for k in ks], [self.view(k, name) for k in ks])
+            for k, act in zip(ks, acts, strict=True):
+                pol = ev.table[k][j]
+                a = np.asarray(act, dtype=np.float64)
                 if a.shape != (2,) or not np.isfinite(a).all():
                     where = f" in world {k}" if self.N > 1 else ""
                     raise ValueError(

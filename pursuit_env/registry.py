@@ -17,7 +17,7 @@ point declares) wraps it in the shield (``agents.resolve_policy``), with
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from importlib.metadata import entry_points
 from typing import Any
 
@@ -27,6 +27,8 @@ _LOADED: dict[str, Callable[..., Any]] = {}
 """Factories already loaded from entry points, by name: scanning every installed
 distribution's metadata costs ~5 ms, once per env before (each trial builds one)."""
 _RESOLVERS: list[Callable[[str], Callable[..., Any] | None]] = []
+_RESOLVED_NAMES: dict[Callable[..., Any], Callable[[], Iterable[str]]] = {}
+"""Resolver -> the function listing the names it resolves (for ``policy_names``)."""
 _PROVIDERS_LOADED = False
 
 
@@ -35,13 +37,19 @@ def register_policy(name: str, factory: Callable[..., Any]) -> None:
     _RUNTIME[name] = factory
 
 
-def register_resolver(resolver: Callable[[str], Callable[..., Any] | None]) -> None:
+def register_resolver(
+    resolver: Callable[[str], Callable[..., Any] | None],
+    names: Callable[[], Iterable[str]] | None = None,
+) -> None:
     """Register ``resolver(name) -> factory or None``, asked before the entry points.
 
-    Registering the same function again does nothing.
+    ``names()``, if given, lists the names it resolves that no entry point declares
+    (``policy_names`` shows them). Registering the same function again does nothing.
     """
     if resolver not in _RESOLVERS:
         _RESOLVERS.append(resolver)
+        if names is not None:
+            _RESOLVED_NAMES[resolver] = names
 
 
 def _load_providers() -> None:
@@ -64,8 +72,14 @@ def entry_point_targets() -> dict[str, str]:
 
 
 def policy_names() -> list[str]:
-    """Every registered policy name (entry points and run-time registrations)."""
-    return sorted({ep.name for ep in entry_points(group=GROUP)} | set(_RUNTIME))
+    """Every registered policy name (entry points, run-time ones, resolvers' lists).
+
+    The resolvers' names are those no entry point declares, e.g. ``mappo-shield`` and
+    ``learned-becbvc`` (``register_resolver``'s ``names``).
+    """
+    _load_providers()
+    extra = {n for names in _RESOLVED_NAMES.values() for n in names()}
+    return sorted({ep.name for ep in entry_points(group=GROUP)} | set(_RUNTIME) | extra)
 
 
 def make_registered_policy(name: str, **kwargs: Any) -> Any:

@@ -3,7 +3,7 @@
 ``num_envs`` worlds are cut into ``W`` contiguous shards (sizes as even as possible,
 the first ones one larger). Shard 0 is an ordinary ``PursuitVectorEnv`` in the calling
 process; shards 1 .. W-1 are each a ``PursuitVectorEnv`` in a worker process of their own
-(a fresh ``python -m pursuit_env.shards`` talking over a socket pair with
+(a fresh ``python`` running ``pursuit_env.shards.serve`` over a socket pair with
 ``multiprocessing.connection``: nothing of the caller's main module is re-run, so no
 ``if __name__ == "__main__"`` guard is needed). A ``step`` sends every worker its rows of
 the actions, steps shard 0 meanwhile, then joins the replies: on a 2-core machine with
@@ -48,9 +48,14 @@ def shard_sizes(num_envs: int, workers: int) -> list[int]:
     return [base + (j < extra) for j in range(workers)]
 
 
-def _serve(conn: Any) -> None:
-    """A worker: build its shard, then answer requests until ``close`` (or the pipe ends)."""
+def serve(fd: int) -> None:
+    """A worker process's life: on socket ``fd``, build its shard, then answer requests.
+
+    It reads ``(num_envs, autoreset, kwargs)``, builds ``PursuitVectorEnv`` of them, and
+    answers until ``close`` or the end of the connection. Ctrl-C is left to the caller.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    conn = Connection(fd)
     try:
         num_envs, autoreset, kwargs = conn.recv()
         env = PursuitVectorEnv(num_envs, autoreset=autoreset, **kwargs)
@@ -71,6 +76,10 @@ def _serve(conn: Any) -> None:
             conn.send(("ok", _HANDLERS[cmd](env, *args)))
         except BaseException as exc:  # noqa: BLE001 - reported to the caller, who raises it
             conn.send(("error", _portable(exc), traceback.format_exc()))
+
+
+_WORKER = "import sys; from pursuit_env.shards import serve; serve(int(sys.argv[1]))"
+"""A worker process's program (``python -c``): nothing of the caller's main module runs."""
 
 
 def _portable(exc: BaseException) -> BaseException:
@@ -157,7 +166,7 @@ class ShardedVectorEnv:
             for n_j in sizes[1:]:
                 here, there = socket.socketpair()
                 fd = there.fileno()
-                cmd = [sys.executable, "-m", "pursuit_env.shards", str(fd)]
+                cmd = [sys.executable, "-c", _WORKER, str(fd)]
                 proc = subprocess.Popen(cmd, pass_fds=(fd,))
                 there.close()
                 self._procs.append(proc)
@@ -350,7 +359,4 @@ def vector_env(
     return ShardedVectorEnv(num_envs, workers, autoreset=autoreset, **kwargs)
 
 
-__all__ = ["ShardedVectorEnv", "shard_sizes", "vector_env"]
-
-if __name__ == "__main__":  # a worker (ShardedVectorEnv starts it with its socket's fd)
-    _serve(Connection(int(sys.argv[1])))
+__all__ = ["ShardedVectorEnv", "serve", "shard_sizes", "vector_env"]

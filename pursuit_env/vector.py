@@ -208,12 +208,10 @@ class PursuitVectorEnv:
         rows = eng.agent_rows  # the agents' robot rows
         rew = np.ascontiguousarray(res.rewards[:, rows].T, np.float32)  # (agents, N), one copy
         rewards = dict(zip(agents, rew, strict=True))
-        terms = dict(
-            zip(agents, np.ascontiguousarray(res.robot_terminated[:, rows].T), strict=True)
-        )
-        truncs = dict(
-            zip(agents, np.ascontiguousarray(res.robot_truncated[:, rows].T), strict=True)
-        )
+        # copies: the flags are views of the episode record, which an autoreset clears
+        # (ascontiguousarray would return a view at N = 1, where the transpose is contiguous)
+        terms = dict(zip(agents, res.robot_terminated[:, rows].T.copy(), strict=True))
+        truncs = dict(zip(agents, res.robot_truncated[:, rows].T.copy(), strict=True))
         if self._several:  # agents may end before their world's episode
             still = eng.present[:, rows] & ~over[:, None]
             for i, ag in enumerate(agents):

@@ -169,6 +169,10 @@ class MAPPOArgs(EnvArgs):
     evader_checkpoint: str = ""
     """With ``role`` pursuer: a learned evader's checkpoint (a training folder or file of
     ``--role evader``); the evader runs it instead of ``evader`` (empty: ``evader``)."""
+    init_from: str = ""
+    """A MAPPO training folder (or its ``mappo.pt``) this run starts from: its actor,
+    critic, log-std, value statistics and optimiser state, with a fresh step count and
+    folder (empty: fresh networks). Its role and sizes must be this run's."""
     self_play: int = 0
     """Rounds of self-play (0: none): each round trains the pursuers against the latest
     evader, then a learned evader against those pursuers (``training.selfplay``)."""
@@ -623,30 +627,46 @@ def _stack(per_agent: dict[str, np.ndarray], names: list[str]) -> np.ndarray:
     return np.stack([per_agent[a] for a in names], axis=1)
 
 
-def resume_from(model: MAPPO, ck_path: Path, config: dict[str, Any], args: MAPPOArgs) -> tuple:
-    """Load ``ck_path`` into ``model`` after checking it fits ``config``.
+def load_checked(
+    model: MAPPO, ck_path: str | Path, config: dict[str, Any], args: MAPPOArgs, how: str
+) -> dict[str, Any]:
+    """Load the checkpoint ``ck_path`` into ``model`` after checking it fits ``config``.
 
-    Returns ``(step, wall_time [s])`` the checkpoint had reached.
+    The role, observation and state sizes, team size, widths and range-feature setting
+    must be this run's, else a ValueError naming the file, the setting and ``how`` to
+    use it ("resume" or "start from"); nothing is loaded then. Returns the checkpoint.
     """
     ck = read_mappo(ck_path)
     cfg = ck["config"]
     if cfg.get("role", "pursuer") != config["role"]:
         raise ValueError(
             f"checkpoint {ck['path']} trained role={cfg.get('role', 'pursuer')!r}, this run "
-            f"{config['role']!r}; resume it with the same role"
+            f"{config['role']!r}; {how} it with the same role"
         )
-    for key in ("obs_dim", "state_dim", "n_pursuers", "hidden", "critic_hidden"):
+    keys = ["obs_dim", "state_dim", "n_pursuers", "hidden", "critic_hidden"]
+    if how != "resume":  # the scales (obstacle_length, speeds) are the actor's buffers
+        keys += ["obs_scale", "state_scale"]
+    for key in keys:
         if cfg.get(key) != config[key]:
             raise ValueError(
                 f"checkpoint {ck['path']} has {key}={cfg.get(key)!r}, this run "
-                f"{config[key]!r}; resume it with the same settings"
+                f"{config[key]!r}; {how} it with the same settings"
             )
     if cfg.get("features") != config["features"]:
         raise ValueError(
             f"checkpoint {ck['path']} was trained with range_features="
-            f"{not args.range_features}; resume it with the same setting"
+            f"{not args.range_features}; {how} it with the same setting"
         )
     model.load(ck)
+    return ck
+
+
+def resume_from(model: MAPPO, ck_path: Path, config: dict[str, Any], args: MAPPOArgs) -> tuple:
+    """Load ``ck_path`` into ``model`` after checking it fits ``config`` (``load_checked``).
+
+    Returns ``(step, wall_time [s])`` the checkpoint had reached.
+    """
+    ck = load_checked(model, ck_path, config, args, "resume")
     start, wall0 = ck.get("step"), ck.get("wall_time", 0.0)
     if isinstance(start, bool) or not isinstance(start, int) or start < 0:
         raise CheckpointError(f"checkpoint {ck['path']}: step={start!r} is not a count")
@@ -861,6 +881,9 @@ def train(args: MAPPOArgs, resume: bool = False, progress: bool = True) -> Path:
         start, wall0 = resume_from(model, out / MAPPO_FILE, config, args)
     else:
         resume = False
+        if args.init_from:  # another run's networks, this run's count of updates
+            load_checked(model, args.init_from, config, args, "start from")
+            model.updates = 0
     out.mkdir(parents=True, exist_ok=True)
     write_command(out, "mappo", args, CLI_FIELDS)
     # a resumed run continues from fresh streams derived from the seed and the update count

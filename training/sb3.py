@@ -67,6 +67,9 @@ class SB3Args(EnvArgs):
     out: str = "runs/sb3"
     n_envs: int = 4
     """Env copies stacked, a count (each gives n_pursuers slots)."""
+    env_workers: int = 1
+    """Processes stepping those worlds (``vector_env(workers=)``, ``native`` only): 2 uses
+    both cores of a 2-core machine; the same results bit for bit."""
     n_steps: int = 256
     """PPO rollout length per slot [env steps]."""
     batch: int = 512
@@ -111,6 +114,11 @@ def check_args(args: SB3Args) -> None:
         raise ValueError(f"role must be one of {list(ROLES)}, got {args.role!r}")
     if args.role == "evader" and (not isinstance(args.opponent, str) or not args.opponent):
         raise ValueError(f"opponent must be a registered policy name, got {args.opponent!r}")
+    w = args.env_workers
+    if isinstance(w, bool) or not isinstance(w, int) or not 1 <= w <= max(args.n_envs, 1):
+        raise ValueError(f"env_workers must be an integer in [1, n_envs={args.n_envs}], got {w!r}")
+    if w > 1 and args.vec_env != "native":
+        raise ValueError(f"env_workers={w} splits the native vector env; vec_env={args.vec_env!r}")
 
 
 def make_vec_env(args: SB3Args) -> tuple[Any, np.ndarray, int]:
@@ -126,7 +134,9 @@ def make_vec_env(args: SB3Args) -> tuple[Any, np.ndarray, int]:
     if args.vec_env == "native":
         from pursuit_env.wrappers.sb3 import SB3VecEnv
 
-        venv = pursuit_env.vector_env(num_envs=args.n_envs, **env_kwargs(args))
+        venv = pursuit_env.vector_env(
+            num_envs=args.n_envs, workers=args.env_workers, **env_kwargs(args)
+        )
         return SB3VecEnv(venv, obs_scale=scale), scale, int(box.shape[0])
     if args.vec_env != "supersuit":
         raise ValueError(f"vec_env must be 'native' or 'supersuit', got {args.vec_env!r}")

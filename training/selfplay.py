@@ -3,7 +3,10 @@
 Round r trains the pursuers (MAPPO, bare or with ``--shield-in-loop``) for ``steps`` env
 steps against the latest evader (round 1: the scripted ``--evader``), then a MAPPO evader
 for ``steps`` against those pursuers (run as ``mappo``, or ``mappo-shield`` when they were
-trained with the shield in the loop). Each phase is an ordinary MAPPO run (its own folder,
+trained with the shield in the loop). Each side continues from its own latest networks
+(``init_from``: round r's pursuers start from round r - 1's, round 1's from
+``--init-from`` if given, else fresh; round r's evader from round r - 1's, round 1's
+fresh). Each phase is an ordinary MAPPO run (its own folder,
 ``COMMAND``, ``curve.csv``, checkpoint), seeded ``seed + 2 r`` and ``seed + 2 r + 1``. After
 each round both sides are judged on ``eval_episodes`` held-out starts (seeds 10000, ...):
 the pursuers' success (capture, no contact) and the evader's escape rate, against each
@@ -11,8 +14,8 @@ other. ``OUT/``:
 
 * ``round-<r>/pursuers/``, ``round-<r>/evader/``: the phases' training folders;
 * ``final/pursuers/``, ``final/evader/``: copies of the last round's pair;
-* ``best-response/``: an evader trained from scratch for ``steps`` against the final
-  pursuers;
+* ``best-response/``: an evader trained from scratch (fresh networks) for ``steps``
+  against the final pursuers;
 * ``selfplay.csv`` (round, pursuers' success, evader's escape rate, wall time [s]),
   ``selfplay.png``, ``selfplay.json``: the rounds, the **exploitability** (the
   best-response evader's escape rate against the final pursuers, beside the scripted
@@ -32,8 +35,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from agents.mappo_policy import MAPPO_FILE
 from pursuit_env.files import write_atomic
 from pursuit_env.outcome import Outcome, is_success
@@ -50,15 +51,7 @@ EVAL_SEED = 10_000
 
 def _actor(folder: Path) -> Any:
     """``obs (k, D) -> actions (k, 2)``: the deterministic MAPPO actor of a training folder."""
-    import torch
-
-    pol = mappo.MAPPOPursuer(folder)
-
-    def act(obs: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return pol.actor(torch.as_tensor(obs, dtype=torch.float32)).numpy()
-
-    return act
+    return mappo.MAPPOPursuer(folder).actions
 
 
 def outcomes(args: mappo.MAPPOArgs, act: Any, episodes: int) -> dict[str, float]:
@@ -106,14 +99,15 @@ def run(args: mappo.MAPPOArgs, resume: bool = False, progress: bool = True) -> P
     t0 = time.perf_counter()
     rounds: list[dict[str, Any]] = []
     curve = ["round,pursuers_success,evader_escape,wall_time"]
-    evader = ""
+    evader, pursuers = "", args.init_from
     for r in range(1, args.self_play + 1):
         pur, t_p = _phase(args, out / f"round-{r}" / "pursuers", progress,
                           seed=args.seed + 2 * r, evader_checkpoint=evader,
-                          train_init="any")  # fmt: skip
+                          train_init="any", init_from=pursuers)  # fmt: skip
         ev, t_e = _phase(args, out / f"round-{r}" / "evader", progress,
-                         seed=args.seed + 2 * r + 1, opponent_checkpoint=str(pur), **learner)  # fmt: skip
-        evader = str(ev)
+                         seed=args.seed + 2 * r + 1, opponent_checkpoint=str(pur),
+                         init_from=evader, **learner)  # fmt: skip
+        evader, pursuers = str(ev), str(pur)
         judge = dataclasses.replace(args, evader_checkpoint=evader, self_play=0)
         res = outcomes(judge, _actor(pur), args.eval_episodes)
         rounds.append({"round": r, "pursuers": str(pur), "evader": evader,
@@ -128,7 +122,7 @@ def run(args: mappo.MAPPOArgs, resume: bool = False, progress: bool = True) -> P
             shutil.rmtree(dest)
         shutil.copytree(src, dest)
     br, t_br = _phase(args, out / "best-response", progress, seed=args.seed + 1,
-                      opponent_checkpoint=str(final / "pursuers"), **learner)  # fmt: skip
+                      opponent_checkpoint=str(final / "pursuers"), init_from="", **learner)  # fmt: skip
     act = _actor(final / "pursuers")
     best = outcomes(
         dataclasses.replace(args, evader_checkpoint=str(br), self_play=0), act, args.eval_episodes

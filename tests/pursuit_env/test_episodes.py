@@ -200,6 +200,9 @@ def test_scripted_evader_is_seeded_by_reset():
 
 def test_registry_lists_policies():
     assert {"random", "direct"} <= set(pursuit_env.policy_names())
+    # the names the agents' resolver makes: shielded learned pursuers, learned evaders
+    assert {"mappo-shield", "sb3-shield", "learned-becbvc"} <= set(pursuit_env.policy_names())
+    assert "becbvc-shield" not in pursuit_env.policy_names()  # only learned ones are shielded
     pursuit_env.register_policy("still", lambda: make_policy("direct"))
     assert "still" in pursuit_env.policy_names()
     with pytest.raises(ValueError, match="unknown policy 'nope'; registered policies"):

@@ -132,3 +132,27 @@ def test_spaces_are_the_single_world_ones_and_render_one_world():
     with pytest.raises(ValueError, match="index"):
         venv.render(index=2)
     venv.close()
+
+
+@pytest.mark.parametrize("kw", [
+    {"pursuer_policy": "direct", "end_on_contact": True},  # the evader learns; a contact ends it
+    {"evader_policy": "gp", "max_time": 3.0},  # the pursuers learn; the time limit cuts it
+])  # fmt: skip
+def test_one_world_reports_the_end_of_its_episode_before_the_autoreset(kw):
+    """At N = 1 the final step's terminations and truncations are the single env's, not the
+    cleared flags of the episode the autoreset started (a view of the record once did)."""
+    kw = {"scenario": "two_obstacles", "n_pursuers": 3, "max_time": 12.0, **kw}
+    venv = pursuit_env.vector_env(num_envs=1, **kw)
+    env = pursuit_env.parallel_env(**kw)
+    venv.reset(seed=1)
+    env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    ended = False
+    while not ended:
+        act = {a: rng.uniform(-1, 1, (1, 2)).astype(np.float32) for a in venv.agents}
+        _, rew, term, trunc, _ = venv.step(act)
+        _, r, te, tr, _ = env.step({a: act[a][0] for a in env.possible_agents if a in act})
+        for a in venv.agents:
+            assert (term[a][0], trunc[a][0], rew[a][0]) == (te[a], tr[a], np.float32(r[a]))
+        ended = not env.agents
+    assert any(te.values()) or any(tr.values())

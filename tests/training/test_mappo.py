@@ -17,6 +17,7 @@ import pursuit_env
 from agents import make_policy
 from agents.checkpoints import CheckpointError, torch_bytes
 from agents.mappo_policy import MAPPOPursuer, read_mappo
+from agents.networks import forward_rows
 from eval import rollout
 from eval.grid import CHECKPOINT_FILES, checkpoint_for
 from pursuit_env.outcome import Outcome
@@ -180,8 +181,10 @@ def test_smoke_run_gives_a_checkpoint_make_policy_runs(tmp_path, registered):
     ck = read_mappo(out)
     net = mappo.make_actor(*ck["actor_args"])
     net.load_state_dict(ck["actor"])
-    with torch.no_grad():
-        mean = net(torch.as_tensor(pursuit_env.encode(view))[None])[0].numpy()
+    with torch.no_grad():  # the row-independent forward (act_many's numbers), ~ net(x)
+        x = torch.as_tensor(pursuit_env.encode(view))[None]
+        mean = forward_rows(net, x)[0].numpy()
+        assert np.allclose(mean, net(x)[0].numpy(), atol=1e-6)
     assert np.array_equal(pol.act(view), mean) and np.array_equal(pol.act(view), mean)
 
 
@@ -200,6 +203,26 @@ def test_resume_continues_the_run(tmp_path):
     assert [r.split(",")[0] for r in rows[1:]] == ["128", "256"]
     with pytest.raises(ValueError, match=r"mappo\.pt has hidden=64, this run 32"):
         mappo.train(_args(tmp_path, steps=384, hidden=32), resume=True, progress=False)
+
+
+def test_init_from_starts_a_new_run_from_another_runs_networks(tmp_path):
+    """--init-from: the networks and optimiser state of that run, a fresh count of updates."""
+    a = mappo.train(_args(tmp_path / "a"), progress=False)
+    b = read_mappo(mappo.train(_args(tmp_path / "b", init_from=str(a)), progress=False))
+    c = read_mappo(mappo.train(_args(tmp_path / "c"), progress=False))
+    assert b["updates"] == 1 == c["updates"] and b["step"] == 128
+    steps = [int(next(iter(ck["networks"]["opt_critic"]["state"].values()))["step"])
+             for ck in (b, c)]  # fmt: skip
+    assert steps == [2 * 5 * 2, 5 * 2]  # b's Adam continued a's
+    assert not torch.equal(b["actor"]["1.weight"], c["actor"]["1.weight"])
+    assert b["config"]["init_from"] == str(a)
+    with pytest.raises(ValueError, match=r"mappo\.pt has hidden=64, this run 32; start from"):
+        mappo.train(_args(tmp_path / "d", hidden=32, init_from=str(a)), progress=False)
+    with pytest.raises(ValueError, match="obs_scale"):
+        mappo.train(_args(tmp_path / "e", obstacle_length=2.0, init_from=str(a)), progress=False)
+    with pytest.raises(ValueError, match="role='pursuer', this run 'evader'"):
+        mappo.train(_args(tmp_path / "f", role="evader", init_from=str(a)), progress=False)
+    assert not (tmp_path / "d").exists()  # refused before anything was written
 
 
 def test_bad_checkpoints_are_refused_naming_the_file(tmp_path, registered, monkeypatch):

@@ -36,6 +36,10 @@ def test_self_play_alternates_the_sides_against_each_others_latest(tmp_path):
     assert {cfg[r, "pursuers"]["train_init"] for r in (1, 2)} == {"any"}
     assert {cfg[r, "evader"]["train_init"] for r in (1, 2)} == {"escapable"}
     assert cfg[2, "pursuers"]["evader_checkpoint"] == str(out / "round-1" / "evader")
+    # each side continues from its own latest networks; round 1's evader starts fresh
+    assert cfg[2, "pursuers"]["init_from"] == str(out / "round-1" / "pursuers")
+    assert cfg[2, "evader"]["init_from"] == str(out / "round-1" / "evader")
+    assert cfg[1, "pursuers"]["init_from"] == cfg[1, "evader"]["init_from"] == ""
     for r in (1, 2):
         ev = cfg[r, "evader"]
         assert (ev["role"], ev["opponent"]) == ("evader", "mappo")
@@ -44,6 +48,7 @@ def test_self_play_alternates_the_sides_against_each_others_latest(tmp_path):
     assert identify(out / "final" / "evader").role == "evader"
     br = json.loads((out / "best-response" / "config.json").read_text())
     assert br["opponent_checkpoint"] == str(out / "final" / "pursuers")
+    assert br["init_from"] == ""  # the best response starts from scratch
     rows = list(csv.DictReader((out / "selfplay.csv").open()))
     assert [int(r["round"]) for r in rows] == [1, 2]
     for r in rows:

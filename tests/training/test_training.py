@@ -231,6 +231,18 @@ def test_sb3_trains_an_evader_against_scripted_pursuers(tmp_path):
         sb3.train(_sb3_args(tmp_path, steps=900), resume=True, progress=False)
     with pytest.raises(ValueError, match="role must be one of"):
         sb3.check_args(_sb3_args(tmp_path, role="both"))
+    # the worlds in two processes: the same run, bit for bit
+    two = sb3.train(_sb3_args(tmp_path / "two", role="evader", opponent="direct", n_envs=2,
+                              env_workers=2), progress=False)  # fmt: skip
+    other = make_learned_evader("learned-direct", checkpoint=two)
+    for seed in range(3):
+        env.reset(seed=seed)
+        view = env.view("evader_0")
+        assert np.array_equal(other.act(view), pol.act(view))
+    with pytest.raises(ValueError, match=r"env_workers must be an integer in \[1, n_envs=2\]"):
+        sb3.check_args(_sb3_args(tmp_path, n_envs=2, env_workers=3))
+    with pytest.raises(ValueError, match="splits the native vector env"):
+        sb3.check_args(_sb3_args(tmp_path, vec_env="supersuit", n_envs=2, env_workers=2))
 
 
 def test_sb3_bad_checkpoints_name_the_file(tmp_path, monkeypatch):
