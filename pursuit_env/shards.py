@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from pursuit_env.checks import check_seed
-from pursuit_env.vector import PursuitVectorEnv, check_actions
+from pursuit_env.vector import PursuitVectorEnv, check_actions, check_mask, check_steppable
 
 
 def shard_sizes(num_envs: int, workers: int) -> list[int]:
@@ -226,8 +226,15 @@ class ShardedVectorEnv:
             raise error
         return [first, *replies]
 
-    def _shard_of(self, k: int) -> tuple[int, int]:
-        """(shard, row in the shard) of world ``k``."""
+    def _shard_of(self, k: Any, name: str) -> tuple[int, int]:
+        """(shard, row in the shard) of world ``k``; a ValueError naming ``name`` if no world."""
+        if (
+            isinstance(k, bool)
+            or not isinstance(k, (int, np.integer))
+            or not 0 <= k < self.num_envs
+        ):
+            raise ValueError(f"{name} must be an integer in [0, {self.num_envs}), got {k!r}")
+        k = int(k)
         j = int(np.searchsorted(self.offsets, k, side="right") - 1)
         return j, int(k - self.offsets[j])
 
@@ -251,21 +258,13 @@ class ShardedVectorEnv:
         self, seed: int | None = None, options: dict | None = None, mask: Any = None
     ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         """``PursuitVectorEnv.reset`` of all ``num_envs`` worlds (world k seeded ``seed + k``)."""
-        if mask is not None:
-            m = np.asarray(mask)
-            if m.dtype != bool or m.shape != (self.num_envs,):
-                raise ValueError(
-                    f"mask must be a ({self.num_envs},) bool array (num_envs,), "
-                    f"got {m.dtype} of shape {m.shape}"
-                )
-            if not self._reset_done and not m.all():
-                raise ValueError("the first reset must reset every world (mask all True or None)")
+        m = check_mask(mask, self.num_envs, self._reset_done)
         seed = check_seed(seed)
         args = []
         for j in range(self.workers):
             lo, hi = self.offsets[j], self.offsets[j + 1]
             s = None if seed is None else int(seed) + int(lo)
-            args.append((s, options, None if mask is None else m[lo:hi]))
+            args.append((s, options, None if m is None else m[lo:hi]))
         parts = self._ask_all("reset", args)
         self._reset_done = True
         self._take(parts, [p[2:] for p in parts])
@@ -273,14 +272,7 @@ class ShardedVectorEnv:
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         """``PursuitVectorEnv.step``: bad input raises before any world moves."""
-        if not self._reset_done:
-            raise RuntimeError("call reset() before step()")
-        if self.done.any():
-            ended = np.flatnonzero(self.done).tolist()
-            raise RuntimeError(
-                f"worlds {ended[:10]}{'...' if len(ended) > 10 else ''} have ended "
-                "(autoreset=False); reset them with reset(mask=venv.done) before step()"
-            )
+        check_steppable(self._reset_done, self.done)
         u = check_actions(actions, self.possible_agents, self.num_envs)
         args = [(u[:, lo:hi],) for lo, hi in zip(self.offsets[:-1], self.offsets[1:], strict=True)]
         parts = self._ask_all("step", args)
@@ -309,13 +301,7 @@ class ShardedVectorEnv:
 
     def view(self, k: int, agent: str) -> Any:
         """World ``k``'s AgentView of robot ``agent`` (a copy, from the shard holding it)."""
-        if (
-            isinstance(k, bool)
-            or not isinstance(k, (int, np.integer))
-            or not (0 <= k < self.num_envs)
-        ):
-            raise ValueError(f"k must be an integer in [0, {self.num_envs}), got {k!r}")
-        j, row = self._shard_of(int(k))
+        j, row = self._shard_of(k, "k")
         return self._ask_one(j, "view", row, agent)
 
     def state(self) -> np.ndarray:
@@ -326,13 +312,7 @@ class ShardedVectorEnv:
 
     def render(self, index: int = 0) -> np.ndarray | None:
         """Draw world ``index`` (an HxWx3 uint8 array with ``render_mode='rgb_array'``)."""
-        if (
-            isinstance(index, bool)
-            or not isinstance(index, (int, np.integer))
-            or not (0 <= index < self.num_envs)
-        ):
-            raise ValueError(f"index must be an integer in [0, {self.num_envs}), got {index!r}")
-        j, row = self._shard_of(int(index))
+        j, row = self._shard_of(index, "index")
         return self._ask_one(j, "render", row)
 
     def close(self) -> None:

@@ -163,17 +163,8 @@ class PursuitVectorEnv:
 
     def _worlds_of(self, mask: Any) -> np.ndarray:
         """The indices of the worlds ``mask`` selects (all for None); checks the mask."""
-        if mask is None:
-            return np.arange(self.num_envs)
-        m = np.asarray(mask)
-        if m.dtype != bool or m.shape != (self.num_envs,):
-            raise ValueError(
-                f"mask must be a ({self.num_envs},) bool array (num_envs,), "
-                f"got {m.dtype} of shape {m.shape}"
-            )
-        if not self._reset_done and not m.all():
-            raise ValueError("the first reset must reset every world (mask all True or None)")
-        return np.flatnonzero(m)
+        m = check_mask(mask, self.num_envs, self._reset_done)
+        return np.arange(self.num_envs) if m is None else np.flatnonzero(m)
 
     def step(
         self, actions: dict[str, Any]
@@ -189,14 +180,7 @@ class PursuitVectorEnv:
         Bad input (a missing or unknown agent, a wrong shape, a non-finite value) raises
         a ValueError naming the agent and the world, before any world moves.
         """
-        if not self._reset_done:
-            raise RuntimeError("call reset() before step()")
-        if self.done.any():
-            ended = np.flatnonzero(self.done).tolist()
-            raise RuntimeError(
-                f"worlds {ended[:10]}{'...' if len(ended) > 10 else ''} have ended "
-                "(autoreset=False); reset them with reset(mask=venv.done) before step()"
-            )
+        check_steppable(self._reset_done, self.done)
         return self._step(self.check_actions(actions))
 
     def _step(self, u: np.ndarray) -> tuple[dict, dict, dict, dict, dict]:
@@ -287,6 +271,36 @@ class PursuitVectorEnv:
     def close(self) -> None:
         """Release the renderers, if any; safe to call more than once."""
         self._engine.close()
+
+
+def check_mask(mask: Any, num_envs: int, reset_done: bool) -> np.ndarray | None:
+    """``mask`` of ``reset(mask=)`` as a ``(num_envs,)`` bool array (None stays None).
+
+    Raises a ValueError for another dtype or shape, and for a partial mask before the
+    first reset (``reset_done`` False).
+    """
+    if mask is None:
+        return None
+    m = np.asarray(mask)
+    if m.dtype != bool or m.shape != (num_envs,):
+        raise ValueError(
+            f"mask must be a ({num_envs},) bool array (num_envs,), got {m.dtype} of shape {m.shape}"
+        )
+    if not reset_done and not m.all():
+        raise ValueError("the first reset must reset every world (mask all True or None)")
+    return m
+
+
+def check_steppable(reset_done: bool, done: np.ndarray) -> None:
+    """RuntimeError unless a ``step`` may run: reset first, no ended world waiting (``done``)."""
+    if not reset_done:
+        raise RuntimeError("call reset() before step()")
+    if done.any():
+        ended = np.flatnonzero(done).tolist()
+        raise RuntimeError(
+            f"worlds {ended[:10]}{'...' if len(ended) > 10 else ''} have ended "
+            "(autoreset=False); reset them with reset(mask=venv.done) before step()"
+        )
 
 
 def check_actions(actions: Any, agents: list[str], num_envs: int) -> np.ndarray:
