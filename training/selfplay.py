@@ -18,8 +18,9 @@ other. ``OUT/``:
   against the final pursuers;
 * ``selfplay.csv`` (round, pursuers' success, evader's escape rate, wall time [s]),
   ``selfplay.png``, ``selfplay.json``: the rounds, the **exploitability** (the
-  best-response evader's escape rate against the final pursuers, beside the scripted
-  evaders' escape rates against them) and the time each phase took;
+  best-response evader's escape rate against the final pursuers, and their success
+  against it, beside the scripted evaders' escape rates and the pursuers' success against
+  them) and the time each phase took;
 * ``COMMAND``: the command line that reruns it.
 
 ``steps`` is per phase: a run takes ``(2 * ROUNDS + 1) * steps`` env steps. ``train_init``
@@ -138,6 +139,7 @@ def run(args: mappo.MAPPOArgs, resume: bool = False, progress: bool = True) -> P
         "eval_episodes": args.eval_episodes,
         "exploitability": {
             "best_response_escape": best["escaped"],
+            "best_response_success": best["success"],
             "best_response_seconds": t_br,
             "scripted_escape": {e: v["escaped"] for e, v in scripted.items()},
             "scripted_success": {e: v["success"] for e, v in scripted.items()},
@@ -148,7 +150,8 @@ def run(args: mappo.MAPPOArgs, resume: bool = False, progress: bool = True) -> P
     plot(out / "selfplay.csv", out / "selfplay.png")
     print(
         f"self-play: {args.self_play} rounds; best-response escape rate "
-        f"{best['escaped']:.2f} against the final pursuers (scripted: "
+        f"{best['escaped']:.2f} against the final pursuers, their success "
+        f"{best['success']:.2f} (scripted: "
         + ", ".join(f"{e} {v['escaped']:.2f}" for e, v in scripted.items())
         + f"); wrote {out / 'selfplay.csv'}"
     )

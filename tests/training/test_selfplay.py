@@ -58,6 +58,7 @@ def test_self_play_alternates_the_sides_against_each_others_latest(tmp_path):
     ex = summary["exploitability"]
     assert set(ex["scripted_escape"]) == set(selfplay.SCRIPTED)
     assert 0.0 <= ex["best_response_escape"] <= 1.0
+    assert 0.0 <= ex["best_response_success"] <= 1.0 - ex["best_response_escape"]
     assert [r["round"] for r in summary["rounds"]] == [1, 2]
     assert all(r["pursuers_seconds"] > 0 and r["evader_seconds"] > 0 for r in summary["rounds"])
     assert (out / "selfplay.png").stat().st_size > 1000
