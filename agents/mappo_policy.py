@@ -123,6 +123,13 @@ class MAPPOPursuer:
             while len(_ACTORS) > _ACTORS_KEPT:
                 _ACTORS.popitem(last=False)
 
+    def __reduce__(self) -> tuple[Any, tuple[str]]:
+        """Pickled as its checkpoint file: unpickling loads that file (again, or cached).
+
+        So a worker process of a split vector env gets the same actor.
+        """
+        return (type(self), (self.path,))
+
     def __deepcopy__(self, memo: dict) -> MAPPOPursuer:
         """A copy sharing the (read-only) actor: the copies act the same, and together."""
         new = copy.copy(self)

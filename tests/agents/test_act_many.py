@@ -110,3 +110,28 @@ def test_a_learned_side_inside_the_vector_env_is_the_single_env_world_by_world(s
                     assert np.array_equal(o[a], obs[a][k])
         if any(t.any() for t in term.values()) or any(t.any() for t in trunc.values()):
             break  # an autoreset: the worlds' next episodes are the vector env's tests'
+
+
+def test_a_learned_policy_object_goes_to_the_worker_processes_of_a_split_env():
+    """A MAPPOPursuer pickles as its checkpoint file, so vector_env(workers=2) takes one as
+    pursuer_policy; the worlds are the one-process env's bit for bit."""
+    import pickle
+
+    pol = MAPPOPursuer(PURSUERS)
+    back = pickle.loads(pickle.dumps(pol))
+    assert back.path == pol.path and back.actor is pol.actor  # the same file: the cached actor
+    kw = {"scenario": "two_obstacles", "n_pursuers": 3, "pursuer_policy": pol}
+    one = pursuit_env.vector_env(num_envs=4, **kw)
+    two = pursuit_env.vector_env(num_envs=4, workers=2, **kw)
+    try:
+        a, _ = one.reset(seed=2)
+        b, _ = two.reset(seed=2)
+        rng = np.random.default_rng(1)
+        for _ in range(30):
+            act = {"evader_0": rng.uniform(-1, 1, (4, 2)).astype(np.float32)}
+            a, ra, *_ = one.step(act)
+            b, rb, *_ = two.step(act)
+            assert np.array_equal(a["evader_0"], b["evader_0"])
+            assert np.array_equal(ra["evader_0"], rb["evader_0"])
+    finally:
+        two.close()
