@@ -585,3 +585,13 @@ def test_env_workers_change_the_speed_not_the_run(tmp_path):
         mappo.check_args(_args(tmp_path, env_workers=9))
     with pytest.raises(ValueError, match="env_workers must be an integer >= 1"):
         mappo.check_args(_args(tmp_path, env_workers=0))
+
+
+def test_shield_in_loop_with_env_workers_is_the_one_process_run(tmp_path):
+    """The training shield reads each world's views; from a split env they come from the
+    shard that holds the world (slower, the same run bit for bit)."""
+    kw = {"steps": 128, "shield_in_loop": True, "shield_penalty": 0.5}
+    one = read_mappo(mappo.train(_args(tmp_path / "one", **kw), progress=False))
+    two = read_mappo(mappo.train(_args(tmp_path / "two", env_workers=2, **kw), progress=False))
+    for k in one["actor"]:
+        assert torch.equal(one["actor"][k], two["actor"][k]), k
