@@ -108,6 +108,7 @@ _HANDLERS = {
     "view": lambda env, k, agent: env.view(k, agent),
     "render": lambda env, k: env.render(k),
     "reset_infos": lambda env: env.reset_infos,
+    "map": lambda env, fn, data: env.map_worlds(fn, data),
 }
 
 
@@ -309,6 +310,18 @@ class ShardedVectorEnv:
         if not self._reset_done:
             raise RuntimeError("call reset() before state()")
         return np.concatenate(self._state)
+
+    def map_worlds(self, fn: Any, data: list) -> list:
+        """``PursuitVectorEnv.map_worlds``: each shard runs ``fn`` on its worlds at once."""
+        if not self._reset_done:
+            raise RuntimeError("call reset() before map_worlds()")
+        if len(data) != self.num_envs:
+            raise ValueError(
+                f"data must hold one item per world ({self.num_envs}), got {len(data)}"
+            )
+        cuts = zip(self.offsets[:-1], self.offsets[1:], strict=True)
+        parts = self._ask_all("map", [(fn, list(data[lo:hi])) for lo, hi in cuts])
+        return [x for part in parts for x in part]
 
     def render(self, index: int = 0) -> np.ndarray | None:
         """Draw world ``index`` (an HxWx3 uint8 array with ``render_mode='rgb_array'``)."""

@@ -57,6 +57,8 @@ bool) says which agents are still in their world's episode.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium
@@ -255,6 +257,21 @@ class PursuitVectorEnv:
         if not self._reset_done:
             raise RuntimeError("call reset() before state()")
         return self._engine.state()
+
+    def map_worlds(self, fn: Callable[[Callable[[str], AgentView], Any], Any], data: list) -> list:
+        """``[fn(view_k, data[k]) for every world k]``, ``view_k(agent)`` world k's view now.
+
+        A function of each world's views (e.g. a shield on its pursuers' actions), run where
+        the worlds are: in a split env (``workers=``) each shard runs it on its own worlds, so
+        ``fn`` and the data must pickle. ``data``: one item per world.
+        """
+        if not self._reset_done:
+            raise RuntimeError("call reset() before map_worlds()")
+        if len(data) != self.num_envs:
+            raise ValueError(
+                f"data must hold one item per world ({self.num_envs}), got {len(data)}"
+            )
+        return [fn(functools.partial(self._engine.view, k), x) for k, x in enumerate(data)]
 
     def render(self, index: int = 0) -> np.ndarray | None:
         """Draw world ``index`` (an HxWx3 uint8 array with ``render_mode='rgb_array'``)."""

@@ -63,6 +63,7 @@ line that reruns it, ``training.rerun``).
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import time
@@ -699,7 +700,7 @@ class TrainingShield:
 
     def __init__(self) -> None:
         """One cell builder for every world (it keeps no state between calls)."""
-        self.cells = BECBVC(margin=SHIELD_MARGIN, record_trace=False)
+        self.cells = cell_builder()
         self.changed = 0
         self.decisions = 0
 
@@ -712,15 +713,38 @@ class TrainingShield:
         views (before the step). The size is ``|unit_disk(out) - unit_disk(actions)|``.
         """
         a = np.asarray(actions, dtype=np.float32)
-        out = a.copy()
-        for k in range(a.shape[0]):
-            for i, name in enumerate(names):
-                view = venv.view(k, name)
-                out[k, i] = shield_action(view, a[k, i], self.cells.safety_cell(view))
+        # run where the worlds are (each shard of a split env on its own worlds)
+        rows = venv.map_worlds(functools.partial(shield_world, names=tuple(names)), list(a))
+        out = np.asarray(rows, dtype=np.float32).reshape(a.shape)
         corr = np.hypot(*(_on_disk(out) - _on_disk(a)).transpose(2, 0, 1))
         self.changed += int(np.count_nonzero((out != a).any(axis=-1)))
         self.decisions += a.shape[0] * a.shape[1]
         return out, corr
+
+
+_CELLS: dict[str, BECBVC] = {}
+
+
+def cell_builder() -> BECBVC:
+    """The training shield's cell builder, one per process (it keeps no state between calls)."""
+    cells = _CELLS.get("cells")
+    if cells is None:
+        cells = _CELLS["cells"] = BECBVC(margin=SHIELD_MARGIN, record_trace=False)
+    return cells
+
+
+def shield_world(view_of: Any, actions: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+    """``(n, 2)``: one world's actions ``(n, 2)`` of pursuers ``names`` through the shield.
+
+    ``view_of(agent)`` is the world's view of ``agent`` (``map_worlds``); each action goes
+    through ``shield_action(view, a, BECBVC(margin=SHIELD_MARGIN).safety_cell(view))``.
+    """
+    cells = cell_builder()
+    out = np.array(actions, dtype=np.float32)
+    for i, name in enumerate(names):
+        view = view_of(name)
+        out[i] = shield_action(view, out[i], cells.safety_cell(view))
+    return out
 
 
 def _on_disk(u: np.ndarray) -> np.ndarray:

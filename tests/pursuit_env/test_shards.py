@@ -174,3 +174,28 @@ def test_a_script_without_a_main_guard_can_split() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
     )
     assert out.stdout.strip() == "(2, 34)"  # open: 3 pursuers, 1 evader
+
+
+def _speed_of(view_of, scale: float) -> float:
+    """A per-world function: the evader's speed times ``scale`` (module level: it pickles)."""
+    v = view_of("evader_0")
+    return float(np.hypot(*v.velocities[v.index])) * scale
+
+
+def test_map_worlds_runs_where_the_worlds_are():
+    kw = {"scenario": "open", "evader_policy": None, "max_time": 5.0}
+    plain = pursuit_env.vector_env(num_envs=5, **kw)
+    split = pursuit_env.vector_env(num_envs=5, workers=2, **kw)
+    try:
+        for env in (plain, split):
+            env.reset(seed=4)
+            env.step({a: np.full((5, 2), 0.5, np.float32) for a in env.agents})
+        data = [1.0, 2.0, 3.0, 4.0, 5.0]
+        got = split.map_worlds(_speed_of, data)
+        assert got == plain.map_worlds(_speed_of, data) and len(got) == 5 and got[4] > 0
+        for env in (plain, split):
+            with pytest.raises(ValueError, match=r"one item per world \(5\), got 2"):
+                env.map_worlds(_speed_of, [1.0, 2.0])
+    finally:
+        plain.close()
+        split.close()
