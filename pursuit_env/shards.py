@@ -268,7 +268,7 @@ class ShardedVectorEnv:
             args.append((s, options, None if m is None else m[lo:hi]))
         parts = self._ask_all("reset", args)
         self._reset_done = True
-        self._take(parts, [p[2:] for p in parts])
+        self._take([p[2:] for p in parts])
         return self._cat([p[0] for p in parts]), self._cat([p[1] for p in parts])
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -277,10 +277,10 @@ class ShardedVectorEnv:
         u = check_actions(actions, self.possible_agents, self.num_envs)
         args = [(u[:, lo:hi],) for lo, hi in zip(self.offsets[:-1], self.offsets[1:], strict=True)]
         parts = self._ask_all("step", args)
-        self._take(parts, [p[5:] for p in parts])
+        self._take([p[5:] for p in parts])
         return tuple(self._cat([p[i] for p in parts]) for i in range(5))  # type: ignore[return-value]
 
-    def _take(self, parts: list[Any], tails: list[tuple]) -> None:
+    def _take(self, tails: list[tuple]) -> None:
         """Keep the shards' states, ``active`` and ``done`` of the last reset or step."""
         self._state = [t[0] for t in tails]
         for a in self.possible_agents:

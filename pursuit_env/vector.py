@@ -271,7 +271,7 @@ class PursuitVectorEnv:
             raise ValueError(
                 f"data must hold one item per world ({self.num_envs}), got {len(data)}"
             )
-        return [fn(functools.partial(self._engine.view, k), x) for k, x in enumerate(data)]
+        return [fn(functools.partial(self.view, k), x) for k, x in enumerate(data)]
 
     def render(self, index: int = 0) -> np.ndarray | None:
         """Draw world ``index`` (an HxWx3 uint8 array with ``render_mode='rgb_array'``)."""

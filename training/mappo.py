@@ -79,7 +79,7 @@ import pursuit_env
 from agents.becbvc import BECBVC
 from agents.checkpoints import CheckpointError, check_finite, check_state_dict, torch_bytes
 from agents.mappo_policy import MAPPO_FILE, MAPPO_FORMAT, MAPPOPursuer, read_mappo
-from agents.networks import make_actor, n_range_features, range_features
+from agents.networks import forward_rows, make_actor, n_range_features, range_features
 from agents.shield import shield_action
 from pursuit_env.checks import CliParser
 from pursuit_env.files import write_atomic
@@ -383,9 +383,13 @@ class MAPPO:
             return self.value_norm.denormalize(v).numpy()
 
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
-        """The deterministic action (the policy's mean) for observations ``(n, D)``."""
+        """The deterministic action (the policy's mean) for observations ``(n, D)``.
+
+        Computed as the checkpoint's policy acts (``forward_rows``), so a training run's
+        evaluations are the numbers ``make_policy("mappo", checkpoint=...)`` gives.
+        """
         with torch.no_grad():
-            return self.actor(torch.as_tensor(np.asarray(obs, np.float32))).numpy()
+            return forward_rows(self.actor, torch.as_tensor(np.asarray(obs, np.float32))).numpy()
 
     def update(self, batch: dict[str, torch.Tensor], rng: np.random.Generator) -> dict[str, float]:
         """``epochs`` passes of ``minibatches`` PPO steps over one rollout's flat batch.
